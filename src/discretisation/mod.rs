@@ -1,0 +1,13 @@
+//! Staggered finite volumes (MODEL.md, "Discretisation"): phi in N cells, v_c on the N+1 faces
+//! (zero on both walls), one tridiagonal velocity solve per evaluation, upwind fluxes.
+
+pub mod column;
+pub mod grid;
+pub mod state;
+pub mod velocity;
+pub mod volume_balance;
+
+pub use column::Column;
+pub use grid::Grid;
+pub use state::{check_state, StateError};
+pub use velocity::VelocitySolver;

@@ -1,0 +1,80 @@
+//! Admissibility of a discrete state: 0 <= phi < phi_m in every cell (MODEL.md, "Limits").
+
+/// Why a state cannot be evaluated.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StateError {
+    /// A cell at or above maximum packing, where s^(3/2) and 1/s are undefined.
+    #[error("phi = {phi} in cell {cell} is at or above phi_m = {phi_m}")]
+    AbovePacking {
+        /// Cell index (0 = bottom).
+        cell: usize,
+        /// Its volume fraction.
+        phi: f64,
+        /// Maximum packing.
+        phi_m: f64,
+    },
+    /// A negative volume fraction.
+    #[error("phi = {phi} in cell {cell} is negative")]
+    Negative {
+        /// Cell index (0 = bottom).
+        cell: usize,
+        /// Its volume fraction.
+        phi: f64,
+    },
+    /// NaN or infinity.
+    #[error("phi = {phi} in cell {cell} is not finite")]
+    NotFinite {
+        /// Cell index (0 = bottom).
+        cell: usize,
+        /// Its volume fraction.
+        phi: f64,
+    },
+}
+
+/// Checks every cell; `allow_negative` admits small negative trial values (implicit solvers
+/// clamp them to zero inside the closures).
+pub fn check_state(phi: &[f64], phi_m: f64, allow_negative: bool) -> Result<(), StateError> {
+    for (cell, &p) in phi.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(StateError::NotFinite { cell, phi: p });
+        }
+        if p >= phi_m {
+            return Err(StateError::AbovePacking {
+                cell,
+                phi: p,
+                phi_m,
+            });
+        }
+        if p < 0.0 && !allow_negative {
+            return Err(StateError::Negative { cell, phi: p });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_the_first_bad_cell() {
+        assert!(check_state(&[0.0, 0.3, 0.69], 0.7, false).is_ok());
+        assert_eq!(
+            check_state(&[0.1, 0.7], 0.7, false),
+            Err(StateError::AbovePacking {
+                cell: 1,
+                phi: 0.7,
+                phi_m: 0.7
+            })
+        );
+        assert!(check_state(&[-1e-9, 0.1], 0.7, true).is_ok());
+        assert!(matches!(
+            check_state(&[-1e-9], 0.7, false),
+            Err(StateError::Negative { cell: 0, .. })
+        ));
+        assert!(matches!(
+            check_state(&[f64::NAN], 0.7, true),
+            Err(StateError::NotFinite { .. })
+        ));
+    }
+}

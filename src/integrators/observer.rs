@@ -1,0 +1,21 @@
+//! What an integrator reports while it runs; observables and outputs implement it.
+
+/// Receives the trajectory as an integrator produces it.
+pub trait Observer {
+    /// After the initial state and after every accepted step, at time `t` [t_s].
+    fn on_step(&mut self, t: f64, phi: &[f64]);
+    /// At each requested output time, with the face velocities `v` [v_s] of that state.
+    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
+    /// When the delay event (top cell reaching phi0/2) is located, at `t` [t_s].
+    fn on_delay(&mut self, t: f64);
+}
+
+/// An observer that ignores everything (for benchmarks and tests of the integrators alone).
+#[derive(Debug, Default)]
+pub struct NullObserver;
+
+impl Observer for NullObserver {
+    fn on_step(&mut self, _t: f64, _phi: &[f64]) {}
+    fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
+    fn on_delay(&mut self, _t: f64) {}
+}

@@ -1,0 +1,56 @@
+//! Solver statistics recorded in every run's summary.
+
+use serde::Serialize;
+
+/// Counters and step sizes of one integration. Fields a backend does not have stay `None`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SolverStats {
+    /// Backend name.
+    pub name: String,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Right-hand-side (or residual) evaluations.
+    pub rhs_evals: u64,
+    /// Jacobian evaluations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jac_evals: Option<u64>,
+    /// Linear-solver setups.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lin_setups: Option<u64>,
+    /// Nonlinear (Newton) iterations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nonlin_iters: Option<u64>,
+    /// Nonlinear convergence failures.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nonlin_conv_fails: Option<u64>,
+    /// Local error-test failures.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub err_test_fails: Option<u64>,
+    /// Last step size [t_s].
+    pub last_step: f64,
+    /// Smallest step size [t_s].
+    pub min_step: f64,
+    /// Largest step size [t_s].
+    pub max_step: f64,
+    /// Wall-clock time of the integration [s].
+    pub wall_s: f64,
+}
+
+impl SolverStats {
+    /// Empty statistics for backend `name`.
+    pub fn named(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            min_step: f64::INFINITY,
+            ..Self::default()
+        }
+    }
+
+    /// Records one accepted step of size `dt`.
+    pub fn record_step(&mut self, dt: f64) {
+        self.steps += 1;
+        self.last_step = dt;
+        self.min_step = self.min_step.min(dt);
+        self.max_step = self.max_step.max(dt);
+    }
+}

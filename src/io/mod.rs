@@ -1,0 +1,1 @@
+//! Outputs: every file is written atomically (temporary file, then rename).

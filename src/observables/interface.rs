@@ -1,0 +1,48 @@
+//! The gel-supernatant interface (MODEL.md, "Observables").
+
+use crate::discretisation::Grid;
+
+/// Interface height h [H]: the tallest z where phi > phi0/2.
+///
+/// Convention: h = H (= 1) while the top cell is above phi0/2 (the gel still reaches the top
+/// wall); below that, linear interpolation between the two cell centres that bracket the
+/// highest crossing of phi0/2. So h jumps by dz/2 at T_d, and it can jump further wherever a
+/// debris maximum falls below phi0/2. Returns 0 if no cell exceeds phi0/2.
+pub fn interface_height(grid: &Grid, phi: &[f64], phi0: f64) -> f64 {
+    let level = 0.5 * phi0;
+    let n = grid.cells;
+    if phi[n - 1] > level {
+        return 1.0;
+    }
+    for k in (0..n - 1).rev() {
+        if phi[k] > level {
+            let (lo, hi) = (phi[k], phi[k + 1]); // hi <= level < lo
+            return grid.centre(k) + grid.dz * (lo - level) / (lo - hi);
+        }
+    }
+    0.0
+}
+
+/// The scaled height of Fig. 1, (h - h_inf)/(H - h_inf) [-].
+pub fn scaled_height(h: f64, h_inf: f64) -> f64 {
+    (h - h_inf) / (1.0 - h_inf)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolates_between_bracketing_centres() {
+        let g = Grid::new(4); // centres 0.125, 0.375, 0.625, 0.875
+        assert_eq!(interface_height(&g, &[0.2, 0.2, 0.2, 0.2], 0.2), 1.0);
+        // Crossing of 0.1 between centres 1 (0.3) and 2 (0.0): a third of the way at 0.375+0.25*2/3...
+        let h = interface_height(&g, &[0.3, 0.3, 0.0, 0.0], 0.2);
+        assert!((h - (0.375 + 0.25 * (0.3 - 0.1) / 0.3)).abs() < 1e-15);
+        // The highest crossing wins (a debris peak above a gap).
+        let h = interface_height(&g, &[0.3, 0.0, 0.3, 0.05], 0.2);
+        assert!((h - (0.625 + 0.25 * 0.2 / 0.25)).abs() < 1e-15);
+        assert_eq!(interface_height(&g, &[0.0; 4], 0.2), 0.0);
+        assert!((scaled_height(0.5, 0.25) - 1.0 / 3.0).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,256 @@
+//! The closures of the model in natural units (MODEL.md, "Closures" and "Limits").
+//!
+//! Lengths in H, speeds in v_s. `Lam` is in H^2 (it multiplies d^2/dz^2), `F` and `K` are
+//! dimensionless, the gravity term `G` is a speed in v_s.
+
+use super::params::Params;
+use serde::Serialize;
+
+/// The model of one case in natural units: everything the dynamics depend on.
+///
+/// In natural units the dynamics depend only on phi0, phi_m, k0 and the single stress prefactor
+/// `B = 9 z_max U (1 - e^-U) (l_R/H)^2` (MODEL.md, "Useful facts"): z_max and l_R cannot be
+/// told apart by the dynamics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Model {
+    /// Initial volume fraction phi0 [-].
+    pub phi0: f64,
+    /// Maximum packing fraction phi_m [-].
+    pub phi_m: f64,
+    /// Permeability constant k0 [-].
+    pub k0: f64,
+    /// Bond strength U [-] (kept for c(U)).
+    pub u: f64,
+    /// Stress prefactor B = 9 z_max U (1 - e^-U) (l_R/H)^2 [H^2].
+    pub stress_prefactor: f64,
+    /// Delay-law constant a0 [-].
+    pub a0: f64,
+}
+
+impl Model {
+    /// The natural-unit model of a validated parameter set.
+    pub fn new(p: &Params) -> Self {
+        let l = p.l_r / p.height;
+        Self {
+            phi0: p.phi0,
+            phi_m: p.phi_m,
+            k0: p.k0,
+            u: p.u,
+            stress_prefactor: 9.0 * p.z_max * bond_factor(p.u) * l * l,
+            a0: p.a0,
+        }
+    }
+
+    /// s = 1 - phi/phi_m, the distance to maximum packing [-].
+    #[inline]
+    pub fn s(&self, phi: f64) -> f64 {
+        1.0 - phi / self.phi_m
+    }
+
+    /// Permeability K(phi) = (1 - phi/phi_m)^3 / (k0^2 phi) (paper eq. K) [-].
+    pub fn permeability(&self, phi: f64) -> f64 {
+        self.s(phi).powi(3) / (self.k0 * self.k0 * phi)
+    }
+
+    /// Darcy factor F(phi) = (1 - phi) K(phi) (MODEL.md) [-]; infinite at phi = 0.
+    pub fn darcy_factor(&self, phi: f64) -> f64 {
+        (1.0 - phi) * self.permeability(phi)
+    }
+
+    /// Stress coefficient Lam(phi) = sigma^2 lambda / mu in natural units [H^2]:
+    /// `B phi^2 / ([sqrt(phi) + s^(3/2)/10]^2 s)` (paper eq. lambda, MODEL.md).
+    pub fn stress_coefficient(&self, phi: f64) -> f64 {
+        phi * self.lam_over_phi(phi)
+    }
+
+    /// Hindered settling speed G(phi) = F v_g phi = (1 - phi)(1 - phi/phi_m)^3 [v_s], written in
+    /// closed form so that it stays finite at phi = 0 (MODEL.md, "Limits").
+    #[inline]
+    pub fn settling_speed(&self, phi: f64) -> f64 {
+        (1.0 - phi) * self.s(phi).powi(3)
+    }
+
+    /// dG/dphi [v_s].
+    #[inline]
+    pub fn settling_speed_derivative(&self, phi: f64) -> f64 {
+        let s = self.s(phi);
+        -s * s * s - 3.0 * (1.0 - phi) * s * s / self.phi_m
+    }
+
+    /// Lam(phi)/phi = B phi / ([sqrt(phi) + s^(3/2)/10]^2 s), regular (zero) at phi = 0.
+    #[inline]
+    fn lam_over_phi(&self, phi: f64) -> f64 {
+        phi * self.lam_over_phi_sq(phi)
+    }
+
+    /// Lam(phi)/phi^2 = B / ([sqrt(phi) + s^(3/2)/10]^2 s), finite on [0, phi_m).
+    #[inline]
+    fn lam_over_phi_sq(&self, phi: f64) -> f64 {
+        let s = self.s(phi);
+        let w = phi.sqrt() + 0.1 * s * s.sqrt();
+        self.stress_prefactor / (w * w * s)
+    }
+
+    /// d(Lam/phi)/dphi, regular at phi = 0.
+    #[inline]
+    fn lam_over_phi_derivative(&self, phi: f64) -> f64 {
+        let s = self.s(phi);
+        let sq = s.sqrt();
+        let w = phi.sqrt() + 0.1 * s * sq;
+        // phi * dw/dphi, with dw/dphi = 1/(2 sqrt(phi)) - 0.15 sqrt(s)/phi_m.
+        let phi_dw = 0.5 * phi.sqrt() - 0.15 * phi * sq / self.phi_m;
+        self.lam_over_phi_sq(phi) * (1.0 - 2.0 * phi_dw / w + phi / (self.phi_m * s))
+    }
+
+    /// The face coupling `F(phi_f) Lam(phi_a)` of the velocity equation [H^2], where `phi_a` is
+    /// the cell whose stress acts across the face and `phi_b` the cell on the other side,
+    /// `phi_f = (phi_a + phi_b)/2` (arithmetic cell-to-face mean, our stated choice).
+    ///
+    /// Written as `2 A(phi_f) r Lam(phi_a)/phi_a`, `A = (1 - phi)(1 - phi/phi_m)^3 / k0^2`,
+    /// `r = phi_a/(phi_a + phi_b)`, so that it is finite (and -> 0) in colloid-free liquid where
+    /// F -> infinity and Lam -> 0 (MODEL.md, "Limits"). Negative trial values count as 0.
+    pub fn face_coupling(&self, phi_a: f64, phi_b: f64) -> f64 {
+        self.face_coupling_with_derivatives(phi_a, phi_b).0
+    }
+
+    /// [`Self::face_coupling`] and its partial derivatives with respect to `phi_a` and `phi_b`.
+    ///
+    /// Where both cells are empty the coupling is only one-sidedly differentiable; we return the
+    /// derivatives along the admissible directions (phi_a up with phi_b = 0, and 0 for phi_b).
+    pub fn face_coupling_with_derivatives(&self, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
+        let (pa, pb) = (phi_a.max(0.0), phi_b.max(0.0));
+        let (ma, mb) = (
+            if phi_a > 0.0 { 1.0 } else { 0.0 },
+            if phi_b > 0.0 { 1.0 } else { 0.0 },
+        );
+        let k2 = self.k0 * self.k0;
+        let pf = 0.5 * (pa + pb);
+        let sf = self.s(pf);
+        let a = (1.0 - pf) * sf * sf * sf / k2;
+        let sum = pa + pb;
+        if sum == 0.0 {
+            let d_a = 2.0 * a * self.lam_over_phi_sq(0.0);
+            return (0.0, d_a * if phi_a >= 0.0 { 1.0 } else { 0.0 }, 0.0);
+        }
+        let da = self.settling_speed_derivative(pf) / k2; // dA/dphi_f
+        let r = pa / sum;
+        let l = self.lam_over_phi(pa);
+        let lp = self.lam_over_phi_sq(pa);
+        let c = 2.0 * a * r * l;
+        let dc_da = 2.0
+            * (0.5 * da * r * l
+                + a * r * (1.0 - r) * lp
+                + a * r * self.lam_over_phi_derivative(pa));
+        let dc_db = 2.0 * (0.5 * da * r * l - a * r * r * lp);
+        (c, dc_da * ma, dc_db * mb)
+    }
+}
+
+/// The bond factor U (1 - e^-U) [-] that scales lambda (paper eq. lambda).
+pub fn bond_factor(u: f64) -> f64 {
+    -u * (-u).exp_m1()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> Model {
+        Model::new(&Params::default())
+    }
+
+    #[test]
+    fn gravity_term_equals_darcy_factor_times_buoyancy() {
+        // F v_g phi = v_s (1 - phi)(1 - phi/phi_m)^3 with v_g = k0^2 v_s (MODEL.md).
+        let m = model();
+        for &phi in &[1e-6, 0.1, 0.25, 0.5, 0.69] {
+            let lhs = m.darcy_factor(phi) * m.k0 * m.k0 * phi;
+            assert!((lhs - m.settling_speed(phi)).abs() < 1e-14, "phi = {phi}");
+        }
+        assert_eq!(m.settling_speed(0.0), 1.0); // a lone colloid settles at v_s
+    }
+
+    #[test]
+    fn stress_coefficient_matches_papers_lambda() {
+        let p = Params::default();
+        let m = model();
+        let phi: f64 = 0.3;
+        let s: f64 = 1.0 - phi / p.phi_m;
+        let alpha_inv_sq = (p.l_r / p.height).powi(2); // natural units: l_R in H
+        let lam = 9.0 * alpha_inv_sq * p.z_max * p.u * (1.0 - (-p.u).exp()) * phi * phi
+            / ((phi.sqrt() + s.powf(1.5) / 10.0).powi(2) * s);
+        assert!((m.stress_coefficient(phi) / lam - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn coupling_is_finite_in_colloid_free_liquid_and_vanishes_like_phi() {
+        let m = model();
+        assert_eq!(m.face_coupling(0.0, 0.0), 0.0);
+        assert_eq!(m.face_coupling(0.0, 0.3), 0.0);
+        let c1 = m.face_coupling(1e-8, 1e-8);
+        let c2 = m.face_coupling(2e-8, 2e-8);
+        assert!(c1 > 0.0 && (c2 / c1 - 2.0).abs() < 1e-2, "{c1} {c2}");
+        // Subnormal neighbours must not produce inf * 0.
+        assert!(m.face_coupling(5e-324, 0.0).is_finite());
+        // Equals F(phi_f) Lam(phi_a) away from zero.
+        let (pa, pb) = (0.2, 0.4);
+        let direct = m.darcy_factor(0.3) * m.stress_coefficient(pa);
+        assert!((m.face_coupling(pa, pb) / direct - 1.0).abs() < 1e-13);
+    }
+
+    #[test]
+    fn coupling_vanishes_towards_maximum_packing() {
+        // F ~ s^3, Lam ~ 1/s: F Lam ~ s^2 -> 0 as phi -> phi_m.
+        let m = model();
+        let near = |eps: f64| m.face_coupling(m.phi_m - eps, m.phi_m - eps);
+        let ratio = near(1e-4) / near(2e-4);
+        assert!((ratio - 0.25).abs() < 1e-3, "{ratio}");
+    }
+
+    #[test]
+    fn coupling_derivatives_match_central_differences() {
+        let m = model();
+        for &(pa, pb) in &[
+            (0.25, 0.25),
+            (0.1, 0.6),
+            (0.6, 0.1),
+            (1e-3, 0.3),
+            (0.3, 1e-3),
+            (0.69, 0.68),
+        ] {
+            let (_, da, db) = m.face_coupling_with_derivatives(pa, pb);
+            let h = 1e-7;
+            let fa = (m.face_coupling(pa + h, pb) - m.face_coupling(pa - h, pb)) / (2.0 * h);
+            let fb = (m.face_coupling(pa, pb + h) - m.face_coupling(pa, pb - h)) / (2.0 * h);
+            assert!(
+                (da - fa).abs() <= 1e-6 * fa.abs().max(1e-3),
+                "{pa} {pb}: {da} vs {fa}"
+            );
+            assert!(
+                (db - fb).abs() <= 1e-6 * fb.abs().max(1e-3),
+                "{pa} {pb}: {db} vs {fb}"
+            );
+        }
+        // One-sided at the empty pair: forward difference in phi_a.
+        let (_, da, db) = m.face_coupling_with_derivatives(0.0, 0.0);
+        let h = 1e-12; // the coupling has a sqrt(phi) correction: the forward error is O(sqrt(h))
+        assert!((da - m.face_coupling(h, 0.0) / h).abs() < 1e-4 * da);
+        assert_eq!(db, 0.0);
+    }
+
+    #[test]
+    fn settling_derivative_matches_central_difference() {
+        let m = model();
+        for &phi in &[0.0, 0.2, 0.5, 0.69] {
+            let h = 1e-6;
+            let fd = (m.settling_speed(phi + h) - m.settling_speed(phi - h)) / (2.0 * h);
+            assert!((m.settling_speed_derivative(phi) - fd).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn bond_factor_is_accurate_for_weak_bonds() {
+        assert!((bond_factor(30.0) - 30.0).abs() < 1e-11);
+        assert!((bond_factor(1e-10) - 1e-20).abs() < 1e-30);
+    }
+}

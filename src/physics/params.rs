@@ -1,0 +1,197 @@
+//! Physical and grid inputs in SI, with MODEL.md's defaults, and their validation.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Every input of one simulation case. Lengths in metres, speeds in m/s, the rest dimensionless.
+///
+/// Defaults are the paper's simulation section (MODEL.md, "Units and the paper's numbers"); the
+/// paper never states `z_max`, so 12 (the kissing number) is our choice.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Params {
+    /// Initial colloid volume fraction phi0 [-], 0 < phi0 < phi_m.
+    pub phi0: f64,
+    /// Bond strength U = eps0 / kBT [-], > 0.
+    pub u: f64,
+    /// Maximum packing fraction phi_m [-], phi0 < phi_m < 1.
+    pub phi_m: f64,
+    /// Maximum number of bonds per colloid z_max [-], > 0 (not stated by the paper; default 12).
+    pub z_max: f64,
+    /// Permeability constant k0 [-] of K(phi) = (1 - phi/phi_m)^3 / (k0^2 phi), > 0.
+    pub k0: f64,
+    /// Sample height H [m].
+    pub height: f64,
+    /// Stokes settling speed of one colloid v_s [m/s] (the paper's "v_g = 1e-5 m/s").
+    pub stokes_speed: f64,
+    /// Size of the representative elementary volume l_R [m].
+    pub l_r: f64,
+    /// Fit constant a0 [-] of the delay-time law T_d = a0 (1 - phi0/phi_m) tau_d (paper eq. theory_delayt).
+    pub a0: f64,
+    /// Number of finite-volume cells N [-], >= 16; dz = H / N.
+    pub cells: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            phi0: 0.25,
+            u: 30.0,
+            phi_m: 0.7,
+            z_max: 12.0,
+            k0: 3.0 * std::f64::consts::SQRT_2,
+            height: 5e-2,
+            stokes_speed: 1e-5,
+            l_r: 1.3e-4,
+            a0: 2.5,
+            cells: 1000,
+        }
+    }
+}
+
+/// One invalid input: its name (as on the command line), its value and what is allowed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("invalid `{name}` = {value}: must be {allowed}")]
+pub struct ParamError {
+    /// Parameter name, spelled as the TOML key.
+    pub name: &'static str,
+    /// The rejected value, as given.
+    pub value: String,
+    /// The allowed range in words.
+    pub allowed: String,
+}
+
+impl ParamError {
+    /// A violation of `name` = `value`, which must be `allowed`.
+    pub fn new(name: &'static str, value: impl fmt::Display, allowed: impl Into<String>) -> Self {
+        Self {
+            name,
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
+
+/// Every violation found in one parameter set (never empty).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub struct ParamErrors(pub Vec<ParamError>);
+
+impl fmt::Display for ParamErrors {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, e) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{e}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Smallest grid: below this the top and bottom layers cannot be told apart from the bulk.
+pub const MIN_CELLS: usize = 16;
+
+/// Checks that `value` is finite and strictly positive.
+pub(crate) fn check_positive(
+    errors: &mut Vec<ParamError>,
+    name: &'static str,
+    value: f64,
+    unit: &str,
+) {
+    if !(value.is_finite() && value > 0.0) {
+        errors.push(ParamError::new(
+            name,
+            value,
+            format!("finite and > 0 {unit}").trim_end().to_string(),
+        ));
+    }
+}
+
+impl Params {
+    /// Checks every input; returns all violations at once.
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut errors = Vec::new();
+        if !(self.phi_m.is_finite() && self.phi_m > 0.0 && self.phi_m < 1.0) {
+            errors.push(ParamError::new(
+                "phi_m",
+                self.phi_m,
+                "finite, 0 < phi_m < 1",
+            ));
+        }
+        let phi_m_ok = self.phi_m.is_finite() && self.phi_m > 0.0 && self.phi_m < 1.0;
+        let upper = if phi_m_ok { self.phi_m } else { 1.0 };
+        if !(self.phi0.is_finite() && self.phi0 > 0.0 && self.phi0 < upper) {
+            errors.push(ParamError::new(
+                "phi0",
+                self.phi0,
+                format!("finite, 0 < phi0 < phi_m = {upper}"),
+            ));
+        }
+        check_positive(&mut errors, "u", self.u, "");
+        check_positive(&mut errors, "z_max", self.z_max, "");
+        check_positive(&mut errors, "k0", self.k0, "");
+        check_positive(&mut errors, "height", self.height, "[m]");
+        check_positive(&mut errors, "stokes_speed", self.stokes_speed, "[m/s]");
+        check_positive(&mut errors, "l_r", self.l_r, "[m]");
+        check_positive(&mut errors, "a0", self.a0, "");
+        if self.cells < MIN_CELLS {
+            errors.push(ParamError::new(
+                "cells",
+                self.cells,
+                format!(">= {MIN_CELLS}"),
+            ));
+        }
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(ParamErrors(errors))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_and_valid() {
+        let p = Params::default();
+        assert!(p.validate().is_ok());
+        assert_eq!(p.cells, 1000);
+        assert!((p.k0 - 4.242640687119285).abs() < 1e-14);
+    }
+
+    #[test]
+    fn every_violation_is_named_with_its_value_and_range() {
+        let p = Params {
+            phi0: 0.8,
+            u: f64::NAN,
+            k0: -1.0,
+            height: f64::INFINITY,
+            cells: 4,
+            ..Params::default()
+        };
+        let errs = p.validate().unwrap_err().0;
+        let names: Vec<_> = errs.iter().map(|e| e.name).collect();
+        assert_eq!(names, ["phi0", "u", "k0", "height", "cells"]);
+        assert_eq!(
+            errs[0].to_string(),
+            "invalid `phi0` = 0.8: must be finite, 0 < phi0 < phi_m = 0.7"
+        );
+        assert_eq!(errs[1].value, "NaN");
+        assert_eq!(
+            errs[3].to_string(),
+            "invalid `height` = inf: must be finite and > 0 [m]"
+        );
+    }
+
+    #[test]
+    fn phi_m_must_lie_below_one() {
+        let p = Params {
+            phi_m: 1.0,
+            ..Params::default()
+        };
+        let errs = p.validate().unwrap_err().0;
+        assert_eq!(errs[0].name, "phi_m");
+    }
+}

@@ -1,0 +1,172 @@
+//! One simulation case from inputs to a complete record: the layer between the observables and
+//! the outputs. Nothing here knows about files or the command line.
+
+use crate::discretisation::Column;
+use crate::integrators::{
+    ExplicitEuler, Failure, Integrator, OutputPlan, SolverKind, SolverStats, StepRule,
+};
+use crate::observables::{detect_linear_regime, LinearRegime, Trajectory};
+use crate::physics::params::{check_positive, ParamError, ParamErrors};
+use crate::physics::{DerivedScales, Model, Params};
+use serde::Serialize;
+
+/// Relative speed tolerance that defines the linear regime.
+pub const LINEAR_REGIME_TOLERANCE: f64 = 0.05;
+
+/// How the chosen backend steps.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SolverSettings {
+    /// Backend.
+    pub kind: SolverKind,
+    /// Explicit: CFL number on the largest colloid-carrying speed.
+    pub cfl: f64,
+    /// Explicit: fixed step [t_s]; overrides `cfl` when set.
+    pub dt: Option<f64>,
+    /// SUNDIALS: relative tolerance.
+    pub rtol: f64,
+    /// SUNDIALS: absolute tolerance on phi.
+    pub atol: f64,
+    /// Step budget.
+    pub max_steps: u64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            kind: SolverKind::Explicit,
+            cfl: 0.5,
+            dt: None,
+            rtol: 1e-6,
+            atol: 1e-10,
+            max_steps: 100_000_000,
+        }
+    }
+}
+
+/// Everything that defines a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunConfig {
+    /// Physical and grid inputs.
+    pub params: Params,
+    /// End time [t_s].
+    pub t_end: f64,
+    /// Output times for profiles [t_s] (t_end is always added).
+    pub times: Vec<f64>,
+    /// Backend and its settings.
+    pub solver: SolverSettings,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            params: Params::default(),
+            t_end: 4.0,
+            times: OutputPlan::uniform(4.0, 41).times().to_vec(),
+            solver: SolverSettings::default(),
+        }
+    }
+}
+
+impl RunConfig {
+    /// Checks every input; returns all violations at once.
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut errors = match self.params.validate() {
+            Ok(()) => Vec::new(),
+            Err(ParamErrors(e)) => e,
+        };
+        check_positive(&mut errors, "t_end", self.t_end, "[t_s]");
+        for &t in &self.times {
+            if !(t.is_finite() && t >= 0.0) {
+                errors.push(ParamError::new("times", t, "finite and >= 0 [t_s]"));
+            }
+        }
+        let s = &self.solver;
+        if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= 1.0) {
+            errors.push(ParamError::new("cfl", s.cfl, "finite, 0 < cfl <= 1"));
+        }
+        if let Some(dt) = s.dt {
+            check_positive(&mut errors, "dt", dt, "[t_s]");
+        }
+        if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol < 1.0) {
+            errors.push(ParamError::new("rtol", s.rtol, "finite, 0 < rtol < 1"));
+        }
+        check_positive(&mut errors, "atol", s.atol, "");
+        if s.max_steps == 0 {
+            errors.push(ParamError::new("max_steps", s.max_steps, ">= 1"));
+        }
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(ParamErrors(errors))
+        }
+    }
+
+    /// The output plan of this run.
+    pub fn plan(&self) -> OutputPlan {
+        OutputPlan::new(self.times.clone(), self.t_end)
+    }
+}
+
+/// A finished (or failed) run and everything measured on it.
+#[derive(Clone, Debug)]
+pub struct RunRecord {
+    /// The inputs.
+    pub config: RunConfig,
+    /// The model in natural units.
+    pub model: Model,
+    /// Its derived scales.
+    pub derived: DerivedScales,
+    /// The recorded trajectory (up to the failure, if any).
+    pub trajectory: Trajectory,
+    /// Solver statistics.
+    pub stats: SolverStats,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<Failure>,
+    /// The linear-collapse regime, if one was found.
+    pub linear: Option<LinearRegime>,
+    /// |mean(phi) - phi0| in the final state.
+    pub mass_error: f64,
+}
+
+/// Builds the integrator a configuration names.
+pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
+    match settings.kind {
+        SolverKind::Explicit => {
+            let rule = match settings.dt {
+                Some(dt) => StepRule::Fixed(dt),
+                None => StepRule::Cfl(settings.cfl),
+            };
+            Box::new(ExplicitEuler {
+                rule,
+                max_steps: settings.max_steps,
+            })
+        }
+    }
+}
+
+/// Runs a validated configuration to its end time (or to its failure).
+pub fn run(config: &RunConfig) -> RunRecord {
+    let model = Model::new(&config.params);
+    let derived = DerivedScales::new(&model);
+    let mut column = Column::new(model, config.params.cells);
+    let mut phi = column.initial_state();
+    let mut trajectory = Trajectory::new(column.grid, model.phi0);
+    let mut solver = integrator(&config.solver);
+    let (stats, failure) =
+        match solver.integrate(&mut column, &mut phi, &config.plan(), &mut trajectory) {
+            Ok(stats) => (stats, None),
+            Err(f) => (f.stats.clone(), Some(*f)),
+        };
+    let linear = detect_linear_regime(&trajectory.interface, LINEAR_REGIME_TOLERANCE);
+    let mass_error = (column.mean_phi(&phi) - model.phi0).abs();
+    RunRecord {
+        config: config.clone(),
+        model,
+        derived,
+        trajectory,
+        stats,
+        failure,
+        linear,
+        mass_error,
+    }
+}
