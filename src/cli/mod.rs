@@ -1,1 +1,40 @@
-//! The command line.
+//! The command line: `gelcollapse run` and `gelcollapse velocity`.
+//!
+//! Exit codes: 0 success, 1 a run that failed (outputs up to the failure are written), 2 bad input.
+
+pub mod args;
+pub mod config;
+pub mod run;
+pub mod times;
+pub mod velocity;
+
+pub use args::{Cli, Command};
+
+/// An error that ends the program, with its exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// Bad input: exit code 2.
+    #[error("{0}")]
+    Input(String),
+    /// A run that could not finish, or outputs that could not be written: exit code 1.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl CliError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Input(_) => 2,
+            CliError::Failed(_) => 1,
+        }
+    }
+}
+
+/// Runs a parsed command line.
+pub fn execute(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Run(args) => run::execute(&args),
+        Command::Velocity(args) => velocity::execute(&args),
+    }
+}

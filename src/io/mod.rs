@@ -1,1 +1,57 @@
 //! Outputs: every file is written atomically (temporary file, then rename).
+
+pub mod atomic;
+pub mod plots;
+pub mod summary;
+pub mod tables;
+
+use crate::simulation::RunRecord;
+use std::path::{Path, PathBuf};
+
+/// A failure to write one output file.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct OutputError {
+    /// The file.
+    pub path: PathBuf,
+    /// Why.
+    #[source]
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+fn at<E: std::error::Error + Send + Sync + 'static>(
+    path: &Path,
+) -> impl FnOnce(E) -> OutputError + '_ {
+    move |e| OutputError {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    }
+}
+
+/// Writes every output of a run into `dir` (created if missing): summary.json, interface.csv,
+/// profiles.csv, velocity.csv, interface.png, profiles.png. Returns the files written.
+pub fn write_run(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+    std::fs::create_dir_all(dir).map_err(at(dir))?;
+    let file = |name: &str| dir.join(name);
+    let mut written = Vec::new();
+    let p = file("interface.csv");
+    tables::write_interface(record, &p).map_err(at(&p))?;
+    written.push(p);
+    let p = file("profiles.csv");
+    tables::write_profiles(record, &p).map_err(at(&p))?;
+    written.push(p);
+    let p = file("velocity.csv");
+    tables::write_velocity(record, &p).map_err(at(&p))?;
+    written.push(p);
+    let p = file("interface.png");
+    plots::plot_interface(record, &p).map_err(at(&p))?;
+    written.push(p);
+    let p = file("profiles.png");
+    plots::plot_profiles(record, &p).map_err(at(&p))?;
+    written.push(p);
+    // The summary last: its presence says the rest is complete.
+    let p = file("summary.json");
+    summary::write_summary(record, &p).map_err(at(&p))?;
+    written.push(p);
+    Ok(written)
+}

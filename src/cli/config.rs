@@ -1,0 +1,182 @@
+//! TOML configuration files and their merge with the flags (flags win).
+
+use super::args::{PhysicsArgs, RunArgs};
+use super::times::parse_times;
+use super::CliError;
+use crate::integrators::{OutputPlan, SolverKind};
+use crate::physics::Params;
+use crate::simulation::{RunConfig, SolverSettings};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Output times in a file: a specification string or a list of numbers [t_s].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum TimesEntry {
+    /// "START:STOP:COUNT" or "T1,T2,...".
+    Spec(String),
+    /// An explicit list.
+    List(Vec<f64>),
+}
+
+/// Every key a configuration file may hold: the flags' names in snake_case. Unknown keys are
+/// errors, not silently ignored.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ConfigFile {
+    pub phi0: Option<f64>,
+    pub u: Option<f64>,
+    pub phi_m: Option<f64>,
+    pub z_max: Option<f64>,
+    pub k0: Option<f64>,
+    pub height: Option<f64>,
+    pub stokes_speed: Option<f64>,
+    pub l_r: Option<f64>,
+    pub a0: Option<f64>,
+    pub cells: Option<usize>,
+    pub t_end: Option<f64>,
+    pub solver: Option<SolverKind>,
+    pub cfl: Option<f64>,
+    pub dt: Option<f64>,
+    pub rtol: Option<f64>,
+    pub atol: Option<f64>,
+    pub max_steps: Option<u64>,
+    pub times: Option<TimesEntry>,
+    pub out: Option<PathBuf>,
+}
+
+impl ConfigFile {
+    /// Parses a configuration from TOML text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, CliError> {
+        toml::from_str(text).map_err(|e| {
+            let msg = e.message().to_string();
+            let location = e
+                .span()
+                .map(|s| {
+                    let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+                    format!(" (line {line})")
+                })
+                .unwrap_or_default();
+            CliError::Input(format!("invalid config {origin}{location}: {msg}"))
+        })
+    }
+
+    /// Reads and parses a configuration file.
+    pub fn load(path: &Path) -> Result<Self, CliError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CliError::Input(format!("cannot read config {}: {e}", path.display())))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    fn load_optional(path: Option<&PathBuf>) -> Result<Self, CliError> {
+        path.map_or_else(|| Ok(Self::default()), |p| Self::load(p))
+    }
+}
+
+/// The parameters from flags over file over defaults.
+pub fn resolve_params(flags: &PhysicsArgs, file: &ConfigFile) -> Params {
+    let d = Params::default();
+    Params {
+        phi0: flags.phi0.or(file.phi0).unwrap_or(d.phi0),
+        u: flags.u.or(file.u).unwrap_or(d.u),
+        phi_m: flags.phi_m.or(file.phi_m).unwrap_or(d.phi_m),
+        z_max: flags.z_max.or(file.z_max).unwrap_or(d.z_max),
+        k0: flags.k0.or(file.k0).unwrap_or(d.k0),
+        height: flags.height.or(file.height).unwrap_or(d.height),
+        stokes_speed: flags
+            .stokes_speed
+            .or(file.stokes_speed)
+            .unwrap_or(d.stokes_speed),
+        l_r: flags.l_r.or(file.l_r).unwrap_or(d.l_r),
+        a0: flags.a0.or(file.a0).unwrap_or(d.a0),
+        cells: flags.cells.or(file.cells).unwrap_or(d.cells),
+    }
+}
+
+/// The validated run configuration and output folder of `gelcollapse run`.
+pub fn resolve_run(args: &RunArgs) -> Result<(RunConfig, PathBuf), CliError> {
+    let file = ConfigFile::load_optional(args.config.as_ref())?;
+    let params = resolve_params(&args.physics, &file);
+    let defaults = RunConfig::default();
+    let d = SolverSettings::default();
+    let t_end = args.t_end.or(file.t_end).unwrap_or(defaults.t_end);
+    let solver = SolverSettings {
+        kind: args.solver.or(file.solver).unwrap_or(d.kind),
+        cfl: args.cfl.or(file.cfl).unwrap_or(d.cfl),
+        dt: args.dt.or(file.dt).or(d.dt),
+        rtol: args.rtol.or(file.rtol).unwrap_or(d.rtol),
+        atol: args.atol.or(file.atol).unwrap_or(d.atol),
+        max_steps: args.max_steps.or(file.max_steps).unwrap_or(d.max_steps),
+    };
+    let times = match (&args.times, &file.times) {
+        (Some(spec), _) | (None, Some(TimesEntry::Spec(spec))) => {
+            parse_times(spec).map_err(CliError::Input)?
+        }
+        (None, Some(TimesEntry::List(list))) => list.clone(),
+        (None, None) if t_end.is_finite() && t_end > 0.0 => {
+            OutputPlan::uniform(t_end, 41).times().to_vec()
+        }
+        (None, None) => Vec::new(),
+    };
+    let config = RunConfig {
+        params,
+        t_end,
+        times,
+        solver,
+    };
+    config
+        .validate()
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    if let Some(&late) = config.times.iter().find(|&&t| t > t_end) {
+        return Err(CliError::Input(format!(
+            "invalid `times`: {late} lies beyond t_end = {t_end} [t_s]"
+        )));
+    }
+    let out = args
+        .out
+        .clone()
+        .or(file.out)
+        .unwrap_or_else(|| default_folder(config.solver.kind.name(), &config.params));
+    Ok((config, out))
+}
+
+/// The default output folder of a case, e.g. `results/explicit_phi0-0.25_U-30_N-1000`.
+pub fn default_folder(prefix: &str, p: &Params) -> PathBuf {
+    PathBuf::from("results").join(format!("{prefix}_phi0-{}_U-{}_N-{}", p.phi0, p.u, p.cells))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_override_file_which_overrides_defaults() {
+        let file = ConfigFile::parse(
+            "phi0 = 0.3\nu = 10.0\ncells = 200\nsolver = \"explicit\"",
+            "t",
+        )
+        .unwrap();
+        let flags = PhysicsArgs {
+            u: Some(20.0),
+            ..Default::default()
+        };
+        let p = resolve_params(&flags, &file);
+        assert_eq!((p.phi0, p.u, p.cells, p.phi_m), (0.3, 20.0, 200, 0.7));
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types_are_errors_with_a_line() {
+        let e = ConfigFile::parse("phi0 = 0.3\nphi_zero = 0.2\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown field `phi_zero`") && e.contains("line 2"),
+            "{e}"
+        );
+        let e = ConfigFile::parse("cells = \"many\"\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("invalid type"), "{e}");
+    }
+}

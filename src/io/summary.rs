@@ -1,0 +1,72 @@
+//! `summary.json`: what produced a run (version, every resolved input) and what it measured.
+
+use super::atomic::write_atomic;
+use crate::observables::scaled_height;
+use crate::physics::units::{Units, UNIT_SYSTEM};
+use crate::simulation::RunRecord;
+use serde_json::{json, Value};
+use std::io;
+use std::path::Path;
+
+/// The delay-time convention printed with every T_d.
+pub const DELAY_CONVENTION: &str =
+    "T_d: first time the top cell's phi falls to phi0/2 (h < H), located as a root inside the step";
+
+/// The program's version string.
+pub fn version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+/// The summary of a run as JSON (natural units; the unit system is stated in the file).
+pub fn summary(record: &RunRecord) -> Value {
+    let p = &record.config.params;
+    let d = &record.derived;
+    let t = &record.trajectory;
+    let h_final = t.h_last();
+    let linear = record.linear.map(|l| {
+        json!({
+            "speed": l.speed,
+            "speed_over_V_g": l.speed / d.V_g,
+            "start": l.start,
+            "end": l.end,
+            "max_residual": l.max_residual,
+            "tolerance": crate::simulation::LINEAR_REGIME_TOLERANCE,
+        })
+    });
+    json!({
+        "program": "gelcollapse",
+        "version": version(),
+        "unit_system": UNIT_SYSTEM,
+        "units_si": Units::new(p.height, p.stokes_speed),
+        "params": p,
+        "run": {
+            "t_end": record.config.t_end,
+            "output_times": t.snapshots.iter().map(|s| s.t).collect::<Vec<_>>(),
+            "solver_settings": &record.config.solver,
+        },
+        "derived": d,
+        "results": {
+            "status": if record.failure.is_some() { "failed" } else { "completed" },
+            "error": record.failure.as_ref().map(|f| f.to_string()),
+            "t_reached": t.t_last(),
+            "T_d": t.delay_time,
+            "T_d_convention": DELAY_CONVENTION,
+            "T_d_over_theory": t.delay_time.map(|td| td / d.T_d_theory),
+            "h_final": h_final,
+            "h_final_scaled": scaled_height(h_final, d.h_inf),
+            "mass_error": record.mass_error,
+            "max_mass_error": t.max_mass_error,
+            "phi_min": t.phi_range.0,
+            "phi_max": t.phi_range.1,
+            "linear_speed": record.linear.map(|l| l.speed),
+            "linear_regime": linear,
+        },
+        "solver": &record.stats,
+    })
+}
+
+/// Writes `summary.json` atomically.
+pub fn write_summary(record: &RunRecord, path: &Path) -> io::Result<()> {
+    let text = serde_json::to_string_pretty(&summary(record)).map_err(io::Error::other)?;
+    write_atomic(path, format!("{text}\n").as_bytes())
+}

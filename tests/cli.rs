@@ -1,0 +1,271 @@
+//! The command line as a user meets it: exit codes, messages, outputs.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::fs;
+
+fn gelcollapse() -> Command {
+    Command::cargo_bin("gelcollapse").unwrap()
+}
+
+/// Small, fast case flags.
+const SMALL: &[&str] = &["--cells", "64", "--t-end", "0.5"];
+
+#[test]
+fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let out = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--phi0", "0"],
+            "invalid `phi0` = 0: must be finite, 0 < phi0 < phi_m = 0.7",
+        ),
+        (&["--phi0", "0.7"], "invalid `phi0` = 0.7"),
+        (&["--phi0", "-0.1"], "invalid `phi0` = -0.1"),
+        (&["--phi0", "nan"], "invalid `phi0` = NaN"),
+        (
+            &["--phi-m", "1.2"],
+            "invalid `phi_m` = 1.2: must be finite, 0 < phi_m < 1",
+        ),
+        (
+            &["--phi-m", "0.2"],
+            "invalid `phi0` = 0.25: must be finite, 0 < phi0 < phi_m = 0.2",
+        ),
+        (&["--u", "0"], "invalid `u` = 0: must be finite and > 0"),
+        (&["--u", "inf"], "invalid `u` = inf"),
+        (&["--z-max", "-12"], "invalid `z_max` = -12"),
+        (&["--k0", "0"], "invalid `k0` = 0"),
+        (
+            &["--height", "0"],
+            "invalid `height` = 0: must be finite and > 0 [m]",
+        ),
+        (
+            &["--stokes-speed", "-1e-5"],
+            "invalid `stokes_speed` = -0.00001: must be finite and > 0 [m/s]",
+        ),
+        (&["--l-r", "NaN"], "invalid `l_r` = NaN"),
+        (&["--a0", "0"], "invalid `a0` = 0"),
+        (&["--cells", "8"], "invalid `cells` = 8: must be >= 16"),
+        (
+            &["--t-end", "0"],
+            "invalid `t_end` = 0: must be finite and > 0 [t_s]",
+        ),
+        (&["--t-end", "-3"], "invalid `t_end` = -3"),
+        (
+            &["--cfl", "1.5"],
+            "invalid `cfl` = 1.5: must be finite, 0 < cfl <= 1",
+        ),
+        (&["--cfl", "0"], "invalid `cfl` = 0"),
+        (&["--dt", "-0.1"], "invalid `dt` = -0.1"),
+        (&["--rtol", "2"], "invalid `rtol` = 2"),
+        (&["--times", "2:1:5"], "reversed"),
+        (&["--times", "0:1:1"], "COUNT must be >= 2"),
+        (&["--times", "0,abc"], "'abc' is not a number"),
+        (&["--times", "0,9"], "9 lies beyond t_end"),
+        (&["--cells", "many"], "invalid value 'many' for '--cells"),
+        (&["--solver", "rk4"], "invalid value 'rk4' for '--solver"),
+        (&["--bogus", "1"], "unexpected argument '--bogus'"),
+    ];
+    for (args, message) in cases {
+        let assert = gelcollapse()
+            .arg("run")
+            .args(SMALL)
+            .args(*args)
+            .args(["--out", out])
+            .assert();
+        assert
+            .code(2)
+            .stderr(predicate::str::contains(*message).from_utf8());
+    }
+    assert!(
+        !dir.path().join("o").join("summary.json").exists(),
+        "no run may start on bad input"
+    );
+}
+
+#[test]
+fn every_violation_is_reported_at_once() {
+    gelcollapse()
+        .args(["run", "--phi0", "2", "--cells", "1", "--u", "-1"])
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("`phi0`")
+                .and(predicate::str::contains("`cells`"))
+                .and(predicate::str::contains("`u`")),
+        );
+}
+
+#[test]
+fn config_file_keys_are_checked_and_flags_override_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("case.toml");
+    fs::write(&cfg, "phi0 = 0.3\ncells = 64\nt_end = 0.2\nphi_zero = 1\n").unwrap();
+    gelcollapse()
+        .args(["run", "--config", cfg.to_str().unwrap()])
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("unknown field `phi_zero`")
+                .and(predicate::str::contains("line 4")),
+        );
+    fs::write(&cfg, "phi0 = \"a lot\"\n").unwrap();
+    gelcollapse()
+        .args(["run", "--config", cfg.to_str().unwrap()])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("invalid type"));
+    gelcollapse()
+        .args(["run", "--config", "/nonexistent/case.toml"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(
+            "cannot read config /nonexistent/case.toml",
+        ));
+    fs::write(
+        &cfg,
+        "phi0 = 0.3\ncells = 64\nt_end = 0.2\nsolver = \"explicit\"\ntimes = [0.0, 0.1]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    gelcollapse()
+        .args([
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--phi0",
+            "0.2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .assert()
+        .success();
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["params"]["phi0"], 0.2);
+    assert_eq!(summary["params"]["cells"], 64);
+    assert_eq!(
+        summary["run"]["output_times"],
+        serde_json::json!([0.0, 0.1, 0.2])
+    );
+}
+
+#[test]
+fn a_run_writes_loadable_tables_and_a_summary_that_says_what_produced_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    gelcollapse()
+        .arg("run")
+        .args(SMALL)
+        .args(["--times", "0:0.5:3", "--out", out.to_str().unwrap()])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("T_d = ").and(predicate::str::contains("results in")));
+    for f in [
+        "summary.json",
+        "interface.csv",
+        "profiles.csv",
+        "velocity.csv",
+        "interface.png",
+        "profiles.png",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let profiles = fs::read_to_string(out.join("profiles.csv")).unwrap();
+    assert!(profiles.starts_with("t,z,phi\n"));
+    assert_eq!(profiles.lines().count(), 1 + 3 * 64);
+    let velocity = fs::read_to_string(out.join("velocity.csv")).unwrap();
+    assert!(velocity.starts_with("t,z,v_c\n"));
+    assert_eq!(velocity.lines().count(), 1 + 3 * 65);
+    let interface = fs::read_to_string(out.join("interface.csv")).unwrap();
+    assert!(interface.starts_with("t,h,h_scaled\n"));
+    for line in interface.lines().skip(1).chain(profiles.lines().skip(1)) {
+        for x in line.split(',') {
+            assert!(x.parse::<f64>().unwrap().is_finite(), "{line}");
+        }
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(s["results"]["status"], "completed");
+    assert!(s["unit_system"].as_str().unwrap().contains("t_s = H / v_s"));
+    assert!(s["derived"]["zeta"].as_f64().unwrap() > 0.0);
+    assert!(s["results"]["T_d"].as_f64().unwrap() > 0.0);
+    assert!(s["solver"]["steps"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn a_failed_run_exits_1_with_the_reason_and_keeps_outputs_up_to_the_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    gelcollapse()
+        .args([
+            "run", "--cells", "200", "--t-end", "1", "--solver", "explicit", "--dt", "0.05",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .assert()
+        .code(1)
+        .stderr(
+            predicate::str::contains("run failed at t = ")
+                .and(predicate::str::contains("is negative")),
+        );
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["results"]["status"], "failed");
+    assert!(s["results"]["error"].as_str().unwrap().contains("cell"));
+    assert!(
+        fs::read_to_string(out.join("profiles.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            > 1
+    );
+}
+
+#[test]
+fn an_unwritable_output_folder_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let blocker = dir.path().join("file");
+    fs::write(&blocker, "").unwrap();
+    gelcollapse()
+        .arg("run")
+        .args(SMALL)
+        .args(["--out", blocker.join("sub").to_str().unwrap()])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("is not writable"));
+}
+
+#[test]
+fn velocity_command_reports_the_error_against_the_exact_solution() {
+    let dir = tempfile::tempdir().unwrap();
+    gelcollapse()
+        .args([
+            "velocity",
+            "--cells",
+            "1000",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("max |v_c - v_exact| / V_g = 4.9"));
+    let csv = fs::read_to_string(dir.path().join("velocity_t0.csv")).unwrap();
+    assert!(csv.starts_with("z,v_c,v_exact\n"));
+    assert_eq!(csv.lines().count(), 1002);
+}
+
+#[test]
+fn help_explains_each_parameter_with_its_unit() {
+    gelcollapse()
+        .args(["run", "--help"])
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("[m/s]")
+                .and(predicate::str::contains("Stokes settling speed"))
+                .and(predicate::str::contains("[t_s]"))
+                .and(predicate::str::contains("--config")),
+        );
+}
