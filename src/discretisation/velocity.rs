@@ -41,6 +41,8 @@ pub fn face_coefficients(model: &Model, phi: &[f64], i: usize) -> FaceCoefficien
 /// Workspace for the tridiagonal velocity solve of one grid.
 #[derive(Clone, Debug)]
 pub struct VelocitySolver {
+    /// Lam(phi_k)/phi_k per cell, computed once per solve (each cell serves two faces).
+    lam_over_phi: Vec<f64>,
     /// Modified super-diagonal of the forward sweep.
     c_prime: Vec<f64>,
     /// Modified right-hand side of the forward sweep.
@@ -51,6 +53,7 @@ impl VelocitySolver {
     /// Workspace for `grid`.
     pub fn new(grid: &Grid) -> Self {
         Self {
+            lam_over_phi: vec![0.0; grid.cells],
             c_prime: vec![0.0; grid.faces()],
             d_prime: vec![0.0; grid.faces()],
         }
@@ -58,20 +61,39 @@ impl VelocitySolver {
 
     /// Solves for the face velocities `v` (length N+1, walls set to zero) given cell values `phi`
     /// (length N, each in [0, phi_m); negative trial values are treated as 0 in the coefficients).
+    ///
+    /// Same coefficients as [`face_coefficients`], arranged for speed: with
+    /// `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `L = Lam/phi` per cell,
+    /// `C+ = A(phi_f) 2 phi_i/(phi_{i-1} + phi_i) L(phi_i)` (and C- likewise), `G = k0^2 A(phi_f)`.
     pub fn solve(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &mut [f64]) {
         let n = grid.cells;
         assert_eq!(phi.len(), n);
         assert_eq!(v.len(), n + 1);
+        for (l, &p) in self.lam_over_phi.iter_mut().zip(phi) {
+            *l = model.lam_over_phi(p.max(0.0));
+        }
         let inv_dz2 = 1.0 / (grid.dz * grid.dz);
+        let k2 = model.k0 * model.k0;
         // Forward sweep over interior faces 1..=n-1 (a: sub, b: diag, c: super, d: rhs).
         let mut c_prev = 0.0;
         let mut d_prev = 0.0;
         for i in 1..n {
-            let f = face_coefficients(model, phi, i);
-            let a = -f.lower * inv_dz2;
-            let c = -f.upper * inv_dz2;
-            let b = 1.0 + (f.upper + f.lower) * inv_dz2;
-            let d = -f.gravity;
+            let (below, above) = (phi[i - 1].max(0.0), phi[i].max(0.0));
+            let sum = below + above;
+            let a_f = model.darcy_numerator(0.5 * sum);
+            let (upper, lower) = if sum > 0.0 {
+                let w = 2.0 * a_f / sum;
+                (
+                    w * above * self.lam_over_phi[i],
+                    w * below * self.lam_over_phi[i - 1],
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            let a = -lower * inv_dz2;
+            let c = -upper * inv_dz2;
+            let b = 1.0 + (upper + lower) * inv_dz2;
+            let d = -k2 * a_f;
             let denom = b - a * c_prev;
             c_prev = c / denom;
             d_prev = (d - a * d_prev) / denom;
@@ -124,6 +146,28 @@ mod tests {
             );
         }
         assert!(errs[2] < 1e-3, "{errs:?}");
+    }
+
+    #[test]
+    fn fast_solve_uses_the_same_coefficients_as_face_coefficients() {
+        let p = Params {
+            cells: 32,
+            ..Params::default()
+        };
+        let model = Model::new(&p);
+        let grid = Grid::new(32);
+        let phi: Vec<f64> = (0..32)
+            .map(|k| [0.0, 0.05, 0.3, 0.69][k % 4] * (k as f64 / 31.0))
+            .collect();
+        let mut v = vec![0.0; 33];
+        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let inv = 1.0 / (grid.dz * grid.dz);
+        for i in 1..32 {
+            let f = face_coefficients(&model, &phi, i);
+            let residual = v[i] - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
+                + f.gravity;
+            assert!(residual.abs() < 1e-12, "face {i}: residual {residual}");
+        }
     }
 
     #[test]

@@ -77,9 +77,15 @@ impl Model {
         -s * s * s - 3.0 * (1.0 - phi) * s * s / self.phi_m
     }
 
-    /// Lam(phi)/phi = B phi / ([sqrt(phi) + s^(3/2)/10]^2 s), regular (zero) at phi = 0.
+    /// Darcy numerator A(phi) = F(phi) phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2 [-], finite at 0.
     #[inline]
-    fn lam_over_phi(&self, phi: f64) -> f64 {
+    pub fn darcy_numerator(&self, phi: f64) -> f64 {
+        self.settling_speed(phi) / (self.k0 * self.k0)
+    }
+
+    /// Lam(phi)/phi = B phi / ([sqrt(phi) + s^(3/2)/10]^2 s) [H^2], regular (zero) at phi = 0.
+    #[inline]
+    pub fn lam_over_phi(&self, phi: f64) -> f64 {
         phi * self.lam_over_phi_sq(phi)
     }
 
