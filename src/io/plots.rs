@@ -182,7 +182,7 @@ fn decimate(segment: Vec<(f64, f64)>, buckets: usize) -> Vec<(f64, f64)> {
     }
     let x0 = segment[0].0;
     let span = segment[segment.len() - 1].0 - x0;
-    if !(span > 0.0) {
+    if !(span.is_finite() && span > 0.0) {
         return vec![segment[0], segment[segment.len() - 1]];
     }
     let bucket_of = |x: f64| (((x - x0) / span * buckets as f64) as usize).min(buckets - 1);
@@ -284,7 +284,7 @@ fn draw_interface<DB: DrawingBackend>(
     if t_end.is_finite() {
         x_max = x_max.max(t_end);
     }
-    if !(x_max > 0.0) {
+    if !(x_max.is_finite() && x_max > 0.0) {
         x_max = 1.0;
     }
     let (mut y_lo, mut y_hi) = h_data.unwrap_or((0.0, 1.0));
@@ -325,8 +325,8 @@ fn draw_interface<DB: DrawingBackend>(
         .y_desc("h / H")
         .axis_desc_style(font(AXIS_DESC_SIZE))
         .label_style(font(TICK_SIZE))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(246, 246, 246))
+        .bold_line_style(RGBColor(222, 222, 222))
         .x_label_formatter(&|x| num(*x))
         .y_label_formatter(&|y| num(*y))
         .draw()?;
@@ -383,12 +383,18 @@ fn draw_interface<DB: DrawingBackend>(
                     style,
                 ))?
                 .label(format!(
-                    "linear fit on [{}, {}]: -dh/dt = {} H/t_s",
+                    "linear fit on [{}, {}] t_s: -dh/dt = {} H/t_s",
                     num(lin.start),
                     num(lin.end),
                     num(lin.speed)
                 ))
                 .legend(move |c| dashed_legend(c, style));
+            // Mark where the stretch starts and ends.
+            chart.draw_series([lin.start, lin.end].map(|t| {
+                EmptyElement::at((t, c - lin.speed * t))
+                    + Circle::new((0, 0), 5, LINEAR.filled())
+                    + Circle::new((0, 0), 5, BLACK.stroke_width(1))
+            }))?;
         }
     }
 
@@ -529,24 +535,11 @@ fn draw_profiles<DB: DrawingBackend>(
         .y_desc("phi / phi0")
         .axis_desc_style(font(AXIS_DESC_SIZE))
         .label_style(font(TICK_SIZE))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(246, 246, 246))
+        .bold_line_style(RGBColor(222, 222, 222))
         .x_label_formatter(&|x| num(*x))
         .y_label_formatter(&|y| num(*y))
         .draw()?;
-
-    if phi_m_rel.is_finite() && phi_m_rel <= y_hi {
-        let style = H_INF.stroke_width(1);
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(0.0, phi_m_rel), (1.0, phi_m_rel)],
-                6,
-                5,
-                style,
-            ))?
-            .label(format!("phi_m / phi0 = {}", num(phi_m_rel)))
-            .legend(move |c| dashed_legend(c, style));
-    }
 
     let shade = |i: usize, t: f64| -> f64 {
         match times {
@@ -555,6 +548,18 @@ fn draw_profiles<DB: DrawingBackend>(
             _ => 1.0,
         }
     };
+    if let Some((t0, t1)) = times {
+        // A legend header without a symbol.
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+            .label(format!(
+                "{} profiles, t = {} to {} t_s (light to dark):",
+                curves.len(),
+                num(t0),
+                num(t1)
+            ))
+            .legend(EmptyElement::at);
+    }
     let named = labelled(curves.len(), 5);
     let width = if curves.len() > 12 { 2 } else { 3 };
     for (i, (t, curve)) in curves.iter().enumerate() {
@@ -575,6 +580,19 @@ fn draw_profiles<DB: DrawingBackend>(
         }
     }
 
+    if phi_m_rel.is_finite() && phi_m_rel <= y_hi {
+        let style = H_INF.stroke_width(1);
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(0.0, phi_m_rel), (1.0, phi_m_rel)],
+                6,
+                5,
+                style,
+            ))?
+            .label(format!("phi_m / phi0 = {}", num(phi_m_rel)))
+            .legend(move |c| dashed_legend(c, style));
+    }
+
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -585,23 +603,6 @@ fn draw_profiles<DB: DrawingBackend>(
         .margin(12)
         .draw()?;
 
-    if let Some((t0, t1)) = times {
-        let note = format!(
-            "{} profiles, t = {} (light) to {} t_s (dark)",
-            curves.len(),
-            num(t0),
-            num(t1)
-        );
-        let area = chart.plotting_area().strip_coord_spec();
-        let (w, h) = area.dim_in_pixel();
-        let style = font(LEGEND_SIZE).color(&RGBColor(60, 60, 60));
-        let (tw, _) = area.estimate_text_size(&note, &style)?;
-        area.draw_text(
-            &note,
-            &style,
-            ((w as i32 - tw as i32 - 14).max(0), h as i32 - 28),
-        )?;
-    }
     Ok(())
 }
 
@@ -636,7 +637,6 @@ fn wall_window(z: &[f64], exact: &[f64]) -> f64 {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn velocity_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     caption: &str,
@@ -680,8 +680,8 @@ fn velocity_panel<DB: DrawingBackend>(
             TICK_SIZE + 1
         }))
         .label_style(font(TICK_SIZE))
-        .light_line_style(RGBColor(235, 235, 235))
-        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(246, 246, 246))
+        .bold_line_style(RGBColor(222, 222, 222))
         .x_labels(if legend { 11 } else { 5 })
         .y_labels(if legend { 8 } else { 5 })
         .x_label_formatter(&|x| num(*x))
