@@ -6,6 +6,28 @@
 //! [`physics`] (closures, scales, exact solutions) -> [`discretisation`] (grid, velocity solve,
 //! fluxes) -> [`integrators`] (explicit, IDA, CVODE) -> [`observables`] (interface, delay,
 //! regimes) -> [`io`] (CSV, JSON, plots) -> [`cli`].
+//!
+//! A short run of the default case with the paper's explicit scheme:
+//!
+//! ```
+//! use gelcollapse::integrators::SolverKind;
+//! use gelcollapse::physics::Params;
+//! use gelcollapse::simulation::{run, RunConfig, SolverSettings};
+//!
+//! let config = RunConfig {
+//!     params: Params { cells: 200, ..Params::default() },
+//!     t_end: 0.5,
+//!     times: vec![0.0, 0.5],
+//!     solver: SolverSettings { kind: SolverKind::Explicit, ..SolverSettings::default() },
+//! };
+//! let record = run(&config);
+//! assert!(record.failure.is_none());
+//! // Colloid volume is conserved to round-off, and the gel has started to collapse.
+//! assert!(record.mass_error < 1e-13);
+//! let t_d = record.trajectory.delay_time.expect("the top cell empties");
+//! assert!(t_d > 0.0 && t_d < 0.5);
+//! assert!(record.trajectory.h_last() < 1.0);
+//! ```
 #![warn(missing_docs)]
 
 pub mod cli;
@@ -15,3 +37,4 @@ pub mod io;
 pub mod observables;
 pub mod physics;
 pub mod simulation;
+pub mod sweep;

@@ -23,6 +23,10 @@ pub enum Command {
     Run(RunArgs),
     /// Write the t = 0 velocity profile beside the exact solution (paper eq. v_c_init).
     Velocity(VelocityArgs),
+    /// Run a grid of cases in parallel: one row per case in sweep.csv, resumable, shardable.
+    Sweep(SweepArgs),
+    /// Join the outputs of sweep shards (`sweep --shard I/N`) into one sweep.csv.
+    Merge(MergeArgs),
 }
 
 /// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).
@@ -113,4 +117,107 @@ pub struct VelocityArgs {
     /// TOML file with the same keys as the flags; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+/// Flags of `gelcollapse sweep`. Each parameter takes one value, a list "V1,V2,..." or a range
+/// "START:STOP:COUNT"; parameters with several values are the sweep's axes (first listed outermost:
+/// phi0, u, phi_m, z_max, k0, height, stokes_speed, l_r, a0, cells).
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+pub struct SweepArgs {
+    /// Initial volume fractions phi0 [-], e.g. 0.05:0.55:11.
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi0: Option<String>,
+    /// Bond strengths U [-], e.g. 5,10,20,30,50.
+    #[arg(long, allow_hyphen_values = true)]
+    pub u: Option<String>,
+    /// Maximum packing fractions phi_m [-].
+    #[arg(long, allow_hyphen_values = true)]
+    pub phi_m: Option<String>,
+    /// Bonds per colloid z_max [-].
+    #[arg(long, allow_hyphen_values = true)]
+    pub z_max: Option<String>,
+    /// Permeability constants k0 [-].
+    #[arg(long, allow_hyphen_values = true)]
+    pub k0: Option<String>,
+    /// Sample heights H [m].
+    #[arg(long, allow_hyphen_values = true)]
+    pub height: Option<String>,
+    /// Stokes speeds v_s [m/s].
+    #[arg(long, allow_hyphen_values = true)]
+    pub stokes_speed: Option<String>,
+    /// REV sizes l_R [m].
+    #[arg(long, allow_hyphen_values = true)]
+    pub l_r: Option<String>,
+    /// Delay-law constants a0 [-].
+    #[arg(long, allow_hyphen_values = true)]
+    pub a0: Option<String>,
+    /// Cell counts N [-].
+    #[arg(long, allow_hyphen_values = true)]
+    pub cells: Option<String>,
+    /// End time [t_s] of every case [default: 4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub t_end: Option<f64>,
+    /// Time integrator of every case.
+    #[arg(long, value_enum)]
+    pub solver: Option<SolverKind>,
+    /// Explicit solver: CFL number.
+    #[arg(long, allow_hyphen_values = true)]
+    pub cfl: Option<f64>,
+    /// Explicit solver: fixed time step [t_s].
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<f64>,
+    /// SUNDIALS: relative tolerance.
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// SUNDIALS: absolute tolerance on phi.
+    #[arg(long, allow_hyphen_values = true)]
+    pub atol: Option<f64>,
+    /// Step budget per case.
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Output times [t_s] of every case.
+    #[arg(long)]
+    pub times: Option<String>,
+    /// Output folder (sweep.json, sweep.csv, cases/) [default: results/sweep].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Run only the I-th of N slices of the grid (0 <= I < N), e.g. a SLURM array task.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Cases run at once [default: the number of cores].
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// TOML file: the keys of `run` plus list- or range-valued parameters; flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+impl SweepArgs {
+    /// The axis flags by their TOML names.
+    pub fn axis_flags(&self) -> [(&'static str, Option<String>); 10] {
+        [
+            ("phi0", self.phi0.clone()),
+            ("u", self.u.clone()),
+            ("phi_m", self.phi_m.clone()),
+            ("z_max", self.z_max.clone()),
+            ("k0", self.k0.clone()),
+            ("height", self.height.clone()),
+            ("stokes_speed", self.stokes_speed.clone()),
+            ("l_r", self.l_r.clone()),
+            ("a0", self.a0.clone()),
+            ("cells", self.cells.clone()),
+        ]
+    }
+}
+
+/// Flags of `gelcollapse merge`.
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// Sweep output folders (shards of one grid).
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Folder for the merged sweep.csv [default: the first folder].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }

@@ -97,6 +97,14 @@ pub fn resolve_params(flags: &PhysicsArgs, file: &ConfigFile) -> Params {
 /// The validated run configuration and output folder of `gelcollapse run`.
 pub fn resolve_run(args: &RunArgs) -> Result<(RunConfig, PathBuf), CliError> {
     let file = ConfigFile::load_optional(args.config.as_ref())?;
+    resolve_run_with(args, file)
+}
+
+/// Like [`resolve_run`], with the configuration file already read.
+pub fn resolve_run_with(
+    args: &RunArgs,
+    file: ConfigFile,
+) -> Result<(RunConfig, PathBuf), CliError> {
     let params = resolve_params(&args.physics, &file);
     let defaults = RunConfig::default();
     let d = SolverSettings::default();

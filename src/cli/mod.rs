@@ -1,10 +1,11 @@
-//! The command line: `gelcollapse run` and `gelcollapse velocity`.
+//! The command line: `gelcollapse run`, `velocity`, `sweep` and `merge`.
 //!
 //! Exit codes: 0 success, 1 a run that failed (outputs up to the failure are written), 2 bad input.
 
 pub mod args;
 pub mod config;
 pub mod run;
+pub mod sweep;
 pub mod times;
 pub mod velocity;
 
@@ -36,5 +37,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Run(args) => run::execute(&args),
         Command::Velocity(args) => velocity::execute(&args),
+        Command::Sweep(args) => sweep::execute(&args),
+        Command::Merge(args) => sweep::execute_merge(&args),
     }
 }

@@ -1,19 +1,20 @@
-//! Output-time specifications: "START:STOP:COUNT" or "T1,T2,...".
+//! Value-list specifications: "START:STOP:COUNT" (inclusive, equally spaced) or "V1,V2,...",
+//! used for output times and for sweep axes.
 
-/// Parses a time specification [t_s]; the error names what is wrong.
-pub fn parse_times(spec: &str) -> Result<Vec<f64>, String> {
-    let bad = |why: &str| format!("invalid `times` = \"{spec}\": {why}");
+/// Parses a list of finite numbers for the field `name`; the error names what is wrong.
+pub fn parse_values(name: &str, spec: &str) -> Result<Vec<f64>, String> {
+    let bad = |why: &str| format!("invalid `{name}` = \"{spec}\": {why}");
     let spec_t = spec.trim();
     if spec_t.is_empty() {
-        return Err(bad("empty; expected START:STOP:COUNT or T1,T2,..."));
+        return Err(bad("empty; expected START:STOP:COUNT or V1,V2,..."));
     }
     let number = |s: &str| -> Result<f64, String> {
         let x: f64 = s
             .trim()
             .parse()
             .map_err(|_| bad(&format!("'{}' is not a number", s.trim())))?;
-        if !x.is_finite() || x < 0.0 {
-            return Err(bad(&format!("{x} must be finite and >= 0 [t_s]")));
+        if !x.is_finite() {
+            return Err(bad(&format!("{x} is not finite")));
         }
         Ok(x)
     };
@@ -45,6 +46,17 @@ pub fn parse_times(spec: &str) -> Result<Vec<f64>, String> {
     }
 }
 
+/// Parses output times [t_s]: a value list whose entries are all >= 0.
+pub fn parse_times(spec: &str) -> Result<Vec<f64>, String> {
+    let times = parse_values("times", spec)?;
+    match times.iter().find(|&&t| t < 0.0) {
+        Some(t) => Err(format!(
+            "invalid `times` = \"{spec}\": {t} must be finite and >= 0 [t_s]"
+        )),
+        None => Ok(times),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,6 +79,10 @@ mod tests {
         assert!(parse_times("-1")
             .unwrap_err()
             .contains("must be finite and >= 0"));
-        assert!(parse_times("nan").unwrap_err().contains("finite"));
+        assert!(parse_times("nan").unwrap_err().contains("not finite"));
+        assert_eq!(parse_values("u", "-1,2").unwrap(), vec![-1.0, 2.0]);
+        assert!(parse_values("phi0", "0.1:0.5")
+            .unwrap_err()
+            .starts_with("invalid `phi0`"));
     }
 }

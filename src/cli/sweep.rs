@@ -1,0 +1,175 @@
+//! `gelcollapse sweep` and `gelcollapse merge`.
+
+use super::args::{MergeArgs, RunArgs, SweepArgs};
+use super::config::{resolve_run_with, ConfigFile};
+use super::times::parse_values;
+use super::CliError;
+use crate::sweep::grid::{set_parameter, AXIS_NAMES};
+use crate::sweep::runner::{SweepError, SweepOptions};
+use crate::sweep::{merge, run_sweep, Shard, SweepAxis, SweepGrid};
+use std::path::PathBuf;
+
+impl From<SweepError> for CliError {
+    fn from(e: SweepError) -> Self {
+        match e {
+            SweepError::Input(m) => CliError::Input(m),
+            SweepError::Io(m) => CliError::Failed(m),
+        }
+    }
+}
+
+/// Axis values from a TOML entry: a number, a list of numbers or a "START:STOP:COUNT" string.
+fn axis_from_toml(name: &str, value: &toml::Value) -> Result<Vec<f64>, CliError> {
+    let number = |v: &toml::Value| match v {
+        toml::Value::Float(x) => Ok(*x),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        other => Err(CliError::Input(format!(
+            "invalid `{name}` in sweep config: {other} is not a number"
+        ))),
+    };
+    match value {
+        toml::Value::String(spec) => parse_values(name, spec).map_err(CliError::Input),
+        toml::Value::Array(items) => items.iter().map(number).collect(),
+        single => Ok(vec![number(single)?]),
+    }
+}
+
+/// The sweep grid and output folder from flags over the TOML file.
+pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError> {
+    let mut table = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| {
+                CliError::Input(format!("cannot read config {}: {e}", path.display()))
+            })?;
+            toml::from_str::<toml::Table>(&text).map_err(|e| {
+                CliError::Input(format!(
+                    "invalid config {}: {}",
+                    path.display(),
+                    e.message()
+                ))
+            })?
+        }
+        None => toml::Table::new(),
+    };
+    let flags = args.axis_flags();
+    let mut axes = Vec::new();
+    for name in AXIS_NAMES {
+        let from_file = table.remove(name);
+        let values = match (
+            flags
+                .iter()
+                .find(|(n, _)| *n == name)
+                .and_then(|f| f.1.as_ref()),
+            from_file,
+        ) {
+            (Some(spec), _) => parse_values(name, spec).map_err(CliError::Input)?,
+            (None, Some(v)) => axis_from_toml(name, &v)?,
+            (None, None) => continue,
+        };
+        axes.push(SweepAxis {
+            name: name.to_string(),
+            values,
+        });
+    }
+    let origin = args
+        .config
+        .as_ref()
+        .map_or("(flags)".to_string(), |p| p.display().to_string());
+    let file: ConfigFile = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| {
+            CliError::Input(format!("invalid config {origin}: {}", e.message()))
+        })?;
+    let run_args = RunArgs {
+        t_end: args.t_end,
+        solver: args.solver,
+        cfl: args.cfl,
+        dt: args.dt,
+        rtol: args.rtol,
+        atol: args.atol,
+        max_steps: args.max_steps,
+        times: args.times.clone(),
+        out: args.out.clone(),
+        ..RunArgs::default()
+    };
+    let (mut base, out) = resolve_run_with(
+        &run_args,
+        ConfigFile {
+            out: file.out.clone().or(Some("results/sweep".into())),
+            ..file
+        },
+    )?;
+    // One-valued axes are fixed parameters of the base case.
+    let mut varied = Vec::new();
+    for axis in axes {
+        if axis.values.len() == 1 {
+            set_parameter(&mut base, &axis.name, axis.values[0])
+                .map_err(|e| CliError::Input(e.to_string()))?;
+        } else {
+            varied.push(axis);
+        }
+    }
+    Ok((SweepGrid { base, axes: varied }, out))
+}
+
+/// Runs `gelcollapse sweep`.
+pub fn execute(args: &SweepArgs) -> Result<(), CliError> {
+    let (grid, out) = resolve_sweep(args)?;
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(CliError::Input)?,
+        None => Shard::ALL,
+    };
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let axes: Vec<String> = grid
+        .axes
+        .iter()
+        .map(|a| format!("{} ({} values)", a.name, a.values.len()))
+        .collect();
+    println!(
+        "sweep of {} cases over {} on {jobs} cores, solver {}{}",
+        grid.len(),
+        if axes.is_empty() {
+            "no axis".to_string()
+        } else {
+            axes.join(" x ")
+        },
+        grid.base.solver.kind.name(),
+        if shard == Shard::ALL {
+            String::new()
+        } else {
+            format!(", shard {}/{}", shard.index, shard.count)
+        }
+    );
+    let outcome = run_sweep(
+        &grid,
+        &SweepOptions {
+            out: out.clone(),
+            shard,
+            jobs,
+            progress: true,
+        },
+    )?;
+    println!(
+        "{} cases: {} run, {} already finished, {} failed; table {}",
+        outcome.cases,
+        outcome.ran,
+        outcome.skipped,
+        outcome.failed,
+        outcome.table.display()
+    );
+    Ok(())
+}
+
+/// Runs `gelcollapse merge`.
+pub fn execute_merge(args: &MergeArgs) -> Result<(), CliError> {
+    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    let table = merge(&args.dirs, &out)?;
+    println!(
+        "merged {} folders into {}",
+        args.dirs.len(),
+        table.display()
+    );
+    Ok(())
+}
