@@ -82,10 +82,13 @@ impl VelocitySolver {
             let sum = below + above;
             let a_f = model.darcy_numerator(0.5 * sum);
             let (upper, lower) = if sum > 0.0 {
-                let w = 2.0 * a_f / sum;
+                // The share r = phi_i/(phi_{i-1} + phi_i) <= 1 first: 2 a_f / sum overflows when
+                // the sum is subnormal (implicit solvers' trial states).
+                let r = above / sum;
+                let w = 2.0 * a_f;
                 (
-                    w * above * self.lam_over_phi[i],
-                    w * below * self.lam_over_phi[i - 1],
+                    w * r * self.lam_over_phi[i],
+                    w * (1.0 - r) * self.lam_over_phi[i - 1],
                 )
             } else {
                 (0.0, 0.0)
@@ -168,6 +171,21 @@ mod tests {
                 + f.gravity;
             assert!(residual.abs() < 1e-12, "face {i}: residual {residual}");
         }
+    }
+
+    #[test]
+    fn subnormal_cells_give_finite_velocities() {
+        let p = Params { cells: 16, ..Params::default() };
+        let model = Model::new(&p);
+        let grid = Grid::new(16);
+        let mut phi = vec![0.25; 16];
+        phi[10] = 1e-310;
+        phi[11] = 0.0;
+        phi[12] = 5e-324;
+        phi[13] = 5e-324;
+        let mut v = vec![0.0; 17];
+        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
     }
 
     #[test]
