@@ -3,6 +3,7 @@
 
 pub mod column;
 pub mod grid;
+pub mod jacobian;
 pub mod state;
 pub mod velocity;
 pub mod volume_balance;

@@ -11,7 +11,8 @@ use std::time::Instant;
 /// How the explicit step is chosen: the timestep choice that `validate` judges.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StepRule {
-    /// dt = cfl * dz / max|v_c| over faces that carry colloids (0 < cfl <= 1 keeps phi >= 0).
+    /// dt = cfl * dz / max|v_c| over faces that carry colloids (0 < cfl <= 1 keeps phi >= 0),
+    /// and no cell closing more than `cfl` of its gap to phi_m in one step.
     Cfl(f64),
     /// A fixed step [t_s] (shortened only to land on output times).
     Fixed(f64),
@@ -35,16 +36,26 @@ impl ExplicitEuler {
         }
     }
 
-    fn step_size(&self, column: &Column, phi: &[f64], remaining: f64) -> f64 {
+    /// The CFL step, also limited so that no cell closes more than the fraction `cfl` of its gap
+    /// to maximum packing in one step: the CFL bound keeps phi >= 0 but not phi < phi_m (a slow,
+    /// dense bed under a fast-filling cell, e.g. phi0 = 0.55 on a coarse grid, overshoots it).
+    fn step_size(&self, column: &Column, phi: &[f64], rate: &[f64], remaining: f64) -> f64 {
         match self.rule {
             StepRule::Fixed(dt) => dt,
             StepRule::Cfl(cfl) => {
                 let speed = column.max_carrying_speed(phi);
-                if speed > 0.0 {
+                let mut dt = if speed > 0.0 {
                     cfl * column.grid.dz / speed
                 } else {
                     remaining // nothing moves: the state is stationary
+                };
+                let phi_m = column.model.phi_m;
+                for (&p, &r) in phi.iter().zip(rate) {
+                    if r > 0.0 {
+                        dt = dt.min(cfl * (phi_m - p) / r);
+                    }
                 }
+                dt
             }
         }
     }
@@ -112,7 +123,7 @@ impl Integrator for ExplicitEuler {
                     };
                     return Err(fail(e, t, &stats));
                 }
-                let mut dt = self.step_size(column, phi, t_out - t);
+                let mut dt = self.step_size(column, phi, &rate, t_out - t);
                 // Land exactly on the output time (and do not leave a sliver before it).
                 let landing = t + dt * (1.0 + 1e-9) >= t_out;
                 if landing {

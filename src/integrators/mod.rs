@@ -1,14 +1,18 @@
 //! Time integrators of the semi-discrete column, behind one interface so that a run picks its
 //! backend by name: the paper's explicit scheme here, the SUNDIALS backends beside it.
 
+pub mod cvode;
 pub mod explicit;
+pub mod ida;
 pub mod observer;
 pub mod outcome;
 pub mod plan;
 pub mod stats;
 
 use crate::discretisation::Column;
+pub use cvode::CvodeSolver;
 pub use explicit::{ExplicitEuler, StepRule};
+pub use ida::IdaSolver;
 pub use observer::Observer;
 pub use outcome::{Failure, SolveError};
 pub use plan::OutputPlan;
@@ -20,6 +24,11 @@ pub use stats::SolverStats;
 )]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
+    /// SUNDIALS IDA on the DAE of phi and the face velocities, analytic band Jacobian
+    /// (the default backend).
+    Ida,
+    /// SUNDIALS CVODE on the reduced ODE d(phi)/dt = f(phi).
+    Cvode,
     /// Forward Euler with upwind fluxes: the paper's scheme (appendix, corrected).
     Explicit,
 }
@@ -28,6 +37,8 @@ impl SolverKind {
     /// The name used on the command line and in outputs.
     pub fn name(self) -> &'static str {
         match self {
+            SolverKind::Ida => "ida",
+            SolverKind::Cvode => "cvode",
             SolverKind::Explicit => "explicit",
         }
     }

@@ -23,6 +23,15 @@ pub struct SolverStats {
     /// Nonlinear convergence failures.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nonlin_conv_fails: Option<u64>,
+    /// Linear (Krylov) iterations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lin_iters: Option<u64>,
+    /// Preconditioner evaluations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prec_evals: Option<u64>,
+    /// Trial states the callbacks rejected as recoverable (phi >= phi_m or not finite).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejected_trials: Option<u64>,
     /// Local error-test failures.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub err_test_fails: Option<u64>,

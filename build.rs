@@ -1,0 +1,46 @@
+//! Build script: compiles the thin C shim in `wrapper/` and generates its declarations.
+//!
+//! - `wrapper/fpenv.c` (flush-to-zero guard) is compiled with `cc`.
+//! - `wrapper/gelcollapse_sundials.h` is read by `bindgen` (the same 0.68 that sundials-sys builds,
+//!   so only one bindgen is compiled). Only our shim functions and `CVBandPrec*` (a SUNDIALS 6
+//!   header sundials-sys does not bind) are generated, without their types: the generated file
+//!   is included in a module that imports `sundials_sys::*`, so there is one set of SUNDIALS types.
+//! - The system headers must be SUNDIALS 6 (Debian's libsundials-dev 6.4): the header itself
+//!   `#error`s otherwise, and `src/sundials/mod.rs` asserts at compile time that sundials-sys
+//!   bound version 6 too (it silently falls back to a vendored SUNDIALS 7 if bindgen fails).
+use std::env;
+use std::path::PathBuf;
+
+fn main() {
+    println!("cargo:rerun-if-changed=wrapper/gelcollapse_sundials.h");
+    println!("cargo:rerun-if-changed=wrapper/fpenv.c");
+    println!("cargo:rerun-if-env-changed=SUNDIALS_INCLUDE_DIR");
+    let include = env::var("SUNDIALS_INCLUDE_DIR").ok();
+
+    let mut build = cc::Build::new();
+    build.file("wrapper/fpenv.c").include("wrapper");
+    if let Some(dir) = &include {
+        build.include(dir);
+    }
+    build.compile("gelcollapse_wrapper");
+
+    let mut builder = bindgen::Builder::default()
+        .header("wrapper/gelcollapse_sundials.h")
+        .allowlist_function("gelc_fpenv_.*")
+        .allowlist_function("CVBandPrec.*")
+        .allowlist_recursively(false)
+        .layout_tests(false);
+    if let Some(dir) = &include {
+        builder = builder.clang_arg(format!("-I{dir}"));
+    }
+    let bindings = builder.generate().unwrap_or_else(|e| {
+        panic!(
+            "bindgen could not read wrapper/gelcollapse_sundials.h against the SUNDIALS 6 \
+             headers (install libsundials-dev 6.x and libclang-dev): {e}"
+        )
+    });
+    let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    bindings
+        .write_to_file(out.join("wrapper_bindings.rs"))
+        .expect("write wrapper_bindings.rs");
+}

@@ -1,0 +1,368 @@
+//! The semi-explicit index-1 DAE of the column (MODEL.md, "The DAE handed to SUNDIALS"): its
+//! interleaved unknowns, its residual and its analytic banded Jacobian.
+//!
+//! Unknowns (natural units): phi_k in the N cells (differential) and the interior face
+//! velocities v_1..v_{N-1} [v_s] (algebraic; v_0 = v_N = 0 on the walls are not unknowns),
+//! interleaved as `y = [phi_0, v_1, phi_1, v_2, ..., v_{N-1}, phi_{N-1}]` (length 2N - 1), so
+//! phi_k is at 2k and v_i at 2i - 1. Each residual couples only unknowns within two places of
+//! its own, so dF/dy + cj dF/dy' is a band matrix with half-bandwidths mu = ml = 2.
+//!
+//! Residuals (row of phi_k and of v_i):
+//! - `r_phi_k = phi'_k + (J_{k+1} - J_k)/dz` [1/t_s], with upwind fluxes J_i = v_i phi_up(i)
+//!   (the cell above when v_i < 0, [`super::volume_balance`]); J_0 = J_N = 0.
+//! - `r_v_i = v_i - [C+_i (v_{i+1} - v_i) - C-_i (v_i - v_{i-1})]/dz^2 + G(phi_f)` [v_s], the
+//!   velocity equation of [`super::velocity`] at face i, with C+-_i from
+//!   [`crate::physics::Model::face_coupling`] and G the closed-form settling speed. It is kept in
+//!   units of v_s (same as its unknown, diagonal >= 1): a residual scale does not change the
+//!   Newton corrections of a direct band solve, and v ~ phi ~ O(1) share one absolute tolerance.
+
+use super::grid::Grid;
+use super::velocity::face_coefficients;
+use super::volume_balance;
+use crate::physics::Model;
+
+/// Half-bandwidths (upper, lower) of the interleaved Jacobian.
+pub const BANDWIDTHS: (usize, usize) = (2, 2);
+
+/// Receives the entries of a banded matrix.
+pub trait BandSink {
+    /// Sets element (row, column).
+    fn set(&mut self, row: usize, col: usize, value: f64);
+}
+
+/// The index map of the interleaved unknowns on N cells.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DaeLayout {
+    /// Number of cells N.
+    pub cells: usize,
+}
+
+impl DaeLayout {
+    /// The layout on `cells` cells (N >= 2).
+    pub fn new(cells: usize) -> Self {
+        assert!(cells >= 2, "the DAE needs at least two cells");
+        Self { cells }
+    }
+
+    /// Number of unknowns 2N - 1.
+    #[inline]
+    pub fn len(&self) -> usize {
+        2 * self.cells - 1
+    }
+
+    /// Never empty (N >= 2).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Index of phi_k.
+    #[inline]
+    pub fn phi(&self, k: usize) -> usize {
+        2 * k
+    }
+
+    /// Index of the interior face velocity v_i (1 <= i <= N-1).
+    #[inline]
+    pub fn v(&self, i: usize) -> usize {
+        2 * i - 1
+    }
+
+    /// Copies the cell values out of `y`.
+    pub fn gather_phi(&self, y: &[f64], phi: &mut [f64]) {
+        for (k, p) in phi.iter_mut().enumerate() {
+            *p = y[2 * k];
+        }
+    }
+
+    /// Copies the N+1 face velocities (walls 0) out of `y`.
+    pub fn gather_v(&self, y: &[f64], v: &mut [f64]) {
+        let n = self.cells;
+        v[0] = 0.0;
+        v[n] = 0.0;
+        for (i, vi) in v.iter_mut().enumerate().take(n).skip(1) {
+            *vi = y[2 * i - 1];
+        }
+    }
+
+    /// Builds y from cell values and face velocities (N+1, the walls ignored).
+    pub fn scatter(&self, phi: &[f64], v: &[f64], y: &mut [f64]) {
+        for (k, &p) in phi.iter().enumerate() {
+            y[2 * k] = p;
+        }
+        for i in 1..self.cells {
+            y[2 * i - 1] = v[i];
+        }
+    }
+
+    /// 1 for differential unknowns (phi), 0 for algebraic ones (v), as IDASetId wants.
+    pub fn differential_id(&self) -> Vec<f64> {
+        (0..self.len())
+            .map(|j| if j % 2 == 0 { 1.0 } else { 0.0 })
+            .collect()
+    }
+}
+
+/// Writes the DAE residual; `phi` and `v` are scratch of N and N+1 values.
+pub fn residual(
+    model: &Model,
+    grid: &Grid,
+    y: &[f64],
+    yp: &[f64],
+    r: &mut [f64],
+    phi: &mut [f64],
+    v: &mut [f64],
+) {
+    let layout = DaeLayout::new(grid.cells);
+    let n = grid.cells;
+    layout.gather_phi(y, phi);
+    layout.gather_v(y, v);
+    let inv_dz = 1.0 / grid.dz;
+    let inv_dz2 = inv_dz * inv_dz;
+    let mut below = 0.0; // J_0
+    for k in 0..n {
+        let above = if k + 1 < n {
+            volume_balance::face_flux(phi, v, k + 1)
+        } else {
+            0.0
+        };
+        r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
+        below = above;
+    }
+    for i in 1..n {
+        let f = face_coefficients(model, phi, i);
+        let stress = f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1]);
+        r[layout.v(i)] = v[i] - stress * inv_dz2 + f.gravity;
+    }
+}
+
+/// `Model::face_coupling_with_derivatives` with the upward one-sided derivative in `phi_b` at an
+/// empty cell `phi_b = 0` next to a non-empty `phi_a`.
+///
+/// Why: the coupling clamps negative trial values to 0, so at exactly phi_b = 0 it has a kink;
+/// the closure returns the derivative of the clamped side (0 in phi_b), but the states IDA
+/// visits lie on the admissible side phi_b >= 0, where the derivative of r = phi_a/(phi_a +
+/// phi_b) does not vanish: dC/dphi_b = 2 (A'(phi_f)/2 Lam(phi_a)/phi_a - A Lam(phi_a)/phi_a^2)
+/// (MODEL.md, "Limits"; A = G/k0^2). Evaluating at the smallest normal phi_b gives exactly that
+/// derivative (it is continuous from above). At phi_a = phi_b = 0 the closure already returns
+/// the upward derivatives.
+#[inline]
+fn coupling(model: &Model, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
+    if phi_b == 0.0 && phi_a > 0.0 {
+        let c = model.face_coupling(phi_a, 0.0);
+        let (_, da, db) = model.face_coupling_with_derivatives(phi_a, f64::MIN_POSITIVE);
+        (c, da, db)
+    } else {
+        model.face_coupling_with_derivatives(phi_a, phi_b)
+    }
+}
+
+/// Writes dF/dy + cj dF/dy' of [`residual`] into `jac`; `phi` and `v` are scratch.
+///
+/// Derivatives: the upwind flux is differentiated on the side of the switch where v_i lies
+/// (v_i < 0: d J_i/d v_i = phi_i, d J_i/d phi_i = v_i; else the cell below). The couplings come
+/// with their partial derivatives from `Model::face_coupling_with_derivatives`; the gravity
+/// term G(max(phi_f, 0)), phi_f = (phi_{i-1} + phi_i)/2, contributes G'(phi_f)/2 to each cell
+/// (one-sided at phi_f = 0, and 0 below). At an empty cell (phi = 0) all derivatives are the
+/// upward one-sided ones (see `coupling`).
+pub fn jacobian(
+    model: &Model,
+    grid: &Grid,
+    y: &[f64],
+    cj: f64,
+    jac: &mut impl BandSink,
+    phi: &mut [f64],
+    v: &mut [f64],
+) {
+    let layout = DaeLayout::new(grid.cells);
+    let n = grid.cells;
+    layout.gather_phi(y, phi);
+    layout.gather_v(y, v);
+    let inv_dz = 1.0 / grid.dz;
+    let inv_dz2 = inv_dz * inv_dz;
+    for k in 0..n {
+        let row = layout.phi(k);
+        let mut diag = cj;
+        // + J_{k+1}/dz
+        if k + 1 < n {
+            let i = k + 1;
+            jac.set(
+                row,
+                layout.v(i),
+                phi[volume_balance::upwind_cell(v, i)] * inv_dz,
+            );
+            if v[i] < 0.0 {
+                jac.set(row, layout.phi(i), v[i] * inv_dz);
+            } else {
+                diag += v[i] * inv_dz;
+            }
+        }
+        // - J_k/dz
+        if k >= 1 {
+            let i = k;
+            jac.set(
+                row,
+                layout.v(i),
+                -phi[volume_balance::upwind_cell(v, i)] * inv_dz,
+            );
+            if v[i] < 0.0 {
+                diag -= v[i] * inv_dz;
+            } else {
+                jac.set(row, layout.phi(i - 1), -v[i] * inv_dz);
+            }
+        }
+        jac.set(row, row, diag);
+    }
+    for i in 1..n {
+        let row = layout.v(i);
+        let (below, above) = (phi[i - 1], phi[i]);
+        let (c_up, dup_above, dup_below) = coupling(model, above, below);
+        let (c_lo, dlo_below, dlo_above) = coupling(model, below, above);
+        let dv_up = v[i + 1] - v[i];
+        let dv_lo = v[i] - v[i - 1];
+        let pf = 0.5 * (below + above);
+        let dg = if pf >= 0.0 {
+            0.5 * model.settling_speed_derivative(pf)
+        } else {
+            0.0
+        };
+        jac.set(row, row, 1.0 + (c_up + c_lo) * inv_dz2);
+        if i + 1 < n {
+            jac.set(row, layout.v(i + 1), -c_up * inv_dz2);
+        }
+        if i > 1 {
+            jac.set(row, layout.v(i - 1), -c_lo * inv_dz2);
+        }
+        jac.set(
+            row,
+            layout.phi(i),
+            -(dup_above * dv_up - dlo_above * dv_lo) * inv_dz2 + dg,
+        );
+        jac.set(
+            row,
+            layout.phi(i - 1),
+            -(dup_below * dv_up - dlo_below * dv_lo) * inv_dz2 + dg,
+        );
+    }
+}
+
+/// A banded difference-quotient approximation of the reduced ODE's Jacobian df/dphi
+/// (f = d(phi)/dt of [`super::Column::rate`]) that keeps the exact zero column sums of the true
+/// Jacobian, i.e. conservation of colloid volume by every Newton correction.
+///
+/// Why: f_k = -(J_{k+1} - J_k)/dz, so every column of df/dphi sums to zero and a Newton matrix
+/// I - gamma J with that property conserves sum(phi) exactly in every iteration. The true
+/// Jacobian is dense (the velocity solve couples all cells over the screening length), and
+/// truncating it to a band, as SUNDIALS' band difference quotients do, breaks the column sums,
+/// so sum(phi) then drifts by the Newton tolerance (measured 4e-8 at rtol 1e-6). Here the
+/// face fluxes J_i are differenced instead, truncated to faces i with -b <= i - j <= b + 1 of the
+/// perturbed cell j (`flux_halfwidth` b), and then divided exactly as f is: the truncation
+/// stays in the flux, the divergence telescopes. Costs 2b + 2 velocity solves per Jacobian
+/// (cells j = g mod (2b + 2) perturbed together, whose face windows do not overlap); the band
+/// of df/dphi has half-bandwidths b + 1.
+#[derive(Clone, Debug)]
+pub struct ConservativeBandDq {
+    flux_halfwidth: usize,
+    perturbed: Vec<f64>,
+    base_flux: Vec<f64>,
+    flux: Vec<f64>,
+    /// dJ_i/dphi_j stored per cell j for faces i = j - b ..= j + b + 1.
+    flux_jacobian: Vec<f64>,
+    increments: Vec<f64>,
+}
+
+impl ConservativeBandDq {
+    /// Workspace for `cells` cells and flux half-width `flux_halfwidth`.
+    pub fn new(cells: usize, flux_halfwidth: usize) -> Self {
+        let w = 2 * flux_halfwidth + 2;
+        Self {
+            flux_halfwidth,
+            perturbed: vec![0.0; cells],
+            base_flux: vec![0.0; cells + 1],
+            flux: vec![0.0; cells + 1],
+            flux_jacobian: vec![0.0; cells * w],
+            increments: vec![0.0; cells],
+        }
+    }
+
+    /// Half-bandwidths (upper, lower) of the assembled df/dphi.
+    pub fn bandwidths(flux_halfwidth: usize) -> (usize, usize) {
+        (flux_halfwidth + 1, flux_halfwidth + 1)
+    }
+
+    fn fluxes(
+        column: &mut super::Column,
+        phi: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), super::StateError> {
+        let n = phi.len();
+        let v = column.velocity(phi)?;
+        out[0] = 0.0;
+        out[n] = 0.0;
+        for (i, j) in out.iter_mut().enumerate().take(n).skip(1) {
+            *j = volume_balance::face_flux(phi, v, i);
+        }
+        Ok(())
+    }
+
+    /// Assembles the approximation of df/dphi at `phi` into `jac` (which must be zeroed and hold
+    /// the half-bandwidths of [`Self::bandwidths`]).
+    pub fn assemble(
+        &mut self,
+        column: &mut super::Column,
+        phi: &[f64],
+        jac: &mut impl BandSink,
+    ) -> Result<(), super::StateError> {
+        let n = phi.len();
+        let b = self.flux_halfwidth as isize;
+        let w = 2 * self.flux_halfwidth + 2;
+        let phi_m = column.model.phi_m;
+        // Increment as SUNDIALS' difference quotients: sqrt(eps) relative, with a floor for empty
+        // cells, and taken downwards where upwards would reach phi_m.
+        let srur = f64::EPSILON.sqrt();
+        for (d, &p) in self.increments.iter_mut().zip(phi) {
+            let mut h = srur * p.abs().max(1e-3);
+            if p + h >= phi_m {
+                h = -h;
+            }
+            *d = h;
+        }
+        Self::fluxes(column, phi, &mut self.base_flux)?;
+        self.flux_jacobian.fill(0.0);
+        for g in 0..w.min(n) {
+            self.perturbed.copy_from_slice(phi);
+            for j in (g..n).step_by(w) {
+                self.perturbed[j] += self.increments[j];
+            }
+            Self::fluxes(column, &self.perturbed, &mut self.flux)?;
+            for j in (g..n).step_by(w) {
+                for (slot, off) in (-b..=b + 1).enumerate() {
+                    let i = j as isize + off;
+                    if i >= 1 && i < n as isize {
+                        let i = i as usize;
+                        self.flux_jacobian[j * w + slot] =
+                            (self.flux[i] - self.base_flux[i]) / self.increments[j];
+                    }
+                }
+            }
+        }
+        // df_k/dphi_j = -(dJ_{k+1}/dphi_j - dJ_k/dphi_j)/dz.
+        let inv_dz = 1.0 / column.grid.dz;
+        let dj = |j: usize, i: isize| -> f64 {
+            let off = i - j as isize;
+            if (-b..=b + 1).contains(&off) && i >= 1 && i < n as isize {
+                self.flux_jacobian[j * w + (off + b) as usize]
+            } else {
+                0.0
+            }
+        };
+        for j in 0..n {
+            let lo = (j as isize - b - 1).max(0);
+            let hi = (j as isize + b + 1).min(n as isize - 1);
+            for k in lo..=hi {
+                let value = -(dj(j, k + 1) - dj(j, k)) * inv_dz;
+                jac.set(k as usize, j, value);
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,286 @@
+//! CVODE on the reduced ODE d(phi)/dt = f(phi) of the column (MODEL.md, "The DAE handed to
+//! SUNDIALS"), where f solves the tridiagonal velocity problem inside ([`Column::rate`]).
+//!
+//! BDF with Newton iterations. The exact Jacobian df/dphi is dense (the velocity at one face
+//! depends on phi everywhere, decaying over the screening length zeta), so the Newton matrix is
+//! approximated: either SUNDIALS' banded difference quotients over chosen half-bandwidths, or
+//! matrix-free GMRES (exact Jacobian-vector products by differences of f) preconditioned by the
+//! same band, or (the default, measured best: [`CvodeSolver::DEFAULT_LINEAR`]) a band of
+//! difference quotients of the face fluxes that keeps the conservation of sum(phi) exact in every
+//! Newton iteration ([`ConservativeBandDq`]). Driven like
+//! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
+
+use super::ida::{drive, fill_stats, recoverable, solve_error, Stepper};
+use super::{Failure, Integrator, Observer, OutputPlan, SolverStats};
+use crate::discretisation::jacobian::ConservativeBandDq;
+use crate::discretisation::Column;
+use crate::sundials::{
+    BandMut, CallbackResult, Counters, Cvode, CvodeConfig, CvodeLinearSolver, FlushSubnormals,
+    OdeSystem, StepOutcome, SundialsError,
+};
+
+/// The linear solver of CVODE's Newton iteration on the column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CvodeLinear {
+    /// Band LU on [`ConservativeBandDq`]: difference quotients of the face fluxes over
+    /// `flux_halfwidth` faces, divided exactly, so that every Newton correction conserves
+    /// sum(phi).
+    ConservativeBand {
+        /// Flux half-width b (df/dphi then has half-bandwidths b + 1).
+        flux_halfwidth: usize,
+    },
+    /// Band LU on SUNDIALS' own difference quotients of f over half-bandwidths (mu, ml).
+    SundialsBand {
+        /// Upper half-bandwidth.
+        mu: usize,
+        /// Lower half-bandwidth.
+        ml: usize,
+    },
+    /// Matrix-free SPGMR with SUNDIALS' band preconditioner (CVBandPrecInit).
+    Spgmr {
+        /// Upper half-bandwidth of the preconditioner.
+        mu: usize,
+        /// Lower half-bandwidth of the preconditioner.
+        ml: usize,
+        /// Krylov dimension (0: SUNDIALS' default, 5).
+        maxl: usize,
+    },
+}
+
+impl CvodeLinear {
+    fn sundials(self) -> CvodeLinearSolver {
+        match self {
+            CvodeLinear::ConservativeBand { flux_halfwidth } => {
+                let (mu, ml) = ConservativeBandDq::bandwidths(flux_halfwidth);
+                CvodeLinearSolver::BandUser { mu, ml }
+            }
+            CvodeLinear::SundialsBand { mu, ml } => CvodeLinearSolver::BandDq { mu, ml },
+            CvodeLinear::Spgmr { mu, ml, maxl } => {
+                CvodeLinearSolver::SpgmrBandPrec { mu, ml, maxl }
+            }
+        }
+    }
+}
+use std::time::Instant;
+
+/// CVODE with a banded or Krylov linear solver.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CvodeSolver {
+    /// Scalar relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance on phi [-].
+    pub atol: f64,
+    /// Step budget.
+    pub max_steps: u64,
+    /// The Newton linear solver.
+    pub linear: CvodeLinear,
+    /// Flush subnormals to zero during the solve ([`FlushSubnormals`]). Measured on the default
+    /// case to t = 8 t_s, rtol 1e-6, with / without: N = 1000: 0.66 / 1.18 s; N = 4000: 8.4 /
+    /// 19.0 s (same steps; IDA gains 0-17%).
+    pub flush_subnormals: bool,
+}
+
+impl CvodeSolver {
+    /// The default linear solver: band LU on the conservative flux difference quotients with
+    /// flux half-width 0 (df/dphi tridiagonal, 2 velocity solves per Jacobian).
+    ///
+    /// Measured on the default case to t = 8 t_s (examples/compare_backends.rs, cvode-linear),
+    /// wall time at rtol 1e-6 / 1e-8. N = 1000: 0.64 / 0.71 s (flux half-width 1: 0.70 /
+    /// 0.79 s; SUNDIALS' band DQ mu = ml = 2: 0.95 / 0.89 s with 3x the convergence failures and
+    /// a mass drift of 4e-8 / 7e-10; SPGMR + band preconditioner 1-1: 1.15 / 1.06 s, drift 3e-9
+    /// / 2e-10). N = 4000: 8.1 / 8.0 s (half-width 1: 7.7 / 8.6 s, 3: 9.8 / 10.4 s; SUNDIALS'
+    /// band DQ 2-2: 11.7 / 13.5 s; SPGMR 1-1: 11.9 / 11.2 s, fewest steps but 3x the rhs
+    /// evaluations). A wider band does not pay: at the step sizes the error test allows the
+    /// Newton matrix I - gamma J is dominated by its local part.
+    pub const DEFAULT_LINEAR: CvodeLinear = CvodeLinear::ConservativeBand { flux_halfwidth: 0 };
+
+    /// The defaults of a run with tolerances `rtol`, `atol`.
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Self {
+            rtol,
+            atol,
+            max_steps: 10_000_000,
+            linear: Self::DEFAULT_LINEAR,
+            flush_subnormals: true,
+        }
+    }
+}
+
+impl Default for CvodeSolver {
+    fn default() -> Self {
+        Self::new(1e-6, 1e-10)
+    }
+}
+
+/// The column as an [`OdeSystem`].
+#[derive(Debug)]
+pub struct ColumnOde {
+    column: Column,
+    dq: Option<ConservativeBandDq>,
+    rejected: u64,
+    scrubbed: Vec<f64>,
+}
+
+impl ColumnOde {
+    /// `y` with subnormal values replaced by zero (a copy only when there are any).
+    ///
+    /// Why: CVODE's iterates of emptying cells decay into subnormals, and the velocity solve
+    /// divides by the sum of two neighbouring cells (`VelocitySolver::solve`): a subnormal sum
+    /// overflows that quotient to infinity and the solve returns NaN (measured: CVODE failed at
+    /// t = 1.8 t_s on the default case without flushing). The hardware flush of
+    /// [`FlushSubnormals`] covers x86 only; this makes the right-hand side safe everywhere. The
+    /// change is below 2.2e-308, far below every tolerance.
+    fn scrub<'a>(scrubbed: &'a mut Vec<f64>, y: &'a [f64]) -> &'a [f64] {
+        let tiny = |p: f64| p != 0.0 && p.abs() < f64::MIN_POSITIVE;
+        if !y.iter().any(|&p| tiny(p)) {
+            return y;
+        }
+        scrubbed.clear();
+        scrubbed.extend(y.iter().map(|&p| if tiny(p) { 0.0 } else { p }));
+        scrubbed
+    }
+}
+
+impl OdeSystem for ColumnOde {
+    /// d(phi)/dt; a trial state at or above phi_m (or NaN) is a recoverable failure, small
+    /// negative Newton iterates are admitted (`Column::tolerate_negative`).
+    fn rhs(&mut self, _t: f64, y: &[f64], ydot: &mut [f64]) -> CallbackResult {
+        let y = Self::scrub(&mut self.scrubbed, y);
+        self.column.rate(y, ydot).map_err(|e| {
+            self.rejected += 1;
+            recoverable(e)
+        })
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        y: &[f64],
+        _fy: &[f64],
+        jac: &mut BandMut<'_>,
+    ) -> CallbackResult {
+        let dq = self
+            .dq
+            .as_mut()
+            .expect("BandUser is only configured with a ConservativeBandDq");
+        let y = Self::scrub(&mut self.scrubbed, y);
+        dq.assemble(&mut self.column, y, jac).map_err(|e| {
+            self.rejected += 1;
+            recoverable(e)
+        })
+    }
+
+    fn roots(&mut self, _t: f64, y: &[f64], g: &mut [f64]) -> CallbackResult {
+        g[0] = self.column.delay_indicator(y);
+        Ok(())
+    }
+}
+
+struct CvodeStepper {
+    cvode: Cvode<ColumnOde>,
+}
+
+impl Stepper for CvodeStepper {
+    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
+        self.cvode.step(stop)
+    }
+    fn last_step(&self) -> f64 {
+        self.cvode.last_step()
+    }
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) {
+        // Reported with subnormals as zero (as the explicit solver does), see ColumnOde::scrub.
+        for (p, &y) in phi.iter_mut().zip(self.cvode.y()) {
+            *p = if y.abs() < f64::MIN_POSITIVE { 0.0 } else { y };
+        }
+        // The velocities of an accepted state: phi is within [0, phi_m) up to tiny negative
+        // values the column tolerates; fall back to zeros if it cannot be evaluated.
+        match self.cvode.system().column.velocity(phi) {
+            Ok(vel) => v.copy_from_slice(vel),
+            Err(_) => v.fill(0.0),
+        }
+    }
+    fn disable_roots(&mut self) -> Result<(), SundialsError> {
+        self.cvode.disable_roots()
+    }
+    fn counters(&self) -> Counters {
+        self.cvode.counters()
+    }
+}
+
+impl Integrator for CvodeSolver {
+    fn name(&self) -> &'static str {
+        "cvode"
+    }
+
+    fn integrate(
+        &mut self,
+        column: &mut Column,
+        phi: &mut [f64],
+        plan: &OutputPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SolverStats, Box<Failure>> {
+        let start = Instant::now();
+        let _flush = self.flush_subnormals.then(FlushSubnormals::new);
+        let mut stats = SolverStats::named(self.name());
+        let krylov = matches!(self.linear, CvodeLinear::Spgmr { .. });
+        let dq = match self.linear {
+            CvodeLinear::ConservativeBand { flux_halfwidth } => {
+                Some(ConservativeBandDq::new(phi.len(), flux_halfwidth))
+            }
+            _ => None,
+        };
+        let mut inner = column.clone();
+        inner.tolerate_negative = true;
+        let cfg = CvodeConfig {
+            rtol: self.rtol,
+            atol: vec![self.atol; phi.len()],
+            linear: self.linear.sundials(),
+            roots: 1,
+            root_direction: Some(vec![-1]),
+            max_step: None,
+        };
+        let cvode = match Cvode::new(
+            ColumnOde {
+                column: inner,
+                dq,
+                rejected: 0,
+                scrubbed: Vec::with_capacity(phi.len()),
+            },
+            0.0,
+            phi,
+            &cfg,
+        ) {
+            Ok(c) => c,
+            Err(e) => {
+                stats.wall_s = start.elapsed().as_secs_f64();
+                return Err(Box::new(Failure {
+                    error: solve_error(e),
+                    t_reached: 0.0,
+                    stats,
+                }));
+            }
+        };
+        let mut stepper = CvodeStepper { cvode };
+        let result = drive(
+            &mut stepper,
+            column,
+            phi,
+            plan,
+            observer,
+            &mut stats,
+            self.max_steps,
+        );
+        fill_stats(&mut stats, &stepper.counters(), krylov);
+        stats.rejected_trials = Some(stepper.cvode.system().rejected);
+        drop(stepper); // free SUNDIALS before reporting
+        stats.wall_s = start.elapsed().as_secs_f64();
+        match result {
+            Ok(()) => Ok(stats),
+            Err((error, t_reached)) => Err(Box::new(Failure {
+                error,
+                t_reached,
+                stats,
+            })),
+        }
+    }
+}

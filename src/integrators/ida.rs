@@ -1,0 +1,428 @@
+//! IDA on the semi-explicit index-1 DAE of the column (MODEL.md, "The DAE handed to SUNDIALS"):
+//! phi in the cells (differential) and the interior face velocities (algebraic), interleaved so
+//! that the analytic Jacobian is a band of half-width 2 ([`crate::discretisation::jacobian`]).
+//!
+//! Driver: IDACalcIC (IDA_YA_YDP_INIT) computes the consistent initial velocities and d(phi)/dt
+//! from phi(0); IDA then runs in one-step mode with its stop time at the next output, so that
+//! the observer sees every internal step (the interface trace feeds the regime detection) and
+//! every output lands exactly on its time. A root function on the top cell,
+//! phi_top - phi0/2 (decreasing), locates the delay time T_d.
+
+use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
+use crate::discretisation::jacobian::{self, BandSink, DaeLayout, BANDWIDTHS};
+use crate::discretisation::{check_state, Column, Grid, StateError};
+use crate::physics::Model;
+use crate::sundials::{
+    BandMut, CallbackError, CallbackResult, Counters, DaeSystem, FlushSubnormals, Ida, IdaConfig,
+    StepOutcome, SundialsError,
+};
+use std::time::Instant;
+
+/// IDA with the analytic band Jacobian.
+///
+/// Options measured on the default case to t = 8 t_s, N = 1000 (examples/compare_backends.rs;
+/// steps / Jacobian evaluations / convergence failures at rtol 1e-6):
+/// - `suppress_alg` true: 4715 / 1202 / 916; false: 13939 / 1176 / 631 (3x the steps, h(8)
+///   unchanged to 1e-6): on by default.
+/// - `constraints` (phi >= 0): 4713 / 1299 / 824, 10% slower, and its step reductions break
+///   the round-off conservation of mass (3.7e-10 instead of 0): off by default.
+/// - `max_nonlin_iters` 8 or 12, `nonlin_conv_coef` 1.0, `delta_cj_lsetup` 0.1 and a looser
+///   `velocity_atol` (1e-8, 1e-6) trade convergence failures for Newton iterations without
+///   a faster run; IDA's defaults are kept. IDA's convergence failures (about one per step at
+///   rtol 1e-8) are what makes it slower than CVODE on this problem.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IdaSolver {
+    /// Scalar relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance on phi [-].
+    pub atol: f64,
+    /// Absolute tolerance on the face velocities [v_s] (they enter the Newton convergence test;
+    /// with `suppress_alg` not the error test).
+    pub velocity_atol: f64,
+    /// Step budget.
+    pub max_steps: u64,
+    /// Leave the algebraic velocities out of the local error test (IDASetSuppressAlg): the
+    /// velocities are slaved to phi, and controlling them too only shortens the steps
+    /// (3x fewer steps on a prototype of this model, h(t) unchanged).
+    pub suppress_alg: bool,
+    /// Impose phi >= 0 through IDASetConstraints.
+    pub constraints: bool,
+    /// Flush subnormals to zero during the solve ([`FlushSubnormals`]).
+    pub flush_subnormals: bool,
+    /// Newton iterations per step (IDASetMaxNonlinIters; None: IDA's 4).
+    pub max_nonlin_iters: Option<i32>,
+    /// Newton convergence safety factor (IDASetNonlinConvCoef; None: IDA's 0.33).
+    pub nonlin_conv_coef: Option<f64>,
+    /// Relative cj change that forces a new Jacobian (IDASetDeltaCjLSetup; None: IDA's 0.25).
+    pub delta_cj_lsetup: Option<f64>,
+}
+
+impl IdaSolver {
+    /// The defaults of a run with tolerances `rtol`, `atol`.
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Self {
+            rtol,
+            atol,
+            velocity_atol: atol,
+            max_steps: 10_000_000,
+            suppress_alg: true,
+            constraints: false,
+            flush_subnormals: true,
+            max_nonlin_iters: None,
+            nonlin_conv_coef: None,
+            delta_cj_lsetup: None,
+        }
+    }
+}
+
+impl Default for IdaSolver {
+    fn default() -> Self {
+        Self::new(1e-6, 1e-10)
+    }
+}
+
+/// The column as a [`DaeSystem`].
+#[derive(Debug)]
+pub struct ColumnDae {
+    model: Model,
+    grid: Grid,
+    phi: Vec<f64>,
+    v: Vec<f64>,
+    rejected: u64,
+}
+
+impl ColumnDae {
+    /// The DAE of `model` on `grid`.
+    pub fn new(model: Model, grid: Grid) -> Self {
+        Self {
+            model,
+            grid,
+            phi: vec![0.0; grid.cells],
+            v: vec![0.0; grid.faces()],
+            rejected: 0,
+        }
+    }
+
+    /// Rejects trial states at or above phi_m (and NaN) as recoverable, so that IDA retries with
+    /// a smaller step; small negative Newton iterates are admitted (clamped in the closures).
+    fn admit(&mut self, y: &[f64]) -> CallbackResult {
+        DaeLayout::new(self.grid.cells).gather_phi(y, &mut self.phi);
+        check_state(&self.phi, self.model.phi_m, true).map_err(|e| {
+            self.rejected += 1;
+            recoverable(e)
+        })
+    }
+}
+
+/// A state the closures cannot evaluate, as a recoverable callback failure.
+pub(crate) fn recoverable(e: StateError) -> CallbackError {
+    CallbackError::Recoverable(e.to_string())
+}
+
+impl DaeSystem for ColumnDae {
+    fn residual(&mut self, _t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
+        self.admit(y)?;
+        jacobian::residual(
+            &self.model,
+            &self.grid,
+            y,
+            yp,
+            r,
+            &mut self.phi,
+            &mut self.v,
+        );
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        cj: f64,
+        y: &[f64],
+        _yp: &[f64],
+        jac: &mut BandMut<'_>,
+    ) -> CallbackResult {
+        self.admit(y)?;
+        jacobian::jacobian(
+            &self.model,
+            &self.grid,
+            y,
+            cj,
+            jac,
+            &mut self.phi,
+            &mut self.v,
+        );
+        Ok(())
+    }
+
+    fn roots(&mut self, _t: f64, y: &[f64], _yp: &[f64], g: &mut [f64]) -> CallbackResult {
+        let top = DaeLayout::new(self.grid.cells).phi(self.grid.cells - 1);
+        g[0] = y[top] - 0.5 * self.model.phi0;
+        Ok(())
+    }
+}
+
+impl BandSink for BandMut<'_> {
+    #[inline]
+    fn set(&mut self, row: usize, col: usize, value: f64) {
+        BandMut::set(self, row, col, value);
+    }
+}
+
+/// The SUNDIALS error as the integrators' error.
+pub(crate) fn solve_error(e: SundialsError) -> SolveError {
+    match e {
+        SundialsError::Flag {
+            function,
+            flag,
+            flag_name,
+            t,
+            detail,
+        } => SolveError::Sundials {
+            function,
+            flag,
+            flag_name,
+            t,
+            detail,
+        },
+        SundialsError::Null { function } => SolveError::Sundials {
+            function,
+            flag: 0,
+            flag_name: "NULL handle".into(),
+            t: 0.0,
+            detail: String::new(),
+        },
+        SundialsError::CallbackPanic { message, t } => SolveError::CallbackPanic { message, t },
+    }
+}
+
+/// Copies SUNDIALS' counters into the run statistics. `rhs_evals` counts every residual/rhs
+/// evaluation, those of the integrator and those spent on difference quotients by the linear
+/// solver or preconditioner (the cost measure); `steps`, `min_step` and `max_step` come from
+/// the driver, which sees every step.
+pub(crate) fn fill_stats(stats: &mut SolverStats, c: &Counters, krylov: bool) {
+    stats.rhs_evals = c.fn_evals + c.lin_fn_evals;
+    stats.jac_evals = Some(c.jac_evals);
+    stats.lin_setups = Some(c.lin_setups);
+    stats.nonlin_iters = Some(c.nonlin_iters);
+    stats.nonlin_conv_fails = Some(c.nonlin_conv_fails);
+    stats.err_test_fails = Some(c.err_test_fails);
+    if krylov {
+        stats.lin_iters = Some(c.lin_iters);
+        stats.prec_evals = Some(c.prec_evals);
+    }
+    stats.last_step = c.last_step;
+}
+
+/// The steps of one SUNDIALS integrator as the generic driver sees them.
+pub(crate) trait Stepper {
+    /// One internal step towards `stop` (never past it).
+    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError>;
+    /// Size of the last step.
+    fn last_step(&self) -> f64;
+    /// Writes the current cell values into `phi` and face velocities (N+1) into `v`.
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]);
+    /// Stops root finding.
+    fn disable_roots(&mut self) -> Result<(), SundialsError>;
+    /// The counters so far.
+    fn counters(&self) -> Counters;
+}
+
+/// Drives `stepper` through `plan`, reporting to `observer` exactly as the explicit solver does:
+/// on_step after every internal step, on_output at each plan time, on_delay once.
+pub(crate) fn drive(
+    stepper: &mut dyn Stepper,
+    column: &Column,
+    phi: &mut [f64],
+    plan: &OutputPlan,
+    observer: &mut dyn Observer,
+    stats: &mut SolverStats,
+    max_steps: u64,
+) -> Result<(), (SolveError, f64)> {
+    let n = column.grid.cells;
+    let mut v = vec![0.0; n + 1];
+    stepper.state(phi, &mut v);
+    let mut t = 0.0;
+    observer.on_step(t, phi);
+    if column.delay_indicator(phi) <= 0.0 {
+        observer.on_delay(0.0);
+        stepper.disable_roots().map_err(|e| (solve_error(e), t))?;
+    }
+    for &t_out in plan.times() {
+        if t_out <= t {
+            if t_out == t {
+                observer.on_output(t, phi, &v);
+            }
+            continue;
+        }
+        loop {
+            if stats.steps >= max_steps {
+                return Err((SolveError::TooManySteps { max_steps, t }, t));
+            }
+            let (t_new, outcome) = stepper.step(t_out).map_err(|e| (solve_error(e), t))?;
+            match outcome {
+                StepOutcome::Root => {
+                    observer.on_delay(t_new);
+                    stepper.disable_roots().map_err(|e| (solve_error(e), t))?;
+                }
+                StepOutcome::Step | StepOutcome::StopTime => {
+                    let landed = outcome == StepOutcome::StopTime;
+                    t = if landed { t_out } else { t_new };
+                    stats.record_step(stepper.last_step());
+                    stepper.state(phi, &mut v);
+                    observer.on_step(t, phi);
+                    if landed {
+                        break;
+                    }
+                }
+            }
+        }
+        observer.on_output(t, phi, &v);
+    }
+    Ok(())
+}
+
+/// The initial unknowns of the DAE: phi(0), zero velocities (IDACalcIC computes them).
+fn initial_unknowns(layout: &DaeLayout, phi: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; layout.len()];
+    layout.scatter(phi, &vec![0.0; layout.cells + 1], &mut y);
+    y
+}
+
+struct IdaStepper {
+    ida: Ida<ColumnDae>,
+    layout: DaeLayout,
+}
+
+impl Stepper for IdaStepper {
+    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
+        self.ida.step(stop)
+    }
+    fn last_step(&self) -> f64 {
+        self.ida.last_step()
+    }
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) {
+        self.layout.gather_phi(self.ida.y(), phi);
+        self.layout.gather_v(self.ida.y(), v);
+    }
+    fn disable_roots(&mut self) -> Result<(), SundialsError> {
+        self.ida.disable_roots()
+    }
+    fn counters(&self) -> Counters {
+        self.ida.counters()
+    }
+}
+
+impl IdaStepper {
+    fn rejected(&mut self) -> u64 {
+        self.ida.system().rejected
+    }
+}
+
+impl IdaSolver {
+    /// Sets up IDA on the column at t = 0 from `phi` and computes consistent initial values
+    /// (IDACalcIC up to `t_first`). Exposed for tests of the initial velocity.
+    pub fn initialise(
+        &self,
+        column: &Column,
+        phi: &[f64],
+        t_first: f64,
+    ) -> Result<Ida<ColumnDae>, SundialsError> {
+        let layout = DaeLayout::new(column.grid.cells);
+        let y0 = initial_unknowns(&layout, phi);
+        let yp0 = vec![0.0; layout.len()];
+        let atol = (0..layout.len())
+            .map(|j| {
+                if j % 2 == 0 {
+                    self.atol
+                } else {
+                    self.velocity_atol
+                }
+            })
+            .collect();
+        let constraints = self.constraints.then(|| layout.differential_id());
+        let cfg = IdaConfig {
+            rtol: self.rtol,
+            atol,
+            id: layout.differential_id(),
+            constraints,
+            bandwidths: BANDWIDTHS,
+            suppress_alg: self.suppress_alg,
+            roots: 1,
+            root_direction: Some(vec![-1]),
+            max_step: None,
+            max_nonlin_iters: self.max_nonlin_iters,
+            nonlin_conv_coef: self.nonlin_conv_coef,
+            delta_cj_lsetup: self.delta_cj_lsetup,
+        };
+        let system = ColumnDae::new(column.model, column.grid);
+        let mut ida = Ida::new(system, 0.0, &y0, &yp0, &cfg)?;
+        ida.calc_ic(t_first)?;
+        Ok(ida)
+    }
+}
+
+impl Integrator for IdaSolver {
+    fn name(&self) -> &'static str {
+        "ida"
+    }
+
+    fn integrate(
+        &mut self,
+        column: &mut Column,
+        phi: &mut [f64],
+        plan: &OutputPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SolverStats, Box<Failure>> {
+        let start = Instant::now();
+        let _flush = self.flush_subnormals.then(FlushSubnormals::new);
+        let mut stats = SolverStats::named(self.name());
+        let t_first = plan
+            .times()
+            .iter()
+            .copied()
+            .find(|&t| t > 0.0)
+            .unwrap_or(plan.t_end());
+        let finish = |stats: &mut SolverStats, counters: Option<Counters>| {
+            if let Some(c) = counters {
+                fill_stats(stats, &c, false);
+            }
+            stats.wall_s = start.elapsed().as_secs_f64();
+        };
+        let ida = match self.initialise(column, phi, t_first) {
+            Ok(ida) => ida,
+            Err(e) => {
+                finish(&mut stats, None);
+                return Err(Box::new(Failure {
+                    error: solve_error(e),
+                    t_reached: 0.0,
+                    stats,
+                }));
+            }
+        };
+        let mut stepper = IdaStepper {
+            ida,
+            layout: DaeLayout::new(column.grid.cells),
+        };
+        let result = drive(
+            &mut stepper,
+            column,
+            phi,
+            plan,
+            observer,
+            &mut stats,
+            self.max_steps,
+        );
+        finish(&mut stats, Some(stepper.counters()));
+        stats.rejected_trials = Some(stepper.rejected());
+        drop(stepper); // free SUNDIALS before reporting
+        match result {
+            Ok(()) => Ok(stats),
+            Err((error, t_reached)) => Err(Box::new(Failure {
+                error,
+                t_reached,
+                stats,
+            })),
+        }
+    }
+}

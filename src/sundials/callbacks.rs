@@ -1,0 +1,274 @@
+//! The user problems and the `extern "C"` trampolines SUNDIALS calls.
+//!
+//! Every trampoline builds Rust slices over the vectors SUNDIALS passes, calls the user problem
+//! inside `catch_unwind` and turns the outcome into SUNDIALS' convention: 0 success, a positive
+//! flag for a recoverable failure (SUNDIALS retries with a smaller step or a fresh Jacobian),
+//! a negative flag for an unrecoverable one. A caught panic is stored and every later callback
+//! returns a negative flag at once, so the integrator stops and the safe layer can report it
+//! after SUNDIALS has unwound its own frames.
+
+use super::ffi;
+use super::matrix::BandMut;
+use super::nvector::{len_of, slice_of, slice_of_mut};
+use std::any::Any;
+use std::ffi::CStr;
+use std::os::raw::{c_char, c_int, c_void};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// Why a callback could not evaluate its function.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CallbackError {
+    /// The trial point is unacceptable (e.g. phi >= phi_m): retry with a smaller step.
+    Recoverable(String),
+    /// Evaluation is impossible: stop the integration.
+    Fatal(String),
+}
+
+/// Result of one callback evaluation.
+pub type CallbackResult = Result<(), CallbackError>;
+
+/// A DAE F(t, y, y') = 0 for IDA with a banded Jacobian.
+pub trait DaeSystem {
+    /// Writes the residual F(t, y, y') into `r`.
+    fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult;
+    /// Writes dF/dy + cj dF/dy' into `jac` (zeroed on entry).
+    fn jacobian(
+        &mut self,
+        t: f64,
+        cj: f64,
+        y: &[f64],
+        yp: &[f64],
+        jac: &mut BandMut<'_>,
+    ) -> CallbackResult;
+    /// Root functions g(t, y, y') (as many as the integrator was configured with).
+    fn roots(&mut self, _t: f64, _y: &[f64], _yp: &[f64], _g: &mut [f64]) -> CallbackResult {
+        Ok(())
+    }
+}
+
+/// An ODE y' = f(t, y) for CVODE.
+pub trait OdeSystem {
+    /// Writes f(t, y) into `ydot`.
+    fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> CallbackResult;
+    /// Writes (an approximation of) df/dy at (t, y), f(t, y) = `fy`, into `jac` (zeroed on
+    /// entry); only called with [`super::CvodeLinearSolver::BandUser`].
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _y: &[f64],
+        _fy: &[f64],
+        _jac: &mut BandMut<'_>,
+    ) -> CallbackResult {
+        Err(CallbackError::Fatal("this system has no Jacobian".into()))
+    }
+    /// Root functions g(t, y).
+    fn roots(&mut self, _t: f64, _y: &[f64], _g: &mut [f64]) -> CallbackResult {
+        Ok(())
+    }
+}
+
+/// What C holds a pointer to: the user problem and what its callbacks reported.
+#[derive(Debug)]
+pub(super) struct UserData<S> {
+    pub system: S,
+    pub roots: usize,
+    /// The message of a caught panic.
+    pub panic: Option<String>,
+    /// The last fatal callback error.
+    pub fatal: Option<String>,
+    /// The last recoverable callback error.
+    pub recoverable: Option<String>,
+    /// The last message of SUNDIALS' error handler.
+    pub sundials_message: Option<String>,
+}
+
+impl<S> UserData<S> {
+    pub fn new(system: S) -> Self {
+        Self {
+            system,
+            roots: 0,
+            panic: None,
+            fatal: None,
+            recoverable: None,
+            sundials_message: None,
+        }
+    }
+
+    /// "; ..." with what the callbacks and SUNDIALS last said, for error messages.
+    pub fn detail(&self) -> String {
+        let mut s = String::new();
+        if let Some(m) = &self.fatal {
+            s.push_str(&format!("; callback: {m}"));
+        }
+        if let Some(m) = &self.recoverable {
+            s.push_str(&format!("; last recoverable callback failure: {m}"));
+        }
+        if let Some(m) = &self.sundials_message {
+            s.push_str(&format!("; SUNDIALS: {m}"));
+        }
+        s
+    }
+}
+
+fn panic_message(payload: Box<dyn Any + Send>) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "non-string panic payload".to_string()
+    }
+}
+
+/// Runs `f` on the user data behind `ptr` with the flag convention of the module docs.
+///
+/// # Safety
+/// `ptr` must be the `UserData<S>` the integrator was given, with no Rust reference to it alive.
+unsafe fn guarded<S>(ptr: *mut c_void, f: impl FnOnce(&mut S, usize) -> CallbackResult) -> c_int {
+    let ud = &mut *ptr.cast::<UserData<S>>();
+    if ud.panic.is_some() {
+        return -1;
+    }
+    let roots = ud.roots;
+    let system = &mut ud.system;
+    match catch_unwind(AssertUnwindSafe(|| f(system, roots))) {
+        Ok(Ok(())) => 0,
+        Ok(Err(CallbackError::Recoverable(m))) => {
+            ud.recoverable = Some(m);
+            1
+        }
+        Ok(Err(CallbackError::Fatal(m))) => {
+            ud.fatal = Some(m);
+            -1
+        }
+        Err(payload) => {
+            ud.panic = Some(panic_message(payload));
+            -1
+        }
+    }
+}
+
+pub(super) unsafe extern "C" fn ida_residual<S: DaeSystem>(
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    yp: ffi::N_Vector,
+    r: ffi::N_Vector,
+    user: *mut c_void,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        s.residual(t, slice_of(y, n), slice_of(yp, n), slice_of_mut(r, n))
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe extern "C" fn ida_jacobian<S: DaeSystem>(
+    t: ffi::realtype,
+    cj: ffi::realtype,
+    y: ffi::N_Vector,
+    yp: ffi::N_Vector,
+    _r: ffi::N_Vector,
+    jac: ffi::SUNMatrix,
+    user: *mut c_void,
+    _tmp1: ffi::N_Vector,
+    _tmp2: ffi::N_Vector,
+    _tmp3: ffi::N_Vector,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        let mut band = BandMut::of(jac);
+        band.zero();
+        s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut band)
+    })
+}
+
+pub(super) unsafe extern "C" fn ida_roots<S: DaeSystem>(
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    yp: ffi::N_Vector,
+    g: *mut ffi::realtype,
+    user: *mut c_void,
+) -> c_int {
+    guarded::<S>(user, |s, roots| {
+        let n = len_of(y);
+        let g = if roots == 0 {
+            &mut [][..]
+        } else {
+            std::slice::from_raw_parts_mut(g, roots)
+        };
+        s.roots(t, slice_of(y, n), slice_of(yp, n), g)
+    })
+}
+
+pub(super) unsafe extern "C" fn cvode_rhs<S: OdeSystem>(
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    ydot: ffi::N_Vector,
+    user: *mut c_void,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        s.rhs(t, slice_of(y, n), slice_of_mut(ydot, n))
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe extern "C" fn cvode_jacobian<S: OdeSystem>(
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    fy: ffi::N_Vector,
+    jac: ffi::SUNMatrix,
+    user: *mut c_void,
+    _tmp1: ffi::N_Vector,
+    _tmp2: ffi::N_Vector,
+    _tmp3: ffi::N_Vector,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        let mut band = BandMut::of(jac);
+        band.zero();
+        s.jacobian(t, slice_of(y, n), slice_of(fy, n), &mut band)
+    })
+}
+
+pub(super) unsafe extern "C" fn cvode_roots<S: OdeSystem>(
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    g: *mut ffi::realtype,
+    user: *mut c_void,
+) -> c_int {
+    guarded::<S>(user, |s, roots| {
+        let n = len_of(y);
+        let g = if roots == 0 {
+            &mut [][..]
+        } else {
+            std::slice::from_raw_parts_mut(g, roots)
+        };
+        s.roots(t, slice_of(y, n), g)
+    })
+}
+
+/// SUNDIALS' error handler: keeps the last message (instead of printing it to stderr) so that
+/// the decoded error can carry it.
+pub(super) unsafe extern "C" fn error_handler<S>(
+    _code: c_int,
+    module: *const c_char,
+    function: *const c_char,
+    msg: *mut c_char,
+    user: *mut c_void,
+) {
+    let text = |p: *const c_char| {
+        if p.is_null() {
+            String::new()
+        } else {
+            CStr::from_ptr(p).to_string_lossy().into_owned()
+        }
+    };
+    let m = format!("[{}] {}: {}", text(module), text(function), text(msg));
+    // No user code runs here, and formatting cannot panic short of an allocation failure
+    // (which aborts anyway); still, never unwind into C.
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        let ud = &mut *user.cast::<UserData<S>>();
+        ud.sundials_message = Some(m);
+    }));
+}

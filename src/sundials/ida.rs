@@ -1,0 +1,394 @@
+//! IDA (variable-order BDF for DAEs F(t, y, y') = 0) with a band LU linear solver and a
+//! user-supplied analytic band Jacobian.
+
+use super::callbacks::{error_handler, ida_jacobian, ida_residual, ida_roots, DaeSystem, UserData};
+use super::context::Context;
+use super::error::{check, null_error, Module, SundialsError};
+use super::ffi;
+use super::linsol::LinearSolver;
+use super::matrix::BandMatrix;
+use super::nvector::NVector;
+use super::Counters;
+use std::os::raw::{c_int, c_long, c_void};
+use std::rc::Rc;
+
+/// How IDA is set up.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IdaConfig {
+    /// Scalar relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance per unknown.
+    pub atol: Vec<f64>,
+    /// 1 for differential unknowns, 0 for algebraic ones (IDASetId).
+    pub id: Vec<f64>,
+    /// Sign constraints per unknown (IDASetConstraints: 1 means >= 0, 0 none), if any.
+    pub constraints: Option<Vec<f64>>,
+    /// Upper and lower half-bandwidths of the Jacobian.
+    pub bandwidths: (usize, usize),
+    /// Exclude the algebraic unknowns from the local error test (IDASetSuppressAlg).
+    pub suppress_alg: bool,
+    /// Number of root functions of [`DaeSystem::roots`].
+    pub roots: usize,
+    /// Root directions (-1 only decreasing, 1 only increasing, 0 both); None: both.
+    pub root_direction: Option<Vec<i32>>,
+    /// Largest step size, if bounded.
+    pub max_step: Option<f64>,
+    /// Newton iterations per step before a convergence failure (IDASetMaxNonlinIters; IDA: 4).
+    pub max_nonlin_iters: Option<i32>,
+    /// Safety factor of the Newton convergence test (IDASetNonlinConvCoef; IDA: 0.33).
+    pub nonlin_conv_coef: Option<f64>,
+    /// Relative change of cj that triggers a new Jacobian (IDASetDeltaCjLSetup; IDA: 0.25).
+    pub delta_cj_lsetup: Option<f64>,
+}
+
+/// What one call of [`Ida::step`] reached.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepOutcome {
+    /// One internal step was taken.
+    Step,
+    /// The stop time was reached exactly.
+    StopTime,
+    /// A root was located (the state is interpolated at the root time).
+    Root,
+}
+
+/// Owns IDA's memory.
+#[derive(Debug)]
+struct IdaMem(*mut c_void);
+
+impl Drop for IdaMem {
+    fn drop(&mut self) {
+        // SAFETY: created by IDACreate, freed once, first of all the solver's handles.
+        unsafe { ffi::IDAFree(&mut self.0) }
+    }
+}
+
+/// Owns the boxed user data whose address IDA or CVODE keeps.
+#[derive(Debug)]
+pub(super) struct UserBox<S>(*mut UserData<S>);
+
+impl<S> UserBox<S> {
+    pub fn new(system: S, roots: usize) -> Self {
+        let mut data = UserData::new(system);
+        data.roots = roots;
+        Self(Box::into_raw(Box::new(data)))
+    }
+    pub fn ptr(&self) -> *mut c_void {
+        self.0.cast()
+    }
+    pub fn get(&self) -> &UserData<S> {
+        // SAFETY: the box is alive until drop and C only touches it during solver calls, which
+        // take `&mut self` on the integrator, so no Rust reference overlaps them.
+        unsafe { &*self.0 }
+    }
+    pub fn get_mut(&mut self) -> &mut UserData<S> {
+        // SAFETY: as in `get`, exclusive through `&mut self`.
+        unsafe { &mut *self.0 }
+    }
+}
+
+impl<S> Drop for UserBox<S> {
+    fn drop(&mut self) {
+        // SAFETY: from Box::into_raw, freed once after the integrator memory that pointed to it.
+        unsafe { drop(Box::from_raw(self.0)) }
+    }
+}
+
+/// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear solver,
+/// matrix, vectors, user data; the context (held by all of them) last.
+#[derive(Debug)]
+pub struct Ida<S: DaeSystem> {
+    mem: IdaMem,
+    _linsol: LinearSolver,
+    _matrix: BandMatrix,
+    y: NVector,
+    yp: NVector,
+    user: UserBox<S>,
+    stop_time: f64,
+    _ctx: Rc<Context>,
+}
+
+impl<S: DaeSystem> Ida<S> {
+    /// Sets up IDA for `system` from (t0, y0, y'0).
+    pub fn new(
+        system: S,
+        t0: f64,
+        y0: &[f64],
+        yp0: &[f64],
+        cfg: &IdaConfig,
+    ) -> Result<Self, SundialsError> {
+        let n = y0.len();
+        assert!(yp0.len() == n && cfg.atol.len() == n && cfg.id.len() == n);
+        let ctx = Context::new()?;
+        let y = NVector::from_slice(&ctx, y0)?;
+        let yp = NVector::from_slice(&ctx, yp0)?;
+        // SAFETY: creates IDA memory owned by IdaMem.
+        let raw = unsafe { ffi::IDACreate(ctx.raw()) };
+        if raw.is_null() {
+            return Err(null_error("IDACreate"));
+        }
+        let mem = IdaMem(raw);
+        let user = UserBox::new(system, cfg.roots);
+        let (mu, ml) = cfg.bandwidths;
+        let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
+        let linsol = LinearSolver::band(&ctx, &y, &matrix)?;
+        let atol = NVector::from_slice(&ctx, &cfg.atol)?;
+        let id = NVector::from_slice(&ctx, &cfg.id)?;
+        let ck = |flag, module, function| check(flag, module, function, t0, || user.get().detail());
+        // SAFETY: every pointer is live: `mem`, the vectors (IDA copies atol, id and constraints),
+        // the matrix and linear solver (owned by the returned struct, dropped after `mem`) and the
+        // user data (boxed, dropped after `mem`). The callbacks match IDA's prototypes.
+        unsafe {
+            ck(
+                ffi::IDASetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr()),
+                Module::Ida,
+                "IDASetErrHandlerFn",
+            )?;
+            ck(
+                ffi::IDAInit(raw, Some(ida_residual::<S>), t0, y.raw(), yp.raw()),
+                Module::Ida,
+                "IDAInit",
+            )?;
+            ck(
+                ffi::IDASetUserData(raw, user.ptr()),
+                Module::Ida,
+                "IDASetUserData",
+            )?;
+            ck(
+                ffi::IDASVtolerances(raw, cfg.rtol, atol.raw()),
+                Module::Ida,
+                "IDASVtolerances",
+            )?;
+            ck(ffi::IDASetId(raw, id.raw()), Module::Ida, "IDASetId")?;
+            if let Some(c) = &cfg.constraints {
+                let c = NVector::from_slice(&ctx, c)?;
+                ck(
+                    ffi::IDASetConstraints(raw, c.raw()),
+                    Module::Ida,
+                    "IDASetConstraints",
+                )?;
+            }
+            ck(
+                ffi::IDASetLinearSolver(raw, linsol.raw(), matrix.raw()),
+                Module::IdaLs,
+                "IDASetLinearSolver",
+            )?;
+            ck(
+                ffi::IDASetJacFn(raw, Some(ida_jacobian::<S>)),
+                Module::IdaLs,
+                "IDASetJacFn",
+            )?;
+            ck(
+                ffi::IDASetSuppressAlg(raw, cfg.suppress_alg as c_int),
+                Module::Ida,
+                "IDASetSuppressAlg",
+            )?;
+            // The step budget is kept by the caller (per step in one-step mode).
+            ck(
+                ffi::IDASetMaxNumSteps(raw, -1),
+                Module::Ida,
+                "IDASetMaxNumSteps",
+            )?;
+            if let Some(h) = cfg.max_step {
+                ck(ffi::IDASetMaxStep(raw, h), Module::Ida, "IDASetMaxStep")?;
+            }
+            if let Some(m) = cfg.max_nonlin_iters {
+                ck(
+                    ffi::IDASetMaxNonlinIters(raw, m),
+                    Module::Ida,
+                    "IDASetMaxNonlinIters",
+                )?;
+            }
+            if let Some(c) = cfg.nonlin_conv_coef {
+                ck(
+                    ffi::IDASetNonlinConvCoef(raw, c),
+                    Module::Ida,
+                    "IDASetNonlinConvCoef",
+                )?;
+            }
+            if let Some(d) = cfg.delta_cj_lsetup {
+                ck(
+                    ffi::IDASetDeltaCjLSetup(raw, d),
+                    Module::IdaLs,
+                    "IDASetDeltaCjLSetup",
+                )?;
+            }
+            if cfg.roots > 0 {
+                ck(
+                    ffi::IDARootInit(raw, cfg.roots as c_int, Some(ida_roots::<S>)),
+                    Module::Ida,
+                    "IDARootInit",
+                )?;
+                if let Some(dir) = &cfg.root_direction {
+                    assert_eq!(dir.len(), cfg.roots);
+                    let mut dir: Vec<c_int> = dir.clone();
+                    ck(
+                        ffi::IDASetRootDirection(raw, dir.as_mut_ptr()),
+                        Module::Ida,
+                        "IDASetRootDirection",
+                    )?;
+                }
+            }
+        }
+        Ok(Self {
+            mem,
+            _linsol: linsol,
+            _matrix: matrix,
+            y,
+            yp,
+            user,
+            stop_time: f64::NAN,
+            _ctx: ctx,
+        })
+    }
+
+    /// Computes consistent initial values: the algebraic unknowns and the derivatives of the
+    /// differential ones from the given differential unknowns (IDACalcIC with IDA_YA_YDP_INIT),
+    /// `t_first` being the first output time (it sets the scale of the first step).
+    pub fn calc_ic(&mut self, t_first: f64) -> Result<(), SundialsError> {
+        // SAFETY: live memory and vectors; callbacks guarded.
+        let flag = unsafe { ffi::IDACalcIC(self.mem.0, ffi::IDA_YA_YDP_INIT, t_first) };
+        self.decode(flag, Module::Ida, "IDACalcIC")?;
+        // SAFETY: writes into our own vectors.
+        let flag = unsafe { ffi::IDAGetConsistentIC(self.mem.0, self.y.raw(), self.yp.raw()) };
+        self.decode(flag, Module::Ida, "IDAGetConsistentIC")?;
+        Ok(())
+    }
+
+    /// Takes one internal step towards `stop_time` without passing it (IDA_ONE_STEP with
+    /// IDASetStopTime). The state is then in [`Self::y`] / [`Self::yp`] at the returned time.
+    pub fn step(&mut self, stop_time: f64) -> Result<(f64, StepOutcome), SundialsError> {
+        let mut t = 0.0;
+        // SAFETY: live memory and vectors; callbacks guarded.
+        let flag = unsafe {
+            if stop_time != self.stop_time {
+                let f = ffi::IDASetStopTime(self.mem.0, stop_time);
+                self.decode(f, Module::Ida, "IDASetStopTime")?;
+                self.stop_time = stop_time;
+            }
+            ffi::IDASolve(
+                self.mem.0,
+                stop_time,
+                &mut t,
+                self.y.raw(),
+                self.yp.raw(),
+                ffi::IDA_ONE_STEP,
+            )
+        };
+        let flag = self.decode(flag, Module::Ida, "IDASolve")?;
+        let outcome = match flag {
+            ffi::IDA_TSTOP_RETURN => {
+                self.stop_time = f64::NAN; // IDA clears its stop time on return
+                StepOutcome::StopTime
+            }
+            ffi::IDA_ROOT_RETURN => StepOutcome::Root,
+            _ => StepOutcome::Step,
+        };
+        Ok((t, outcome))
+    }
+
+    /// Which root functions have a root at the last [`StepOutcome::Root`] (IDAGetRootInfo).
+    pub fn root_info(&mut self) -> Result<Vec<i32>, SundialsError> {
+        let mut info = vec![0 as c_int; self.user.get().roots];
+        if info.is_empty() {
+            return Ok(info);
+        }
+        // SAFETY: `info` holds one int per root function.
+        let flag = unsafe { ffi::IDAGetRootInfo(self.mem.0, info.as_mut_ptr()) };
+        self.decode(flag, Module::Ida, "IDAGetRootInfo")?;
+        Ok(info)
+    }
+
+    /// Stops root finding (no further root evaluations).
+    pub fn disable_roots(&mut self) -> Result<(), SundialsError> {
+        // SAFETY: IDARootInit with 0 functions frees the root data.
+        let flag = unsafe { ffi::IDARootInit(self.mem.0, 0, None) };
+        self.decode(flag, Module::Ida, "IDARootInit")?;
+        self.user.get_mut().roots = 0;
+        Ok(())
+    }
+
+    /// The current unknowns.
+    pub fn y(&self) -> &[f64] {
+        self.y.as_slice()
+    }
+
+    /// The current derivatives.
+    pub fn yp(&self) -> &[f64] {
+        self.yp.as_slice()
+    }
+
+    /// The user problem.
+    pub fn system(&mut self) -> &mut S {
+        &mut self.user.get_mut().system
+    }
+
+    /// The integrator's current internal time.
+    pub fn current_time(&self) -> f64 {
+        let mut t = f64::NAN;
+        // SAFETY: a query on live memory.
+        unsafe { ffi::IDAGetCurrentTime(self.mem.0, &mut t) };
+        t
+    }
+
+    /// The size of the last internal step.
+    pub fn last_step(&self) -> f64 {
+        let mut h = f64::NAN;
+        // SAFETY: a query on live memory.
+        unsafe { ffi::IDAGetLastStep(self.mem.0, &mut h) };
+        h
+    }
+
+    /// IDA's own statistics.
+    pub fn counters(&self) -> Counters {
+        let m = self.mem.0;
+        let get = |f: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int| {
+            let mut v: c_long = 0;
+            // SAFETY: IDAGet* queries on live memory.
+            unsafe { f(m, &mut v) };
+            v.max(0) as u64
+        };
+        let mut last = 0.0;
+        let mut current = 0.0;
+        // SAFETY: as above.
+        unsafe {
+            ffi::IDAGetLastStep(m, &mut last);
+            ffi::IDAGetCurrentStep(m, &mut current);
+        }
+        Counters {
+            steps: get(ffi::IDAGetNumSteps),
+            fn_evals: get(ffi::IDAGetNumResEvals),
+            lin_fn_evals: get(ffi::IDAGetNumLinResEvals),
+            jac_evals: get(ffi::IDAGetNumJacEvals),
+            prec_evals: 0,
+            lin_setups: get(ffi::IDAGetNumLinSolvSetups),
+            lin_iters: 0,
+            nonlin_iters: get(ffi::IDAGetNumNonlinSolvIters),
+            nonlin_conv_fails: get(ffi::IDAGetNumNonlinSolvConvFails),
+            err_test_fails: get(ffi::IDAGetNumErrTestFails),
+            last_step: last,
+            current_step: current,
+            current_time: self.current_time(),
+        }
+    }
+
+    /// Maps a return flag through the decoder; a caught panic takes precedence.
+    fn decode(
+        &mut self,
+        flag: c_int,
+        module: Module,
+        function: &'static str,
+    ) -> Result<c_int, SundialsError> {
+        if flag < 0 {
+            if let Some(message) = self.user.get().panic.clone() {
+                return Err(SundialsError::CallbackPanic {
+                    message,
+                    t: self.current_time(),
+                });
+            }
+        }
+        let t = self.current_time();
+        let user = &self.user;
+        check(flag, module, function, t, || user.get().detail())
+    }
+}

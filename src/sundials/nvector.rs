@@ -1,0 +1,88 @@
+//! Serial N_Vectors as owned Rust values with slice access.
+
+use super::context::Context;
+use super::error::{null_error, SundialsError};
+use super::ffi;
+use std::rc::Rc;
+
+/// Owns one serial `N_Vector`.
+#[derive(Debug)]
+pub struct NVector {
+    raw: ffi::N_Vector,
+    len: usize,
+    _ctx: Rc<Context>,
+}
+
+impl NVector {
+    /// A serial vector holding a copy of `values`.
+    pub fn from_slice(ctx: &Rc<Context>, values: &[f64]) -> Result<Self, SundialsError> {
+        let len = values.len();
+        // SAFETY: creates a vector of `len` reals owned by the returned struct.
+        let raw = unsafe { ffi::N_VNew_Serial(len as ffi::sunindextype, ctx.raw()) };
+        if raw.is_null() {
+            return Err(null_error("N_VNew_Serial"));
+        }
+        let mut v = Self {
+            raw,
+            len,
+            _ctx: Rc::clone(ctx),
+        };
+        v.as_mut_slice().copy_from_slice(values);
+        Ok(v)
+    }
+
+    /// The values.
+    pub fn as_slice(&self) -> &[f64] {
+        // SAFETY: a serial vector stores `len` contiguous reals that live as long as `self`.
+        unsafe { slice_of(self.raw, self.len) }
+    }
+
+    /// The values, mutably.
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        // SAFETY: as in `as_slice`, and `&mut self` gives exclusive access.
+        unsafe { slice_of_mut(self.raw, self.len) }
+    }
+
+    pub(super) fn raw(&self) -> ffi::N_Vector {
+        self.raw
+    }
+}
+
+impl Drop for NVector {
+    fn drop(&mut self) {
+        // SAFETY: `raw` came from N_VNew_Serial and is freed once, here.
+        unsafe { ffi::N_VDestroy(self.raw) }
+    }
+}
+
+/// The data of a serial vector SUNDIALS handed to a callback.
+///
+/// # Safety
+/// `v` must be a live serial N_Vector of length `len` not mutated while the slice is alive.
+pub(super) unsafe fn slice_of<'a>(v: ffi::N_Vector, len: usize) -> &'a [f64] {
+    let p = ffi::N_VGetArrayPointer(v);
+    if len == 0 || p.is_null() {
+        return &[];
+    }
+    std::slice::from_raw_parts(p, len)
+}
+
+/// Mutable data of a serial vector SUNDIALS handed to a callback.
+///
+/// # Safety
+/// As [`slice_of`], and no other slice of `v` may be alive.
+pub(super) unsafe fn slice_of_mut<'a>(v: ffi::N_Vector, len: usize) -> &'a mut [f64] {
+    let p = ffi::N_VGetArrayPointer(v);
+    if len == 0 || p.is_null() {
+        return &mut [];
+    }
+    std::slice::from_raw_parts_mut(p, len)
+}
+
+/// Length of a vector SUNDIALS handed to a callback.
+///
+/// # Safety
+/// `v` must be a live N_Vector.
+pub(super) unsafe fn len_of(v: ffi::N_Vector) -> usize {
+    ffi::N_VGetLength(v) as usize
+}

@@ -1,0 +1,185 @@
+//! The analytic Jacobian of the interleaved DAE (discretisation/jacobian.rs) against finite
+//! differences of its residual, and the conservative CVODE Jacobian's zero column sums.
+use gelcollapse::discretisation::jacobian::{
+    jacobian, residual, BandSink, ConservativeBandDq, DaeLayout, BANDWIDTHS,
+};
+use gelcollapse::discretisation::{Column, Grid, VelocitySolver};
+use gelcollapse::physics::{Model, Params};
+
+/// The residual as a function of (y, y').
+type Residual<'a> = dyn FnMut(&[f64], &[f64]) -> Vec<f64> + 'a;
+
+/// A dense matrix that receives band entries and remembers which were written.
+struct Dense {
+    n: usize,
+    a: Vec<f64>,
+    band: (usize, usize),
+}
+
+impl Dense {
+    fn new(n: usize, band: (usize, usize)) -> Self {
+        Self {
+            n,
+            a: vec![0.0; n * n],
+            band,
+        }
+    }
+    fn get(&self, i: usize, j: usize) -> f64 {
+        self.a[i * self.n + j]
+    }
+}
+
+impl BandSink for Dense {
+    fn set(&mut self, i: usize, j: usize, value: f64) {
+        let (mu, ml) = self.band;
+        assert!(j <= i + mu && i <= j + ml, "({i}, {j}) outside the band");
+        self.a[i * self.n + j] = value;
+    }
+}
+
+/// A rough state: a dense bed near phi_m at the bottom, a bulk with a debris peak, a sharp
+/// front and colloid-free supernatant at the top; consistent face velocities.
+fn rough_state(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
+    let phi: Vec<f64> = (0..cells)
+        .map(|k| {
+            let z = (k as f64 + 0.5) / cells as f64;
+            if z < 0.1 {
+                model.phi_m - 1e-4 * (1.0 + 10.0 * z) // near maximum packing
+            } else if z < 0.6 {
+                0.25 + 0.1 * (17.0 * z).sin()
+            } else if z < 0.65 {
+                0.45 // debris peak
+            } else if z < 0.7 {
+                1e-3 * (0.7 - z) / 0.05 // thinning front
+            } else {
+                0.0 // colloid-free supernatant
+            }
+        })
+        .collect();
+    let grid = Grid::new(cells);
+    let mut v = vec![0.0; cells + 1];
+    VelocitySolver::new(&grid).solve(model, &grid, &phi, &mut v);
+    (phi, v)
+}
+
+#[test]
+fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
+    let cells = 60;
+    let model = Model::new(&Params::default());
+    let grid = Grid::new(cells);
+    let layout = DaeLayout::new(cells);
+    let (phi, v) = rough_state(cells, &model);
+    let n = layout.len();
+    let mut y = vec![0.0; n];
+    layout.scatter(&phi, &v, &mut y);
+    // Perturb the velocities away from consistency so that every term of the Jacobian matters.
+    for i in 1..cells {
+        y[layout.v(i)] *= 1.0 + 0.01 * (i as f64).cos();
+    }
+    let yp: Vec<f64> = (0..n).map(|j| 0.1 * (j as f64).sin()).collect();
+    let cj = 37.0;
+    let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
+    let mut jac = Dense::new(n, BANDWIDTHS);
+    jacobian(&model, &grid, &y, cj, &mut jac, &mut sp, &mut sv);
+
+    let mut res = |y: &[f64], yp: &[f64]| {
+        let mut r = vec![0.0; n];
+        residual(&model, &grid, y, yp, &mut r, &mut sp, &mut sv);
+        r
+    };
+    let r0 = res(&y, &yp);
+    let mut worst: f64 = 0.0;
+    for j in 0..n {
+        let is_phi = j % 2 == 0;
+        // Columns of colloid-free cells: the coupling is only one-sidedly differentiable there
+        // (MODEL.md, "Limits"), so they are differenced forwards; the sqrt(phi) in lambda gives
+        // that difference an O(sqrt(h)) bias, removed by Richardson extrapolation.
+        let empty = is_phi && y[j] == 0.0;
+        // Velocity columns: the residual is linear in v on each side of the upwind switch at
+        // v = 0, so a one-sided difference away from zero is exact up to round-off (a central one
+        // would straddle the switch where v is tiny, next to the walls).
+        let velocity = !is_phi;
+        let column = |h: f64, res: &mut Residual| -> Vec<f64> {
+            let (mut yf, mut ypf) = (y.clone(), yp.clone());
+            yf[j] += h;
+            if is_phi {
+                ypf[j] += cj * h; // d/dy + cj d/dy' along the direction (e_j, cj e_j)
+            }
+            let rp = res(&yf, &ypf);
+            if empty || velocity {
+                rp.iter().zip(&r0).map(|(a, b)| (a - b) / h).collect()
+            } else {
+                let (mut yb, mut ypb) = (y.clone(), yp.clone());
+                yb[j] -= h;
+                if is_phi {
+                    ypb[j] -= cj * h;
+                }
+                let rm = res(&yb, &ypb);
+                rp.iter()
+                    .zip(&rm)
+                    .map(|(a, b)| (a - b) / (2.0 * h))
+                    .collect()
+            }
+        };
+        let fd: Vec<f64> = if empty {
+            // D(h) = D + a sqrt(h) + b h + O(h^1.5): two Richardson steps in sqrt(h) (ratio 2)
+            // remove a and b.
+            let h = 1e-9;
+            let d1 = column(h, &mut res);
+            let d4 = column(4.0 * h, &mut res);
+            let d16 = column(16.0 * h, &mut res);
+            (0..n)
+                .map(|i| {
+                    let e1 = 2.0 * d1[i] - d4[i];
+                    let e4 = 2.0 * d4[i] - d16[i];
+                    (4.0 * e1 - e4) / 3.0
+                })
+                .collect()
+        } else if velocity {
+            let h = if y[j] < 0.0 { -1e-6 } else { 1e-6 };
+            column(h, &mut res)
+        } else {
+            // Near phi_m the closures vary on the scale phi_m - phi: keep the step well inside it.
+            let h = (1e-6 * y[j].abs().max(1e-3)).min(1e-4 * (model.phi_m - y[j]));
+            column(h, &mut res)
+        };
+        for (i, &fd_ij) in fd.iter().enumerate() {
+            let exact = jac.get(i, j);
+            // Relative to the largest entry of the row (entries can vanish individually).
+            let scale = (0..n).map(|c| jac.get(i, c).abs()).fold(0.0, f64::max);
+            let err = (exact - fd_ij).abs() / scale;
+            assert!(
+                err < 1e-6,
+                "row {i} col {j} (phi? {is_phi}, y = {}): analytic {exact} vs FD {fd_ij} (rel {err:.2e})",
+                y[j]
+            );
+            worst = worst.max(err);
+        }
+    }
+    eprintln!("largest relative difference analytic vs FD: {worst:.2e}");
+}
+
+#[test]
+fn conservative_cvode_jacobian_has_zero_column_sums() {
+    // Every column of df/dphi sums to zero (f is a flux divergence); the approximation keeps this
+    // to round-off so that CVODE's Newton corrections conserve sum(phi).
+    let cells = 80;
+    let model = Model::new(&Params::default());
+    let (phi, _) = rough_state(cells, &model);
+    let mut column = Column::new(model, cells);
+    column.tolerate_negative = true;
+    for b in [0, 1, 3] {
+        let band = ConservativeBandDq::bandwidths(b);
+        let mut jac = Dense::new(cells, band);
+        ConservativeBandDq::new(cells, b)
+            .assemble(&mut column, &phi, &mut jac)
+            .unwrap();
+        let scale = jac.a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..cells {
+            let sum: f64 = (0..cells).map(|i| jac.get(i, j)).sum();
+            assert!(sum.abs() <= 1e-12 * scale, "b = {b}, column {j}: sum {sum}");
+        }
+        // The diagonal is the dominant local term d f_k/d phi_k = (v_{k+1} + ...)/dz: nonzero.
+        assert!(jac.get(cells / 2, cells / 2).abs() > 0.0);
+    }
+}
