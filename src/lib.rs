@@ -32,9 +32,12 @@
 
 pub mod cli;
 pub mod discretisation;
+pub mod figures;
 pub mod integrators;
 pub mod io;
 pub mod observables;
 pub mod physics;
+pub mod reproduction;
 pub mod simulation;
+pub mod sundials;
 pub mod sweep;

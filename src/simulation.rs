@@ -3,9 +3,12 @@
 
 use crate::discretisation::Column;
 use crate::integrators::{
-    ExplicitEuler, Failure, Integrator, OutputPlan, SolverKind, SolverStats, StepRule,
+    CvodeSolver, ExplicitEuler, Failure, IdaSolver, Integrator, OutputPlan, SolverKind,
+    SolverStats, StepRule,
 };
-use crate::observables::{detect_linear_regime, LinearRegime, Trajectory};
+use crate::observables::{
+    detect_linear_regime, fit_compaction, CompactionFit, LinearRegime, Trajectory,
+};
 use crate::physics::params::{check_positive, ParamError, ParamErrors};
 use crate::physics::{DerivedScales, Model, Params};
 use serde::Serialize;
@@ -33,7 +36,7 @@ pub struct SolverSettings {
 impl Default for SolverSettings {
     fn default() -> Self {
         Self {
-            kind: SolverKind::Explicit,
+            kind: SolverKind::Ida,
             cfl: 0.5,
             dt: None,
             rtol: 1e-6,
@@ -124,6 +127,8 @@ pub struct RunRecord {
     pub failure: Option<Failure>,
     /// The linear-collapse regime, if one was found.
     pub linear: Option<LinearRegime>,
+    /// Fits of the compaction stage after the linear collapse, if long enough.
+    pub compaction: Option<CompactionFit>,
     /// |mean(phi) - phi0| in the final state.
     pub mass_error: f64,
 }
@@ -131,6 +136,14 @@ pub struct RunRecord {
 /// Builds the integrator a configuration names.
 pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
     match settings.kind {
+        SolverKind::Ida => Box::new(IdaSolver {
+            max_steps: settings.max_steps,
+            ..IdaSolver::new(settings.rtol, settings.atol)
+        }),
+        SolverKind::Cvode => Box::new(CvodeSolver {
+            max_steps: settings.max_steps,
+            ..CvodeSolver::new(settings.rtol, settings.atol)
+        }),
         SolverKind::Explicit => {
             let rule = match settings.dt {
                 Some(dt) => StepRule::Fixed(dt),
@@ -158,6 +171,8 @@ pub fn run(config: &RunConfig) -> RunRecord {
             Err(f) => (f.stats.clone(), Some(*f)),
         };
     let linear = detect_linear_regime(&trajectory.interface, LINEAR_REGIME_TOLERANCE);
+    let compaction =
+        linear.and_then(|l| fit_compaction(&trajectory.interface, derived.h_inf, l.end));
     let mass_error = (column.mean_phi(&phi) - model.phi0).abs();
     RunRecord {
         config: config.clone(),
@@ -167,6 +182,7 @@ pub fn run(config: &RunConfig) -> RunRecord {
         stats,
         failure,
         linear,
+        compaction,
         mass_error,
     }
 }

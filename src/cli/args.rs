@@ -27,6 +27,10 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Join the outputs of sweep shards (`sweep --shard I/N`) into one sweep.csv.
     Merge(MergeArgs),
+    /// Regenerate the paper's Figs. 1-3 (PNG, SVG and the CSV of each plot's data).
+    Figures(super::figures::FiguresArgs),
+    /// Measure every claim of the paper and write the claims table (docs/reproduction.md).
+    Reproduce(super::reproduce::ReproduceArgs),
 }
 
 /// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).

@@ -4,6 +4,8 @@
 
 pub mod args;
 pub mod config;
+pub mod figures;
+pub mod reproduce;
 pub mod run;
 pub mod sweep;
 pub mod times;
@@ -39,5 +41,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Velocity(args) => velocity::execute(&args),
         Command::Sweep(args) => sweep::execute(&args),
         Command::Merge(args) => sweep::execute_merge(&args),
+        Command::Figures(args) => figures::execute(&args),
+        Command::Reproduce(args) => reproduce::execute(&args),
     }
 }

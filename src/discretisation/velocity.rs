@@ -175,7 +175,10 @@ mod tests {
 
     #[test]
     fn subnormal_cells_give_finite_velocities() {
-        let p = Params { cells: 16, ..Params::default() };
+        let p = Params {
+            cells: 16,
+            ..Params::default()
+        };
         let model = Model::new(&p);
         let grid = Grid::new(16);
         let mut phi = vec![0.25; 16];

@@ -1,6 +1,7 @@
 //! Outputs: every file is written atomically (temporary file, then rename).
 
 pub mod atomic;
+pub mod chart;
 pub mod plots;
 pub mod summary;
 pub mod tables;

@@ -62,7 +62,7 @@ pub enum PlotError {
 
 /// Registers DejaVu Sans under [`FONT_FAMILY`] (and, as a fallback for any default style inside
 /// plotters, under "sans-serif") exactly once. Returns whether it succeeded.
-fn ensure_fonts() -> bool {
+pub(crate) fn ensure_fonts() -> bool {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     *REGISTERED.get_or_init(|| {
         let faces: [(FontStyle, &'static [u8]); 4] = [
@@ -79,13 +79,13 @@ fn ensure_fonts() -> bool {
     })
 }
 
-fn font(size: u32) -> TextStyle<'static> {
+pub(crate) fn font(size: u32) -> TextStyle<'static> {
     (FONT_FAMILY, size).into_font().color(&BLACK)
 }
 
 /// The temporary sibling used while `path` is rendered. It ends in `.png` because the encoder
 /// picks the image format from the extension.
-fn temporary_png(path: &Path) -> PathBuf {
+pub(crate) fn temporary_png(path: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let name = path
         .file_name()
@@ -161,7 +161,9 @@ pub fn plot_velocity(
 // Data helpers
 
 /// Splits a curve into runs of finite points (non-finite points are dropped and break the line).
-fn finite_segments(points: impl IntoIterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
+pub(crate) fn finite_segments(
+    points: impl IntoIterator<Item = (f64, f64)>,
+) -> Vec<Vec<(f64, f64)>> {
     let mut segments = vec![Vec::new()];
     for (x, y) in points {
         if x.is_finite() && y.is_finite() {
@@ -176,7 +178,7 @@ fn finite_segments(points: impl IntoIterator<Item = (f64, f64)>) -> Vec<Vec<(f64
 
 /// Reduces a segment with many more points than pixels: per x-bucket keep the first, lowest,
 /// highest and last point, in order, so jumps and extremes survive.
-fn decimate(segment: Vec<(f64, f64)>, buckets: usize) -> Vec<(f64, f64)> {
+pub(crate) fn decimate(segment: Vec<(f64, f64)>, buckets: usize) -> Vec<(f64, f64)> {
     if segment.len() <= 4 * buckets {
         return segment;
     }
@@ -227,7 +229,7 @@ fn finite_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 /// A number in a short readable form (3 significant digits).
-fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     if x == 0.0 {
         return "0".to_string();
     }
@@ -249,14 +251,14 @@ fn num(x: f64) -> String {
 }
 
 /// A short legend sample of a dashed line.
-fn dashed_legend(
+pub(crate) fn dashed_legend(
     (x, y): (i32, i32),
     style: ShapeStyle,
 ) -> DashedPathElement<std::vec::IntoIter<(i32, i32)>, i32> {
     DashedPathElement::new(vec![(x, y), (x + 24, y)], 6, 4, style)
 }
 
-fn solid_legend((x, y): (i32, i32), style: ShapeStyle) -> PathElement<(i32, i32)> {
+pub(crate) fn solid_legend((x, y): (i32, i32), style: ShapeStyle) -> PathElement<(i32, i32)> {
     PathElement::new(vec![(x, y), (x + 24, y)], style)
 }
 

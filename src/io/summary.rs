@@ -60,9 +60,21 @@ pub fn summary(record: &RunRecord) -> Value {
             "phi_max": t.phi_range.1,
             "linear_speed": record.linear.map(|l| l.speed),
             "linear_regime": linear,
+            "regimes": {
+                "delay": {"end": t.delay_time},
+                "linear_collapse": linear_summary(record),
+                "compaction": record.compaction,
+            },
         },
         "solver": &record.stats,
     })
+}
+
+fn linear_summary(record: &RunRecord) -> Value {
+    match record.linear {
+        Some(l) => json!({"start": l.start, "end": l.end, "speed": l.speed}),
+        None => Value::Null,
+    }
 }
 
 /// Writes `summary.json` atomically.

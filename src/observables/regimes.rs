@@ -40,6 +40,22 @@ fn sample(trace: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
+/// The speed with the most samples within a relative band of `tol` above it.
+fn most_frequent(mut xs: Vec<f64>, tol: f64) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let (mut best, mut best_count, mut hi) = (xs[0], 0, 0);
+    for lo in 0..xs.len() {
+        while hi < xs.len() && xs[hi] <= xs[lo] * (1.0 + 2.0 * tol) {
+            hi += 1;
+        }
+        if hi - lo > best_count {
+            best_count = hi - lo;
+            best = xs[(lo + hi) / 2];
+        }
+    }
+    best
+}
+
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(f64::total_cmp);
     xs[xs.len() / 2]
@@ -67,16 +83,17 @@ pub fn detect_linear_regime(trace: &[(f64, f64)], tol: f64) -> Option<LinearRegi
     if s_max <= 0.0 {
         return None;
     }
-    let mut s_ref = median(
-        speeds
-            .iter()
-            .map(|&(_, s)| s)
-            .filter(|&s| s >= 0.5 * s_max)
-            .collect(),
-    );
+    // Start from the most frequent speed: the value the interface holds longest (an early
+    // transient can be faster than the plateau, so the largest speeds are no guide).
+    let positive: Vec<f64> = speeds
+        .iter()
+        .map(|&(_, s)| s)
+        .filter(|&s| s > 0.0)
+        .collect();
+    let mut s_ref = most_frequent(positive, tol);
     let mut run = (0, 0);
     for _ in 0..8 {
-        run = longest_run(&speeds, |s| (s - s_ref).abs() <= tol * s_ref);
+        run = longest_run(&speeds, 2 * half, |s| (s - s_ref).abs() <= tol * s_ref);
         if run.1 <= run.0 {
             return None;
         }
@@ -111,24 +128,25 @@ pub fn detect_linear_regime(trace: &[(f64, f64)], tol: f64) -> Option<LinearRegi
     })
 }
 
-/// Half-open index range of the longest contiguous stretch where `ok` holds.
-fn longest_run(speeds: &[(f64, f64)], ok: impl Fn(f64) -> bool) -> (usize, usize) {
-    let (mut best, mut cur_start) = ((0, 0), None);
+/// Half-open index range of the longest stretch where `ok` holds, bridging excursions of at most
+/// `gap` samples: a jump of h (a debris maximum falling below phi0/2 moves the interface by several
+/// cells at once) spoils the windowed speed for exactly one window width.
+fn longest_run(speeds: &[(f64, f64)], gap: usize, ok: impl Fn(f64) -> bool) -> (usize, usize) {
+    let mut best = (0, 0);
+    let mut start: Option<usize> = None;
+    let mut last_ok = 0;
     for (j, &(_, s)) in speeds.iter().enumerate() {
-        match (ok(s), cur_start) {
-            (true, None) => cur_start = Some(j),
-            (false, Some(a)) => {
-                if j - a > best.1 - best.0 {
-                    best = (a, j);
-                }
-                cur_start = None;
+        if ok(s) {
+            match start {
+                Some(_) if j - last_ok > gap + 1 => start = Some(j),
+                None => start = Some(j),
+                _ => {}
             }
-            _ => {}
-        }
-    }
-    if let Some(a) = cur_start {
-        if speeds.len() - a > best.1 - best.0 {
-            best = (a, speeds.len());
+            last_ok = j;
+            let a = start.expect("set above");
+            if last_ok + 1 - a > best.1 - best.0 {
+                best = (a, last_ok + 1);
+            }
         }
     }
     best
@@ -169,6 +187,24 @@ mod tests {
         assert!((r.speed / 0.2 - 1.0).abs() < 1e-5, "{r:?}");
         assert!((r.start - 0.22).abs() < 0.03, "{r:?}");
         assert!((r.end - 2.2).abs() < 0.03, "{r:?}");
+    }
+
+    #[test]
+    fn a_jump_of_the_interface_does_not_split_the_linear_stretch() {
+        let h = |t: f64| {
+            let base = if t < 0.2 { 1.0 } else { 1.0 - 0.2 * (t - 0.2) };
+            if t > 1.0 {
+                base - 0.003
+            } else {
+                base
+            }
+        };
+        let trace: Vec<(f64, f64)> = (0..=2000)
+            .map(|i| i as f64 * 1e-3)
+            .map(|t| (t, h(t)))
+            .collect();
+        let r = detect_linear_regime(&trace, 0.05).unwrap();
+        assert!(r.start < 0.3 && r.end > 1.9, "{r:?}");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use serde_json::Value;
 
 /// The columns of `sweep.csv` and where each comes from in a case's summary.json.
-pub const COLUMNS: [(&str, &str); 35] = [
+pub const COLUMNS: [(&str, &str); 39] = [
     ("case", ""),
     ("status", "/results/status"),
     ("phi0", "/params/phi0"),
@@ -37,6 +37,13 @@ pub const COLUMNS: [(&str, &str); 35] = [
     ),
     ("linear_start", "/results/linear_regime/start"),
     ("linear_end", "/results/linear_regime/end"),
+    ("compaction_law", "/results/regimes/compaction/best"),
+    (
+        "compaction_tau",
+        "/results/regimes/compaction/exponential/rate",
+    ),
+    ("compaction_power", "/results/regimes/compaction/power/rate"),
+    ("compaction_start", "/results/regimes/compaction/start"),
     ("h_final", "/results/h_final"),
     ("h_final_scaled", "/results/h_final_scaled"),
     ("mass_error", "/results/mass_error"),

@@ -1,0 +1,64 @@
+//! `gelcollapse figures`: the paper's Figs. 1-3 as PNG, SVG and CSV.
+
+use super::CliError;
+use crate::figures::{make_figures, FigureSettings};
+use crate::integrators::SolverKind;
+use crate::simulation::SolverSettings;
+use clap::Args;
+use std::path::PathBuf;
+
+/// Flags of `gelcollapse figures`.
+#[derive(Debug, Clone, Args)]
+#[command(args_override_self = true)]
+pub struct FiguresArgs {
+    /// Output folder [default: results/figures].
+    #[arg(long, default_value = "results/figures")]
+    pub out: PathBuf,
+    /// Cells N of every run.
+    #[arg(long, default_value_t = 1000)]
+    pub cells: usize,
+    /// Time integrator of every run.
+    #[arg(long, value_enum, default_value = "ida")]
+    pub solver: SolverKind,
+    /// SUNDIALS relative tolerance.
+    #[arg(long, default_value_t = 1e-6)]
+    pub rtol: f64,
+    /// Reduced grids of cases (a quick look, and the tests).
+    #[arg(long)]
+    pub quick: bool,
+    /// Runs at once [default: the number of cores].
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+/// Runs the command.
+pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
+    if args.cells < crate::physics::params::MIN_CELLS {
+        return Err(CliError::Input(format!(
+            "invalid `cells` = {}: must be >= 16",
+            args.cells
+        )));
+    }
+    if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
+        return Err(CliError::Input(format!(
+            "invalid `rtol` = {}: must be finite, 0 < rtol < 1",
+            args.rtol
+        )));
+    }
+    super::run::ensure_writable(&args.out)?;
+    let settings = FigureSettings {
+        cells: args.cells,
+        solver: SolverSettings {
+            kind: args.solver,
+            rtol: args.rtol,
+            ..SolverSettings::default()
+        },
+        quick: args.quick,
+        jobs: args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+    };
+    let files = make_figures(&settings, &args.out).map_err(|e| CliError::Failed(e.to_string()))?;
+    println!("{} files in {}", files.len(), args.out.display());
+    Ok(())
+}

@@ -1,0 +1,131 @@
+//! `gelcollapse figures`: the paper's three figures regenerated from fresh runs, each as PNG and
+//! SVG with the CSV of exactly the data drawn.
+
+pub mod fig1;
+pub mod fig2;
+pub mod fig3;
+
+use crate::io::atomic::write_atomic;
+use crate::physics::Params;
+use crate::simulation::{run, RunConfig, RunRecord, SolverSettings};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Why the figures could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// A run the figure needs failed.
+    #[error("figure {figure}: run phi0 = {phi0}, U = {u} failed: {message}")]
+    Run {
+        /// Which figure.
+        figure: &'static str,
+        /// Its phi0.
+        phi0: f64,
+        /// Its U.
+        u: f64,
+        /// The failure.
+        message: String,
+    },
+    /// A file could not be written.
+    #[error("{0}")]
+    Output(String),
+}
+
+/// What every figure's runs share.
+#[derive(Clone, Debug)]
+pub struct FigureSettings {
+    /// Cells per run.
+    pub cells: usize,
+    /// Solver of every run.
+    pub solver: SolverSettings,
+    /// Reduced grids of cases (for tests and quick looks).
+    pub quick: bool,
+    /// Runs at once.
+    pub jobs: usize,
+}
+
+impl FigureSettings {
+    /// A configuration for (phi0, U) on these settings.
+    pub fn case(&self, phi0: f64, u: f64, t_end: f64, times: Vec<f64>) -> RunConfig {
+        RunConfig {
+            params: Params {
+                phi0,
+                u,
+                cells: self.cells,
+                ..Params::default()
+            },
+            t_end,
+            times,
+            solver: self.solver.clone(),
+        }
+    }
+
+    /// Runs configurations in parallel; every one must complete.
+    pub fn run_all(
+        &self,
+        figure: &'static str,
+        configs: &[RunConfig],
+    ) -> Result<Vec<RunRecord>, FigureError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(self.jobs.max(1))
+            .build()
+            .map_err(|e| FigureError::Output(e.to_string()))?;
+        let records: Vec<RunRecord> = pool.install(|| configs.par_iter().map(run).collect());
+        for r in &records {
+            if let Some(f) = &r.failure {
+                return Err(FigureError::Run {
+                    figure,
+                    phi0: r.config.params.phi0,
+                    u: r.config.params.u,
+                    message: f.to_string(),
+                });
+            }
+        }
+        Ok(records)
+    }
+}
+
+/// Writes a CSV table atomically (header, then rows already formatted).
+pub fn write_csv(path: &Path, header: &str, rows: &[String]) -> Result<PathBuf, FigureError> {
+    let text = format!("{header}\n{}\n", rows.join("\n"));
+    write_atomic(path, text.as_bytes())
+        .map_err(|e| FigureError::Output(format!("cannot write {}: {e}", path.display())))?;
+    Ok(path.to_path_buf())
+}
+
+/// Renders a chart to `<stem>.png` and `<stem>.svg` in `dir`.
+pub fn render(
+    chart: &crate::io::chart::Chart,
+    dir: &Path,
+    stem: &str,
+) -> Result<Vec<PathBuf>, FigureError> {
+    let (png, svg) = (
+        dir.join(format!("{stem}.png")),
+        dir.join(format!("{stem}.svg")),
+    );
+    crate::io::chart::render(chart, &png, &svg).map_err(|e| FigureError::Output(e.to_string()))?;
+    Ok(vec![png, svg])
+}
+
+/// h [H] at time t by linear interpolation of an interface trace.
+pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
+    let i = trace
+        .partition_point(|&(ti, _)| ti < t)
+        .clamp(1, trace.len() - 1);
+    let ((t0, h0), (t1, h1)) = (trace[i - 1], trace[i]);
+    if t1 > t0 {
+        h0 + (h1 - h0) * (t - t0) / (t1 - t0)
+    } else {
+        h1
+    }
+}
+
+/// Makes all three figures into `dir`; returns the files written.
+pub fn make_figures(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, FigureError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| FigureError::Output(format!("cannot create {}: {e}", dir.display())))?;
+    let mut files = fig1::make(settings, dir)?;
+    files.extend(fig2::make(settings, dir)?);
+    files.extend(fig3::make(settings, dir)?.files);
+    Ok(files)
+}

@@ -1,0 +1,39 @@
+//! The committed claims table cannot go stale: its coarsest column is recomputed here from fresh
+//! runs with the table's own defaults and must agree to the table's 4 significant digits.
+
+use gelcollapse::cli::reproduce::settings;
+use gelcollapse::integrators::SolverKind;
+use gelcollapse::reproduction::compute_claims;
+
+#[test]
+fn claims_table_coarsest_column_agrees_with_fresh_runs() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/reproduction.md");
+    let table = std::fs::read_to_string(path).expect("docs/reproduction.md is committed");
+    let header = table
+        .lines()
+        .find(|l| l.starts_with("| claim |"))
+        .expect("a header row");
+    let columns: Vec<&str> = header.split('|').map(str::trim).collect();
+    let (col, coarsest) = columns
+        .iter()
+        .enumerate()
+        .find_map(|(i, c)| {
+            c.strip_prefix("N = ")
+                .map(|n| (i, n.parse::<usize>().unwrap()))
+        })
+        .expect("an N column");
+    let claims = compute_claims(&settings(vec![coarsest], SolverKind::Ida, 1e-6, None)).unwrap();
+    for claim in &claims {
+        let row = table
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} |", claim.id)))
+            .unwrap_or_else(|| panic!("claim {} missing from the table", claim.id));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        assert_eq!(
+            cells[col], claim.values[&coarsest],
+            "claim {} at N = {coarsest}: table says {}, fresh run gives {}",
+            claim.id, cells[col], claim.values[&coarsest]
+        );
+    }
+    assert!(table.contains("| three-regimes |"));
+}
