@@ -1,7 +1,7 @@
 # gelcollapse: the two commands of the README, and helpers.
 OUT ?= results/default
 
-.PHONY: deps build run test lint clean
+.PHONY: deps build run test lint figures reproduce clean
 
 deps:
 	@scripts/install-deps.sh
@@ -13,10 +13,19 @@ build: deps
 run: build
 	./target/release/gelcollapse run --out $(OUT)
 
-## test: the whole test suite (what CI runs)
+## test: the whole test suite (what CI runs): the SUNDIALS wrapper under valgrind, then every test
 test: deps
+	scripts/valgrind-check.sh
 	cargo test --all-targets
 	cargo test --doc
+
+## figures: the paper's Figs. 1-3 (PNG, SVG, CSV) into results/figures
+figures: build
+	./target/release/gelcollapse figures --out results/figures
+
+## reproduce: regenerate the claims table docs/reproduction.md (minutes)
+reproduce: build
+	./target/release/gelcollapse reproduce --out docs/reproduction.md
 
 lint:
 	cargo fmt --all -- --check

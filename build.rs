@@ -11,7 +11,36 @@
 use std::env;
 use std::path::PathBuf;
 
+/// Records the git commit of a checkout build (GELCOLLAPSE_GIT_COMMIT), for summary.json.
+fn record_git_commit() {
+    println!("cargo:rerun-if-changed=.git/HEAD");
+    println!("cargo:rerun-if-changed=.git/refs/heads");
+    let commit = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default();
+    let dirty = std::process::Command::new("git")
+        .args(["status", "--porcelain", "--untracked-files=no"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .is_some_and(|o| !o.stdout.is_empty());
+    let value = if commit.is_empty() {
+        String::new()
+    } else if dirty {
+        format!("{commit}-dirty")
+    } else {
+        commit
+    };
+    println!("cargo:rustc-env=GELCOLLAPSE_GIT_COMMIT={value}");
+}
+
 fn main() {
+    record_git_commit();
     println!("cargo:rerun-if-changed=wrapper/gelcollapse_sundials.h");
     println!("cargo:rerun-if-changed=wrapper/fpenv.c");
     println!("cargo:rerun-if-env-changed=SUNDIALS_INCLUDE_DIR");

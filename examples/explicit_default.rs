@@ -1,9 +1,11 @@
 //! The default case (phi0 = 0.25, U = 30, N = 1000) with the paper's explicit scheme: prints the
 //! delay time, the linear-collapse speed and end, and the mass error.
+use gelcollapse::integrators::SolverKind;
 use gelcollapse::simulation::{run, RunConfig};
 
 fn main() {
-    let config = RunConfig::default();
+    let mut config = RunConfig::default();
+    config.solver.kind = SolverKind::Explicit;
     let r = run(&config);
     if let Some(f) = &r.failure {
         eprintln!("run failed: {f}");

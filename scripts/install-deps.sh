@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs what gelcollapse needs on a Debian machine, only where it is missing:
-# Debian's SUNDIALS 6.4 (libsundials-dev), libclang for bindgen, a C toolchain, and the crates.
+# Debian's SUNDIALS 6.4 (libsundials-dev), libclang for bindgen, a C toolchain, valgrind (the
+# wrapper's leak check in `make test`), git (the commit recorded in summary.json), and the crates.
 set -euo pipefail
 
-packages=(libsundials-dev libclang-dev build-essential pkg-config)
+packages=(libsundials-dev libclang-dev build-essential pkg-config valgrind git)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

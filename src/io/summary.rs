@@ -17,6 +17,11 @@ pub fn version() -> &'static str {
     env!("CARGO_PKG_VERSION")
 }
 
+/// The git commit of a checkout build ("-dirty" with uncommitted changes), if known.
+pub fn git_commit() -> Option<&'static str> {
+    Some(env!("GELCOLLAPSE_GIT_COMMIT")).filter(|c| !c.is_empty())
+}
+
 /// The summary of a run as JSON (natural units; the unit system is stated in the file).
 pub fn summary(record: &RunRecord) -> Value {
     let p = &record.config.params;
@@ -36,6 +41,8 @@ pub fn summary(record: &RunRecord) -> Value {
     json!({
         "program": "gelcollapse",
         "version": version(),
+        "git_commit": git_commit(),
+        "sundials_version": crate::sundials::version::version(),
         "unit_system": UNIT_SYSTEM,
         "units_si": Units::new(p.height, p.stokes_speed),
         "params": p,

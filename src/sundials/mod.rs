@@ -25,6 +25,7 @@ pub mod ida;
 pub mod linsol;
 pub mod matrix;
 pub mod nvector;
+pub mod version;
 
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
 pub use cvode::{Cvode, CvodeConfig, CvodeLinearSolver};
