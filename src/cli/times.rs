@@ -1,6 +1,9 @@
 //! Value-list specifications: "START:STOP:COUNT" (inclusive, equally spaced) or "V1,V2,...",
 //! used for output times and for sweep axes.
 
+/// Most values a range may expand to (the fuzzer found "0:4:614061070" allocating gigabytes).
+pub const MAX_COUNT: usize = 100_000;
+
 /// Parses a list of finite numbers for the field `name`; the error names what is wrong.
 pub fn parse_values(name: &str, spec: &str) -> Result<Vec<f64>, String> {
     let bad = |why: &str| format!("invalid `{name}` = \"{spec}\": {why}");
@@ -37,6 +40,9 @@ pub fn parse_values(name: &str, spec: &str) -> Result<Vec<f64>, String> {
         }
         if n < 2 {
             return Err(bad("COUNT must be >= 2"));
+        }
+        if n > MAX_COUNT {
+            return Err(bad(&format!("COUNT must be <= {MAX_COUNT}")));
         }
         Ok((0..n)
             .map(|i| a + (b - a) * i as f64 / (n - 1) as f64)

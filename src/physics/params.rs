@@ -91,6 +91,9 @@ impl fmt::Display for ParamErrors {
 /// Smallest grid: below this the top and bottom layers cannot be told apart from the bulk.
 pub const MIN_CELLS: usize = 16;
 
+/// Largest grid (about 1 GB of solver workspace): a typo must not exhaust the machine's memory.
+pub const MAX_CELLS: usize = 10_000_000;
+
 /// Checks that `value` is finite and strictly positive.
 pub(crate) fn check_positive(
     errors: &mut Vec<ParamError>,
@@ -182,6 +185,18 @@ mod tests {
         assert_eq!(
             errs[3].to_string(),
             "invalid `height` = inf: must be finite and > 0 [m]"
+        );
+    }
+
+    #[test]
+    fn grids_too_large_for_memory_are_refused() {
+        let p = Params {
+            cells: 20_000_000,
+            ..Params::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().0[0].to_string(),
+            "invalid `cells` = 20000000: must be <= 10000000"
         );
     }
 
