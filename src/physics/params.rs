@@ -143,6 +143,12 @@ impl Params {
                 self.cells,
                 format!(">= {MIN_CELLS}"),
             ));
+        } else if self.cells > MAX_CELLS {
+            errors.push(ParamError::new(
+                "cells",
+                self.cells,
+                format!("<= {MAX_CELLS}"),
+            ));
         }
         if errors.is_empty() {
             Ok(())
