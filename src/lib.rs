@@ -30,6 +30,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod cli;
 pub mod discretisation;
 pub mod figures;
@@ -41,3 +42,4 @@ pub mod reproduction;
 pub mod simulation;
 pub mod sundials;
 pub mod sweep;
+pub mod validation;

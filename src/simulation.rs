@@ -2,22 +2,23 @@
 //! the outputs. Nothing here knows about files or the command line.
 
 use crate::discretisation::Column;
+use crate::integrators::auto::merge_stats;
 use crate::integrators::{
-    CvodeSolver, ExplicitEuler, Failure, IdaSolver, Integrator, OutputPlan, SolverKind,
-    SolverStats, StepRule,
+    AutoSolver, CvodeSolver, ExplicitEuler, Failure, IdaSolver, Integrator, Observer, OutputPlan,
+    SolverKind, SolverStats, StepRule,
 };
 use crate::observables::{
     detect_linear_regime, fit_compaction, CompactionFit, LinearRegime, Trajectory,
 };
 use crate::physics::params::{check_positive, ParamError, ParamErrors};
 use crate::physics::{DerivedScales, Model, Params};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Relative speed tolerance that defines the linear regime.
 pub const LINEAR_REGIME_TOLERANCE: f64 = 0.05;
 
 /// How the chosen backend steps.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolverSettings {
     /// Backend.
     pub kind: SolverKind,
@@ -47,7 +48,7 @@ impl Default for SolverSettings {
 }
 
 /// Everything that defines a run.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunConfig {
     /// Physical and grid inputs.
     pub params: Params,
@@ -131,6 +132,75 @@ pub struct RunRecord {
     pub compaction: Option<CompactionFit>,
     /// |mean(phi) - phi0| in the final state.
     pub mass_error: f64,
+    /// The state reached (at `trajectory.t_last()`).
+    pub final_phi: Vec<f64>,
+    /// The run stopped before t_end because its [`Monitor`] asked (a signal or a checkpoint),
+    /// not because it failed: continue it with [`run_with`] and [`Start::from_record`].
+    pub stopped: bool,
+}
+
+/// Watches a run from outside (progress bar, checkpoint timer, signals) and may stop it.
+pub trait Monitor {
+    /// After every accepted step (and the initial state of a fresh run), at time `t` [t_s].
+    fn on_step(&mut self, _t: f64, _phi: &[f64]) {}
+    /// Asked before every step; `true` stops the run there ([`RunRecord::stopped`]).
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
+}
+
+/// A monitor that watches nothing.
+impl Monitor for () {}
+
+/// Where a continued run starts: the state, trajectory and statistics of its earlier part.
+#[derive(Clone, Debug)]
+pub struct Start {
+    /// Time reached [t_s].
+    pub t: f64,
+    /// The state at `t`.
+    pub phi: Vec<f64>,
+    /// Everything recorded up to `t`.
+    pub trajectory: Trajectory,
+    /// Statistics up to `t`.
+    pub stats: SolverStats,
+}
+
+impl Start {
+    /// The continuation of a stopped run.
+    pub fn from_record(record: RunRecord) -> Self {
+        Self {
+            t: record.trajectory.t_last(),
+            phi: record.final_phi,
+            trajectory: record.trajectory,
+            stats: record.stats,
+        }
+    }
+}
+
+/// The trajectory and the monitor behind one observer.
+struct Recorder<'a> {
+    trajectory: Trajectory,
+    monitor: &'a mut dyn Monitor,
+    stopped: bool,
+}
+
+impl Observer for Recorder<'_> {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.trajectory.on_step(t, phi);
+        self.monitor.on_step(t, phi);
+    }
+    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
+        self.trajectory.on_output(t, phi, v);
+    }
+    fn on_delay(&mut self, t: f64) {
+        self.trajectory.on_delay(t);
+    }
+    fn stop_requested(&mut self) -> bool {
+        if !self.stopped && self.monitor.stop_requested() {
+            self.stopped = true;
+        }
+        self.stopped
+    }
 }
 
 /// Builds the integrator a configuration names.
@@ -144,32 +214,84 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
             max_steps: settings.max_steps,
             ..CvodeSolver::new(settings.rtol, settings.atol)
         }),
-        SolverKind::Explicit => {
-            let rule = match settings.dt {
-                Some(dt) => StepRule::Fixed(dt),
-                None => StepRule::Cfl(settings.cfl),
-            };
-            Box::new(ExplicitEuler {
-                rule,
-                max_steps: settings.max_steps,
-            })
-        }
+        SolverKind::Explicit => Box::new(explicit(settings)),
+        SolverKind::Auto => Box::new(auto(settings)),
     }
+}
+
+fn explicit(settings: &SolverSettings) -> ExplicitEuler {
+    let rule = match settings.dt {
+        Some(dt) => StepRule::Fixed(dt),
+        None => StepRule::Cfl(settings.cfl),
+    };
+    ExplicitEuler {
+        rule,
+        max_steps: settings.max_steps,
+    }
+}
+
+fn auto(settings: &SolverSettings) -> AutoSolver {
+    AutoSolver::new(
+        explicit(settings),
+        IdaSolver {
+            max_steps: settings.max_steps,
+            ..IdaSolver::new(settings.rtol, settings.atol)
+        },
+    )
 }
 
 /// Runs a validated configuration to its end time (or to its failure).
 pub fn run(config: &RunConfig) -> RunRecord {
+    run_with(config, None, &mut ())
+}
+
+/// Runs a validated configuration from `start` (None: t = 0) to its end time, its failure, or
+/// until `monitor` asks it to stop. A continued run restarts its integrator from the state
+/// alone (IDA at order 1 through IDACalcIC, issue 5), and its statistics add to the earlier
+/// ones; `stats.resumed_at` lists the continuation times.
+pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Monitor) -> RunRecord {
     let model = Model::new(&config.params);
     let derived = DerivedScales::new(&model);
     let mut column = Column::new(model, config.params.cells);
-    let mut phi = column.initial_state();
-    let mut trajectory = Trajectory::new(column.grid, model.phi0);
-    let mut solver = integrator(&config.solver);
-    let (stats, failure) =
-        match solver.integrate(&mut column, &mut phi, &config.plan(), &mut trajectory) {
-            Ok(stats) => (stats, None),
-            Err(f) => (f.stats.clone(), Some(*f)),
-        };
+    let (t0, mut phi, trajectory, before) = match start {
+        Some(s) => (s.t, s.phi, s.trajectory, Some(s.stats)),
+        None => (
+            0.0,
+            column.initial_state(),
+            Trajectory::new(column.grid, model.phi0),
+            None,
+        ),
+    };
+    let mut solver: Box<dyn Integrator> = match config.solver.kind {
+        SolverKind::Auto => {
+            let mut a = auto(&config.solver);
+            if let Some(b) = &before {
+                a.handover = b.handover.clone();
+                a.history = trajectory.interface.clone();
+            }
+            Box::new(a)
+        }
+        _ => integrator(&config.solver),
+    };
+    let mut recorder = Recorder {
+        trajectory,
+        monitor,
+        stopped: false,
+    };
+    let result = solver.integrate_from(&mut column, &mut phi, t0, &config.plan(), &mut recorder);
+    let stopped = recorder.stopped;
+    let trajectory = recorder.trajectory;
+    let (mut stats, failure) = match result {
+        Ok(stats) => (stats, None),
+        Err(f) => (f.stats.clone(), Some(*f)),
+    };
+    let stopped = stopped && failure.is_none();
+    if let Some(b) = &before {
+        if b.resumed_at.last() != Some(&t0) {
+            stats.resumed_at.insert(0, t0);
+        }
+        stats = merge_stats(b, &stats, None);
+    }
     let linear = detect_linear_regime(&trajectory.interface, LINEAR_REGIME_TOLERANCE);
     let compaction =
         linear.and_then(|l| fit_compaction(&trajectory.interface, derived.h_inf, l.end));
@@ -184,5 +306,7 @@ pub fn run(config: &RunConfig) -> RunRecord {
         linear,
         compaction,
         mass_error,
+        final_phi: phi,
+        stopped,
     }
 }

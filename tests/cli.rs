@@ -88,17 +88,38 @@ fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
 fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
     let cases: &[(&[&str], &str)] = &[
         (&["velocity", "--phi0", "2"], "invalid `phi0` = 2"),
-        (&["velocity", "--cells", "4"], "invalid `cells` = 4: must be >= 16"),
-        (&["sweep", "--phi0", "0.1,0.9"], "case 1: invalid `phi0` = 0.9"),
+        (
+            &["velocity", "--cells", "4"],
+            "invalid `cells` = 4: must be >= 16",
+        ),
+        (
+            &["sweep", "--phi0", "0.1,0.9"],
+            "case 1: invalid `phi0` = 0.9",
+        ),
         (&["sweep", "--u", "1:0:3"], "reversed"),
-        (&["sweep", "--cells", "100.5,200"], "invalid `cells` = 100.5: must be a whole number >= 16"),
+        (
+            &["sweep", "--cells", "100.5,200"],
+            "invalid `cells` = 100.5: must be a whole number >= 16",
+        ),
         (&["sweep", "--shard", "0/0"], "invalid `shard` = \"0/0\""),
         (&["sweep", "--t-end", "nan"], "invalid `t_end` = NaN"),
-        (&["merge", "/nonexistent/sweep"], "cannot read /nonexistent/sweep/sweep.json"),
-        (&["figures", "--cells", "8"], "invalid `cells` = 8: must be >= 16"),
+        (
+            &["merge", "/nonexistent/sweep"],
+            "cannot read /nonexistent/sweep/sweep.json",
+        ),
+        (
+            &["figures", "--cells", "8"],
+            "invalid `cells` = 8: must be >= 16",
+        ),
         (&["figures", "--rtol", "0"], "invalid `rtol` = 0"),
-        (&["reproduce", "--cells", "10,20"], "invalid `cells` = 10: must be a whole number >= 16"),
-        (&["reproduce", "--cells", ""], "invalid `cells` = \"\": empty"),
+        (
+            &["reproduce", "--cells", "10,20"],
+            "invalid `cells` = 10: must be a whole number >= 16",
+        ),
+        (
+            &["reproduce", "--cells", ""],
+            "invalid `cells` = \"\": empty",
+        ),
     ];
     for (args, message) in cases {
         gelcollapse()

@@ -9,7 +9,11 @@ use gelcollapse::simulation::{run, RunConfig, SolverSettings};
 use proptest::prelude::*;
 
 fn solver() -> impl Strategy<Value = SolverKind> {
-    prop_oneof![Just(SolverKind::Ida), Just(SolverKind::Cvode), Just(SolverKind::Explicit)]
+    prop_oneof![
+        Just(SolverKind::Ida),
+        Just(SolverKind::Cvode),
+        Just(SolverKind::Explicit)
+    ]
 }
 
 proptest! {

@@ -31,6 +31,10 @@ pub enum Command {
     Figures(super::figures::FiguresArgs),
     /// Measure every claim of the paper and write the claims table (docs/reproduction.md).
     Reproduce(super::reproduce::ReproduceArgs),
+    /// Judge explicit timestep choices against an IDA reference: validation.csv/.json/.png.
+    Validate(ValidateArgs),
+    /// Continue a run from its checkpoint, into the same outputs.
+    Resume(ResumeArgs),
 }
 
 /// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).
@@ -78,7 +82,8 @@ pub struct RunArgs {
     /// End time [t_s], > 0 [default: 4].
     #[arg(long, allow_hyphen_values = true)]
     pub t_end: Option<f64>,
-    /// Time integrator [default: explicit].
+    /// Time integrator; `auto`: explicit while the front moves, IDA once the interface meets
+    /// the bed [default: ida].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
     /// Explicit solver: CFL number on the largest colloid-carrying speed, 0 < cfl <= 1 [default: 0.5].
@@ -100,10 +105,83 @@ pub struct RunArgs {
     /// [default: 41 times from 0 to t_end].
     #[arg(long)]
     pub times: Option<String>,
+    /// Output times spaced logarithmically, 10 per decade from 0.1 t_s (and t = 0), for long
+    /// compactions; `--log-times false` turns it off [default: on when t_end > 50 t_s and no
+    /// --times]. Long runs also draw interface.png on a log time axis.
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub log_times: Option<bool>,
+    /// Write a checkpoint every SECONDS of wall time (one is always written on SIGINT/SIGTERM);
+    /// continue with `gelcollapse resume CHECKPOINT`.
+    #[arg(long)]
+    pub checkpoint_every: Option<f64>,
+    /// Checkpoint file [default: <out>/checkpoint.gck].
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// No progress bar (it is drawn only when stdout is a terminal anyway).
+    #[arg(long)]
+    pub no_progress: bool,
     /// Output folder [default: results/<solver>_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// TOML file with the same keys as the flags (snake_case, e.g. phi_m = 0.7); flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// Flags of `gelcollapse resume`.
+#[derive(Debug, Clone, Args)]
+pub struct ResumeArgs {
+    /// The checkpoint file a run wrote (`--checkpoint-every`, or on SIGINT/SIGTERM).
+    pub checkpoint: PathBuf,
+    /// Keep writing checkpoints every SECONDS of wall time (into the same file).
+    #[arg(long)]
+    pub checkpoint_every: Option<f64>,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// Flags of `gelcollapse validate` (the case flags are those of `run`).
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+pub struct ValidateArgs {
+    /// Physical inputs.
+    #[command(flatten)]
+    pub physics: PhysicsArgs,
+    /// End time [t_s], > 0 [default: 4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub t_end: Option<f64>,
+    /// Output times [t_s] at which the runs are compared: "START:STOP:COUNT" or "T1,T2,..."
+    /// [default: 41 times from 0 to t_end].
+    #[arg(long)]
+    pub times: Option<String>,
+    /// Explicit CFL numbers to judge, "C1,C2,..." or "START:STOP:COUNT"
+    /// [default: 0.1,0.2,0.5,0.9 unless only --dt is given].
+    #[arg(long, allow_hyphen_values = true)]
+    pub cfl: Option<String>,
+    /// Explicit fixed steps [t_s] to judge, "DT1,DT2,...".
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<String>,
+    /// Relative tolerance of the IDA reference [default: 1e-9].
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance on phi of the IDA reference [default: 1e-12].
+    #[arg(long, allow_hyphen_values = true)]
+    pub atol: Option<f64>,
+    /// Tolerance on max |h - h_ref| [H] that names the largest acceptable timestep
+    /// [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub tol: Option<f64>,
+    /// Skip the spatial-error reference on 2N cells.
+    #[arg(long)]
+    pub no_spatial: bool,
+    /// Step budget per run [default: 1e8].
+    #[arg(long)]
+    pub max_steps: Option<u64>,
+    /// Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// TOML file with the keys of `run`; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

@@ -43,6 +43,7 @@ pub struct ConfigFile {
     pub atol: Option<f64>,
     pub max_steps: Option<u64>,
     pub times: Option<TimesEntry>,
+    pub log_times: Option<bool>,
     pub out: Option<PathBuf>,
 }
 
@@ -72,6 +73,30 @@ impl ConfigFile {
     fn load_optional(path: Option<&PathBuf>) -> Result<Self, CliError> {
         path.map_or_else(|| Ok(Self::default()), |p| Self::load(p))
     }
+}
+
+/// A run longer than this [t_s] is "long": its outputs default to logarithmic times and its
+/// interface.png gets a log time axis (issue 5). 50 t_s is 25 times the end of the linear
+/// collapse of the default case (about 2 t_s, MODEL.md), where uniform outputs would leave the
+/// whole collapse between two snapshots.
+pub const LONG_RUN: f64 = 50.0;
+/// First logarithmic output time [t_s]: of the order of the linear collapse's start.
+pub const LOG_TIMES_FIRST: f64 = 0.1;
+/// Logarithmic output times per decade.
+pub const LOG_TIMES_PER_DECADE: usize = 10;
+
+/// Beyond this end time [t_s] the default SUNDIALS rtol is [`LONG_RUN_RTOL`]: the bed's gap to
+/// maximum packing, phi_m - phi (measured 7e-7 at t = 1e4 t_s on the default case), falls below
+/// the local error tolerance rtol phi_m of the default rtol 1e-6 near t = 6e3 t_s, IDA's Newton
+/// iterates then cross phi_m and a run can fail with IDA_REP_RES_ERR (measured: auto at 6488
+/// t_s, a resumed IDA run at 6508 t_s); at 1e-8 both reach 1e4 t_s.
+pub const LONG_RUN_TIGHT: f64 = 3e3;
+/// The default SUNDIALS rtol of runs longer than [`LONG_RUN_TIGHT`].
+pub const LONG_RUN_RTOL: f64 = 1e-8;
+
+/// Whether a run to `t_end` [t_s] is long ([`LONG_RUN`]).
+pub fn is_long(t_end: f64) -> bool {
+    t_end > LONG_RUN
 }
 
 /// The parameters from flags over file over defaults.
@@ -113,7 +138,14 @@ pub fn resolve_run_with(
         kind: args.solver.or(file.solver).unwrap_or(d.kind),
         cfl: args.cfl.or(file.cfl).unwrap_or(d.cfl),
         dt: args.dt.or(file.dt).or(d.dt),
-        rtol: args.rtol.or(file.rtol).unwrap_or(d.rtol),
+        rtol: args
+            .rtol
+            .or(file.rtol)
+            .unwrap_or(if t_end > LONG_RUN_TIGHT {
+                LONG_RUN_RTOL
+            } else {
+                d.rtol
+            }),
         atol: args.atol.or(file.atol).unwrap_or(d.atol),
         max_steps: args.max_steps.or(file.max_steps).unwrap_or(d.max_steps),
     };
@@ -123,7 +155,13 @@ pub fn resolve_run_with(
         }
         (None, Some(TimesEntry::List(list))) => list.clone(),
         (None, None) if t_end.is_finite() && t_end > 0.0 => {
-            OutputPlan::uniform(t_end, 41).times().to_vec()
+            if args.log_times.or(file.log_times).unwrap_or(is_long(t_end)) {
+                OutputPlan::logarithmic(t_end, LOG_TIMES_FIRST, LOG_TIMES_PER_DECADE)
+                    .times()
+                    .to_vec()
+            } else {
+                OutputPlan::uniform(t_end, 41).times().to_vec()
+            }
         }
         (None, None) => Vec::new(),
     };

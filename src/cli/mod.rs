@@ -1,14 +1,20 @@
 //! The command line: `gelcollapse run`, `velocity`, `sweep` and `merge`.
 //!
-//! Exit codes: 0 success, 1 a run that failed (outputs up to the failure are written), 2 bad input.
+//! Exit codes: 0 success, 1 a run that failed (outputs up to the failure are written), 2 bad input
+//! (including a refused checkpoint), 128 + signal for a run interrupted by SIGINT/SIGTERM (its
+//! checkpoint is written).
 
 pub mod args;
 pub mod config;
 pub mod figures;
+pub mod interface_log;
+pub mod progress;
 pub mod reproduce;
+pub mod resume;
 pub mod run;
 pub mod sweep;
 pub mod times;
+pub mod validate;
 pub mod velocity;
 
 pub use args::{Cli, Command};
@@ -22,6 +28,15 @@ pub enum CliError {
     /// A run that could not finish, or outputs that could not be written: exit code 1.
     #[error("{0}")]
     Failed(String),
+    /// A run stopped by a signal after writing its checkpoint: exit code 128 + the signal
+    /// (130 for SIGINT, 143 for SIGTERM), the shell's convention.
+    #[error("{message}")]
+    Interrupted {
+        /// The signal number.
+        signal: i32,
+        /// What happened and how to continue.
+        message: String,
+    },
 }
 
 impl CliError {
@@ -30,6 +45,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Failed(_) => 1,
+            CliError::Interrupted { signal, .. } => 128 + signal,
         }
     }
 }
@@ -43,5 +59,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Merge(args) => sweep::execute_merge(&args),
         Command::Figures(args) => figures::execute(&args),
         Command::Reproduce(args) => reproduce::execute(&args),
+        Command::Validate(args) => validate::execute(&args),
+        Command::Resume(args) => resume::execute(&args),
     }
 }

@@ -1,12 +1,20 @@
-//! `gelcollapse run`: one case, its outputs, a short report on the terminal.
+//! `gelcollapse run`: one case, its outputs, a short report on the terminal; with a progress
+//! bar, checkpoints (`--checkpoint-every`, and on SIGINT/SIGTERM) and a log time axis for long
+//! runs (issue 5).
 
 use super::args::RunArgs;
-use super::config::resolve_run;
+use super::config::{is_long, resolve_run};
+use super::interface_log::plot_interface_log;
+use super::progress::Progress;
 use super::CliError;
+use crate::checkpoint::{Checkpoint, FILE_NAME};
 use crate::io::summary::DELAY_CONVENTION;
 use crate::io::write_run;
-use crate::simulation::{run, RunRecord};
-use std::path::Path;
+use crate::simulation::{run_with, Monitor, RunConfig, RunRecord, Start};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
 
 /// Checks before the run (not after hours) that `dir` can be created and written.
 pub fn ensure_writable(dir: &Path) -> Result<(), CliError> {
@@ -22,9 +30,184 @@ pub fn ensure_writable(dir: &Path) -> Result<(), CliError> {
     std::fs::remove_file(&probe).map_err(fail)
 }
 
+/// How a long run is watched.
+#[derive(Clone, Debug)]
+pub struct LongRun {
+    /// Wall time between checkpoints, if periodic checkpoints are on.
+    pub checkpoint_every: Option<Duration>,
+    /// The checkpoint file.
+    pub checkpoint: PathBuf,
+    /// Draw the progress bar (on a terminal).
+    pub progress: bool,
+}
+
+/// The last SIGINT/SIGTERM received (0: none), installed once per process. A second signal
+/// of the same kind ends the program at once (exit 128 + signal), for a user who does not want
+/// to wait for the checkpoint.
+fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
+    static FLAG: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f);
+    }
+    let flag = Arc::new(AtomicUsize::new(0));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let seen = Arc::new(AtomicBool::new(false));
+        let fail =
+            |e: std::io::Error| CliError::Failed(format!("cannot install signal handler: {e}"));
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&seen))
+            .map_err(fail)?;
+        signal_hook::flag::register(sig, seen).map_err(fail)?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize).map_err(fail)?;
+    }
+    Ok(FLAG.get_or_init(|| flag))
+}
+
+/// Progress bar, checkpoint timer and signals: stops the run for a checkpoint or a signal.
+struct RunMonitor<'a> {
+    progress: Progress,
+    signal: &'a AtomicUsize,
+    every: Option<Duration>,
+    since: Instant,
+}
+
+impl Monitor for RunMonitor<'_> {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.progress.on_step(t, phi);
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.signal.load(Ordering::Relaxed) != 0
+            || self.every.is_some_and(|d| self.since.elapsed() >= d)
+    }
+}
+
+/// Runs `config` (from `start`, if continuing) into `out` under `opts`: stops for every
+/// checkpoint, writes it, continues from it (so a checkpointing run takes exactly the path a
+/// resumed one takes), and on a signal writes the checkpoint and partial outputs and returns
+/// [`CliError::Interrupted`]. The complete outputs are written at the end, the checkpoint
+/// then removed.
+pub fn drive(
+    config: &RunConfig,
+    out: &Path,
+    mut start: Option<Start>,
+    opts: &LongRun,
+) -> Result<(), CliError> {
+    let signal = signal_flag()?;
+    loop {
+        let t0 = start.as_ref().map_or(0.0, |s| s.t);
+        let mut monitor = RunMonitor {
+            progress: Progress::new(t0, config.t_end, opts.progress),
+            signal,
+            every: opts.checkpoint_every,
+            since: Instant::now(),
+        };
+        let record = run_with(config, start.take(), &mut monitor);
+        monitor.progress.finish();
+        if record.stopped {
+            let t = record.trajectory.t_last();
+            let ck = Checkpoint::from_record(&record, out).map_err(CliError::Failed)?;
+            ck.write(&opts.checkpoint).map_err(|e| {
+                CliError::Failed(format!(
+                    "cannot write checkpoint {}: {e}",
+                    opts.checkpoint.display()
+                ))
+            })?;
+            let sig = signal.load(Ordering::Relaxed);
+            if sig != 0 {
+                write_partial(&record, out)?;
+                let name = if sig as i32 == signal_hook::consts::SIGINT {
+                    "SIGINT"
+                } else {
+                    "SIGTERM"
+                };
+                return Err(CliError::Interrupted {
+                    signal: sig as i32,
+                    message: format!(
+                        "interrupted by {name} at t = {t} t_s after {} steps; checkpoint written to \
+                         {}; continue with: gelcollapse resume {}",
+                        record.stats.steps,
+                        opts.checkpoint.display(),
+                        opts.checkpoint.display()
+                    ),
+                });
+            }
+            println!(
+                "  checkpoint at t = {t:.6e} t_s ({} steps) -> {}",
+                record.stats.steps,
+                opts.checkpoint.display()
+            );
+            start = Some(Start::from_record(record));
+            continue;
+        }
+        let written = write_run(&record, out).map_err(|e| CliError::Failed(e.to_string()))?;
+        if is_long(config.t_end) {
+            let png = out.join("interface.png");
+            plot_interface_log(&record, &png).map_err(|e| CliError::Failed(e.to_string()))?;
+        }
+        if opts.checkpoint.is_file() {
+            let _ = std::fs::remove_file(&opts.checkpoint);
+        }
+        report(&record);
+        println!("results in {} ({} files)", out.display(), written.len());
+        return match &record.failure {
+            Some(f) => Err(CliError::Failed(format!(
+                "run failed at t = {} t_s: {f} (outputs up to that time are in {})",
+                f.t_reached,
+                out.display()
+            ))),
+            None => Ok(()),
+        };
+    }
+}
+
+/// The tables and plots of a run stopped by a signal; no summary.json, whose presence says a
+/// run is complete (an older one is removed).
+fn write_partial(record: &RunRecord, out: &Path) -> Result<(), CliError> {
+    use crate::io::{plots, tables};
+    let fail = |p: &Path, e: String| CliError::Failed(format!("cannot write {}: {e}", p.display()));
+    let _ = std::fs::remove_file(out.join("summary.json"));
+    let p = out.join("interface.csv");
+    tables::write_interface(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    let p = out.join("profiles.csv");
+    tables::write_profiles(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    let p = out.join("velocity.csv");
+    tables::write_velocity(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    let p = out.join("interface.png");
+    plots::plot_interface(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    Ok(())
+}
+
+/// The watch options of `run` from its flags.
+pub fn long_run_options(
+    every: Option<f64>,
+    checkpoint: Option<PathBuf>,
+    no_progress: bool,
+    out: &Path,
+) -> Result<LongRun, CliError> {
+    let checkpoint_every = match every {
+        None => None,
+        Some(s) if s.is_finite() && s > 0.0 => Some(Duration::from_secs_f64(s)),
+        Some(s) => {
+            return Err(CliError::Input(format!(
+                "invalid `checkpoint_every` = {s}: must be finite and > 0 [s]"
+            )))
+        }
+    };
+    Ok(LongRun {
+        checkpoint_every,
+        checkpoint: checkpoint.unwrap_or_else(|| out.join(FILE_NAME)),
+        progress: !no_progress,
+    })
+}
+
 /// Runs the command.
 pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let (config, out) = resolve_run(args)?;
+    let opts = long_run_options(
+        args.checkpoint_every,
+        args.checkpoint.clone(),
+        args.no_progress,
+        &out,
+    )?;
     ensure_writable(&out)?;
     let p = &config.params;
     println!(
@@ -36,22 +219,11 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         config.t_end,
         config.solver.kind.name()
     );
-    let record = run(&config);
-    let written = write_run(&record, &out).map_err(|e| CliError::Failed(e.to_string()))?;
-    report(&record);
-    println!("results in {} ({} files)", out.display(), written.len());
-    match &record.failure {
-        Some(f) => Err(CliError::Failed(format!(
-            "run failed at t = {} t_s: {f} (outputs up to that time are in {})",
-            f.t_reached,
-            out.display()
-        ))),
-        None => Ok(()),
-    }
+    drive(&config, &out, None, &opts)
 }
 
 /// Prints the headline numbers of a run.
-fn report(r: &RunRecord) {
+pub fn report(r: &RunRecord) {
     let d = &r.derived;
     println!(
         "  zeta = {:.5} H, V_g = {:.5} v_s, tau_d = {:.5} t_s, h_inf = {:.5} H",
@@ -73,12 +245,54 @@ fn report(r: &RunRecord) {
             l.end
         );
     }
+    if let Some(h) = &r.stats.handover {
+        println!(
+            "  handover to IDA at t = {:.5} t_s after {} explicit steps ({:.3} s): {}",
+            h.t, h.explicit_steps, h.explicit_wall_s, h.reason
+        );
+    }
+    let growth = step_growth(&r.trajectory.interface);
+    if growth.len() > 1 {
+        let parts: Vec<String> = growth
+            .iter()
+            .map(|(t, dt)| format!("{dt:.2e} at t = {t:.0e}"))
+            .collect();
+        println!("  step size: {} t_s", parts.join(", "));
+    }
+    if !r.stats.resumed_at.is_empty() {
+        println!(
+            "  continued from checkpoints at t = {:?} t_s",
+            r.stats.resumed_at
+        );
+    }
     println!(
-        "  h(t = {:.4}) = {:.5} H, mass error {:.2e}, {} steps, {:.3} s",
+        "  h(t = {:.4}) = {:.5} H, mass error {:.2e}, {} steps (step {:.3e} to {:.3e} t_s), {:.3} s",
         r.trajectory.t_last(),
         r.trajectory.h_last(),
         r.mass_error,
         r.stats.steps,
+        r.stats.min_step,
+        r.stats.max_step,
         r.stats.wall_s
     );
+}
+
+/// The step size around each decade of t from 0.1 t_s: (t, median step of the 21 steps
+/// around the first step after t), showing how an error-controlled solver's step grows once
+/// the bed settles (issue 5: "report how the step size grows").
+pub fn step_growth(trace: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let t_end = trace.last().map_or(0.0, |p| p.0);
+    let mut out = Vec::new();
+    let mut t = 0.1;
+    while t <= t_end {
+        let i = trace.partition_point(|p| p.0 < t).max(1);
+        let (a, b) = (i.saturating_sub(10).max(1), (i + 11).min(trace.len()));
+        let mut steps: Vec<f64> = (a..b).map(|k| trace[k].0 - trace[k - 1].0).collect();
+        steps.sort_by(f64::total_cmp);
+        if let Some(&m) = steps.get(steps.len() / 2) {
+            out.push((t, m));
+        }
+        t *= 10.0;
+    }
+    out
 }

@@ -212,10 +212,11 @@ impl Integrator for CvodeSolver {
         "cvode"
     }
 
-    fn integrate(
+    fn integrate_from(
         &mut self,
         column: &mut Column,
         phi: &mut [f64],
+        t0: f64,
         plan: &OutputPlan,
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
@@ -246,7 +247,7 @@ impl Integrator for CvodeSolver {
                 rejected: 0,
                 scrubbed: Vec::with_capacity(phi.len()),
             },
-            0.0,
+            t0,
             phi,
             &cfg,
         ) {
@@ -265,6 +266,7 @@ impl Integrator for CvodeSolver {
             &mut stepper,
             column,
             phi,
+            t0,
             plan,
             observer,
             &mut stats,

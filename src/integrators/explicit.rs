@@ -66,10 +66,11 @@ impl Integrator for ExplicitEuler {
         "explicit"
     }
 
-    fn integrate(
+    fn integrate_from(
         &mut self,
         column: &mut Column,
         phi: &mut [f64],
+        t0: f64,
         plan: &OutputPlan,
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
@@ -79,7 +80,8 @@ impl Integrator for ExplicitEuler {
         let phi_m = column.model.phi_m;
         let mut rate = vec![0.0; n];
         let mut next = vec![0.0; n];
-        let mut t = 0.0;
+        let mut t = t0;
+        let fresh = t0 == 0.0;
         let fail = |error, t, stats: &SolverStats| {
             Box::new(Failure {
                 error,
@@ -103,19 +105,25 @@ impl Integrator for ExplicitEuler {
             ));
         }
         stats.rhs_evals += 1;
-        observer.on_step(t, phi);
+        if fresh {
+            observer.on_step(t, phi);
+        }
         let mut delay_found = column.delay_indicator(phi) <= 0.0;
-        if delay_found {
+        if delay_found && fresh {
             observer.on_delay(0.0);
         }
         for &t_out in plan.times() {
             if t_out <= t {
-                if t_out == t {
+                if t_out == t && fresh {
                     observer.on_output(t, phi, column.last_velocity());
                 }
                 continue;
             }
             while t < t_out {
+                if observer.stop_requested() {
+                    stats.wall_s = start.elapsed().as_secs_f64();
+                    return Ok(stats);
+                }
                 if stats.steps >= self.max_steps {
                     let e = SolveError::TooManySteps {
                         max_steps: self.max_steps,

@@ -228,12 +228,17 @@ pub(crate) trait Stepper {
     fn counters(&self) -> Counters;
 }
 
-/// Drives `stepper` through `plan`, reporting to `observer` exactly as the explicit solver does:
-/// on_step after every internal step, on_output at each plan time, on_delay once.
+/// Drives `stepper` from `t0` through `plan`, reporting to `observer` exactly as the explicit
+/// solver does: on_step after every internal step, on_output at each plan time, on_delay once
+/// (for t0 > 0 the initial state, earlier outputs and a past delay are not reported again, see
+/// [`Integrator::integrate_from`](super::Integrator::integrate_from)). Returns early, with
+/// `Ok`, when the observer asks to stop.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn drive(
     stepper: &mut dyn Stepper,
     column: &Column,
     phi: &mut [f64],
+    t0: f64,
     plan: &OutputPlan,
     observer: &mut dyn Observer,
     stats: &mut SolverStats,
@@ -242,20 +247,28 @@ pub(crate) fn drive(
     let n = column.grid.cells;
     let mut v = vec![0.0; n + 1];
     stepper.state(phi, &mut v);
-    let mut t = 0.0;
-    observer.on_step(t, phi);
+    let mut t = t0;
+    let fresh = t0 == 0.0;
+    if fresh {
+        observer.on_step(t, phi);
+    }
     if column.delay_indicator(phi) <= 0.0 {
-        observer.on_delay(0.0);
+        if fresh {
+            observer.on_delay(0.0);
+        }
         stepper.disable_roots().map_err(|e| (solve_error(e), t))?;
     }
     for &t_out in plan.times() {
         if t_out <= t {
-            if t_out == t {
+            if t_out == t && fresh {
                 observer.on_output(t, phi, &v);
             }
             continue;
         }
         loop {
+            if observer.stop_requested() {
+                return Ok(());
+            }
             if stats.steps >= max_steps {
                 return Err((SolveError::TooManySteps { max_steps, t }, t));
             }
@@ -328,6 +341,20 @@ impl IdaSolver {
         phi: &[f64],
         t_first: f64,
     ) -> Result<Ida<ColumnDae>, SundialsError> {
+        self.initialise_at(column, phi, 0.0, t_first)
+    }
+
+    /// Like [`Self::initialise`], from `phi` at time `t0`: a fresh IDA at order 1 whose
+    /// velocities and d(phi)/dt come from IDACalcIC. This is how a checkpoint is resumed and how
+    /// `--solver auto` hands over: IDA's history cannot be saved through its public API
+    /// (issue 5), and the algebraic unknowns are functions of phi anyway.
+    pub fn initialise_at(
+        &self,
+        column: &Column,
+        phi: &[f64],
+        t0: f64,
+        t_first: f64,
+    ) -> Result<Ida<ColumnDae>, SundialsError> {
         let layout = DaeLayout::new(column.grid.cells);
         let y0 = initial_unknowns(&layout, phi);
         let yp0 = vec![0.0; layout.len()];
@@ -356,7 +383,7 @@ impl IdaSolver {
             delta_cj_lsetup: self.delta_cj_lsetup,
         };
         let system = ColumnDae::new(column.model, column.grid);
-        let mut ida = Ida::new(system, 0.0, &y0, &yp0, &cfg)?;
+        let mut ida = Ida::new(system, t0, &y0, &yp0, &cfg)?;
         ida.calc_ic(t_first)?;
         Ok(ida)
     }
@@ -367,10 +394,11 @@ impl Integrator for IdaSolver {
         "ida"
     }
 
-    fn integrate(
+    fn integrate_from(
         &mut self,
         column: &mut Column,
         phi: &mut [f64],
+        t0: f64,
         plan: &OutputPlan,
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
@@ -381,7 +409,7 @@ impl Integrator for IdaSolver {
             .times()
             .iter()
             .copied()
-            .find(|&t| t > 0.0)
+            .find(|&t| t > t0)
             .unwrap_or(plan.t_end());
         let finish = |stats: &mut SolverStats, counters: Option<Counters>| {
             if let Some(c) = counters {
@@ -389,13 +417,13 @@ impl Integrator for IdaSolver {
             }
             stats.wall_s = start.elapsed().as_secs_f64();
         };
-        let ida = match self.initialise(column, phi, t_first) {
+        let ida = match self.initialise_at(column, phi, t0, t_first) {
             Ok(ida) => ida,
             Err(e) => {
                 finish(&mut stats, None);
                 return Err(Box::new(Failure {
                     error: solve_error(e),
-                    t_reached: 0.0,
+                    t_reached: t0,
                     stats,
                 }));
             }
@@ -408,6 +436,7 @@ impl Integrator for IdaSolver {
             &mut stepper,
             column,
             phi,
+            t0,
             plan,
             observer,
             &mut stats,

@@ -1,6 +1,7 @@
 //! Time integrators of the semi-discrete column, behind one interface so that a run picks its
 //! backend by name: the paper's explicit scheme here, the SUNDIALS backends beside it.
 
+pub mod auto;
 pub mod cvode;
 pub mod explicit;
 pub mod ida;
@@ -10,13 +11,14 @@ pub mod plan;
 pub mod stats;
 
 use crate::discretisation::Column;
+pub use auto::{AutoSolver, HandoverRule};
 pub use cvode::CvodeSolver;
 pub use explicit::{ExplicitEuler, StepRule};
 pub use ida::IdaSolver;
 pub use observer::Observer;
 pub use outcome::{Failure, SolveError};
 pub use plan::OutputPlan;
-pub use stats::SolverStats;
+pub use stats::{Handover, SolverStats};
 
 /// The backends a run can choose by name.
 #[derive(
@@ -31,6 +33,8 @@ pub enum SolverKind {
     Cvode,
     /// Forward Euler with upwind fluxes: the paper's scheme (appendix, corrected).
     Explicit,
+    /// The explicit solver while the front moves, IDA for the compaction ([`AutoSolver`]).
+    Auto,
 }
 
 impl SolverKind {
@@ -40,6 +44,7 @@ impl SolverKind {
             SolverKind::Ida => "ida",
             SolverKind::Cvode => "cvode",
             SolverKind::Explicit => "explicit",
+            SolverKind::Auto => "auto",
         }
     }
 }
@@ -56,6 +61,25 @@ pub trait Integrator {
         &mut self,
         column: &mut Column,
         phi: &mut [f64],
+        plan: &OutputPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SolverStats, Box<Failure>> {
+        self.integrate_from(column, phi, 0.0, plan, observer)
+    }
+
+    /// Like [`Self::integrate`], from the state `phi` at time `t0` [t_s] instead of t = 0: the
+    /// continuation of a run (a resumed checkpoint, the IDA part of `--solver auto`).
+    ///
+    /// For t0 > 0 the observer has already seen the state at t0 and everything before it, so
+    /// neither the initial state, nor output times <= t0, nor a delay event that already
+    /// happened (top cell at or below phi0/2) are reported again. The integrator starts afresh
+    /// from `phi` alone: the velocities and d(phi)/dt are functions of phi (index-1 DAE,
+    /// MODEL.md), and IDA restarts at order 1 through IDACalcIC (issue 5).
+    fn integrate_from(
+        &mut self,
+        column: &mut Column,
+        phi: &mut [f64],
+        t0: f64,
         plan: &OutputPlan,
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>>;

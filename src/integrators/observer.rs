@@ -8,6 +8,13 @@ pub trait Observer {
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
     /// When the delay event (top cell reaching phi0/2) is located, at `t` [t_s].
     fn on_delay(&mut self, t: f64);
+    /// Asked before every step: `true` ends the integration at the time reached, returning
+    /// `Ok` with the statistics so far. Every step and output up to that time has been
+    /// reported. The observer that asks knows why (a signal, a checkpoint, the handover of
+    /// `--solver auto`), so the integrators need no other way to be interrupted.
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
 }
 
 /// An observer that ignores everything (for benchmarks and tests of the integrators alone).

@@ -26,6 +26,21 @@ impl OutputPlan {
         Self::new(times, t_end)
     }
 
+    /// t = 0 and times spaced logarithmically from `t_first` to `t_end`, `per_decade` per
+    /// decade (t_end included): the outputs of a long compaction run, which approaches h_inf
+    /// slowly (issue 5, `--log-times`). `t_first >= t_end` gives just 0 and t_end.
+    pub fn logarithmic(t_end: f64, t_first: f64, per_decade: usize) -> Self {
+        let mut times = vec![0.0];
+        if t_first < t_end && t_first > 0.0 {
+            let decades = (t_end / t_first).log10();
+            let count = (decades * per_decade.max(1) as f64).ceil().max(1.0) as usize;
+            times.extend(
+                (0..count).map(|i| t_first * 10f64.powf(decades * i as f64 / count as f64)),
+            );
+        }
+        Self::new(times, t_end)
+    }
+
     /// The output times.
     pub fn times(&self) -> &[f64] {
         &self.times
@@ -49,5 +64,9 @@ mod tests {
             OutputPlan::uniform(1.0, 5).times(),
             &[0.0, 0.25, 0.5, 0.75, 1.0]
         );
+        let log = OutputPlan::logarithmic(1e4, 0.1, 10);
+        assert_eq!(log.times().len(), 1 + 50 + 1);
+        assert_eq!((log.times()[1], log.t_end()), (0.1, 1e4));
+        assert!((log.times()[11] - 1.0).abs() < 1e-12);
     }
 }

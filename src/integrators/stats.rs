@@ -1,9 +1,22 @@
 //! Solver statistics recorded in every run's summary.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// Where `--solver auto` handed over from the explicit solver to IDA (issue 5).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Handover {
+    /// Handover time [t_s].
+    pub t: f64,
+    /// Why, with the measured numbers.
+    pub reason: String,
+    /// Steps of the explicit solver before it.
+    pub explicit_steps: u64,
+    /// Wall time of the explicit solver before it [s].
+    pub explicit_wall_s: f64,
+}
 
 /// Counters and step sizes of one integration. Fields a backend does not have stay `None`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SolverStats {
     /// Backend name.
     pub name: String,
@@ -43,6 +56,13 @@ pub struct SolverStats {
     pub max_step: f64,
     /// Wall-clock time of the integration [s].
     pub wall_s: f64,
+    /// `--solver auto`: the handover from the explicit solver to IDA, if it happened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub handover: Option<Handover>,
+    /// Times [t_s] at which the run was continued from a checkpoint (IDA restarts at order 1
+    /// there; issue 5).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resumed_at: Vec<f64>,
 }
 
 impl SolverStats {

@@ -44,6 +44,14 @@ pub trait DaeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _yp: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// The error weights W_j (W_j >= 0, the inverse of component j's tolerance) for the state
+    /// `y`, in place of IDA's `1/(rtol |y_j| + atol_j)`; only called after
+    /// [`super::Ida::use_error_weights`] (IDAWFtolerances).
+    fn error_weights(&mut self, _y: &[f64], _ewt: &mut [f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no error weights".into(),
+        ))
+    }
 }
 
 /// An ODE y' = f(t, y) for CVODE.
@@ -197,6 +205,17 @@ pub(super) unsafe extern "C" fn ida_roots<S: DaeSystem>(
             std::slice::from_raw_parts_mut(g, roots)
         };
         s.roots(t, slice_of(y, n), slice_of(yp, n), g)
+    })
+}
+
+pub(super) unsafe extern "C" fn ida_error_weights<S: DaeSystem>(
+    y: ffi::N_Vector,
+    ewt: ffi::N_Vector,
+    user: *mut c_void,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        s.error_weights(slice_of(y, n), slice_of_mut(ewt, n))
     })
 }
 

@@ -102,7 +102,7 @@ impl<S: OdeSystem> Cvode<S> {
         let (matrix, linsol) = match cfg.linear {
             CvodeLinearSolver::BandDq { mu, ml } | CvodeLinearSolver::BandUser { mu, ml } => {
                 let m = BandMatrix::new(&ctx, n, mu, ml)?;
-                let ls = LinearSolver::band(&ctx, &y, &m)?;
+                let ls = LinearSolver::band_fast(&ctx, &y, &m, n, mu, ml)?;
                 (Some(m), ls)
             }
             CvodeLinearSolver::SpgmrBandPrec { maxl, .. } => {

@@ -1,7 +1,9 @@
 //! IDA (variable-order BDF for DAEs F(t, y, y') = 0) with a band LU linear solver and a
 //! user-supplied analytic band Jacobian.
 
-use super::callbacks::{error_handler, ida_jacobian, ida_residual, ida_roots, DaeSystem, UserData};
+use super::callbacks::{
+    error_handler, ida_error_weights, ida_jacobian, ida_residual, ida_roots, DaeSystem, UserData,
+};
 use super::context::Context;
 use super::error::{check, null_error, Module, SundialsError};
 use super::ffi;
@@ -131,7 +133,7 @@ impl<S: DaeSystem> Ida<S> {
         let user = UserBox::new(system, cfg.roots);
         let (mu, ml) = cfg.bandwidths;
         let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
-        let linsol = LinearSolver::band(&ctx, &y, &matrix)?;
+        let linsol = LinearSolver::band_fast(&ctx, &y, &matrix, n, mu, ml)?;
         let atol = NVector::from_slice(&ctx, &cfg.atol)?;
         let id = NVector::from_slice(&ctx, &cfg.id)?;
         let ck = |flag, module, function| check(flag, module, function, t0, || user.get().detail());
@@ -297,6 +299,18 @@ impl<S: DaeSystem> Ida<S> {
         let flag = unsafe { ffi::IDAGetRootInfo(self.mem.0, info.as_mut_ptr()) };
         self.decode(flag, Module::Ida, "IDAGetRootInfo")?;
         Ok(info)
+    }
+
+    /// Replaces the tolerances of the configuration by the system's own error weights
+    /// ([`DaeSystem::error_weights`], IDAWFtolerances), from the next call of IDA on; call it
+    /// before [`Self::calc_ic`]. IDA evaluates the weights at the start of every step (and in
+    /// IDACalcIC); rtol and atol of the configuration no longer apply.
+    pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
+        // SAFETY: live memory; the trampoline matches IDAEwtFn and IDA passes it the user data
+        // (IDA sets its weight-function data to the user data in its initial setup).
+        let flag = unsafe { ffi::IDAWFtolerances(self.mem.0, Some(ida_error_weights::<S>)) };
+        self.decode(flag, Module::Ida, "IDAWFtolerances")?;
+        Ok(())
     }
 
     /// Stops root finding (no further root evaluations).

@@ -1,11 +1,19 @@
-//! SUNDIALS linear solvers: dense-band LU and matrix-free SPGMR.
+//! SUNDIALS linear solvers: band LU (SUNDIALS' own, or the fixed-bandwidth [`BandLu`] plugged in
+//! as a custom `SUNLinearSolver`) and matrix-free SPGMR.
 
+use super::band_lu::BandLu;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
 use super::matrix::BandMatrix;
 use super::nvector::NVector;
+use std::os::raw::{c_int, c_long};
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::rc::Rc;
+
+/// Environment variable that selects SUNDIALS' generic band LU (`sundials`) instead of the
+/// fixed-bandwidth one for the bandwidths it covers; for side-by-side benchmarks.
+pub const BAND_LU_ENV: &str = "GELCOLLAPSE_BAND_LU";
 
 /// Owns one `SUNLinearSolver`.
 #[derive(Debug)]
@@ -24,6 +32,63 @@ impl LinearSolver {
         // SAFETY: y and matrix are live; the solver keeps no ownership of them.
         let raw = unsafe { ffi::SUNLinSol_Band(y.raw(), matrix.raw(), ctx.raw()) };
         Self::wrap(raw, ctx, "SUNLinSol_Band")
+    }
+
+    /// A band LU for `matrix`: the fixed-bandwidth [`BandLu`] as a custom SUNLinearSolver where
+    /// it covers the bandwidths ((2, 2), the interleaved DAE, and (1, 1)), otherwise (or with
+    /// `GELCOLLAPSE_BAND_LU=sundials`) SUNDIALS' own [`Self::band`].
+    pub fn band_fast(
+        ctx: &Rc<Context>,
+        y: &NVector,
+        matrix: &BandMatrix,
+        n: usize,
+        mu: usize,
+        ml: usize,
+    ) -> Result<Self, SundialsError> {
+        let generic = std::env::var(BAND_LU_ENV).is_ok_and(|v| v == "sundials");
+        let lu = match (mu, ml) {
+            _ if generic => None,
+            (2, 2) => Some(FixedBand::Penta(BandLu::new(n))),
+            (1, 1) => Some(FixedBand::Tri(BandLu::new(n))),
+            _ => None,
+        };
+        match lu {
+            Some(lu) => Self::custom_band(ctx, lu, mu, ml),
+            None => Self::band(ctx, y, matrix),
+        }
+    }
+
+    fn custom_band(
+        ctx: &Rc<Context>,
+        lu: FixedBand,
+        mu: usize,
+        ml: usize,
+    ) -> Result<Self, SundialsError> {
+        // SAFETY: SUNLinSolNewEmpty allocates the solver and a zeroed ops table; we fill the ops
+        // and hand the boxed content to it, freed by `custom_free` (called by SUNLinSolFree).
+        unsafe {
+            let raw = ffi::SUNLinSolNewEmpty(ctx.raw());
+            if raw.is_null() {
+                return Err(null_error("SUNLinSolNewEmpty"));
+            }
+            let ops = &mut *(*raw).ops;
+            ops.gettype = Some(custom_gettype);
+            ops.getid = Some(custom_getid);
+            ops.initialize = Some(custom_initialize);
+            ops.setup = Some(custom_setup);
+            ops.solve = Some(custom_solve);
+            ops.lastflag = Some(custom_lastflag);
+            ops.space = Some(custom_space);
+            ops.free = Some(custom_free);
+            let content = Box::new(CustomBand {
+                lu,
+                mu,
+                ml,
+                last_flag: 0,
+            });
+            (*raw).content = Box::into_raw(content).cast();
+            Self::wrap(raw, ctx, "SUNLinSolNewEmpty")
+        }
     }
 
     /// Scaled preconditioned GMRES with left preconditioning and Krylov dimension `maxl`.
@@ -65,6 +130,208 @@ impl Drop for LinearSolver {
         // integrator memory that referenced it (field order of the integrators).
         unsafe {
             ffi::SUNLinSolFree(self.raw);
+        }
+    }
+}
+
+/// The fixed-bandwidth factorisations the custom solver holds.
+#[derive(Debug)]
+enum FixedBand {
+    /// mu = ml = 2 (the interleaved DAE Jacobian).
+    Penta(BandLu<2, 5>),
+    /// mu = ml = 1.
+    Tri(BandLu<1, 3>),
+}
+
+/// Content of the custom band solver.
+#[derive(Debug)]
+struct CustomBand {
+    lu: FixedBand,
+    mu: usize,
+    ml: usize,
+    last_flag: i64,
+}
+
+/// # Safety
+/// `s` must be a solver made by `custom_band`.
+unsafe fn content<'a>(s: ffi::SUNLinearSolver) -> &'a mut CustomBand {
+    &mut *(*s).content.cast::<CustomBand>()
+}
+
+unsafe extern "C" fn custom_gettype(_s: ffi::SUNLinearSolver) -> ffi::SUNLinearSolver_Type {
+    ffi::SUNLinearSolver_Type_SUNLINEARSOLVER_DIRECT
+}
+
+unsafe extern "C" fn custom_getid(_s: ffi::SUNLinearSolver) -> ffi::SUNLinearSolver_ID {
+    ffi::SUNLinearSolver_ID_SUNLINEARSOLVER_CUSTOM
+}
+
+unsafe extern "C" fn custom_initialize(s: ffi::SUNLinearSolver) -> c_int {
+    content(s).last_flag = 0;
+    0
+}
+
+/// Factors the band matrix `a` (LU in the solver's own storage; `a` is left as it is).
+unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) -> c_int {
+    let c = content(s);
+    let flag = catch_unwind(AssertUnwindSafe(|| {
+        let n = ffi::SUNBandMatrix_Columns(a) as usize;
+        let mu = ffi::SUNBandMatrix_UpperBandwidth(a) as usize;
+        let ml = ffi::SUNBandMatrix_LowerBandwidth(a) as usize;
+        let smu = ffi::SUNBandMatrix_StoredUpperBandwidth(a) as usize;
+        let ldim = ffi::SUNBandMatrix_LDim(a) as usize;
+        let order = match &c.lu {
+            FixedBand::Penta(lu) => lu.order(),
+            FixedBand::Tri(lu) => lu.order(),
+        };
+        if n != order || mu != c.mu || ml != c.ml {
+            return ffi::SUNLS_ILL_INPUT;
+        }
+        let data = std::slice::from_raw_parts(ffi::SUNBandMatrix_Data(a), n * ldim);
+        let result = match &mut c.lu {
+            FixedBand::Penta(lu) => lu.factor(data, smu, ldim),
+            FixedBand::Tri(lu) => lu.factor(data, smu, ldim),
+        };
+        match result {
+            Ok(()) => 0,
+            Err(k) => {
+                c.last_flag = k as i64;
+                ffi::SUNLS_LUFACT_FAIL as c_int
+            }
+        }
+    }))
+    .unwrap_or(ffi::SUNLS_PACKAGE_FAIL_UNREC);
+    if flag <= 0 {
+        c.last_flag = flag as i64;
+    }
+    flag
+}
+
+/// Solves A x = b with the factors of the last setup (x and b may be the same vector).
+unsafe extern "C" fn custom_solve(
+    s: ffi::SUNLinearSolver,
+    _a: ffi::SUNMatrix,
+    x: ffi::N_Vector,
+    b: ffi::N_Vector,
+    _tol: ffi::realtype,
+) -> c_int {
+    let c = content(s);
+    let flag = catch_unwind(AssertUnwindSafe(|| {
+        let n = ffi::N_VGetLength(x) as usize;
+        let xp = ffi::N_VGetArrayPointer(x);
+        let bp = ffi::N_VGetArrayPointer(b);
+        if xp.is_null() || bp.is_null() {
+            return ffi::SUNLS_MEM_NULL;
+        }
+        if xp != bp {
+            std::ptr::copy_nonoverlapping(bp, xp, n);
+        }
+        let xs = std::slice::from_raw_parts_mut(xp, n);
+        match &c.lu {
+            FixedBand::Penta(lu) => lu.solve(xs),
+            FixedBand::Tri(lu) => lu.solve(xs),
+        }
+        0
+    }))
+    .unwrap_or(ffi::SUNLS_PACKAGE_FAIL_UNREC);
+    c.last_flag = flag as i64;
+    flag
+}
+
+unsafe extern "C" fn custom_lastflag(s: ffi::SUNLinearSolver) -> ffi::sunindextype {
+    content(s).last_flag
+}
+
+unsafe extern "C" fn custom_space(
+    s: ffi::SUNLinearSolver,
+    lenrw: *mut c_long,
+    leniw: *mut c_long,
+) -> c_int {
+    let (n, w) = match &content(s).lu {
+        FixedBand::Penta(lu) => (lu.order(), 2 + 5),
+        FixedBand::Tri(lu) => (lu.order(), 1 + 3),
+    };
+    *lenrw = (n * w) as c_long;
+    *leniw = n.div_ceil(8) as c_long;
+    0
+}
+
+/// Frees the content and the solver (SUNLinSolFree calls this).
+unsafe extern "C" fn custom_free(s: ffi::SUNLinearSolver) -> c_int {
+    if s.is_null() {
+        return 0;
+    }
+    if !(*s).content.is_null() {
+        drop(Box::from_raw((*s).content.cast::<CustomBand>()));
+        (*s).content = std::ptr::null_mut();
+    }
+    ffi::SUNLinSolFreeEmpty(s);
+    0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The custom solver gives SUNDIALS' band LU's answer bit for bit through the
+    /// SUNLinearSolver interface.
+    #[test]
+    fn custom_band_matches_sundials_band() {
+        let ctx = Context::new().expect("context");
+        let n = 301;
+        for (mu, ml) in [(2, 2), (1, 1)] {
+            let m = BandMatrix::new(&ctx, n, mu, ml).expect("matrix");
+            {
+                // SAFETY: fills the band of a live matrix through the checked view.
+                let mut view = unsafe { super::super::matrix::BandMut::of(m.raw()) };
+                for j in 0..n {
+                    for i in j.saturating_sub(mu)..(j + ml + 1).min(n) {
+                        let x =
+                            ((i * 7 + j * 13) % 11) as f64 - 5.0 + if i == j { 0.5 } else { 0.0 };
+                        view.set(i, j, x);
+                    }
+                }
+            }
+            let b0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.1).cos()).collect();
+            let y = NVector::from_slice(&ctx, &b0).expect("vector");
+            let mut answers = Vec::new();
+            for ls in [
+                LinearSolver::band(&ctx, &y, &m).expect("band"),
+                LinearSolver::custom_band(
+                    &ctx,
+                    if mu == 2 {
+                        FixedBand::Penta(BandLu::new(n))
+                    } else {
+                        FixedBand::Tri(BandLu::new(n))
+                    },
+                    mu,
+                    ml,
+                )
+                .expect("custom"),
+            ] {
+                // Factor a copy: SUNDIALS' band LU factors in place.
+                let copy = BandMatrix::new(&ctx, n, mu, ml).expect("matrix");
+                let x = NVector::from_slice(&ctx, &vec![0.0; n]).expect("vector");
+                let b = NVector::from_slice(&ctx, &b0).expect("vector");
+                // SAFETY: live handles of matching sizes.
+                unsafe {
+                    assert_eq!(ffi::SUNMatCopy(m.raw(), copy.raw()), 0);
+                    assert_eq!(ffi::SUNLinSolInitialize(ls.raw()), 0);
+                    assert_eq!(ffi::SUNLinSolSetup(ls.raw(), copy.raw()), 0);
+                    assert_eq!(
+                        ffi::SUNLinSolSolve(ls.raw(), copy.raw(), x.raw(), b.raw(), 0.0),
+                        0
+                    );
+                    assert_eq!(
+                        ffi::SUNLinSolGetType(ls.raw()),
+                        ffi::SUNLinearSolver_Type_SUNLINEARSOLVER_DIRECT
+                    );
+                }
+                answers.push(x.as_slice().to_vec());
+            }
+            for (a, b) in answers[0].iter().zip(&answers[1]) {
+                assert_eq!(a.to_bits(), b.to_bits(), "({mu}, {ml}): {a} vs {b}");
+            }
         }
     }
 }

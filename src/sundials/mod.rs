@@ -15,7 +15,10 @@
 //!   the flag name and the time reached.
 //! - [`ida`], [`cvode`]: the integrators.
 //! - [`fpenv`]: the flush-to-zero guard of a solve.
+//! - [`band_lu`]: the fixed-bandwidth band LU that [`linsol`] plugs in as a custom
+//!   `SUNLinearSolver` (safe Rust on SUNDIALS' band storage).
 
+pub mod band_lu;
 pub mod callbacks;
 pub mod context;
 pub mod cvode;

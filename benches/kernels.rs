@@ -1,0 +1,184 @@
+//! Criterion micro-benchmarks of the hot path at N = 1e3, 1e4, 1e5 cells: the tridiagonal
+//! velocity solve, IDA's DAE residual, the analytic band Jacobian assembly and one explicit
+//! (forward Euler, CFL) step. Each reports its throughput in cells per second, so that the cost
+//! per cell (the linear-scaling check) is 1 / throughput; `bench/run.sh` turns criterion's
+//! estimates into ns per cell in `bench/results.md`.
+//!
+//! The state is a mid-collapse profile that scales with N: a dense bed at the bottom, the gel
+//! at phi0, a front, and colloid-free liquid (empty cells) on top, so every branch of the
+//! closures (empty cells, the upwind switch) is exercised.
+//!
+//! Run with `cargo bench --bench kernels` (add `-- --quick` for a fast pass).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use gelcollapse::discretisation::jacobian::{DaeLayout, BANDWIDTHS};
+use gelcollapse::discretisation::{Column, VelocitySolver};
+use gelcollapse::integrators::ida::ColumnDae;
+use gelcollapse::physics::{Model, Params};
+use gelcollapse::sundials::{BandMut, DaeSystem};
+use std::hint::black_box;
+use std::time::Duration;
+
+const SIZES: [usize; 3] = [1_000, 10_000, 100_000];
+
+/// phi at height z in [0, 1] of a column in mid-collapse (phi0 = 0.25).
+fn profile(z: f64) -> f64 {
+    if z < 0.1 {
+        0.25 + 0.3 * (0.1 - z) / 0.1 // compacting bed, up to 0.55 on the wall
+    } else if z < 0.7 {
+        0.25
+    } else if z < 0.75 {
+        0.25 * (0.75 - z) / 0.05 // the front
+    } else {
+        0.0 // supernatant
+    }
+}
+
+/// The case and its state on `cells` cells: model, cell values, face velocities.
+fn case(cells: usize) -> (Model, Vec<f64>, Vec<f64>) {
+    let model = Model::new(&Params {
+        cells,
+        ..Params::default()
+    });
+    let phi: Vec<f64> = (0..cells)
+        .map(|k| profile((k as f64 + 0.5) / cells as f64))
+        .collect();
+    let mut column = Column::new(model, cells);
+    let v = column.velocity(&phi).expect("admissible").to_vec();
+    (model, phi, v)
+}
+
+/// The interleaved DAE unknowns and a consistent y' (d(phi)/dt in the phi slots).
+fn dae_state(model: Model, phi: &[f64], v: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let cells = phi.len();
+    let layout = DaeLayout::new(cells);
+    let mut y = vec![0.0; layout.len()];
+    layout.scatter(phi, v, &mut y);
+    let mut rate = vec![0.0; cells];
+    Column::new(model, cells)
+        .rate(phi, &mut rate)
+        .expect("admissible");
+    let mut yp = vec![0.0; layout.len()];
+    layout.scatter(&rate, &vec![0.0; cells + 1], &mut yp);
+    (y, yp)
+}
+
+fn velocity_solve(c: &mut Criterion) {
+    let mut g = c.benchmark_group("velocity_solve");
+    for &n in &SIZES {
+        let (model, phi, _) = case(n);
+        let grid = gelcollapse::discretisation::Grid::new(n);
+        let mut solver = VelocitySolver::new(&grid);
+        let mut v = vec![0.0; n + 1];
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                solver.solve(&model, &grid, black_box(&phi), &mut v);
+                black_box(v[1]);
+            })
+        });
+    }
+    g.finish();
+}
+
+fn residual(c: &mut Criterion) {
+    let mut g = c.benchmark_group("residual");
+    for &n in &SIZES {
+        let (model, phi, v) = case(n);
+        let (y, yp) = dae_state(model, &phi, &v);
+        let mut r = vec![0.0; y.len()];
+        let mut dae = ColumnDae::new(model, gelcollapse::discretisation::Grid::new(n));
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                dae.residual(0.0, black_box(&y), black_box(&yp), &mut r)
+                    .expect("admissible");
+                black_box(r[0]);
+            })
+        });
+    }
+    g.finish();
+}
+
+fn jacobian(c: &mut Criterion) {
+    let mut g = c.benchmark_group("jacobian");
+    for &n in &SIZES {
+        let (model, phi, v) = case(n);
+        let (y, yp) = dae_state(model, &phi, &v);
+        let len = y.len();
+        let (mu, ml) = BANDWIDTHS;
+        // SUNDIALS' storage for a band LU: smu = mu + ml stored upper diagonals.
+        let smu = mu + ml;
+        let ldim = smu + ml + 1;
+        let mut storage = vec![0.0; len * ldim];
+        let mut dae = ColumnDae::new(model, gelcollapse::discretisation::Grid::new(n));
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                // As the trampoline does: zero the storage, then assemble.
+                let mut band = BandMut::from_storage(&mut storage, len, mu, ml, smu, ldim);
+                band.zero();
+                dae.jacobian(0.0, 1e3, black_box(&y), black_box(&yp), &mut band)
+                    .expect("admissible");
+                black_box(storage[smu]);
+            })
+        });
+    }
+    g.finish();
+}
+
+/// One forward Euler step as `ExplicitEuler` takes it: the CFL step size from the carrying
+/// speeds and the gap to phi_m, the update with the subnormal flush, the admissibility check,
+/// and the rate (velocity solve and upwind fluxes) at the new state.
+fn explicit_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("explicit_step");
+    for &n in &SIZES {
+        let (model, phi0, _) = case(n);
+        let mut column = Column::new(model, n);
+        let mut rate = vec![0.0; n];
+        column.rate(&phi0, &mut rate).expect("admissible");
+        let mut phi = phi0.clone();
+        let mut next = vec![0.0; n];
+        let cfl = 0.5;
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| {
+                let speed = column.max_carrying_speed(&phi);
+                let mut dt = cfl * column.grid.dz / speed;
+                for (&p, &r) in phi.iter().zip(&rate) {
+                    if r > 0.0 {
+                        dt = dt.min(cfl * (model.phi_m - p) / r);
+                    }
+                }
+                // A tiny step keeps the state (and so the work per step) the same throughout.
+                let dt = 1e-9 * dt;
+                for ((q, &p), &r) in next.iter_mut().zip(&phi).zip(&rate) {
+                    let mut x = p + dt * r;
+                    if x > 0.0 && x < f64::MIN_POSITIVE {
+                        x = 0.0;
+                    }
+                    *q = x;
+                }
+                gelcollapse::discretisation::check_state(&next, model.phi_m, false)
+                    .expect("admissible");
+                phi.copy_from_slice(&next);
+                column.rate(&phi, &mut rate).expect("admissible");
+                black_box(rate[0]);
+            })
+        });
+        // Restart from the same state for the next size.
+        phi.copy_from_slice(&phi0);
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = kernels;
+    config = Criterion::default()
+        .without_plots()
+        .sample_size(30)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    targets = velocity_solve, residual, jacobian, explicit_step
+}
+criterion_main!(kernels);

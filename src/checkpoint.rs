@@ -1,0 +1,414 @@
+//! Checkpoints of long runs (issue 5): the solver state, the trajectory so far, the inputs, the
+//! program version and a checksum, written atomically; read back only if every check passes.
+//!
+//! Layout (little-endian):
+//! ```text
+//! "GELCKPT\n"  format u32  header_len u64  header (TOML, UTF-8)
+//! scalars [f64; 4]: t, last step, max mass error so far, delay time (NaN: not yet)
+//! phi [N]  v [N+1]  d(phi)/dt [N]  interface (t, h) [2 M]  snapshots K x (t, phi [N], v [N+1])
+//! checksum u64: FNV-1a 64 of every byte before it
+//! ```
+//! Why this form: the arrays are raw f64 bits, so a resumed run starts from exactly the state
+//! the interrupted one reached (a text round trip of floats is not guaranteed exact); the header
+//! is TOML because its float parsing is exact and it writes inf (an empty run's min step).
+//! FNV-1a detects truncation and accidental corruption (not tampering: it is no cryptographic
+//! hash). v and d(phi)/dt are stored as the issue asks, and checked on reading against the
+//! velocity solve of the stored phi: a checkpoint of a different model is refused.
+//!
+//! IDA's internal history (order, step, difference table) cannot be saved through its public
+//! API, so a resumed IDA run restarts at order 1 from phi by IDACalcIC (issue 5); the explicit
+//! solver depends on phi alone and continues exactly.
+
+use crate::discretisation::{check_state, Column};
+use crate::integrators::SolverStats;
+use crate::observables::{Snapshot, Trajectory};
+use crate::physics::Model;
+use crate::simulation::{RunConfig, RunRecord, Start};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The file's first bytes.
+pub const MAGIC: &[u8; 8] = b"GELCKPT\n";
+/// The layout version.
+pub const FORMAT: u32 = 1;
+/// The default file name inside a run's output folder.
+pub const FILE_NAME: &str = "checkpoint.gck";
+
+/// Why a checkpoint is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// It cannot be read.
+    #[error("cannot read checkpoint {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Anything wrong with its content.
+    #[error("refusing checkpoint {path}: {why}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
+    },
+}
+
+/// The TOML header.
+#[derive(Debug, Serialize, Deserialize)]
+struct Header {
+    program: String,
+    version: String,
+    out: PathBuf,
+    cells: usize,
+    interface_len: usize,
+    snapshots: usize,
+    phi_min: f64,
+    phi_max: f64,
+    config: RunConfig,
+    stats: SolverStats,
+}
+
+/// A saved run state.
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    /// Program version that wrote it.
+    pub version: String,
+    /// The run's inputs.
+    pub config: RunConfig,
+    /// The run's output folder.
+    pub out: PathBuf,
+    /// Time reached [t_s].
+    pub t: f64,
+    /// Last step size [t_s].
+    pub last_step: f64,
+    /// Cell volume fractions at `t`.
+    pub phi: Vec<f64>,
+    /// Face velocities at `t` (N+1) [v_s].
+    pub v: Vec<f64>,
+    /// d(phi)/dt at `t` [1/t_s].
+    pub phi_dot: Vec<f64>,
+    /// Everything recorded up to `t`.
+    pub trajectory: Trajectory,
+    /// Statistics up to `t`.
+    pub stats: SolverStats,
+}
+
+/// FNV-1a, 64 bit.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+impl Checkpoint {
+    /// The checkpoint of a stopped run that writes into `out`. Fails only if the state cannot
+    /// be evaluated (it always can for a state the run accepted).
+    pub fn from_record(record: &RunRecord, out: &Path) -> Result<Self, String> {
+        let mut column = Column::new(record.model, record.config.params.cells);
+        // IDA's accepted states may hold round-off negatives (admitted by its callbacks).
+        column.tolerate_negative = true;
+        let phi = record.final_phi.clone();
+        let mut phi_dot = vec![0.0; phi.len()];
+        column.rate(&phi, &mut phi_dot).map_err(|e| {
+            format!(
+                "the state at t = {} cannot be saved: {e}",
+                record.trajectory.t_last()
+            )
+        })?;
+        Ok(Self {
+            version: crate::io::summary::version().to_string(),
+            config: record.config.clone(),
+            out: std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf()),
+            t: record.trajectory.t_last(),
+            last_step: record.stats.last_step,
+            v: column.last_velocity().to_vec(),
+            phi,
+            phi_dot,
+            trajectory: record.trajectory.clone(),
+            stats: record.stats.clone(),
+        })
+    }
+
+    /// Where a resumed run starts.
+    pub fn into_start(self) -> Start {
+        Start {
+            t: self.t,
+            phi: self.phi,
+            trajectory: self.trajectory,
+            stats: self.stats,
+        }
+    }
+
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let tr = &self.trajectory;
+        let header = Header {
+            program: "gelcollapse".into(),
+            version: self.version.clone(),
+            out: self.out.clone(),
+            cells: self.phi.len(),
+            interface_len: tr.interface.len(),
+            snapshots: tr.snapshots.len(),
+            phi_min: tr.phi_range.0,
+            phi_max: tr.phi_range.1,
+            config: self.config.clone(),
+            stats: self.stats.clone(),
+        };
+        let text = toml::to_string(&header).expect("the header serialises");
+        let n = self.phi.len();
+        let floats = 4 + 3 * n + 1 + 2 * tr.interface.len() + tr.snapshots.len() * (2 * n + 2);
+        let mut b = Vec::with_capacity(28 + text.len() + 8 * floats + 8);
+        b.extend_from_slice(MAGIC);
+        b.extend_from_slice(&FORMAT.to_le_bytes());
+        b.extend_from_slice(&(text.len() as u64).to_le_bytes());
+        b.extend_from_slice(text.as_bytes());
+        let mut put = |x: f64| b.extend_from_slice(&x.to_le_bytes());
+        put(self.t);
+        put(self.last_step);
+        put(tr.max_mass_error);
+        put(tr.delay_time.unwrap_or(f64::NAN));
+        self.phi
+            .iter()
+            .chain(&self.v)
+            .chain(&self.phi_dot)
+            .for_each(|&x| put(x));
+        for &(t, h) in &tr.interface {
+            put(t);
+            put(h);
+        }
+        for s in &tr.snapshots {
+            put(s.t);
+            s.phi.iter().chain(&s.v).for_each(|&x| put(x));
+        }
+        let sum = fnv1a(&b);
+        b.extend_from_slice(&sum.to_le_bytes());
+        b
+    }
+
+    /// Writes the file atomically (a crash leaves the previous checkpoint intact).
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        crate::io::atomic::write_atomic(path, &self.to_bytes())
+    }
+
+    /// Reads and checks a checkpoint file.
+    pub fn read(path: &Path) -> Result<Self, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes(&bytes).map_err(|why| CheckpointError::Invalid {
+            path: path.to_path_buf(),
+            why,
+        })
+    }
+
+    /// Parses and checks the bytes of a checkpoint; the error says what is wrong.
+    pub fn from_bytes(b: &[u8]) -> Result<Self, String> {
+        let len = b.len();
+        if len < 20 || &b[..8] != MAGIC {
+            return Err(if len >= 8 && &b[..8] == MAGIC {
+                format!("truncated ({len} bytes, not even a header)")
+            } else {
+                "not a gelcollapse checkpoint (wrong magic bytes)".into()
+            });
+        }
+        let format = u32::from_le_bytes(b[8..12].try_into().expect("4 bytes"));
+        if format != FORMAT {
+            return Err(format!(
+                "layout version {format}, this program reads version {FORMAT}"
+            ));
+        }
+        let hlen = u64::from_le_bytes(b[12..20].try_into().expect("8 bytes"));
+        let body = 20usize.saturating_add(usize::try_from(hlen).unwrap_or(usize::MAX));
+        let header: Option<Header> = b
+            .get(20..body)
+            .and_then(|h| std::str::from_utf8(h).ok())
+            .and_then(|h| toml::from_str(h).ok());
+        let expected = header.as_ref().map(|h| {
+            let n = h.cells;
+            let floats = 4 + 3 * n + 1 + 2 * h.interface_len + h.snapshots * (2 * n + 2);
+            body + 8 * floats + 8
+        });
+        if let Some(e) = expected {
+            if e != len {
+                return Err(format!(
+                    "truncated or extended: {len} bytes where its header announces {e}"
+                ));
+            }
+        }
+        let sum = u64::from_le_bytes(b[len - 8..].try_into().expect("8 bytes"));
+        if len < body + 8 || fnv1a(&b[..len - 8]) != sum {
+            return Err("corrupt: the checksum does not match its content".into());
+        }
+        let h = header.ok_or("corrupt header (checksum matches, header does not parse)")?;
+        let ours = crate::io::summary::version();
+        if h.program != "gelcollapse" || h.version != ours {
+            return Err(format!(
+                "written by {} {}, this is gelcollapse {ours}: a changed program may solve a \
+                 different model, so the run is not continued",
+                h.program, h.version
+            ));
+        }
+        h.config
+            .validate()
+            .map_err(|e| format!("its inputs are invalid: {e}"))?;
+        let n = h.cells;
+        if n != h.config.params.cells {
+            return Err(format!(
+                "state of {n} cells for a configuration of {} cells",
+                h.config.params.cells
+            ));
+        }
+        let mut pos = body;
+        let mut take = |k: usize| -> Vec<f64> {
+            let v = b[pos..pos + 8 * k]
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect();
+            pos += 8 * k;
+            v
+        };
+        let s = take(4);
+        let (t, last_step, max_mass_error, delay) = (s[0], s[1], s[2], s[3]);
+        let phi = take(n);
+        let v = take(n + 1);
+        let phi_dot = take(n);
+        let interface: Vec<(f64, f64)> = take(2 * h.interface_len)
+            .chunks_exact(2)
+            .map(|p| (p[0], p[1]))
+            .collect();
+        let snapshots: Vec<Snapshot> = (0..h.snapshots)
+            .map(|_| {
+                let t = take(1)[0];
+                Snapshot {
+                    t,
+                    phi: take(n),
+                    v: take(n + 1),
+                }
+            })
+            .collect();
+        let t_end = h.config.t_end;
+        if !(t.is_finite() && t >= 0.0 && t < t_end) {
+            return Err(format!("time {t} t_s is not in [0, t_end = {t_end})"));
+        }
+        if interface.last().map(|p| p.0) != Some(t) {
+            return Err("its interface trace does not end at its time".into());
+        }
+        let model = Model::new(&h.config.params);
+        check_state(&phi, model.phi_m, true)
+            .map_err(|e| format!("its state is not admissible: {e}"))?;
+        // The stored velocities must be those of the stored phi under this program's model.
+        let mut column = Column::new(model, n);
+        column.tolerate_negative = true;
+        let mut rate = vec![0.0; n];
+        column
+            .rate(&phi, &mut rate)
+            .map_err(|e| format!("its state cannot be evaluated: {e}"))?;
+        let close = |a: &[f64], b: &[f64]| {
+            let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+            a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+        };
+        if !close(&v, column.last_velocity()) || !close(&phi_dot, &rate) {
+            return Err(
+                "its velocities do not solve the velocity problem of its phi: it does not \
+                 belong to this model"
+                    .into(),
+            );
+        }
+        let mut trajectory = Trajectory::new(column.grid, model.phi0);
+        trajectory.interface = interface;
+        trajectory.snapshots = snapshots;
+        trajectory.delay_time = (!delay.is_nan()).then_some(delay);
+        trajectory.max_mass_error = max_mass_error;
+        trajectory.phi_range = (h.phi_min, h.phi_max);
+        Ok(Self {
+            version: h.version,
+            config: h.config,
+            out: h.out,
+            t,
+            last_step,
+            phi,
+            v,
+            phi_dot,
+            trajectory,
+            stats: h.stats,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::integrators::SolverKind;
+    use crate::physics::Params;
+    use crate::simulation::{run_with, Monitor, SolverSettings};
+
+    /// Stops a run after `n` steps.
+    struct After(u64);
+    impl Monitor for After {
+        fn stop_requested(&mut self) -> bool {
+            if self.0 == 0 {
+                return true;
+            }
+            self.0 -= 1;
+            false
+        }
+    }
+
+    fn stopped(kind: SolverKind) -> RunRecord {
+        let config = RunConfig {
+            params: Params {
+                cells: 64,
+                ..Params::default()
+            },
+            t_end: 1.0,
+            times: vec![0.0, 0.5, 1.0],
+            solver: SolverSettings {
+                kind,
+                ..SolverSettings::default()
+            },
+        };
+        let r = run_with(&config, None, &mut After(20));
+        assert!(r.stopped && r.failure.is_none());
+        r
+    }
+
+    #[test]
+    fn a_checkpoint_round_trips_exactly() {
+        let r = stopped(SolverKind::Ida);
+        let ck = Checkpoint::from_record(&r, Path::new("/tmp/x")).unwrap();
+        let back = Checkpoint::from_bytes(&ck.to_bytes()).unwrap();
+        assert_eq!(back.phi, ck.phi);
+        assert_eq!(back.v, ck.v);
+        assert_eq!(back.phi_dot, ck.phi_dot);
+        assert_eq!(back.t, ck.t);
+        assert_eq!(back.config, ck.config);
+        assert_eq!(back.stats, ck.stats);
+        assert_eq!(back.trajectory.interface, ck.trajectory.interface);
+        assert_eq!(back.trajectory.snapshots, ck.trajectory.snapshots);
+        assert_eq!(back.trajectory.delay_time, ck.trajectory.delay_time);
+    }
+
+    #[test]
+    fn mismatched_version_or_model_is_refused() {
+        let r = stopped(SolverKind::Explicit);
+        let ck = Checkpoint::from_record(&r, Path::new("/tmp/x")).unwrap();
+        let mut other = ck.clone();
+        other.version = "0.0.1".into();
+        let e = Checkpoint::from_bytes(&other.to_bytes()).unwrap_err();
+        assert!(e.contains("written by gelcollapse 0.0.1"), "{e}");
+        let mut other = ck.clone();
+        other.config.params.u = 10.0;
+        let e = Checkpoint::from_bytes(&other.to_bytes()).unwrap_err();
+        assert!(e.contains("does not belong to this model"), "{e}");
+        let mut other = ck;
+        other.config.params.cells = 32;
+        let e = Checkpoint::from_bytes(&other.to_bytes()).unwrap_err();
+        assert!(e.contains("state of 64 cells"), "{e}");
+    }
+}

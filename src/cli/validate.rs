@@ -1,0 +1,108 @@
+//! `gelcollapse validate`: the explicit solver's timestep choices against an IDA reference
+//! ([`crate::validation`]).
+
+use super::args::{RunArgs, ValidateArgs};
+use super::config::{default_folder, resolve_run};
+use super::run::ensure_writable;
+use super::times::parse_values;
+use super::CliError;
+use crate::validation::{report, validate, ValidationConfig};
+
+/// The validated inputs and output folder of a `validate` command line.
+pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::PathBuf), CliError> {
+    let run_args = RunArgs {
+        physics: args.physics.clone(),
+        t_end: args.t_end,
+        times: args.times.clone(),
+        max_steps: args.max_steps,
+        out: args.out.clone(),
+        config: args.config.clone(),
+        ..RunArgs::default()
+    };
+    let (case, _) = resolve_run(&run_args)?;
+    let mut cfg = ValidationConfig::new(case);
+    let list = |name: &str, spec: &Option<String>, lo_excl: f64, hi: f64, unit: &str| {
+        spec.as_ref()
+            .map(|s| {
+                let v = parse_values(name, s).map_err(CliError::Input)?;
+                match v.iter().find(|&&x| !(x > lo_excl && x <= hi)) {
+                    Some(x) => Err(CliError::Input(format!(
+                        "invalid `{name}` = {x}: must be {lo_excl} < {name} <= {hi}{unit}"
+                    ))),
+                    None => Ok(v),
+                }
+            })
+            .transpose()
+    };
+    let cfls = list("cfl", &args.cfl, 0.0, 1.0, "")?;
+    let dts = list("dt", &args.dt, 0.0, f64::MAX, " [t_s]")?;
+    match (cfls, dts) {
+        (Some(c), Some(d)) => {
+            cfg.cfls = c;
+            cfg.dts = d;
+        }
+        (Some(c), None) => cfg.cfls = c,
+        (None, Some(d)) => {
+            cfg.cfls.clear();
+            cfg.dts = d;
+        }
+        (None, None) => {}
+    }
+    if let Some(r) = args.rtol {
+        if !(r.is_finite() && r > 0.0 && r < 1.0) {
+            return Err(CliError::Input(format!(
+                "invalid `rtol` = {r}: must be finite, 0 < rtol < 1"
+            )));
+        }
+        cfg.ref_rtol = r;
+    }
+    if let Some(a) = args.atol {
+        if !(a.is_finite() && a > 0.0) {
+            return Err(CliError::Input(format!(
+                "invalid `atol` = {a}: must be finite and > 0"
+            )));
+        }
+        cfg.ref_atol = a;
+    }
+    if let Some(t) = args.tol {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(CliError::Input(format!(
+                "invalid `tol` = {t}: must be finite and > 0 [H]"
+            )));
+        }
+        cfg.tol = t;
+    }
+    cfg.spatial = !args.no_spatial;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_folder("validate", &cfg.case.params));
+    Ok((cfg, out))
+}
+
+/// Runs the command.
+pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
+    let (cfg, out) = resolve(args)?;
+    ensure_writable(&out)?;
+    let p = &cfg.case.params;
+    println!(
+        "gelcollapse {} validate: phi0 = {}, U = {}, N = {}, t_end = {} t_s, {} explicit runs",
+        crate::io::summary::version(),
+        p.phi0,
+        p.u,
+        p.cells,
+        cfg.case.t_end,
+        cfg.cfls.len() + cfg.dts.len()
+    );
+    let v = validate(&cfg, |line| println!("  {line}"));
+    print!("{}", report::table(&v));
+    let written = report::write_all(&v, &out).map_err(CliError::Failed)?;
+    println!("results in {} ({} files)", out.display(), written.len());
+    if v.reference.failure.is_some() {
+        return Err(CliError::Failed(format!(
+            "the IDA reference failed: {}",
+            v.reference.failure.as_deref().unwrap_or("")
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,295 @@
+//! `--solver auto`: the explicit solver while the front moves, IDA for the compaction (issue 5).
+//!
+//! Why: while the supernatant front moves, every emptying cell drains at a rate of about
+//! |v_c|/dz, which any error-controlled method must follow, so an implicit step cannot be much
+//! longer than the explicit CFL step and costs far more; once the interface meets the bed the
+//! flow becomes slow and smooth, IDA's step grows by orders of magnitude and the explicit step
+//! (still bounded by dz / max|v_c| and by the gap to phi_m) does not.
+//!
+//! Handover criterion ([`HandoverRule`]): the interface speed, a secant of h(t) over a trailing
+//! window of `window_cells` cells crossed at V_g (window = window_cells dz / V_g), has first
+//! reached `speed_fraction` V_g (the linear collapse at speed V_g has started, MODEL.md
+//! "Observables": the linear-regime speed is V_g in real height) and then fallen below it again
+//! (the linear collapse has ended: the interface meets the bed). The default fraction 1/2 lies
+//! well outside the 5% band that defines the linear regime
+//! ([`crate::simulation::LINEAR_REGIME_TOLERANCE`]), so the whole linear regime is computed
+//! by the explicit solver. At the handover IDA starts afresh from phi: IDACalcIC computes
+//! consistent velocities and d(phi)/dt ([`IdaSolver::initialise_at`]).
+
+use super::{
+    ExplicitEuler, Failure, Handover, IdaSolver, Integrator, Observer, OutputPlan, SolverStats,
+};
+use crate::discretisation::{Column, Grid};
+use crate::observables::interface_height;
+use crate::physics::DerivedScales;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+/// When the explicit solver hands over to IDA.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandoverRule {
+    /// The interface speed, as a fraction of V_g, that the front must first reach and then fall
+    /// below.
+    pub speed_fraction: f64,
+    /// Window of the interface speed, in cells crossed at V_g.
+    pub window_cells: f64,
+}
+
+impl Default for HandoverRule {
+    fn default() -> Self {
+        Self {
+            speed_fraction: 0.5,
+            window_cells: 20.0,
+        }
+    }
+}
+
+/// The handover criterion fed with the interface trace (t [t_s], h [H]).
+#[derive(Clone, Debug)]
+pub struct HandoverWatch {
+    rule: HandoverRule,
+    v_g: f64,
+    window: f64,
+    trace: VecDeque<(f64, f64)>,
+    peak: f64,
+}
+
+impl HandoverWatch {
+    /// The watch of `column` under `rule`.
+    pub fn new(column: &Column, rule: HandoverRule) -> Self {
+        let v_g = DerivedScales::new(&column.model).V_g;
+        Self {
+            rule,
+            v_g,
+            window: rule.window_cells * column.grid.dz / v_g,
+            trace: VecDeque::new(),
+            peak: 0.0,
+        }
+    }
+
+    /// Adds a point of the trace; returns the reason when the criterion is met at it.
+    pub fn feed(&mut self, t: f64, h: f64) -> Option<String> {
+        self.trace.push_back((t, h));
+        while self.trace.len() > 2 && self.trace[1].0 <= t - self.window {
+            self.trace.pop_front();
+        }
+        let (t0, h0) = *self.trace.front()?;
+        if t - t0 < self.window || h >= 1.0 {
+            return None;
+        }
+        let speed = (h0 - h) / (t - t0);
+        self.peak = self.peak.max(speed);
+        let f = self.rule.speed_fraction;
+        (self.peak >= f * self.v_g && speed < f * self.v_g).then(|| {
+            format!(
+                "interface speed {:.4e} H/t_s = {:.3} V_g (secant over {:.3e} t_s = {} cells at \
+                 V_g) fell below {f} V_g after reaching {:.3} V_g: the interface has met the bed \
+                 (end of the linear collapse)",
+                speed,
+                speed / self.v_g,
+                t - t0,
+                self.rule.window_cells,
+                self.peak / self.v_g
+            )
+        })
+    }
+}
+
+/// Explicit, then IDA.
+#[derive(Clone, Debug)]
+pub struct AutoSolver {
+    /// The explicit part.
+    pub explicit: ExplicitEuler,
+    /// The IDA part.
+    pub ida: IdaSolver,
+    /// The handover criterion.
+    pub rule: HandoverRule,
+    /// The handover, once it happened (set when continuing a run that already handed over).
+    pub handover: Option<Handover>,
+    /// The interface trace before the start of this integration (a continued run), fed to the
+    /// criterion first so that a resumed run decides as the uninterrupted one would.
+    pub history: Vec<(f64, f64)>,
+}
+
+impl AutoSolver {
+    /// The two parts with the default rule.
+    pub fn new(explicit: ExplicitEuler, ida: IdaSolver) -> Self {
+        Self {
+            explicit,
+            ida,
+            rule: HandoverRule::default(),
+            handover: None,
+            history: Vec::new(),
+        }
+    }
+}
+
+/// Statistics of two consecutive integrations as one (counters added, step extremes joined,
+/// the later last step, the later name unless `name` is given).
+pub fn merge_stats(a: &SolverStats, b: &SolverStats, name: Option<&str>) -> SolverStats {
+    let add = |x: Option<u64>, y: Option<u64>| match (x, y) {
+        (None, None) => None,
+        (x, y) => Some(x.unwrap_or(0) + y.unwrap_or(0)),
+    };
+    let mut resumed_at = a.resumed_at.clone();
+    resumed_at.extend(&b.resumed_at);
+    SolverStats {
+        name: name.map_or_else(|| b.name.clone(), str::to_string),
+        steps: a.steps + b.steps,
+        rhs_evals: a.rhs_evals + b.rhs_evals,
+        jac_evals: add(a.jac_evals, b.jac_evals),
+        lin_setups: add(a.lin_setups, b.lin_setups),
+        nonlin_iters: add(a.nonlin_iters, b.nonlin_iters),
+        nonlin_conv_fails: add(a.nonlin_conv_fails, b.nonlin_conv_fails),
+        lin_iters: add(a.lin_iters, b.lin_iters),
+        prec_evals: add(a.prec_evals, b.prec_evals),
+        rejected_trials: add(a.rejected_trials, b.rejected_trials),
+        err_test_fails: add(a.err_test_fails, b.err_test_fails),
+        last_step: if b.steps > 0 {
+            b.last_step
+        } else {
+            a.last_step
+        },
+        min_step: a.min_step.min(b.min_step),
+        max_step: a.max_step.max(b.max_step),
+        wall_s: a.wall_s + b.wall_s,
+        handover: b.handover.clone().or_else(|| a.handover.clone()),
+        resumed_at,
+    }
+}
+
+/// Forwards everything to the run's observer and asks to stop at the handover.
+struct Watching<'a> {
+    inner: &'a mut dyn Observer,
+    watch: HandoverWatch,
+    grid: Grid,
+    phi0: f64,
+    t: f64,
+    reason: Option<String>,
+    outer_stop: bool,
+}
+
+impl Observer for Watching<'_> {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.inner.on_step(t, phi);
+        self.t = t;
+        if self.reason.is_none() {
+            self.reason = self
+                .watch
+                .feed(t, interface_height(&self.grid, phi, self.phi0));
+        }
+    }
+    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
+        self.inner.on_output(t, phi, v);
+    }
+    fn on_delay(&mut self, t: f64) {
+        self.inner.on_delay(t);
+    }
+    fn stop_requested(&mut self) -> bool {
+        if self.inner.stop_requested() {
+            self.outer_stop = true;
+            return true;
+        }
+        self.reason.is_some()
+    }
+}
+
+impl Integrator for AutoSolver {
+    fn name(&self) -> &'static str {
+        "auto"
+    }
+
+    fn integrate_from(
+        &mut self,
+        column: &mut Column,
+        phi: &mut [f64],
+        t0: f64,
+        plan: &OutputPlan,
+        observer: &mut dyn Observer,
+    ) -> Result<SolverStats, Box<Failure>> {
+        let name = Some(self.name());
+        let mut before = SolverStats::named(self.name());
+        let mut t = t0;
+        if self.handover.is_none() {
+            let start = Instant::now();
+            let mut watch = HandoverWatch::new(column, self.rule);
+            let mut reason = None;
+            for &(t, h) in &self.history {
+                reason = reason.or_else(|| watch.feed(t, h));
+            }
+            let mut w = Watching {
+                inner: observer,
+                watch,
+                grid: column.grid,
+                phi0: column.model.phi0,
+                t: t0,
+                reason,
+                outer_stop: false,
+            };
+            let stats = match self.explicit.integrate_from(column, phi, t0, plan, &mut w) {
+                Ok(s) => s,
+                Err(mut f) => {
+                    f.stats.name = self.name().into();
+                    return Err(f);
+                }
+            };
+            let (reason, outer, t_reached) = (w.reason.take(), w.outer_stop, w.t);
+            let mut stats = merge_stats(&before, &stats, name);
+            stats.wall_s = start.elapsed().as_secs_f64();
+            match reason {
+                Some(reason) if !outer && t_reached < plan.t_end() => {
+                    self.handover = Some(Handover {
+                        t: t_reached,
+                        reason,
+                        explicit_steps: stats.steps,
+                        explicit_wall_s: stats.wall_s,
+                    });
+                    stats.handover = self.handover.clone();
+                    before = stats;
+                    t = t_reached;
+                }
+                _ => return Ok(stats), // finished, or stopped by the run's observer
+            }
+        }
+        match self.ida.integrate_from(column, phi, t, plan, observer) {
+            Ok(s) => Ok(merge_stats(&before, &s, name)),
+            Err(mut f) => {
+                f.stats = merge_stats(&before, &f.stats, name);
+                Err(f)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::{Model, Params};
+
+    #[test]
+    fn the_watch_waits_for_the_linear_collapse_to_start_and_end() {
+        let column = Column::new(Model::new(&Params::default()), 1000);
+        let mut w = HandoverWatch::new(&column, HandoverRule::default());
+        let v = w.v_g;
+        // At rest, then slowly accelerating: no handover before the speed reached V_g / 2.
+        let h = |t: f64| {
+            if t < 1.0 {
+                1.0 - 0.1 * v * t * t
+            } else if t < 2.0 {
+                1.0 - 0.1 * v - v * (t - 1.0)
+            } else {
+                1.0 - 1.1 * v - 0.1 * v * (t - 2.0)
+            }
+        };
+        let mut hand = None;
+        for i in 0..=4000 {
+            let t = i as f64 * 1e-3;
+            if let Some(r) = w.feed(t, h(t)) {
+                hand = Some((t, r));
+                break;
+            }
+        }
+        let (t, r) = hand.expect("a handover after the linear stretch");
+        assert!(t > 2.0 && t < 2.0 + 2.0 * w.window, "{t} {r}");
+    }
+}

@@ -1,0 +1,436 @@
+//! `gelcollapse validate`: judges the explicit solver's timestep choices against a SUNDIALS
+//! reference (issue 5).
+//!
+//! Method, stated so that its numbers can be judged:
+//! - The reference is IDA at a tight tolerance (default rtol 1e-9) on the *same grid* as the
+//!   explicit runs, so explicit minus reference is the time-discretisation error alone (both
+//!   solve the same semi-discrete system, MODEL.md "The DAE handed to SUNDIALS").
+//! - The spatial error is the reference on N cells against the reference on 2N cells (the 2N
+//!   profile restricted to N cells by averaging pairs of cells, which is exact for finite
+//!   volumes). A timestep whose time error is well below the spatial error no longer matters.
+//! - Per choice: max |h - h_ref| over the output times, the L1 norm (dz sum |phi - phi_ref|, in
+//!   H) and the max norm of the phi error at each output time, |T_d - T_d_ref|, the error of the
+//!   linear-collapse speed (absolute [H/t_s] and relative), wall time, steps, and whether every
+//!   step stayed in [0, phi_m).
+//! - The largest timestep under `tol` (default 1e-3 in h, issue 5) is the largest choice such
+//!   that it *and every smaller choice of the same kind* has max |h - h_ref| <= tol and stayed
+//!   admissible: "stays below" read conservatively, so a lucky cancellation at one large step
+//!   is never named.
+//! - The observed order in time is the least-squares slope of ln(error) against ln(mean step),
+//!   mean step = t_end / steps (a CFL run's steps vary), over the admissible runs; first order
+//!   is expected for forward Euler.
+
+pub mod report;
+
+use crate::discretisation::Grid;
+use crate::integrators::SolverKind;
+use crate::observables::interface_height;
+use crate::physics::Params;
+use crate::simulation::{run, RunConfig, RunRecord, SolverSettings};
+use serde::Serialize;
+
+/// What `validate` compares.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ValidationConfig {
+    /// The case: parameters, grid, end time, output times (the solver settings are ignored).
+    pub case: RunConfig,
+    /// CFL numbers of the explicit runs.
+    pub cfls: Vec<f64>,
+    /// Fixed steps of the explicit runs [t_s].
+    pub dts: Vec<f64>,
+    /// Relative tolerance of the IDA reference.
+    pub ref_rtol: f64,
+    /// Absolute tolerance on phi of the IDA reference.
+    pub ref_atol: f64,
+    /// Tolerance on max |h - h_ref| [H] that defines the largest acceptable timestep.
+    pub tol: f64,
+    /// Also run the reference on 2N cells to measure the spatial error.
+    pub spatial: bool,
+}
+
+impl ValidationConfig {
+    /// The issue's defaults for `case`: CFL 0.1, 0.2, 0.5, 0.9, reference rtol 1e-9, atol 1e-12,
+    /// tol 1e-3, spatial error on.
+    pub fn new(case: RunConfig) -> Self {
+        Self {
+            case,
+            cfls: vec![0.1, 0.2, 0.5, 0.9],
+            dts: Vec::new(),
+            ref_rtol: 1e-9,
+            ref_atol: 1e-12,
+            tol: 1e-3,
+            spatial: true,
+        }
+    }
+
+    /// The reference configuration on `cells` cells.
+    pub fn reference_config(&self, cells: usize) -> RunConfig {
+        RunConfig {
+            params: Params {
+                cells,
+                ..self.case.params.clone()
+            },
+            solver: SolverSettings {
+                kind: SolverKind::Ida,
+                rtol: self.ref_rtol,
+                atol: self.ref_atol,
+                ..self.case.solver.clone()
+            },
+            ..self.case.clone()
+        }
+    }
+
+    /// The explicit configuration of one choice.
+    pub fn explicit_config(&self, choice: Choice) -> RunConfig {
+        let (cfl, dt) = match choice {
+            Choice::Cfl(c) => (c, None),
+            Choice::Dt(dt) => (self.case.solver.cfl, Some(dt)),
+        };
+        RunConfig {
+            solver: SolverSettings {
+                kind: SolverKind::Explicit,
+                cfl,
+                dt,
+                ..self.case.solver.clone()
+            },
+            ..self.case.clone()
+        }
+    }
+}
+
+/// One explicit timestep choice.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", content = "value", rename_all = "lowercase")]
+pub enum Choice {
+    /// A CFL number.
+    Cfl(f64),
+    /// A fixed step [t_s].
+    Dt(f64),
+}
+
+impl Choice {
+    /// "cfl" or "dt".
+    pub fn kind(self) -> &'static str {
+        match self {
+            Choice::Cfl(_) => "cfl",
+            Choice::Dt(_) => "dt",
+        }
+    }
+
+    /// The CFL number or step.
+    pub fn value(self) -> f64 {
+        match self {
+            Choice::Cfl(v) | Choice::Dt(v) => v,
+        }
+    }
+}
+
+/// Errors of one run against a reference at the common output times.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Errors {
+    /// Output times compared [t_s].
+    pub times: Vec<f64>,
+    /// |h - h_ref| at each output time [H].
+    pub h: Vec<f64>,
+    /// dz sum |phi - phi_ref| at each output time [H].
+    pub phi_l1: Vec<f64>,
+    /// max |phi - phi_ref| at each output time [-].
+    pub phi_max: Vec<f64>,
+    /// max over the output times of `h`.
+    pub max_h: f64,
+    /// max over the output times of `phi_l1`.
+    pub max_phi_l1: f64,
+    /// max over the output times of `phi_max`.
+    pub max_phi_max: f64,
+    /// |T_d - T_d_ref| [t_s] (None when either has no delay).
+    pub delay: Option<f64>,
+    /// |speed - speed_ref| of the linear collapse [H/t_s] (None when either has none).
+    pub linear_speed: Option<f64>,
+    /// `linear_speed` / speed_ref.
+    pub linear_speed_rel: Option<f64>,
+    /// The run reached every output time of the reference.
+    pub complete: bool,
+}
+
+/// The result of one explicit choice.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChoiceResult {
+    /// The choice.
+    pub choice: Choice,
+    /// t_end / steps [t_s].
+    pub mean_step: f64,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Wall time of the integration [s].
+    pub wall_s: f64,
+    /// Every step stayed in 0 <= phi < phi_m and the run reached t_end.
+    pub admissible: bool,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<String>,
+    /// Its errors against the same-grid reference.
+    pub errors: Errors,
+    /// admissible and max |h - h_ref| <= tol.
+    pub within_tol: bool,
+}
+
+/// Summary of a reference run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReferenceSummary {
+    /// Cells.
+    pub cells: usize,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Steps.
+    pub steps: u64,
+    /// Wall time [s].
+    pub wall_s: f64,
+    /// T_d [t_s].
+    pub delay_time: Option<f64>,
+    /// Linear-collapse speed [H/t_s].
+    pub linear_speed: Option<f64>,
+    /// h(t_end) [H].
+    pub h_final: f64,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+}
+
+impl ReferenceSummary {
+    fn new(r: &RunRecord) -> Self {
+        Self {
+            cells: r.config.params.cells,
+            rtol: r.config.solver.rtol,
+            steps: r.stats.steps,
+            wall_s: r.stats.wall_s,
+            delay_time: r.trajectory.delay_time,
+            linear_speed: r.linear.map(|l| l.speed),
+            h_final: r.trajectory.h_last(),
+            failure: r.failure.as_ref().map(|f| f.to_string()),
+        }
+    }
+}
+
+/// Observed order of accuracy in time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Order {
+    /// Slope of ln(max over outputs of the L1 phi error) against ln(mean step).
+    pub phi_l1: Option<f64>,
+    /// Slope of ln(max |h - h_ref|) against ln(mean step).
+    pub h: Option<f64>,
+    /// Runs in the fit.
+    pub runs: usize,
+}
+
+/// Everything `validate` measured.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Validation {
+    /// The inputs.
+    pub config: ValidationConfig,
+    /// The reference on the same grid.
+    pub reference: ReferenceSummary,
+    /// The reference on 2N cells, if run.
+    pub reference_2n: Option<ReferenceSummary>,
+    /// Spatial error: reference N against reference 2N (restricted to N cells).
+    pub spatial: Option<Errors>,
+    /// One result per choice, CFL choices first, each kind in increasing order.
+    pub choices: Vec<ChoiceResult>,
+    /// The largest CFL within `tol` (with every smaller CFL), if any.
+    pub largest_cfl: Option<f64>,
+    /// The largest fixed step within `tol` (with every smaller one), if any [t_s].
+    pub largest_dt: Option<f64>,
+    /// Observed order in time over all admissible choices.
+    pub order: Order,
+}
+
+/// `fine` (2n cells) averaged onto n cells: exact cell averages for finite volumes.
+pub fn restrict(fine: &[f64]) -> Vec<f64> {
+    fine.chunks_exact(2).map(|c| 0.5 * (c[0] + c[1])).collect()
+}
+
+/// The errors of `run` against `reference`; `restrict_run` maps the run's profiles onto the
+/// reference grid (2N -> N) when the grids differ.
+pub fn compare(run: &RunRecord, reference: &RunRecord) -> Errors {
+    let n = reference.config.params.cells;
+    let grid = Grid::new(n);
+    let run_grid = Grid::new(run.config.params.cells);
+    let phi0 = reference.model.phi0;
+    let mut e = Errors {
+        complete: run.failure.is_none(),
+        ..Errors::default()
+    };
+    for (s_ref, s) in reference
+        .trajectory
+        .snapshots
+        .iter()
+        .zip(&run.trajectory.snapshots)
+    {
+        if (s.t - s_ref.t).abs() > 1e-12 * s_ref.t.abs().max(1.0) {
+            e.complete = false;
+            break;
+        }
+        let h = interface_height(&run_grid, &s.phi, phi0);
+        let h_ref = interface_height(&grid, &s_ref.phi, phi0);
+        let phi: Vec<f64> = if s.phi.len() == 2 * n {
+            restrict(&s.phi)
+        } else {
+            s.phi.clone()
+        };
+        let (mut l1, mut mx) = (0.0, 0.0f64);
+        for (a, b) in phi.iter().zip(&s_ref.phi) {
+            let d = (a - b).abs();
+            l1 += d;
+            mx = mx.max(d);
+        }
+        e.times.push(s_ref.t);
+        e.h.push((h - h_ref).abs());
+        e.phi_l1.push(l1 * grid.dz);
+        e.phi_max.push(mx);
+    }
+    if run.trajectory.snapshots.len() < reference.trajectory.snapshots.len() {
+        e.complete = false;
+    }
+    let fmax = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    e.max_h = fmax(&e.h);
+    e.max_phi_l1 = fmax(&e.phi_l1);
+    e.max_phi_max = fmax(&e.phi_max);
+    e.delay = match (run.trajectory.delay_time, reference.trajectory.delay_time) {
+        (Some(a), Some(b)) => Some((a - b).abs()),
+        _ => None,
+    };
+    if let (Some(a), Some(b)) = (run.linear, reference.linear) {
+        let d = (a.speed - b.speed).abs();
+        e.linear_speed = Some(d);
+        e.linear_speed_rel = Some(d / b.speed.abs());
+    }
+    e
+}
+
+/// Least-squares slope of ln(y) against ln(x) over the positive finite pairs (None below 2).
+pub fn log_slope(points: &[(f64, f64)]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && *x > 0.0 && *y > 0.0)
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let xm = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let ym = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = pts.iter().map(|(x, y)| (x - xm) * (y - ym)).sum();
+    let sxx: f64 = pts.iter().map(|(x, _)| (x - xm) * (x - xm)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// The largest value of `kind` whose run and every smaller one of that kind are within tol.
+fn largest_within(choices: &[ChoiceResult], kind: &str) -> Option<f64> {
+    let mut best = None;
+    let mut of_kind: Vec<&ChoiceResult> =
+        choices.iter().filter(|c| c.choice.kind() == kind).collect();
+    of_kind.sort_by(|a, b| a.choice.value().total_cmp(&b.choice.value()));
+    for c in of_kind {
+        if !c.within_tol {
+            break;
+        }
+        best = Some(c.choice.value());
+    }
+    best
+}
+
+/// Runs the reference(s) and every choice, reporting progress through `progress` (one line per
+/// finished run).
+pub fn validate(config: &ValidationConfig, mut progress: impl FnMut(&str)) -> Validation {
+    let n = config.case.params.cells;
+    let reference = run(&config.reference_config(n));
+    progress(&format!(
+        "reference IDA rtol {:e}, N = {n}: {} steps, {:.2} s",
+        config.ref_rtol, reference.stats.steps, reference.stats.wall_s
+    ));
+    let (reference_2n, spatial) = if config.spatial {
+        let fine = run(&config.reference_config(2 * n));
+        progress(&format!(
+            "reference IDA rtol {:e}, N = {}: {} steps, {:.2} s",
+            config.ref_rtol,
+            2 * n,
+            fine.stats.steps,
+            fine.stats.wall_s
+        ));
+        let e = compare(&fine, &reference);
+        (Some(ReferenceSummary::new(&fine)), Some(e))
+    } else {
+        (None, None)
+    };
+    let mut list: Vec<Choice> = Vec::new();
+    let mut cfls = config.cfls.clone();
+    cfls.sort_by(f64::total_cmp);
+    cfls.dedup();
+    let mut dts = config.dts.clone();
+    dts.sort_by(f64::total_cmp);
+    dts.dedup();
+    list.extend(cfls.into_iter().map(Choice::Cfl));
+    list.extend(dts.into_iter().map(Choice::Dt));
+    let mut choices = Vec::new();
+    for choice in list {
+        let r = run(&config.explicit_config(choice));
+        let errors = compare(&r, &reference);
+        let (lo, hi) = r.trajectory.phi_range;
+        let admissible = r.failure.is_none() && errors.complete && lo >= 0.0 && hi < r.model.phi_m;
+        let steps = r.stats.steps;
+        let c = ChoiceResult {
+            choice,
+            mean_step: config.case.t_end / steps.max(1) as f64,
+            steps,
+            wall_s: r.stats.wall_s,
+            admissible,
+            failure: r.failure.as_ref().map(|f| f.to_string()),
+            within_tol: admissible && errors.max_h <= config.tol,
+            errors,
+        };
+        progress(&format!(
+            "explicit {} = {}: {} steps, {:.2} s, max |h - h_ref| = {:.3e}",
+            choice.kind(),
+            choice.value(),
+            c.steps,
+            c.wall_s,
+            c.errors.max_h
+        ));
+        choices.push(c);
+    }
+    let fit: Vec<&ChoiceResult> = choices.iter().filter(|c| c.admissible).collect();
+    let order = Order {
+        phi_l1: log_slope(
+            &fit.iter()
+                .map(|c| (c.mean_step, c.errors.max_phi_l1))
+                .collect::<Vec<_>>(),
+        ),
+        h: log_slope(
+            &fit.iter()
+                .map(|c| (c.mean_step, c.errors.max_h))
+                .collect::<Vec<_>>(),
+        ),
+        runs: fit.len(),
+    };
+    Validation {
+        config: config.clone(),
+        reference: ReferenceSummary::new(&reference),
+        reference_2n,
+        spatial,
+        largest_cfl: largest_within(&choices, "cfl"),
+        largest_dt: largest_within(&choices, "dt"),
+        choices,
+        order,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_power_law_and_restriction() {
+        let pts: Vec<(f64, f64)> = [1e-3, 2e-3, 4e-3].iter().map(|&x| (x, 3.0 * x)).collect();
+        assert!((log_slope(&pts).unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(log_slope(&pts[..1]), None);
+        assert_eq!(restrict(&[1.0, 3.0, 0.0, 2.0]), vec![2.0, 1.0]);
+    }
+}

@@ -1,0 +1,290 @@
+//! Outputs of `gelcollapse validate`: validation.csv, validation.json, validation.png (+ .svg)
+//! and the terminal table.
+
+use super::{Errors, Validation};
+use crate::io::atomic::{write_atomic, write_atomic_with};
+use crate::io::chart::{palette, render, Chart, LineStyle, Panel, Series};
+use crate::io::summary::version;
+use serde_json::json;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+
+fn opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "NaN".to_string(), |v| format!("{v:.6e}"))
+}
+
+/// `validation.csv`: one row per explicit choice, then one row `spatial` (reference N vs 2N,
+/// value = 2N, no steps).
+pub fn write_csv(v: &Validation, path: &Path) -> io::Result<()> {
+    write_atomic_with(path, |w| {
+        writeln!(
+            w,
+            "kind,value,mean_step,steps,wall_s,max_h_error,max_phi_l1_error,max_phi_error,\
+             T_d_error,linear_speed_error,linear_speed_rel_error,admissible,within_tol"
+        )?;
+        for c in &v.choices {
+            let e = &c.errors;
+            writeln!(
+                w,
+                "{},{},{:.6e},{},{:.4},{:.6e},{:.6e},{:.6e},{},{},{},{},{}",
+                c.choice.kind(),
+                c.choice.value(),
+                c.mean_step,
+                c.steps,
+                c.wall_s,
+                e.max_h,
+                e.max_phi_l1,
+                e.max_phi_max,
+                opt(e.delay),
+                opt(e.linear_speed),
+                opt(e.linear_speed_rel),
+                c.admissible,
+                c.within_tol
+            )?;
+        }
+        if let (Some(e), Some(r)) = (&v.spatial, &v.reference_2n) {
+            writeln!(
+                w,
+                "spatial,{},NaN,{},{:.4},{:.6e},{:.6e},{:.6e},{},{},{},{},NaN",
+                r.cells,
+                r.steps,
+                r.wall_s,
+                e.max_h,
+                e.max_phi_l1,
+                e.max_phi_max,
+                opt(e.delay),
+                opt(e.linear_speed),
+                opt(e.linear_speed_rel),
+                r.failure.is_none()
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// `validation.json`: every input and result, with the per-output-time errors.
+pub fn write_json(v: &Validation, path: &Path) -> io::Result<()> {
+    let value = json!({
+        "program": "gelcollapse",
+        "version": version(),
+        "method": "time error: explicit vs IDA on the same grid; spatial error: IDA on N vs 2N \
+                   (2N restricted to N by pair averages); largest step: largest choice that, with \
+                   every smaller choice of its kind, has max|h - h_ref| <= tol and stayed in \
+                   [0, phi_m); order: least-squares slope of ln(error) vs ln(t_end/steps)",
+        "validation": v,
+    });
+    let text = serde_json::to_string_pretty(&value).map_err(io::Error::other)?;
+    write_atomic(path, format!("{text}\n").as_bytes())
+}
+
+/// `validation.png` and `validation.svg`: error against mean step, log-log, with a reference
+/// slope of 1 (forward Euler), the tolerance and the spatial error.
+pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::plots::PlotError> {
+    let ok: Vec<_> = v.choices.iter().filter(|c| c.admissible).collect();
+    let pts = |f: &dyn Fn(&Errors) -> f64| -> Vec<(f64, f64)> {
+        ok.iter().map(|c| (c.mean_step, f(&c.errors))).collect()
+    };
+    let h = pts(&|e| e.max_h);
+    let l1 = pts(&|e| e.max_phi_l1);
+    let mut series = vec![
+        Series {
+            label: "max |h - h_ref| [H]".into(),
+            points: h.clone(),
+            color: palette(0, 6),
+            style: LineStyle::SolidWithMarkers,
+        },
+        Series {
+            label: "max L1 phi error [H]".into(),
+            points: l1.clone(),
+            color: palette(1, 6),
+            style: LineStyle::SolidWithMarkers,
+        },
+    ];
+    let xs: Vec<f64> = ok.iter().map(|c| c.mean_step).collect();
+    let (x_lo, x_hi) = xs
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    if let Some(&(x0, y0)) = h
+        .iter()
+        .filter(|p| p.1 > 0.0)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+    {
+        series.push(Series {
+            label: "slope 1".into(),
+            points: vec![(x_lo, y0 * x_lo / x0), (x_hi, y0 * x_hi / x0)],
+            color: RGB_GREY,
+            style: LineStyle::Dashed,
+        });
+    }
+    if x_hi > 0.0 {
+        series.push(Series {
+            label: format!("tol = {}", v.config.tol),
+            points: vec![(x_lo, v.config.tol), (x_hi, v.config.tol)],
+            color: palette(3, 6),
+            style: LineStyle::Dashed,
+        });
+        if let Some(s) = &v.spatial {
+            series.push(Series {
+                label: "spatial: |h_N - h_2N|".into(),
+                points: vec![(x_lo, s.max_h), (x_hi, s.max_h)],
+                color: palette(2, 6),
+                style: LineStyle::Dashed,
+            });
+        }
+    }
+    let p = &v.config.case.params;
+    let chart = Chart {
+        title: format!(
+            "Explicit solver vs IDA (rtol {:e}), phi0 = {}, U = {}, N = {}, t_end = {}",
+            v.config.ref_rtol, p.phi0, p.u, p.cells, v.config.case.t_end
+        ),
+        panels: vec![Panel {
+            x_label: "mean step t_end / steps [t_s]".into(),
+            y_label: "error".into(),
+            series,
+            log_x: true,
+            log_y: true,
+            note: Some(format!(
+                "observed order: {} (phi L1), {} (h)",
+                opt_short(v.order.phi_l1),
+                opt_short(v.order.h)
+            )),
+            ..Panel::default()
+        }],
+        ..Chart::default()
+    };
+    render(&chart, png, &png.with_extension("svg"))
+}
+
+const RGB_GREY: plotters::style::RGBColor = plotters::style::RGBColor(90, 90, 90);
+
+fn opt_short(x: Option<f64>) -> String {
+    x.map_or_else(|| "n/a".into(), |v| format!("{v:.3}"))
+}
+
+/// The terminal table.
+pub fn table(v: &Validation) -> String {
+    let mut s = String::new();
+    let r = &v.reference;
+    let _ = writeln!(
+        s,
+        "reference: IDA rtol {:e} on N = {}: {} steps, {:.2} s, T_d = {}, h(t_end) = {:.6}",
+        r.rtol,
+        r.cells,
+        r.steps,
+        r.wall_s,
+        opt_short(r.delay_time),
+        r.h_final
+    );
+    let _ = writeln!(
+        s,
+        "{:>10} {:>10} {:>9} {:>8} {:>11} {:>11} {:>11} {:>10} {:>10} {:>5} {:>5}",
+        "choice",
+        "mean dt",
+        "steps",
+        "wall s",
+        "max|dh|",
+        "max L1 phi",
+        "max|dphi|",
+        "|dT_d|",
+        "dspeed rel",
+        "in[]",
+        "<tol"
+    );
+    let row = |s: &mut String, name: String, dt: String, steps: String, wall: f64, e: &Errors| {
+        let _ = writeln!(
+            s,
+            "{:>10} {:>10} {:>9} {:>8.3} {:>11.3e} {:>11.3e} {:>11.3e} {:>10} {:>10}",
+            name,
+            dt,
+            steps,
+            wall,
+            e.max_h,
+            e.max_phi_l1,
+            e.max_phi_max,
+            e.delay.map_or("n/a".into(), |d| format!("{d:.2e}")),
+            e.linear_speed_rel
+                .map_or("n/a".into(), |d| format!("{d:.2e}")),
+        );
+        s.pop();
+    };
+    for c in &v.choices {
+        row(
+            &mut s,
+            format!("{} {}", c.choice.kind(), c.choice.value()),
+            format!("{:.3e}", c.mean_step),
+            c.steps.to_string(),
+            c.wall_s,
+            &c.errors,
+        );
+        let _ = writeln!(
+            s,
+            " {:>5} {:>5}",
+            if c.admissible { "yes" } else { "NO" },
+            if c.within_tol { "yes" } else { "no" }
+        );
+    }
+    if let (Some(e), Some(r2)) = (&v.spatial, &v.reference_2n) {
+        row(
+            &mut s,
+            format!("N vs {}", r2.cells),
+            "-".into(),
+            r2.steps.to_string(),
+            r2.wall_s,
+            e,
+        );
+        let _ = writeln!(s, "   (spatial error)");
+    }
+    let _ = writeln!(
+        s,
+        "largest CFL within tol {} in h: {}; largest dt: {}",
+        v.config.tol,
+        v.largest_cfl.map_or("none".into(), |c| c.to_string()),
+        v.largest_dt.map_or("none".into(), |c| format!("{c} t_s"))
+    );
+    let _ = writeln!(
+        s,
+        "observed order in time ({} runs): {} in the L1 phi error, {} in h (forward Euler: 1)",
+        v.order.runs,
+        opt_short(v.order.phi_l1),
+        opt_short(v.order.h)
+    );
+    if let Some(sp) = &v.spatial {
+        // The timestep stops mattering where its error is below the grid's (issue 5).
+        let below: Vec<String> = v
+            .choices
+            .iter()
+            .filter(|c| c.admissible && c.errors.max_h < sp.max_h)
+            .map(|c| format!("{} {}", c.choice.kind(), c.choice.value()))
+            .collect();
+        if below.is_empty() {
+            let _ = writeln!(
+                s,
+                "every choice's time error in h exceeds the spatial error ({:.2e})",
+                sp.max_h
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "time error in h below the spatial error ({:.2e}) for {}: there the timestep no \
+                 longer matters, the grid does",
+                sp.max_h,
+                below.join(", ")
+            );
+        }
+    }
+    s
+}
+
+/// Writes the three outputs into `dir`; returns the files written.
+pub fn write_all(v: &Validation, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let csv = dir.join("validation.csv");
+    write_csv(v, &csv).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+    let png = dir.join("validation.png");
+    write_plot(v, &png).map_err(|e| e.to_string())?;
+    let js = dir.join("validation.json");
+    write_json(v, &js).map_err(|e| format!("cannot write {}: {e}", js.display()))?;
+    Ok(vec![csv, png.with_extension("svg"), png, js])
+}

@@ -1,0 +1,183 @@
+//! Checkpoints and `gelcollapse resume` (issue 5): a run interrupted by a signal and resumed
+//! matches an uninterrupted one; a truncated or corrupt checkpoint is refused with exit 2.
+//!
+//! The interrupted runs write a periodic checkpoint (--checkpoint-every 0.1 s) so that the test
+//! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 3e3 t_s
+//! at N = 1000, about 2 s alone) that the signal lands mid-run.
+
+use assert_cmd::cargo::CommandCargoExt;
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::Path;
+use std::process::{Command as Std, Stdio};
+use std::time::{Duration, Instant};
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn final_profile(dir: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let t_end = rows.last().unwrap()[0];
+    rows.iter()
+        .filter(|r| r[0] == t_end)
+        .map(|r| r[2])
+        .collect()
+}
+
+/// Starts `run` with `flags` into `out`, waits for its first checkpoint, sends SIGTERM; returns
+/// the exit code.
+fn interrupt(flags: &[&str], out: &Path) -> i32 {
+    let mut child = Std::cargo_bin("gelcollapse")
+        .unwrap()
+        .arg("run")
+        .args(flags)
+        .args(["--checkpoint-every", "0.1", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ck = out.join("checkpoint.gck");
+    let start = Instant::now();
+    while !ck.exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before a checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let status = Std::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    let code = out.status.code().unwrap_or(-1);
+    if code == 143 {
+        assert!(
+            err.contains("interrupted by SIGTERM") && err.contains("gelcollapse resume"),
+            "{err}"
+        );
+    }
+    code
+}
+
+fn uninterrupted(flags: &[&str], out: &Path) {
+    Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .arg("run")
+        .args(flags)
+        .args(["--out", out.to_str().unwrap()])
+        .assert()
+        .success();
+}
+
+fn resume(out: &Path) {
+    Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args(["resume", out.join("checkpoint.gck").to_str().unwrap()])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("resuming"));
+}
+
+#[test]
+fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = ["--solver", "ida", "--t-end", "3e3"];
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    uninterrupted(&flags, &a);
+    assert_eq!(
+        interrupt(&flags, &b),
+        143,
+        "killed by SIGTERM, exit 128 + 15"
+    );
+    assert!(
+        !b.join("summary.json").exists(),
+        "an interrupted run has no summary"
+    );
+    resume(&b);
+    assert!(
+        !b.join("checkpoint.gck").exists(),
+        "removed once the run completed"
+    );
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert!(!sb["solver"]["resumed_at"].as_array().unwrap().is_empty());
+    // IDA restarts at order 1 at every checkpoint: equal to the solver tolerance (rtol 1e-6).
+    let (ha, hb) = (
+        sa["results"]["h_final"].as_f64().unwrap(),
+        sb["results"]["h_final"].as_f64().unwrap(),
+    );
+    assert!((ha - hb).abs() < 1e-5, "h(t_end) {ha} vs {hb}");
+    let (pa, pb) = (final_profile(&a), final_profile(&b));
+    assert_eq!(pa.len(), pb.len());
+    let l1: f64 = pa.iter().zip(&pb).map(|(x, y)| (x - y).abs()).sum::<f64>() / pa.len() as f64;
+    assert!(l1 < 1e-5, "L1 difference of the final profiles {l1}");
+    assert_eq!(sa["run"]["output_times"], sb["run"]["output_times"]);
+    assert_eq!(sa["results"]["T_d"], sb["results"]["T_d"]);
+}
+
+#[test]
+fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = ["--solver", "explicit", "--t-end", "100"];
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    uninterrupted(&flags, &a);
+    assert_eq!(interrupt(&flags, &b), 143);
+    resume(&b);
+    // Forward Euler depends on phi alone: bit for bit the same trajectory.
+    assert_eq!(final_profile(&a), final_profile(&b));
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_eq!(sa["results"]["h_final"], sb["results"]["h_final"]);
+    assert_eq!(sa["solver"]["steps"], sb["solver"]["steps"]);
+    assert_eq!(
+        std::fs::read_to_string(a.join("interface.csv")).unwrap(),
+        std::fs::read_to_string(b.join("interface.csv")).unwrap()
+    );
+}
+
+#[test]
+fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a");
+    let code = interrupt(&["--solver", "ida", "--t-end", "3e3"], &out);
+    assert_eq!(code, 143);
+    let ck = out.join("checkpoint.gck");
+    let bytes = std::fs::read(&ck).unwrap();
+    let bad = dir.path().join("bad.gck");
+    let refuse = |content: &[u8], why: &str| {
+        std::fs::write(&bad, content).unwrap();
+        Command::cargo_bin("gelcollapse")
+            .unwrap()
+            .args(["resume", bad.to_str().unwrap()])
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains("refusing checkpoint"))
+            .stderr(predicate::str::contains(why));
+    };
+    refuse(&bytes[..bytes.len() / 2], "truncated");
+    refuse(&bytes[..bytes.len() - 1], "truncated");
+    let mut flipped = bytes.clone();
+    let i = bytes.len() - 1000;
+    flipped[i] ^= 0x10;
+    refuse(&flipped, "checksum");
+    refuse(
+        b"hello world, not a checkpoint",
+        "not a gelcollapse checkpoint",
+    );
+    Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args(["resume", dir.path().join("missing.gck").to_str().unwrap()])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("cannot read checkpoint"));
+    // The original is still good.
+    resume(&out);
+}
