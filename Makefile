@@ -1,7 +1,7 @@
 # gelcollapse: the two commands of the README, and helpers.
 OUT ?= results/default
 
-.PHONY: deps build run test lint figures reproduce clean
+.PHONY: deps build run test lint figures reproduce bench clean
 
 deps:
 	@scripts/install-deps.sh
@@ -26,6 +26,12 @@ figures: build
 ## reproduce: regenerate the claims table docs/reproduction.md (minutes)
 reproduce: build
 	./target/release/gelcollapse reproduce --out docs/reproduction.md
+
+## bench: criterion micro-benchmarks and the side-by-side comparison with numpy/scipy
+## (writes bench/results.md; about 10 minutes; not run by CI)
+bench: build
+	test -x bench/peer/.venv/bin/python || bash bench/peer/setup.sh
+	bench/peer/.venv/bin/python bench/run.py
 
 lint:
 	cargo fmt --all -- --check

@@ -292,7 +292,16 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         }
         stats = merge_stats(b, &stats, None);
     }
-    let linear = detect_linear_regime(&trajectory.interface, LINEAR_REGIME_TOLERANCE);
+    // The linear collapse cannot outlast the fall from H to h_inf at V_g: look for it within
+    // twice that time, so that a long compaction run does not dilute its resolution.
+    let horizon = 2.0 * (1.0 - derived.h_inf) / derived.V_g;
+    let early: Vec<(f64, f64)> = trajectory
+        .interface
+        .iter()
+        .copied()
+        .take_while(|&(t, _)| t <= horizon)
+        .collect();
+    let linear = detect_linear_regime(&early, LINEAR_REGIME_TOLERANCE);
     let compaction =
         linear.and_then(|l| fit_compaction(&trajectory.interface, derived.h_inf, l.end));
     let mass_error = (column.mean_phi(&phi) - model.phi0).abs();

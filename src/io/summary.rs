@@ -53,7 +53,13 @@ pub fn summary(record: &RunRecord) -> Value {
         },
         "derived": d,
         "results": {
-            "status": if record.failure.is_some() { "failed" } else { "completed" },
+            "status": if record.failure.is_some() {
+                "failed"
+            } else if record.stopped {
+                "interrupted"
+            } else {
+                "completed"
+            },
             "error": record.failure.as_ref().map(|f| f.to_string()),
             "t_reached": t.t_last(),
             "T_d": t.delay_time,
