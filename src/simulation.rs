@@ -32,6 +32,10 @@ pub struct SolverSettings {
     pub atol: f64,
     /// Step budget.
     pub max_steps: u64,
+    /// Fault injection (IDA): the residual fails from this time on [t_s]. Only for testing the
+    /// failure path (hidden flag `--inject-fault-at`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault_at: Option<f64>,
 }
 
 impl Default for SolverSettings {
@@ -43,6 +47,7 @@ impl Default for SolverSettings {
             rtol: 1e-6,
             atol: 1e-10,
             max_steps: 100_000_000,
+            fault_at: None,
         }
     }
 }
@@ -208,6 +213,7 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
     match settings.kind {
         SolverKind::Ida => Box::new(IdaSolver {
             max_steps: settings.max_steps,
+            fault_at: settings.fault_at,
             ..IdaSolver::new(settings.rtol, settings.atol)
         }),
         SolverKind::Cvode => Box::new(CvodeSolver {

@@ -120,6 +120,9 @@ pub struct RunArgs {
     /// No progress bar (it is drawn only when stdout is a terminal anyway).
     #[arg(long)]
     pub no_progress: bool,
+    /// Testing the failure path: make IDA's residual fail from this time on [t_s].
+    #[arg(long, hide = true)]
+    pub inject_fault_at: Option<f64>,
     /// Output folder [default: results/<solver>_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -55,6 +55,8 @@ pub struct IdaSolver {
     pub nonlin_conv_coef: Option<f64>,
     /// Relative cj change that forces a new Jacobian (IDASetDeltaCjLSetup; None: IDA's 0.25).
     pub delta_cj_lsetup: Option<f64>,
+    /// Fault injection: the residual fails from this time on [t_s] (tests of the failure path).
+    pub fault_at: Option<f64>,
 }
 
 impl IdaSolver {
@@ -71,6 +73,7 @@ impl IdaSolver {
             max_nonlin_iters: None,
             nonlin_conv_coef: None,
             delta_cj_lsetup: None,
+            fault_at: None,
         }
     }
 }
@@ -89,6 +92,9 @@ pub struct ColumnDae {
     phi: Vec<f64>,
     v: Vec<f64>,
     rejected: u64,
+    /// Fault injection for tests of the failure path: the residual fails (fatally) from this
+    /// time on [t_s].
+    pub fault_at: Option<f64>,
 }
 
 impl ColumnDae {
@@ -100,6 +106,7 @@ impl ColumnDae {
             phi: vec![0.0; grid.cells],
             v: vec![0.0; grid.faces()],
             rejected: 0,
+            fault_at: None,
         }
     }
 
@@ -120,7 +127,12 @@ pub(crate) fn recoverable(e: StateError) -> CallbackError {
 }
 
 impl DaeSystem for ColumnDae {
-    fn residual(&mut self, _t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
+    fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
+        if let Some(at) = self.fault_at.filter(|&at| t >= at) {
+            return Err(CallbackError::Fatal(format!(
+                "injected fault in the residual at t = {t} t_s (--inject-fault-at {at})"
+            )));
+        }
         self.admit(y)?;
         jacobian::residual(
             &self.model,
@@ -382,7 +394,8 @@ impl IdaSolver {
             nonlin_conv_coef: self.nonlin_conv_coef,
             delta_cj_lsetup: self.delta_cj_lsetup,
         };
-        let system = ColumnDae::new(column.model, column.grid);
+        let mut system = ColumnDae::new(column.model, column.grid);
+        system.fault_at = self.fault_at;
         let mut ida = Ida::new(system, t0, &y0, &yp0, &cfg)?;
         ida.calc_ic(t_first)?;
         Ok(ida)

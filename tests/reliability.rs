@@ -1,0 +1,154 @@
+//! Reliability: an injected residual failure ends with the documented exit, message and partial
+//! outputs; a run killed with SIGKILL leaves only complete files and a checkpoint that resumes.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::fs;
+use std::path::Path;
+use std::process::{Command as Std, Stdio};
+use std::time::{Duration, Instant};
+
+/// Every visible file in `dir` is complete: CSVs rectangular and numeric, JSON parseable, PNGs
+/// ending in their IEND chunk, SVGs closed.
+fn assert_complete(dir: &Path) {
+    for entry in fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if name.starts_with('.') || path.is_dir() {
+            continue;
+        }
+        let bytes = fs::read(&path).unwrap();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("csv") => {
+                let text = String::from_utf8(bytes).unwrap();
+                let mut lines = text.lines();
+                let width = lines.next().unwrap().split(',').count();
+                for l in lines {
+                    let fields: Vec<&str> = l.split(',').collect();
+                    assert_eq!(fields.len(), width, "{name}: ragged row {l}");
+                    assert!(
+                        fields
+                            .iter()
+                            .all(|f| f.parse::<f64>().is_ok_and(f64::is_finite)),
+                        "{name}: {l}"
+                    );
+                }
+            }
+            Some("json") => {
+                serde_json::from_slice::<serde_json::Value>(&bytes)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+            Some("png") => assert!(
+                bytes.ends_with(&[0x49, 0x45, 0x4E, 0x44, 0xAE, 0x42, 0x60, 0x82]),
+                "{name} truncated"
+            ),
+            Some("svg") => assert!(
+                String::from_utf8_lossy(&bytes)
+                    .trim_end()
+                    .ends_with("</svg>"),
+                "{name} truncated"
+            ),
+            _ => {}
+        }
+    }
+}
+
+#[test]
+fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args([
+            "run",
+            "--cells",
+            "200",
+            "--t-end",
+            "2",
+            "--times",
+            "0:2:21",
+            "--inject-fault-at",
+            "0.5",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .assert()
+        .code(1)
+        .stderr(
+            predicate::str::contains("IDA_RES_FAIL")
+                .and(predicate::str::contains("injected fault in the residual"))
+                .and(predicate::str::contains("run failed at t = 0.49")),
+        );
+    assert_complete(&out);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["results"]["status"], "failed");
+    let reached = s["results"]["t_reached"].as_f64().unwrap();
+    assert!(reached > 0.45 && reached <= 0.5, "{reached}");
+    // Profiles at 0, 0.1, ..., 0.4: every output time before the failure, none after.
+    let profiles = fs::read_to_string(out.join("profiles.csv")).unwrap();
+    let mut times: Vec<String> = profiles
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect();
+    times.dedup();
+    assert_eq!(times.len(), 5, "{times:?}");
+}
+
+#[test]
+fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut child = Std::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
+        .args([
+            "run",
+            "--cells",
+            "1000",
+            "--t-end",
+            "10000",
+            "--checkpoint-every",
+            "0.2",
+            "--no-progress",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ck = out.join("checkpoint.gck");
+    let start = Instant::now();
+    while !ck.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint written"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before a checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(700)); // a few more checkpoints, then mid-write
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run must still be going when killed"
+    );
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert_complete(&out);
+    assert!(
+        !out.join("summary.json").exists(),
+        "a killed run must not claim completion"
+    );
+    Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args(["resume", ck.to_str().unwrap(), "--no-progress"])
+        .timeout(Duration::from_secs(300))
+        .assert()
+        .success();
+    assert_complete(&out);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["results"]["status"], "completed");
+    assert!((s["results"]["t_reached"].as_f64().unwrap() - 10000.0).abs() < 1e-9);
+}
