@@ -59,6 +59,18 @@ fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
         (&["--cfl", "0"], "invalid `cfl` = 0"),
         (&["--dt", "-0.1"], "invalid `dt` = -0.1"),
         (&["--rtol", "2"], "invalid `rtol` = 2"),
+        (
+            &["--atol", "0"],
+            "invalid `atol` = 0: must be finite and > 0",
+        ),
+        (
+            &["--max-steps", "0"],
+            "invalid `max_steps` = 0: must be >= 1",
+        ),
+        (
+            &["--cells", "20000000"],
+            "invalid `cells` = 20000000: must be <= 10000000",
+        ),
         (&["--times", "2:1:5"], "reversed"),
         (&["--times", "0:1:1"], "COUNT must be >= 2"),
         (&["--times", "0,abc"], "'abc' is not a number"),
@@ -267,6 +279,46 @@ fn a_failed_run_exits_1_with_the_reason_and_keeps_outputs_up_to_the_failure() {
             .count()
             > 1
     );
+}
+
+#[test]
+fn a_folder_holding_another_run_is_refused_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = |extra: &[&str]| {
+        gelcollapse()
+            .arg("run")
+            .args(SMALL)
+            .args(extra)
+            .args(["--out", out.to_str().unwrap()])
+            .assert()
+    };
+    run(&[]).success();
+    run(&[]).success(); // the same run again may overwrite itself
+    run(&["--u", "10"]).code(2).stderr(
+        predicate::str::contains("holds another run").and(predicate::str::contains("--force")),
+    );
+    let before = fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(
+        before.contains("\"u\": 30.0"),
+        "the refused run must not touch the old one"
+    );
+    run(&["--u", "10", "--force"]).success();
+}
+
+#[test]
+fn an_unresolved_screening_length_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    gelcollapse()
+        .args([
+            "run", "--cells", "100", "--t-end", "0.05", "--solver", "explicit", "--out",
+        ])
+        .arg(dir.path())
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "warning: the screening length spans 1.76 cells (zeta/dz < 4)",
+        ));
 }
 
 #[test]

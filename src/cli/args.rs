@@ -120,6 +120,9 @@ pub struct RunArgs {
     /// No progress bar (it is drawn only when stdout is a terminal anyway).
     #[arg(long)]
     pub no_progress: bool,
+    /// Overwrite an output folder that holds a different run.
+    #[arg(long)]
+    pub force: bool,
     /// Testing the failure path: make IDA's residual fail from this time on [t_s].
     #[arg(long, hide = true)]
     pub inject_fault_at: Option<f64>,

@@ -208,8 +208,20 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         args.no_progress,
         &out,
     )?;
+    if !args.force {
+        refuse_other_run(&out, &config)?;
+    }
     ensure_writable(&out)?;
     let p = &config.params;
+    let scales = crate::physics::DerivedScales::new(&crate::physics::Model::new(p));
+    let resolution = scales.zeta * p.cells as f64;
+    if resolution < 4.0 {
+        eprintln!(
+            "warning: the screening length spans {resolution:.2} cells (zeta/dz < 4): the top and \
+             bottom layers are unresolved; use --cells >= {}",
+            (4.0 / scales.zeta).ceil()
+        );
+    }
     println!(
         "gelcollapse {}: phi0 = {}, U = {}, N = {}, t_end = {} t_s, solver {}",
         crate::io::summary::version(),
@@ -220,6 +232,33 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         config.solver.kind.name()
     );
     drive(&config, &out, None, &opts)
+}
+
+/// Refuses an output folder whose summary.json records a different run (other inputs, end time
+/// or solver settings): one typo must not overwrite last night's results. `--force` skips this.
+pub fn refuse_other_run(out: &Path, config: &RunConfig) -> Result<(), CliError> {
+    let Ok(text) = std::fs::read_to_string(out.join("summary.json")) else {
+        return Ok(());
+    };
+    let existing: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+    let same = |pointer: &str, v: serde_json::Value| existing.pointer(pointer) == Some(&v);
+    let matches = same(
+        "/params",
+        serde_json::to_value(&config.params).unwrap_or_default(),
+    ) && same("/run/t_end", serde_json::Value::from(config.t_end))
+        && same(
+            "/run/solver_settings",
+            serde_json::to_value(&config.solver).unwrap_or_default(),
+        );
+    if matches {
+        Ok(())
+    } else {
+        Err(CliError::Input(format!(
+            "output folder {} holds another run (its summary.json has other inputs); choose \
+             another --out or pass --force to overwrite it",
+            out.display()
+        )))
+    }
 }
 
 /// Prints the headline numbers of a run.

@@ -97,12 +97,25 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
     let zeta = r.derived.zeta;
     let j_g = r.derived.V_g * phi0;
     let x_min = -12.0;
-    let early: Vec<_> = r
+    // The creation of debris (the paper's triangles): the state at the measured T_d, from a
+    // second run that ends there.
+    let at_delay = match r.trajectory.delay_time {
+        Some(td) => settings
+            .run_all("2", &[settings.case(0.25, 30.0, td, vec![td])])?
+            .pop()
+            .and_then(|d| d.trajectory.snapshots.last().cloned()),
+        None => None,
+    };
+    let mut early: Vec<&crate::observables::Snapshot> = r
         .trajectory
         .snapshots
         .iter()
         .filter(|s| early_times().iter().any(|&t| (t - s.t).abs() < 1e-9))
         .collect();
+    if let Some(snap) = &at_delay {
+        early.push(snap);
+        early.sort_by(|a, b| a.t.total_cmp(&b.t));
+    }
     let (mut flux_rows, mut phi_rows) = (Vec::new(), Vec::new());
     let (mut flux_series, mut phi_series) = (Vec::new(), Vec::new());
     for (i, s) in early.iter().enumerate() {
@@ -127,8 +140,11 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             dens.iter()
                 .map(|&(x, y)| format!("{},{x:.6e},{y:.8e}", s.t)),
         );
-        let thick = s.t == 0.0 || s.t == 1.0;
-        let label = if thick {
+        let is_delay = at_delay.as_ref().is_some_and(|d| d.t == s.t);
+        let thick = s.t == 0.0 || s.t == 1.0 || is_delay;
+        let label = if is_delay {
+            format!("t = T_d = {:.4} t_s (debris forms)", s.t)
+        } else if thick {
             format!("t = {} t_s", s.t)
         } else {
             String::new()
