@@ -2,8 +2,8 @@
 //! matches an uninterrupted one; a truncated or corrupt checkpoint is refused with exit 2.
 //!
 //! The interrupted runs write a periodic checkpoint (--checkpoint-every 0.1 s) so that the test
-//! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 3e3 t_s
-//! at N = 1000, about 2 s alone) that the signal lands mid-run.
+//! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 2e3 t_s
+//! at N = 1000, rtol 1e-8 by the long-run default, a few seconds) that the signal lands mid-run.
 
 use assert_cmd::cargo::CommandCargoExt;
 use assert_cmd::Command;
@@ -91,7 +91,7 @@ fn resume(out: &Path) {
 #[test]
 fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let flags = ["--solver", "ida", "--t-end", "3e3"];
+    let flags = ["--solver", "ida", "--t-end", "2e3"];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
     assert_eq!(
@@ -110,7 +110,7 @@ fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() 
     );
     let (sa, sb) = (summary(&a), summary(&b));
     assert!(!sb["solver"]["resumed_at"].as_array().unwrap().is_empty());
-    // IDA restarts at order 1 at every checkpoint: equal to the solver tolerance (rtol 1e-6).
+    // IDA restarts at order 1 at every checkpoint: equal to the solver tolerance.
     let (ha, hb) = (
         sa["results"]["h_final"].as_f64().unwrap(),
         sb["results"]["h_final"].as_f64().unwrap(),
@@ -147,7 +147,7 @@ fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one(
 fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a");
-    let code = interrupt(&["--solver", "ida", "--t-end", "3e3"], &out);
+    let code = interrupt(&["--solver", "ida", "--t-end", "2e3"], &out);
     assert_eq!(code, 143);
     let ck = out.join("checkpoint.gck");
     let bytes = std::fs::read(&ck).unwrap();

@@ -91,6 +91,7 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
             "60",
             "--log-times",
             "false",
+            "--force", // a different run into the same folder, on purpose
         ])
         .args(["--out", out.to_str().unwrap()])
         .assert()

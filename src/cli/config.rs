@@ -89,8 +89,9 @@ pub const LOG_TIMES_PER_DECADE: usize = 10;
 /// maximum packing, phi_m - phi (measured 7e-7 at t = 1e4 t_s on the default case), falls below
 /// the local error tolerance rtol phi_m of the default rtol 1e-6 near t = 6e3 t_s, IDA's Newton
 /// iterates then cross phi_m and a run can fail with IDA_REP_RES_ERR (measured: auto at 6488
-/// t_s, a resumed IDA run at 6508 t_s); at 1e-8 both reach 1e4 t_s.
-pub const LONG_RUN_TIGHT: f64 = 3e3;
+/// t_s, a resumed IDA run at 6508 t_s, and a run resumed after an early checkpoint at 2729 t_s);
+/// at 1e-8 they reach 1e4 t_s.
+pub const LONG_RUN_TIGHT: f64 = 1e3;
 /// The default SUNDIALS rtol of runs longer than [`LONG_RUN_TIGHT`].
 pub const LONG_RUN_RTOL: f64 = 1e-8;
 
