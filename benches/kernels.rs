@@ -13,6 +13,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gelcollapse::discretisation::jacobian::{DaeLayout, BANDWIDTHS};
 use gelcollapse::discretisation::{Column, VelocitySolver};
+use gelcollapse::integrators::explicit::advance;
 use gelcollapse::integrators::ida::ColumnDae;
 use gelcollapse::physics::{Model, Params};
 use gelcollapse::sundials::{BandMut, DaeSystem};
@@ -127,47 +128,41 @@ fn jacobian(c: &mut Criterion) {
     g.finish();
 }
 
-/// One forward Euler step as `ExplicitEuler` takes it: the CFL step size from the carrying
-/// speeds and the gap to phi_m, the update with the subnormal flush, the admissibility check,
-/// and the rate (velocity solve and upwind fluxes) at the new state.
+/// One forward Euler step as `ExplicitEuler` takes it: the CFL step size from the largest
+/// carrying speed, the update pass (subnormal flush, admissibility and gap-limiter test), the
+/// buffer swap, and the rate (velocity solve, fluxes with the carrying speed, upwind volume
+/// balance) at the new state.
 fn explicit_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("explicit_step");
     for &n in &SIZES {
         let (model, phi0, _) = case(n);
         let mut column = Column::new(model, n);
         let mut rate = vec![0.0; n];
-        column.rate(&phi0, &mut rate).expect("admissible");
+        let mut speed = column
+            .rate_and_carrying_speed(&phi0, &mut rate)
+            .expect("admissible");
         let mut phi = phi0.clone();
         let mut next = vec![0.0; n];
         let cfl = 0.5;
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
-                let speed = column.max_carrying_speed(&phi);
-                let mut dt = cfl * column.grid.dz / speed;
-                for (&p, &r) in phi.iter().zip(&rate) {
-                    if r > 0.0 {
-                        dt = dt.min(cfl * (model.phi_m - p) / r);
-                    }
-                }
+                let dt = cfl * column.grid.dz / speed;
                 // A tiny step keeps the state (and so the work per step) the same throughout.
-                let dt = 1e-9 * dt;
-                for ((q, &p), &r) in next.iter_mut().zip(&phi).zip(&rate) {
-                    let mut x = p + dt * r;
-                    if x > 0.0 && x < f64::MIN_POSITIVE {
-                        x = 0.0;
-                    }
-                    *q = x;
-                }
-                gelcollapse::discretisation::check_state(&next, model.phi_m, false)
-                    .expect("admissible");
-                phi.copy_from_slice(&next);
-                column.rate(&phi, &mut rate).expect("admissible");
+                let pass = advance(
+                    &phi,
+                    &rate,
+                    &mut next,
+                    1e-9 * dt,
+                    model.phi_m,
+                    Some((cfl, dt)),
+                );
+                assert!(!pass.inadmissible);
+                std::mem::swap(&mut phi, &mut next);
+                speed = column.rate_of_admissible(&phi, &mut rate);
                 black_box(rate[0]);
             })
         });
-        // Restart from the same state for the next size.
-        phi.copy_from_slice(&phi0);
     }
     g.finish();
 }

@@ -15,6 +15,8 @@ pub struct Column {
     pub grid: Grid,
     solver: VelocitySolver,
     velocity: Vec<f64>,
+    /// Upwind face fluxes of the last evaluation (N+1) [v_s].
+    flux: Vec<f64>,
     /// Admit small negative trial values (treated as 0 in the closures), as Newton iterates of
     /// the implicit solvers produce; the explicit solver keeps this off.
     pub tolerate_negative: bool,
@@ -29,6 +31,7 @@ impl Column {
             grid,
             solver: VelocitySolver::new(&grid),
             velocity: vec![0.0; grid.faces()],
+            flux: vec![0.0; grid.faces()],
             tolerate_negative: false,
         }
     }
@@ -54,9 +57,28 @@ impl Column {
     /// d(phi)/dt [1/t_s] of the reduced ODE; also leaves the face velocities in
     /// [`Self::last_velocity`].
     pub fn rate(&mut self, phi: &[f64], dphidt: &mut [f64]) -> Result<(), StateError> {
-        self.velocity(phi)?;
-        volume_balance::rate(&self.grid, phi, &self.velocity, dphidt);
-        Ok(())
+        self.rate_and_carrying_speed(phi, dphidt).map(|_| ())
+    }
+
+    /// [`Self::rate`], also returning [`Self::max_carrying_speed`] at `phi` (one pass less).
+    pub fn rate_and_carrying_speed(
+        &mut self,
+        phi: &[f64],
+        dphidt: &mut [f64],
+    ) -> Result<f64, StateError> {
+        check_state(phi, self.model.phi_m, self.tolerate_negative)?;
+        Ok(self.rate_of_admissible(phi, dphidt))
+    }
+
+    /// [`Self::rate_and_carrying_speed`] for a state the caller has already checked (every cell
+    /// finite and in [0, phi_m), as [`check_state`] without negatives admits): the explicit
+    /// solver checks each new state in its update pass.
+    pub fn rate_of_admissible(&mut self, phi: &[f64], dphidt: &mut [f64]) -> f64 {
+        self.solver
+            .solve(&self.model, &self.grid, phi, &mut self.velocity);
+        let speed = volume_balance::fluxes(phi, &self.velocity, &mut self.flux);
+        volume_balance::rate_from_fluxes(&self.grid, &self.flux, dphidt);
+        speed
     }
 
     /// Root function of the delay event: phi_top - phi0/2, positive before T_d (MODEL.md,

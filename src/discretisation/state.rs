@@ -1,5 +1,7 @@
 //! Admissibility of a discrete state: 0 <= phi < phi_m in every cell (MODEL.md, "Limits").
 
+use multiversion::multiversion;
+
 /// Why a state cannot be evaluated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum StateError {
@@ -34,6 +36,9 @@ pub enum StateError {
 /// Checks every cell; `allow_negative` admits small negative trial values (implicit solvers
 /// clamp them to zero inside the closures).
 pub fn check_state(phi: &[f64], phi_m: f64, allow_negative: bool) -> Result<(), StateError> {
+    if all_admissible(phi, phi_m, allow_negative) {
+        return Ok(());
+    }
     for (cell, &p) in phi.iter().enumerate() {
         if !p.is_finite() {
             return Err(StateError::NotFinite { cell, phi: p });
@@ -50,6 +55,16 @@ pub fn check_state(phi: &[f64], phi_m: f64, allow_negative: bool) -> Result<(), 
         }
     }
     Ok(())
+}
+
+/// Whether every cell passes [`check_state`], as one branch-free pass that vectorises (NaN fails
+/// every comparison); the slow loop above runs only to name the first bad cell. Compiled for
+/// AVX2 as well, chosen at run time.
+#[multiversion(targets("x86_64+avx2"))]
+fn all_admissible(phi: &[f64], phi_m: f64, allow_negative: bool) -> bool {
+    let lower = if allow_negative { f64::MIN } else { 0.0 };
+    phi.iter()
+        .fold(true, |ok, &p| ok & (p >= lower) & (p < phi_m))
 }
 
 #[cfg(test)]

@@ -9,11 +9,20 @@
 //! `C+_i = F(phi_f) Lam(phi_i)`, `C-_i = F(phi_f) Lam(phi_{i-1})`.
 //!
 //! The matrix is a strictly diagonally dominant M-matrix and the right-hand side is <= 0, so the
-//! solution satisfies -1 <= v <= 0 (in v_s): colloids never move up. One Thomas sweep, O(N), no
-//! pivoting needed, no allocation after construction.
+//! solution satisfies -1 <= v <= 0 (in v_s): colloids never move up. O(N), no pivoting needed,
+//! no allocation after construction.
+//!
+//! Arranged for speed (about 2.6x the single Thomas sweep first written, benches/kernels.rs):
+//! a per-cell and a per-face pass that vectorise (one square root per cell, one division per
+//! face), then Thomas' elimination run from both walls at once as two independent linear
+//! recurrences (continuants; no division on their critical paths) meeting in the middle, and
+//! the back substitution outwards from there. The passes are also compiled for AVX2 and chosen
+//! at run time (`multiversion`); without FMA contraction (Rust never contracts) both forms
+//! perform the same IEEE operations, so the results are bit for bit the same.
 
 use super::grid::Grid;
 use crate::physics::Model;
+use multiversion::multiversion;
 
 /// Coefficients of the velocity equation at one interior face.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -38,80 +47,285 @@ pub fn face_coefficients(model: &Model, phi: &[f64], i: usize) -> FaceCoefficien
     }
 }
 
+/// Cells below this volume fraction (2^-300) do not couple across their faces (see
+/// `face_couplings`: the coupling would be below 1e-70, far below the rounding of v).
+const PHI_FLOOR: f64 = 4.909093465297727e-91;
+
+/// Rescaling threshold of the sweeps' continuants (2^600): they grow by a factor >= 1 per face.
+const HUGE: f64 = 4.149515568880993e180;
+/// Its inverse 2^-600: multiplying by a power of two is exact, so rescaling changes no ratio.
+const TINY: f64 = 2.409919865102884e-181;
+
+/// The smallest coupling C/dz^2 kept (2^-500): a product of two kept couplings is a normal number.
+const FLOOR: f64 = 3.054936363499605e-151;
+
 /// Workspace for the tridiagonal velocity solve of one grid.
 #[derive(Clone, Debug)]
 pub struct VelocitySolver {
-    /// Lam(phi_k)/phi_k per cell, computed once per solve (each cell serves two faces).
-    lam_over_phi: Vec<f64>,
-    /// Modified super-diagonal of the forward sweep.
-    c_prime: Vec<f64>,
-    /// Modified right-hand side of the forward sweep.
-    d_prime: Vec<f64>,
+    /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell (Lam = B phi^2 / W), once per solve.
+    lam_denominator: Vec<f64>,
+    /// C-_i / dz^2 per face [1]: the coupling to the face below.
+    lower: Vec<f64>,
+    /// C+_i / dz^2 per face [1]: the coupling to the face above.
+    upper: Vec<f64>,
+    /// -G(phi_f) per face [v_s]: the right-hand side.
+    rhs: Vec<f64>,
+    /// The eliminated coupling per face: `v_i = reduced_i + ratio_i v_(i+1)` below the meeting
+    /// face, `v_i = reduced_i + ratio_i v_(i-1)` above it.
+    ratio: Vec<f64>,
+    /// The eliminated right-hand side per face (see `ratio`) [v_s].
+    reduced: Vec<f64>,
 }
 
 impl VelocitySolver {
     /// Workspace for `grid`.
     pub fn new(grid: &Grid) -> Self {
+        let faces = vec![0.0; grid.faces()];
         Self {
-            lam_over_phi: vec![0.0; grid.cells],
-            c_prime: vec![0.0; grid.faces()],
-            d_prime: vec![0.0; grid.faces()],
+            lam_denominator: vec![0.0; grid.cells],
+            lower: faces.clone(),
+            upper: faces.clone(),
+            rhs: faces.clone(),
+            ratio: faces.clone(),
+            reduced: faces,
         }
     }
 
     /// Solves for the face velocities `v` (length N+1, walls set to zero) given cell values `phi`
     /// (length N, each in [0, phi_m); negative trial values are treated as 0 in the coefficients).
     ///
-    /// Same coefficients as [`face_coefficients`], arranged for speed: with
-    /// `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `L = Lam/phi` per cell,
-    /// `C+ = A(phi_f) 2 phi_i/(phi_{i-1} + phi_i) L(phi_i)` (and C- likewise), `G = k0^2 A(phi_f)`.
+    /// Same coefficients as [`face_coefficients`], arranged for speed in passes that vectorise:
+    /// with `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `Lam = B phi^2 / W` per cell
+    /// ([`Model::lam_denominator`]), `C+ = 2 B A(phi_f) phi_i^2 / ((phi_(i-1) + phi_i) W_i)` (and
+    /// C- likewise), `G = k0^2 A(phi_f)`; then one elimination from each wall at once.
     pub fn solve(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &mut [f64]) {
         let n = grid.cells;
         assert_eq!(phi.len(), n);
         assert_eq!(v.len(), n + 1);
-        for (l, &p) in self.lam_over_phi.iter_mut().zip(phi) {
-            *l = model.lam_over_phi(p.max(0.0));
-        }
-        let inv_dz2 = 1.0 / (grid.dz * grid.dz);
-        let k2 = model.k0 * model.k0;
-        // Forward sweep over interior faces 1..=n-1 (a: sub, b: diag, c: super, d: rhs).
-        let mut c_prev = 0.0;
-        let mut d_prev = 0.0;
-        for i in 1..n {
-            let (below, above) = (phi[i - 1].max(0.0), phi[i].max(0.0));
-            let sum = below + above;
-            let a_f = model.darcy_numerator(0.5 * sum);
-            let (upper, lower) = if sum > 0.0 {
-                // The share r = phi_i/(phi_{i-1} + phi_i) <= 1 first: 2 a_f / sum overflows when
-                // the sum is subnormal (implicit solvers' trial states).
-                let r = above / sum;
-                let w = 2.0 * a_f;
-                (
-                    w * r * self.lam_over_phi[i],
-                    w * (1.0 - r) * self.lam_over_phi[i - 1],
-                )
-            } else {
-                (0.0, 0.0)
-            };
-            let a = -lower * inv_dz2;
-            let c = -upper * inv_dz2;
-            let b = 1.0 + (upper + lower) * inv_dz2;
-            let d = -k2 * a_f;
-            let denom = b - a * c_prev;
-            c_prev = c / denom;
-            d_prev = (d - a * d_prev) / denom;
-            self.c_prime[i] = c_prev;
-            self.d_prime[i] = d_prev;
-        }
-        // Back substitution; v_n = 0 (top wall).
-        v[n] = 0.0;
-        let mut next = 0.0;
-        for i in (1..n).rev() {
-            next = self.d_prime[i] - self.c_prime[i] * next;
-            v[i] = next;
-        }
         v[0] = 0.0;
+        v[n] = 0.0;
+        if n < 2 {
+            return;
+        }
+        let inv_phi_m = 1.0 / model.phi_m;
+        cell_denominators(model, inv_phi_m, phi, &mut self.lam_denominator);
+        // 2 B / (k0^2 dz^2): C / dz^2 = coef G(phi_f) phi_a^2 / ((phi_a + phi_b) W_a).
+        let coef = 2.0 * model.stress_prefactor / (model.k0 * model.k0 * grid.dz * grid.dz);
+        face_couplings(
+            (coef, inv_phi_m),
+            phi,
+            &self.lam_denominator,
+            &mut self.lower,
+            &mut self.upper,
+            &mut self.rhs,
+        );
+        let meet = eliminate(
+            (&self.lower, &self.upper, &self.rhs),
+            &mut self.ratio,
+            &mut self.reduced,
+        );
+        substitute(&self.ratio, &self.reduced, meet, v);
     }
+}
+
+/// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell ([`Model::lam_denominator`]): one square root
+/// per cell. Compiled for AVX2 as well, chosen at run time (the same IEEE operations in either
+/// form, so the results are bit for bit the same).
+#[multiversion(targets("x86_64+avx2"))]
+fn cell_denominators(model: &Model, inv_phi_m: f64, phi: &[f64], w: &mut [f64]) {
+    for (w, &p) in w.iter_mut().zip(phi) {
+        let p = p.max(0.0);
+        *w = model.lam_denominator(p, 1.0 - p * inv_phi_m);
+    }
+}
+
+/// The couplings C-/dz^2, C+/dz^2 and the right-hand side -G of every interior face (N+1 slots;
+/// the wall slots are zeroed), from the cells' phi and W: one division per face. `scales` is
+/// (2 B / (k0^2 dz^2), 1/phi_m). Multiversioned like [`cell_denominators`].
+#[multiversion(targets("x86_64+avx2"))]
+fn face_couplings(
+    scales: (f64, f64),
+    phi: &[f64],
+    w: &[f64],
+    lower: &mut [f64],
+    upper: &mut [f64],
+    rhs: &mut [f64],
+) {
+    let (coef, inv_phi_m) = scales;
+    let n = phi.len();
+    // Faces 1..=n-1, between cells k = i-1 and i; equal lengths let the loop vectorise.
+    let m = n - 1;
+    let (phi_b, phi_a) = (&phi[..m], &phi[1..=m]);
+    let (w_b, w_a) = (&w[..m], &w[1..=m]);
+    let (lo, up, d) = (&mut lower[1..=m], &mut upper[1..=m], &mut rhs[1..=m]);
+    for k in 0..m {
+        let (below, above) = (phi_b[k].max(0.0), phi_a[k].max(0.0));
+        let (w_below, w_above) = (w_b[k], w_a[k]);
+        let sum = below + above;
+        let pf = 0.5 * sum;
+        let sf = 1.0 - pf * inv_phi_m;
+        let g = (1.0 - pf) * sf * sf * sf; // G(phi_f), Model::settling_speed
+                                           // A cell below 2^-300 (the decaying tail of an emptying cell) couples by less than 1e-70
+                                           // (C/dz^2, even at N = 1e6): it is dropped, which moves v far below its rounding, and so
+                                           // no product underflows (each underflow costs a microcode assist, ~100 cycles). Where
+                                           // both are below it, the sum may be subnormal or zero and t is not finite: t = 0 there.
+        let t = coef * g / (sum * w_below * w_above);
+        let t = if sum >= PHI_FLOOR { t } else { 0.0 };
+        let above = if above >= PHI_FLOOR { above } else { 0.0 };
+        let below = if below >= PHI_FLOOR { below } else { 0.0 };
+        // Left to right: t phi_a is O(1) at most.
+        let c_up = t * above * w_below * above;
+        let c_lo = t * below * w_above * below;
+        // Couplings below 2^-500 (near phi_m, where G ~ s^3 is tiny) are dropped likewise: a
+        // product of two kept couplings is then a normal number.
+        up[k] = if c_up < FLOOR { 0.0 } else { c_up };
+        lo[k] = if c_lo < FLOOR { 0.0 } else { c_lo };
+        d[k] = -g;
+    }
+    for slots in [lower, upper, rhs] {
+        slots[0] = 0.0;
+        slots[n] = 0.0;
+    }
+}
+
+/// Eliminates faces 1..=meet upwards from the bottom wall and faces meet+1..N-1 downwards
+/// from the top wall, interleaved: two independent recurrences, so each hides the other's
+/// latency. Returns `meet`. Multiversioned (AVX2's three-operand forms save register copies).
+///
+/// Row i reads `-lo_i v_(i-1) + (1 + lo_i + up_i) v_i - up_i v_(i+1) = rhs_i`. Thomas'
+/// pivots are ratios `p_i / p_(i-1)` of the continuants
+/// `p_i = b_i p_(i-1) - lo_i up_(i-1) p_(i-2)` (p_0 = 1, p_(-1) = 0), and its reduced
+/// right-hand side is `y_i / p_i` with `y_i = rhs_i p_(i-1) + lo_i y_(i-1)`: both are linear
+/// recurrences (a multiply and a subtraction on the critical path instead of a division).
+/// Strict diagonal dominance makes every pivot >= 1, so `p` grows and is rescaled by a power
+/// of two (exact) before it can overflow. Downwards likewise with lo and up exchanged.
+#[multiversion(targets("x86_64+avx2"))]
+fn eliminate(
+    (lower, upper, rhs): (&[f64], &[f64], &[f64]),
+    ratio: &mut [f64],
+    reduced: &mut [f64],
+) -> usize {
+    let n = lower.len() - 1;
+    let faces = n - 1; // interior faces 1..=n-1
+    let down_count = faces / 2;
+    let meet = faces - down_count;
+    let (ratio_b, ratio_t) = ratio.split_at_mut(meet + 1);
+    let (reduced_b, reduced_t) = reduced.split_at_mut(meet + 1);
+    let bottom = lower[1..=meet]
+        .iter()
+        .zip(&upper[1..=meet])
+        .zip(&rhs[1..=meet])
+        .zip(ratio_b[1..].iter_mut().zip(&mut reduced_b[1..]));
+    let top = lower[meet + 1..n]
+        .iter()
+        .zip(&upper[meet + 1..n])
+        .zip(&rhs[meet + 1..n])
+        .zip(
+            ratio_t[..n - 1 - meet]
+                .iter_mut()
+                .zip(&mut reduced_t[..n - 1 - meet]),
+        )
+        .rev();
+    let mut from_bottom = Elimination::start();
+    let mut from_top = Elimination::start();
+    let mut bottom = bottom.fuse();
+    // `top` first: zip stops on it without taking a face from `bottom`.
+    for ((((&lo_t, &up_t), &d_t), (g_t, e_t)), (((&lo, &up), &d), (g, e))) in
+        top.zip(bottom.by_ref())
+    {
+        (*g, *e) = from_bottom.step(lo, up, d);
+        (*g_t, *e_t) = from_top.step(up_t, lo_t, d_t);
+    }
+    // An odd number of interior faces: the meeting face is the bottom sweep's last.
+    for (((&lo, &up), &d), (g, e)) in bottom {
+        (*g, *e) = from_bottom.step(lo, up, d);
+    }
+    meet
+}
+
+/// Back substitution outwards from the meeting face `meet` (eliminated from below) and
+/// `meet + 1` (from above, or the top wall), again two interleaved recurrences.
+#[multiversion(targets("x86_64+avx2"))]
+fn substitute(ratio: &[f64], reduced: &[f64], meet: usize, v: &mut [f64]) {
+    let n = v.len() - 1;
+    // v_m = d_m + g_m v_(m+1) and v_(m+1) = e_(m+1) + h_(m+1) v_m, solved for the pair
+    // (g h < 1: both ratios lie in [0, 1) by diagonal dominance).
+    let top = meet + 1;
+    if top == n {
+        v[meet] = reduced[meet];
+    } else {
+        v[meet] = (reduced[meet] + ratio[meet] * reduced[top]) / (1.0 - ratio[meet] * ratio[top]);
+        v[top] = reduced[top] + ratio[top] * v[meet];
+    }
+    let below = meet - 1; // faces meet-1 ..= 1
+    let above = n - 1 - top.min(n - 1); // faces top+1 ..= n-1
+    let both = below.min(above);
+    let (mut lo, mut hi) = (v[meet], if top < n { v[top] } else { 0.0 });
+    for k in 1..=both {
+        let i = meet - k;
+        lo = reduced[i] + ratio[i] * lo;
+        v[i] = lo;
+        let j = top + k;
+        hi = reduced[j] + ratio[j] * hi;
+        v[j] = hi;
+    }
+    for i in (1..meet - both).rev() {
+        lo = reduced[i] + ratio[i] * lo;
+        v[i] = lo;
+    }
+    for j in top + both + 1..n {
+        hi = reduced[j] + ratio[j] * hi;
+        v[j] = hi;
+    }
+}
+
+/// One direction of the elimination: the continuants of the last two eliminated faces.
+struct Elimination {
+    /// p of the last eliminated face.
+    p1: f64,
+    /// p of the face before it.
+    p2: f64,
+    /// y of the last eliminated face.
+    y1: f64,
+    /// The coupling of the last eliminated face away from the wall.
+    far1: f64,
+}
+
+impl Elimination {
+    /// At a wall: p_0 = 1, p_(-1) = 0, y_0 = 0.
+    fn start() -> Self {
+        Self {
+            p1: 1.0,
+            p2: 0.0,
+            y1: 0.0,
+            far1: 0.0,
+        }
+    }
+
+    /// Eliminates the next face, whose row is `-near v_near + (1 + near + far) v - far v_far =
+    /// rhs` (near: towards the wall this elimination started from). Returns (ratio, reduced):
+    /// `v = reduced + ratio v_far`.
+    #[inline(always)]
+    fn step(&mut self, near: f64, far: f64, rhs: f64) -> (f64, f64) {
+        let p = (1.0 + near + far) * self.p1 - near * self.far1 * self.p2;
+        let y = rhs * self.p1 + near * self.y1;
+        let r = 1.0 / p;
+        let out = (far * self.p1 * r, y * r);
+        (self.p2, self.p1, self.y1, self.far1) = (self.p1, p, y, far);
+        if p > HUGE {
+            (self.p1, self.p2, self.y1) = rescale(self.p1, self.p2, self.y1);
+        }
+        out
+    }
+}
+
+/// The continuants divided by 2^600 (exact). Out of line (and cold, values in registers) so
+/// that the test above stays a branch, predicted not taken, instead of a select on the
+/// recurrence's critical path.
+#[cold]
+#[inline(never)]
+fn rescale(p1: f64, p2: f64, y1: f64) -> (f64, f64, f64) {
+    (p1 * TINY, p2 * TINY, y1 * TINY)
 }
 
 #[cfg(test)]
@@ -170,6 +384,42 @@ mod tests {
             let residual = v[i] - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
                 + f.gravity;
             assert!(residual.abs() < 1e-12, "face {i}: residual {residual}");
+        }
+    }
+
+    #[test]
+    fn rescaling_constants_are_exact_powers_of_two() {
+        assert_eq!(HUGE, 2f64.powi(600));
+        assert_eq!(TINY, 2f64.powi(-600));
+        assert_eq!(FLOOR, 2f64.powi(-500));
+        assert_eq!(PHI_FLOOR, 2f64.powi(-300));
+    }
+
+    #[test]
+    fn two_sided_elimination_solves_every_size() {
+        // Odd and even numbers of interior faces, the smallest grids, and continuants that must
+        // be rescaled (strong coupling on a fine grid).
+        for cells in [1, 2, 3, 4, 5, 6, 7, 64, 65, 3001] {
+            let p = Params {
+                cells,
+                ..Params::default()
+            };
+            let model = Model::new(&p);
+            let grid = Grid::new(cells);
+            let phi: Vec<f64> = (0..cells)
+                .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
+                .collect();
+            let mut v = vec![1.0; cells + 1];
+            VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+            assert_eq!((v[0], v[cells]), (0.0, 0.0));
+            let inv = 1.0 / (grid.dz * grid.dz);
+            for i in 1..cells {
+                let f = face_coefficients(&model, &phi, i);
+                let residual = v[i]
+                    - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
+                    + f.gravity;
+                assert!(residual.abs() < 1e-12, "N = {cells}, face {i}: {residual}");
+            }
         }
     }
 

@@ -3,9 +3,15 @@
 //!
 //! Forward Euler is linear inside a step, so the delay event (top cell crossing phi0/2) is
 //! located exactly, for this scheme, by linear interpolation within the step where it occurs.
+//!
+//! A step makes three passes over the cells besides the velocity solve: the fluxes with the
+//! largest carrying speed (the CFL step), the rate, and one update pass ([`advance`]) that also
+//! checks the new state and whether the gap limiter can bind; the state buffers are swapped,
+//! not copied.
 
 use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
 use crate::discretisation::{Column, StateError};
+use multiversion::multiversion;
 use std::time::Instant;
 
 /// How the explicit step is chosen: the timestep choice that `validate` judges.
@@ -36,20 +42,27 @@ impl ExplicitEuler {
         }
     }
 
+    /// The step before the gap limiter: the CFL step on `speed`, the largest carrying speed
+    /// ([`Column::max_carrying_speed`]) [v_s], or the fixed step.
+    fn speed_step(&self, column: &Column, speed: f64, remaining: f64) -> f64 {
+        match self.rule {
+            StepRule::Fixed(dt) => dt,
+            StepRule::Cfl(cfl) if speed > 0.0 => cfl * column.grid.dz / speed,
+            StepRule::Cfl(_) => remaining, // nothing moves: the state is stationary
+        }
+    }
+
     /// The CFL step, also limited so that no cell closes more than the fraction `cfl` of its gap
     /// to maximum packing in one step: the CFL bound keeps phi >= 0 but not phi < phi_m (a slow,
     /// dense bed under a fast-filling cell, e.g. phi0 = 0.55 on a coarse grid, overshoots it).
-    fn step_size(&self, column: &Column, phi: &[f64], rate: &[f64], remaining: f64) -> f64 {
+    ///
+    /// `dt` is [`Self::speed_step`]; the update pass ([`advance`]) tells whether the limiter can
+    /// bind at all, so this loop (a division per filling cell) runs only then.
+    fn gap_limited(&self, phi_m: f64, phi: &[f64], rate: &[f64], dt: f64) -> f64 {
         match self.rule {
-            StepRule::Fixed(dt) => dt,
+            StepRule::Fixed(_) => dt,
             StepRule::Cfl(cfl) => {
-                let speed = column.max_carrying_speed(phi);
-                let mut dt = if speed > 0.0 {
-                    cfl * column.grid.dz / speed
-                } else {
-                    remaining // nothing moves: the state is stationary
-                };
-                let phi_m = column.model.phi_m;
+                let mut dt = dt;
                 for (&p, &r) in phi.iter().zip(rate) {
                     if r > 0.0 {
                         dt = dt.min(cfl * (phi_m - p) / r);
@@ -58,6 +71,52 @@ impl ExplicitEuler {
                 dt
             }
         }
+    }
+}
+
+/// What one update pass ([`advance`]) found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advance {
+    /// Some cell of the new state is outside 0 <= phi < phi_m (or not finite).
+    pub inadmissible: bool,
+    /// The gap limiter may shorten the step below the one it was tested against.
+    pub gap_binds: bool,
+}
+
+/// Forward Euler `next = phi + dt rate` (subnormal results flushed to zero: they slow every
+/// later step) in one branch-free pass that also checks the new state and whether any filling
+/// cell would close more than `cfl` of its gap to phi_m within `dt_test` (`cfl = None`: no gap
+/// test). The gap test is conservative (a relative margin of 1e-12 over the rounding of the
+/// exact test `cfl (phi_m - p) / r < dt_test`), so when it passes, the limiter leaves the step
+/// exactly as it was. Compiled for AVX2 as well, chosen at run time (bit for bit the same).
+/// Public for the step benchmark (benches/kernels.rs).
+#[multiversion(targets("x86_64+avx2"))]
+pub fn advance(
+    phi: &[f64],
+    rate: &[f64],
+    next: &mut [f64],
+    dt: f64,
+    phi_m: f64,
+    gap: Option<(f64, f64)>,
+) -> Advance {
+    let n = phi.len();
+    let (rate, next) = (&rate[..n], &mut next[..n]);
+    let (cfl, dt_test) = gap.unwrap_or((0.0, 0.0));
+    let margin = dt_test * (1.0 + 1e-12);
+    let (mut bad, mut binds) = (false, false);
+    for k in 0..n {
+        let (p, r) = (phi[k], rate[k]);
+        let x = p + dt * r;
+        // Positive subnormals to 0 (written so that it compiles to float compares and a min;
+        // the plain `x > 0 && x < MIN_POSITIVE` becomes 64-bit integer compares, slow on SSE2).
+        let x = if x < f64::MIN_POSITIVE { x.min(0.0) } else { x };
+        next[k] = x;
+        bad |= !(x >= 0.0 && x < phi_m);
+        binds |= r > 0.0 && cfl * (phi_m - p) < margin * r;
+    }
+    Advance {
+        inadmissible: bad,
+        gap_binds: gap.is_some() && binds,
     }
 }
 
@@ -78,8 +137,12 @@ impl Integrator for ExplicitEuler {
         let mut stats = SolverStats::named(self.name());
         let n = column.grid.cells;
         let phi_m = column.model.phi_m;
+        let gap_cfl = match self.rule {
+            StepRule::Cfl(cfl) => Some(cfl),
+            StepRule::Fixed(_) => None,
+        };
         let mut rate = vec![0.0; n];
-        let mut next = vec![0.0; n];
+        let mut work = vec![0.0; n];
         let mut t = t0;
         let fresh = t0 == 0.0;
         let fail = |error, t, stats: &SolverStats| {
@@ -92,18 +155,18 @@ impl Integrator for ExplicitEuler {
                 },
             })
         };
-        if let Err(source) = column.rate(phi, &mut rate) {
-            return Err(fail(
-                SolveError::InadmissibleStep {
+        let mut speed = match column.rate_and_carrying_speed(phi, &mut rate) {
+            Ok(speed) => speed,
+            Err(source) => {
+                let e = SolveError::InadmissibleStep {
                     t,
                     step: 0,
                     dt: 0.0,
                     source,
-                },
-                t,
-                &stats,
-            ));
-        }
+                };
+                return Err(fail(e, t, &stats));
+            }
+        };
         stats.rhs_evals += 1;
         if fresh {
             observer.on_step(t, phi);
@@ -112,39 +175,59 @@ impl Integrator for ExplicitEuler {
         if delay_found && fresh {
             observer.on_delay(0.0);
         }
+        // The state lives in `cur`; each step writes `nxt` and swaps the two (no copy). When
+        // `flipped`, `cur` is the work vector and `nxt` the caller's `phi`, which gets the state
+        // back before every return.
+        let (mut cur, mut nxt): (&mut [f64], &mut [f64]) = (phi, &mut work);
+        let mut flipped = false;
+        let hand_back = |cur: &[f64], nxt: &mut [f64], flipped: bool| {
+            if flipped {
+                nxt.copy_from_slice(cur);
+            }
+        };
         for &t_out in plan.times() {
             if t_out <= t {
                 if t_out == t && fresh {
-                    observer.on_output(t, phi, column.last_velocity());
+                    observer.on_output(t, cur, column.last_velocity());
                 }
                 continue;
             }
             while t < t_out {
                 if observer.stop_requested() {
+                    hand_back(cur, nxt, flipped);
                     stats.wall_s = start.elapsed().as_secs_f64();
                     return Ok(stats);
                 }
                 if stats.steps >= self.max_steps {
+                    hand_back(cur, nxt, flipped);
                     let e = SolveError::TooManySteps {
                         max_steps: self.max_steps,
                         t,
                     };
                     return Err(fail(e, t, &stats));
                 }
-                let mut dt = self.step_size(column, phi, &rate, t_out - t);
                 // Land exactly on the output time (and do not leave a sliver before it).
-                let landing = t + dt * (1.0 + 1e-9) >= t_out;
-                if landing {
-                    dt = t_out - t;
-                }
-                for k in 0..n {
-                    let mut p = phi[k] + dt * rate[k];
-                    if p > 0.0 && p < f64::MIN_POSITIVE {
-                        p = 0.0; // flush subnormals: they slow every later step
+                let land = |dt: f64| {
+                    if t + dt * (1.0 + 1e-9) >= t_out {
+                        (t_out - t, true)
+                    } else {
+                        (dt, false)
                     }
-                    next[k] = p;
+                };
+                let dt_speed = self.speed_step(column, speed, t_out - t);
+                let (mut dt, mut landing) = land(dt_speed);
+                let gap = gap_cfl.map(|cfl| (cfl, dt_speed));
+                let mut pass = advance(cur, &rate, nxt, dt, phi_m, gap);
+                if pass.gap_binds {
+                    let limited = self.gap_limited(phi_m, cur, &rate, dt_speed);
+                    if limited != dt_speed {
+                        (dt, landing) = land(limited);
+                        pass = advance(cur, &rate, nxt, dt, phi_m, None);
+                    }
                 }
-                if let Some(source) = inadmissible(&next, phi_m) {
+                if pass.inadmissible {
+                    let source = inadmissible(nxt, phi_m).expect("the update pass saw one");
+                    hand_back(cur, nxt, flipped);
                     let e = SolveError::InadmissibleStep {
                         t,
                         step: stats.steps + 1,
@@ -153,30 +236,24 @@ impl Integrator for ExplicitEuler {
                     };
                     return Err(fail(e, t, &stats));
                 }
-                let before = column.delay_indicator(phi);
-                let after = column.delay_indicator(&next);
+                let before = column.delay_indicator(cur);
+                let after = column.delay_indicator(nxt);
                 let t_new = if landing { t_out } else { t + dt };
                 if !delay_found && after <= 0.0 {
                     delay_found = true;
                     observer.on_delay(t + dt * before / (before - after));
                 }
-                phi.copy_from_slice(&next);
+                std::mem::swap(&mut cur, &mut nxt);
+                flipped = !flipped;
                 t = t_new;
                 stats.record_step(dt);
-                if let Err(source) = column.rate(phi, &mut rate) {
-                    let e = SolveError::InadmissibleStep {
-                        t,
-                        step: stats.steps,
-                        dt,
-                        source,
-                    };
-                    return Err(fail(e, t, &stats));
-                }
+                speed = column.rate_of_admissible(cur, &mut rate);
                 stats.rhs_evals += 1;
-                observer.on_step(t, phi);
+                observer.on_step(t, cur);
             }
-            observer.on_output(t, phi, column.last_velocity());
+            observer.on_output(t, cur, column.last_velocity());
         }
+        hand_back(cur, nxt, flipped);
         stats.wall_s = start.elapsed().as_secs_f64();
         Ok(stats)
     }
@@ -185,4 +262,128 @@ impl Integrator for ExplicitEuler {
 /// The first cell outside 0 <= phi < phi_m.
 fn inadmissible(phi: &[f64], phi_m: f64) -> Option<StateError> {
     crate::discretisation::check_state(phi, phi_m, false).err()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::discretisation::check_state;
+    use crate::physics::{Model, Params};
+
+    /// Every state the integrator reports, and the delay time.
+    #[derive(Default)]
+    struct Record {
+        states: Vec<(f64, Vec<f64>)>,
+        delay: Option<f64>,
+        /// Steps the gap limiter shortened (reference only).
+        gap_bound: usize,
+    }
+
+    impl Observer for Record {
+        fn on_step(&mut self, t: f64, phi: &[f64]) {
+            self.states.push((t, phi.to_vec()));
+        }
+        fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
+        fn on_delay(&mut self, t: f64) {
+            self.delay.get_or_insert(t);
+        }
+    }
+
+    /// The step as first written (separate passes: carrying speed, gap limiter with a division
+    /// per filling cell, update, check, copy, checked rate), to t_end from phi0.
+    fn reference(column: &mut Column, rule: StepRule, times: &[f64]) -> Record {
+        let n = column.grid.cells;
+        let phi_m = column.model.phi_m;
+        let mut phi = column.initial_state();
+        let (mut rate, mut next) = (vec![0.0; n], vec![0.0; n]);
+        let mut rec = Record::default();
+        column.rate(&phi, &mut rate).unwrap();
+        rec.on_step(0.0, &phi);
+        let mut t = 0.0;
+        for &t_out in times {
+            while t < t_out {
+                let mut dt = match rule {
+                    StepRule::Fixed(dt) => dt,
+                    StepRule::Cfl(cfl) => {
+                        let speed = column.max_carrying_speed(&phi);
+                        let mut dt = if speed > 0.0 {
+                            cfl * column.grid.dz / speed
+                        } else {
+                            t_out - t
+                        };
+                        let dt_speed = dt;
+                        for (&p, &r) in phi.iter().zip(&rate) {
+                            if r > 0.0 {
+                                dt = dt.min(cfl * (phi_m - p) / r);
+                            }
+                        }
+                        rec.gap_bound += usize::from(dt < dt_speed);
+                        dt
+                    }
+                };
+                let landing = t + dt * (1.0 + 1e-9) >= t_out;
+                if landing {
+                    dt = t_out - t;
+                }
+                for k in 0..n {
+                    let mut p = phi[k] + dt * rate[k];
+                    if p > 0.0 && p < f64::MIN_POSITIVE {
+                        p = 0.0;
+                    }
+                    next[k] = p;
+                }
+                check_state(&next, phi_m, false).unwrap();
+                let (before, after) = (column.delay_indicator(&phi), column.delay_indicator(&next));
+                if rec.delay.is_none() && after <= 0.0 {
+                    rec.on_delay(t + dt * before / (before - after));
+                }
+                phi.copy_from_slice(&next);
+                t = if landing { t_out } else { t + dt };
+                column.rate(&phi, &mut rate).unwrap();
+                rec.on_step(t, &phi);
+            }
+        }
+        rec
+    }
+
+    #[test]
+    fn fused_step_reproduces_the_reference_step_bit_for_bit() {
+        // A dense, coarse case where the gap limiter binds (phi0 = 0.55 on 40 cells), the
+        // default case through its delay, and a fixed step.
+        let cases = [
+            (0.55, 40, StepRule::Cfl(0.9), vec![0.05, 0.3]),
+            (0.25, 200, StepRule::Cfl(0.5), vec![0.02, 0.1]),
+            (0.25, 100, StepRule::Fixed(1e-3), vec![0.01, 0.0505]),
+        ];
+        for (phi0, cells, rule, times) in cases {
+            let model = Model::new(&Params {
+                phi0,
+                cells,
+                ..Params::default()
+            });
+            let expected = reference(&mut Column::new(model, cells), rule, &times);
+            if phi0 == 0.55 {
+                assert!(expected.gap_bound > 0, "the gap limiter never bound");
+            }
+            let mut column = Column::new(model, cells);
+            let mut phi = column.initial_state();
+            let plan = OutputPlan::new(times.clone(), *times.last().unwrap());
+            let mut got = Record::default();
+            let stats = ExplicitEuler::new(rule)
+                .integrate(&mut column, &mut phi, &plan, &mut got)
+                .unwrap();
+            assert_eq!(
+                stats.steps as usize + 1,
+                expected.states.len(),
+                "phi0 = {phi0}"
+            );
+            assert_eq!(got.delay, expected.delay, "phi0 = {phi0}");
+            for ((t, a), (t_ref, b)) in got.states.iter().zip(&expected.states) {
+                assert_eq!(t, t_ref, "phi0 = {phi0}");
+                assert_eq!(a, b, "phi0 = {phi0}, t = {t}");
+            }
+            // The caller's buffer holds the final state whichever buffer it ended in.
+            assert_eq!(phi, expected.states.last().unwrap().1);
+        }
+    }
 }

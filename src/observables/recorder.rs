@@ -57,18 +57,40 @@ impl Trajectory {
     }
 }
 
+/// The sum, smallest and largest value of `phi` in four interleaved running totals (independent
+/// add chains, which a single running sum is not: this runs after every explicit step). The sum
+/// differs from the sequential one by round-off only; NaN is skipped by min and max as before.
+fn sum_min_max(phi: &[f64]) -> (f64, f64, f64) {
+    let mut sum = [0.0; 4];
+    let mut lo = [f64::INFINITY; 4];
+    let mut hi = [f64::NEG_INFINITY; 4];
+    let chunks = phi.chunks_exact(4);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            sum[l] += c[l];
+            lo[l] = if c[l] < lo[l] { c[l] } else { lo[l] };
+            hi[l] = if c[l] > hi[l] { c[l] } else { hi[l] };
+        }
+    }
+    for (l, &p) in tail.iter().enumerate() {
+        sum[l] += p;
+        lo[l] = lo[l].min(p);
+        hi[l] = hi[l].max(p);
+    }
+    (
+        (sum[0] + sum[1]) + (sum[2] + sum[3]),
+        lo.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+        hi.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)),
+    )
+}
+
 impl Observer for Trajectory {
     fn on_step(&mut self, t: f64, phi: &[f64]) {
         let h = interface_height(&self.grid, phi, self.phi0);
         self.interface.push((t, h));
-        let mut sum = 0.0;
-        let (mut lo, mut hi) = self.phi_range;
-        for &p in phi {
-            sum += p;
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
-        self.phi_range = (lo, hi);
+        let (sum, lo, hi) = sum_min_max(phi);
+        self.phi_range = (self.phi_range.0.min(lo), self.phi_range.1.max(hi));
         let err = (sum / phi.len() as f64 - self.phi0).abs();
         self.max_mass_error = self.max_mass_error.max(err);
     }
@@ -85,5 +107,23 @@ impl Observer for Trajectory {
         if self.delay_time.is_none() {
             self.delay_time = Some(t);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_sums_agree_with_the_sequential_sum() {
+        let phi: Vec<f64> = (0..1003)
+            .map(|k| 0.25 + 0.2 * (k as f64 * 0.7).sin())
+            .collect();
+        let (sum, lo, hi) = sum_min_max(&phi);
+        let seq: f64 = phi.iter().sum();
+        assert!((sum - seq).abs() <= 1e-12 * seq, "{sum} {seq}");
+        assert_eq!(lo, phi.iter().copied().fold(f64::INFINITY, f64::min));
+        assert_eq!(hi, phi.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        assert_eq!(sum_min_max(&[0.5, 0.1]), (0.6, 0.1, 0.5));
     }
 }

@@ -97,6 +97,19 @@ impl Model {
         self.stress_prefactor / (w * w * s)
     }
 
+    /// The denominator W = [sqrt(phi) + s^(3/2)/10]^2 s of Lam = B phi^2 / W (paper eq. lambda)
+    /// [-], for phi >= 0 and its s = 1 - phi/phi_m > 0.
+    ///
+    /// Expanded as `(phi + s sqrt(phi s)/5 + s^3/100) s`, since sqrt(phi) s^(3/2) = s sqrt(phi s):
+    /// one square root instead of two, and every term >= 0, so nothing cancels. The velocity
+    /// solve uses this form; [`Self::lam_over_phi`] (IDA's residual and Jacobian) keeps the
+    /// factored one, so that IDA's trajectories, and the claims table computed from them, stay
+    /// bit for bit as they were (the two agree to a few ulp; see the tests).
+    #[inline]
+    pub fn lam_denominator(&self, phi: f64, s: f64) -> f64 {
+        (phi + 0.2 * s * (phi * s).sqrt() + 0.01 * s * s * s) * s
+    }
+
     /// d(Lam/phi)/dphi, regular at phi = 0.
     #[inline]
     fn lam_over_phi_derivative(&self, phi: f64) -> f64 {
@@ -242,6 +255,20 @@ mod tests {
         let h = 1e-12; // the coupling has a sqrt(phi) correction: the forward error is O(sqrt(h))
         assert!((da - m.face_coupling(h, 0.0) / h).abs() < 1e-4 * da);
         assert_eq!(db, 0.0);
+    }
+
+    #[test]
+    fn expanded_lam_denominator_equals_the_factored_form() {
+        let m = model();
+        for &phi in &[0.0, 5e-324, 1e-300, 1e-8, 0.1, 0.25, 0.5, 0.69, 0.7 - 1e-12] {
+            let s = m.s(phi);
+            let expanded = m.stress_prefactor / m.lam_denominator(phi, s);
+            let factored = m.lam_over_phi_sq(phi);
+            assert!(
+                (expanded / factored - 1.0).abs() < 1e-14,
+                "phi = {phi}: {expanded} vs {factored}"
+            );
+        }
     }
 
     #[test]
