@@ -147,27 +147,30 @@ def section_reference(exe, reps, quick):
     ref_cv = rust(exe, "run", "cvode", n, 8.0, times, 1e-11, 1e-13)
     ref = {t: h for t, h in ref_ida["h"]}
     ref_gap = h_error(ref_cv["h"], ref)
-    variants = ["ida", "ida-sundials-lu", "ida-weighted", "cvode", "cvode-sundials-lu", "lsoda",
-                "bdf"]
+    variants = ["ida", "ida-reuse", "ida-sundials-lu", "ida-weighted", "cvode", "cvode-sundials-lu",
+                "lsoda", "bdf"]
     if quick:
         variants = [v for v in variants if v != "bdf"]
     res = {v: {"wall": [], "steps": None, "jac": None, "err": None, "extra": ""} for v in variants}
     for rep in range(reps):
         for v in variants:
             log(f"reference rep {rep + 1}/{reps} {v}")
-            if v in ("ida", "cvode", "ida-sundials-lu", "cvode-sundials-lu", "ida-weighted"):
+            if v in ("ida", "ida-reuse", "cvode", "ida-sundials-lu", "cvode-sundials-lu",
+                     "ida-weighted"):
                 env = {"GELCOLLAPSE_BAND_LU": "sundials"} if "sundials" in v else None
                 if v == "ida-weighted":
                     r = rust(exe, "ida-weighted", n, 8.0, times, 1e-8, 1e-10)
                 else:
-                    r = rust(exe, "run", v.split("-")[0], n, 8.0, times, 1e-8, 1e-10, env=env)
+                    solver = "ida-reuse" if v == "ida-reuse" else v.split("-")[0]
+                    r = rust(exe, "run", solver, n, 8.0, times, 1e-8, 1e-10, env=env)
                 d = res[v]
                 d["wall"].append(r["wall_s"])
                 d["steps"] = r["steps"]
                 d["jac"] = r["jac_evals"]
                 d["err"] = h_error(r["h"], ref)
                 d["extra"] = (f"{r['nonlin_iters']} Newton iterations, "
-                              f"{r['nonlin_conv_fails']} convergence failures, "
+                              f"{r['nonlin_conv_fails']} convergence failures "
+                              f"({r.get('step_solve_fails')} of them cut the step), "
                               f"{r['rhs_evals']} residual/rhs evaluations")
             else:
                 method, band = ("LSODA", 40) if v == "lsoda" else ("BDF", 100)
@@ -198,7 +201,7 @@ def section_long(exe, reps, quick, explicit_us):
     for rep in range(reps):
         for n in cells:
             log(f"long compaction rep {rep + 1}/{reps} IDA N = {n}")
-            r = rust(exe, "run", "ida", n, t_end, times, 1e-6, 1e-10)
+            r = rust(exe, "run", "ida", n, t_end, times, 1e-8, 1e-10)
             out[n]["ida"].append(r["wall_s"])
             out[n]["ida_run"] = r
     # The explicit solver with a step budget of about `budget_s` seconds; projected from there.
@@ -301,9 +304,10 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
     a("| solver | wall [s] | steps | Jacobian evals | h error | scipy BDF / solver | details |")
     a("| --- | --- | --- | --- | --- | --- | --- |")
     bdf = res.get("bdf", {}).get("wall", [])
-    for v, label in [("ida", "gelcollapse IDA"),
+    for v, label in [("ida", "gelcollapse IDA (a Jacobian every step)"),
+                     ("ida-reuse", "IDA reusing its Jacobian (IDA's default; before)"),
                      ("ida-sundials-lu", "IDA with SUNDIALS' band LU (before)"),
-                     ("ida-weighted", "IDA, flux-weighted v (IDAWFtolerances, proposal)"),
+                     ("ida-weighted", "IDA, flux-weighted v (IDAWFtolerances; measured, not adopted)"),
                      ("cvode", "gelcollapse CVODE"),
                      ("cvode-sundials-lu", "CVODE with SUNDIALS' band LU (before)"),
                      ("lsoda", "scipy LSODA (band 40)"), ("bdf", "scipy BDF (band 100)")]:
@@ -313,9 +317,9 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
         ratio = "-"
         if bdf and all(b is not None for b in bdf) and v != "bdf":
             ratio = fmt([b / w for b, w in zip(bdf, d["wall"]) if w], "x")
-        if v.endswith("sundials-lu") or v == "ida-weighted":
+        if v.endswith("sundials-lu") or v in ("ida-weighted", "ida-reuse"):
             base = res[v.split("-")[0]]["wall"]
-            d = dict(d, extra=d["extra"] + "; wall / fixed-band LU run in the same repetition: "
+            d = dict(d, extra=d["extra"] + "; wall / default run in the same repetition: "
                      + fmt([w / b for w, b in zip(d["wall"], base)], "x"))
         err = f"{d['err']:.1e}" if d["err"] is not None else "-"
         steps = d["steps"] if d["steps"] is not None else "-"
@@ -325,7 +329,8 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
       "flux difference quotients (CVODE, 2 rhs each). Target: IDA >= 100x faster than scipy BDF "
       "at equal or better accuracy.\n")
 
-    a("## 3. Long compaction: to t = 1e4 t_s (IDA rtol 1e-6, atol 1e-10)\n")
+    a("## 3. Long compaction: to t = 1e4 t_s (IDA rtol 1e-8, atol 1e-10: what `gelcollapse run` "
+      "uses past t_end = 1e3 t_s)\n")
     a("| N | IDA wall [s] | IDA steps | IDA h(1e4) | explicit: steps run, t reached | explicit steps/s | explicit projected steps | explicit projected wall | explicit / IDA |")
     a("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for n, d in long_.items():
