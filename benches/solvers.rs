@@ -136,7 +136,7 @@ fn run(args: &[String]) {
     println!(
         "{{\"solver\":\"{solver}\",\"cells\":{cells},\"t_end\":{},\"rtol\":{},\"status\":\"{status}\",\
          \"t_reached\":{},\"wall_s\":{},\"steps\":{},\"rhs_evals\":{},\"jac_evals\":{},\
-         \"nonlin_iters\":{},\"nonlin_conv_fails\":{},\"err_test_fails\":{},\"last_step\":{},\
+         \"nonlin_iters\":{},\"nonlin_conv_fails\":{},\"step_solve_fails\":{},\"err_test_fails\":{},\"last_step\":{},\
          \"T_d\":{},\"mass_error\":{},\"h\":[{}],\"peak_rss_kb\":{}}}",
         json_f(t_end),
         json_f(rtol),
@@ -147,6 +147,7 @@ fn run(args: &[String]) {
         json_opt(stats.jac_evals),
         json_opt(stats.nonlin_iters),
         json_opt(stats.nonlin_conv_fails),
+        json_opt(stats.step_solve_fails),
         json_opt(stats.err_test_fails),
         json_f(stats.last_step),
         obs.delay.map_or("null".into(), json_f),

@@ -141,6 +141,7 @@ pub fn merge_stats(a: &SolverStats, b: &SolverStats, name: Option<&str>) -> Solv
         lin_setups: add(a.lin_setups, b.lin_setups),
         nonlin_iters: add(a.nonlin_iters, b.nonlin_iters),
         nonlin_conv_fails: add(a.nonlin_conv_fails, b.nonlin_conv_fails),
+        step_solve_fails: add(a.step_solve_fails, b.step_solve_fails),
         lin_iters: add(a.lin_iters, b.lin_iters),
         prec_evals: add(a.prec_evals, b.prec_evals),
         rejected_trials: add(a.rejected_trials, b.rejected_trials),

@@ -218,6 +218,7 @@ pub(crate) fn fill_stats(stats: &mut SolverStats, c: &Counters, krylov: bool) {
     stats.lin_setups = Some(c.lin_setups);
     stats.nonlin_iters = Some(c.nonlin_iters);
     stats.nonlin_conv_fails = Some(c.nonlin_conv_fails);
+    stats.step_solve_fails = Some(c.step_solve_fails);
     stats.err_test_fails = Some(c.err_test_fails);
     if krylov {
         stats.lin_iters = Some(c.lin_iters);

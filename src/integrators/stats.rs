@@ -33,9 +33,14 @@ pub struct SolverStats {
     /// Nonlinear (Newton) iterations.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nonlin_iters: Option<u64>,
-    /// Nonlinear convergence failures.
+    /// Nonlinear convergence failures: every failed Newton attempt, including those SUNDIALS
+    /// retried at once with a fresh Jacobian (same step size).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nonlin_conv_fails: Option<u64>,
+    /// Step attempts rejected because the Newton iteration failed even with a fresh Jacobian
+    /// (each cuts the step size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step_solve_fails: Option<u64>,
     /// Linear (Krylov) iterations.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lin_iters: Option<u64>,

@@ -305,6 +305,7 @@ impl<S: OdeSystem> Cvode<S> {
             lin_iters: get(ffi::CVodeGetNumLinIters),
             nonlin_iters: get(ffi::CVodeGetNumNonlinSolvIters),
             nonlin_conv_fails: get(ffi::CVodeGetNumNonlinSolvConvFails),
+            step_solve_fails: get(ffi::CVodeGetNumStepSolveFails),
             err_test_fails: get(ffi::CVodeGetNumErrTestFails),
             last_step: last,
             current_step: current,

@@ -379,6 +379,7 @@ impl<S: DaeSystem> Ida<S> {
             lin_iters: 0,
             nonlin_iters: get(ffi::IDAGetNumNonlinSolvIters),
             nonlin_conv_fails: get(ffi::IDAGetNumNonlinSolvConvFails),
+            step_solve_fails: get(ffi::IDAGetNumStepSolveFails),
             err_test_fails: get(ffi::IDAGetNumErrTestFails),
             last_step: last,
             current_step: current,

@@ -82,8 +82,12 @@ pub struct Counters {
     pub lin_iters: u64,
     /// Nonlinear (Newton) iterations.
     pub nonlin_iters: u64,
-    /// Nonlinear convergence failures.
+    /// Nonlinear convergence failures (SUNDIALS 6.2+: every failed Newton attempt, also those
+    /// that SUNDIALS retried with a fresh Jacobian without changing the step).
     pub nonlin_conv_fails: u64,
+    /// Step attempts that failed because the nonlinear solve failed (each one cuts the step;
+    /// IDAGetNumStepSolveFails, CVodeGetNumStepSolveFails).
+    pub step_solve_fails: u64,
     /// Local error-test failures.
     pub err_test_fails: u64,
     /// Last step size taken.
