@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|cvode> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-reuse|cvode> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -100,8 +100,10 @@ fn run(args: &[String]) {
             }
             Box::new(e)
         }
-        "ida" => {
+        "ida" | "ida-reuse" => {
             let mut s = IdaSolver::new(rtol, atol);
+            // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
+            s.jacobian_every_step = solver == "ida";
             if let Some(m) = max_steps {
                 s.max_steps = m;
             }
@@ -161,6 +163,9 @@ fn run(args: &[String]) {
 /// IDA's own `1/(rtol |phi_k| + atol)`, the face velocity v_i weighted by the colloid it carries,
 /// `phi_up / (rtol |phi_up v_i| + atol)` (the tolerance of the flux phi_up v_i, which is all
 /// that v_i does to the differential unknowns); the measured proposal for src/integrators/ida.rs.
+/// N = 1000, rtol 1e-8, to t = 8: with IDA's Jacobian reuse 9297 steps (order ~4: IDA accepts
+/// one-iteration corrections of a stale Jacobian), with a Jacobian every step (as IdaSolver's
+/// default, used here) 3937 steps and 2 Newton iterations per step, as with IDA's own weights.
 struct WeightedDae {
     inner: ColumnDae,
     rtol: f64,
@@ -252,6 +257,7 @@ fn run_weighted(args: &[String]) {
         max_nonlin_iters: None,
         nonlin_conv_coef: None,
         delta_cj_lsetup: None,
+        jacobian_every_step: true,
     };
     let system = WeightedDae {
         inner: ColumnDae::new(model, grid),
@@ -424,7 +430,7 @@ fn main() {
         Some("kernels") => kernels(&args[1..]),
         Some("ida-weighted") => run_weighted(&args[1..]),
         _ => eprintln!(
-            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|cvode> <cells> \
+            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|ida-reuse|cvode> <cells> \
              <t_end> <times> [rtol] [atol] [max_steps] | solvers kernels <cells> [reps]"
         ),
     }

@@ -70,6 +70,7 @@ fn ida(fault: Fault, after: usize) -> Ida<ToyDae> {
         max_nonlin_iters: None,
         nonlin_conv_coef: None,
         delta_cj_lsetup: None,
+        jacobian_every_step: false,
     };
     let sys = ToyDae {
         fault,

@@ -12,7 +12,8 @@
 //! `-1/a_kk * a_ik`; back-solve contributions added farthest-first, then one division by the
 //! pivot), so the factors and solutions are bit-for-bit those of `SUNLinSol_Band`: IDA takes
 //! exactly the same steps (checked: 3395 steps to t = 8 at rtol 1e-8, 9141 to t = 1e4 at rtol
-//! 1e-6, every counter equal). Multiplying by a stored reciprocal instead was not faster within
+//! 1e-6, every counter equal; with IDA's Jacobian at every step, 3811 steps to t = 8 at rtol
+//! 1e-8, every counter and h(t) equal). Multiplying by a stored reciprocal instead was not faster within
 //! the noise and changed the step sequence by round-off, which on the long compaction run was
 //! enough to end it at t = 6481 with repeated phi >= phi_m trial states where SUNDIALS' own
 //! factors get through: bit-compatibility is worth keeping.

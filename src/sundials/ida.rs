@@ -41,6 +41,12 @@ pub struct IdaConfig {
     pub nonlin_conv_coef: Option<f64>,
     /// Relative change of cj that triggers a new Jacobian (IDASetDeltaCjLSetup; IDA: 0.25).
     pub delta_cj_lsetup: Option<f64>,
+    /// Evaluate the Jacobian (and factor the Newton matrix) at the start of every step instead
+    /// of reusing it until cj changes by `delta_cj_lsetup` or a Newton iteration fails. IDA has
+    /// no option for this: its own Newton solver (SUNNonlinSol_Newton, what IDAInit creates) is
+    /// attached with IDASetNonlinearSolver and its solve is always asked for a linear-solver
+    /// setup ([`newton_solve_with_setup`]).
+    pub jacobian_every_step: bool,
 }
 
 /// What one call of [`Ida::step`] reached.
@@ -63,6 +69,47 @@ impl Drop for IdaMem {
         // SAFETY: created by IDACreate, freed once, first of all the solver's handles.
         unsafe { ffi::IDAFree(&mut self.0) }
     }
+}
+
+/// Owns a SUNNonlinearSolver attached to IDA (IDA frees only the solver it created itself).
+#[derive(Debug)]
+struct NewtonSolver(ffi::SUNNonlinearSolver);
+
+impl NewtonSolver {
+    fn new(ctx: &Rc<Context>, y: &NVector) -> Result<Self, SundialsError> {
+        // SAFETY: y is a live template vector of the problem's size.
+        let raw = unsafe { ffi::SUNNonlinSol_Newton(y.raw(), ctx.raw()) };
+        if raw.is_null() {
+            return Err(null_error("SUNNonlinSol_Newton"));
+        }
+        Ok(Self(raw))
+    }
+}
+
+impl Drop for NewtonSolver {
+    fn drop(&mut self) {
+        // SAFETY: created by SUNNonlinSol_Newton, freed once, after the IDA memory using it.
+        unsafe {
+            ffi::SUNNonlinSolFree(self.0);
+        }
+    }
+}
+
+/// SUNDIALS' Newton solve with `callLSetup` always true: IDA evaluates the Jacobian and
+/// factors the Newton matrix before the first iteration of every step (IDA's bookkeeping of
+/// cj_old, cjratio and the rate constant runs as after any setup). Everything else is
+/// SUNNonlinSolSolve_Newton's, including the failure handling: with a current Jacobian a
+/// failed iteration is a step failure at once (IDA cuts h).
+unsafe extern "C" fn newton_solve_with_setup(
+    nls: ffi::SUNNonlinearSolver,
+    y0: ffi::N_Vector,
+    ycor: ffi::N_Vector,
+    w: ffi::N_Vector,
+    tol: ffi::realtype,
+    _call_lsetup: c_int,
+    mem: *mut c_void,
+) -> c_int {
+    ffi::SUNNonlinSolSolve_Newton(nls, y0, ycor, w, tol, 1, mem)
 }
 
 /// Owns the boxed user data whose address IDA or CVODE keeps.
@@ -101,6 +148,8 @@ impl<S> Drop for UserBox<S> {
 #[derive(Debug)]
 pub struct Ida<S: DaeSystem> {
     mem: IdaMem,
+    _trace: Option<super::newton_trace::Trace>,
+    _nls: Option<NewtonSolver>,
     _linsol: LinearSolver,
     _matrix: BandMatrix,
     y: NVector,
@@ -138,8 +187,12 @@ impl<S: DaeSystem> Ida<S> {
         let id = NVector::from_slice(&ctx, &cfg.id)?;
         let ck = |flag, module, function| check(flag, module, function, t0, || user.get().detail());
         // SAFETY: every pointer is live: `mem`, the vectors (IDA copies atol, id and constraints),
-        // the matrix and linear solver (owned by the returned struct, dropped after `mem`) and the
-        // user data (boxed, dropped after `mem`). The callbacks match IDA's prototypes.
+        // the matrix, linear solver and Newton solver (owned by the returned struct, dropped after
+        // `mem`; IDAFree leaves a Newton solver it did not create alone) and the user data (boxed,
+        // dropped after `mem`). The callbacks match IDA's prototypes; the Newton solver's `solve`
+        // slot, written before IDA first calls it, gets a function of the same prototype.
+        let mut nls = None;
+        let mut trace = None;
         unsafe {
             ck(
                 ffi::IDASetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr()),
@@ -151,6 +204,23 @@ impl<S: DaeSystem> Ida<S> {
                 Module::Ida,
                 "IDAInit",
             )?;
+            let traced = std::env::var_os(super::newton_trace::NEWTON_TRACE_ENV).is_some();
+            if cfg.jacobian_every_step || traced {
+                // Before IDASetMaxNonlinIters: attaching a solver resets it to IDA's 4.
+                let newton = NewtonSolver::new(&ctx, &y)?;
+                ck(
+                    ffi::IDASetNonlinearSolver(raw, newton.0),
+                    Module::Ida,
+                    "IDASetNonlinearSolver",
+                )?;
+                if cfg.jacobian_every_step {
+                    (*(*newton.0).ops).solve = Some(newton_solve_with_setup);
+                }
+                if traced {
+                    trace = super::newton_trace::install(raw, newton.0);
+                }
+                nls = Some(newton);
+            }
             ck(
                 ffi::IDASetUserData(raw, user.ptr()),
                 Module::Ida,
@@ -234,6 +304,8 @@ impl<S: DaeSystem> Ida<S> {
         }
         Ok(Self {
             mem,
+            _trace: trace,
+            _nls: nls,
             _linsol: linsol,
             _matrix: matrix,
             y,

@@ -27,6 +27,7 @@ pub mod fpenv;
 pub mod ida;
 pub mod linsol;
 pub mod matrix;
+mod newton_trace;
 pub mod nvector;
 pub mod version;
 
