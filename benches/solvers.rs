@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|cvode> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-reuse|cvode> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -100,8 +100,10 @@ fn run(args: &[String]) {
             }
             Box::new(e)
         }
-        "ida" => {
+        "ida" | "ida-reuse" => {
             let mut s = IdaSolver::new(rtol, atol);
+            // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
+            s.jacobian_every_step = solver == "ida";
             if let Some(m) = max_steps {
                 s.max_steps = m;
             }
@@ -136,7 +138,7 @@ fn run(args: &[String]) {
     println!(
         "{{\"solver\":\"{solver}\",\"cells\":{cells},\"t_end\":{},\"rtol\":{},\"status\":\"{status}\",\
          \"t_reached\":{},\"wall_s\":{},\"steps\":{},\"rhs_evals\":{},\"jac_evals\":{},\
-         \"nonlin_iters\":{},\"nonlin_conv_fails\":{},\"err_test_fails\":{},\"last_step\":{},\
+         \"nonlin_iters\":{},\"nonlin_conv_fails\":{},\"step_solve_fails\":{},\"err_test_fails\":{},\"last_step\":{},\
          \"T_d\":{},\"mass_error\":{},\"h\":[{}],\"peak_rss_kb\":{}}}",
         json_f(t_end),
         json_f(rtol),
@@ -147,6 +149,7 @@ fn run(args: &[String]) {
         json_opt(stats.jac_evals),
         json_opt(stats.nonlin_iters),
         json_opt(stats.nonlin_conv_fails),
+        json_opt(stats.step_solve_fails),
         json_opt(stats.err_test_fails),
         json_f(stats.last_step),
         obs.delay.map_or("null".into(), json_f),
@@ -160,6 +163,9 @@ fn run(args: &[String]) {
 /// IDA's own `1/(rtol |phi_k| + atol)`, the face velocity v_i weighted by the colloid it carries,
 /// `phi_up / (rtol |phi_up v_i| + atol)` (the tolerance of the flux phi_up v_i, which is all
 /// that v_i does to the differential unknowns); the measured proposal for src/integrators/ida.rs.
+/// N = 1000, rtol 1e-8, to t = 8: with IDA's Jacobian reuse 9297 steps (order ~4: IDA accepts
+/// one-iteration corrections of a stale Jacobian), with a Jacobian every step (as IdaSolver's
+/// default, used here) 3937 steps and 2 Newton iterations per step, as with IDA's own weights.
 struct WeightedDae {
     inner: ColumnDae,
     rtol: f64,
@@ -251,6 +257,7 @@ fn run_weighted(args: &[String]) {
         max_nonlin_iters: None,
         nonlin_conv_coef: None,
         delta_cj_lsetup: None,
+        jacobian_every_step: true,
     };
     let system = WeightedDae {
         inner: ColumnDae::new(model, grid),
@@ -423,7 +430,7 @@ fn main() {
         Some("kernels") => kernels(&args[1..]),
         Some("ida-weighted") => run_weighted(&args[1..]),
         _ => eprintln!(
-            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|cvode> <cells> \
+            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|ida-reuse|cvode> <cells> \
              <t_end> <times> [rtol] [atol] [max_steps] | solvers kernels <cells> [reps]"
         ),
     }
