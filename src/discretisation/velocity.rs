@@ -467,4 +467,69 @@ mod tests {
         // Deep in colloid-free liquid a lone colloid settles at the Stokes speed.
         assert!((v[57] + 1.0).abs() < 1e-12, "{}", v[57]);
     }
+
+    /// The classic Thomas sweep on [`face_coefficients`]: one division chain, no tricks.
+    fn reference_thomas(model: &Model, grid: &Grid, phi: &[f64]) -> Vec<f64> {
+        let n = grid.cells;
+        let inv = 1.0 / (grid.dz * grid.dz);
+        let (mut c, mut d) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+        for i in 1..n {
+            let f = face_coefficients(model, phi, i);
+            let (a, cc, b) = (
+                -f.lower * inv,
+                -f.upper * inv,
+                1.0 + (f.upper + f.lower) * inv,
+            );
+            let denom = b - a * c[i - 1];
+            c[i] = cc / denom;
+            d[i] = (-f.gravity - a * d[i - 1]) / denom;
+        }
+        let mut v = vec![0.0; n + 1];
+        for i in (1..n).rev() {
+            v[i] = d[i] - c[i] * v[i + 1];
+        }
+        v
+    }
+
+    #[test]
+    fn agrees_with_a_plain_thomas_sweep_on_a_collapsing_column_of_1e5_cells() {
+        // Strong coupling ((zeta/dz)^2 ~ 3e6), a bed at the edge of packing, a gel, a front
+        // whose cells drain geometrically into the subnormal range, and empty liquid on top.
+        let cells = 100_000;
+        let p = Params {
+            cells,
+            ..Params::default()
+        };
+        let model = Model::new(&p);
+        let grid = Grid::new(cells);
+        let phi: Vec<f64> = (0..cells)
+            .map(|k| match k {
+                0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
+                10_000..=59_999 => 0.25 + 0.05 * ((k as f64) * 1e-3).sin(),
+                60_000..=60_399 => 0.25 * 0.2f64.powi(k as i32 - 59_999),
+                _ => 0.0,
+            })
+            .collect();
+        let mut v = vec![0.0; cells + 1];
+        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let reference = reference_thomas(&model, &grid, &phi);
+        let worst = v
+            .iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // Both are backward stable; the matrix's condition (~1e7) bounds their difference.
+        assert!(worst < 1e-10, "max |v - v_thomas| = {worst:e} v_s"); // measured 5.5e-12
+        let (lo, hi) = v
+            .iter()
+            .fold((0.0f64, -1.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        let (rlo, rhi) = reference
+            .iter()
+            .fold((0.0f64, -1.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+        // -1 <= v <= 0 up to rounding (both solvers reach -1 - 2.2e-16 in the empty liquid).
+        assert!(
+            lo >= -1.0 - 1e-15 && hi <= 0.0,
+            "v in [{lo:e}, {hi:e}], thomas [{rlo:e}, {rhi:e}], worst {worst:e}"
+        );
+    }
 }
