@@ -338,7 +338,7 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
         e = d["explicit"]
         kind = "measured" if e["status"] == "ok" else "projected"
         if e["status"] not in ("ok", "budget"):
-            kind = "projected; the explicit run " + e["status"][:160]
+            kind = "projected; the explicit run " + e["status"][:300]
         a(f"| {n} | {fmt(d['ida'])} | {r['steps']} | {r['h'][-1][1]:.6f} | {e['steps_run']}, "
           f"t = {e['t_reached']:.4g} | {e['rate']:.0f} | {e['proj_steps']:.3g} ({kind}) | "
           f"{e['proj_wall']:.3g} s = {e['proj_wall'] / 3600:.3g} h | "

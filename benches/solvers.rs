@@ -302,7 +302,7 @@ fn run_weighted(args: &[String]) {
     println!(
         "{{\"solver\":\"ida-weighted\",\"cells\":{cells},\"t_end\":{},\"rtol\":{},\"status\":\"{status}\",\
          \"wall_s\":{},\"steps\":{steps},\"rhs_evals\":{},\"jac_evals\":{},\"nonlin_iters\":{},\
-         \"nonlin_conv_fails\":{},\"err_test_fails\":{},\"T_d\":{},\"h\":[{}],\"peak_rss_kb\":{}}}",
+         \"nonlin_conv_fails\":{},\"step_solve_fails\":{},\"err_test_fails\":{},\"T_d\":{},\"h\":[{}],\"peak_rss_kb\":{}}}",
         json_f(t_end),
         json_f(rtol),
         json_f(wall),
@@ -310,6 +310,7 @@ fn run_weighted(args: &[String]) {
         c.jac_evals,
         c.nonlin_iters,
         c.nonlin_conv_fails,
+        c.step_solve_fails,
         c.err_test_fails,
         delay.map_or("null".into(), json_f),
         h.join(","),
