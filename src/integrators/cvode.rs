@@ -124,12 +124,12 @@ pub struct ColumnOde {
 impl ColumnOde {
     /// `y` with subnormal values replaced by zero (a copy only when there are any).
     ///
-    /// Why: CVODE's iterates of emptying cells decay into subnormals, and the velocity solve
-    /// divides by the sum of two neighbouring cells (`VelocitySolver::solve`): a subnormal sum
-    /// overflows that quotient to infinity and the solve returns NaN (measured: CVODE failed at
-    /// t = 1.8 t_s on the default case without flushing). The hardware flush of
-    /// [`FlushSubnormals`] covers x86 only; this makes the right-hand side safe everywhere. The
-    /// change is below 2.2e-308, far below every tolerance.
+    /// Why: CVODE's iterates of emptying cells decay into subnormals, which once overflowed a
+    /// quotient of the velocity solve (measured: CVODE failed at t = 1.8 t_s on the default case
+    /// without flushing) and still cost a microcode assist per operation. The velocity solve now
+    /// drops cells below 2^-300 itself (`VelocitySolver::solve`), so this is a second guard; the
+    /// hardware flush of [`FlushSubnormals`] covers x86 only. The change is below 2.2e-308, far
+    /// below every tolerance.
     fn scrub<'a>(scrubbed: &'a mut Vec<f64>, y: &'a [f64]) -> &'a [f64] {
         let tiny = |p: f64| p != 0.0 && p.abs() < f64::MIN_POSITIVE;
         if !y.iter().any(|&p| tiny(p)) {
