@@ -322,6 +322,27 @@ fn an_unresolved_screening_length_is_warned_about() {
 }
 
 #[test]
+fn a_long_explicit_run_is_warned_about_its_unstable_compaction_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let warning = "warning: the explicit solver's CFL step is not stable deep in the compaction";
+    let run = |t_end: &str, out: &std::path::Path| {
+        gelcollapse()
+            .args([
+                "run", "--cells", "32", "--t-end", t_end, "--solver", "explicit",
+            ])
+            .args(["--no-progress", "--out"])
+            .arg(out)
+            .assert()
+    };
+    run("60", &dir.path().join("long"))
+        .success()
+        .stderr(predicate::str::contains(warning));
+    run("4", &dir.path().join("short"))
+        .success()
+        .stderr(predicate::str::contains(warning).not());
+}
+
+#[test]
 fn an_unwritable_output_folder_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let blocker = dir.path().join("file");
