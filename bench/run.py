@@ -345,7 +345,8 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
           f"{e['proj_wall'] / med(d['ida']):.3g}x |")
     a("\nThe explicit projection: steps run within the budget plus (1e4 - t reached) / (last "
       "CFL step), at the measured steps per second. The CFL step grows as the bed slows down, "
-      "so the projection is an upper bound on the step count if the step keeps growing.\n")
+      "so the projection is an upper bound on the step count if the step keeps growing."
+      " It is a cost estimate only: at these CFL steps forward Euler is not stable in the compacting bed (N = 1000, CFL 0.5: grid-scale oscillations from ~100-150 t_s, h(200 t_s) off by 1e-3 against IDA and CVODE; see README), so the explicit solver cannot take them and stay accurate.\n")
 
     a("## 4. Scaling: cost per cell of one evaluation (must be flat in N)\n")
     a("Timed in `benches/solvers.rs kernels` (median of 5 timings of ~20 ms each per repetition) "
