@@ -363,13 +363,8 @@ impl ConservativeBandDq {
         phi: &[f64],
         out: &mut [f64],
     ) -> Result<(), super::StateError> {
-        let n = phi.len();
         let v = column.velocity(phi)?;
-        out[0] = 0.0;
-        out[n] = 0.0;
-        for (i, j) in out.iter_mut().enumerate().take(n).skip(1) {
-            *j = volume_balance::face_flux(phi, v, i);
-        }
+        volume_balance::fluxes(phi, v, out); // the carrying speed it returns is not needed here
         Ok(())
     }
 

@@ -365,6 +365,23 @@ mod tests {
         assert!(errs[2] < 1e-3, "{errs:?}");
     }
 
+    /// The largest |residual| [v_s] of the velocity equation at the interior faces, written
+    /// directly from [`face_coefficients`], and the face where it occurs.
+    fn worst_face_residual(model: &Model, grid: &Grid, phi: &[f64], v: &[f64]) -> (usize, f64) {
+        let inv = 1.0 / (grid.dz * grid.dz);
+        (1..grid.cells)
+            .map(|i| {
+                let f = face_coefficients(model, phi, i);
+                let r = v[i] - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
+                    + f.gravity;
+                (i, r.abs())
+            })
+            .fold(
+                (0, 0.0),
+                |a, b| if b.1.is_nan() || b.1 > a.1 { b } else { a },
+            )
+    }
+
     #[test]
     fn fast_solve_uses_the_same_coefficients_as_face_coefficients() {
         let p = Params {
@@ -378,13 +395,8 @@ mod tests {
             .collect();
         let mut v = vec![0.0; 33];
         VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
-        let inv = 1.0 / (grid.dz * grid.dz);
-        for i in 1..32 {
-            let f = face_coefficients(&model, &phi, i);
-            let residual = v[i] - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
-                + f.gravity;
-            assert!(residual.abs() < 1e-12, "face {i}: residual {residual}");
-        }
+        let (face, residual) = worst_face_residual(&model, &grid, &phi, &v);
+        assert!(residual < 1e-12, "face {face}: residual {residual}");
     }
 
     #[test]
@@ -412,14 +424,8 @@ mod tests {
             let mut v = vec![1.0; cells + 1];
             VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
             assert_eq!((v[0], v[cells]), (0.0, 0.0));
-            let inv = 1.0 / (grid.dz * grid.dz);
-            for i in 1..cells {
-                let f = face_coefficients(&model, &phi, i);
-                let residual = v[i]
-                    - (f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1])) * inv
-                    + f.gravity;
-                assert!(residual.abs() < 1e-12, "N = {cells}, face {i}: {residual}");
-            }
+            let (face, residual) = worst_face_residual(&model, &grid, &phi, &v);
+            assert!(residual < 1e-12, "N = {cells}, face {face}: {residual}");
         }
     }
 
