@@ -157,12 +157,10 @@ def section_reference(exe, reps, quick):
             log(f"reference rep {rep + 1}/{reps} {v}")
             if v in ("ida", "ida-reuse", "cvode", "ida-sundials-lu", "cvode-sundials-lu",
                      "ida-weighted"):
-                env = {"GELCOLLAPSE_BAND_LU": "sundials"} if "sundials" in v else None
                 if v == "ida-weighted":
                     r = rust(exe, "ida-weighted", n, 8.0, times, 1e-8, 1e-10)
                 else:
-                    solver = "ida-reuse" if v == "ida-reuse" else v.split("-")[0]
-                    r = rust(exe, "run", solver, n, 8.0, times, 1e-8, 1e-10, env=env)
+                    r = rust(exe, "run", v, n, 8.0, times, 1e-8, 1e-10)
                 d = res[v]
                 d["wall"].append(r["wall_s"])
                 d["steps"] = r["steps"]

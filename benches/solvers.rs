@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|ida-reuse|cvode> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -19,7 +19,7 @@ use gelcollapse::integrators::{
 };
 use gelcollapse::observables::interface::interface_height;
 use gelcollapse::physics::{Model, Params};
-use gelcollapse::sundials::{BandMut, DaeSystem};
+use gelcollapse::sundials::{BandFactorisation, BandMut, DaeSystem};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -100,17 +100,23 @@ fn run(args: &[String]) {
             }
             Box::new(e)
         }
-        "ida" | "ida-reuse" => {
+        "ida" | "ida-reuse" | "ida-sundials-lu" => {
             let mut s = IdaSolver::new(rtol, atol);
             // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
-            s.jacobian_every_step = solver == "ida";
+            s.jacobian_every_step = solver != "ida-reuse";
+            if solver == "ida-sundials-lu" {
+                s.band_lu = BandFactorisation::Sundials;
+            }
             if let Some(m) = max_steps {
                 s.max_steps = m;
             }
             Box::new(s)
         }
-        "cvode" => {
+        "cvode" | "cvode-sundials-lu" => {
             let mut s = CvodeSolver::new(rtol, atol);
+            if solver == "cvode-sundials-lu" {
+                s.band_lu = BandFactorisation::Sundials;
+            }
             if let Some(m) = max_steps {
                 s.max_steps = m;
             }
@@ -258,6 +264,7 @@ fn run_weighted(args: &[String]) {
         nonlin_conv_coef: None,
         delta_cj_lsetup: None,
         jacobian_every_step: true,
+        ..IdaConfig::default()
     };
     let system = WeightedDae {
         inner: ColumnDae::new(model, grid),

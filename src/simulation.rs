@@ -37,8 +37,8 @@ pub struct SolverSettings {
     /// explicit-stability.md).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub transport_only: bool,
-    /// Fault injection (IDA): the residual fails from this time on [t_s]. Only for testing the
-    /// failure path (hidden flag `--inject-fault-at`).
+    /// Fault injection (every solver): the column fails from this time on [t_s]. Only for
+    /// testing the failure path (hidden flag `--inject-fault-at`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault_at: Option<f64>,
 }
@@ -352,7 +352,6 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
     match settings.kind {
         SolverKind::Ida => Box::new(IdaSolver {
             max_steps: settings.max_steps,
-            fault_at: settings.fault_at,
             ..IdaSolver::new(settings.rtol, settings.atol)
         }),
         SolverKind::Cvode => Box::new(CvodeSolver {
@@ -400,6 +399,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
     let derived = DerivedScales::new(&model);
     let mut column =
         Column::with_transport(model, config.params.cells, config.params.transport_scheme());
+    column.fault_at = config.solver.fault_at;
     let (t0, mut phi, trajectory, before) = match start {
         Some(s) => (s.t, s.phi, s.trajectory, Some(s.stats)),
         None => (

@@ -75,7 +75,7 @@ fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time()
         .code(1)
         .stderr(
             predicate::str::contains("IDA_RES_FAIL")
-                .and(predicate::str::contains("injected fault in the residual"))
+                .and(predicate::str::contains("injected fault at t = "))
                 .and(predicate::str::contains("run failed at t = 0.49")),
         );
     assert_complete(&out);

@@ -71,6 +71,7 @@ fn ida(fault: Fault, after: usize) -> Ida<ToyDae> {
         nonlin_conv_coef: None,
         delta_cj_lsetup: None,
         jacobian_every_step: false,
+        ..IdaConfig::default()
     };
     let sys = ToyDae {
         fault,
@@ -164,6 +165,7 @@ fn run_cvode(fault: Fault, after: usize, linear: CvodeLinearSolver) -> Result<f6
         rtol: 1e-8,
         atol: vec![1e-10],
         linear,
+        band_lu: Default::default(),
         roots: 0,
         root_direction: None,
         max_step: None,

@@ -10,13 +10,13 @@
 //! Newton iteration ([`ConservativeBandDq`]). Driven like
 //! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
 
-use super::ida::{drive, fill_stats, recoverable, solve_error, Stepper};
+use super::ida::{drive, fill_stats, recoverable, solve_error, Stepper, SundialsOrState};
 use super::{Failure, Integrator, Observer, OutputPlan, SolverStats};
 use crate::discretisation::jacobian::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
 use crate::sundials::{
-    BandMut, CallbackResult, Counters, Cvode, CvodeConfig, CvodeLinearSolver, FlushSubnormals,
-    OdeSystem, StepOutcome, SundialsError,
+    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, Cvode, CvodeConfig,
+    CvodeLinearSolver, FlushSubnormals, OdeSystem, StepOutcome, SundialsError,
 };
 
 /// The linear solver of CVODE's Newton iteration on the column.
@@ -90,6 +90,8 @@ pub struct CvodeSolver {
     /// case to t = 8 t_s, rtol 1e-6, with / without: N = 1000: 0.66 / 1.18 s; N = 4000: 8.4 /
     /// 19.0 s (same steps; IDA gains 0-17%).
     pub flush_subnormals: bool,
+    /// Which band LU factors the Newton matrix (SUNDIALS' own only for benchmarks).
+    pub band_lu: BandFactorisation,
 }
 
 impl CvodeSolver {
@@ -114,6 +116,7 @@ impl CvodeSolver {
             max_steps: 10_000_000,
             linear: Self::DEFAULT_LINEAR,
             flush_subnormals: true,
+            band_lu: BandFactorisation::default(),
         }
     }
 }
@@ -156,7 +159,10 @@ impl ColumnOde {
 impl OdeSystem for ColumnOde {
     /// d(phi)/dt; a trial state at or above phi_m (or NaN) is a recoverable failure, small
     /// negative Newton iterates are admitted (`Column::tolerate_negative`).
-    fn rhs(&mut self, _t: f64, y: &[f64], ydot: &mut [f64]) -> CallbackResult {
+    fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> CallbackResult {
+        if let Some(fault) = self.column.injected_fault(t) {
+            return Err(CallbackError::Fatal(fault));
+        }
         let y = Self::scrub(&mut self.scrubbed, y);
         self.column.rate(y, ydot).map_err(|e| {
             self.rejected += 1;
@@ -199,17 +205,20 @@ impl Stepper for CvodeStepper {
     fn last_step(&self) -> f64 {
         self.cvode.last_step()
     }
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) {
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState> {
         // Reported with subnormals as zero (as the explicit solver does), see ColumnOde::scrub.
         for (p, &y) in phi.iter_mut().zip(self.cvode.y()) {
             *p = if y.abs() < f64::MIN_POSITIVE { 0.0 } else { y };
         }
         // The velocities of an accepted state: phi is within [0, phi_m) up to tiny negative
-        // values the column tolerates; fall back to zeros if it cannot be evaluated.
-        match self.cvode.system().column.velocity(phi) {
-            Ok(vel) => v.copy_from_slice(vel),
-            Err(_) => v.fill(0.0),
-        }
+        // values the column tolerates; a state outside that is an error, never zeros.
+        let system = self.cvode.system().map_err(SundialsOrState::Sundials)?;
+        let velocity = system
+            .column
+            .velocity(phi)
+            .map_err(SundialsOrState::State)?;
+        v.copy_from_slice(velocity);
+        Ok(())
     }
     fn disable_roots(&mut self) -> Result<(), SundialsError> {
         self.cvode.disable_roots()
@@ -249,6 +258,7 @@ impl Integrator for CvodeSolver {
             rtol: self.rtol,
             atol: vec![self.atol; phi.len()],
             linear: linear.sundials(),
+            band_lu: self.band_lu,
             roots: 1,
             root_direction: Some(vec![-1]),
             max_step: None,
@@ -269,7 +279,7 @@ impl Integrator for CvodeSolver {
                 stats.wall_s = start.elapsed().as_secs_f64();
                 return Err(Box::new(Failure {
                     error: solve_error(e),
-                    t_reached: 0.0,
+                    t_reached: t0,
                     stats,
                 }));
             }
@@ -286,7 +296,7 @@ impl Integrator for CvodeSolver {
             self.max_steps,
         );
         fill_stats(&mut stats, &stepper.counters(), krylov);
-        stats.rejected_trials = Some(stepper.cvode.system().rejected);
+        stats.rejected_trials = Some(stepper.cvode.system().map_or(0, |s| s.rejected));
         drop(stepper); // free SUNDIALS before reporting
         stats.wall_s = start.elapsed().as_secs_f64();
         match result {

@@ -236,6 +236,10 @@ impl Integrator for ExplicitEuler {
                     stats.wall_s = start.elapsed().as_secs_f64();
                     return Ok(stats);
                 }
+                if let Some(message) = column.injected_fault(t) {
+                    hand_back(cur, nxt, flipped);
+                    return Err(fail(SolveError::Injected { message, t }, t, &stats));
+                }
                 if stats.steps >= self.max_steps {
                     hand_back(cur, nxt, flipped);
                     let e = SolveError::TooManySteps {

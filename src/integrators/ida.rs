@@ -14,8 +14,8 @@ use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
 use crate::discretisation::{check_state, muscl_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
 use crate::sundials::{
-    BandMut, CallbackError, CallbackResult, Counters, DaeSystem, FlushSubnormals, Ida, IdaConfig,
-    StepOutcome, SundialsError,
+    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, DaeSystem,
+    FlushSubnormals, Ida, IdaConfig, StepOutcome, SundialsError,
 };
 use std::time::Instant;
 
@@ -34,7 +34,7 @@ use std::time::Instant;
 ///
 /// `jacobian_every_step` (on by default). Why IDA's Newton iteration failed about once per step
 /// (N = 1000, rtol 1e-8: 2652 failures in 3395 steps), from a trace of every iteration
-/// (`GELCOLLAPSE_IDA_NEWTON_TRACE`, src/sundials/newton_trace.rs):
+/// (feature `newton-trace`, src/sundials/newton_trace.rs):
 /// - the failures were not divergence (rate > 0.9: 12 of 2652) but 4 iterations that
 ///   converged linearly at rate ~0.14 without meeting the test; all but 1 were retried at
 ///   once with a fresh Jacobian at the same step size (IDAGetNumStepSolveFails: 1), which
@@ -104,8 +104,11 @@ pub struct IdaSolver {
     /// A fresh Jacobian at every step (IdaConfig::jacobian_every_step) instead of IDA's reuse
     /// until cj changes by 25% or the Newton iteration fails: on by default (see above).
     pub jacobian_every_step: bool,
-    /// Fault injection: the residual fails from this time on [t_s] (tests of the failure path).
-    pub fault_at: Option<f64>,
+    /// Which band LU factors the Newton matrix (SUNDIALS' own only for benchmarks).
+    pub band_lu: BandFactorisation,
+    /// Trace every Newton iteration into this file (src/sundials/newton_trace.rs).
+    #[cfg(feature = "newton-trace")]
+    pub newton_trace: Option<std::path::PathBuf>,
 }
 
 impl IdaSolver {
@@ -123,7 +126,9 @@ impl IdaSolver {
             nonlin_conv_coef: None,
             delta_cj_lsetup: None,
             jacobian_every_step: true,
-            fault_at: None,
+            band_lu: BandFactorisation::default(),
+            #[cfg(feature = "newton-trace")]
+            newton_trace: None,
         }
     }
 }
@@ -144,9 +149,8 @@ pub struct ColumnDae {
     v: Vec<f64>,
     delta: Vec<f64>,
     rejected: u64,
-    /// Fault injection for tests of the failure path: the residual fails (fatally) from this
-    /// time on [t_s].
-    pub fault_at: Option<f64>,
+    /// Fault injection ([`Column::fault_at`]).
+    fault_at: Option<f64>,
 }
 
 impl ColumnDae {
@@ -197,7 +201,7 @@ impl DaeSystem for ColumnDae {
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
         if let Some(at) = self.fault_at.filter(|&at| t >= at) {
             return Err(CallbackError::Fatal(format!(
-                "injected fault in the residual at t = {t} t_s (--inject-fault-at {at})"
+                "injected fault at t = {t} t_s (--inject-fault-at {at})"
             )));
         }
         self.admit(y)?;
@@ -321,14 +325,24 @@ pub(crate) fn fill_stats(stats: &mut SolverStats, c: &Counters, krylov: bool) {
     stats.last_step = c.last_step;
 }
 
+/// Why a stepper's state could not be read.
+#[derive(Debug)]
+pub(crate) enum SundialsOrState {
+    /// The solver is poisoned (a callback panicked).
+    Sundials(SundialsError),
+    /// The accepted state's velocities cannot be evaluated.
+    State(StateError),
+}
+
 /// The steps of one SUNDIALS integrator as the generic driver sees them.
 pub(crate) trait Stepper {
     /// One internal step towards `stop` (never past it).
     fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError>;
     /// Size of the last step.
     fn last_step(&self) -> f64;
-    /// Writes the current cell values into `phi` and face velocities (N+1) into `v`.
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]);
+    /// Writes the current cell values into `phi` and face velocities (N+1) into `v`; an error
+    /// if the velocities of the accepted state cannot be evaluated.
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState>;
     /// Stops root finding.
     fn disable_roots(&mut self) -> Result<(), SundialsError>;
     /// The counters so far.
@@ -353,7 +367,24 @@ pub(crate) fn drive(
 ) -> Result<(), (SolveError, f64)> {
     let n = column.grid.cells;
     let mut v = vec![0.0; n + 1];
-    stepper.state(phi, &mut v);
+    let unusable = |e, t, stats: &SolverStats, dt| match e {
+        SundialsOrState::Sundials(e) => (solve_error(e), t),
+        SundialsOrState::State(source) => {
+            let step = stats.steps;
+            (
+                SolveError::InadmissibleStep {
+                    t,
+                    step,
+                    dt,
+                    source,
+                },
+                t,
+            )
+        }
+    };
+    stepper
+        .state(phi, &mut v)
+        .map_err(|e| unusable(e, t0, stats, 0.0))?;
     let mut t = t0;
     let fresh = t0 == 0.0;
     if fresh {
@@ -388,8 +419,11 @@ pub(crate) fn drive(
                 StepOutcome::Step | StepOutcome::StopTime => {
                     let landed = outcome == StepOutcome::StopTime;
                     t = if landed { t_out } else { t_new };
-                    stats.record_step(stepper.last_step());
-                    stepper.state(phi, &mut v);
+                    let dt = stepper.last_step();
+                    stats.record_step(dt);
+                    stepper
+                        .state(phi, &mut v)
+                        .map_err(|e| unusable(e, t, stats, dt))?;
                     observer.on_step(t, phi);
                     if landed {
                         break;
@@ -421,9 +455,10 @@ impl Stepper for IdaStepper {
     fn last_step(&self) -> f64 {
         self.ida.last_step()
     }
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) {
+    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState> {
         self.layout.gather_phi(self.ida.y(), phi);
         self.layout.gather_v(self.ida.y(), v);
+        Ok(())
     }
     fn disable_roots(&mut self) -> Result<(), SundialsError> {
         self.ida.disable_roots()
@@ -435,7 +470,7 @@ impl Stepper for IdaStepper {
 
 impl IdaStepper {
     fn rejected(&mut self) -> u64 {
-        self.ida.system().rejected
+        self.ida.system().map_or(0, |s| s.rejected)
     }
 }
 
@@ -489,9 +524,12 @@ impl IdaSolver {
             nonlin_conv_coef: self.nonlin_conv_coef,
             delta_cj_lsetup: self.delta_cj_lsetup,
             jacobian_every_step: self.jacobian_every_step,
+            band_lu: self.band_lu,
+            #[cfg(feature = "newton-trace")]
+            newton_trace: self.newton_trace.clone(),
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
-        system.fault_at = self.fault_at;
+        system.fault_at = column.fault_at;
         let mut ida = Ida::new(system, t0, &y0, &yp0, &cfg)?;
         ida.calc_ic(t_first)?;
         Ok(ida)

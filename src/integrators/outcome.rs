@@ -43,6 +43,14 @@ pub enum SolveError {
         /// What the callbacks last reported, if anything (starts with "; ").
         detail: String,
     },
+    /// A fault injected on purpose ([`crate::discretisation::Column::fault_at`]).
+    #[error("{message}")]
+    Injected {
+        /// What was injected, and when.
+        message: String,
+        /// Time reached [t_s].
+        t: f64,
+    },
     /// A callback panicked; the panic was caught at the C boundary.
     #[error("a solver callback panicked at t = {t} t_s: {message}")]
     CallbackPanic {

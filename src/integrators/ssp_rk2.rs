@@ -81,6 +81,9 @@ pub(crate) fn integrate(
                 stats.wall_s = start.elapsed().as_secs_f64();
                 return Ok(stats);
             }
+            if let Some(message) = column.injected_fault(t) {
+                return Err(fail(SolveError::Injected { message, t }, t, &stats));
+            }
             if stats.steps >= euler.max_steps {
                 let e = SolveError::TooManySteps {
                     max_steps: euler.max_steps,

@@ -3,14 +3,14 @@
 
 use super::callbacks::{cvode_jacobian, cvode_rhs, cvode_roots, error_handler, OdeSystem};
 use super::context::Context;
-use super::error::{check, null_error, Module, SundialsError};
+use super::error::{check, Module, SundialsError};
 use super::ffi;
-use super::ida::{StepOutcome, UserBox};
-use super::linsol::LinearSolver;
+use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
 use super::nvector::NVector;
+use super::solver_memory::{SolverMem, StepOutcome, UserBox};
 use super::Counters;
-use std::os::raw::{c_int, c_long, c_void};
+use std::os::raw::c_int;
 use std::rc::Rc;
 
 /// The linear solver inside CVODE's Newton iteration.
@@ -46,6 +46,8 @@ pub enum CvodeLinearSolver {
 /// How CVODE is set up.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CvodeConfig {
+    /// Which band LU factors the Newton matrix (band linear solvers only).
+    pub band_lu: BandFactorisation,
     /// Scalar relative tolerance.
     pub rtol: f64,
     /// Absolute tolerance per unknown.
@@ -60,22 +62,12 @@ pub struct CvodeConfig {
     pub max_step: Option<f64>,
 }
 
-#[derive(Debug)]
-struct CvodeMem(*mut c_void);
-
-impl Drop for CvodeMem {
-    fn drop(&mut self) {
-        // SAFETY: created by CVodeCreate, freed once, first of all the solver's handles.
-        unsafe { ffi::CVodeFree(&mut self.0) }
-    }
-}
-
 /// A CVODE integrator of `S`. Fields drop in declaration order: integrator memory, linear
 /// solver, matrix, vector, user data; the context (held by all of them) last.
 #[derive(Debug)]
 pub struct Cvode<S: OdeSystem> {
-    mem: CvodeMem,
-    _linsol: LinearSolver,
+    mem: SolverMem,
+    linsol: LinearSolver,
     _matrix: Option<BandMatrix>,
     y: NVector,
     user: UserBox<S>,
@@ -91,24 +83,28 @@ impl<S: OdeSystem> Cvode<S> {
         assert_eq!(cfg.atol.len(), n);
         let ctx = Context::new()?;
         let y = NVector::from_slice(&ctx, y0)?;
-        // SAFETY: creates CVODE memory owned by CvodeMem.
-        let raw = unsafe { ffi::CVodeCreate(ffi::CV_BDF, ctx.raw()) };
-        if raw.is_null() {
-            return Err(null_error("CVodeCreate"));
-        }
-        let mem = CvodeMem(raw);
         let user = UserBox::new(system, cfg.roots);
         let atol = NVector::from_slice(&ctx, &cfg.atol)?;
         let (matrix, linsol) = match cfg.linear {
             CvodeLinearSolver::BandDq { mu, ml } | CvodeLinearSolver::BandUser { mu, ml } => {
                 let m = BandMatrix::new(&ctx, n, mu, ml)?;
-                let ls = LinearSolver::band_fast(&ctx, &y, &m, n, mu, ml)?;
+                let ls = LinearSolver::band_with(&ctx, &y, &m, n, mu, ml, cfg.band_lu)?;
                 (Some(m), ls)
             }
             CvodeLinearSolver::SpgmrBandPrec { maxl, .. } => {
                 (None, LinearSolver::spgmr(&ctx, &y, maxl)?)
             }
         };
+        // Last, so that it drops first on any early return below.
+        // SAFETY: CVodeCreate's memory, freed by CVodeFree.
+        let mem = unsafe {
+            SolverMem::new(
+                ffi::CVodeCreate(ffi::CV_BDF, ctx.raw()),
+                ffi::CVodeFree,
+                "CVodeCreate",
+            )?
+        };
+        let raw = mem.raw();
         let ck = |flag, module, function| check(flag, module, function, t0, || user.get().detail());
         // SAFETY: as in Ida::new: all handles are live and outlive `mem`; callbacks match
         // CVODE's prototypes.
@@ -198,7 +194,7 @@ impl<S: OdeSystem> Cvode<S> {
         }
         Ok(Self {
             mem,
-            _linsol: linsol,
+            linsol,
             _matrix: matrix,
             y,
             user,
@@ -215,12 +211,12 @@ impl<S: OdeSystem> Cvode<S> {
         // SAFETY: live memory and vector; callbacks guarded.
         let flag = unsafe {
             if stop_time != self.stop_time {
-                let f = ffi::CVodeSetStopTime(self.mem.0, stop_time);
+                let f = ffi::CVodeSetStopTime(self.mem.raw(), stop_time);
                 self.decode(f, Module::Cvode, "CVodeSetStopTime")?;
                 self.stop_time = stop_time;
             }
             ffi::CVode(
-                self.mem.0,
+                self.mem.raw(),
                 stop_time,
                 self.y.raw(),
                 &mut t,
@@ -242,7 +238,7 @@ impl<S: OdeSystem> Cvode<S> {
     /// Stops root finding.
     pub fn disable_roots(&mut self) -> Result<(), SundialsError> {
         // SAFETY: CVodeRootInit with 0 functions frees the root data.
-        let flag = unsafe { ffi::CVodeRootInit(self.mem.0, 0, None) };
+        let flag = unsafe { ffi::CVodeRootInit(self.mem.raw(), 0, None) };
         self.decode(flag, Module::Cvode, "CVodeRootInit")?;
         self.user.get_mut().roots = 0;
         Ok(())
@@ -253,82 +249,61 @@ impl<S: OdeSystem> Cvode<S> {
         self.y.as_slice()
     }
 
-    /// The user problem.
-    pub fn system(&mut self) -> &mut S {
-        &mut self.user.get_mut().system
+    /// The user problem; an error once one of its callbacks panicked (the solver is then
+    /// poisoned: the problem's state is unknown).
+    pub fn system(&mut self) -> Result<&mut S, SundialsError> {
+        let t = self.current_time();
+        self.user.system(t)
     }
 
     /// The integrator's current internal time.
     pub fn current_time(&self) -> f64 {
-        let mut t = f64::NAN;
-        // SAFETY: a query on live memory.
-        unsafe { ffi::CVodeGetCurrentTime(self.mem.0, &mut t) };
-        t
+        self.mem.real(ffi::CVodeGetCurrentTime)
     }
 
     /// The size of the last internal step.
     pub fn last_step(&self) -> f64 {
-        let mut h = f64::NAN;
-        // SAFETY: a query on live memory.
-        unsafe { ffi::CVodeGetLastStep(self.mem.0, &mut h) };
-        h
+        self.mem.real(ffi::CVodeGetLastStep)
     }
 
     /// CVODE's own statistics (the band preconditioner's rhs evaluations count as linear-solver
     /// evaluations, and its evaluations as preconditioner evaluations).
     pub fn counters(&self) -> Counters {
-        let m = self.mem.0;
-        let get = |f: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int| {
-            let mut v: c_long = 0;
-            // SAFETY: CVodeGet* queries on live memory.
-            unsafe { f(m, &mut v) };
-            v.max(0) as u64
-        };
-        let mut last = 0.0;
-        let mut current = 0.0;
-        // SAFETY: as above.
-        unsafe {
-            ffi::CVodeGetLastStep(m, &mut last);
-            ffi::CVodeGetCurrentStep(m, &mut current);
-        }
-        let mut lin_fn_evals = get(ffi::CVodeGetNumLinRhsEvals);
+        let m = &self.mem;
+        let mut lin_fn_evals = m.long(ffi::CVodeGetNumLinRhsEvals);
         if let CvodeLinearSolver::SpgmrBandPrec { .. } = self.linear {
-            lin_fn_evals += get(ffi::CVBandPrecGetNumRhsEvals);
+            lin_fn_evals += m.long(ffi::CVBandPrecGetNumRhsEvals);
         }
         Counters {
-            steps: get(ffi::CVodeGetNumSteps),
-            fn_evals: get(ffi::CVodeGetNumRhsEvals),
+            steps: m.long(ffi::CVodeGetNumSteps),
+            fn_evals: m.long(ffi::CVodeGetNumRhsEvals),
             lin_fn_evals,
-            jac_evals: get(ffi::CVodeGetNumJacEvals),
-            prec_evals: get(ffi::CVodeGetNumPrecEvals),
-            lin_setups: get(ffi::CVodeGetNumLinSolvSetups),
-            lin_iters: get(ffi::CVodeGetNumLinIters),
-            nonlin_iters: get(ffi::CVodeGetNumNonlinSolvIters),
-            nonlin_conv_fails: get(ffi::CVodeGetNumNonlinSolvConvFails),
-            step_solve_fails: get(ffi::CVodeGetNumStepSolveFails),
-            err_test_fails: get(ffi::CVodeGetNumErrTestFails),
-            last_step: last,
-            current_step: current,
+            jac_evals: m.long(ffi::CVodeGetNumJacEvals),
+            prec_evals: m.long(ffi::CVodeGetNumPrecEvals),
+            lin_setups: m.long(ffi::CVodeGetNumLinSolvSetups),
+            lin_iters: m.long(ffi::CVodeGetNumLinIters),
+            nonlin_iters: m.long(ffi::CVodeGetNumNonlinSolvIters),
+            nonlin_conv_fails: m.long(ffi::CVodeGetNumNonlinSolvConvFails),
+            step_solve_fails: m.long(ffi::CVodeGetNumStepSolveFails),
+            err_test_fails: m.long(ffi::CVodeGetNumErrTestFails),
+            last_step: m.real(ffi::CVodeGetLastStep),
+            current_step: m.real(ffi::CVodeGetCurrentStep),
             current_time: self.current_time(),
         }
     }
 
+    /// Maps a return flag through the decoder; a panic caught in a callback or in the linear
+    /// solver takes precedence.
     fn decode(
         &mut self,
         flag: c_int,
         module: Module,
         function: &'static str,
     ) -> Result<c_int, SundialsError> {
-        if flag < 0 {
-            if let Some(message) = self.user.get().panic.clone() {
-                return Err(SundialsError::CallbackPanic {
-                    message,
-                    t: self.current_time(),
-                });
-            }
-        }
         let t = self.current_time();
-        let user = &self.user;
-        check(flag, module, function, t, || user.get().detail())
+        if flag < 0 {
+            self.linsol.sound(t)?;
+        }
+        self.user.decode(flag, module, function, t)
     }
 }

@@ -2,20 +2,22 @@
 //! user-supplied analytic band Jacobian.
 
 use super::callbacks::{
-    error_handler, ida_error_weights, ida_jacobian, ida_residual, ida_roots, DaeSystem, UserData,
+    error_handler, ida_error_weights, ida_jacobian, ida_residual, ida_roots, DaeSystem,
 };
 use super::context::Context;
-use super::error::{check, null_error, Module, SundialsError};
+use super::error::{check, Module, SundialsError};
 use super::ffi;
-use super::linsol::LinearSolver;
+use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
+use super::newton::{NewtonOptions, NewtonSolver};
 use super::nvector::NVector;
+use super::solver_memory::{SolverMem, StepOutcome, UserBox};
 use super::Counters;
-use std::os::raw::{c_int, c_long, c_void};
+use std::os::raw::c_int;
 use std::rc::Rc;
 
 /// How IDA is set up.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct IdaConfig {
     /// Scalar relative tolerance.
     pub rtol: f64,
@@ -43,114 +45,23 @@ pub struct IdaConfig {
     pub delta_cj_lsetup: Option<f64>,
     /// Evaluate the Jacobian (and factor the Newton matrix) at the start of every step instead
     /// of reusing it until cj changes by `delta_cj_lsetup` or a Newton iteration fails. IDA has
-    /// no option for this: its own Newton solver (SUNNonlinSol_Newton, what IDAInit creates) is
-    /// attached with IDASetNonlinearSolver and its solve is always asked for a linear-solver
-    /// setup ([`newton_solve_with_setup`]).
+    /// no option for this: a Newton solver of our own ([`super::newton`], SUNDIALS' inside) is
+    /// attached with IDASetNonlinearSolver and asks for a linear-solver setup at every solve.
     pub jacobian_every_step: bool,
+    /// Which band LU factors the Newton matrix.
+    pub band_lu: BandFactorisation,
+    /// Write a trace of every Newton iteration to this file (see [`super::newton_trace`]).
+    #[cfg(feature = "newton-trace")]
+    pub newton_trace: Option<std::path::PathBuf>,
 }
 
-/// What one call of [`Ida::step`] reached.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StepOutcome {
-    /// One internal step was taken.
-    Step,
-    /// The stop time was reached exactly.
-    StopTime,
-    /// A root was located (the state is interpolated at the root time).
-    Root,
-}
-
-/// Owns IDA's memory.
-#[derive(Debug)]
-struct IdaMem(*mut c_void);
-
-impl Drop for IdaMem {
-    fn drop(&mut self) {
-        // SAFETY: created by IDACreate, freed once, first of all the solver's handles.
-        unsafe { ffi::IDAFree(&mut self.0) }
-    }
-}
-
-/// Owns a SUNNonlinearSolver attached to IDA (IDA frees only the solver it created itself).
-#[derive(Debug)]
-struct NewtonSolver(ffi::SUNNonlinearSolver);
-
-impl NewtonSolver {
-    fn new(ctx: &Rc<Context>, y: &NVector) -> Result<Self, SundialsError> {
-        // SAFETY: y is a live template vector of the problem's size.
-        let raw = unsafe { ffi::SUNNonlinSol_Newton(y.raw(), ctx.raw()) };
-        if raw.is_null() {
-            return Err(null_error("SUNNonlinSol_Newton"));
-        }
-        Ok(Self(raw))
-    }
-}
-
-impl Drop for NewtonSolver {
-    fn drop(&mut self) {
-        // SAFETY: created by SUNNonlinSol_Newton, freed once, after the IDA memory using it.
-        unsafe {
-            ffi::SUNNonlinSolFree(self.0);
-        }
-    }
-}
-
-/// SUNDIALS' Newton solve with `callLSetup` always true: IDA evaluates the Jacobian and
-/// factors the Newton matrix before the first iteration of every step (IDA's bookkeeping of
-/// cj_old, cjratio and the rate constant runs as after any setup). Everything else is
-/// SUNNonlinSolSolve_Newton's, including the failure handling: with a current Jacobian a
-/// failed iteration is a step failure at once (IDA cuts h).
-unsafe extern "C" fn newton_solve_with_setup(
-    nls: ffi::SUNNonlinearSolver,
-    y0: ffi::N_Vector,
-    ycor: ffi::N_Vector,
-    w: ffi::N_Vector,
-    tol: ffi::realtype,
-    _call_lsetup: c_int,
-    mem: *mut c_void,
-) -> c_int {
-    ffi::SUNNonlinSolSolve_Newton(nls, y0, ycor, w, tol, 1, mem)
-}
-
-/// Owns the boxed user data whose address IDA or CVODE keeps.
-#[derive(Debug)]
-pub(super) struct UserBox<S>(*mut UserData<S>);
-
-impl<S> UserBox<S> {
-    pub fn new(system: S, roots: usize) -> Self {
-        let mut data = UserData::new(system);
-        data.roots = roots;
-        Self(Box::into_raw(Box::new(data)))
-    }
-    pub fn ptr(&self) -> *mut c_void {
-        self.0.cast()
-    }
-    pub fn get(&self) -> &UserData<S> {
-        // SAFETY: the box is alive until drop and C only touches it during solver calls, which
-        // take `&mut self` on the integrator, so no Rust reference overlaps them.
-        unsafe { &*self.0 }
-    }
-    pub fn get_mut(&mut self) -> &mut UserData<S> {
-        // SAFETY: as in `get`, exclusive through `&mut self`.
-        unsafe { &mut *self.0 }
-    }
-}
-
-impl<S> Drop for UserBox<S> {
-    fn drop(&mut self) {
-        // SAFETY: from Box::into_raw, freed once after the integrator memory that pointed to it.
-        unsafe { drop(Box::from_raw(self.0)) }
-    }
-}
-
-/// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear solver,
-/// matrix, vectors, user data; the context (held by all of them) last.
+/// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, Newton and
+/// linear solver, matrix, vectors, user data; the context (held by all of them) last.
 #[derive(Debug)]
 pub struct Ida<S: DaeSystem> {
-    mem: IdaMem,
-    _trace: Option<super::newton_trace::Trace>,
+    mem: SolverMem,
     _nls: Option<NewtonSolver>,
-    _linsol: LinearSolver,
+    linsol: LinearSolver,
     _matrix: BandMatrix,
     y: NVector,
     yp: NVector,
@@ -173,26 +84,39 @@ impl<S: DaeSystem> Ida<S> {
         let ctx = Context::new()?;
         let y = NVector::from_slice(&ctx, y0)?;
         let yp = NVector::from_slice(&ctx, yp0)?;
-        // SAFETY: creates IDA memory owned by IdaMem.
-        let raw = unsafe { ffi::IDACreate(ctx.raw()) };
-        if raw.is_null() {
-            return Err(null_error("IDACreate"));
-        }
-        let mem = IdaMem(raw);
         let user = UserBox::new(system, cfg.roots);
         let (mu, ml) = cfg.bandwidths;
         let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
-        let linsol = LinearSolver::band_fast(&ctx, &y, &matrix, n, mu, ml)?;
+        let linsol = LinearSolver::band_with(&ctx, &y, &matrix, n, mu, ml, cfg.band_lu)?;
         let atol = NVector::from_slice(&ctx, &cfg.atol)?;
         let id = NVector::from_slice(&ctx, &cfg.id)?;
+        let constraints = match &cfg.constraints {
+            Some(c) => Some(NVector::from_slice(&ctx, c)?),
+            None => None,
+        };
+        #[cfg(feature = "newton-trace")]
+        let traced = cfg.newton_trace.is_some();
+        #[cfg(not(feature = "newton-trace"))]
+        let traced = false;
+        let nls = if cfg.jacobian_every_step || traced {
+            let options = NewtonOptions {
+                setup_every_solve: cfg.jacobian_every_step,
+                #[cfg(feature = "newton-trace")]
+                trace: cfg.newton_trace.clone(),
+            };
+            Some(NewtonSolver::new(&ctx, &y, &options)?)
+        } else {
+            None
+        };
+        // Last, so that it drops first on any early return below.
+        // SAFETY: IDACreate's memory, freed by IDAFree.
+        let mem = unsafe { SolverMem::new(ffi::IDACreate(ctx.raw()), ffi::IDAFree, "IDACreate")? };
+        let raw = mem.raw();
         let ck = |flag, module, function| check(flag, module, function, t0, || user.get().detail());
         // SAFETY: every pointer is live: `mem`, the vectors (IDA copies atol, id and constraints),
         // the matrix, linear solver and Newton solver (owned by the returned struct, dropped after
         // `mem`; IDAFree leaves a Newton solver it did not create alone) and the user data (boxed,
-        // dropped after `mem`). The callbacks match IDA's prototypes; the Newton solver's `solve`
-        // slot, written before IDA first calls it, gets a function of the same prototype.
-        let mut nls = None;
-        let mut trace = None;
+        // dropped after `mem`). The callbacks match IDA's prototypes.
         unsafe {
             ck(
                 ffi::IDASetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr()),
@@ -204,22 +128,13 @@ impl<S: DaeSystem> Ida<S> {
                 Module::Ida,
                 "IDAInit",
             )?;
-            let traced = std::env::var_os(super::newton_trace::NEWTON_TRACE_ENV).is_some();
-            if cfg.jacobian_every_step || traced {
+            if let Some(newton) = &nls {
                 // Before IDASetMaxNonlinIters: attaching a solver resets it to IDA's 4.
-                let newton = NewtonSolver::new(&ctx, &y)?;
                 ck(
-                    ffi::IDASetNonlinearSolver(raw, newton.0),
+                    ffi::IDASetNonlinearSolver(raw, newton.raw()),
                     Module::Ida,
                     "IDASetNonlinearSolver",
                 )?;
-                if cfg.jacobian_every_step {
-                    (*(*newton.0).ops).solve = Some(newton_solve_with_setup);
-                }
-                if traced {
-                    trace = super::newton_trace::install(raw, newton.0);
-                }
-                nls = Some(newton);
             }
             ck(
                 ffi::IDASetUserData(raw, user.ptr()),
@@ -232,8 +147,7 @@ impl<S: DaeSystem> Ida<S> {
                 "IDASVtolerances",
             )?;
             ck(ffi::IDASetId(raw, id.raw()), Module::Ida, "IDASetId")?;
-            if let Some(c) = &cfg.constraints {
-                let c = NVector::from_slice(&ctx, c)?;
+            if let Some(c) = &constraints {
                 ck(
                     ffi::IDASetConstraints(raw, c.raw()),
                     Module::Ida,
@@ -304,9 +218,8 @@ impl<S: DaeSystem> Ida<S> {
         }
         Ok(Self {
             mem,
-            _trace: trace,
             _nls: nls,
-            _linsol: linsol,
+            linsol,
             _matrix: matrix,
             y,
             yp,
@@ -321,10 +234,10 @@ impl<S: DaeSystem> Ida<S> {
     /// `t_first` being the first output time (it sets the scale of the first step).
     pub fn calc_ic(&mut self, t_first: f64) -> Result<(), SundialsError> {
         // SAFETY: live memory and vectors; callbacks guarded.
-        let flag = unsafe { ffi::IDACalcIC(self.mem.0, ffi::IDA_YA_YDP_INIT, t_first) };
+        let flag = unsafe { ffi::IDACalcIC(self.mem.raw(), ffi::IDA_YA_YDP_INIT, t_first) };
         self.decode(flag, Module::Ida, "IDACalcIC")?;
         // SAFETY: writes into our own vectors.
-        let flag = unsafe { ffi::IDAGetConsistentIC(self.mem.0, self.y.raw(), self.yp.raw()) };
+        let flag = unsafe { ffi::IDAGetConsistentIC(self.mem.raw(), self.y.raw(), self.yp.raw()) };
         self.decode(flag, Module::Ida, "IDAGetConsistentIC")?;
         Ok(())
     }
@@ -336,12 +249,12 @@ impl<S: DaeSystem> Ida<S> {
         // SAFETY: live memory and vectors; callbacks guarded.
         let flag = unsafe {
             if stop_time != self.stop_time {
-                let f = ffi::IDASetStopTime(self.mem.0, stop_time);
+                let f = ffi::IDASetStopTime(self.mem.raw(), stop_time);
                 self.decode(f, Module::Ida, "IDASetStopTime")?;
                 self.stop_time = stop_time;
             }
             ffi::IDASolve(
-                self.mem.0,
+                self.mem.raw(),
                 stop_time,
                 &mut t,
                 self.y.raw(),
@@ -368,7 +281,7 @@ impl<S: DaeSystem> Ida<S> {
             return Ok(info);
         }
         // SAFETY: `info` holds one int per root function.
-        let flag = unsafe { ffi::IDAGetRootInfo(self.mem.0, info.as_mut_ptr()) };
+        let flag = unsafe { ffi::IDAGetRootInfo(self.mem.raw(), info.as_mut_ptr()) };
         self.decode(flag, Module::Ida, "IDAGetRootInfo")?;
         Ok(info)
     }
@@ -380,7 +293,7 @@ impl<S: DaeSystem> Ida<S> {
     pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
         // SAFETY: live memory; the trampoline matches IDAEwtFn and IDA passes it the user data
         // (IDA sets its weight-function data to the user data in its initial setup).
-        let flag = unsafe { ffi::IDAWFtolerances(self.mem.0, Some(ida_error_weights::<S>)) };
+        let flag = unsafe { ffi::IDAWFtolerances(self.mem.raw(), Some(ida_error_weights::<S>)) };
         self.decode(flag, Module::Ida, "IDAWFtolerances")?;
         Ok(())
     }
@@ -388,7 +301,7 @@ impl<S: DaeSystem> Ida<S> {
     /// Stops root finding (no further root evaluations).
     pub fn disable_roots(&mut self) -> Result<(), SundialsError> {
         // SAFETY: IDARootInit with 0 functions frees the root data.
-        let flag = unsafe { ffi::IDARootInit(self.mem.0, 0, None) };
+        let flag = unsafe { ffi::IDARootInit(self.mem.raw(), 0, None) };
         self.decode(flag, Module::Ida, "IDARootInit")?;
         self.user.get_mut().roots = 0;
         Ok(())
@@ -404,78 +317,56 @@ impl<S: DaeSystem> Ida<S> {
         self.yp.as_slice()
     }
 
-    /// The user problem.
-    pub fn system(&mut self) -> &mut S {
-        &mut self.user.get_mut().system
+    /// The user problem; an error once one of its callbacks panicked (the solver is then
+    /// poisoned: the problem's state is unknown).
+    pub fn system(&mut self) -> Result<&mut S, SundialsError> {
+        let t = self.current_time();
+        self.user.system(t)
     }
 
     /// The integrator's current internal time.
     pub fn current_time(&self) -> f64 {
-        let mut t = f64::NAN;
-        // SAFETY: a query on live memory.
-        unsafe { ffi::IDAGetCurrentTime(self.mem.0, &mut t) };
-        t
+        self.mem.real(ffi::IDAGetCurrentTime)
     }
 
     /// The size of the last internal step.
     pub fn last_step(&self) -> f64 {
-        let mut h = f64::NAN;
-        // SAFETY: a query on live memory.
-        unsafe { ffi::IDAGetLastStep(self.mem.0, &mut h) };
-        h
+        self.mem.real(ffi::IDAGetLastStep)
     }
 
     /// IDA's own statistics.
     pub fn counters(&self) -> Counters {
-        let m = self.mem.0;
-        let get = |f: unsafe extern "C" fn(*mut c_void, *mut c_long) -> c_int| {
-            let mut v: c_long = 0;
-            // SAFETY: IDAGet* queries on live memory.
-            unsafe { f(m, &mut v) };
-            v.max(0) as u64
-        };
-        let mut last = 0.0;
-        let mut current = 0.0;
-        // SAFETY: as above.
-        unsafe {
-            ffi::IDAGetLastStep(m, &mut last);
-            ffi::IDAGetCurrentStep(m, &mut current);
-        }
+        let m = &self.mem;
         Counters {
-            steps: get(ffi::IDAGetNumSteps),
-            fn_evals: get(ffi::IDAGetNumResEvals),
-            lin_fn_evals: get(ffi::IDAGetNumLinResEvals),
-            jac_evals: get(ffi::IDAGetNumJacEvals),
+            steps: m.long(ffi::IDAGetNumSteps),
+            fn_evals: m.long(ffi::IDAGetNumResEvals),
+            lin_fn_evals: m.long(ffi::IDAGetNumLinResEvals),
+            jac_evals: m.long(ffi::IDAGetNumJacEvals),
             prec_evals: 0,
-            lin_setups: get(ffi::IDAGetNumLinSolvSetups),
+            lin_setups: m.long(ffi::IDAGetNumLinSolvSetups),
             lin_iters: 0,
-            nonlin_iters: get(ffi::IDAGetNumNonlinSolvIters),
-            nonlin_conv_fails: get(ffi::IDAGetNumNonlinSolvConvFails),
-            step_solve_fails: get(ffi::IDAGetNumStepSolveFails),
-            err_test_fails: get(ffi::IDAGetNumErrTestFails),
-            last_step: last,
-            current_step: current,
+            nonlin_iters: m.long(ffi::IDAGetNumNonlinSolvIters),
+            nonlin_conv_fails: m.long(ffi::IDAGetNumNonlinSolvConvFails),
+            step_solve_fails: m.long(ffi::IDAGetNumStepSolveFails),
+            err_test_fails: m.long(ffi::IDAGetNumErrTestFails),
+            last_step: m.real(ffi::IDAGetLastStep),
+            current_step: m.real(ffi::IDAGetCurrentStep),
             current_time: self.current_time(),
         }
     }
 
-    /// Maps a return flag through the decoder; a caught panic takes precedence.
+    /// Maps a return flag through the decoder; a panic caught in a callback or in the linear
+    /// solver takes precedence.
     fn decode(
         &mut self,
         flag: c_int,
         module: Module,
         function: &'static str,
     ) -> Result<c_int, SundialsError> {
-        if flag < 0 {
-            if let Some(message) = self.user.get().panic.clone() {
-                return Err(SundialsError::CallbackPanic {
-                    message,
-                    t: self.current_time(),
-                });
-            }
-        }
         let t = self.current_time();
-        let user = &self.user;
-        check(flag, module, function, t, || user.get().detail())
+        if flag < 0 {
+            self.linsol.sound(t)?;
+        }
+        self.user.decode(flag, module, function, t)
     }
 }

@@ -2,6 +2,7 @@
 //! as a custom `SUNLinearSolver`) and matrix-free SPGMR.
 
 use super::band_lu::BandLu;
+use super::callbacks::panic_message;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
@@ -11,9 +12,15 @@ use std::os::raw::{c_int, c_long};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::rc::Rc;
 
-/// Environment variable that selects SUNDIALS' generic band LU (`sundials`) instead of the
-/// fixed-bandwidth one for the bandwidths it covers; for side-by-side benchmarks.
-pub const BAND_LU_ENV: &str = "GELCOLLAPSE_BAND_LU";
+/// Which band LU factors a Newton matrix.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BandFactorisation {
+    /// The fixed-bandwidth [`BandLu`] where it covers the bandwidths, else SUNDIALS' own.
+    #[default]
+    FixedBandwidth,
+    /// SUNDIALS' generic band LU (SUNLinSol_Band), for side-by-side benchmarks.
+    Sundials,
+}
 
 /// Owns one `SUNLinearSolver`.
 #[derive(Debug)]
@@ -34,20 +41,21 @@ impl LinearSolver {
         Self::wrap(raw, ctx, "SUNLinSol_Band")
     }
 
-    /// A band LU for `matrix`: the fixed-bandwidth [`BandLu`] as a custom SUNLinearSolver where
-    /// it covers the bandwidths ((2, 2) and (4, 4), the interleaved DAE with upwind and MUSCL fluxes, and (1, 1)), otherwise (or with
-    /// `GELCOLLAPSE_BAND_LU=sundials`) SUNDIALS' own [`Self::band`].
-    pub fn band_fast(
+    /// A band LU for `matrix`: with [`BandFactorisation::FixedBandwidth`] the fixed-bandwidth
+    /// [`BandLu`] as a custom SUNLinearSolver where it covers the bandwidths ((2, 2) and (4, 4),
+    /// the interleaved DAE with upwind and MUSCL fluxes, and (1, 1)), otherwise SUNDIALS' own
+    /// [`Self::band`].
+    pub fn band_with(
         ctx: &Rc<Context>,
         y: &NVector,
         matrix: &BandMatrix,
         n: usize,
         mu: usize,
         ml: usize,
+        choice: BandFactorisation,
     ) -> Result<Self, SundialsError> {
-        let generic = std::env::var(BAND_LU_ENV).is_ok_and(|v| v == "sundials");
         let lu = match (mu, ml) {
-            _ if generic => None,
+            _ if choice == BandFactorisation::Sundials => None,
             (2, 2) => Some(FixedBand::Penta(BandLu::new(n))),
             (1, 1) => Some(FixedBand::Tri(BandLu::new(n))),
             (4, 4) => Some(FixedBand::Nona(BandLu::new(n))),
@@ -86,6 +94,7 @@ impl LinearSolver {
                 mu,
                 ml,
                 last_flag: 0,
+                panic: None,
             });
             (*raw).content = Box::into_raw(content).cast();
             Self::wrap(raw, ctx, "SUNLinSolNewEmpty")
@@ -123,6 +132,23 @@ impl LinearSolver {
     pub(super) fn raw(&self) -> ffi::SUNLinearSolver {
         self.raw
     }
+
+    /// `Err` with the message of a panic caught inside the custom solver's setup or solve.
+    pub(super) fn sound(&self, t: f64) -> Result<(), SundialsError> {
+        // SAFETY: a custom solver's content is our CustomBand (identified by its ID); it is only
+        // touched by C during solver calls, none of which is running while `&self` is held.
+        let id = unsafe { ffi::SUNLinSolGetID(self.raw) };
+        if id != ffi::SUNLinearSolver_ID_SUNLINEARSOLVER_CUSTOM {
+            return Ok(());
+        }
+        match unsafe { &content(self.raw).panic } {
+            Some(message) => Err(SundialsError::CallbackPanic {
+                message: format!("in the band LU: {message}"),
+                t,
+            }),
+            None => Ok(()),
+        }
+    }
 }
 
 impl Drop for LinearSolver {
@@ -153,6 +179,8 @@ struct CustomBand {
     mu: usize,
     ml: usize,
     last_flag: i64,
+    /// The message of a panic caught in setup or solve.
+    panic: Option<String>,
 }
 
 /// # Safety
@@ -205,7 +233,10 @@ unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) ->
             }
         }
     }))
-    .unwrap_or(ffi::SUNLS_PACKAGE_FAIL_UNREC);
+    .unwrap_or_else(|payload| {
+        c.panic = Some(panic_message(payload));
+        ffi::SUNLS_PACKAGE_FAIL_UNREC
+    });
     if flag <= 0 {
         c.last_flag = flag as i64;
     }
@@ -239,7 +270,10 @@ unsafe extern "C" fn custom_solve(
         }
         0
     }))
-    .unwrap_or(ffi::SUNLS_PACKAGE_FAIL_UNREC);
+    .unwrap_or_else(|payload| {
+        c.panic = Some(panic_message(payload));
+        ffi::SUNLS_PACKAGE_FAIL_UNREC
+    });
     c.last_flag = flag as i64;
     flag
 }

@@ -13,7 +13,10 @@
 //!   so SUNDIALS retries with a smaller step.
 //! - [`error`]: every return code through one decoder into [`SundialsError`], naming the function,
 //!   the flag name and the time reached.
-//! - [`ida`], [`cvode`]: the integrators.
+//! - [`ida`], [`cvode`]: the integrators, on what they share in `solver_memory` (the owner of
+//!   the integrator memory, the user data, flag decoding).
+//! - `newton`: IDA's Newton solver as a SUNNonlinearSolver of our own (public API), which
+//!   forces a Jacobian per step; `newton_trace` (feature `newton-trace`) traces its iterations.
 //! - [`fpenv`]: the flush-to-zero guard of a solve.
 //! - [`band_lu`]: the fixed-bandwidth band LU that [`linsol`] plugs in as a custom
 //!   `SUNLinearSolver` (safe Rust on SUNDIALS' band storage).
@@ -27,16 +30,22 @@ pub mod fpenv;
 pub mod ida;
 pub mod linsol;
 pub mod matrix;
+mod newton;
+#[cfg(feature = "newton-trace")]
 mod newton_trace;
 pub mod nvector;
+mod solver_memory;
 pub mod version;
 
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
 pub use cvode::{Cvode, CvodeConfig, CvodeLinearSolver};
 pub use error::SundialsError;
 pub use fpenv::FlushSubnormals;
-pub use ida::{Ida, IdaConfig, StepOutcome};
+pub use ida::{Ida, IdaConfig};
+pub use linsol::BandFactorisation;
 pub use matrix::BandMut;
+pub use newton::NewtonOptions;
+pub use solver_memory::StepOutcome;
 
 /// The raw bindings: sundials-sys for SUNDIALS itself, plus the declarations bindgen generated
 /// from `wrapper/gelcollapse_sundials.h` (the band preconditioner of CVODE and the fpenv shim),
