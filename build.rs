@@ -1,9 +1,8 @@
-//! Build script: compiles the thin C shim in `wrapper/` and generates its declarations.
+//! Build script: generates the declarations of the thin C-side header in `wrapper/`.
 //!
-//! - `wrapper/fpenv.c` (flush-to-zero guard) is compiled with `cc`.
 //! - `wrapper/gelcollapse_sundials.h` is read by `bindgen` (the same 0.68 that sundials-sys builds,
-//!   so only one bindgen is compiled). Only our shim functions and `CVBandPrec*` (a SUNDIALS 6
-//!   header sundials-sys does not bind) are generated, without their types: the generated file
+//!   so only one bindgen is compiled). Only `CVBandPrec*` (a SUNDIALS 6 header sundials-sys
+//!   does not bind) is generated, without their types: the generated file
 //!   is included in a module that imports `sundials_sys::*`, so there is one set of SUNDIALS types.
 //! - The system headers must be SUNDIALS 6 (Debian's libsundials-dev 6.4): the header itself
 //!   `#error`s otherwise, and `src/sundials/mod.rs` asserts at compile time that sundials-sys
@@ -42,20 +41,11 @@ fn record_git_commit() {
 fn main() {
     record_git_commit();
     println!("cargo:rerun-if-changed=wrapper/gelcollapse_sundials.h");
-    println!("cargo:rerun-if-changed=wrapper/fpenv.c");
     println!("cargo:rerun-if-env-changed=SUNDIALS_INCLUDE_DIR");
     let include = env::var("SUNDIALS_INCLUDE_DIR").ok();
 
-    let mut build = cc::Build::new();
-    build.file("wrapper/fpenv.c").include("wrapper");
-    if let Some(dir) = &include {
-        build.include(dir);
-    }
-    build.compile("gelcollapse_wrapper");
-
     let mut builder = bindgen::Builder::default()
         .header("wrapper/gelcollapse_sundials.h")
-        .allowlist_function("gelc_fpenv_.*")
         .allowlist_function("CVBandPrec.*")
         .allowlist_recursively(false)
         .layout_tests(false);

@@ -227,7 +227,7 @@ impl DaeSystem for WeightedDae {
 
 /// IDA with [`WeightedDae`], set up as `IdaSolver::initialise` does, driven to the outputs.
 fn run_weighted(args: &[String]) {
-    use gelcollapse::sundials::{FlushSubnormals, Ida, IdaConfig, StepOutcome};
+    use gelcollapse::sundials::{Ida, IdaConfig, StepOutcome};
     let cells: usize = args[0].parse().expect("cells");
     let t_end: f64 = args[1].parse().expect("t_end");
     let mut times: Vec<f64> = args[2]
@@ -247,7 +247,6 @@ fn run_weighted(args: &[String]) {
     let grid = Grid::new(cells);
     let layout = DaeLayout::new(cells);
     let start = Instant::now();
-    let _flush = FlushSubnormals::new();
     let mut y0 = vec![0.0; layout.len()];
     layout.scatter(&vec![model.phi0; cells], &vec![0.0; cells + 1], &mut y0);
     let cfg = IdaConfig {

@@ -1,10 +1,9 @@
 //! Side-by-side measurement of the backends on the default case (phi0 = 0.25, U = 30) to
 //! t = 8 t_s: steps, Jacobian evaluations, wall time (median of `reps` runs), T_d and h(8).
 //!
-//! `compare_backends [main|cvode-linear|flush|constraints] [reps] [cells,...]`
+//! `compare_backends [main|cvode-linear|constraints] [reps] [cells,...]`
 //! - main: IDA, CVODE (default linear solver) at rtol 1e-6 and 1e-8, explicit at CFL 0.5;
 //! - cvode-linear: CVODE band difference quotients vs SPGMR with a band preconditioner;
-//! - flush: IDA and CVODE with and without flushing subnormals to zero;
 //! - constraints: IDA with and without IDASetConstraints(phi >= 0).
 use gelcollapse::discretisation::Column;
 use gelcollapse::integrators::cvode::CvodeLinear;
@@ -159,35 +158,6 @@ fn main() {
                             reps,
                         );
                         row(&format!("{linear:?}"), n, &r, &m);
-                    }
-                }
-            }
-            "flush" => {
-                for rtol in [1e-6, 1e-8] {
-                    let r = format!("{rtol:.0e}");
-                    for flush in [true, false] {
-                        let m = measure(
-                            &|| {
-                                Box::new(IdaSolver {
-                                    flush_subnormals: flush,
-                                    ..IdaSolver::new(rtol, 1e-10)
-                                })
-                            },
-                            n,
-                            reps,
-                        );
-                        row(&format!("ida flush={flush}"), n, &r, &m);
-                        let m = measure(
-                            &|| {
-                                Box::new(CvodeSolver {
-                                    flush_subnormals: flush,
-                                    ..CvodeSolver::new(rtol, 1e-10)
-                                })
-                            },
-                            n,
-                            reps,
-                        );
-                        row(&format!("cvode flush={flush}"), n, &r, &m);
                     }
                 }
             }

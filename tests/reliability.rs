@@ -152,3 +152,34 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
     assert_eq!(s["results"]["status"], "completed");
     assert!((s["results"]["t_reached"].as_f64().unwrap() - 10000.0).abs() < 1e-9);
 }
+
+#[test]
+fn an_injected_fault_stops_every_solver_at_its_time() {
+    // The fault lives in the column, so every backend meets it (it was IDA-only before).
+    for (solver, reason) in [
+        ("cvode", "CV_RHSFUNC_FAIL"),
+        ("explicit", "injected fault at t = "),
+        ("auto", "injected fault at t = "),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        Command::cargo_bin("gelcollapse")
+            .unwrap()
+            .args(["run", "--cells", "200", "--t-end", "1", "--solver", solver])
+            .args(["--inject-fault-at", "0.3", "--out", out.to_str().unwrap()])
+            .assert()
+            .code(1)
+            .stderr(
+                predicate::str::contains(reason)
+                    .and(predicate::str::contains("--inject-fault-at 0.3")),
+            );
+        let s: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["results"]["status"], "failed", "{solver}");
+        let reached = s["results"]["t_reached"].as_f64().unwrap();
+        assert!(
+            reached > 0.25 && reached <= 0.3 + 1e-9,
+            "{solver}: {reached}"
+        );
+    }
+}

@@ -6,7 +6,10 @@
  *    real SUNDIALS 6 function, but sundials-sys 0.6 does not include this header in its bindings.
  *    build.rs generates declarations for these functions only (allowlist, no recursion), so the
  *    types they use (sunindextype, long) come from sundials_sys: one set of SUNDIALS types.
- *  - gelc_fpenv_*: flush-to-zero / denormals-are-zero for the duration of a solve (fpenv.c).
+ *
+ * What was here: a flush-to-zero switch of the FP environment for the duration of a solve. It
+ * went (issue 15): changing MXCSR under compiled Rust is undefined behaviour. Subnormals are kept
+ * out by the model's own floor instead (src/discretisation/volume_balance.rs, PHI_CARRIED).
  *
  * What is not here and why: shims for the accessor macros NV_Ith_S, NV_DATA_S, SM_ELEMENT_B,
  * SM_COLUMN_B. Their function equivalents (N_VGetArrayPointer, N_VGetLength,
@@ -23,16 +26,5 @@
 #if SUNDIALS_VERSION_MAJOR != 6
 #error "gelcollapse is written against SUNDIALS 6 (Debian libsundials-dev 6.4)"
 #endif
-
-/* Saves the floating-point control state and sets flush-to-zero and denormals-are-zero
- * (MXCSR bits FTZ 0x8000 and DAZ 0x0040) on x86/x86_64; returns the saved state.
- * Elsewhere a no-op that returns 0. */
-unsigned int gelc_fpenv_flush_subnormals(void);
-
-/* Restores the state returned by gelc_fpenv_flush_subnormals. */
-void gelc_fpenv_restore(unsigned int saved);
-
-/* 1 when gelc_fpenv_flush_subnormals has an effect on this target, else 0. */
-int gelc_fpenv_supported(void);
 
 #endif

@@ -128,18 +128,18 @@ pub fn residual(
     let k2 = model.k0 * model.k0;
     // Carried from face i-1 to face i: the cell below (i-1), v_{i-1}, J_{i-1}, and v_i.
     let mut below = y[0];
-    let mut pb = below.max(0.0);
+    let mut pb = volume_balance::present(below);
     let mut l_below = model.lam_over_phi(pb);
     let mut v_lo = 0.0; // v_0 = 0 (wall)
     let mut j_lo = 0.0; // J_0 = 0
     let mut v_i = y[1];
     for i in 1..n {
         let above = y[2 * i];
-        let pa = above.max(0.0);
+        let pa = volume_balance::present(above);
         let l_above = model.lam_over_phi(pa);
         let v_up = if i + 1 < n { y[2 * i + 1] } else { 0.0 };
         // Upwind flux through face i, and the volume balance of cell i-1.
-        let j_i = if v_i < 0.0 { v_i * above } else { v_i * below };
+        let j_i = v_i * volume_balance::carried(if v_i < 0.0 { above } else { below });
         r[2 * i - 2] = yp[2 * i - 2] + (j_i - j_lo) * inv_dz;
         // The velocity equation at face i (Model::face_coupling, both sides).
         let sum = pa + pb;
@@ -242,7 +242,8 @@ fn coupling(model: &Model, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
 /// Writes dF/dy + cj dF/dy' of [`residual`] into `jac`; `phi` and `v` are scratch.
 ///
 /// Derivatives: the upwind flux is differentiated on the side of the switch where v_i lies
-/// (v_i < 0: d J_i/d v_i = phi_i, d J_i/d phi_i = v_i; else the cell below). The couplings come
+/// (v_i < 0: d J_i/d v_i = phi_i, d J_i/d phi_i = v_i; else the cell below; d J_i/d v_i is 0
+/// below the carried floor, `volume_balance::carries`). The couplings come
 /// with their partial derivatives from `Model::face_coupling_with_derivatives`; the gravity
 /// term G(max(phi_f, 0)), phi_f = (phi_{i-1} + phi_i)/2, contributes G'(phi_f)/2 to each cell
 /// (one-sided at phi_f = 0, and 0 below). At an empty cell (phi = 0) all derivatives are the
@@ -267,29 +268,25 @@ pub fn jacobian(
         // + J_{k+1}/dz
         if k + 1 < n {
             let i = k + 1;
-            jac.set(
-                row,
-                layout.v(i),
-                phi[volume_balance::upwind_cell(v, i)] * inv_dz,
-            );
+            let up = phi[volume_balance::upwind_cell(v, i)];
+            jac.set(row, layout.v(i), volume_balance::carried(up) * inv_dz);
+            let slope = v[i] * inv_dz;
             if v[i] < 0.0 {
-                jac.set(row, layout.phi(i), v[i] * inv_dz);
+                jac.set(row, layout.phi(i), slope);
             } else {
-                diag += v[i] * inv_dz;
+                diag += slope;
             }
         }
         // - J_k/dz
         if k >= 1 {
             let i = k;
-            jac.set(
-                row,
-                layout.v(i),
-                -phi[volume_balance::upwind_cell(v, i)] * inv_dz,
-            );
+            let up = phi[volume_balance::upwind_cell(v, i)];
+            jac.set(row, layout.v(i), -volume_balance::carried(up) * inv_dz);
+            let slope = v[i] * inv_dz;
             if v[i] < 0.0 {
-                diag -= v[i] * inv_dz;
+                diag -= slope;
             } else {
-                jac.set(row, layout.phi(i - 1), -v[i] * inv_dz);
+                jac.set(row, layout.phi(i - 1), -slope);
             }
         }
         jac.set(row, row, diag);
@@ -314,8 +311,13 @@ pub(crate) fn velocity_rows(
     for i in 1..n {
         let row = layout.v(i);
         let (below, above) = (phi[i - 1], phi[i]);
-        let (c_up, dup_above, dup_below) = coupling(model, above, below);
-        let (c_lo, dlo_below, dlo_above) = coupling(model, below, above);
+        // The couplings of the residual, which sees cells below the floor as empty.
+        let (pb, pa) = (
+            volume_balance::present(below),
+            volume_balance::present(above),
+        );
+        let (c_up, dup_above, dup_below) = coupling(model, pa, pb);
+        let (c_lo, dlo_below, dlo_above) = coupling(model, pb, pa);
         let dv_up = v[i + 1] - v[i];
         let dv_lo = v[i] - v[i - 1];
         let pf = 0.5 * (below + above);

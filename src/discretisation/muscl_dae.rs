@@ -10,6 +10,7 @@
 use super::grid::Grid;
 use super::jacobian::{velocity_residual_rows, velocity_rows, BandSink, DaeLayout};
 use super::transport::{face_value, limited_differences, Limiter};
+use super::volume_balance;
 use crate::physics::Model;
 
 /// Half-bandwidths (upper, lower) of the interleaved Jacobian with MUSCL fluxes.
@@ -26,13 +27,26 @@ pub const BANDWIDTHS: (usize, usize) = (4, 4);
 pub fn face_stencil(limiter: Limiter, phi: &[f64], vi: f64, i: usize) -> (f64, usize, [f64; 3]) {
     let n = phi.len();
     let (c, sign) = if vi < 0.0 { (i, -0.5) } else { (i - 1, 0.5) };
+    // Below the floor the cell carries nothing (volume_balance::carries); the derivatives are
+    // those of the value it would carry, as in the upwind Jacobian.
+    let carried = |value: f64| {
+        if volume_balance::carries(phi[c]) {
+            value
+        } else {
+            0.0
+        }
+    };
     if c == 0 || c + 1 >= n {
-        return (phi[c], c.saturating_sub(1), stencil_of_wall_cell(c));
+        return (
+            carried(phi[c]),
+            c.saturating_sub(1),
+            stencil_of_wall_cell(c),
+        );
     }
     let (a, b) = (phi[c] - phi[c - 1], phi[c + 1] - phi[c]);
     let (l, la, lb) = limiter.limit_with_derivatives(a, b);
     (
-        phi[c] + sign * l,
+        carried(phi[c] + sign * l),
         c - 1,
         [-sign * la, 1.0 + sign * (la - lb), sign * lb],
     )

@@ -21,6 +21,7 @@
 //! phi_{i-1} + delta_{i-1} / 2 of the cell below otherwise. The fluxes still telescope, so mass
 //! is conserved to round-off whatever the face values are.
 
+use super::volume_balance;
 use serde::{Deserialize, Serialize};
 
 /// The slope limiter of the MUSCL reconstruction.
@@ -201,10 +202,16 @@ pub fn limited_differences(limiter: Limiter, phi: &[f64], delta: &mut [f64]) {
 /// differences `delta` of [`limited_differences`].
 #[inline]
 pub fn face_value(phi: &[f64], delta: &[f64], vi: f64, i: usize) -> f64 {
-    if vi < 0.0 {
-        phi[i] - 0.5 * delta[i]
+    let (c, value) = if vi < 0.0 {
+        (i, phi[i] - 0.5 * delta[i])
     } else {
-        phi[i - 1] + 0.5 * delta[i - 1]
+        (i - 1, phi[i - 1] + 0.5 * delta[i - 1])
+    };
+    // A cell below the floor carries nothing (volume_balance::PHI_CARRIED).
+    if volume_balance::carries(phi[c]) {
+        value
+    } else {
+        0.0
     }
 }
 

@@ -49,7 +49,7 @@ pub fn face_coefficients(model: &Model, phi: &[f64], i: usize) -> FaceCoefficien
 
 /// Cells below this volume fraction (2^-300) do not couple across their faces (see
 /// `face_couplings`: the coupling would be below 1e-70, far below the rounding of v).
-const PHI_FLOOR: f64 = 4.909093465297727e-91;
+const PHI_FLOOR: f64 = super::volume_balance::PHI_CARRIED;
 
 /// Rescaling threshold of the sweeps' continuants (2^600): they grow by a factor >= 1 per face.
 const HUGE: f64 = 4.149515568880993e180;

@@ -7,15 +7,54 @@
 use super::grid::Grid;
 use multiversion::multiversion;
 
+/// Cells below this volume fraction (2^-300, about 4.9e-91) carry nothing through their faces,
+/// as they couple nothing in the velocity solve (`velocity.rs`, the same floor).
+///
+/// Why: a cell above the falling interface drains at |v|/dz ~ 1e3 per t_s and would decay
+/// through the subnormal numbers within about 0.7 t_s; every operation on a subnormal takes a
+/// microcode assist (~100 cycles), in our code and in SUNDIALS' vector arithmetic alike. With
+/// this floor the state stops decaying near 1e-91 instead, 80 decades below every tolerance,
+/// and no solver sees a subnormal (this replaced flushing them to zero in the FP environment,
+/// which is undefined behaviour under compiled Rust). A negative value (an implicit solver's
+/// undershoot within its tolerance) keeps its flux, so that it relaxes back towards zero at
+/// the same rate (measured: freezing negative values left CVODE undershoots of -1e-8 where they
+/// relax to -9e-14), until it too is within the floor. The fluxes still telescope: mass is
+/// conserved to round-off.
+pub const PHI_CARRIED: f64 = 4.909093465297727e-91;
+
+/// The volume fraction a face carries from its upwind cell value `phi_up` [-]: `phi_up`, or 0
+/// where |phi_up| < [`PHI_CARRIED`].
+#[inline(always)]
+pub fn carried(phi_up: f64) -> f64 {
+    pick(phi_up.abs() >= PHI_CARRIED, phi_up, 0.0)
+}
+
+/// The volume fraction as the couplings see it [-]: max(phi, 0), and 0 below [`PHI_CARRIED`]
+/// (the velocity solve drops such cells too, `velocity.rs`), so that no closure is evaluated on
+/// the decaying tail of an emptied cell, where its powers of phi would be subnormal.
+#[inline]
+pub fn present(phi: f64) -> f64 {
+    if phi >= PHI_CARRIED {
+        phi
+    } else {
+        0.0
+    }
+}
+
+/// Whether a cell of value `phi` carries colloids through its faces ([`carried`]).
+///
+/// The Jacobians differentiate the flux as if it always did (d J/d phi_up = v): the floor only
+/// acts 80 decades below every tolerance, and at an empty cell the upward one-sided derivative
+/// is the one Newton needs.
+#[inline]
+pub fn carries(phi: f64) -> bool {
+    phi.abs() >= PHI_CARRIED
+}
+
 /// Upwind flux through interior face i [v_s]; `phi` has N cells, `v` N+1 faces.
 #[inline]
 pub fn face_flux(phi: &[f64], v: &[f64], i: usize) -> f64 {
-    let vi = v[i];
-    if vi < 0.0 {
-        vi * phi[i]
-    } else {
-        vi * phi[i - 1]
-    }
+    v[i] * carried(phi[upwind_cell(v, i)])
 }
 
 /// The upwind phi of face i (the cell whose colloids the face carries).
@@ -45,7 +84,8 @@ pub fn rate(grid: &Grid, phi: &[f64], v: &[f64], dphidt: &mut [f64]) {
 }
 
 /// The upwind fluxes J_i (length N+1, zero on the walls) [v_s] for the face velocities `v`, and
-/// the largest speed |v_i| of a face that carries colloids (its upwind cell is not empty) [v_s]:
+/// the largest speed |v_i| of a face that carries colloids (its upwind cell is not below
+/// [`PHI_CARRIED`]) [v_s]:
 /// the speed that limits a stable, positive explicit step.
 ///
 /// Same values as [`face_flux`] and [`upwind_cell`]; the fluxes written branch-free (`pick`)
@@ -63,7 +103,7 @@ pub fn fluxes(phi: &[f64], v: &[f64], flux: &mut [f64]) -> f64 {
     // their bits, and AVX2 compares signed 64-bit integers), so that the reduction vectorises.
     let mut speed = 0i64;
     for i in 0..m {
-        let up = pick(v[i] < 0.0, above[i], below[i]);
+        let up = carried(pick(v[i] < 0.0, above[i], below[i]));
         flux[i] = v[i] * up;
         speed = speed.max(pick(up > 0.0, v[i].abs(), 0.0).to_bits() as i64);
     }
@@ -107,6 +147,35 @@ mod tests {
         assert!((r[2] - 0.4 * 0.3 * 4.0).abs() < 1e-15);
         // Cell 0 rests on the wall and only gains.
         assert!((r[0] - 0.1 * 0.2 * 4.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cells_below_the_floor_carry_nothing_and_mass_still_telescopes() {
+        let g = Grid::new(5);
+        // A draining tail at and below 2^-300, a negative undershoot, and a normal cell.
+        let phi = [0.3, 1e-90, 4e-91, -1e-95, 0.2];
+        let v = [0.0, -0.5, -0.5, -0.5, -0.5, 0.0];
+        let mut flux = [0.0; 6];
+        let speed = fluxes(&phi, &v, &mut flux);
+        assert_eq!(flux[1], -0.5 * 1e-90); // above the floor: carried
+        assert_eq!(flux[2], 0.0); // 4e-91 < 2^-300
+        assert_eq!(flux[3], 0.0); // a negative value within the floor carries nothing
+        assert_eq!(
+            carried(-1e-12),
+            -1e-12,
+            "an undershoot keeps its flux and relaxes to 0"
+        );
+        assert_eq!(flux[4], -0.5 * 0.2);
+        assert_eq!(speed, 0.5);
+        let mut r = [0.0; 5];
+        rate_from_fluxes(&g, &flux, &mut r);
+        assert_eq!(
+            r[2], 0.0,
+            "a cell below the floor neither drains nor fills from below"
+        );
+        let total: f64 = r.iter().sum();
+        assert!(total.abs() < 1e-15);
+        assert_eq!(PHI_CARRIED, 2f64.powi(-300));
     }
 
     #[test]

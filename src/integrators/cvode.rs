@@ -16,7 +16,7 @@ use crate::discretisation::jacobian::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
 use crate::sundials::{
     BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, Cvode, CvodeConfig,
-    CvodeLinearSolver, FlushSubnormals, OdeSystem, StepOutcome, SundialsError,
+    CvodeLinearSolver, OdeSystem, StepOutcome, SundialsError,
 };
 
 /// The linear solver of CVODE's Newton iteration on the column.
@@ -86,10 +86,6 @@ pub struct CvodeSolver {
     pub max_steps: u64,
     /// The Newton linear solver.
     pub linear: CvodeLinear,
-    /// Flush subnormals to zero during the solve ([`FlushSubnormals`]). Measured on the default
-    /// case to t = 8 t_s, rtol 1e-6, with / without: N = 1000: 0.66 / 1.18 s; N = 4000: 8.4 /
-    /// 19.0 s (same steps; IDA gains 0-17%).
-    pub flush_subnormals: bool,
     /// Which band LU factors the Newton matrix (SUNDIALS' own only for benchmarks).
     pub band_lu: BandFactorisation,
 }
@@ -115,7 +111,6 @@ impl CvodeSolver {
             atol,
             max_steps: 10_000_000,
             linear: Self::DEFAULT_LINEAR,
-            flush_subnormals: true,
             band_lu: BandFactorisation::default(),
         }
     }
@@ -142,9 +137,10 @@ impl ColumnOde {
     /// Why: CVODE's iterates of emptying cells decay into subnormals, which once overflowed a
     /// quotient of the velocity solve (measured: CVODE failed at t = 1.8 t_s on the default case
     /// without flushing) and still cost a microcode assist per operation. The velocity solve now
-    /// drops cells below 2^-300 itself (`VelocitySolver::solve`), so this is a second guard; the
-    /// hardware flush of [`FlushSubnormals`] covers x86 only. The change is below 2.2e-308, far
-    /// below every tolerance.
+    /// drops cells below 2^-300 itself (`VelocitySolver::solve`), and a cell below that floor
+    /// carries no flux (`volume_balance::carried`), so the state stops decaying near 1e-91: this
+    /// is a last guard for a Newton iterate. The change is below 2.2e-308, far below every
+    /// tolerance.
     fn scrub<'a>(scrubbed: &'a mut Vec<f64>, y: &'a [f64]) -> &'a [f64] {
         let tiny = |p: f64| p != 0.0 && p.abs() < f64::MIN_POSITIVE;
         if !y.iter().any(|&p| tiny(p)) {
@@ -242,7 +238,6 @@ impl Integrator for CvodeSolver {
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
         let start = Instant::now();
-        let _flush = self.flush_subnormals.then(FlushSubnormals::new);
         let mut stats = SolverStats::named(self.name());
         let krylov = matches!(self.linear, CvodeLinear::Spgmr { .. });
         let linear = self.linear.widened_for(column.transport());

@@ -14,8 +14,8 @@ use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
 use crate::discretisation::{check_state, muscl_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
 use crate::sundials::{
-    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, DaeSystem,
-    FlushSubnormals, Ida, IdaConfig, StepOutcome, SundialsError,
+    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig,
+    StepOutcome, SundialsError,
 };
 use std::time::Instant;
 
@@ -93,8 +93,6 @@ pub struct IdaSolver {
     pub suppress_alg: bool,
     /// Impose phi >= 0 through IDASetConstraints.
     pub constraints: bool,
-    /// Flush subnormals to zero during the solve ([`FlushSubnormals`]).
-    pub flush_subnormals: bool,
     /// Newton iterations per step (IDASetMaxNonlinIters; None: IDA's 4).
     pub max_nonlin_iters: Option<i32>,
     /// Newton convergence safety factor (IDASetNonlinConvCoef; None: IDA's 0.33).
@@ -121,7 +119,6 @@ impl IdaSolver {
             max_steps: 10_000_000,
             suppress_alg: true,
             constraints: false,
-            flush_subnormals: true,
             max_nonlin_iters: None,
             nonlin_conv_coef: None,
             delta_cj_lsetup: None,
@@ -550,7 +547,6 @@ impl Integrator for IdaSolver {
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
         let start = Instant::now();
-        let _flush = self.flush_subnormals.then(FlushSubnormals::new);
         let mut stats = SolverStats::named(self.name());
         let t_first = plan
             .times()

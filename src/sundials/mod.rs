@@ -17,7 +17,6 @@
 //!   the integrator memory, the user data, flag decoding).
 //! - `newton`: IDA's Newton solver as a SUNNonlinearSolver of our own (public API), which
 //!   forces a Jacobian per step; `newton_trace` (feature `newton-trace`) traces its iterations.
-//! - [`fpenv`]: the flush-to-zero guard of a solve.
 //! - [`band_lu`]: the fixed-bandwidth band LU that [`linsol`] plugs in as a custom
 //!   `SUNLinearSolver` (safe Rust on SUNDIALS' band storage).
 
@@ -26,7 +25,6 @@ pub mod callbacks;
 pub mod context;
 pub mod cvode;
 pub mod error;
-pub mod fpenv;
 pub mod ida;
 pub mod linsol;
 pub mod matrix;
@@ -40,7 +38,6 @@ pub mod version;
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
 pub use cvode::{Cvode, CvodeConfig, CvodeLinearSolver};
 pub use error::SundialsError;
-pub use fpenv::FlushSubnormals;
 pub use ida::{Ida, IdaConfig};
 pub use linsol::BandFactorisation;
 pub use matrix::BandMut;
@@ -48,7 +45,7 @@ pub use newton::NewtonOptions;
 pub use solver_memory::StepOutcome;
 
 /// The raw bindings: sundials-sys for SUNDIALS itself, plus the declarations bindgen generated
-/// from `wrapper/gelcollapse_sundials.h` (the band preconditioner of CVODE and the fpenv shim),
+/// from `wrapper/gelcollapse_sundials.h` (the band preconditioner of CVODE),
 /// which use sundials-sys's types.
 #[allow(
     non_upper_case_globals,
