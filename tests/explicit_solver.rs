@@ -84,7 +84,13 @@ fn a_too_large_fixed_step_stops_with_the_cell_the_time_and_the_step() {
         msg.contains("would leave 0 <= phi < phi_m") && msg.contains("cell"),
         "{msg}"
     );
-    assert!(msg.contains("step 1 ") || msg.contains("step "), "{msg}");
+    // The top cells first empty at the third step (10x the CFL limit drains cell 197 below 0),
+    // and the message names that step, its start and its size.
+    assert!(
+        msg.contains("step 3 from t = 0.1 t_s with dt = 0.05 t_s"),
+        "{msg}"
+    );
+    assert!((f.t_reached - 0.1).abs() < 1e-12, "{}", f.t_reached);
     // What was computed before the failure is kept, and holds no NaN.
     assert!(!r.trajectory.snapshots.is_empty());
     for s in &r.trajectory.snapshots {

@@ -4,10 +4,17 @@
 //! More cases: PROPTEST_CASES=200 cargo test --release --test properties.
 
 use gelcollapse::discretisation::{Limiter, TransportKind};
+use gelcollapse::integrators::SolveError;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::Params;
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
 use proptest::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Cases run and cases that failed (cleanly), over every case proptest tried, shrinking
+/// included; read by the test itself once proptest is done.
+static RUN: AtomicUsize = AtomicUsize::new(0);
+static FAILED: AtomicUsize = AtomicUsize::new(0);
 
 fn solver() -> impl Strategy<Value = SolverKind> {
     prop_oneof![
@@ -27,7 +34,7 @@ fn transport() -> impl Strategy<Value = (TransportKind, Limiter)> {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
-    #[test]
+    // Not a #[test] of its own: `most_random_cases_complete` runs it and then reads the tally.
     fn random_cases_complete_or_fail_cleanly_conserving_mass_within_bounds(
         phi0 in 0.01f64..0.55,
         u in 5.0f64..50.0,
@@ -44,9 +51,18 @@ proptest! {
         };
         prop_assert!(config.validate().is_ok());
         let r = run(&config);
+        RUN.fetch_add(1, Ordering::Relaxed);
         if let Some(f) = &r.failure {
-            // A clean failure names its reason and the time it reached, and keeps the steps so far.
-            prop_assert!(!f.to_string().is_empty());
+            FAILED.fetch_add(1, Ordering::Relaxed);
+            // A clean failure is a named SUNDIALS or step-rule failure (never a panic, an
+            // injected fault or an unknown reason) at the time it reached, with the steps so far.
+            let named = matches!(
+                f.error,
+                SolveError::Sundials { .. }
+                    | SolveError::InadmissibleStep { .. }
+                    | SolveError::TooManySteps { .. }
+            );
+            prop_assert!(named, "{kind:?}: unexpected failure {}", f);
             prop_assert!(f.t_reached >= 0.0 && f.t_reached <= t_end);
         } else {
             prop_assert_eq!(r.trajectory.snapshots.len(), 3);
@@ -65,4 +81,17 @@ proptest! {
         let (lo, hi) = r.trajectory.phi_range;
         prop_assert!(lo >= floor && hi < r.model.phi_m, "phi in [{lo}, {hi}] with {kind:?}");
     }
+}
+
+/// Most random cases must complete: a property test in which every case failed cleanly would
+/// otherwise pass. Runs the property above (24 cases) and then checks the tally.
+#[test]
+fn most_random_cases_complete() {
+    random_cases_complete_or_fail_cleanly_conserving_mass_within_bounds();
+    let (run, failed) = (RUN.load(Ordering::Relaxed), FAILED.load(Ordering::Relaxed));
+    assert!(run >= 24, "{run} cases run");
+    assert!(
+        failed * 10 <= run,
+        "{failed} of {run} random valid cases failed (at most 10% may)"
+    );
 }

@@ -87,11 +87,10 @@ fn calc_ic_reproduces_the_exact_initial_velocity_to_discretisation_accuracy() {
         let scales = DerivedScales::new(&model);
         let column = Column::new(model, cells);
         let phi = column.initial_state();
-        let mut ida = IdaSolver::new(1e-8, 1e-10)
+        let ida = IdaSolver::new(1e-8, 1e-10)
             .initialise(&column, &phi, 0.1)
             .expect("IDACalcIC");
         let y = ida.y().to_vec();
-        let _ = ida.system();
         let err = (1..cells)
             .map(|i| (y[2 * i - 1] - initial_velocity(&scales, column.grid.face(i))).abs())
             .fold(0.0, f64::max)

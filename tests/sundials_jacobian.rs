@@ -266,3 +266,52 @@ fn conservative_cvode_jacobian_has_zero_column_sums() {
         assert!(jac.get(cells / 2, cells / 2).abs() > 0.0);
     }
 }
+
+#[test]
+fn conservative_cvode_jacobian_equals_difference_quotients_of_the_rate_inside_its_band() {
+    // The zero column sums above hold by telescoping for any flux values; this checks the
+    // values. The approximation perturbs every (2b + 2)-th cell at once and keeps, for column j,
+    // the fluxes of faces j - b ..= j + b + 1; so once 2b + 2 >= N each group holds one cell and
+    // rows |k - j| <= b must equal a central difference of the full rate f = Column::rate (the
+    // outermost rows drop a face by design and are not checked). With fewer cells per group
+    // the grouping is the approximation: the velocity solve couples the whole column.
+    let model = Model::new(&Params::default());
+    for (cells, b) in [(16usize, 7usize), (10, 4)] {
+        let (phi, _) = rough_state_without_kinks(cells, &model);
+        let mut column = Column::new(model, cells);
+        column.tolerate_negative = true;
+        let mut rate = |phi: &[f64]| {
+            let mut r = vec![0.0; phi.len()];
+            column.rate(phi, &mut r).unwrap();
+            r
+        };
+        let mut jac = Dense::new(cells, ConservativeBandDq::bandwidths(b));
+        let mut inner = Column::new(model, cells);
+        inner.tolerate_negative = true;
+        ConservativeBandDq::new(cells, b)
+            .assemble(&mut inner, &phi, &mut jac)
+            .unwrap();
+        let mut worst = 0.0f64;
+        for j in 0..cells {
+            let h = 1e-6 * phi[j].abs().max(1e-6).min(model.phi_m - phi[j]);
+            let (mut up, mut down) = (phi.clone(), phi.clone());
+            up[j] += h;
+            down[j] -= h;
+            let (fu, fd) = (rate(&up), rate(&down));
+            for k in j.saturating_sub(b)..=(j + b).min(cells - 1) {
+                let fd_kj = (fu[k] - fd[k]) / (2.0 * h);
+                let scale = (0..cells).map(|c| jac.get(k, c).abs()).fold(0.0, f64::max);
+                let err = (jac.get(k, j) - fd_kj).abs() / scale;
+                // The approximation's one-sided increment (sqrt(eps) relative) against closures
+                // that vary on the scale phi_m - phi = 1e-4 in the bed: ~1e-4 there.
+                assert!(
+                    err < 1e-3,
+                    "N = {cells}, b = {b}, ({k}, {j}): {} vs {fd_kj} (rel {err:.1e})",
+                    jac.get(k, j)
+                );
+                worst = worst.max(err);
+            }
+        }
+        assert!(worst > 0.0, "a difference quotient is not exact");
+    }
+}

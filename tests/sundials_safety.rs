@@ -227,7 +227,48 @@ fn a_system_without_a_jacobian_reports_it_instead_of_crashing() {
         CvodeLinearSolver::BandUser { mu: 0, ml: 0 },
     )
     .unwrap_err();
-    assert!(err.to_string().contains("CVode"), "{err}");
+    match &err {
+        SundialsError::Flag {
+            function,
+            flag_name,
+            detail,
+            ..
+        } => {
+            assert_eq!(*function, "CVode");
+            assert_eq!(flag_name, "CV_LSETUP_FAIL", "{err}");
+            assert!(detail.contains("this system has no Jacobian"), "{detail}");
+        }
+        other => panic!("expected a flag, got {other}"),
+    }
+}
+
+#[test]
+fn a_solver_whose_callback_panicked_is_poisoned() {
+    // The panic was caught under AssertUnwindSafe: the problem's state is unknown, so neither
+    // the problem nor another step may be had afterwards, only the panic's error.
+    let mut ida = ida(Fault::Panic, 50);
+    let mut t = 0.0;
+    let first = loop {
+        match ida.step(1.0) {
+            Ok((t_new, _)) => t = t_new,
+            Err(e) => break e,
+        }
+    };
+    assert!(
+        matches!(first, SundialsError::CallbackPanic { .. }),
+        "{first}"
+    );
+    match ida.system() {
+        Err(SundialsError::CallbackPanic { message, .. }) => {
+            assert!(message.contains("injected panic"), "{message}")
+        }
+        Err(other) => panic!("expected the panic, got {other}"),
+        Ok(_) => panic!("a poisoned solver handed out its problem"),
+    }
+    match ida.step(1.0) {
+        Err(SundialsError::CallbackPanic { t: at, .. }) => assert!(at >= t, "{at} < {t}"),
+        other => panic!("expected the panic again, got {other:?}"),
+    }
 }
 
 #[test]

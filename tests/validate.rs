@@ -6,7 +6,7 @@
 
 use assert_cmd::Command;
 use gelcollapse::simulation::{run, RunConfig};
-use gelcollapse::validation::{compare, validate, ValidationConfig};
+use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
 
 fn default_case() -> ValidationConfig {
@@ -37,18 +37,57 @@ fn validation_of_the_default_case_names_a_largest_cfl_that_is_within_tol() {
     let v = validate(&cfg, |_| {});
     let cfl = v.largest_cfl.expect("a CFL within tol");
     assert!(cfg.cfls.contains(&cfl));
-    // An independent explicit run at that CFL is within tol of an independent reference.
-    let reference = run(&cfg.reference_config(cfg.case.params.cells));
+    // "Largest": every listed CFL up to it was judged within tolerance, the next one above it
+    // (if listed) not.
+    let cfls: Vec<_> = v
+        .choices
+        .iter()
+        .filter_map(|c| match c.choice {
+            gelcollapse::validation::Choice::Cfl(x) => Some((x, c.within_tol)),
+            _ => None,
+        })
+        .collect();
+    for &(x, within) in &cfls {
+        if x <= cfl {
+            assert!(within, "CFL {x} <= largest {cfl} must be within tol");
+        }
+    }
+    if let Some(&(x, within)) = cfls.iter().find(|&&(x, _)| x > cfl) {
+        assert!(!within, "CFL {x} above the largest {cfl} was within tol");
+    }
+    // Its error, measured here independently of `compare`: the phi0/2 crossings of the output
+    // profiles of an explicit run at that CFL against an IDA run at rtol 1e-10, linear
+    // interpolation between cell centres (the convention of `interface_height`).
+    let mut reference = cfg.reference_config(cfg.case.params.cells);
+    reference.solver.rtol = 1e-10;
+    let reference = run(&reference);
     let explicit = run(&cfg.explicit_config(gelcollapse::validation::Choice::Cfl(cfl)));
-    assert!(explicit.failure.is_none());
-    let e = compare(&explicit, &reference);
-    assert!(e.complete);
-    assert!(
-        e.max_h <= cfg.tol,
-        "max |h - h_ref| = {} > {}",
-        e.max_h,
-        cfg.tol
-    );
+    assert!(explicit.failure.is_none() && reference.failure.is_none());
+    let phi0 = cfg.case.params.phi0;
+    let crossing = |phi: &[f64]| {
+        let n = phi.len();
+        let dz = 1.0 / n as f64;
+        (1..n)
+            .rev()
+            .find(|&k| phi[k - 1] >= phi0 / 2.0 && phi[k] < phi0 / 2.0)
+            .map_or(1.0, |k| {
+                let (zl, zu) = ((k as f64 - 0.5) * dz, (k as f64 + 0.5) * dz);
+                zl + (zu - zl) * (phi[k - 1] - phi0 / 2.0) / (phi[k - 1] - phi[k])
+            })
+    };
+    let snaps = |r: &gelcollapse::simulation::RunRecord| r.trajectory.snapshots.clone();
+    let (e, r) = (snaps(&explicit), snaps(&reference));
+    assert_eq!(e.len(), r.len());
+    let worst = e
+        .iter()
+        .zip(&r)
+        .map(|(a, b)| {
+            assert_eq!(a.t, b.t);
+            (crossing(&a.phi) - crossing(&b.phi)).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst <= cfg.tol, "max |h - h_ref| = {worst} > {}", cfg.tol);
+    assert!(worst > 0.0, "an explicit run cannot match IDA exactly");
     let (lo, hi) = explicit.trajectory.phi_range;
     assert!(lo >= 0.0 && hi < explicit.model.phi_m);
 }
