@@ -226,8 +226,7 @@ def section_long(exe, reps, quick, explicit_us):
 
 def section_scaling(exe_solvers, exe_kernels, reps, skip_criterion):
     sizes = [1000, 10000, 100000]
-    keys = ["residual_ns_per_cell", "residual_reference_ns_per_cell", "jacobian_ns_per_cell",
-            "rhs_ns_per_cell"]
+    keys = ["residual_ns_per_cell", "jacobian_ns_per_cell", "rhs_ns_per_cell"]
     res = {n: {k: [] for k in keys} | {"rss": None} for n in sizes}
     for rep in range(reps):
         for n in sizes:
@@ -349,11 +348,10 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
     a("## 4. Scaling: cost per cell of one evaluation (must be flat in N)\n")
     a("Timed in `benches/solvers.rs kernels` (median of 5 timings of ~20 ms each per repetition) "
       "on a mid-collapse state (bed, gel, front, empty supernatant).\n")
-    a("| N | IDA residual [ns/cell] | residual before this work [ns/cell] | Jacobian assembly [ns/cell] | CVODE rhs / explicit rate [ns/cell] | peak RSS of the kernel run [MB] |")
-    a("| --- | --- | --- | --- | --- | --- |")
+    a("| N | IDA residual [ns/cell] | Jacobian assembly [ns/cell] | CVODE rhs / explicit rate [ns/cell] | peak RSS of the kernel run [MB] |")
+    a("| --- | --- | --- | --- | --- |")
     for n, d in kern.items():
-        a(f"| {n:.0e} | {fmt(d['residual_ns_per_cell'])} | "
-          f"{fmt(d['residual_reference_ns_per_cell'])} | {fmt(d['jacobian_ns_per_cell'])} | "
+        a(f"| {n:.0e} | {fmt(d['residual_ns_per_cell'])} | {fmt(d['jacobian_ns_per_cell'])} | "
           f"{fmt(d['rhs_ns_per_cell'])} | {d['rss'] / 1024:.1f} |")
     a("\nTarget: residual <= 20 ns per cell at N = 1e4, no heap allocation in the residual, the "
       "Jacobian or the explicit step (tests/allocations.rs, a counting global allocator).\n")

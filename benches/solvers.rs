@@ -383,19 +383,6 @@ fn kernels(args: &[String]) {
             .expect("admissible");
         black_box(r[0]);
     });
-    let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
-    let residual_reference = time(&mut || {
-        gelcollapse::discretisation::jacobian::residual_reference(
-            &model,
-            &grid,
-            black_box(&y),
-            black_box(&yp),
-            &mut r,
-            &mut sp,
-            &mut sv,
-        );
-        black_box(r[0]);
-    });
     let residual_kernel = time(&mut || {
         gelcollapse::discretisation::jacobian::residual(
             &model,
@@ -403,8 +390,6 @@ fn kernels(args: &[String]) {
             black_box(&y),
             black_box(&yp),
             &mut r,
-            &mut sp,
-            &mut sv,
         );
         black_box(r[0]);
     });
@@ -422,7 +407,7 @@ fn kernels(args: &[String]) {
     });
     println!(
         "{{\"cells\":{cells},\"residual_ns_per_cell\":{residual:.3},\"jacobian_ns_per_cell\":{jac:.3},\
-         \"rhs_ns_per_cell\":{rhs:.3},\"residual_kernel_ns_per_cell\":{residual_kernel:.3},\"residual_reference_ns_per_cell\":{residual_reference:.3},\"peak_rss_kb\":{}}}",
+         \"rhs_ns_per_cell\":{rhs:.3},\"residual_kernel_ns_per_cell\":{residual_kernel:.3},\"peak_rss_kb\":{}}}",
         peak_rss_kb()
     );
 }

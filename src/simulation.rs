@@ -2,7 +2,7 @@
 //! the outputs. Nothing here knows about files or the command line.
 
 use crate::discretisation::Column;
-use crate::integrators::auto::merge_stats;
+use crate::integrators::stats::merge_stats;
 use crate::integrators::{
     AutoSolver, CvodeSolver, ExplicitEuler, Failure, IdaSolver, Integrator, Observer, OutputPlan,
     SolverKind, SolverStats, StepRule,

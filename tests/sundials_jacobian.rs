@@ -1,9 +1,9 @@
 //! The analytic Jacobian of the interleaved DAE (discretisation/jacobian.rs) against finite
 //! differences of its residual, and the conservative CVODE Jacobian's zero column sums.
-use gelcollapse::discretisation::jacobian::{
-    jacobian, residual, BandSink, ConservativeBandDq, DaeLayout, BANDWIDTHS,
+use gelcollapse::discretisation::jacobian::{jacobian, residual, BandSink, DaeLayout, BANDWIDTHS};
+use gelcollapse::discretisation::{
+    muscl_dae, Column, ConservativeBandDq, Grid, Limiter, VelocitySolver,
 };
-use gelcollapse::discretisation::{muscl_dae, Column, Grid, Limiter, VelocitySolver};
 use gelcollapse::physics::{Model, Params};
 
 /// The residual of (y, y') written into its third argument.
@@ -77,14 +77,13 @@ fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
     let grid = Grid::new(cells);
     let (phi, v) = rough_state(cells, &model);
     let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
-    let (mut rp, mut rv) = (vec![0.0; cells], vec![0.0; cells + 1]);
     check_against_differences(
         &model,
         &phi,
         &v,
         BANDWIDTHS,
         &mut |y, cj, jac| jacobian(&model, &grid, y, cj, jac, &mut sp, &mut sv),
-        &mut |y, yp, r| residual(&model, &grid, y, yp, r, &mut rp, &mut rv),
+        &mut |y, yp, r| residual(&model, &grid, y, yp, r),
     );
 }
 

@@ -2,6 +2,7 @@
 //! (zero on both walls), one tridiagonal velocity solve per evaluation, upwind fluxes.
 
 pub mod column;
+pub mod conservative_dq;
 pub mod grid;
 pub mod jacobian;
 pub mod muscl_dae;
@@ -12,6 +13,7 @@ pub mod velocity;
 pub mod volume_balance;
 
 pub use column::Column;
+pub use conservative_dq::ConservativeBandDq;
 pub use grid::Grid;
 pub use state::{check_state, StateError};
 pub use transport::{Limiter, Transport, TransportKind};

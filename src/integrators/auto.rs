@@ -16,6 +16,7 @@
 //! by the explicit solver. At the handover IDA starts afresh from phi: IDACalcIC computes
 //! consistent velocities and d(phi)/dt ([`IdaSolver::initialise_at`]).
 
+use super::stats::merge_stats;
 use super::{
     ExplicitEuler, Failure, Handover, IdaSolver, Integrator, Observer, OutputPlan, SolverStats,
 };
@@ -121,42 +122,6 @@ impl AutoSolver {
             handover: None,
             history: Vec::new(),
         }
-    }
-}
-
-/// Statistics of two consecutive integrations as one (counters added, step extremes joined,
-/// the later last step, the later name unless `name` is given).
-pub fn merge_stats(a: &SolverStats, b: &SolverStats, name: Option<&str>) -> SolverStats {
-    let add = |x: Option<u64>, y: Option<u64>| match (x, y) {
-        (None, None) => None,
-        (x, y) => Some(x.unwrap_or(0) + y.unwrap_or(0)),
-    };
-    let mut resumed_at = a.resumed_at.clone();
-    resumed_at.extend(&b.resumed_at);
-    SolverStats {
-        name: name.map_or_else(|| b.name.clone(), str::to_string),
-        steps: a.steps + b.steps,
-        rhs_evals: a.rhs_evals + b.rhs_evals,
-        jac_evals: add(a.jac_evals, b.jac_evals),
-        lin_setups: add(a.lin_setups, b.lin_setups),
-        nonlin_iters: add(a.nonlin_iters, b.nonlin_iters),
-        nonlin_conv_fails: add(a.nonlin_conv_fails, b.nonlin_conv_fails),
-        step_solve_fails: add(a.step_solve_fails, b.step_solve_fails),
-        lin_iters: add(a.lin_iters, b.lin_iters),
-        prec_evals: add(a.prec_evals, b.prec_evals),
-        rejected_trials: add(a.rejected_trials, b.rejected_trials),
-        err_test_fails: add(a.err_test_fails, b.err_test_fails),
-        last_step: if b.steps > 0 {
-            b.last_step
-        } else {
-            a.last_step
-        },
-        min_step: a.min_step.min(b.min_step),
-        max_step: a.max_step.max(b.max_step),
-        wall_s: a.wall_s + b.wall_s,
-        handover: b.handover.clone().or_else(|| a.handover.clone()),
-        instability: a.instability.clone().or_else(|| b.instability.clone()),
-        resumed_at,
     }
 }
 

@@ -12,7 +12,7 @@
 
 use super::ida::{drive, fill_stats, recoverable, solve_error, Stepper, SundialsOrState};
 use super::{Failure, Integrator, Observer, OutputPlan, SolverStats};
-use crate::discretisation::jacobian::ConservativeBandDq;
+use crate::discretisation::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
 use crate::sundials::{
     BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, Cvode, CvodeConfig,

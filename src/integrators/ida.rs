@@ -203,15 +203,7 @@ impl DaeSystem for ColumnDae {
         }
         self.admit(y)?;
         match self.transport {
-            Transport::Upwind => jacobian::residual(
-                &self.model,
-                &self.grid,
-                y,
-                yp,
-                r,
-                &mut self.phi,
-                &mut self.v,
-            ),
+            Transport::Upwind => jacobian::residual(&self.model, &self.grid, y, yp, r),
             Transport::Muscl(limiter) => muscl_dae::residual(
                 &self.model,
                 &self.grid,

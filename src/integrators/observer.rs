@@ -1,5 +1,7 @@
 //! What an integrator reports while it runs; observables and outputs implement it.
 
+use crate::observables::Trajectory;
+
 /// Receives the trajectory as an integrator produces it.
 pub trait Observer {
     /// After the initial state and after every accepted step, at time `t` [t_s].
@@ -29,4 +31,17 @@ impl Observer for NullObserver {
     fn on_step(&mut self, _t: f64, _phi: &[f64]) {}
     fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
     fn on_delay(&mut self, _t: f64) {}
+}
+
+/// The observables' record of a run is fed by the integrators.
+impl Observer for Trajectory {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.record_step(t, phi);
+    }
+    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
+        self.record_output(t, phi, v);
+    }
+    fn on_delay(&mut self, t: f64) {
+        self.record_delay(t);
+    }
 }

@@ -2,10 +2,10 @@
 
 pub mod compaction;
 pub mod interface;
-pub mod recorder;
 pub mod regimes;
+pub mod trajectory;
 
 pub use compaction::{fit_compaction, CompactionFit};
 pub use interface::{interface_height, scaled_height};
-pub use recorder::{Snapshot, Trajectory};
 pub use regimes::{detect_linear_regime, LinearRegime};
+pub use trajectory::{Snapshot, Trajectory};

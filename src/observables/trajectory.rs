@@ -1,8 +1,9 @@
-//! Records a trajectory as an integrator reports it.
+//! A trajectory as an integrator reports it (the integrators' `Observer` feeds it), and its
+//! profiles as arrays for a library user.
 
 use super::interface::interface_height;
 use crate::discretisation::Grid;
-use crate::integrators::Observer;
+use ndarray::{Array1, Array2};
 
 /// The state at one output time.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,6 +56,67 @@ impl Trajectory {
     pub fn h_last(&self) -> f64 {
         self.interface.last().map_or(1.0, |&(_, h)| h)
     }
+
+    /// The output times [t_s], one per row of [`Self::profiles`].
+    pub fn output_times(&self) -> Array1<f64> {
+        self.snapshots.iter().map(|s| s.t).collect()
+    }
+
+    /// The cell centres z_k = (k + 1/2) dz [H], one per column of [`Self::profiles`].
+    pub fn cell_centres(&self) -> Array1<f64> {
+        (0..self.grid.cells).map(|k| self.grid.centre(k)).collect()
+    }
+
+    /// The faces z_i = i dz [H], one per column of [`Self::velocities`].
+    pub fn faces(&self) -> Array1<f64> {
+        (0..self.grid.faces()).map(|i| self.grid.face(i)).collect()
+    }
+
+    /// phi at the output times: rows are [`Self::output_times`], columns the cells.
+    pub fn profiles(&self) -> Array2<f64> {
+        self.stack(|s| &s.phi, self.grid.cells)
+    }
+
+    /// The face velocities at the output times [v_s]: rows the output times, columns the N + 1
+    /// faces (zero on the walls).
+    pub fn velocities(&self) -> Array2<f64> {
+        self.stack(|s| &s.v, self.grid.faces())
+    }
+
+    fn stack(&self, field: impl Fn(&Snapshot) -> &Vec<f64>, width: usize) -> Array2<f64> {
+        let mut a = Array2::zeros((self.snapshots.len(), width));
+        for (mut row, s) in a.rows_mut().into_iter().zip(&self.snapshots) {
+            row.assign(&ndarray::ArrayView1::from(field(s).as_slice()));
+        }
+        a
+    }
+
+    /// Records the state after the initial state or an accepted step at `t` [t_s]: the interface
+    /// height, the mass error relative to the initial mass, the range of phi.
+    pub fn record_step(&mut self, t: f64, phi: &[f64]) {
+        let h = interface_height(&self.grid, phi, self.phi0);
+        self.interface.push((t, h));
+        let (sum, lo, hi) = sum_min_max(phi);
+        self.phi_range = (self.phi_range.0.min(lo), self.phi_range.1.max(hi));
+        let err = (sum / phi.len() as f64 - self.phi0).abs() / self.phi0;
+        self.max_mass_error = self.max_mass_error.max(err);
+    }
+
+    /// Records the state at an output time `t` [t_s] with its face velocities `v` [v_s].
+    pub fn record_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
+        self.snapshots.push(Snapshot {
+            t,
+            phi: phi.to_vec(),
+            v: v.to_vec(),
+        });
+    }
+
+    /// Records the delay time (the first one reported) [t_s].
+    pub fn record_delay(&mut self, t: f64) {
+        if self.delay_time.is_none() {
+            self.delay_time = Some(t);
+        }
+    }
 }
 
 /// The sum, smallest and largest value of `phi` in four interleaved running totals (independent
@@ -85,31 +147,6 @@ fn sum_min_max(phi: &[f64]) -> (f64, f64, f64) {
     )
 }
 
-impl Observer for Trajectory {
-    fn on_step(&mut self, t: f64, phi: &[f64]) {
-        let h = interface_height(&self.grid, phi, self.phi0);
-        self.interface.push((t, h));
-        let (sum, lo, hi) = sum_min_max(phi);
-        self.phi_range = (self.phi_range.0.min(lo), self.phi_range.1.max(hi));
-        let err = (sum / phi.len() as f64 - self.phi0).abs() / self.phi0;
-        self.max_mass_error = self.max_mass_error.max(err);
-    }
-
-    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
-        self.snapshots.push(Snapshot {
-            t,
-            phi: phi.to_vec(),
-            v: v.to_vec(),
-        });
-    }
-
-    fn on_delay(&mut self, t: f64) {
-        if self.delay_time.is_none() {
-            self.delay_time = Some(t);
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,5 +162,21 @@ mod tests {
         assert_eq!(lo, phi.iter().copied().fold(f64::INFINITY, f64::min));
         assert_eq!(hi, phi.iter().copied().fold(f64::NEG_INFINITY, f64::max));
         assert_eq!(sum_min_max(&[0.5, 0.1]), (0.6, 0.1, 0.5));
+    }
+
+    #[test]
+    fn profiles_are_output_time_by_cell_arrays() {
+        let grid = Grid::new(4);
+        let mut t = Trajectory::new(grid, 0.25);
+        t.record_output(0.0, &[0.25; 4], &[0.0, -0.1, -0.2, -0.1, 0.0]);
+        t.record_output(1.5, &[0.5, 0.3, 0.2, 0.0], &[0.0, -0.3, -0.2, -0.1, 0.0]);
+        let p = t.profiles();
+        assert_eq!(p.shape(), &[2, 4]);
+        assert_eq!(p[[1, 0]], 0.5);
+        assert_eq!(t.velocities().shape(), &[2, 5]);
+        assert_eq!(t.velocities()[[1, 1]], -0.3);
+        assert_eq!(t.output_times().to_vec(), vec![0.0, 1.5]);
+        assert_eq!(t.cell_centres().to_vec(), vec![0.125, 0.375, 0.625, 0.875]);
+        assert_eq!(t.faces()[4], 1.0);
     }
 }
