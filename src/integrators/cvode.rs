@@ -92,16 +92,8 @@ pub struct CvodeSolver {
 
 impl CvodeSolver {
     /// The default linear solver: band LU on the conservative flux difference quotients with
-    /// flux half-width 0 (df/dphi tridiagonal, 2 velocity solves per Jacobian).
-    ///
-    /// Measured on the default case to t = 8 t_s (examples/compare_backends.rs, cvode-linear),
-    /// wall time at rtol 1e-6 / 1e-8. N = 1000: 0.64 / 0.71 s (flux half-width 1: 0.70 /
-    /// 0.79 s; SUNDIALS' band DQ mu = ml = 2: 0.95 / 0.89 s with 3x the convergence failures and
-    /// a mass drift of 4e-8 / 7e-10; SPGMR + band preconditioner 1-1: 1.15 / 1.06 s, drift 3e-9
-    /// / 2e-10). N = 4000: 8.1 / 8.0 s (half-width 1: 7.7 / 8.6 s, 3: 9.8 / 10.4 s; SUNDIALS'
-    /// band DQ 2-2: 11.7 / 13.5 s; SPGMR 1-1: 11.9 / 11.2 s, fewest steps but 3x the rhs
-    /// evaluations). A wider band does not pay: at the step sizes the error test allows the
-    /// Newton matrix I - gamma J is dominated by its local part.
+    /// flux half-width 0 (df/dphi tridiagonal, 2 velocity solves per Jacobian); the
+    /// alternatives measured are in `docs/performance.md`.
     pub const DEFAULT_LINEAR: CvodeLinear = CvodeLinear::ConservativeBand { flux_halfwidth: 0 };
 
     /// The defaults of a run with tolerances `rtol`, `atol`.

@@ -19,63 +19,9 @@ use crate::sundials::{
 };
 use std::time::Instant;
 
-/// IDA with the analytic band Jacobian.
-///
-/// Options measured on the default case to t = 8 t_s, N = 1000 (examples/compare_backends.rs;
-/// steps / Jacobian evaluations / convergence failures at rtol 1e-6, before
-/// `jacobian_every_step`):
-/// - `suppress_alg` true: 4715 / 1202 / 916; false: 13939 / 1176 / 631 (3x the steps, h(8)
-///   unchanged to 1e-6): on by default.
-/// - `constraints` (phi >= 0): 4713 / 1299 / 824, 10% slower, and its step reductions break
-///   the round-off conservation of mass (3.7e-10 instead of 0): off by default.
-/// - `max_nonlin_iters` 8 or 12, `nonlin_conv_coef` 1.0, `delta_cj_lsetup` 0.1 and a looser
-///   `velocity_atol` (1e-8, 1e-6) trade convergence failures for Newton iterations without
-///   a faster run; IDA's defaults are kept.
-///
-/// `jacobian_every_step` (on by default). Why IDA's Newton iteration failed about once per step
-/// (N = 1000, rtol 1e-8: 2652 failures in 3395 steps), from a trace of every iteration
-/// (feature `newton-trace`, src/sundials/newton_trace.rs):
-/// - the failures were not divergence (rate > 0.9: 12 of 2652) but 4 iterations that
-///   converged linearly at rate ~0.14 without meeting the test; all but 1 were retried at
-///   once with a fresh Jacobian at the same step size (IDAGetNumStepSolveFails: 1), which
-///   converged in 2 iterations (rate ~1e-3). So the failures cost iterations and Jacobians
-///   (17915 iterations, 5.3 per step), not step size: h ~ dz is set by the error test at order 5.
-/// - the norm of the first correction is dominated by the face velocities at the draining
-///   front (phi from 1e-3 down to 1e-10 over a few cells, v from -0.3 to -1 v_s): IDA's
-///   predictor misses v there by ~1e-3 v_s against a weight of 1/(rtol |v| + atol) ~ 1e8,
-///   a WRMS norm of 2000-5000 that must fall below ~0.33/ss. The Jacobian of one step earlier
-///   contracts at ~0.14 per iteration (those cells drain by a factor ~e per step, the front
-///   moves about a cell), too slowly for 4 iterations; a current one solves it in 2.
-/// - ruled out: IDASetLinearSolutionScaling off (the failing attempts had cj = cj_old; 3705
-///   steps, 2671 failures), negative trial phi (a fresh Jacobian converges quadratically),
-///   round-off (the first corrections are large), and weighting v by the colloid it carries
-///   (IDAWFtolerances, benches/solvers.rs `ida-weighted`): fewer failures, but then IDA
-///   accepts one-iteration corrections of a stale Jacobian on the rate of the previous step
-///   (its m = 0 test), the noise lowers the order to ~4 and triples the steps (9297); with a
-///   fresh Jacobian per step it takes 3937 steps, no faster than the default weights.
-/// - a Jacobian every step, against IDA's reuse (benches/solvers.rs `ida` vs `ida-reuse`,
-///   interleaved, 5 repetitions, median wall ratio; to t = 8, atol 1e-10; max |h - h_ref| at
-///   t = 0.5, 1, 2, 4, 8 against IDA at rtol 1e-11):
-///
-///   | N, rtol | reuse: steps / Jacobians / its / fails (step) | every step | ratio |
-///   |---|---|---|---|
-///   | 1000, 1e-8 | 3395 / 2695 / 17915 / 2652 (1) | 3811 / 3816 / 7944 / 0 | 1.44x |
-///   | 1000, 1e-6 | 4772 / 1170 / 12616 / 911 (1) | 3212 / 3218 / 6431 / 0 | 1.35x |
-///   | 4000, 1e-8 | 10328 / 9714 / 64914 / 9265 (195) | 9610 / 9835 / 26333 / 215 | 1.75x |
-///   | 4000, 1e-6 | 8292 / 5301 / 41158 / 5123 (61) | 8512 / 8533 / 18203 / 6 | 1.45x |
-///
-///   h error, reuse -> every step: 1.4e-9 -> 9.6e-10, 5.7e-8 -> 6.5e-8, 1.2e-9 -> 5.0e-10,
-///   7.3e-8 -> 7.7e-8 (CVODE at the same rtol: 1.7e-9, 1.1e-7, 4.6e-9, 1.5e-7); T_d and mass
-///   conservation (to 1e-16) unchanged.
-///
-///   Still slower than CVODE on the reduced ODE (N = 1000, rtol 1e-8: 1.19 s against 0.74 s
-///   median): IDA's own vector arithmetic on its 2N - 1 unknowns is 45% of the run (perf,
-///   libsundials_nvecserial: predictor, error weights and error-test norms every step), the
-///   Jacobian and its factorisation once per step another ~25%. With a Jacobian every step
-///   `max_nonlin_iters` 6 turns N = 4000's 215 step failures into 29 without a faster run (more
-///   iterations), and the velocity weights above no longer help: 2 iterations per step either
-///   way (after a setup IDA wants 20 |correction| <= 0.33 at once, and the phi predictor alone
-///   misses that).
+/// IDA with the analytic band Jacobian. Its defaults (algebraic variables out of the error
+/// test, no constraints, a Jacobian every step, IDA's Newton settings) were chosen by the
+/// measurements in `docs/performance.md`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IdaSolver {
     /// Scalar relative tolerance.
