@@ -1,5 +1,7 @@
 //! The committed claims table cannot go stale: its coarsest column is recomputed here from fresh
-//! runs with the table's own defaults and must agree to the table's 4 significant digits.
+//! runs with the table's own defaults and must agree within a stated tolerance: 1e-3 relative
+//! (the table prints 4 significant digits, so a value that moved by round-off can print one unit
+//! of the last digit differently), compared as numbers, never as text.
 
 use gelcollapse::cli::reproduce::settings;
 use gelcollapse::integrators::SolverKind;
@@ -29,11 +31,19 @@ fn claims_table_coarsest_column_agrees_with_fresh_runs() {
             .find(|l| l.starts_with(&format!("| {} |", claim.id)))
             .unwrap_or_else(|| panic!("claim {} missing from the table", claim.id));
         let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-        assert_eq!(
-            cells[col], claim.values[&coarsest],
-            "claim {} at N = {coarsest}: table says {}, fresh run gives {}",
-            claim.id, cells[col], claim.values[&coarsest]
-        );
+        let (table_value, fresh) = (cells[col], claim.values[&coarsest].as_str());
+        match (table_value.parse::<f64>(), fresh.parse::<f64>()) {
+            (Ok(a), Ok(b)) => assert!(
+                (a - b).abs() <= 1e-3 * a.abs().max(b.abs()) + 1e-12,
+                "claim {} at N = {coarsest}: table says {a}, fresh run gives {b}",
+                claim.id
+            ),
+            _ => assert_eq!(
+                table_value, fresh,
+                "claim {} at N = {coarsest} (not a number)",
+                claim.id
+            ),
+        }
     }
     assert!(table.contains("| three-regimes |"));
 }

@@ -93,18 +93,16 @@ impl Model {
     #[inline]
     fn lam_over_phi_sq(&self, phi: f64) -> f64 {
         let s = self.s(phi);
-        let w = phi.sqrt() + 0.1 * s * s.sqrt();
-        self.stress_prefactor / (w * w * s)
+        self.stress_prefactor / self.lam_denominator(phi, s)
     }
 
     /// The denominator W = [sqrt(phi) + s^(3/2)/10]^2 s of Lam = B phi^2 / W (paper eq. lambda)
     /// [-], for phi >= 0 and its s = 1 - phi/phi_m > 0.
     ///
     /// Expanded as `(phi + s sqrt(phi s)/5 + s^3/100) s`, since sqrt(phi) s^(3/2) = s sqrt(phi s):
-    /// one square root instead of two, and every term >= 0, so nothing cancels. The velocity
-    /// solve uses this form; [`Self::lam_over_phi`] (IDA's residual and Jacobian) keeps the
-    /// factored one, so that IDA's trajectories, and the claims table computed from them, stay
-    /// bit for bit as they were (the two agree to a few ulp; see the tests).
+    /// one square root instead of two, and every term >= 0, so nothing cancels. The one form of
+    /// the denominator: the velocity solve and [`Self::lam_over_phi`] (IDA's residual and
+    /// Jacobian) both use it.
     #[inline]
     pub fn lam_denominator(&self, phi: f64, s: f64) -> f64 {
         (phi + 0.2 * s * (phi * s).sqrt() + 0.01 * s * s * s) * s
@@ -262,8 +260,10 @@ mod tests {
         let m = model();
         for &phi in &[0.0, 5e-324, 1e-300, 1e-8, 0.1, 0.25, 0.5, 0.69, 0.7 - 1e-12] {
             let s = m.s(phi);
-            let expanded = m.stress_prefactor / m.lam_denominator(phi, s);
-            let factored = m.lam_over_phi_sq(phi);
+            let expanded = m.lam_over_phi_sq(phi);
+            // Paper eq. lambda as printed: Lam/phi^2 = B / ([sqrt(phi) + s^(3/2)/10]^2 s).
+            let w = phi.sqrt() + 0.1 * s * s.sqrt();
+            let factored = m.stress_prefactor / (w * w * s);
             assert!(
                 (expanded / factored - 1.0).abs() < 1e-14,
                 "phi = {phi}: {expanded} vs {factored}"
