@@ -10,12 +10,13 @@
 //! Newton iteration ([`ConservativeBandDq`]). Driven like
 //! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
 
-use super::ida::{drive, fill_stats, recoverable, solve_error, Stepper, SundialsOrState};
-use super::{Failure, Integrator, Observer, OutputPlan, SolverStats};
+use super::driver::{self, Progress, Stepper};
+use super::ida::{fill_stats, recoverable, solve_error, sundials_advance, SundialsStep};
+use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
 use crate::discretisation::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
 use crate::sundials::{
-    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, Cvode, CvodeConfig,
+    BandFactorisation, BandMut, CallbackError, CallbackResult, Cvode, CvodeConfig,
     CvodeLinearSolver, OdeSystem, StepOutcome, SundialsError,
 };
 
@@ -182,37 +183,72 @@ impl OdeSystem for ColumnOde {
     }
 }
 
+/// CVODE under the time loop, with the cell values of its latest state.
 struct CvodeStepper {
     cvode: Cvode<ColumnOde>,
+    phi: Vec<f64>,
+}
+
+impl CvodeStepper {
+    fn gather(&mut self) {
+        // Reported with subnormals as zero (as the explicit solver does), see ColumnOde::scrub.
+        for (p, &y) in self.phi.iter_mut().zip(self.cvode.y()) {
+            *p = if y.abs() < f64::MIN_POSITIVE { 0.0 } else { y };
+        }
+    }
+}
+
+impl SundialsStep for Cvode<ColumnOde> {
+    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
+        Cvode::step(self, stop)
+    }
+    fn last_step(&self) -> f64 {
+        Cvode::last_step(self)
+    }
+    fn disable_roots(&mut self) -> Result<(), SundialsError> {
+        Cvode::disable_roots(self)
+    }
 }
 
 impl Stepper for CvodeStepper {
-    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        self.cvode.step(stop)
+    fn phi(&self) -> &[f64] {
+        &self.phi
     }
-    fn last_step(&self) -> f64 {
-        self.cvode.last_step()
-    }
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState> {
-        // Reported with subnormals as zero (as the explicit solver does), see ColumnOde::scrub.
-        for (p, &y) in phi.iter_mut().zip(self.cvode.y()) {
-            *p = if y.abs() < f64::MIN_POSITIVE { 0.0 } else { y };
-        }
-        // The velocities of an accepted state: phi is within [0, phi_m) up to tiny negative
-        // values the column tolerates; a state outside that is an error, never zeros.
-        let system = self.cvode.system().map_err(SundialsOrState::Sundials)?;
-        let velocity = system
+    /// The velocities of an accepted state, solved when asked (at the outputs only): phi is
+    /// within [0, phi_m) up to tiny negative values the column tolerates; a state outside that
+    /// is an error, never zeros.
+    fn velocity(&mut self) -> Result<&[f64], SolveError> {
+        let t = self.cvode.current_time();
+        let system = self.cvode.system().map_err(solve_error)?;
+        system
             .column
-            .velocity(phi)
-            .map_err(SundialsOrState::State)?;
-        v.copy_from_slice(velocity);
-        Ok(())
+            .velocity(&self.phi)
+            .map_err(|source| SolveError::InadmissibleStep {
+                t,
+                step: 0,
+                dt: 0.0,
+                source,
+            })
     }
-    fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        self.cvode.disable_roots()
+    fn delay_passed(&mut self) -> Result<bool, SolveError> {
+        let system = self.cvode.system().map_err(solve_error)?;
+        let passed = system.column.delay_indicator(&self.phi) <= 0.0;
+        if passed {
+            self.cvode.disable_roots().map_err(solve_error)?;
+        }
+        Ok(passed)
     }
-    fn counters(&self) -> Counters {
-        self.cvode.counters()
+    fn advance(
+        &mut self,
+        _t: f64,
+        t_out: f64,
+        _: &mut SolverStats,
+    ) -> Result<Progress, SolveError> {
+        let progress = sundials_advance(&mut self.cvode, t_out)?;
+        if let Progress::Step { .. } = progress {
+            self.gather();
+        }
+        Ok(progress)
     }
 }
 
@@ -230,7 +266,7 @@ impl Integrator for CvodeSolver {
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
         let start = Instant::now();
-        let mut stats = SolverStats::named(self.name());
+        let stats = SolverStats::named(self.name());
         let krylov = matches!(self.linear, CvodeLinear::Spgmr { .. });
         let linear = self.linear.widened_for(column.transport());
         let dq = match linear {
@@ -250,49 +286,33 @@ impl Integrator for CvodeSolver {
             root_direction: Some(vec![-1]),
             max_step: None,
         };
-        let cvode = match Cvode::new(
-            ColumnOde {
-                column: inner,
-                dq,
-                rejected: 0,
-                scrubbed: Vec::with_capacity(phi.len()),
-            },
-            t0,
-            phi,
-            &cfg,
-        ) {
-            Ok(c) => c,
-            Err(e) => {
-                stats.wall_s = start.elapsed().as_secs_f64();
-                return Err(Box::new(Failure {
-                    error: solve_error(e),
-                    t_reached: t0,
-                    stats,
-                }));
-            }
+        let system = ColumnOde {
+            column: inner,
+            dq,
+            rejected: 0,
+            scrubbed: Vec::with_capacity(phi.len()),
         };
-        let mut stepper = CvodeStepper { cvode };
-        let result = drive(
-            &mut stepper,
-            column,
+        let cvode = Cvode::new(system, t0, phi, &cfg)
+            .map_err(|e| Failure::boxed(solve_error(e), t0, &stats, start))?;
+        let mut stepper = CvodeStepper {
+            cvode,
+            phi: phi.to_vec(),
+        };
+        stepper.gather();
+        driver::integrate(
+            stepper,
             phi,
             t0,
             plan,
             observer,
-            &mut stats,
             self.max_steps,
-        );
-        fill_stats(&mut stats, &stepper.counters(), krylov);
-        stats.rejected_trials = Some(stepper.cvode.system().map_or(0, |s| s.rejected));
-        drop(stepper); // free SUNDIALS before reporting
-        stats.wall_s = start.elapsed().as_secs_f64();
-        match result {
-            Ok(()) => Ok(stats),
-            Err((error, t_reached)) => Err(Box::new(Failure {
-                error,
-                t_reached,
-                stats,
-            })),
-        }
+            stats,
+            start,
+            |mut stepper, stats| {
+                fill_stats(stats, &stepper.cvode.counters(), krylov);
+                stats.rejected_trials = Some(stepper.cvode.system().map_or(0, |s| s.rejected));
+                // `stepper` drops here: SUNDIALS is freed before the result is reported.
+            },
+        )
     }
 }

@@ -8,8 +8,9 @@
 //! A step makes three passes over the cells besides the velocity solve: the fluxes with the
 //! largest carrying speed (the CFL step), the rate, and one update pass ([`advance`]) that also
 //! checks the new state and whether the gap limiter can bind; the state buffers are swapped,
-//! not copied.
+//! not copied. The time loop is the one of every integrator ([`super::driver`]).
 
+use super::driver::{self, Progress, Stepper};
 use super::instability::Detector;
 use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
 use crate::discretisation::{stability, Column, StateError, Transport};
@@ -174,136 +175,178 @@ impl Integrator for ExplicitEuler {
         plan: &OutputPlan,
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
-        if let Transport::Muscl(_) = column.transport() {
-            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
-            return super::ssp_rk2::integrate(self, column, phi, t0, plan, observer);
-        }
         let start = Instant::now();
         let mut stats = SolverStats::named(self.name());
-        let n = column.grid.cells;
-        let phi_m = column.model.phi_m;
-        let gap_cfl = match self.rule {
+        if let Transport::Muscl(_) = column.transport() {
+            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
+            stats.rejected_trials = Some(0);
+            let stepper = super::ssp_rk2::HeunStepper::new(self, column, phi)
+                .map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
+            stats.rhs_evals += 1;
+            return driver::integrate(
+                stepper,
+                phi,
+                t0,
+                plan,
+                observer,
+                self.max_steps,
+                stats,
+                start,
+                |_, _| {},
+            );
+        }
+        let stepper = EulerStepper::new(self, column, phi)
+            .map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
+        stats.rhs_evals += 1;
+        driver::integrate(
+            stepper,
+            phi,
+            t0,
+            plan,
+            observer,
+            self.max_steps,
+            stats,
+            start,
+            |_, _| {},
+        )
+    }
+}
+
+/// An initial state the column cannot evaluate, as the failure of step 0.
+pub(crate) fn initial_state(t: f64, source: StateError) -> SolveError {
+    SolveError::InadmissibleStep {
+        t,
+        step: 0,
+        dt: 0.0,
+        source,
+    }
+}
+
+/// Forward Euler as the time loop steps it: the state lives in `cur`; each step writes `nxt`
+/// and swaps the two (no copy).
+struct EulerStepper<'a> {
+    euler: &'a ExplicitEuler,
+    column: &'a mut Column,
+    cur: Vec<f64>,
+    nxt: Vec<f64>,
+    rate: Vec<f64>,
+    /// Largest carrying speed of `cur` [v_s].
+    speed: f64,
+    /// Stability rate of `cur` [1/t_s].
+    bound: f64,
+    detector: Detector,
+    delay_found: bool,
+}
+
+impl<'a> EulerStepper<'a> {
+    /// The stepper from `phi`, with its rate evaluated (one evaluation).
+    fn new(
+        euler: &'a ExplicitEuler,
+        column: &'a mut Column,
+        phi: &[f64],
+    ) -> Result<Self, StateError> {
+        let n = phi.len();
+        let mut rate = vec![0.0; n];
+        let speed = column.rate_and_carrying_speed(phi, &mut rate)?;
+        let bound = euler.bound(column, phi);
+        Ok(Self {
+            euler,
+            column,
+            cur: phi.to_vec(),
+            nxt: vec![0.0; n],
+            rate,
+            speed,
+            bound,
+            detector: Detector::new(),
+            delay_found: false,
+        })
+    }
+}
+
+impl Stepper for EulerStepper<'_> {
+    fn phi(&self) -> &[f64] {
+        &self.cur
+    }
+
+    fn velocity(&mut self) -> Result<&[f64], SolveError> {
+        Ok(self.column.last_velocity())
+    }
+
+    fn delay_passed(&mut self) -> Result<bool, SolveError> {
+        self.delay_found = self.column.delay_indicator(&self.cur) <= 0.0;
+        Ok(self.delay_found)
+    }
+
+    fn advance(
+        &mut self,
+        t: f64,
+        t_out: f64,
+        stats: &mut SolverStats,
+    ) -> Result<Progress, SolveError> {
+        if let Some(message) = self.column.injected_fault(t) {
+            return Err(SolveError::Injected { message, t });
+        }
+        let euler = self.euler;
+        let phi_m = self.column.model.phi_m;
+        let gap_cfl = match euler.rule {
             StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => Some(cfl),
             StepRule::Fixed(_) => None,
         };
-        let mut rate = vec![0.0; n];
-        let mut work = vec![0.0; n];
-        let mut t = t0;
-        let fresh = t0 == 0.0;
-        let fail = |error, t, stats: &SolverStats| Failure::boxed(error, t, stats, start);
-        let mut speed = match column.rate_and_carrying_speed(phi, &mut rate) {
-            Ok(speed) => speed,
-            Err(source) => {
-                let e = SolveError::InadmissibleStep {
-                    t,
-                    step: 0,
-                    dt: 0.0,
-                    source,
-                };
-                return Err(fail(e, t, &stats));
+        // Land exactly on the output time (and do not leave a sliver before it).
+        let land = |dt: f64| {
+            if t + dt * (1.0 + 1e-9) >= t_out {
+                (t_out - t, true)
+            } else {
+                (dt, false)
             }
         };
+        let dt_speed = euler.speed_step(self.column, self.speed, self.bound, t_out - t);
+        let (mut dt, mut landed) = land(dt_speed);
+        let gap = gap_cfl.map(|cfl| (cfl, dt_speed));
+        let mut pass = advance(&self.cur, &self.rate, &mut self.nxt, dt, phi_m, gap);
+        if pass.gap_binds {
+            let limited = euler.gap_limited(phi_m, &self.cur, &self.rate, dt_speed);
+            if limited != dt_speed {
+                (dt, landed) = land(limited);
+                pass = advance(&self.cur, &self.rate, &mut self.nxt, dt, phi_m, None);
+            }
+        }
+        if pass.inadmissible {
+            let source = inadmissible(&self.nxt, phi_m).expect("the update pass saw one");
+            return Err(SolveError::InadmissibleStep {
+                t,
+                step: stats.steps + 1,
+                dt,
+                source,
+            });
+        }
+        // Forward Euler is linear inside the step: the delay indicator's crossing is exact.
+        let before = self.column.delay_indicator(&self.cur);
+        let after = self.column.delay_indicator(&self.nxt);
+        let mut delay = None;
+        if !self.delay_found && after <= 0.0 {
+            self.delay_found = true;
+            delay = Some(t + dt * before / (before - after));
+        }
+        std::mem::swap(&mut self.cur, &mut self.nxt);
+        let t_new = if landed { t_out } else { t + dt };
+        self.speed = self.column.rate_of_admissible(&self.cur, &mut self.rate);
+        self.bound = euler.bound(self.column, &self.cur);
         stats.rhs_evals += 1;
-        let mut bound = self.bound(column, phi);
-        let mut detector = Detector::new();
-        if fresh {
-            observer.on_step(t, phi);
+        if let Some(found) =
+            self.detector
+                .observe(t_new, stats.steps + 1, dt, &self.cur, &self.rate)
+        {
+            // Written, never panicking on a closed stderr (issue 14); also in the summary.
+            let _ = writeln!(std::io::stderr(), "{}", found.message());
+            stats.instability = Some(found);
         }
-        let mut delay_found = column.delay_indicator(phi) <= 0.0;
-        if delay_found && fresh {
-            observer.on_delay(0.0);
-        }
-        // The state lives in `cur`; each step writes `nxt` and swaps the two (no copy). When
-        // `flipped`, `cur` is the work vector and `nxt` the caller's `phi`, which gets the state
-        // back before every return.
-        let (mut cur, mut nxt): (&mut [f64], &mut [f64]) = (phi, &mut work);
-        let mut flipped = false;
-        let hand_back = |cur: &[f64], nxt: &mut [f64], flipped: bool| {
-            if flipped {
-                nxt.copy_from_slice(cur);
-            }
-        };
-        for &t_out in plan.times() {
-            if t_out <= t {
-                if t_out == t && fresh {
-                    observer.on_output(t, cur, column.last_velocity());
-                }
-                continue;
-            }
-            while t < t_out {
-                if observer.stop_requested() {
-                    hand_back(cur, nxt, flipped);
-                    stats.wall_s = start.elapsed().as_secs_f64();
-                    return Ok(stats);
-                }
-                if let Some(message) = column.injected_fault(t) {
-                    hand_back(cur, nxt, flipped);
-                    return Err(fail(SolveError::Injected { message, t }, t, &stats));
-                }
-                if stats.steps >= self.max_steps {
-                    hand_back(cur, nxt, flipped);
-                    let e = SolveError::TooManySteps {
-                        max_steps: self.max_steps,
-                        t,
-                    };
-                    return Err(fail(e, t, &stats));
-                }
-                // Land exactly on the output time (and do not leave a sliver before it).
-                let land = |dt: f64| {
-                    if t + dt * (1.0 + 1e-9) >= t_out {
-                        (t_out - t, true)
-                    } else {
-                        (dt, false)
-                    }
-                };
-                let dt_speed = self.speed_step(column, speed, bound, t_out - t);
-                let (mut dt, mut landing) = land(dt_speed);
-                let gap = gap_cfl.map(|cfl| (cfl, dt_speed));
-                let mut pass = advance(cur, &rate, nxt, dt, phi_m, gap);
-                if pass.gap_binds {
-                    let limited = self.gap_limited(phi_m, cur, &rate, dt_speed);
-                    if limited != dt_speed {
-                        (dt, landing) = land(limited);
-                        pass = advance(cur, &rate, nxt, dt, phi_m, None);
-                    }
-                }
-                if pass.inadmissible {
-                    let source = inadmissible(nxt, phi_m).expect("the update pass saw one");
-                    hand_back(cur, nxt, flipped);
-                    let e = SolveError::InadmissibleStep {
-                        t,
-                        step: stats.steps + 1,
-                        dt,
-                        source,
-                    };
-                    return Err(fail(e, t, &stats));
-                }
-                let before = column.delay_indicator(cur);
-                let after = column.delay_indicator(nxt);
-                let t_new = if landing { t_out } else { t + dt };
-                if !delay_found && after <= 0.0 {
-                    delay_found = true;
-                    observer.on_delay(t + dt * before / (before - after));
-                }
-                std::mem::swap(&mut cur, &mut nxt);
-                flipped = !flipped;
-                t = t_new;
-                stats.record_step(dt);
-                speed = column.rate_of_admissible(cur, &mut rate);
-                bound = self.bound(column, cur);
-                stats.rhs_evals += 1;
-                if let Some(found) = detector.observe(t, stats.steps, dt, cur, &rate) {
-                    // Written, never panicking on a closed stderr (issue 14); also in the summary.
-                    let _ = writeln!(std::io::stderr(), "{}", found.message());
-                    stats.instability = Some(found);
-                }
-                observer.on_step(t, cur);
-            }
-            observer.on_output(t, cur, column.last_velocity());
-        }
-        hand_back(cur, nxt, flipped);
-        stats.wall_s = start.elapsed().as_secs_f64();
-        Ok(stats)
+        Ok(Progress::Step {
+            t: t_new,
+            dt,
+            landed,
+            delay,
+        })
     }
 }
 

@@ -8,6 +8,7 @@
 //! every output lands exactly on its time. A root function on the top cell,
 //! phi_top - phi0/2 (decreasing), locates the delay time T_d.
 
+use super::driver::{self, Progress, Stepper};
 use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
 use crate::discretisation::column::delay_indicator;
 use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
@@ -260,115 +261,36 @@ pub(crate) fn fill_stats(stats: &mut SolverStats, c: &Counters, krylov: bool) {
     stats.last_step = c.last_step;
 }
 
-/// Why a stepper's state could not be read.
-#[derive(Debug)]
-pub(crate) enum SundialsOrState {
-    /// The solver is poisoned (a callback panicked).
-    Sundials(SundialsError),
-    /// The accepted state's velocities cannot be evaluated.
-    State(StateError),
-}
-
-/// The steps of one SUNDIALS integrator as the generic driver sees them.
-pub(crate) trait Stepper {
+/// One SUNDIALS integrator under the time loop ([`super::driver`]): one internal step towards
+/// the output time (its stop time), the root of the delay indicator as [`Progress::Delay`].
+pub(crate) trait SundialsStep {
     /// One internal step towards `stop` (never past it).
     fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError>;
     /// Size of the last step.
     fn last_step(&self) -> f64;
-    /// Writes the current cell values into `phi` and face velocities (N+1) into `v`; an error
-    /// if the velocities of the accepted state cannot be evaluated.
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState>;
     /// Stops root finding.
     fn disable_roots(&mut self) -> Result<(), SundialsError>;
-    /// The counters so far.
-    fn counters(&self) -> Counters;
 }
 
-/// Drives `stepper` from `t0` through `plan`, reporting to `observer` exactly as the explicit
-/// solver does: on_step after every internal step, on_output at each plan time, on_delay once
-/// (for t0 > 0 the initial state, earlier outputs and a past delay are not reported again, see
-/// [`Integrator::integrate_from`](super::Integrator::integrate_from)). Returns early, with
-/// `Ok`, when the observer asks to stop.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn drive(
-    stepper: &mut dyn Stepper,
-    column: &Column,
-    phi: &mut [f64],
-    t0: f64,
-    plan: &OutputPlan,
-    observer: &mut dyn Observer,
-    stats: &mut SolverStats,
-    max_steps: u64,
-) -> Result<(), (SolveError, f64)> {
-    let n = column.grid.cells;
-    let mut v = vec![0.0; n + 1];
-    let unusable = |e, t, stats: &SolverStats, dt| match e {
-        SundialsOrState::Sundials(e) => (solve_error(e), t),
-        SundialsOrState::State(source) => {
-            let step = stats.steps;
-            (
-                SolveError::InadmissibleStep {
-                    t,
-                    step,
-                    dt,
-                    source,
-                },
-                t,
-            )
+/// The loop's view of a SUNDIALS step: `Root` is the delay (root finding then stops), a step
+/// or the stop time an accepted step.
+pub(crate) fn sundials_advance(
+    solver: &mut dyn SundialsStep,
+    t_out: f64,
+) -> Result<Progress, SolveError> {
+    let (t_new, outcome) = solver.step(t_out).map_err(solve_error)?;
+    Ok(match outcome {
+        StepOutcome::Root => {
+            solver.disable_roots().map_err(solve_error)?;
+            Progress::Delay(t_new)
         }
-    };
-    stepper
-        .state(phi, &mut v)
-        .map_err(|e| unusable(e, t0, stats, 0.0))?;
-    let mut t = t0;
-    let fresh = t0 == 0.0;
-    if fresh {
-        observer.on_step(t, phi);
-    }
-    if column.delay_indicator(phi) <= 0.0 {
-        if fresh {
-            observer.on_delay(0.0);
-        }
-        stepper.disable_roots().map_err(|e| (solve_error(e), t))?;
-    }
-    for &t_out in plan.times() {
-        if t_out <= t {
-            if t_out == t && fresh {
-                observer.on_output(t, phi, &v);
-            }
-            continue;
-        }
-        loop {
-            if observer.stop_requested() {
-                return Ok(());
-            }
-            if stats.steps >= max_steps {
-                return Err((SolveError::TooManySteps { max_steps, t }, t));
-            }
-            let (t_new, outcome) = stepper.step(t_out).map_err(|e| (solve_error(e), t))?;
-            match outcome {
-                StepOutcome::Root => {
-                    observer.on_delay(t_new);
-                    stepper.disable_roots().map_err(|e| (solve_error(e), t))?;
-                }
-                StepOutcome::Step | StepOutcome::StopTime => {
-                    let landed = outcome == StepOutcome::StopTime;
-                    t = if landed { t_out } else { t_new };
-                    let dt = stepper.last_step();
-                    stats.record_step(dt);
-                    stepper
-                        .state(phi, &mut v)
-                        .map_err(|e| unusable(e, t, stats, dt))?;
-                    observer.on_step(t, phi);
-                    if landed {
-                        break;
-                    }
-                }
-            }
-        }
-        observer.on_output(t, phi, &v);
-    }
-    Ok(())
+        StepOutcome::Step | StepOutcome::StopTime => Progress::Step {
+            t: t_new,
+            dt: solver.last_step(),
+            landed: outcome == StepOutcome::StopTime,
+            delay: None,
+        },
+    })
 }
 
 /// The initial unknowns of the DAE: phi(0), zero velocities (IDACalcIC computes them).
@@ -378,34 +300,80 @@ fn initial_unknowns(layout: &DaeLayout, phi: &[f64]) -> Vec<f64> {
     y
 }
 
+/// IDA under the time loop, with the cell values and velocities of its latest state.
 struct IdaStepper {
     ida: Ida<ColumnDae>,
     layout: DaeLayout,
-}
-
-impl Stepper for IdaStepper {
-    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        self.ida.step(stop)
-    }
-    fn last_step(&self) -> f64 {
-        self.ida.last_step()
-    }
-    fn state(&mut self, phi: &mut [f64], v: &mut [f64]) -> Result<(), SundialsOrState> {
-        self.layout.gather_phi(self.ida.y(), phi);
-        self.layout.gather_v(self.ida.y(), v);
-        Ok(())
-    }
-    fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        self.ida.disable_roots()
-    }
-    fn counters(&self) -> Counters {
-        self.ida.counters()
-    }
+    transport: Transport,
+    phi0: f64,
+    phi: Vec<f64>,
+    v: Vec<f64>,
 }
 
 impl IdaStepper {
+    fn new(ida: Ida<ColumnDae>, column: &Column) -> Self {
+        let n = column.grid.cells;
+        let mut s = Self {
+            ida,
+            layout: DaeLayout::new(n),
+            transport: column.transport(),
+            phi0: column.model.phi0,
+            phi: vec![0.0; n],
+            v: vec![0.0; n + 1],
+        };
+        s.gather();
+        s
+    }
+
+    fn gather(&mut self) {
+        self.layout.gather_phi(self.ida.y(), &mut self.phi);
+        self.layout.gather_v(self.ida.y(), &mut self.v);
+    }
+
     fn rejected(&mut self) -> u64 {
         self.ida.system().map_or(0, |s| s.rejected)
+    }
+}
+
+impl SundialsStep for Ida<ColumnDae> {
+    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
+        Ida::step(self, stop)
+    }
+    fn last_step(&self) -> f64 {
+        Ida::last_step(self)
+    }
+    fn disable_roots(&mut self) -> Result<(), SundialsError> {
+        Ida::disable_roots(self)
+    }
+}
+
+impl Stepper for IdaStepper {
+    fn phi(&self) -> &[f64] {
+        &self.phi
+    }
+    fn velocity(&mut self) -> Result<&[f64], SolveError> {
+        Ok(&self.v)
+    }
+    fn delay_passed(&mut self) -> Result<bool, SolveError> {
+        let n = self.phi.len();
+        let top = [self.phi[n - 2], self.phi[n - 1]];
+        let passed = delay_indicator(self.transport, &top, self.phi0) <= 0.0;
+        if passed {
+            self.ida.disable_roots().map_err(solve_error)?;
+        }
+        Ok(passed)
+    }
+    fn advance(
+        &mut self,
+        _t: f64,
+        t_out: f64,
+        _: &mut SolverStats,
+    ) -> Result<Progress, SolveError> {
+        let progress = sundials_advance(&mut self.ida, t_out)?;
+        if let Progress::Step { .. } = progress {
+            self.gather();
+        }
+        Ok(progress)
     }
 }
 
@@ -485,54 +453,25 @@ impl Integrator for IdaSolver {
         observer: &mut dyn Observer,
     ) -> Result<SolverStats, Box<Failure>> {
         let start = Instant::now();
-        let mut stats = SolverStats::named(self.name());
-        let t_first = plan
-            .times()
-            .iter()
-            .copied()
-            .find(|&t| t > t0)
-            .unwrap_or(plan.t_end());
-        let finish = |stats: &mut SolverStats, counters: Option<Counters>| {
-            if let Some(c) = counters {
-                fill_stats(stats, &c, false);
-            }
-            stats.wall_s = start.elapsed().as_secs_f64();
-        };
-        let ida = match self.initialise_at(column, phi, t0, t_first) {
-            Ok(ida) => ida,
-            Err(e) => {
-                finish(&mut stats, None);
-                return Err(Box::new(Failure {
-                    error: solve_error(e),
-                    t_reached: t0,
-                    stats,
-                }));
-            }
-        };
-        let mut stepper = IdaStepper {
-            ida,
-            layout: DaeLayout::new(column.grid.cells),
-        };
-        let result = drive(
-            &mut stepper,
-            column,
+        let stats = SolverStats::named(self.name());
+        let ida = self
+            .initialise_at(column, phi, t0, plan.first_after(t0))
+            .map_err(|e| Failure::boxed(solve_error(e), t0, &stats, start))?;
+        let stepper = IdaStepper::new(ida, column);
+        driver::integrate(
+            stepper,
             phi,
             t0,
             plan,
             observer,
-            &mut stats,
             self.max_steps,
-        );
-        finish(&mut stats, Some(stepper.counters()));
-        stats.rejected_trials = Some(stepper.rejected());
-        drop(stepper); // free SUNDIALS before reporting
-        match result {
-            Ok(()) => Ok(stats),
-            Err((error, t_reached)) => Err(Box::new(Failure {
-                error,
-                t_reached,
-                stats,
-            })),
-        }
+            stats,
+            start,
+            |mut stepper, stats| {
+                fill_stats(stats, &stepper.ida.counters(), false);
+                stats.rejected_trials = Some(stepper.rejected());
+                // `stepper` drops here: SUNDIALS is freed before the result is reported.
+            },
+        )
     }
 }

@@ -3,6 +3,7 @@
 
 pub mod auto;
 pub mod cvode;
+mod driver;
 pub mod explicit;
 pub mod ida;
 pub mod instability;

@@ -50,6 +50,16 @@ impl OutputPlan {
     pub fn t_end(&self) -> f64 {
         *self.times.last().expect("a plan always holds t_end")
     }
+
+    /// The first output time after `t0` (t_end if none) [t_s]: it sets the scale of an implicit
+    /// integrator's first step.
+    pub fn first_after(&self, t0: f64) -> f64 {
+        self.times
+            .iter()
+            .copied()
+            .find(|&t| t > t0)
+            .unwrap_or(self.t_end())
+    }
 }
 
 #[cfg(test)]

@@ -23,139 +23,163 @@
 //! user's) fails there, as forward Euler's does. The delay event is located by linear
 //! interpolation of its indicator within the step (second-order accurate, like the step).
 
+use super::driver::{Progress, Stepper};
 use super::explicit::{ExplicitEuler, StepRule, CFL_MAX};
-use super::{Failure, Observer, OutputPlan, SolveError, SolverStats};
-use crate::discretisation::{check_state, stability, Column};
-use std::time::Instant;
+use super::{SolveError, SolverStats};
+use crate::discretisation::{check_state, stability, Column, StateError};
 
 /// Halvings of one step before the run fails.
 const MAX_HALVINGS: u32 = 40;
 
-/// `euler`'s step rule and budget with SSP-RK2 stages on `column` (whose transport is MUSCL)
-/// from `phi` at `t0` through `plan`, reporting to `observer` as the forward-Euler loop does.
-pub(crate) fn integrate(
-    euler: &ExplicitEuler,
-    column: &mut Column,
-    phi: &mut [f64],
-    t0: f64,
-    plan: &OutputPlan,
-    observer: &mut dyn Observer,
-) -> Result<SolverStats, Box<Failure>> {
-    let start = Instant::now();
-    let mut stats = SolverStats::named("explicit");
-    stats.rejected_trials = Some(0);
-    let n = column.grid.cells;
-    let dz = column.grid.dz;
-    let phi_m = column.model.phi_m;
-    let (mut rate_now, mut rate1) = (vec![0.0; n], vec![0.0; n]);
-    let (mut stage, mut next) = (vec![0.0; n], vec![0.0; n]);
-    let mut t = t0;
-    let fresh = t0 == 0.0;
-    let fail = |error, t, stats: &SolverStats| Failure::boxed(error, t, stats, start);
-    let inadmissible = |t, step, dt, source| SolveError::InadmissibleStep {
-        t,
-        step,
-        dt,
-        source,
-    };
-    let mut speed = column
-        .rate_and_carrying_speed(phi, &mut rate_now)
-        .map_err(|e| fail(inadmissible(t, 0, 0.0, e), t, &stats))?;
-    stats.rhs_evals += 1;
-    if fresh {
-        observer.on_step(t, phi);
+/// `euler`'s step rule with SSP-RK2 stages on `column` (whose transport is MUSCL), as the time
+/// loop ([`super::driver`]) steps it.
+pub(crate) struct HeunStepper<'a> {
+    euler: &'a ExplicitEuler,
+    column: &'a mut Column,
+    phi: Vec<f64>,
+    rate_now: Vec<f64>,
+    rate1: Vec<f64>,
+    stage: Vec<f64>,
+    next: Vec<f64>,
+    /// Positivity speed of `phi` [v_s].
+    speed: f64,
+    delay_found: bool,
+}
+
+impl<'a> HeunStepper<'a> {
+    /// The stepper from `phi`, with its rate evaluated (one evaluation).
+    pub(crate) fn new(
+        euler: &'a ExplicitEuler,
+        column: &'a mut Column,
+        phi: &[f64],
+    ) -> Result<Self, StateError> {
+        let n = phi.len();
+        let mut rate_now = vec![0.0; n];
+        let speed = column.rate_and_carrying_speed(phi, &mut rate_now)?;
+        Ok(Self {
+            euler,
+            column,
+            phi: phi.to_vec(),
+            rate_now,
+            rate1: vec![0.0; n],
+            stage: vec![0.0; n],
+            next: vec![0.0; n],
+            speed,
+            delay_found: false,
+        })
     }
-    let mut delay_found = column.delay_indicator(phi) <= 0.0;
-    if delay_found && fresh {
-        observer.on_delay(0.0);
-    }
-    for &t_out in plan.times() {
-        if t_out <= t {
-            if t_out == t && fresh {
-                observer.on_output(t, phi, column.last_velocity());
-            }
-            continue;
-        }
-        while t < t_out {
-            if observer.stop_requested() {
-                stats.wall_s = start.elapsed().as_secs_f64();
-                return Ok(stats);
-            }
-            if let Some(message) = column.injected_fault(t) {
-                return Err(fail(SolveError::Injected { message, t }, t, &stats));
-            }
-            if stats.steps >= euler.max_steps {
-                let e = SolveError::TooManySteps {
-                    max_steps: euler.max_steps,
-                    t,
+
+    /// The step the rule allows from the current state, before landing.
+    fn rule_step(&self, remaining: f64) -> f64 {
+        let (dz, phi_m) = (self.column.grid.dz, self.column.model.phi_m);
+        match self.euler.rule {
+            StepRule::Fixed(dt) => dt,
+            StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => {
+                // The positivity speed of the MUSCL fluxes and, under `Cfl`, the bed's
+                // compaction and kinematic-wave modes (docs/explicit-stability.md, eq. (B);
+                // SSP-RK2 is stable wherever forward Euler is).
+                let mut rate = self.speed / dz;
+                if let StepRule::Cfl(_) = self.euler.rule {
+                    let c = &*self.column;
+                    let bound =
+                        stability::max_rate(&c.model, &c.grid, &self.phi, c.last_velocity(), false);
+                    rate = rate.max(bound.0);
+                }
+                let mut dt = if rate > 0.0 {
+                    cfl.min(CFL_MAX) / rate
+                } else {
+                    remaining
                 };
-                return Err(fail(e, t, &stats));
-            }
-            let mut dt = match euler.rule {
-                StepRule::Fixed(dt) => dt,
-                StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => {
-                    // The positivity speed of the MUSCL fluxes and, under `Cfl`, the bed's
-                    // compaction and kinematic-wave modes (docs/explicit-stability.md, eq. (B);
-                    // SSP-RK2 is stable wherever forward Euler is).
-                    let mut rate = speed / dz;
-                    if let StepRule::Cfl(_) = euler.rule {
-                        let v = column.last_velocity();
-                        let bound = stability::max_rate(&column.model, &column.grid, phi, v, false);
-                        rate = rate.max(bound.0);
-                    }
-                    let mut dt = if rate > 0.0 {
-                        cfl.min(CFL_MAX) / rate
-                    } else {
-                        t_out - t
-                    };
-                    for (&p, &r) in phi.iter().zip(&rate_now) {
-                        if r > 0.0 {
-                            dt = dt.min(cfl * (phi_m - p) / r);
-                        }
-                    }
-                    dt
-                }
-            };
-            let mut halvings = 0;
-            let (dt, landing) = loop {
-                // Land exactly on the output time (and do not leave a sliver before it).
-                let landing = t + dt * (1.0 + 1e-9) >= t_out;
-                let h = if landing { t_out - t } else { dt };
-                match heun_step(column, phi, &rate_now, &mut stage, &mut rate1, &mut next, h) {
-                    Ok(()) => break (h, landing),
-                    Err(source) => {
-                        stats.rhs_evals += 1;
-                        halvings += 1;
-                        *stats.rejected_trials.as_mut().expect("set above") += 1;
-                        // A fixed step is the user's: it fails as forward Euler's does, never
-                        // silently shortened.
-                        let fixed = matches!(euler.rule, StepRule::Fixed(_));
-                        if fixed || halvings > MAX_HALVINGS {
-                            let e = inadmissible(t, stats.steps + 1, h, source);
-                            return Err(fail(e, t, &stats));
-                        }
-                        dt = 0.5 * h;
+                for (&p, &r) in self.phi.iter().zip(&self.rate_now) {
+                    if r > 0.0 {
+                        dt = dt.min(cfl * (phi_m - p) / r);
                     }
                 }
-            };
-            stats.rhs_evals += 1;
-            let before = column.delay_indicator(phi);
-            let after = column.delay_indicator(&next);
-            if !delay_found && after <= 0.0 {
-                delay_found = true;
-                observer.on_delay(t + dt * before / (before - after));
+                dt
             }
-            phi.copy_from_slice(&next);
-            t = if landing { t_out } else { t + dt };
-            stats.record_step(dt);
-            speed = column.rate_of_admissible(phi, &mut rate_now);
-            stats.rhs_evals += 1;
-            observer.on_step(t, phi);
         }
-        observer.on_output(t, phi, column.last_velocity());
     }
-    stats.wall_s = start.elapsed().as_secs_f64();
-    Ok(stats)
+}
+
+impl Stepper for HeunStepper<'_> {
+    fn phi(&self) -> &[f64] {
+        &self.phi
+    }
+
+    fn velocity(&mut self) -> Result<&[f64], SolveError> {
+        Ok(self.column.last_velocity())
+    }
+
+    fn delay_passed(&mut self) -> Result<bool, SolveError> {
+        self.delay_found = self.column.delay_indicator(&self.phi) <= 0.0;
+        Ok(self.delay_found)
+    }
+
+    fn advance(
+        &mut self,
+        t: f64,
+        t_out: f64,
+        stats: &mut SolverStats,
+    ) -> Result<Progress, SolveError> {
+        if let Some(message) = self.column.injected_fault(t) {
+            return Err(SolveError::Injected { message, t });
+        }
+        let mut dt = self.rule_step(t_out - t);
+        let mut halvings = 0;
+        let (dt, landed) = loop {
+            // Land exactly on the output time (and do not leave a sliver before it).
+            let landing = t + dt * (1.0 + 1e-9) >= t_out;
+            let h = if landing { t_out - t } else { dt };
+            let stepped = heun_step(
+                self.column,
+                &self.phi,
+                &self.rate_now,
+                &mut self.stage,
+                &mut self.rate1,
+                &mut self.next,
+                h,
+            );
+            match stepped {
+                Ok(()) => break (h, landing),
+                Err(source) => {
+                    stats.rhs_evals += 1;
+                    halvings += 1;
+                    *stats.rejected_trials.get_or_insert(0) += 1;
+                    // A fixed step is the user's: it fails as forward Euler's does, never
+                    // silently shortened.
+                    let fixed = matches!(self.euler.rule, StepRule::Fixed(_));
+                    if fixed || halvings > MAX_HALVINGS {
+                        return Err(SolveError::InadmissibleStep {
+                            t,
+                            step: stats.steps + 1,
+                            dt: h,
+                            source,
+                        });
+                    }
+                    dt = 0.5 * h;
+                }
+            }
+        };
+        stats.rhs_evals += 1;
+        let before = self.column.delay_indicator(&self.phi);
+        let after = self.column.delay_indicator(&self.next);
+        let mut delay = None;
+        if !self.delay_found && after <= 0.0 {
+            self.delay_found = true;
+            delay = Some(t + dt * before / (before - after));
+        }
+        std::mem::swap(&mut self.phi, &mut self.next);
+        self.speed = self
+            .column
+            .rate_of_admissible(&self.phi, &mut self.rate_now);
+        stats.rhs_evals += 1;
+        Ok(Progress::Step {
+            t: if landed { t_out } else { t + dt },
+            dt,
+            landed,
+            delay,
+        })
+    }
 }
 
 /// One Heun step of size `dt` from `phi` with its rate `rate` into `next` (`stage`, `rate1`:
@@ -169,7 +193,7 @@ fn heun_step(
     rate1: &mut [f64],
     next: &mut [f64],
     dt: f64,
-) -> Result<(), crate::discretisation::StateError> {
+) -> Result<(), StateError> {
     let phi_m = column.model.phi_m;
     for ((s, &p), &r) in stage.iter_mut().zip(phi).zip(rate) {
         *s = flush(p + dt * r);
