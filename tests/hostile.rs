@@ -331,10 +331,9 @@ fn force_replaces_the_old_run_entirely_and_keeps_other_files() {
     fs::write(d.join("a/notes.txt"), "mine").unwrap();
     fs::write(d.join("a/.interface.csv.999999999.tmp"), "stale").unwrap();
     small_run(d, "a", &["--u", "10", "--force"]);
-    assert!(
-        !d.join("a/interface.svg").exists(),
-        "stale file of the old run"
-    );
+    // Every run writes interface.svg now: the old one is replaced, not kept.
+    let svg = fs::read_to_string(d.join("a/interface.svg")).unwrap();
+    assert!(svg.contains("U = 10"), "stale file of the old run");
     assert!(!d.join("a/.interface.csv.999999999.tmp").exists());
     assert_eq!(fs::read_to_string(d.join("a/notes.txt")).unwrap(), "mine");
     let s: serde_json::Value =

@@ -31,6 +31,7 @@ pub const RUN_FILES: &[&str] = &[
     "interface.png",
     "interface.svg",
     "profiles.png",
+    "profiles.svg",
     FILE_NAME,
     MANIFEST_NAME,
 ];

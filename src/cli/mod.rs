@@ -10,7 +10,6 @@ pub mod console;
 pub mod converge;
 pub mod figures;
 pub mod folder;
-pub mod interface_log;
 pub mod progress;
 pub mod reproduce;
 pub mod resume;

@@ -5,7 +5,6 @@
 use super::args::RunArgs;
 use super::config::{is_long, resolve_run};
 use super::folder;
-use super::interface_log::plot_interface_log;
 use super::progress::Progress;
 use super::CliError;
 use crate::checkpoint::{Checkpoint, FILE_NAME};
@@ -203,11 +202,8 @@ pub fn drive(
             start = Some(Start::from_record(record));
             continue;
         }
-        let written = write_run(&record, out).map_err(|e| CliError::Failed(e.to_string()))?;
-        if is_long(config.t_end) {
-            let png = out.join("interface.png");
-            plot_interface_log(&record, &png).map_err(|e| CliError::Failed(e.to_string()))?;
-        }
+        let written = write_run(&record, out, is_long(config.t_end))
+            .map_err(|e| CliError::Failed(e.to_string()))?;
         // Only a checkpoint of this run, recognised by its header (issue 14: the path was
         // removed even when no checkpoint had been written there).
         if owned && crate::cli::folder::is_checkpoint_file(&opts.checkpoint) {
@@ -230,7 +226,7 @@ pub fn drive(
 /// `"status": "interrupted"`, the checkpoint and the time reached (the old summary is removed
 /// first, so a kill in between leaves no summary at all).
 fn write_partial(record: &RunRecord, out: &Path, checkpoint: &Path) -> Result<(), CliError> {
-    use crate::io::{plots, tables};
+    use crate::io::{chart, run_plots, tables};
     let fail = |p: &Path, e: String| CliError::Failed(format!("cannot write {}: {e}", p.display()));
     let _ = std::fs::remove_file(out.join("summary.json"));
     let p = out.join("interface.csv");
@@ -240,7 +236,11 @@ fn write_partial(record: &RunRecord, out: &Path, checkpoint: &Path) -> Result<()
     let p = out.join("velocity.csv");
     tables::write_velocity(record, &p).map_err(|e| fail(&p, e.to_string()))?;
     let p = out.join("interface.png");
-    plots::plot_interface(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    chart::render(
+        &run_plots::interface_chart(record, is_long(record.config.t_end)),
+        &p,
+    )
+    .map_err(|e| fail(&p, e.to_string()))?;
     let mut summary = crate::io::summary::summary(record);
     let ck = std::path::absolute(checkpoint).unwrap_or_else(|_| checkpoint.to_path_buf());
     summary["results"]["checkpoint"] = serde_json::Value::from(ck.display().to_string());

@@ -5,7 +5,7 @@ use super::args::VelocityArgs;
 use super::config::{default_folder, resolve_params, ConfigFile};
 use super::CliError;
 use crate::discretisation::Column;
-use crate::io::{plots, tables};
+use crate::io::{chart, run_plots, tables};
 use crate::physics::{exact::initial_velocity, DerivedScales, Model};
 
 /// Runs the command.
@@ -50,7 +50,8 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
     tables::write_columns(&csv, &["z", "v_c", "v_exact"], &[&z, &v, &exact])
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", csv.display())))?;
     let png = out.join("velocity_t0.png");
-    plots::plot_velocity(&z, &v, &exact, &png).map_err(|e| CliError::Failed(e.to_string()))?;
+    chart::render(&run_plots::velocity_chart(&z, &v, &exact), &png)
+        .map_err(|e| CliError::Failed(e.to_string()))?;
     crate::say!(
         "t = 0 velocity, N = {}: max |v_c - v_exact| / V_g = {:.3e} (zeta = {:.5} H, V_g = {:.5} v_s)",
         params.cells,

@@ -147,7 +147,7 @@ pub fn write_csv(s: &Study, path: &Path) -> io::Result<()> {
 /// phi/phi_ext, against dz, with the fitted phi_ext + C dz^p (dashed) down to dz = 0. Right:
 /// |phi - phi_ext| / |phi_ext| against dz on log-log axes with a dashed line of the observed
 /// slope p through the finest grid. Observables without an extrapolation are left out.
-pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::plots::PlotError> {
+pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::chart::PlotError> {
     let shown: Vec<&ObservableStudy> = s
         .observables
         .iter()
@@ -242,10 +242,11 @@ pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::plots::PlotErr
                 ..Panel::default()
             },
         ],
+        rows: Vec::new(),
         width: 1600,
         height: 700,
     };
-    render(&chart, png, &png.with_extension("svg"))
+    render(&chart, png)
 }
 
 fn short(x: Option<f64>) -> String {

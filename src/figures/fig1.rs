@@ -98,9 +98,9 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             y_range: Some((0.0, 1.05)),
             log_x: false,
             log_y: false,
-            error_bars: vec![],
             note: Some("dashed: slope (1 - phi0/phi_m)^-1 V_g".into()),
         }],
+        rows: Vec::new(),
         width: 900,
         height: 600,
     };

@@ -85,9 +85,9 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             y_range: None,
             log_x: false,
             log_y: false,
-            error_bars: vec![],
             note: Some("light to dark: increasing time".into()),
         }],
+        rows: Vec::new(),
         width: 900,
         height: 600,
     };
@@ -188,7 +188,6 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
         y_range: None,
         log_x: false,
         log_y: false,
-        error_bars: vec![],
         note: None,
     };
     let chart = Chart {
@@ -200,6 +199,7 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             panel("colloid flux", "J_c / (V_g phi0)", flux_series),
             panel("volume fraction", "phi / phi0", phi_series),
         ],
+        rows: Vec::new(),
         width: 1400,
         height: 600,
     };

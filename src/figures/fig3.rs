@@ -208,9 +208,9 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
             y_range: None,
             log_x: false,
             log_y: true,
-            error_bars: vec![],
             note: Some("T_d: top cell reaches phi0/2".into()),
         }],
+        rows: Vec::new(),
         width: 900,
         height: 600,
     };

@@ -103,7 +103,7 @@ pub fn render(
         dir.join(format!("{stem}.png")),
         dir.join(format!("{stem}.svg")),
     );
-    crate::io::chart::render(chart, &png, &svg).map_err(|e| FigureError::Output(e.to_string()))?;
+    crate::io::chart::render(chart, &png).map_err(|e| FigureError::Output(e.to_string()))?;
     Ok(vec![png, svg])
 }
 

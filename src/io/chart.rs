@@ -1,29 +1,24 @@
-//! A generic chart renderer: one or more side-by-side panels of line and marker series, written
-//! as both PNG and SVG.
+//! The one plotting stack: a [`Chart`] of [`Panel`]s of [`Series`], drawn by plotters into a PNG
+//! and an SVG, both written atomically. Every plot of the program goes through [`render`].
 //!
-//! Text uses the embedded DejaVu Sans font (see [`crate::io::plots`]), so charts render the same
-//! on a machine without system fonts. Both files are written atomically: the SVG is rendered to
-//! memory and the PNG to a temporary sibling file; only when both drawings succeeded are they
-//! moved into place.
-//!
-//! Axes are linear or logarithmic (base 10). Internally every value is mapped to "axis space"
-//! (log10 for a log axis) before plotting; non-finite values, and non-positive values on a log
-//! axis, are skipped and break a line. Lines are clipped to the plot area, so explicit ranges
-//! narrower than the data are fine. The legend goes into whichever corner of the plot area
-//! covers the least data.
+//! Text is DejaVu Sans (embedded by `dejavu`, registered with plotters' `ab_glyph` backend), so
+//! plots look the same on a machine without fonts; SVG text stays searchable text. Axes are
+//! linear or logarithmic (plotters' `log_scale()`), colours come from plotters' viridis map, and
+//! the legend is plotters' own, in whichever corner ([`SeriesLabelPosition`]) hides the least
+//! data. Non-finite points, and non-positive ones on a log axis, are skipped and break a line.
+//! Lines are clipped to the plot area here (Liang-Barsky), the one thing plotters lacks (its
+//! issues #429, #622, #689), so ranges narrower than the data are fine.
 
-use crate::io::atomic::write_atomic;
-use crate::io::plots::{
-    dashed_legend, decimate, ensure_fonts, finite_segments, font, num, solid_legend, temporary_png,
-    PlotError,
-};
-use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, KeyPointWeight, Ranged};
+use crate::io::atomic::{temporary_sibling, write_atomic};
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use plotters::style::{register_font, FontStyle};
 use std::fs;
-use std::ops::Range;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -41,7 +36,8 @@ pub enum LineStyle {
 /// One curve or point set.
 #[derive(Clone, Debug)]
 pub struct Series {
-    /// Legend text; an empty label keeps the series out of the legend.
+    /// Legend text; an empty label keeps the series out of the legend. A labelled series
+    /// without points is a legend entry only.
     pub label: String,
     /// (x, y) data; non-finite points are skipped and break the line.
     pub points: Vec<(f64, f64)>,
@@ -62,30 +58,28 @@ pub struct Panel {
     pub y_label: String,
     /// The data, drawn in order (later series on top).
     pub series: Vec<Series>,
-    /// Horizontal range (either order); `None`: the finite data extent with 5% padding (in
-    /// log10 on a log axis). An unusable range (non-finite, empty, or not positive on a log
-    /// axis) is ignored. Data outside the range is clipped.
+    /// Horizontal range (either order); `None` or unusable (non-finite, empty, not positive on
+    /// a log axis): the finite data extent padded by 5% (of log10 on a log axis).
     pub x_range: Option<(f64, f64)>,
     /// Vertical range, as `x_range`.
     pub y_range: Option<(f64, f64)>,
-    /// Logarithmic horizontal axis (non-positive x are skipped).
+    /// Logarithmic horizontal axis.
     pub log_x: bool,
-    /// Logarithmic vertical axis (non-positive y are skipped).
+    /// Logarithmic vertical axis.
     pub log_y: bool,
-    /// (x, y_low, y_high) drawn as vertical bars in the colour of the first
-    /// [`LineStyle::Markers`] series (else the first series, else black).
-    pub error_bars: Vec<(f64, f64, f64)>,
     /// One line of text inside the plot area, top left.
     pub note: Option<String>,
 }
 
-/// A whole image: a title over panels laid out side by side.
+/// A whole image: a title over panels laid out in rows.
 #[derive(Clone, Debug)]
 pub struct Chart {
     /// Title over all panels (may be empty).
     pub title: String,
-    /// The panels, left to right (normally 1 or 2).
+    /// The panels, row by row, left to right.
     pub panels: Vec<Panel>,
+    /// Panels per row, top to bottom; empty: all panels in one row.
+    pub rows: Vec<usize>,
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
@@ -97,437 +91,168 @@ impl Default for Chart {
         Chart {
             title: String::new(),
             panels: Vec::new(),
+            rows: Vec::new(),
             width: 900,
             height: 600,
         }
     }
 }
 
+/// Font family every text style uses (registered from the embedded DejaVu Sans).
+pub const FONT_FAMILY: &str = "DejaVu Sans";
 /// Largest accepted image side in pixels.
 const MAX_SIDE: u32 = 16_384;
-
 const TITLE_SIZE: u32 = 22;
 const PANEL_TITLE_SIZE: u32 = 19;
 const AXIS_DESC_SIZE: u32 = 17;
 const TICK_SIZE: u32 = 14;
-const NOTE_SIZE: u32 = 14;
-/// Length of a legend line sample (as drawn by the legend helpers in `plots`), in pixels.
-const GLYPH: i32 = 24;
+const LEGEND_SIZE: u32 = 14;
+const fn grey(g: u8) -> RGBColor {
+    RGBColor(g, g, g)
+}
 
-const LIGHT_GRID: RGBColor = RGBColor(243, 243, 243);
-const BOLD_GRID: RGBColor = RGBColor(218, 218, 218);
-const LEGEND_BORDER: RGBColor = RGBColor(160, 160, 160);
-const NOTE_COLOUR: RGBColor = RGBColor(60, 60, 60);
-const NO_DATA_COLOUR: RGBColor = RGBColor(150, 150, 150);
+/// A plot that could not be produced (its font, drawing, encoding or file), naming the file.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot plot {}: {detail}", path.display())]
+pub struct PlotError {
+    /// The target file.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub detail: String,
+}
 
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-/// Renders `chart` into `png` and `svg`. Both are written atomically, and neither is touched
-/// unless both drawings succeed.
-pub fn render(chart: &Chart, png: &Path, svg: &Path) -> Result<(), PlotError> {
-    if !ensure_fonts() {
-        return Err(PlotError::Font {
-            path: png.to_path_buf(),
-        });
-    }
-    let (w, h) = (chart.width, chart.height);
-    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
-        return Err(PlotError::Draw {
-            path: png.to_path_buf(),
-            detail: format!("image size {w}x{h} outside 1..={MAX_SIDE} px"),
-        });
-    }
-    let draw_error = |path: &Path, detail: String| PlotError::Draw {
-        path: path.to_path_buf(),
-        detail,
-    };
+/// Registers DejaVu Sans under [`FONT_FAMILY`] (and, for any default style inside plotters,
+/// "sans-serif") exactly once. Returns whether it succeeded.
+fn ensure_fonts() -> bool {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let register = |family| register_font(family, FontStyle::Normal, dejavu::sans::regular());
+    *REGISTERED.get_or_init(|| {
+        [FONT_FAMILY, "sans-serif"]
+            .into_iter()
+            .all(|f| register(f).is_ok())
+    })
+}
 
+fn font(size: u32) -> TextStyle<'static> {
+    (FONT_FAMILY, size).into_font().color(&BLACK)
+}
+
+/// Renders `chart` into `png` and the SVG beside it. Both are written atomically, and neither
+/// is touched unless both drawings succeed.
+pub fn render(chart: &Chart, png: &Path) -> Result<(), PlotError> {
+    let svg = &png.with_extension("svg");
+    let fail = |path: &Path| {
+        let path = path.to_path_buf();
+        move |e: &dyn std::fmt::Display| PlotError {
+            path,
+            detail: e.to_string(),
+        }
+    };
+    let (w, h) = (chart.width, chart.height);
+    if !ensure_fonts() {
+        return Err(fail(png)(&format!(
+            "embedded font {FONT_FAMILY} not registered"
+        )));
+    } else if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+        return Err(fail(png)(&format!(
+            "image size {w}x{h} outside 1..={MAX_SIDE} px"
+        )));
+    }
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, (w, h)).into_drawing_area();
-        draw_chart(&root, chart)
-            .and_then(|()| root.present())
-            .map_err(|e| draw_error(svg, e.to_string()))?;
+        let drawn = draw_chart(&root, chart).and_then(|()| root.present());
+        drawn.map_err(|e| fail(svg)(&e))?;
     }
-
-    let tmp = temporary_png(png);
+    // The encoder picks the format from the extension: `.NAME.PID.tmp.png`.
+    let tmp = PathBuf::from(format!("{}.png", temporary_sibling(png).display()));
     let drawn = {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
         draw_chart(&root, chart).and_then(|()| root.present())
         // The backend is dropped here; after a failure it may still flush a partial image.
     };
-    let result = drawn
-        .map_err(|e| draw_error(png, e.to_string()))
+    let result = (drawn.map_err(|e| fail(png)(&e)))
         .and_then(|()| {
             fs::File::open(&tmp)
                 .and_then(|f| f.sync_all())
-                .map_err(|source| PlotError::Io {
-                    path: png.to_path_buf(),
-                    source,
-                })
+                .map_err(|e| fail(png)(&e))
         })
-        .and_then(|()| {
-            write_atomic(svg, text.as_bytes()).map_err(|source| PlotError::Io {
-                path: svg.to_path_buf(),
-                source,
-            })
-        })
-        .and_then(|()| {
-            fs::rename(&tmp, png).map_err(|source| PlotError::Io {
-                path: png.to_path_buf(),
-                source,
-            })
-        });
+        .and_then(|()| write_atomic(svg, text.as_bytes()).map_err(|e| fail(svg)(&e)))
+        .and_then(|()| fs::rename(&tmp, png).map_err(|e| fail(png)(&e)));
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
     result
 }
 
-/// Colour `i` of `n` distinguishable colours: a qualitative palette (Tableau 10) for up to 10
-/// series, otherwise an ordered perceptual ramp (viridis, stopping short of its pale yellow end
-/// so that every colour stays visible on white). Out-of-range `i` wraps around.
+/// An ordered colour, light (s = 0) to dark (s = 1; also NaN): plotters' viridis, stopping
+/// short of its pale yellow end so that every colour stays visible on white.
+pub fn ramp(s: f64) -> RGBColor {
+    ViridisRGB::get_color((0.85 * (1.0 - s.clamp(0.0, 1.0))).max(0.0))
+}
+
+/// Colour `i` of `n` distinguishable colours, evenly along [`ramp`] (one alone is dark; `i`
+/// wraps around).
 pub fn palette(i: usize, n: usize) -> RGBColor {
-    const QUALITATIVE: [RGBColor; 10] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(127, 127, 127),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-    ];
-    // viridis at 0, 1/8, ..., 1.
-    const RAMP: [(f64, f64, f64); 9] = [
-        (68.0, 1.0, 84.0),
-        (72.0, 36.0, 117.0),
-        (65.0, 68.0, 135.0),
-        (53.0, 95.0, 141.0),
-        (42.0, 120.0, 142.0),
-        (33.0, 145.0, 140.0),
-        (34.0, 168.0, 132.0),
-        (68.0, 191.0, 112.0),
-        (122.0, 209.0, 81.0),
-    ];
     let n = n.max(1);
-    let i = i % n;
-    if n <= QUALITATIVE.len() {
-        return QUALITATIVE[i];
-    }
-    let s = i as f64 / (n - 1) as f64 * (RAMP.len() - 1) as f64;
-    let k = (s.floor() as usize).min(RAMP.len() - 2);
-    let f = s - k as f64;
-    let (a, b) = (RAMP[k], RAMP[k + 1]);
-    let mix = |p: f64, q: f64| (p + (q - p) * f).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+    ramp(1.0 - (n - 1 - i % n) as f64 / (n - 1).max(1) as f64)
+}
+
+/// A number in a short readable form (3 significant digits), as in titles and tick labels.
+pub fn num(x: f64) -> String {
+    let rounded = format!("{x:.2e}").parse().unwrap_or(x);
+    crate::physics::scales::compact(if x.is_finite() { rounded } else { x })
 }
 
 // ---------------------------------------------------------------------------------------------
-// Axes
+// Data helpers
 
-/// One axis in axis space: `lo..hi` are values, or log10 of values on a log axis.
-#[derive(Clone, Debug)]
-struct Axis {
-    lo: f64,
-    hi: f64,
-    log: bool,
-    /// How many labelled ticks to aim for.
-    labels: usize,
+/// Smallest and largest finite value, if any.
+pub fn finite_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    let finite = values.into_iter().filter(|v| v.is_finite());
+    finite.fold(None, |r, v| {
+        Some(r.map_or((v, v), |(lo, hi): (f64, f64)| (lo.min(v), hi.max(v))))
+    })
 }
 
-/// Tick positions in axis space.
-struct Ticks {
-    major: Vec<f64>,
-    minor: Vec<f64>,
-    /// Spacing of linear major ticks (decides the decimals shown); 0 on log axes.
-    step: f64,
-}
-
-impl Axis {
-    /// The axis for `values` (data, in value space) or an explicit `range`.
-    fn new(
-        values: impl IntoIterator<Item = f64>,
-        range: Option<(f64, f64)>,
-        log: bool,
-        labels: usize,
-    ) -> Axis {
-        let to_axis = |v: f64| axis_value(v, log);
-        let explicit = range
-            .map(|(a, b)| (to_axis(a), to_axis(b)))
-            .filter(|(a, b)| a.is_finite() && b.is_finite() && a != b)
-            .map(|(a, b)| (a.min(b), a.max(b)));
-        let (lo, hi) = explicit.unwrap_or_else(|| {
-            let data = values
-                .into_iter()
-                .map(to_axis)
-                .filter(|v| v.is_finite())
-                // Keeps the padded span finite.
-                .map(|v| v.clamp(-1e300, 1e300))
-                .fold(None, |acc: Option<(f64, f64)>, v| match acc {
-                    None => Some((v, v)),
-                    Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
-                });
-            match data {
-                Some((lo, hi)) if hi > lo => {
-                    let pad = 0.05 * (hi - lo);
-                    (lo - pad, hi + pad)
-                }
-                Some((v, _)) if log => (v - 0.5, v + 0.5),
-                Some((0.0, _)) => (-1.0, 1.0),
-                Some((v, _)) => (v - 0.1 * v.abs(), v + 0.1 * v.abs()),
-                None => (0.0, 1.0),
-            }
-        });
-        // A span too small to resolve in f64 is widened.
-        let min_span = 1e-9 * lo.abs().max(hi.abs()).max(f64::MIN_POSITIVE);
-        let (lo, hi) = if hi - lo < min_span {
-            let mid = 0.5 * (lo + hi);
-            (mid - min_span, mid + min_span)
-        } else {
-            (lo, hi)
-        };
-        Axis {
-            lo,
-            hi,
-            log,
-            labels: labels.max(2),
+/// Splits a curve into runs of finite points (non-finite points are dropped and break the line).
+pub fn finite_segments(points: impl IntoIterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
+    let mut segments = vec![Vec::new()];
+    for (x, y) in points {
+        if x.is_finite() && y.is_finite() {
+            segments.last_mut().expect("never empty").push((x, y));
+        } else if !segments.last().expect("never empty").is_empty() {
+            segments.push(Vec::new());
         }
     }
-
-    fn to_axis(&self, v: f64) -> f64 {
-        axis_value(v, self.log)
-    }
-
-    fn contains(&self, t: f64) -> bool {
-        t >= self.lo && t <= self.hi
-    }
-
-    fn ticks(&self, max: usize) -> Ticks {
-        let max = max.max(2);
-        if self.log {
-            log_ticks(self.lo, self.hi, max)
-        } else {
-            linear_ticks(self.lo, self.hi, max)
-        }
-    }
-
-    /// The tick label at axis-space position `t`.
-    fn label(&self, t: f64) -> String {
-        if self.log {
-            compact(10f64.powf(t))
-        } else {
-            let step = self.ticks(self.labels).step;
-            linear_label(t, step, self.lo.abs().max(self.hi.abs()))
-        }
-    }
+    segments.retain(|s| !s.is_empty());
+    segments
 }
 
-fn axis_value(v: f64, log: bool) -> f64 {
-    if !log {
-        v
-    } else if v > 0.0 {
-        v.log10()
-    } else {
-        f64::NAN
+/// Reduces a segment (x ascending) with many more points than pixels: per x-bucket keep the
+/// first, lowest, highest and last point, in order, so jumps and extremes survive.
+fn decimate(segment: Vec<(f64, f64)>, buckets: usize) -> Vec<(f64, f64)> {
+    let (x0, x1) = (segment[0].0, segment[segment.len() - 1].0);
+    if segment.len() <= 4 * buckets || x1 <= x0 {
+        return segment;
     }
-}
-
-impl Ranged for Axis {
-    type FormatOption = DefaultFormatting;
-    type ValueType = f64;
-
-    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
-        let f = (value - self.lo) / (self.hi - self.lo);
-        let px = limit.0 as f64 + f * (limit.1 - limit.0) as f64;
-        // Far-off points still map to coordinates the rasteriser handles.
-        px.round().clamp(-1e6, 1e6) as i32
-    }
-
-    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
-        let ticks = self.ticks(hint.bold_points());
-        match hint.weight() {
-            KeyPointWeight::Bold => ticks.major,
-            KeyPointWeight::Any if ticks.minor.len() <= hint.max_num_points() => ticks.minor,
-            KeyPointWeight::Any => ticks.major,
-        }
-    }
-
-    fn range(&self) -> Range<f64> {
-        self.lo..self.hi
-    }
-}
-
-/// Multiples of `step` inside [lo, hi].
-fn multiples(lo: f64, hi: f64, step: f64) -> Vec<f64> {
-    let k0 = (lo / step - 1e-9).ceil();
-    let k1 = (hi / step + 1e-9).floor();
-    if !(k0.is_finite() && k1.is_finite()) || k1 - k0 > 10_000.0 {
-        return Vec::new();
-    }
-    let mut out = Vec::new();
-    let mut k = k0;
-    while k <= k1 {
-        let v = k * step;
-        out.push(if v.abs() < 1e-9 * step { 0.0 } else { v });
-        k += 1.0;
+    let bucket = |p: &(f64, f64)| ((p.0 - x0) / (x1 - x0) * buckets as f64) as usize;
+    let mut out = Vec::with_capacity(4 * buckets + 4);
+    for run in segment.chunk_by(|a, b| bucket(a) == bucket(b)) {
+        let by_y = |i: &usize, j: &usize| run[*i].1.total_cmp(&run[*j].1);
+        let (lo, hi) = ((0..run.len()).min_by(by_y), (0..run.len()).max_by(by_y));
+        let mut keep = vec![0, lo.unwrap_or(0), hi.unwrap_or(0), run.len() - 1];
+        keep.sort_unstable();
+        keep.dedup();
+        out.extend(keep.into_iter().map(|k| run[k]));
     }
     out
 }
 
-/// At most `max` ticks at 1, 2, 2.5 or 5 times a power of ten, with minor ticks between.
-fn linear_ticks(lo: f64, hi: f64, max: usize) -> Ticks {
-    let span = hi - lo;
-    if !(span.is_finite() && span > 0.0) {
-        return Ticks {
-            major: Vec::new(),
-            minor: Vec::new(),
-            step: 1.0,
-        };
-    }
-    let mut mag = 10f64.powf((span / max as f64).log10().floor());
-    loop {
-        for m in [1.0, 2.0, 2.5, 5.0] {
-            let step = m * mag;
-            let major = multiples(lo, hi, step);
-            if major.len() <= max && !major.is_empty() || step > span {
-                let sub = if m == 2.0 { 4.0 } else { 5.0 };
-                return Ticks {
-                    minor: multiples(lo, hi, step / sub),
-                    major,
-                    step,
-                };
-            }
-        }
-        mag *= 10.0;
-    }
-}
-
-/// Log-axis ticks: decades (every 2nd, 5th, 10th, ... decade over a wide range) with 2..9
-/// minor ticks; over less than about two decades 1-2-5 or 1..9 steps; over less than a factor
-/// of about three, linear steps in value space.
-fn log_ticks(lo: f64, hi: f64, max: usize) -> Ticks {
-    const ALL: [u32; 9] = [1, 2, 3, 4, 5, 6, 7, 8, 9];
-    let (k0, k1) = ((lo - 1e-9).ceil(), (hi + 1e-9).floor());
-    // Decades labelled inside the range.
-    let decades = k1 - k0 + 1.0;
-    let by_decades = || {
-        let mut every = 1.0;
-        'search: loop {
-            for m in [1.0, 2.0, 5.0] {
-                if multiples(lo, hi, m * every).len() <= max {
-                    every *= m;
-                    break 'search;
-                }
-            }
-            every *= 10.0;
-        }
-        let minor = if every == 1.0 && decades <= 60.0 {
-            sub_decade(lo, hi, &ALL)
-        } else if decades <= 600.0 {
-            multiples(k0, k1, 1.0)
-        } else {
-            Vec::new()
-        };
-        Ticks {
-            major: multiples(lo, hi, every),
-            minor,
-            step: 0.0,
-        }
-    };
-    if decades >= 3.0 {
-        return by_decades();
-    }
-    for set in [&[1, 2, 5][..], &ALL[..]] {
-        let major = sub_decade(lo, hi, set);
-        if major.len() >= 3 && major.len() <= max {
-            return Ticks {
-                major,
-                minor: sub_decade(lo, hi, &ALL),
-                step: 0.0,
-            };
-        }
-    }
-    if decades >= 2.0 {
-        return by_decades();
-    }
-    let lin = linear_ticks(10f64.powf(lo), 10f64.powf(hi), max);
-    let to_log = |v: Vec<f64>| v.into_iter().filter(|&v| v > 0.0).map(f64::log10).collect();
-    Ticks {
-        major: to_log(lin.major),
-        minor: to_log(lin.minor),
-        step: 0.0,
-    }
-}
-
-/// log10(m 10^k) for every m in `mantissas` and every decade k, inside [lo, hi].
-fn sub_decade(lo: f64, hi: f64, mantissas: &[u32]) -> Vec<f64> {
-    let mut out = Vec::new();
-    for k in multiples(lo.floor(), hi.ceil(), 1.0) {
-        for &m in mantissas {
-            let t = k + f64::from(m).log10();
-            if t >= lo - 1e-9 && t <= hi + 1e-9 {
-                out.push(t);
-            }
-        }
-    }
-    out
-}
-
-/// A linear tick label: as many decimals as `step` needs, scientific for very large or small
-/// magnitudes (`magnitude`: the largest |value| on the axis).
-fn linear_label(v: f64, step: f64, magnitude: f64) -> String {
-    if v.abs() < 1e-6 * step {
-        return "0".to_string();
-    }
-    let decimals = |s: f64| {
-        (0..=12)
-            .find(|&d| {
-                let scaled = s * 10f64.powi(d);
-                (scaled - scaled.round()).abs() < 1e-6 * scaled.abs().max(1.0)
-            })
-            .unwrap_or(12) as usize
-    };
-    if (1e-3..1e5).contains(&magnitude) {
-        let d = decimals(step);
-        format!("{v:.d$}")
-    } else {
-        let e = magnitude.log10().floor() as i32;
-        let d = decimals(step / 10f64.powi(e)).min(6);
-        trim_exponent_form(format!("{v:.d$e}"))
-    }
-}
-
-/// Drops trailing zeros from the mantissa of a number in scientific notation ("1.50e-5" to
-/// "1.5e-5", "2.0e3" to "2e3"); other text is returned unchanged.
-fn trim_exponent_form(s: String) -> String {
-    match s.split_once('e') {
-        Some((mantissa, exponent)) if mantissa.contains('.') => {
-            let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
-            format!("{mantissa}e{exponent}")
-        }
-        _ => s,
-    }
-}
-
-/// A short form of a log-axis tick value (3 significant digits, trailing zeros dropped):
-/// "0.001", "0.05", "200", "2e-5", "1e6".
-fn compact(v: f64) -> String {
-    let a = v.abs();
-    if (1e-3..1e-2).contains(&a) {
-        let s = format!("{v:.5}");
-        return s.trim_end_matches('0').trim_end_matches('.').to_string();
-    }
-    trim_exponent_form(num(v))
-}
-
-// ---------------------------------------------------------------------------------------------
-// Geometry
-
-/// A rectangle in axis space.
-#[derive(Clone, Copy)]
+/// A rectangle in axis space (log10 on a log axis).
+#[derive(Clone, Copy, Debug)]
 struct Bounds {
     x0: f64,
     x1: f64,
@@ -560,20 +285,14 @@ fn clip_segment(
             if qk < 0.0 {
                 return None;
             }
+        } else if pk < 0.0 {
+            t0 = t0.max(qk / pk);
         } else {
-            let t = qk / pk;
-            if pk < 0.0 {
-                if t > t1 {
-                    return None;
-                }
-                t0 = t0.max(t);
-            } else {
-                if t < t0 {
-                    return None;
-                }
-                t1 = t1.min(t);
-            }
+            t1 = t1.min(qk / pk);
         }
+    }
+    if t0 > t1 {
+        return None;
     }
     let at = |t: f64| (p.0 + t * dx, p.1 + t * dy);
     let a = if t0 > 0.0 { at(t0) } else { p };
@@ -583,13 +302,6 @@ fn clip_segment(
 
 /// Splits a polyline into its pieces inside `b`.
 fn clip_polyline(line: &[(f64, f64)], b: &Bounds) -> Vec<Vec<(f64, f64)>> {
-    if line.len() == 1 {
-        return if b.contains(line[0]) {
-            vec![line.to_vec()]
-        } else {
-            Vec::new()
-        };
-    }
     let mut out = Vec::new();
     let mut current: Vec<(f64, f64)> = Vec::new();
     for w in line.windows(2) {
@@ -616,57 +328,68 @@ fn clip_polyline(line: &[(f64, f64)], b: &Bounds) -> Vec<Vec<(f64, f64)>> {
     out
 }
 
-/// Indices of the vertices of a pixel polyline kept by Douglas-Peucker simplification with
-/// tolerance `tol` (pixels); the ends are always kept.
-fn simplify(pixels: &[(i32, i32)], tol: f64) -> Vec<usize> {
-    let n = pixels.len();
-    if n <= 2 {
-        return (0..n).collect();
+// ---------------------------------------------------------------------------------------------
+// Axes
+
+/// A value in axis space: log10 on a log axis (NaN where the axis cannot show it).
+fn to_axis(v: f64, log: bool) -> f64 {
+    match log {
+        false => v,
+        true if v > 0.0 => v.log10(),
+        true => f64::NAN,
     }
-    let mut keep = vec![false; n];
-    keep[0] = true;
-    keep[n - 1] = true;
-    let mut stack = vec![(0, n - 1)];
-    while let Some((a, b)) = stack.pop() {
-        if b <= a + 1 {
-            continue;
-        }
-        let (ax, ay) = (pixels[a].0 as f64, pixels[a].1 as f64);
-        let (dx, dy) = (pixels[b].0 as f64 - ax, pixels[b].1 as f64 - ay);
-        let len = dx.hypot(dy);
-        let (mut worst, mut at) = (-1.0, a);
-        for (i, p) in pixels.iter().enumerate().take(b).skip(a + 1) {
-            let (px, py) = (p.0 as f64 - ax, p.1 as f64 - ay);
-            let d = if len > 0.0 {
-                (px * dy - py * dx).abs() / len
-            } else {
-                px.hypot(py)
-            };
-            if d > worst {
-                worst = d;
-                at = i;
-            }
-        }
-        if worst > tol {
-            keep[at] = true;
-            stack.push((a, at));
-            stack.push((at, b));
-        }
-    }
-    (0..n).filter(|&i| keep[i]).collect()
 }
 
-/// Adds pixel samples along a polyline (every few pixels) to `out`.
-fn sample_pixels(pixels: &[(i32, i32)], out: &mut Vec<(i32, i32)>) {
-    if let Some(&first) = pixels.first() {
-        out.push(first);
+fn from_axis(a: f64, log: bool) -> f64 {
+    if log {
+        10f64.powf(a)
+    } else {
+        a
     }
-    for w in pixels.windows(2) {
-        let (dx, dy) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
-        let steps = (dx.abs().max(dy.abs()) / 3).clamp(1, 2_000);
-        for s in 1..=steps {
-            out.push((w[0].0 + dx * s / steps, w[0].1 + dy * s / steps));
+}
+
+/// The axis-space range of an axis: `given` if usable, else the data extent padded by 5%.
+fn axis_range(
+    values: impl Iterator<Item = f64>,
+    given: Option<(f64, f64)>,
+    log: bool,
+) -> (f64, f64) {
+    if let Some((a, b)) = given {
+        let (a, b) = (to_axis(a.min(b), log), to_axis(a.max(b), log));
+        if a.is_finite() && b.is_finite() && b > a {
+            return (a, b);
         }
+    }
+    let Some((lo, hi)) = finite_range(values.map(|v| to_axis(v, log))) else {
+        return if log { (-1.0, 1.0) } else { (0.0, 1.0) };
+    };
+    let pad = match hi - lo {
+        span if span > 0.0 => 0.05 * span,
+        _ if log || lo == 0.0 => 0.5,
+        _ => 0.05 * lo.abs(),
+    };
+    (lo - pad, hi + pad)
+}
+
+/// Tick values on a log axis over 10^lo..10^hi: 1, 2, 5 per decade while at most 10 of them,
+/// else every k-th decade; where fewer than two of those fit, 5 evenly spaced values.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let inside = |v: &f64| (lo - 1e-9..=hi + 1e-9).contains(&v.log10());
+    let decades = (lo.floor() as i32)..=(hi.ceil() as i32);
+    let with = |mantissas: &'static [f64], every: i32| -> Vec<f64> {
+        decades
+            .clone()
+            .filter(|d| d.rem_euclid(every) == 0)
+            .flat_map(|d| mantissas.iter().map(move |m| m * 10f64.powi(d)))
+            .filter(inside)
+            .collect()
+    };
+    let fine = with(&[1.0, 2.0, 5.0], 1);
+    let even = |k: i32| 10f64.powf(lo + (hi - lo) * k as f64 / 4.0);
+    match fine.len() {
+        0..=1 => (0..5).map(even).collect(),
+        2..=10 => fine,
+        _ => with(&[1.0], ((hi.ceil() - lo.floor()) as i32 + 10) / 10),
     }
 }
 
@@ -681,817 +404,264 @@ fn draw_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) 
         root.margin(6, 0, 0, 0)
             .titled(&chart.title, font(TITLE_SIZE))?
     };
-    if chart.panels.is_empty() {
-        return Ok(());
-    }
-    let areas = body.split_evenly((1, chart.panels.len()));
-    for (area, panel) in areas.iter().zip(&chart.panels) {
-        draw_panel(area, panel)?;
+    let rows = match chart.rows.is_empty() {
+        true => vec![chart.panels.len().max(1)],
+        false => chart.rows.clone(),
+    };
+    let mut panels = chart.panels.iter();
+    for (row, &n) in body.split_evenly((rows.len(), 1)).iter().zip(&rows) {
+        let n = n.max(1);
+        for (area, panel) in row.split_evenly((1, n)).iter().zip(panels.by_ref().take(n)) {
+            draw_panel(area, panel)?;
+        }
     }
     Ok(())
 }
 
-/// A series mapped to axis space and clipped to the plot area.
-struct Prepared<'a> {
-    series: &'a Series,
-    lines: Vec<Vec<(f64, f64)>>,
-    markers: Vec<(f64, f64)>,
-}
-
-fn has_line(style: LineStyle) -> bool {
-    matches!(
-        style,
-        LineStyle::Solid | LineStyle::Dashed | LineStyle::SolidWithMarkers
-    )
-}
-
-fn has_markers(style: LineStyle) -> bool {
-    matches!(style, LineStyle::Markers | LineStyle::SolidWithMarkers)
-}
-
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> DrawResult<DB> {
-    let (w, h) = area.dim_in_pixel();
-    let xs = panel
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.0))
-        .chain(panel.error_bars.iter().map(|e| e.0));
-    let ys = panel
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter().map(|p| p.1))
-        .chain(panel.error_bars.iter().flat_map(|e| [e.1, e.2]));
-    let x_labels = ((w as i32 - 140) / 90).clamp(3, 12) as usize;
-    let y_labels = ((h as i32 - 120) / 48).clamp(3, 12) as usize;
-    let xa = Axis::new(xs, panel.x_range, panel.log_x, x_labels);
-    let ya = Axis::new(ys, panel.y_range, panel.log_y, y_labels);
-
-    // Room for the widest y tick label.
-    let tick_font = font(TICK_SIZE);
-    let mut widest = 0;
-    for t in ya.ticks(ya.labels).major {
-        widest = widest.max(area.estimate_text_size(&ya.label(t), &tick_font)?.0);
+    let points = || panel.series.iter().flat_map(|s| s.points.iter());
+    let (x0, x1) = axis_range(points().map(|p| p.0), panel.x_range, panel.log_x);
+    let (y0, y1) = axis_range(points().map(|p| p.1), panel.y_range, panel.log_y);
+    let b = Bounds { x0, x1, y0, y1 };
+    let (lx, ly) = (panel.log_x, panel.log_y);
+    let xs = from_axis(x0, lx)..from_axis(x1, lx);
+    let ys = from_axis(y0, ly)..from_axis(y1, ly);
+    let (x_log, y_log) = (
+        || xs.clone().log_scale().with_key_points(log_ticks(x0, x1)),
+        || ys.clone().log_scale().with_key_points(log_ticks(y0, y1)),
+    );
+    match (lx, ly) {
+        (false, false) => draw_on(area, panel, b, xs.clone(), ys.clone()),
+        (true, false) => draw_on(area, panel, b, x_log(), ys.clone()),
+        (false, true) => draw_on(area, panel, b, xs.clone(), y_log()),
+        (true, true) => draw_on(area, panel, b, x_log(), y_log()),
     }
-    let has_x_desc = !panel.x_label.trim().is_empty();
-    let has_y_desc = !panel.y_label.trim().is_empty();
-    let y_area = widest + 14 + if has_y_desc { AXIS_DESC_SIZE + 12 } else { 0 };
-    let x_area = TICK_SIZE + 16 + if has_x_desc { AXIS_DESC_SIZE + 12 } else { 0 };
+}
 
+/// Data positions sampled along a piece (in plot-area fractions), for placing the legend.
+fn sample(piece: &[(f64, f64)], b: &Bounds, out: &mut Vec<(f64, f64)>) {
+    let norm = |(x, y): (f64, f64)| ((x - b.x0) / (b.x1 - b.x0), (y - b.y0) / (b.y1 - b.y0));
+    for w in piece.windows(2) {
+        let (p, q) = (norm(w[0]), norm(w[1]));
+        let steps = ((q.0 - p.0).hypot(q.1 - p.1) / 0.01)
+            .ceil()
+            .clamp(1.0, 100.0) as usize;
+        out.extend((0..steps).map(|k| {
+            let f = k as f64 / steps as f64;
+            (p.0 + f * (q.0 - p.0), p.1 + f * (q.1 - p.1))
+        }));
+    }
+    out.extend(piece.last().map(|&p| norm(p)));
+}
+
+fn draw_on<DB, X, Y>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    b: Bounds,
+    x: X,
+    y: Y,
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let has = |s: &str| !s.trim().is_empty();
+    let desc = |s: &str| if has(s) { AXIS_DESC_SIZE + 12 } else { 0 };
     let mut builder = ChartBuilder::on(area);
     builder
         .margin(10)
         .margin_right(24)
-        .x_label_area_size(x_area)
-        .y_label_area_size(y_area);
-    if !panel.title.trim().is_empty() {
+        .x_label_area_size(TICK_SIZE + 16 + desc(&panel.x_label))
+        .y_label_area_size(62 + desc(&panel.y_label));
+    if has(&panel.title) {
         builder.caption(&panel.title, font(PANEL_TITLE_SIZE));
     } else {
         builder.margin_top(16);
     }
-    let mut chart = builder.build_cartesian_2d(xa.clone(), ya.clone())?;
-    let x_format = |t: &f64| xa.label(*t);
-    let y_format = |t: &f64| ya.label(*t);
+    let mut chart = builder.build_cartesian_2d(x, y)?;
+    let (w, h) = chart.plotting_area().dim_in_pixel();
+    let format = |v: &f64| num(*v);
     {
         let mut mesh = chart.configure_mesh();
-        mesh.x_labels(xa.labels)
-            .y_labels(ya.labels)
+        mesh.x_labels((w as usize / 90).clamp(3, 12))
+            .y_labels((h as usize / 48).clamp(3, 12))
             .label_style(font(TICK_SIZE))
             .axis_desc_style(font(AXIS_DESC_SIZE))
-            .light_line_style(LIGHT_GRID)
-            .bold_line_style(BOLD_GRID)
-            .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format);
-        if has_x_desc {
+            .light_line_style(grey(243))
+            .bold_line_style(grey(218))
+            .x_label_formatter(&format)
+            .y_label_formatter(&format);
+        if has(&panel.x_label) {
             mesh.x_desc(panel.x_label.as_str());
         }
-        if has_y_desc {
+        if has(&panel.y_label) {
             mesh.y_desc(panel.y_label.as_str());
         }
         mesh.draw()?;
     }
 
-    let bounds = Bounds {
-        x0: xa.lo,
-        x1: xa.hi,
-        y0: ya.lo,
-        y1: ya.hi,
-    };
-    let (plot_w, plot_h) = chart.plotting_area().dim_in_pixel();
-    let base = chart.plotting_area().get_base_pixel();
-    let mapper = chart.plotting_area().clone();
-    let to_pixel = |p: &(f64, f64)| {
-        let (x, y) = mapper.map_coordinate(p);
-        (x - base.0, y - base.1)
-    };
-    let buckets = 2 * plot_w.max(1) as usize;
-
-    let prepared: Vec<Prepared> = panel
-        .series
-        .iter()
-        .map(|s| {
-            let mapped: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .map(|&(x, y)| (xa.to_axis(x), ya.to_axis(y)))
-                .collect();
-            let lines = if has_line(s.style) {
-                finite_segments(mapped.iter().copied())
-                    .iter()
-                    .flat_map(|seg| clip_polyline(seg, &bounds))
-                    .filter(|piece| piece.len() >= 2)
-                    .map(|piece| {
-                        if piece.windows(2).all(|w| w[0].0 <= w[1].0) {
-                            decimate(piece, buckets)
-                        } else {
-                            piece
-                        }
-                    })
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            let markers = if has_markers(s.style) {
-                mapped
-                    .into_iter()
-                    .filter(|p| p.0.is_finite() && p.1.is_finite() && bounds.contains(*p))
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            Prepared {
-                series: s,
-                lines,
-                markers,
-            }
-        })
-        .collect();
-
-    // Pixels covered by data, for placing the legend.
-    let mut covered: Vec<(i32, i32)> = Vec::new();
-
-    // Lines first, then error bars, then markers on top.
-    for p in &prepared {
-        let style = p.series.color.stroke_width(2);
-        for piece in &p.lines {
-            let pixels: Vec<(i32, i32)> = piece.iter().map(&to_pixel).collect();
-            sample_pixels(&pixels, &mut covered);
-            // Fewer, longer segments rasterise more smoothly than many pixel-sized ones.
-            let keep = simplify(&pixels, 0.75);
-            let piece: Vec<(f64, f64)> = keep.iter().map(|&i| piece[i]).collect();
-            if p.series.style == LineStyle::Dashed {
-                chart.draw_series(DashedLineSeries::new(piece.iter().copied(), 8, 5, style))?;
-            } else {
-                chart.draw_series(LineSeries::new(piece.iter().copied(), style))?;
+    let (lx, ly) = (panel.log_x, panel.log_y);
+    let value = move |(x, y): (f64, f64)| (from_axis(x, lx), from_axis(y, ly));
+    let mut covered = Vec::new();
+    for s in &panel.series {
+        let mapped: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|&(x, y)| (to_axis(x, lx), to_axis(y, ly)))
+            .collect();
+        let style = s.color.stroke_width(2);
+        if s.style != LineStyle::Markers {
+            let pieces = finite_segments(mapped.iter().copied());
+            for piece in pieces.iter().flat_map(|seg| clip_polyline(seg, &b)) {
+                let piece = match piece.windows(2).all(|w| w[0].0 <= w[1].0) {
+                    true => decimate(piece, 2 * w.max(1) as usize),
+                    false => piece,
+                };
+                sample(&piece, &b, &mut covered);
+                let pts = piece.into_iter().map(value);
+                if s.style == LineStyle::Dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?;
+                } else {
+                    chart.draw_series(LineSeries::new(pts, style))?;
+                }
             }
         }
-    }
-
-    let bar_colour = panel
-        .series
-        .iter()
-        .find(|s| s.style == LineStyle::Markers)
-        .or(panel.series.first())
-        .map_or(BLACK, |s| s.color);
-    let bar_style = bar_colour.stroke_width(1);
-    let mut bars = Vec::new();
-    for &(x, low, high) in &panel.error_bars {
-        let x = xa.to_axis(x);
-        let (low, high) = (low.min(high), low.max(high));
-        let high = ya.to_axis(high);
-        // On a log axis a non-positive lower end reaches the bottom of the plot.
-        let low = if ya.log && low <= 0.0 {
-            ya.lo
-        } else {
-            ya.to_axis(low)
+        let markers: Vec<(f64, f64)> = match s.style {
+            LineStyle::Markers | LineStyle::SolidWithMarkers => {
+                mapped.into_iter().filter(|&p| b.contains(p)).collect()
+            }
+            _ => Vec::new(),
         };
-        if !(xa.contains(x) && low.is_finite() && high.is_finite()) {
+        for &m in &markers {
+            sample(&[m], &b, &mut covered);
+        }
+        let radius = match (s.style, markers.len()) {
+            (LineStyle::Markers, 0..=300) => 5,
+            (_, 0..=300) => 4,
+            (_, 301..=3000) => 3,
+            _ => 2,
+        };
+        let (c, fill) = (s.color, s.color.filled());
+        let circles = markers
+            .into_iter()
+            .map(|m| Circle::new(value(m), radius, fill));
+        let drawn = chart.draw_series(circles)?;
+        if !has(&s.label) {
             continue;
         }
-        if high < ya.lo || low > ya.hi {
-            continue;
-        }
-        bars.push((
-            x,
-            low.max(ya.lo),
-            high.min(ya.hi),
-            low >= ya.lo,
-            high <= ya.hi,
-        ));
-    }
-    let cap = if bars.len() > 60 { 2 } else { 4 };
-    for &(x, low, high, low_cap, high_cap) in &bars {
-        sample_pixels(&[to_pixel(&(x, low)), to_pixel(&(x, high))], &mut covered);
-        chart.draw_series(std::iter::once(PathElement::new(
-            vec![(x, low), (x, high)],
-            bar_style,
-        )))?;
-        for (y, show) in [(low, low_cap), (high, high_cap)] {
-            if show {
-                chart.draw_series(std::iter::once(
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(-cap, 0), (cap, 0)], bar_style),
-                ))?;
-            }
-        }
-    }
-
-    for p in &prepared {
-        if p.markers.is_empty() {
-            continue;
-        }
-        let radius = marker_radius(p.series.style, p.markers.len());
-        let colour = p.series.color;
-        for m in &p.markers {
-            covered.push(to_pixel(m));
-        }
-        chart.draw_series(
-            p.markers
-                .iter()
-                .map(|&m| Circle::new(m, radius, colour.filled())),
-        )?;
+        let line = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 24, y)], style);
+        let anno = drawn.label(s.label.as_str());
+        match s.style {
+            LineStyle::Solid => anno.legend(line),
+            LineStyle::Dashed => anno.legend(move |(x, y)| {
+                DashedPathElement::new(vec![(x, y), (x + 24, y)], 6, 4, style)
+            }),
+            LineStyle::Markers => anno.legend(move |(x, y)| Circle::new((x + 12, y), 4, fill)),
+            LineStyle::SolidWithMarkers => anno.legend(move |(x, y)| {
+                EmptyElement::at((x, y)) + line((0, 0)) + Circle::new((12, 0), 3, c.filled())
+            }),
+        };
     }
 
     let plot = chart.plotting_area().strip_coord_spec();
-    let no_data = prepared
-        .iter()
-        .all(|p| p.lines.is_empty() && p.markers.is_empty())
-        && bars.is_empty();
-    if no_data {
+    if covered.is_empty() {
         let style = font(AXIS_DESC_SIZE)
-            .color(&NO_DATA_COLOUR)
+            .color(&RGBColor(150, 150, 150))
             .pos(Pos::new(HPos::Center, VPos::Center));
-        plot.draw_text("no data", &style, (plot_w as i32 / 2, plot_h as i32 / 2))?;
+        plot.draw_text("no data", &style, (w as i32 / 2, h as i32 / 2))?;
     }
-
-    let note = panel
-        .note
-        .as_deref()
-        .map(|n| n.replace(['\n', '\r'], " "))
-        .filter(|n| !n.trim().is_empty());
+    let note = panel.note.as_deref().map(|n| n.replace(['\n', '\r'], " "));
+    let note = note.filter(|n| has(n));
     if let Some(note) = &note {
-        let style = font(NOTE_SIZE).color(&NOTE_COLOUR);
+        let style = font(TICK_SIZE).color(&RGBColor(60, 60, 60));
         let (tw, th) = plot.estimate_text_size(note, &style)?;
-        let (x, y) = (8, 7);
-        plot.draw(&Rectangle::new(
-            [(x - 4, y - 3), (x + tw as i32 + 4, y + th as i32 + 3)],
-            WHITE.mix(0.85).filled(),
-        ))?;
-        plot.draw_text(note, &style, (x, y))?;
+        let corner = [(4, 4), (tw as i32 + 12, th as i32 + 10)];
+        plot.draw(&Rectangle::new(corner, WHITE.mix(0.85).filled()))?;
+        plot.draw_text(note, &style, (8, 7))?;
     }
 
-    let entries: Vec<&Series> = panel
-        .series
-        .iter()
-        .filter(|s| !s.label.trim().is_empty())
-        .collect();
-    draw_legend(&plot, &entries, &covered, note.is_some())
-}
-
-fn marker_radius(style: LineStyle, count: usize) -> u32 {
-    match (style, count) {
-        (LineStyle::Markers, 0..=300) => 5,
-        (_, 0..=300) => 4,
-        (_, 301..=3000) => 3,
-        _ => 2,
-    }
-}
-
-/// The legend sample of a series, centred vertically on `y`, starting at `x`.
-fn draw_glyph<DB: DrawingBackend>(
-    plot: &DrawingArea<DB, Shift>,
-    (x, y): (i32, i32),
-    series: &Series,
-) -> DrawResult<DB> {
-    let style = series.color.stroke_width(2);
-    match series.style {
-        LineStyle::Solid | LineStyle::SolidWithMarkers => {
-            plot.draw(&solid_legend((x, y), style))?
-        }
-        LineStyle::Dashed => plot.draw(&dashed_legend((x, y), style))?,
-        LineStyle::Markers => {}
-    }
-    if has_markers(series.style) {
-        let r = if series.style == LineStyle::Markers {
-            4
-        } else {
-            3
-        };
-        plot.draw(&Circle::new((x + GLYPH / 2, y), r, series.color.filled()))?;
-    }
-    Ok(())
-}
-
-/// Draws the legend box in the plot-area corner that hides the fewest `covered` pixels
-/// (preferring upper right, upper left, lower right, lower left on ties; upper left is left to
-/// the note when there is one). Many entries use a smaller font and, if needed, more columns.
-fn draw_legend<DB: DrawingBackend>(
-    plot: &DrawingArea<DB, Shift>,
-    entries: &[&Series],
-    covered: &[(i32, i32)],
-    has_note: bool,
-) -> DrawResult<DB> {
-    if entries.is_empty() {
+    // The legend goes into the corner that hides the fewest data samples (upper right, upper
+    // left unless the note is there, lower right, lower left on ties).
+    let all = panel.series.iter().map(|s| s.label.as_str());
+    let labels: Vec<&str> = all.filter(|l| has(l)).collect();
+    if labels.is_empty() {
         return Ok(());
     }
-    let n = entries.len();
-    let size = match n {
-        0..=5 => 14,
-        6..=10 => 13,
-        _ => 12,
+    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let box_w = (chars as f64 * 8.0 + 64.0) / w.max(1) as f64;
+    let box_h = (labels.len() as f64 * 20.0 + 24.0) / h.max(1) as f64;
+    let hidden = |right: bool, top: bool| {
+        let in_x = |x: f64| if right { x >= 1.0 - box_w } else { x <= box_w };
+        let in_y = |y: f64| if top { y >= 1.0 - box_h } else { y <= box_h };
+        covered.iter().filter(|p| in_x(p.0) && in_y(p.1)).count()
     };
-    let text = font(size).pos(Pos::new(HPos::Left, VPos::Center));
-    let mut widths = Vec::with_capacity(n);
-    for s in entries {
-        widths.push(plot.estimate_text_size(&s.label, &text)?.0 as i32);
-    }
-    let (pw, ph) = plot.dim_in_pixel();
-    let (pw, ph) = (pw as i32, ph as i32);
-    let (pad, gap, col_gap, margin) = (7, 6, 14, 8);
-    let row = size as i32 + 6;
-    let max_rows = ((ph - 2 * margin - 2 * pad) / row).max(1) as usize;
-    let cols = n.div_ceil(max_rows);
-    let rows = n.div_ceil(cols);
-    let col_w: Vec<i32> = (0..cols)
-        .map(|c| {
-            let widest = widths.iter().skip(c * rows).take(rows).max().copied();
-            GLYPH + gap + widest.unwrap_or(0)
-        })
-        .collect();
-    let box_w = 2 * pad + col_w.iter().sum::<i32>() + col_gap * (cols as i32 - 1);
-    let box_h = 2 * pad + rows as i32 * row;
-
-    let right = (pw - margin - box_w).max(0);
-    let bottom = (ph - margin - box_h).max(0);
-    let mut corners = vec![(right, margin)];
-    if !has_note {
-        corners.push((margin, margin));
-    }
-    corners.extend([(right, bottom), (margin, bottom)]);
-    let hidden = |&(x, y): &(i32, i32)| {
-        covered
-            .iter()
-            .filter(|&&(px, py)| {
-                px >= x - 3 && px <= x + box_w + 3 && py >= y - 3 && py <= y + box_h + 3
-            })
-            .count()
-    };
-    let mut best = corners[0];
-    let mut best_hidden = hidden(&best);
-    for c in &corners[1..] {
-        let h = hidden(c);
-        if h < best_hidden {
-            best = *c;
-            best_hidden = h;
-        }
-    }
-    let (x0, y0) = best;
-
-    plot.draw(&Rectangle::new(
-        [(x0, y0), (x0 + box_w, y0 + box_h)],
-        WHITE.mix(0.9).filled(),
-    ))?;
-    plot.draw(&Rectangle::new(
-        [(x0, y0), (x0 + box_w, y0 + box_h)],
-        LEGEND_BORDER.stroke_width(1),
-    ))?;
-    let mut cx = x0 + pad;
-    for (c, &w) in col_w.iter().enumerate() {
-        for r in 0..rows {
-            let Some(series) = entries.get(c * rows + r) else {
-                break;
-            };
-            let y = y0 + pad + r as i32 * row + row / 2;
-            draw_glyph(plot, (cx, y), series)?;
-            plot.draw_text(&series.label, &text, (cx + GLYPH + gap, y))?;
-        }
-        cx += w + col_gap;
-    }
-    Ok(())
+    use SeriesLabelPosition::{LowerLeft, LowerRight, UpperLeft, UpperRight};
+    let corners = [
+        (UpperRight, 1, 1),
+        (UpperLeft, 0, 1),
+        (LowerRight, 1, 0),
+        (LowerLeft, 0, 0),
+    ];
+    let free = corners
+        .into_iter()
+        .filter(|c| note.is_none() || c.1 + (1 - c.2) > 0);
+    let best = free.min_by_key(|c| hidden(c.1 == 1, c.2 == 1));
+    let position = best.map_or(UpperRight, |c| c.0);
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.9))
+        .border_style(grey(160))
+        .label_font(font(LEGEND_SIZE))
+        .legend_area_size(34)
+        .margin(10)
+        .draw()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
-
-    const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
-
-    /// Width and height from the IHDR chunk, after checking the signature.
-    fn png_size(path: &Path) -> (u32, u32) {
-        let bytes = fs::read(path).unwrap();
-        assert!(bytes.len() > 24, "{} is too short", path.display());
-        assert_eq!(bytes[..8], PNG_SIGNATURE, "{} is not a PNG", path.display());
-        assert_eq!(&bytes[12..16], b"IHDR");
-        let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
-        (be(&bytes[16..20]), be(&bytes[20..24]))
-    }
-
-    fn assert_no_temporaries(dir: &Path) {
-        let leftovers: Vec<_> = fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .filter(|n| n.contains(".tmp") || n.starts_with('.'))
-            .collect();
-        assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
-    }
-
-    /// Renders `chart` into `dir`/`name`.png and .svg and checks both.
-    fn render_and_check(chart: &Chart, dir: &Path, name: &str, legend_text: &str) -> PathBuf {
-        let png = dir.join(format!("{name}.png"));
-        let svg = dir.join(format!("{name}.svg"));
-        render(chart, &png, &svg).unwrap();
-        assert_eq!(png_size(&png), (chart.width, chart.height));
-        assert!(fs::metadata(&png).unwrap().len() > 5_000);
-        let text = fs::read_to_string(&svg).unwrap();
-        let head = text.trim_start();
-        assert!(
-            head.starts_with("<svg") || head.starts_with("<?xml"),
-            "{head:.80}"
-        );
-        assert!(text.trim_end().ends_with("</svg>"));
-        assert!(
-            text.contains(legend_text),
-            "legend text {legend_text:?} missing"
-        );
-        assert_no_temporaries(dir);
-        png
-    }
-
-    /// A parameter sweep: 15 curves on a log x axis, plus a dashed reference line.
-    fn sweep_chart() -> Chart {
-        let n = 15;
-        let mut series: Vec<Series> = (0..n)
-            .map(|i| {
-                let a = 0.2 + 0.15 * i as f64;
-                Series {
-                    label: format!("U = {}", num(a)),
-                    points: (0..400)
-                        .map(|k| {
-                            let t = 10f64.powf(-3.0 + 5.0 * k as f64 / 399.0);
-                            (t, 1.0 - 0.6 * (1.0 - (-a * t).exp()))
-                        })
-                        .collect(),
-                    color: palette(i, n),
-                    style: LineStyle::Solid,
-                }
-            })
-            .collect();
-        series.push(Series {
-            label: "h_inf".to_string(),
-            points: vec![(1e-3, 0.4), (100.0, 0.4)],
-            color: RGBColor(90, 90, 90),
-            style: LineStyle::Dashed,
-        });
-        Chart {
-            title: "Interface height for 15 attraction strengths".to_string(),
-            panels: vec![Panel {
-                title: String::new(),
-                x_label: "t / t_s".to_string(),
-                y_label: "h / H".to_string(),
-                series,
-                log_x: true,
-                note: Some("phi0 = 0.1, N = 400".to_string()),
-                ..Default::default()
-            }],
-            width: 900,
-            height: 600,
-        }
-    }
-
-    /// Two panels: measured points with error bars and a fit (linear axes), and a log-y
-    /// convergence plot with NaN holes and a clipped explicit range.
-    fn two_panel_chart() -> Chart {
-        let xs: Vec<f64> = (0..12).map(|i| 0.05 + 0.08 * i as f64).collect();
-        let measured: Vec<(f64, f64)> = xs
-            .iter()
-            .map(|&x| (x, 2.0 * x + 0.3 + 0.05 * (7.0 * x).sin()))
-            .collect();
-        let bars = measured
-            .iter()
-            .map(|&(x, y)| (x, y - 0.08 - 0.1 * x, y + 0.08 + 0.1 * x))
-            .collect();
-        let fit = Series {
-            label: "fit: y = 2x + 0.3".to_string(),
-            points: vec![(0.0, 0.3), (1.0, 2.3)],
-            color: palette(1, 3),
-            style: LineStyle::Solid,
-        };
-        let left = Panel {
-            title: "Delay time against phi0".to_string(),
-            x_label: "phi0".to_string(),
-            y_label: "T_d / t_s".to_string(),
-            series: vec![
-                Series {
-                    label: "measured".to_string(),
-                    points: measured,
-                    color: palette(0, 3),
-                    style: LineStyle::Markers,
-                },
-                fit,
-            ],
-            error_bars: bars,
-            note: Some("bars: spread over 5 seeds".to_string()),
-            ..Default::default()
-        };
-        let cells = [16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0];
-        let err = |p: f64, c: f64| 3.0 * c.powf(-p);
-        let right = Panel {
-            title: "Convergence".to_string(),
-            x_label: "cells N".to_string(),
-            y_label: "max |error|".to_string(),
-            series: vec![
-                Series {
-                    label: "explicit".to_string(),
-                    points: cells.iter().map(|&c| (c, err(1.0, c))).collect(),
-                    color: palette(0, 3),
-                    style: LineStyle::SolidWithMarkers,
-                },
-                Series {
-                    label: "IDA (NaN at N = 128)".to_string(),
-                    points: cells
-                        .iter()
-                        .map(|&c| (c, if c == 128.0 { f64::NAN } else { err(2.0, c) }))
-                        .collect(),
-                    color: palette(2, 3),
-                    style: LineStyle::SolidWithMarkers,
-                },
-                Series {
-                    label: "order 1".to_string(),
-                    points: vec![(10.0, 0.5), (2000.0, 0.0025), (3000.0, 0.0)],
-                    color: RGBColor(120, 120, 120),
-                    style: LineStyle::Dashed,
-                },
-                Series {
-                    label: String::new(),
-                    points: vec![(100.0, -1.0), (200.0, 1e-3)],
-                    color: BLACK,
-                    style: LineStyle::Solid,
-                },
-            ],
-            log_x: true,
-            log_y: true,
-            x_range: Some((10.0, 2000.0)),
-            ..Default::default()
-        };
-        Chart {
-            title: "Two panels".to_string(),
-            panels: vec![left, right],
-            width: 1400,
-            height: 600,
-        }
-    }
 
     #[test]
-    fn one_panel_log_x_chart_is_written() {
-        let dir = tempfile::tempdir().unwrap();
-        let chart = sweep_chart();
-        render_and_check(&chart, dir.path(), "sweep", "U = 2.3");
-        assert!(fs::read_to_string(dir.path().join("sweep.svg"))
-            .unwrap()
-            .contains("h_inf"));
-        // A second render replaces the first.
-        render_and_check(&chart, dir.path(), "sweep", "U = 0.2");
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 2);
-    }
-
-    #[test]
-    fn two_panel_chart_with_error_bars_is_written() {
-        let dir = tempfile::tempdir().unwrap();
-        let chart = two_panel_chart();
-        render_and_check(&chart, dir.path(), "two", "measured");
-        let svg = fs::read_to_string(dir.path().join("two.svg")).unwrap();
-        assert!(svg.contains("IDA (NaN at N = 128)"));
-        assert!(svg.contains("bars: spread over 5 seeds"));
-    }
-
-    fn nasty() -> Vec<(f64, f64)> {
-        vec![
-            (f64::NAN, 1.0),
-            (1.0, f64::INFINITY),
-            (f64::NEG_INFINITY, f64::NAN),
-            (2.0, 2.0),
-            (3.0, f64::NAN),
-            (1e300, -1e300),
-            (-1e300, 1e300),
-        ]
-    }
-
-    /// Non-finite points, huge values, a zero-width explicit range, a NaN range end, an
-    /// all-NaN panel and a note with a line break.
-    fn degenerate_chart() -> Chart {
-        let series = |style| Series {
-            label: "nasty".to_string(),
-            points: nasty(),
-            color: palette(3, 4),
-            style,
-        };
-        let panels = vec![
-            Panel {
-                series: vec![series(LineStyle::Solid), series(LineStyle::Markers)],
-                error_bars: vec![
-                    (f64::NAN, 0.0, 1.0),
-                    (2.0, f64::INFINITY, 1.0),
-                    (2.0, 3.0, 1.0),
-                ],
-                x_range: Some((f64::NAN, 1.0)),
-                y_range: Some((5.0, 5.0)),
-                log_y: true,
-                ..Default::default()
-            },
-            Panel {
-                title: "all NaN".to_string(),
-                series: vec![Series {
-                    label: "nothing".to_string(),
-                    points: vec![(f64::NAN, f64::NAN); 3],
-                    color: BLACK,
-                    style: LineStyle::SolidWithMarkers,
-                }],
-                log_x: true,
-                note: Some("a\nnote".to_string()),
-                ..Default::default()
-            },
-        ];
-        Chart {
-            title: "degenerate".to_string(),
-            panels,
-            width: 1400,
-            height: 600,
-        }
-    }
-
-    #[test]
-    fn non_finite_and_degenerate_data_do_not_panic() {
-        let dir = tempfile::tempdir().unwrap();
-        let chart = degenerate_chart();
-        let series = |style| Series {
-            label: "nasty".to_string(),
-            points: nasty(),
-            color: palette(3, 4),
-            style,
-        };
-        render_and_check(&chart, dir.path(), "nan", "nothing");
-        // A single point, an empty panel, no panels at all, a tiny canvas.
-        let single = Chart {
-            panels: vec![Panel {
-                series: vec![series(LineStyle::SolidWithMarkers)],
-                error_bars: vec![(2.0, 2.0, 2.0)],
-                ..Default::default()
-            }],
-            ..Default::default()
-        };
-        render_and_check(&single, dir.path(), "single", "nasty");
-        for (i, chart) in [
-            Chart {
-                panels: vec![Panel::default()],
-                ..Default::default()
-            },
-            Chart::default(),
-            Chart {
-                panels: vec![Panel::default(), Panel::default()],
-                width: 40,
-                height: 30,
-                ..Default::default()
-            },
-        ]
-        .iter()
-        .enumerate()
-        {
-            let png = dir.path().join(format!("empty{i}.png"));
-            let svg = dir.path().join(format!("empty{i}.svg"));
-            render(chart, &png, &svg).unwrap();
-            assert_eq!(png_size(&png), (chart.width, chart.height));
-        }
-        assert_no_temporaries(dir.path());
-    }
-
-    #[test]
-    fn a_failed_write_names_the_file_and_leaves_nothing_behind() {
-        let dir = tempfile::tempdir().unwrap();
-        let png = dir.path().join("missing").join("c.png");
-        let svg = dir.path().join("c.svg");
-        let err = render(&sweep_chart(), &png, &svg).unwrap_err();
-        assert!(err.to_string().contains("c.png"), "{err}");
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
-        // An impossible size is refused before anything is written.
-        let chart = Chart {
-            width: 0,
-            ..sweep_chart()
-        };
-        assert!(render(&chart, &dir.path().join("z.png"), &svg).is_err());
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
-    }
-
-    #[test]
-    fn ranges_default_to_padded_data_and_respect_log_axes() {
-        let a = Axis::new([0.0, 10.0, f64::NAN], None, false, 6);
-        assert!((a.lo + 0.5).abs() < 1e-12 && (a.hi - 10.5).abs() < 1e-12);
-        let a = Axis::new([-1.0, 0.0, 1.0, 100.0], None, true, 6);
-        assert!((a.lo + 0.1).abs() < 1e-12 && (a.hi - 2.1).abs() < 1e-12);
-        let a = Axis::new([1.0], Some((5.0, 2.0)), false, 6);
-        assert_eq!((a.lo, a.hi), (2.0, 5.0));
-        let a = Axis::new([3.0, 3.0], None, false, 6);
-        assert!(a.lo < 3.0 && a.hi > 3.0);
-        let a = Axis::new([f64::NAN], Some((-1.0, 1.0)), true, 6);
-        assert_eq!((a.lo, a.hi), (0.0, 1.0));
-    }
-
-    #[test]
-    fn ticks_are_round_and_labels_short() {
-        let t = linear_ticks(-0.05, 1.05, 6);
-        assert_eq!(t.major, vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
-        let a = Axis::new([0.0, 1.0], None, false, 6);
-        let labels: Vec<String> = a.ticks(6).major.iter().map(|&t| a.label(t)).collect();
-        assert_eq!(labels, ["0", "0.2", "0.4", "0.6", "0.8", "1.0"]);
-        let a = Axis::new([0.0, 2.5e-5], None, false, 6);
-        let labels: Vec<String> = a.ticks(6).major.iter().map(|&t| a.label(t)).collect();
-        assert_eq!(labels, ["0", "5e-6", "1e-5", "1.5e-5", "2e-5", "2.5e-5"]);
-        let a = Axis::new([1e-3, 1e2], None, true, 8);
-        let labels: Vec<String> = a.ticks(8).major.iter().map(|&t| a.label(t)).collect();
-        assert_eq!(labels, ["0.001", "0.01", "0.1", "1", "10", "100"]);
-        assert_eq!(compact(1e-4), "1e-4");
-        assert_eq!(compact(2e4), "2e4");
-        assert_eq!(compact(0.005), "0.005");
-        assert!(a.ticks(8).minor.len() > 30);
-        let a = Axis::new([1e-9, 1e9], None, true, 5);
-        let major = a.ticks(5).major;
-        assert_eq!(major, [-5.0, 0.0, 5.0]);
-        let a = Axis::new([1.0, 1e300], None, true, 8);
-        assert_eq!(
-            a.ticks(8).major,
-            [0.0, 50.0, 100.0, 150.0, 200.0, 250.0, 300.0]
-        );
-        let a = Axis::new([], None, true, 8);
-        let labels: Vec<String> = a.ticks(8).major.iter().map(|&t| a.label(t)).collect();
-        assert_eq!(labels, ["1", "2", "5", "10"]);
-        assert_eq!(a.label(-8.0), "1e-8");
-        let a = Axis::new([2.0, 30.0], None, true, 8);
-        let labels: Vec<String> = a.ticks(8).major.iter().map(|&t| a.label(t)).collect();
-        assert_eq!(labels, ["2", "5", "10", "20"]);
-        let a = Axis::new([1.0, 1.2], None, true, 6);
-        assert!(a.ticks(6).major.len() >= 2);
-    }
-
-    #[test]
-    fn clipping_keeps_the_inside_pieces() {
+    fn clipping_ticks_ranges_and_decimation() {
         let b = Bounds {
             x0: 0.0,
             x1: 1.0,
             y0: 0.0,
             y1: 1.0,
         };
-        let pieces = clip_polyline(&[(-1.0, 0.5), (0.5, 0.5), (2.0, 0.5), (0.5, 0.2)], &b);
-        assert_eq!(pieces.len(), 2);
-        assert_eq!(pieces[0], vec![(0.0, 0.5), (0.5, 0.5), (1.0, 0.5)]);
-        assert_eq!(pieces[1].len(), 2);
-        assert_eq!(pieces[1][0].0, 1.0);
-        assert!((pieces[1][0].1 - 0.3).abs() < 1e-12);
-        assert_eq!(pieces[1][1], (0.5, 0.2));
-        assert!(clip_polyline(&[(2.0, 2.0), (3.0, 3.0)], &b).is_empty());
-    }
-
-    #[test]
-    fn palette_colours_are_distinct() {
-        for n in [1, 2, 5, 10, 11, 15, 30] {
-            let colours: Vec<RGBColor> = (0..n).map(|i| palette(i, n)).collect();
-            for i in 0..n {
-                for j in 0..i {
-                    assert_ne!(colours[i], colours[j], "n = {n}: {i} and {j}");
-                }
-            }
+        let clip = |line: &[(f64, f64)]| clip_polyline(line, &b);
+        assert_eq!(clip(&[(-1.0, 0.5), (2.0, 0.5)]), [[(0.0, 0.5), (1.0, 0.5)]]);
+        assert_eq!(clip(&[(0.5, 0.5), (0.5, 2.0), (0.6, 0.5)]).len(), 2);
+        assert!(clip(&[(2.0, 2.0), (3.0, 3.0)]).is_empty());
+        assert_eq!(log_ticks(0.0, 1.0), [1.0, 2.0, 5.0, 10.0]);
+        assert_eq!(
+            (log_ticks(-6.0, 6.0).len(), log_ticks(-0.5, -0.4).len()),
+            (7, 5)
+        );
+        assert_eq!(
+            axis_range([0.0, 10.0, 1e3].into_iter(), None, true),
+            (0.9, 3.1)
+        );
+        assert_eq!(
+            axis_range([].into_iter(), Some((2.0, 1.0)), false),
+            (1.0, 2.0)
+        );
+        let spike = |i: usize| (i as f64, if i == 54_321 { 5e5 } else { 0.0 });
+        let pts: Vec<(f64, f64)> = (0..100_000).map(spike).collect();
+        let d = decimate(pts.clone(), 500);
+        assert!(d.len() <= 2_000 && d.contains(&pts[54_321]) && d[0] == pts[0]);
+        assert_eq!(d.last(), pts.last());
+        for (x, s) in [
+            (0.123456, "0.123"),
+            (1.5e-5, "1.5e-5"),
+            (30.0, "30"),
+            (f64::NAN, "NaN"),
+        ] {
+            assert_eq!(num(x), s);
         }
-        assert_eq!(palette(12, 10), palette(2, 10));
-        assert_eq!(palette(0, 0), palette(0, 1));
-    }
-
-    /// Writes sample charts to `target/chart-samples` for inspection:
-    /// `cargo test --lib io::chart -- --ignored`.
-    #[test]
-    #[ignore]
-    fn sample_charts() {
-        let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/chart-samples");
-        fs::create_dir_all(&out).unwrap();
-        let write = |chart: &Chart, name: &str| {
-            render(
-                chart,
-                &out.join(format!("{name}.png")),
-                &out.join(format!("{name}.svg")),
-            )
-            .unwrap();
-        };
-        write(&sweep_chart(), "sweep");
-        write(&two_panel_chart(), "two_panels");
-        let mut few = sweep_chart();
-        few.panels[0].series.drain(3..15);
-        few.panels[0].log_x = false;
-        few.panels[0].x_range = Some((0.0, 20.0));
-        for (i, s) in few.panels[0].series.iter_mut().take(3).enumerate() {
-            s.color = palette(i, 3);
-        }
-        write(&few, "few_linear");
-        write(&degenerate_chart(), "degenerate");
-        let mut many = two_panel_chart();
-        many.panels[0] = sweep_chart().panels.remove(0);
-        many.panels[0].title = "15 series in a half-width panel".to_string();
-        write(&many, "two_panels_many");
     }
 }

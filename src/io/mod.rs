@@ -2,8 +2,8 @@
 
 pub mod atomic;
 pub mod chart;
-pub mod plots;
 pub mod read;
+pub mod run_plots;
 pub mod summary;
 pub mod tables;
 
@@ -31,8 +31,13 @@ fn at<E: std::error::Error + Send + Sync + 'static>(
 }
 
 /// Writes every output of a run into `dir` (created if missing): summary.json, interface.csv,
-/// profiles.csv, velocity.csv, interface.png, profiles.png. Returns the files written.
-pub fn write_run(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+/// profiles.csv, velocity.csv, interface.png/.svg (on a log time axis if `log_time`),
+/// profiles.png/.svg. Returns the files written.
+pub fn write_run(
+    record: &RunRecord,
+    dir: &Path,
+    log_time: bool,
+) -> Result<Vec<PathBuf>, OutputError> {
     std::fs::create_dir_all(dir).map_err(at(dir))?;
     let file = |name: &str| dir.join(name);
     let mut written = Vec::new();
@@ -46,11 +51,11 @@ pub fn write_run(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, OutputE
     tables::write_velocity(record, &p).map_err(at(&p))?;
     written.push(p);
     let p = file("interface.png");
-    plots::plot_interface(record, &p).map_err(at(&p))?;
-    written.push(p);
+    chart::render(&run_plots::interface_chart(record, log_time), &p).map_err(at(&p))?;
+    written.extend([p.with_extension("svg"), p]);
     let p = file("profiles.png");
-    plots::plot_profiles(record, &p).map_err(at(&p))?;
-    written.push(p);
+    chart::render(&run_plots::profiles_chart(record), &p).map_err(at(&p))?;
+    written.extend([p.with_extension("svg"), p]);
     // The summary last: its presence says the rest is complete.
     let p = file("summary.json");
     summary::write_summary(record, &p).map_err(at(&p))?;

@@ -137,7 +137,7 @@ fn run_case(case: &SweepCase, dir: &Path) -> Result<bool, String> {
         }
         crate::cli::folder::clean_temporaries(dir);
         let record = run(&case.config);
-        write_run(&record, dir).map_err(|e| e.to_string())?;
+        write_run(&record, dir, false).map_err(|e| e.to_string())?;
         Ok(record.failure.is_none())
     });
     match outcome {

@@ -112,7 +112,7 @@ pub fn write_json(v: &Validation, path: &Path) -> io::Result<()> {
 
 /// `validation.png` and `validation.svg`: error against mean step, log-log, with a reference
 /// slope of 1 (forward Euler), the tolerance and the spatial error.
-pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::plots::PlotError> {
+pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::PlotError> {
     let ok: Vec<_> = v.choices.iter().filter(|c| c.admissible).collect();
     let pts = |f: &dyn Fn(&Errors) -> f64| -> Vec<(f64, f64)> {
         ok.iter().map(|c| (c.mean_step, f(&c.errors))).collect()
@@ -201,7 +201,7 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::plots::Pl
         }],
         ..Chart::default()
     };
-    render(&chart, png, &png.with_extension("svg"))
+    render(&chart, png)
 }
 
 const RGB_GREY: plotters::style::RGBColor = plotters::style::RGBColor(90, 90, 90);

@@ -119,7 +119,7 @@ pub fn write_plot(
     windows: &[Window],
     tol: f64,
     png: &std::path::Path,
-) -> Result<(), crate::io::plots::PlotError> {
+) -> Result<(), crate::io::chart::PlotError> {
     use crate::io::chart::{palette, render, Chart, LineStyle, Panel, Series};
     let count = windows.first().map_or(0, |w| w.choices.len());
     let mut series: Vec<Series> = (0..count)
@@ -157,7 +157,7 @@ pub fn write_plot(
         }],
         ..Chart::default()
     };
-    render(&chart, png, &png.with_extension("svg"))
+    render(&chart, png)
 }
 
 #[cfg(test)]

@@ -1,0 +1,276 @@
+//! The plots of one run, as [`Chart`]s for the one renderer: interface height h(t), the
+//! volume-fraction profiles phi(z, t), and the t = 0 colloid velocity beside its exact solution.
+//! Everything is in natural units (length H, speed v_s, time t_s). Write them with
+//! [`crate::io::chart::render`].
+
+use crate::io::chart::{finite_range, num, palette, ramp, Chart, LineStyle, Panel, Series};
+use crate::simulation::RunRecord;
+use plotters::style::RGBColor;
+use LineStyle::{Dashed, Markers, Solid, SolidWithMarkers};
+
+const CURVE: RGBColor = RGBColor(31, 84, 168);
+const GREY: RGBColor = RGBColor(90, 90, 90);
+const T_D_MEASURED: RGBColor = RGBColor(200, 30, 30);
+const T_D_THEORY: RGBColor = RGBColor(20, 140, 60);
+const LINEAR: RGBColor = RGBColor(240, 140, 0);
+const HANDOVER: RGBColor = RGBColor(120, 60, 160);
+const NUMERIC: RGBColor = RGBColor(240, 120, 0);
+const EXACT: RGBColor = RGBColor(20, 20, 20);
+
+fn series(label: String, points: Vec<(f64, f64)>, color: RGBColor, style: LineStyle) -> Series {
+    let (label, points, color, style) = (label, points, color, style);
+    Series {
+        label,
+        points,
+        color,
+        style,
+    }
+}
+
+/// "phi0 = .., U = .., N = .., solver .." for titles.
+fn case(record: &RunRecord) -> String {
+    let (n, solver) = (record.config.params.cells, &record.stats.name);
+    let (phi0, u) = (num(record.model.phi0), num(record.model.u));
+    format!("phi0 = {phi0}, U = {u}, N = {n}, solver {solver}")
+}
+
+/// h/H against t/t_s with h_inf, the measured and predicted delay times, the fitted linear
+/// regime and the handover of `--solver auto`; on a log time axis (t > 0) if `log_time`.
+pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
+    let trace: Vec<(f64, f64)> = (record.trajectory.interface.iter().copied())
+        .filter(|&(t, _)| !log_time || t > 0.0)
+        .collect();
+    let d = &record.derived;
+    let mut t_hi = finite_range(trace.iter().map(|p| p.0)).map_or(0.0, |r| r.1);
+    if record.config.t_end.is_finite() {
+        t_hi = t_hi.max(record.config.t_end);
+    }
+    let first = trace.iter().map(|p| p.0).find(|t| t.is_finite());
+    let t_lo = if log_time { first.unwrap_or(1e-3) } else { 0.0 };
+    if !(t_hi.is_finite() && t_hi > t_lo) {
+        t_hi = t_lo + 1.0;
+    }
+    let (mut y_lo, mut y_hi) = finite_range(trace.iter().map(|p| p.1)).unwrap_or((0.0, 1.0));
+    if d.h_inf.is_finite() {
+        y_lo = y_lo.min(d.h_inf);
+    }
+    y_hi = y_hi.max(1.0);
+    let pad = 0.06 * (y_hi - y_lo).max(0.05);
+    let (y_lo, y_hi) = ((y_lo - pad).max(0.0), y_hi + pad);
+
+    let mut title = format!("Interface height: {}", case(record));
+    if record.failure.is_some() {
+        title += &format!(" (stopped at t = {})", num(record.trajectory.t_last()));
+    }
+    if trace.is_empty() {
+        title += " (no data)";
+    }
+    let mut all = Vec::new();
+    if d.h_inf.is_finite() {
+        let label = format!("h_inf = phi0/phi_m = {}", num(d.h_inf));
+        let line = vec![(t_lo, d.h_inf), (t_hi, d.h_inf)];
+        all.push(series(label, line, GREY, Dashed));
+    }
+    let label = "h(t): top of phi > phi0/2".to_string();
+    all.push(series(label, trace.clone(), CURVE, Solid));
+    // The fitted linear regime, h = c - speed t over [start, end]; c is refitted with the stored
+    // slope over the trace points inside the stretch.
+    if let Some(lin) = record.linear.filter(|l| l.speed.is_finite()) {
+        let inside: Vec<f64> = (trace.iter())
+            .filter(|&&(t, h)| h.is_finite() && t >= lin.start && t <= lin.end)
+            .map(|&(t, h)| h + lin.speed * t)
+            .collect();
+        if !inside.is_empty() {
+            let c = inside.iter().sum::<f64>() / inside.len() as f64;
+            // Sampled, so that the line is straight on a linear axis and curved on a log one.
+            let fit: Vec<(f64, f64)> = (0..=40)
+                .map(|k| lin.start + (lin.end - lin.start) * k as f64 / 40.0)
+                .map(|t| (t, c - lin.speed * t))
+                .collect();
+            let ends = vec![fit[0], fit[40]];
+            let (a, b, v) = (num(lin.start), num(lin.end), num(lin.speed));
+            let label = format!("linear fit on [{a}, {b}] t_s: -dh/dt = {v} H/t_s");
+            all.push(series(label, fit, LINEAR, Dashed));
+            all.push(series(String::new(), ends, LINEAR, Markers));
+        }
+    }
+    let handover = record.stats.handover.as_ref().map(|h| h.t);
+    let measured = record.trajectory.delay_time;
+    let markers = [
+        (measured, "T_d measured", T_D_MEASURED, Solid),
+        (Some(d.T_d_theory), "T_d theory", T_D_THEORY, Dashed),
+        (handover, "handover to IDA, t", HANDOVER, Dashed),
+    ];
+    for (t, name, colour, style) in markers {
+        let Some(t) = t.filter(|t| t.is_finite()) else {
+            continue;
+        };
+        // A vertical line, clipped away when off scale.
+        let off = [" (off scale)", ""][(t_lo..=t_hi).contains(&t) as usize];
+        let label = format!("{name} = {} t_s{off}", num(t));
+        all.push(series(label, vec![(t, y_lo), (t, y_hi)], colour, style));
+    }
+    Chart {
+        title,
+        panels: vec![Panel {
+            x_label: if log_time { "t / t_s (log)" } else { "t / t_s" }.into(),
+            y_label: "h / H".into(),
+            series: all,
+            x_range: Some((t_lo, t_hi)),
+            y_range: Some((y_lo, y_hi)),
+            log_x: log_time,
+            ..Panel::default()
+        }],
+        ..Chart::default()
+    }
+}
+
+/// Indices of at most `n` snapshots to name in the legend: first, last and evenly in between.
+fn labelled(count: usize, n: usize) -> Vec<usize> {
+    if count <= n {
+        return (0..count).collect();
+    }
+    let mut idx: Vec<usize> = (0..n)
+        .map(|j| ((j * (count - 1)) as f64 / (n - 1) as f64).round() as usize)
+        .collect();
+    idx.dedup();
+    idx
+}
+
+/// phi/phi0 against z/H for every snapshot, light (early) to dark (late), with phi_m/phi0.
+pub fn profiles_chart(record: &RunRecord) -> Chart {
+    let snaps = &record.trajectory.snapshots;
+    let phi0 = record.model.phi0;
+    let phi_m = record.model.phi_m / phi0;
+    let profile = |phi: &[f64]| -> Vec<(f64, f64)> {
+        let z = |k: usize| (k as f64 + 0.5) / phi.len() as f64;
+        phi.iter()
+            .enumerate()
+            .map(|(k, &p)| (z(k), p / phi0))
+            .collect()
+    };
+    let curves: Vec<(f64, Vec<(f64, f64)>)> =
+        snaps.iter().map(|s| (s.t, profile(&s.phi))).collect();
+    let y = finite_range(curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.1)));
+    let (y_lo, mut y_hi) = y.map_or((0.0, 1.0), |(lo, hi)| (lo.min(0.0), hi.max(1.0)));
+    if phi_m.is_finite() && phi_m <= 1.25 * y_hi {
+        y_hi = y_hi.max(phi_m);
+    }
+    let y_hi = y_hi + 0.06 * (y_hi - y_lo);
+    let times = finite_range(snaps.iter().map(|s| s.t));
+    let shade = |i: usize, t: f64| match times {
+        Some((t0, t1)) if t1 > t0 && t.is_finite() => ramp((t - t0) / (t1 - t0)),
+        _ => palette(i, curves.len()),
+    };
+    let named = labelled(curves.len(), 5);
+    let mut all: Vec<Series> = (curves.iter().enumerate())
+        .map(|(i, (t, curve))| {
+            let label = format!("t = {} t_s", num(*t));
+            let label = if named.contains(&i) {
+                label
+            } else {
+                String::new()
+            };
+            series(label, curve.clone(), shade(i, *t), Solid)
+        })
+        .collect();
+    if phi_m.is_finite() && phi_m <= y_hi {
+        let label = format!("phi_m / phi0 = {}", num(phi_m));
+        let line = vec![(0.0, phi_m), (1.0, phi_m)];
+        all.push(series(label, line, GREY, Dashed));
+    }
+    let mut title = format!("Volume fraction profiles: {}", case(record));
+    if snaps.is_empty() {
+        title += " (no data)";
+    }
+    let (n, span) = (curves.len(), times.map(|(a, b)| (num(a), num(b))));
+    let note = span.map(|(a, b)| format!("{n} profiles, t = {a} to {b} t_s (light to dark)"));
+    Chart {
+        title,
+        panels: vec![Panel {
+            x_label: "z / H".into(),
+            y_label: "phi / phi0".into(),
+            series: all,
+            x_range: Some((0.0, 1.0)),
+            y_range: Some((y_lo, y_hi)),
+            note,
+            ..Panel::default()
+        }],
+        ..Chart::default()
+    }
+}
+
+/// Half-width of the enlarged wall views: 1.5 times the distance from the bottom wall at which
+/// the exact profile first comes within 1% of its bulk value, clamped to [4 dz, span/2].
+fn wall_window(z: &[f64], exact: &[f64]) -> f64 {
+    let pts: Vec<(f64, f64)> = (z.iter().zip(exact))
+        .map(|(&a, &b)| (a, b))
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let Some((z0, z1)) = finite_range(pts.iter().map(|p| p.0)) else {
+        return 0.1;
+    };
+    let span = (z1 - z0).max(f64::MIN_POSITIVE);
+    let dz = span / pts.len().max(2) as f64;
+    let bulk = pts[pts.len() / 2].1;
+    let layer = pts.iter().find(|p| (p.1 - bulk).abs() <= 0.01 * bulk.abs());
+    match layer.map(|p| p.0 - z0) {
+        Some(l) if l > 0.0 => (1.5 * l).clamp(4.0 * dz, 0.5 * span),
+        _ => 0.1 * span,
+    }
+}
+
+/// A numerical velocity profile (v_c [v_s] at heights z [H]) beside the exact one, over the
+/// column and, below, enlarged over the two wall layers.
+pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
+    let pair =
+        |v: &[f64]| -> Vec<(f64, f64)> { z.iter().copied().zip(v.iter().copied()).collect() };
+    let (num_pts, ex_pts) = (pair(numeric), pair(exact));
+    let max_diff = finite_range(numeric.iter().zip(exact).map(|(a, b)| (a - b).abs()));
+    let (z0, z1) = finite_range(z.iter().copied()).unwrap_or((0.0, 1.0));
+    let (z0, z1) = if z1 > z0 { (z0, z1) } else { (z0, z0 + 1.0) };
+    let title = match max_diff {
+        Some((_, d)) => format!(
+            "Initial colloid velocity: numerical vs exact, max |difference| = {} v_s",
+            num(d)
+        ),
+        None => "Initial colloid velocity: numerical vs exact (no data)".to_string(),
+    };
+    let w = wall_window(z, exact).min(z1 - z0);
+    let style = if num_pts.len() <= 160 {
+        SolidWithMarkers
+    } else {
+        Solid
+    };
+    let panel = |title: &str, (lo, hi): (f64, f64), legend: bool| {
+        let inside = |p: &&(f64, f64)| p.0 >= lo && p.0 <= hi;
+        let y = finite_range(num_pts.iter().chain(&ex_pts).filter(inside).map(|p| p.1));
+        let (y_lo, y_hi) = y.map_or((-1.0, 0.0), |(a, b)| (a.min(0.0), b.max(0.0)));
+        let pad = 0.08 * (y_hi - y_lo).max(1e-12);
+        let label = |l: &str| if legend { l.to_string() } else { String::new() };
+        let x_pad = 0.01 * (hi - lo);
+        Panel {
+            title: title.into(),
+            x_label: "z / H".into(),
+            y_label: "v_c / v_s".into(),
+            series: vec![
+                series(label("numerical"), num_pts.clone(), NUMERIC, style),
+                series(label("exact (eq. v_c_init)"), ex_pts.clone(), EXACT, Solid),
+            ],
+            x_range: Some((lo - x_pad, hi + x_pad)),
+            y_range: Some((y_lo - pad, y_hi + if legend { 3.5 } else { 1.0 } * pad)),
+            ..Panel::default()
+        }
+    };
+    Chart {
+        title,
+        panels: vec![
+            panel("", (z0, z1), true),
+            panel("bottom wall (enlarged)", (z0, z0 + w), false),
+            panel("top wall (enlarged)", (z1 - w, z1), false),
+        ],
+        rows: vec![1, 2],
+        height: 800,
+        ..Chart::default()
+    }
+}
