@@ -1,86 +1,343 @@
-//! `gelcollapse figures` writes every figure with the CSV of exactly what it draws.
+//! Every plot the program writes: `gelcollapse figures` (with the CSV of exactly what each
+//! figure draws, checked against physics), `run` and `velocity`, and the one renderer behind
+//! them. Each plot is a PNG of the chart's size and an SVG whose text holds the axis labels
+//! and legend entries.
 
 use assert_cmd::Command;
+use gelcollapse::io::chart::{render, Chart, LineStyle, Panel, Series};
+use gelcollapse::io::run_plots::{interface_chart, profiles_chart, velocity_chart};
+use gelcollapse::physics::{DerivedScales, Model, Params};
 use std::fs;
+use std::path::Path;
 
-fn rows(path: &std::path::Path) -> Vec<Vec<String>> {
-    fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .skip(1)
+fn rows(path: &Path) -> Vec<Vec<String>> {
+    let text = fs::read_to_string(path).unwrap();
+    let lines = text.lines().skip(1);
+    lines
         .map(|l| l.split(',').map(str::to_string).collect())
         .collect()
 }
 
-#[test]
-fn figures_command_writes_every_file_with_the_data_of_its_plot() {
-    let dir = tempfile::tempdir().unwrap();
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
-        .args([
-            "figures", "--quick", "--cells", "100", "--solver", "explicit", "--out",
-        ])
-        .arg(dir.path())
-        .assert()
-        .success();
-    let d = dir.path();
-    for stem in ["fig1", "fig2a", "fig2b", "fig3"] {
-        for ext in ["png", "svg"] {
-            let p = d.join(format!("{stem}.{ext}"));
-            assert!(
-                fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false),
-                "{} missing or empty",
-                p.display()
-            );
-        }
-    }
-    // Fig. 1: 2 phi0 x 2 U cases of 401 samples, plus one two-point guide per phi0.
-    let fig1 = rows(&d.join("fig1.csv"));
-    assert_eq!(fig1.iter().filter(|r| r[2] == "data").count(), 4 * 401);
-    assert_eq!(fig1.iter().filter(|r| r[2] == "guide").count(), 2 * 2);
-    assert!(fig1
-        .iter()
-        .all(|r| r[4].parse::<f64>().unwrap() <= 1.0 + 1e-12));
-    let svg = fs::read_to_string(d.join("fig1.svg")).unwrap();
-    assert!(
-        svg.contains("phi0 = 0.15, U = 10"),
-        "the legend names the cases"
+fn f(s: &str) -> f64 {
+    s.parse().unwrap()
+}
+
+/// Width and height from a PNG's IHDR chunk, after checking its signature.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = fs::read(path).unwrap();
+    assert!(bytes.len() > 1000, "{} missing or empty", path.display());
+    assert_eq!(
+        bytes[..8],
+        *b"\x89PNG\r\n\x1a\n",
+        "{} not a PNG",
+        path.display()
     );
-    // Fig. 2a: profiles every 0.3 t_s to 1.2 t_s, one row per cell.
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    (be(&bytes[16..20]), be(&bytes[20..24]))
+}
+
+/// The text elements of an SVG, trimmed and unescaped.
+fn svg_texts(path: &Path) -> Vec<String> {
+    fn inner(t: &str) -> Option<&str> {
+        Some(t.split_once('>')?.1.split_once("</text>")?.0.trim())
+    }
+    let svg = fs::read_to_string(path).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    let entities = [
+        ("&lt;", "<"),
+        ("&gt;", ">"),
+        ("&quot;", "\""),
+        ("&apos;", "'"),
+    ];
+    let unescape = |t: &str| {
+        let t = entities
+            .iter()
+            .fold(t.to_string(), |t, (e, c)| t.replace(e, c));
+        t.replace("&amp;", "&")
+    };
+    svg.split("<text")
+        .skip(1)
+        .filter_map(inner)
+        .map(unescape)
+        .collect()
+}
+
+/// Checks `<stem>.png` (size) and `<stem>.svg` (every text in `texts`, and `prefixes` matched
+/// by the given number of texts); returns the SVG texts.
+fn check_plot(dir: &Path, stem: &str, size: (u32, u32), texts: &[&str]) -> Vec<String> {
+    assert_eq!(
+        png_size(&dir.join(format!("{stem}.png"))),
+        size,
+        "{stem}.png"
+    );
+    let all = svg_texts(&dir.join(format!("{stem}.svg")));
+    for t in texts {
+        assert!(
+            all.iter().any(|a| a == t),
+            "{stem}.svg lacks {t:?}: {all:?}"
+        );
+    }
+    all
+}
+
+/// Runs `gelcollapse ARGS --out OUT` and expects success.
+fn gelcollapse(args: &[&str], out: &Path) {
+    let mut command = Command::cargo_bin("gelcollapse").unwrap();
+    command.args(args).arg("--out").arg(out).assert().success();
+}
+
+fn count(texts: &[String], prefix: &str) -> usize {
+    texts.iter().filter(|t| t.starts_with(prefix)).count()
+}
+
+fn params(phi0: f64, u: f64) -> Params {
+    Params {
+        phi0,
+        u,
+        cells: 100,
+        ..Params::default()
+    }
+}
+
+#[test]
+fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
+    let dir = tempfile::tempdir().unwrap();
+    let quick = [
+        "figures", "--quick", "--cells", "100", "--solver", "explicit",
+    ];
+    gelcollapse(&quick, dir.path());
+    let d = dir.path();
+
+    // Fig. 1: 2 phi0 x 2 U cases of 401 samples, plus one two-point guide per phi0.
+    let axes = ["t / t_s", "(h - h_inf) / (H - h_inf)"];
+    let texts = check_plot(d, "fig1", (900, 600), &axes);
+    assert_eq!(count(&texts, "phi0 = "), 4, "one legend entry per case");
+    assert!(texts.iter().any(|t| t == "phi0 = 0.15, U = 10"));
+    let fig1 = rows(&d.join("fig1.csv"));
+    let data: Vec<_> = fig1.iter().filter(|r| r[2] == "data").collect();
+    assert_eq!(data.len(), 4 * 401);
+    assert_eq!(fig1.iter().filter(|r| r[2] == "guide").count(), 2 * 2);
+    for case in data.chunks(401) {
+        // h(0) = H exactly, and the interface only falls.
+        assert_eq!(f(&case[0][3]), 0.0);
+        assert!((f(&case[0][4]) - 1.0).abs() < 1e-12, "{:?}", case[0]);
+        let h: Vec<f64> = case.iter().map(|r| f(&r[4])).collect();
+        assert!(
+            h.windows(2).all(|w| w[1] <= w[0] + 1e-9),
+            "h rises: {:?}",
+            case[0]
+        );
+        assert!(h[400] < 0.9, "no collapse by the end: {:?}", case[0]);
+    }
+
+    // Fig. 2a: profiles every 0.3 t_s to 1.2 t_s, one row per cell; uniform at t = 0, and the
+    // mass conserved: the mean of phi/phi0 over the cells stays 1.
+    let texts = check_plot(d, "fig2a", (900, 600), &["z / H", "phi / phi0"]);
+    assert_eq!(count(&texts, "t = "), 2, "first and last profile named");
     let fig2a = rows(&d.join("fig2a.csv"));
     assert_eq!(fig2a.len(), 5 * 100);
-    // Fig. 2b: the early times near the top, J/J_g of -1 in the bulk at t = 0.
-    let flux = rows(&d.join("fig2b_flux.csv"));
-    let bulk0 = flux
-        .iter()
-        .find(|r| r[0] == "0" && r[1].parse::<f64>().unwrap() < -10.0)
-        .unwrap();
-    assert!(
-        (bulk0[2].parse::<f64>().unwrap() + 1.0).abs() < 1e-3,
-        "{bulk0:?}"
+    for profile in fig2a.chunks(100) {
+        let mean = profile.iter().map(|r| f(&r[2])).sum::<f64>() / 100.0;
+        assert!(
+            (mean - 1.0).abs() < 1e-6,
+            "t = {}: mass {mean}",
+            profile[0][0]
+        );
+    }
+    assert!(fig2a[..100].iter().all(|r| (f(&r[2]) - 1.0).abs() < 1e-12));
+
+    // Fig. 2b: J/J_g = -1 in the bulk at t = 0 (the exact initial velocity -V_g there).
+    let panels = [
+        "colloid flux",
+        "volume fraction",
+        "J_c / (V_g phi0)",
+        "(z - H) / zeta",
+    ];
+    let texts = check_plot(d, "fig2b", (1400, 600), &panels);
+    assert_eq!(
+        count(&texts, "t = T_d = "),
+        2,
+        "the debris time in both legends"
     );
+    let flux = rows(&d.join("fig2b_flux.csv"));
+    let bulk0 = (flux.iter())
+        .find(|r| r[0] == "0" && f(&r[1]) < -10.0)
+        .unwrap();
+    assert!((f(&bulk0[2]) + 1.0).abs() < 1e-3, "{bulk0:?}");
     assert!(rows(&d.join("fig2b_phi.csv")).len() > 10);
-    // Fig. 3: 3 phi0 x 2 U delays, the scaled column is T_d / c(U), and the fit file agrees.
+
+    // Fig. 3: 3 phi0 x 2 U delays. c(U) and the theory column agree with the model's own
+    // scales; the delay grows with phi0 at each U and is of the order of the theory.
+    let texts = check_plot(d, "fig3", (900, 600), &["phi0", "T_d / c(U)  [t_s]"]);
+    for t in ["U = 10", "U = 30", "theory, a0 = 5/2"] {
+        assert!(texts.iter().any(|x| x == t), "{t}");
+    }
+    assert_eq!(count(&texts, "best fit, a0 = "), 1);
     let fig3 = rows(&d.join("fig3.csv"));
     assert_eq!(fig3.len(), 6);
     for r in &fig3 {
-        let (c, td, scaled): (f64, f64, f64) = (
-            r[2].parse().unwrap(),
-            r[3].parse().unwrap(),
-            r[4].parse().unwrap(),
-        );
-        assert!((td / c - scaled).abs() < 1e-6 * scaled);
+        let scales = DerivedScales::new(&Model::new(&params(f(&r[0]), f(&r[1]))));
+        let (c, td, theory) = (f(&r[2]), f(&r[3]), f(&r[5]));
+        assert!((c / scales.c_U - 1.0).abs() < 1e-6, "{r:?}");
+        assert!((theory * c / scales.T_d_theory - 1.0).abs() < 1e-6, "{r:?}");
+        let ratio = td / scales.T_d_theory;
+        assert!((0.2..5.0).contains(&ratio), "T_d / theory = {ratio}: {r:?}");
+    }
+    for u in ["10", "30"] {
+        let td: Vec<f64> = fig3
+            .iter()
+            .filter(|r| r[1] == u)
+            .map(|r| f(&r[3]))
+            .collect();
+        assert!(td.windows(2).all(|w| w[1] > w[0]), "U = {u}: {td:?}");
     }
     let fit: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(d.join("fig3_fit.json")).unwrap()).unwrap();
     assert_eq!(fit["cases"], 6);
-    let mean: f64 = fig3
+}
+
+#[test]
+fn run_and_velocity_plots_are_written_with_their_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let small = [
+        "run", "--cells", "64", "--t-end", "0.5", "--solver", "explicit",
+    ];
+    gelcollapse(&[&small[..], &["--times", "0:0.25:3"]].concat(), &out);
+    let texts = check_plot(&out, "interface", (900, 600), &["t / t_s", "h / H"]);
+    for prefix in [
+        "h_inf = phi0/phi_m = ",
+        "h(t): top of phi > phi0/2",
+        "T_d theory = ",
+    ] {
+        assert_eq!(count(&texts, prefix), 1, "{prefix}");
+    }
+    assert!(texts[0].starts_with("Interface height: phi0 = 0.25, U = 30, N = 64"));
+    let texts = check_plot(&out, "profiles", (900, 600), &["z / H", "phi / phi0"]);
+    assert_eq!(count(&texts, "t = "), 4);
+    assert_eq!(count(&texts, "phi_m / phi0 = 2.8"), 1);
+    assert!(texts
         .iter()
-        .map(|r| r[6].parse::<f64>().unwrap() / r[5].parse::<f64>().unwrap())
-        .sum::<f64>()
-        / 6.0;
+        .any(|t| t == "4 profiles, t = 0 to 0.5 t_s (light to dark)"));
+
+    let out = dir.path().join("velocity");
+    gelcollapse(&["velocity", "--cells", "64"], &out);
+    let labels = [
+        "numerical",
+        "exact (eq. v_c_init)",
+        "bottom wall (enlarged)",
+        "v_c / v_s",
+    ];
+    let texts = check_plot(&out, "velocity_t0", (900, 800), &labels);
+    assert_eq!(count(&texts, "z / H"), 3, "three panels");
+    assert_eq!(
+        count(&texts, "Initial colloid velocity: numerical vs exact, max"),
+        1
+    );
+}
+
+#[test]
+fn odd_data_still_plots_on_log_axes_and_failures_name_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (t_end, times) = (0.3, vec![0.0, 0.3]);
+    let params = Params {
+        cells: 32,
+        ..params(0.25, 30.0)
+    };
+    let config = gelcollapse::simulation::RunConfig {
+        params,
+        t_end,
+        times,
+        ..Default::default()
+    };
+    let mut record = gelcollapse::simulation::run(&config);
+    let n = record.trajectory.interface.len();
+    record.trajectory.interface[n / 3].1 = f64::NAN;
+    record.trajectory.interface[n / 2].0 = f64::INFINITY;
+    record.trajectory.delay_time = Some(f64::NAN);
+    record.derived.T_d_theory = 1e9;
+    record.trajectory.snapshots[0].phi[3] = f64::NAN;
+    let write = |chart: &Chart, stem: &str| {
+        let (png, svg) = (d.join(format!("{stem}.png")), d.join(format!("{stem}.svg")));
+        render(chart, &png).unwrap();
+        assert!(svg.is_file());
+        check_plot(d, stem, (chart.width, chart.height), &[])
+    };
+    let texts = write(&interface_chart(&record, true), "log");
+    assert!(texts.iter().any(|t| t == "t / t_s (log)"));
+    assert_eq!(count(&texts, "T_d theory = 1e9 t_s (off scale)"), 1);
+    write(&profiles_chart(&record), "profiles");
+    write(&velocity_chart(&[f64::NAN], &[f64::NAN], &[1.0]), "v1");
+    record.trajectory.interface.clear();
+    record.trajectory.snapshots.clear();
+    let texts = write(&interface_chart(&record, false), "empty");
+    assert!(texts[0].ends_with(" (no data)"), "{texts:?}");
+    write(&profiles_chart(&record), "empty2");
+
+    let series = |label: &str, points: Vec<(f64, f64)>, style| Series {
+        label: label.into(),
+        points,
+        color: gelcollapse::io::chart::palette(1, 3),
+        style,
+    };
+    let pts: Vec<(f64, f64)> = (0..20)
+        .map(|i| (10f64.powf(i as f64 / 4.0), 0.3 + i as f64))
+        .collect();
+    let nasty = vec![
+        (f64::NAN, 1.0),
+        (-1.0, 2.0),
+        (0.0, 0.0),
+        (1e3, f64::INFINITY),
+    ];
+    let mut chart = Chart {
+        title: "T & <title>".into(),
+        panels: vec![
+            Panel {
+                x_label: "dz [H]".into(),
+                y_label: "relative error".into(),
+                series: vec![
+                    series("curve A", pts, LineStyle::SolidWithMarkers),
+                    series("nasty", nasty, LineStyle::Dashed),
+                    series("", vec![(1.0, 1.0), (1e6, 1e6)], LineStyle::Solid),
+                    series("dots", vec![(2.0, 2.0)], LineStyle::Markers),
+                ],
+                log_x: true,
+                log_y: true,
+                note: Some("a note".into()),
+                ..Panel::default()
+            },
+            Panel::default(),
+        ],
+        ..Chart::default()
+    };
+    let texts = write(&chart, "loglog");
+    for t in [
+        "T & <title>",
+        "dz [H]",
+        "curve A",
+        "nasty",
+        "dots",
+        "a note",
+        "1000",
+        "no data",
+    ] {
+        assert!(texts.iter().any(|x| x == t), "{t} missing: {texts:?}");
+    }
+    assert_eq!(texts.len(), texts.iter().filter(|t| !t.is_empty()).count());
+    chart.width = 0;
+    let err = render(&chart, &d.join("x.png")).unwrap_err();
+    assert!(err.to_string().contains("x.png"), "{err}");
+    let missing = d.join("missing").join("y.png");
+    let err = render(&chart, &missing).unwrap_err();
+    assert!(err.to_string().contains("y."), "{err}");
+    let left: Vec<_> = fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert!(
-        (mean * 2.5 - fit["a0"].as_f64().unwrap()).abs() < 1e-6,
-        "fit line = a0/2.5 x theory line"
+        left.iter().all(|n| !n.to_string_lossy().starts_with('.')),
+        "temporaries: {left:?}"
     );
 }
