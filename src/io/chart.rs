@@ -107,9 +107,6 @@ const PANEL_TITLE_SIZE: u32 = 19;
 const AXIS_DESC_SIZE: u32 = 17;
 const TICK_SIZE: u32 = 14;
 const LEGEND_SIZE: u32 = 14;
-const fn grey(g: u8) -> RGBColor {
-    RGBColor(g, g, g)
-}
 
 /// A plot that could not be produced (its font, drawing, encoding or file), naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -371,8 +368,8 @@ fn axis_range(
     (lo - pad, hi + pad)
 }
 
-/// Tick values on a log axis over 10^lo..10^hi: 1, 2, 5 per decade while at most 10 of them,
-/// else every k-th decade; where fewer than two of those fit, 5 evenly spaced values.
+/// Tick values on a log axis over 10^lo..10^hi: 1, 2, 5 per decade if 3 to 10 of them, else
+/// every k-th decade (more) or 1..9 per decade (fewer), else 5 evenly spaced values.
 fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let inside = |v: &f64| (lo - 1e-9..=hi + 1e-9).contains(&v.log10());
     let decades = (lo.floor() as i32)..=(hi.ceil() as i32);
@@ -385,11 +382,13 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
             .collect()
     };
     let fine = with(&[1.0, 2.0, 5.0], 1);
+    let finer = || with(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0], 1);
     let even = |k: i32| 10f64.powf(lo + (hi - lo) * k as f64 / 4.0);
     match fine.len() {
-        0..=1 => (0..5).map(even).collect(),
-        2..=10 => fine,
-        _ => with(&[1.0], ((hi.ceil() - lo.floor()) as i32 + 10) / 10),
+        3..=10 => fine,
+        11.. => with(&[1.0], ((hi.ceil() - lo.floor()) as i32 + 10) / 10),
+        _ if finer().len() >= 2 => finer(),
+        _ => (0..5).map(even).collect(),
     }
 }
 
@@ -404,12 +403,14 @@ fn draw_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) 
         root.margin(6, 0, 0, 0)
             .titled(&chart.title, font(TITLE_SIZE))?
     };
-    let rows = match chart.rows.is_empty() {
-        true => vec![chart.panels.len().max(1)],
-        false => chart.rows.clone(),
+    let one_row = [chart.panels.len().max(1)];
+    let rows = if chart.rows.is_empty() {
+        &one_row[..]
+    } else {
+        &chart.rows
     };
     let mut panels = chart.panels.iter();
-    for (row, &n) in body.split_evenly((rows.len(), 1)).iter().zip(&rows) {
+    for (row, &n) in body.split_evenly((rows.len(), 1)).iter().zip(rows) {
         let n = n.max(1);
         for (area, panel) in row.split_evenly((1, n)).iter().zip(panels.by_ref().take(n)) {
             draw_panel(area, panel)?;
@@ -482,18 +483,24 @@ where
         builder.margin_top(16);
     }
     let mut chart = builder.build_cartesian_2d(x, y)?;
+    let (lx, ly) = (panel.log_x, panel.log_y);
     let (w, h) = chart.plotting_area().dim_in_pixel();
-    let format = |v: &f64| num(*v);
+    // A linear tick at round-off distance from zero reads 0 (not -2.22e-16).
+    let tick = |span: f64| move |v: &f64| num(if v.abs() < 1e-9 * span { 0.0 } else { *v });
+    let (fx, fy) = (
+        tick(if lx { 0.0 } else { b.x1 - b.x0 }),
+        tick(if ly { 0.0 } else { b.y1 - b.y0 }),
+    );
     {
         let mut mesh = chart.configure_mesh();
         mesh.x_labels((w as usize / 90).clamp(3, 12))
             .y_labels((h as usize / 48).clamp(3, 12))
             .label_style(font(TICK_SIZE))
             .axis_desc_style(font(AXIS_DESC_SIZE))
-            .light_line_style(grey(243))
-            .bold_line_style(grey(218))
-            .x_label_formatter(&format)
-            .y_label_formatter(&format);
+            .light_line_style(RGBColor(243, 243, 243))
+            .bold_line_style(RGBColor(218, 218, 218))
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy);
         if has(&panel.x_label) {
             mesh.x_desc(panel.x_label.as_str());
         }
@@ -503,7 +510,6 @@ where
         mesh.draw()?;
     }
 
-    let (lx, ly) = (panel.log_x, panel.log_y);
     let value = move |(x, y): (f64, f64)| (from_axis(x, lx), from_axis(y, ly));
     let mut covered = Vec::new();
     for s in &panel.series {
@@ -614,7 +620,7 @@ where
         .configure_series_labels()
         .position(position)
         .background_style(WHITE.mix(0.9))
-        .border_style(grey(160))
+        .border_style(RGBColor(160, 160, 160))
         .label_font(font(LEGEND_SIZE))
         .legend_area_size(34)
         .margin(10)

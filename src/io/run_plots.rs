@@ -1,7 +1,5 @@
-//! The plots of one run, as [`Chart`]s for the one renderer: interface height h(t), the
-//! volume-fraction profiles phi(z, t), and the t = 0 colloid velocity beside its exact solution.
-//! Everything is in natural units (length H, speed v_s, time t_s). Write them with
-//! [`crate::io::chart::render`].
+//! The plots of one run as [`Chart`]s (natural units: H, v_s, t_s): interface height h(t),
+//! profiles phi(z, t), and the t = 0 colloid velocity beside its exact solution.
 
 use crate::io::chart::{finite_range, num, palette, ramp, Chart, LineStyle, Panel, Series};
 use crate::simulation::RunRecord;
@@ -237,11 +235,7 @@ pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
         None => "Initial colloid velocity: numerical vs exact (no data)".to_string(),
     };
     let w = wall_window(z, exact).min(z1 - z0);
-    let style = if num_pts.len() <= 160 {
-        SolidWithMarkers
-    } else {
-        Solid
-    };
+    let style = [Solid, SolidWithMarkers][(num_pts.len() <= 160) as usize];
     let panel = |title: &str, (lo, hi): (f64, f64), legend: bool| {
         let inside = |p: &&(f64, f64)| p.0 >= lo && p.0 <= hi;
         let y = finite_range(num_pts.iter().chain(&ex_pts).filter(inside).map(|p| p.1));
