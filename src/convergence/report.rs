@@ -242,9 +242,9 @@ pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::chart::PlotErr
                 ..Panel::default()
             },
         ],
-        rows: Vec::new(),
         width: 1600,
         height: 700,
+        ..Chart::default()
     };
     render(&chart, png)
 }

@@ -90,19 +90,15 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             settings.solver.kind.name()
         ),
         panels: vec![Panel {
-            title: String::new(),
             x_label: "t / t_s".into(),
             y_label: "(h - h_inf) / (H - h_inf)".into(),
             series,
             x_range: Some((0.0, t_end)),
             y_range: Some((0.0, 1.05)),
-            log_x: false,
-            log_y: false,
             note: Some("dashed: slope (1 - phi0/phi_m)^-1 V_g".into()),
+            ..Panel::default()
         }],
-        rows: Vec::new(),
-        width: 900,
-        height: 600,
+        ..Chart::default()
     };
     files.extend(render(&chart, dir, "fig1")?);
     Ok(files)

@@ -77,19 +77,14 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             grid.cells
         ),
         panels: vec![Panel {
-            title: String::new(),
             x_label: "z / H".into(),
             y_label: "phi / phi0".into(),
             series,
             x_range: Some((0.0, 1.0)),
-            y_range: None,
-            log_x: false,
-            log_y: false,
             note: Some("light to dark: increasing time".into()),
+            ..Panel::default()
         }],
-        rows: Vec::new(),
-        width: 900,
-        height: 600,
+        ..Chart::default()
     };
     files.extend(render(&chart, dir, "fig2a")?);
 
@@ -185,10 +180,7 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
         y_label: y.into(),
         series,
         x_range: Some((x_min, 0.0)),
-        y_range: None,
-        log_x: false,
-        log_y: false,
-        note: None,
+        ..Panel::default()
     };
     let chart = Chart {
         title: format!(
@@ -199,9 +191,9 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             panel("colloid flux", "J_c / (V_g phi0)", flux_series),
             panel("volume fraction", "phi / phi0", phi_series),
         ],
-        rows: Vec::new(),
         width: 1400,
         height: 600,
+        ..Chart::default()
     };
     files.extend(render(&chart, dir, "fig2b")?);
     Ok(files)

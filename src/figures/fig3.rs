@@ -200,19 +200,14 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
             settings.solver.kind.name()
         ),
         panels: vec![Panel {
-            title: String::new(),
             x_label: "phi0".into(),
             y_label: "T_d / c(U)  [t_s]".into(),
             series,
-            x_range: None,
-            y_range: None,
-            log_x: false,
             log_y: true,
             note: Some("T_d: top cell reaches phi0/2".into()),
+            ..Panel::default()
         }],
-        rows: Vec::new(),
-        width: 900,
-        height: 600,
+        ..Chart::default()
     };
     files.extend(render(&chart, dir, "fig3")?);
     Ok(Fig3 { files, points, fit })
