@@ -235,6 +235,20 @@ fn run_and_velocity_plots_are_written_with_their_labels() {
         count(&texts, "Initial colloid velocity: numerical vs exact, max"),
         1
     );
+    // The drawn data obey the physics: no flux through the walls, -V_g in the bulk, and the
+    // discrete profile within 3% of V_g of the exact one at N = 64.
+    let v = rows(&out.join("velocity_t0.csv"));
+    let v_g = DerivedScales::new(&Model::new(&params(0.25, 30.0))).V_g;
+    assert_eq!(v.len(), 65);
+    for wall in [&v[0], &v[64]] {
+        assert_eq!((f(&wall[1]), f(&wall[2])), (0.0, 0.0), "{wall:?}");
+    }
+    assert!((f(&v[32][1]) / -v_g - 1.0).abs() < 1e-6, "{:?}", v[32]);
+    let worst = v
+        .iter()
+        .map(|r| (f(&r[1]) - f(&r[2])).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.03 * v_g, "max |v_c - v_exact| = {worst}");
 }
 
 #[test]
