@@ -152,3 +152,47 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
     assert_eq!(s["results"]["status"], "completed");
     assert!((s["results"]["t_reached"].as_f64().unwrap() - 10000.0).abs() < 1e-9);
 }
+
+/// phi_min and relative mass error of CVODE on the default case (N = 1000, rtol 1e-8, atol
+/// 1e-10) to t = 200 t_s, with or without its positivity settings.
+fn cvode_default_to_200(positivity: bool) -> (f64, f64, f64) {
+    use gelcollapse::discretisation::Column;
+    use gelcollapse::integrators::{CvodeSolver, Integrator, OutputPlan};
+    use gelcollapse::observables::Trajectory;
+    use gelcollapse::physics::{Model, Params};
+    let model = Model::new(&Params::default());
+    let mut column = Column::new(model, 1000);
+    let mut phi = column.initial_state();
+    let mut traj = Trajectory::new(column.grid, model.phi0);
+    let mut solver = CvodeSolver {
+        positivity,
+        ..CvodeSolver::new(1e-8, 1e-10)
+    };
+    solver
+        .integrate(
+            &mut column,
+            &mut phi,
+            &OutputPlan::uniform(200.0, 5),
+            &mut traj,
+        )
+        .unwrap();
+    let mass = (column.mean_phi(&phi) - model.phi0).abs() / model.phi0;
+    (traj.phi_range.0, mass, traj.h_last())
+}
+
+/// Issue 14: CVODE undershot phi to -80 atol by t = 200 t_s; its Newton coefficient and
+/// per-cell atol (`CvodeSolver::NEWTON_COEF`, `cell_atol`) keep it within 5 atol with mass
+/// conserved to round-off, and the old settings still show the undershoot (so this test can
+/// fail).
+#[test]
+fn cvode_keeps_phi_within_a_few_atol_of_zero_with_mass_conserved() {
+    let atol = 1e-10;
+    let (phi_min, mass, h) = cvode_default_to_200(true);
+    assert!(phi_min >= -5.0 * atol, "phi_min {phi_min:e}");
+    assert!(mass <= 1e-13, "mass error {mass:e}");
+    let (old_min, old_mass, old_h) = cvode_default_to_200(false);
+    assert!(old_min < -20.0 * atol, "old phi_min {old_min:e}");
+    assert!(old_mass <= 1e-13, "old mass error {old_mass:e}");
+    // The fix changes the answer by far less than the tolerance asks for.
+    assert!((h - old_h).abs() <= 1e-8 * old_h, "h(200) {h} vs {old_h}");
+}

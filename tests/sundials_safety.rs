@@ -167,6 +167,7 @@ fn run_cvode(fault: Fault, after: usize, linear: CvodeLinearSolver) -> Result<f6
         roots: 0,
         root_direction: None,
         max_step: None,
+        nonlin_conv_coef: None,
     };
     let sys = ToyOde(ToyDae {
         fault,

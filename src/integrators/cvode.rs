@@ -90,9 +90,49 @@ pub struct CvodeSolver {
     /// case to t = 8 t_s, rtol 1e-6, with / without: N = 1000: 0.66 / 1.18 s; N = 4000: 8.4 /
     /// 19.0 s (same steps; IDA gains 0-17%).
     pub flush_subnormals: bool,
+    /// Keep phi >= -(a few) atol at the source ([`Self::NEWTON_COEF`],
+    /// [`Self::cell_atol`]); `false` gives SUNDIALS' defaults and the scalar `atol` (for
+    /// comparisons only).
+    pub positivity: bool,
 }
 
 impl CvodeSolver {
+    /// Safety factor of CVODE's Newton convergence test (CVodeSetNonlinConvCoef; SUNDIALS'
+    /// default 0.1).
+    ///
+    /// Why (issue 14): CVODE undershot phi to -8.0e-9 = -80 atol by t = 200 t_s (default case,
+    /// N = 1000, rtol 1e-8, atol 1e-10; examples/negativity.rs). The negative values are
+    /// step-to-step oscillations of +-1e-9 in the few near-empty cells at the top of the
+    /// settling bed (the cell that is emptying and the two or three above it), not in the bed or
+    /// the supernatant. Their source is the Newton iteration: its matrix is the banded part of a
+    /// dense df/dphi (the velocity couples all cells), so it converges only linearly, and with
+    /// the default factor CVODE accepts iterates whose remaining error in those cells (weighted
+    /// by 1/atol there, 1/(rtol phi + atol) in the bed) is a sizeable part of the error test;
+    /// measured 382 error-test failures to t = 200 t_s with 0.1, 5 with 0.01. With 0.01:
+    /// phi_min -1.0e-9, 46% fewer steps, 26% fewer rhs evaluations; 0.003 and 0.001 gain
+    /// nothing more (the rest is the error test, see [`Self::cell_atol`]).
+    pub const NEWTON_COEF: f64 = 0.01;
+
+    /// Cells up to which the absolute tolerance is passed unchanged ([`Self::cell_atol`]).
+    pub const ATOL_CELLS: f64 = 100.0;
+
+    /// The absolute tolerance per cell handed to CVODE for `atol` on `cells` cells:
+    /// atol min(1, sqrt(100 / N)) [-].
+    ///
+    /// Why: CVODE's error test bounds a weighted RMS over all N cells, so a local error that
+    /// lives in m cells may reach sqrt(N / m) atol in each; at the emptying front m is a few
+    /// cells. Scaling atol by sqrt(100 / N) caps that dilution at 100 cells. Measured on the
+    /// default case, N = 1000, rtol 1e-8, with [`Self::NEWTON_COEF`]: phi_min -3.8e-10 (-3.8
+    /// atol) at t = 4 and t = 200 t_s, against -1.9e-9 and -1.0e-9 without the scaling; rhs
+    /// evaluations +5% at t = 4 and -17% at t = 200 against the old defaults, h(4) and h(200)
+    /// changed by 5e-10 and 4e-10 relative. atol sqrt(1/N) (a bound per cell) costs +41% rhs
+    /// evaluations at t = 4. Rejected: an outflow max(phi, 0) (a negative cell cannot drain)
+    /// froze the undershoots instead of letting upwind transport decay them (-9.2e-7 at t =
+    /// 200); CVodeSetConstraints projects onto phi = 0 and so adds mass (1.6e-8).
+    pub fn cell_atol(atol: f64, cells: usize) -> f64 {
+        atol * (Self::ATOL_CELLS / cells as f64).sqrt().min(1.0)
+    }
+
     /// The default linear solver: band LU on the conservative flux difference quotients with
     /// flux half-width 0 (df/dphi tridiagonal, 2 velocity solves per Jacobian).
     ///
@@ -114,6 +154,7 @@ impl CvodeSolver {
             max_steps: 10_000_000,
             linear: Self::DEFAULT_LINEAR,
             flush_subnormals: true,
+            positivity: true,
         }
     }
 }
@@ -245,13 +286,22 @@ impl Integrator for CvodeSolver {
         };
         let mut inner = column.clone();
         inner.tolerate_negative = true;
+        let (atol, nonlin_conv_coef) = if self.positivity {
+            (
+                Self::cell_atol(self.atol, phi.len()),
+                Some(Self::NEWTON_COEF),
+            )
+        } else {
+            (self.atol, None)
+        };
         let cfg = CvodeConfig {
             rtol: self.rtol,
-            atol: vec![self.atol; phi.len()],
+            atol: vec![atol; phi.len()],
             linear: linear.sundials(),
             roots: 1,
             root_direction: Some(vec![-1]),
             max_step: None,
+            nonlin_conv_coef,
         };
         let cvode = match Cvode::new(
             ColumnOde {

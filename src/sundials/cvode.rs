@@ -58,6 +58,9 @@ pub struct CvodeConfig {
     pub root_direction: Option<Vec<i32>>,
     /// Largest step size, if bounded.
     pub max_step: Option<f64>,
+    /// Safety factor of the Newton convergence test (CVodeSetNonlinConvCoef); None: SUNDIALS'
+    /// default 0.1.
+    pub nonlin_conv_coef: Option<f64>,
 }
 
 #[derive(Debug)]
@@ -172,6 +175,13 @@ impl<S: OdeSystem> Cvode<S> {
                 Module::Cvode,
                 "CVodeSetMaxNumSteps",
             )?;
+            if let Some(c) = cfg.nonlin_conv_coef {
+                ck(
+                    ffi::CVodeSetNonlinConvCoef(raw, c),
+                    Module::Cvode,
+                    "CVodeSetNonlinConvCoef",
+                )?;
+            }
             if let Some(h) = cfg.max_step {
                 ck(
                     ffi::CVodeSetMaxStep(raw, h),
