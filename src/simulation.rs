@@ -232,9 +232,8 @@ pub struct RunState<'a> {
     pub phi: &'a [f64],
     /// Everything recorded up to `t`.
     pub trajectory: &'a Trajectory,
-    /// Statistics up to `t`: steps and step sizes exact; the backend's other counters (Newton
-    /// iterations, evaluations) as of the start of this integration, since only the
-    /// integrator holds them.
+    /// Statistics up to `t`, the backend's counters (evaluations, Newton iterations,
+    /// failures) included, as the integrator reports them at `t` ([`Observer::on_stats`]).
     pub stats: SolverStats,
 }
 
@@ -282,6 +281,8 @@ struct Recorder<'a> {
     started: std::time::Instant,
     /// A checkpoint asked for: the time and state, written before the next step.
     pending: Option<(f64, Vec<f64>)>,
+    /// The integrator's statistics at the pending checkpoint ([`Observer::on_stats`]).
+    backend: Option<SolverStats>,
 }
 
 impl Recorder<'_> {
@@ -290,6 +291,19 @@ impl Recorder<'_> {
             return;
         };
         let mut counted = self.counted.clone();
+        if let Some(b) = self.backend.take() {
+            // The backend's counters at `t`; steps and step sizes as counted here.
+            counted.rhs_evals = b.rhs_evals;
+            counted.jac_evals = b.jac_evals;
+            counted.lin_setups = b.lin_setups;
+            counted.nonlin_iters = b.nonlin_iters;
+            counted.nonlin_conv_fails = b.nonlin_conv_fails;
+            counted.step_solve_fails = b.step_solve_fails;
+            counted.lin_iters = b.lin_iters;
+            counted.prec_evals = b.prec_evals;
+            counted.rejected_trials = b.rejected_trials;
+            counted.err_test_fails = b.err_test_fails;
+        }
         counted.wall_s = self.started.elapsed().as_secs_f64();
         let stats = continued(self.before.as_ref(), self.t0, counted);
         let state = RunState {
@@ -337,6 +351,12 @@ impl Observer for Recorder<'_> {
     }
     fn on_handover(&mut self, handover: &crate::integrators::Handover) {
         self.counted.handover = Some(handover.clone());
+    }
+    fn wants_stats(&mut self) -> bool {
+        self.pending.is_some()
+    }
+    fn on_stats(&mut self, stats: &SolverStats) {
+        self.backend = Some(stats.clone());
     }
     fn stop_requested(&mut self) -> bool {
         self.hand_over_checkpoint();
@@ -432,6 +452,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         t_prev: t0,
         started: std::time::Instant::now(),
         pending: None,
+        backend: None,
     };
     let result = solver.integrate_from(&mut column, &mut phi, t0, &config.plan(), &mut recorder);
     let stopped = recorder.stopped;

@@ -296,3 +296,112 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
     assert!((ha - hb).abs() <= 1e-12, "h_final {ha} vs {hb}");
     assert!(sb["solver"].get("resumed_at").is_none());
 }
+
+/// Keeps every checkpoint's statistics and the state to resume from.
+struct Counting {
+    every: u64,
+    seen: u64,
+    starts: Vec<gelcollapse::simulation::Start>,
+}
+
+impl gelcollapse::simulation::Monitor for Counting {
+    fn on_step(&mut self, _t: f64, _phi: &[f64]) {
+        self.seen += 1;
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.seen % self.every == 0
+    }
+    fn checkpoint(&mut self, s: &gelcollapse::simulation::RunState<'_>) {
+        self.starts.push(gelcollapse::simulation::Start {
+            t: s.t,
+            phi: s.phi.to_vec(),
+            trajectory: s.trajectory.clone(),
+            stats: s.stats.clone(),
+        });
+    }
+}
+
+/// Issue 14: a checkpoint holds the backend's counters at its own time (they were those of the
+/// start of the integration): every counter grows from one checkpoint to the next, the last is
+/// at most the run's total, and a run resumed from a checkpoint ends with the checkpoint's
+/// counters plus those of the resumed part.
+#[test]
+fn checkpoints_hold_the_counters_at_their_time_and_a_resumed_run_adds_them_up() {
+    use gelcollapse::integrators::{SolverKind, SolverStats};
+    use gelcollapse::simulation::{run, run_with, RunConfig, SolverSettings, Start};
+    let newton = |s: &SolverStats| [s.nonlin_iters, s.lin_setups, s.jac_evals];
+    for kind in [
+        SolverKind::Ida,
+        SolverKind::Cvode,
+        SolverKind::Explicit,
+        SolverKind::Auto,
+    ] {
+        let mut config = RunConfig {
+            t_end: 20.0,
+            solver: SolverSettings {
+                kind,
+                ..SolverSettings::default()
+            },
+            ..RunConfig::default()
+        };
+        config.params.cells = 200;
+        config.times = vec![0.0, 1.0, 5.0, 10.0, 20.0];
+        let plain = run(&config);
+        let mut m = Counting {
+            every: 97,
+            seen: 0,
+            starts: Vec::new(),
+        };
+        let ck = run_with(&config, None, &mut m);
+        assert_eq!(plain.stats.rhs_evals, ck.stats.rhs_evals, "{kind:?}");
+        assert!(
+            m.starts.len() >= 3,
+            "{kind:?}: {} checkpoints",
+            m.starts.len()
+        );
+        for w in m.starts.windows(2) {
+            let (a, b) = (&w[0].stats, &w[1].stats);
+            assert!(a.steps < b.steps, "{kind:?}");
+            assert!(a.rhs_evals < b.rhs_evals, "{kind:?}: {a:?} then {b:?}");
+            if matches!(kind, SolverKind::Ida | SolverKind::Cvode) {
+                assert!(a.nonlin_iters.unwrap() > 0, "{kind:?}: {a:?}");
+                assert!(a.nonlin_iters < b.nonlin_iters, "{kind:?}");
+                for (x, y) in newton(a).into_iter().zip(newton(b)) {
+                    assert!(x.unwrap() <= y.unwrap(), "{kind:?}: {a:?} then {b:?}");
+                }
+            }
+        }
+        let last = &m.starts.last().unwrap().stats;
+        assert!(last.rhs_evals >= last.steps, "{kind:?}: {last:?}");
+        assert!(last.rhs_evals < plain.stats.rhs_evals, "{kind:?}");
+        // Resume from the middle checkpoint: its counters plus those of the resumed part alone.
+        let mid = m.starts[m.starts.len() / 2].clone();
+        let resumed = run_with(&config, Some(mid.clone()), &mut ());
+        let alone = run_with(
+            &config,
+            Some(Start {
+                stats: SolverStats::named(&mid.stats.name),
+                ..mid.clone()
+            }),
+            &mut (),
+        );
+        assert!(resumed.failure.is_none() && alone.stats.rhs_evals > 0);
+        assert_eq!(
+            resumed.stats.rhs_evals,
+            mid.stats.rhs_evals + alone.stats.rhs_evals,
+            "{kind:?}"
+        );
+        assert_eq!(
+            resumed.stats.steps,
+            mid.stats.steps + alone.stats.steps,
+            "{kind:?}"
+        );
+        if matches!(kind, SolverKind::Ida | SolverKind::Cvode) {
+            assert_eq!(
+                resumed.stats.nonlin_iters.unwrap(),
+                mid.stats.nonlin_iters.unwrap() + alone.stats.nonlin_iters.unwrap(),
+                "{kind:?}"
+            );
+        }
+    }
+}

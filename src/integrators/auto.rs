@@ -197,6 +197,46 @@ impl Observer for Watching<'_> {
         }
         self.reason.is_some()
     }
+    fn wants_stats(&mut self) -> bool {
+        self.inner.wants_stats()
+    }
+    fn on_stats(&mut self, stats: &SolverStats) {
+        let auto = SolverStats::named("auto");
+        self.inner
+            .on_stats(&merge_stats(&auto, stats, Some(auto.name.as_str())));
+    }
+}
+
+/// Forwards everything to the run's observer after the handover, adding the explicit part's
+/// statistics to those IDA offers ([`Observer::on_stats`]).
+struct AfterHandover<'a> {
+    inner: &'a mut dyn Observer,
+    before: &'a SolverStats,
+}
+
+impl Observer for AfterHandover<'_> {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.inner.on_step(t, phi);
+    }
+    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
+        self.inner.on_output(t, phi, v);
+    }
+    fn on_delay(&mut self, t: f64) {
+        self.inner.on_delay(t);
+    }
+    fn on_handover(&mut self, handover: &Handover) {
+        self.inner.on_handover(handover);
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.inner.stop_requested()
+    }
+    fn wants_stats(&mut self) -> bool {
+        self.inner.wants_stats()
+    }
+    fn on_stats(&mut self, stats: &SolverStats) {
+        self.inner
+            .on_stats(&merge_stats(self.before, stats, Some("auto")));
+    }
 }
 
 impl Integrator for AutoSolver {
@@ -259,7 +299,11 @@ impl Integrator for AutoSolver {
                 _ => return Ok(stats), // finished, or stopped by the run's observer
             }
         }
-        match self.ida.integrate_from(column, phi, t, plan, observer) {
+        let mut after = AfterHandover {
+            inner: observer,
+            before: &before,
+        };
+        match self.ida.integrate_from(column, phi, t, plan, &mut after) {
             Ok(s) => Ok(merge_stats(&before, &s, name)),
             Err(mut f) => {
                 f.stats = merge_stats(&before, &f.stats, name);

@@ -231,6 +231,7 @@ impl OdeSystem for ColumnOde {
 
 struct CvodeStepper {
     cvode: Cvode<ColumnOde>,
+    krylov: bool,
 }
 
 impl Stepper for CvodeStepper {
@@ -257,6 +258,9 @@ impl Stepper for CvodeStepper {
     }
     fn counters(&self) -> Counters {
         self.cvode.counters()
+    }
+    fn krylov(&self) -> bool {
+        self.krylov
     }
 }
 
@@ -324,7 +328,7 @@ impl Integrator for CvodeSolver {
                 }));
             }
         };
-        let mut stepper = CvodeStepper { cvode };
+        let mut stepper = CvodeStepper { cvode, krylov };
         let result = drive(
             &mut stepper,
             column,

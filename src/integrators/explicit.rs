@@ -231,6 +231,9 @@ impl Integrator for ExplicitEuler {
                 continue;
             }
             while t < t_out {
+                if observer.wants_stats() {
+                    observer.on_stats(&stats);
+                }
                 if observer.stop_requested() {
                     hand_back(cur, nxt, flipped);
                     stats.wall_s = start.elapsed().as_secs_f64();

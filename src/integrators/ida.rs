@@ -333,6 +333,10 @@ pub(crate) trait Stepper {
     fn disable_roots(&mut self) -> Result<(), SundialsError>;
     /// The counters so far.
     fn counters(&self) -> Counters;
+    /// Whether the linear solver is iterative (its iterations are then counted).
+    fn krylov(&self) -> bool {
+        false
+    }
 }
 
 /// Drives `stepper` from `t0` through `plan`, reporting to `observer` exactly as the explicit
@@ -373,6 +377,11 @@ pub(crate) fn drive(
             continue;
         }
         loop {
+            if observer.wants_stats() {
+                let mut now = stats.clone();
+                fill_stats(&mut now, &stepper.counters(), stepper.krylov());
+                observer.on_stats(&now);
+            }
             if observer.stop_requested() {
                 return Ok(());
             }

@@ -19,6 +19,15 @@ pub trait Observer {
     fn stop_requested(&mut self) -> bool {
         false
     }
+    /// Asked before every step (before [`Self::stop_requested`]): `true` asks the integrator
+    /// for its statistics so far through [`Self::on_stats`] (a checkpoint is being written).
+    fn wants_stats(&mut self) -> bool {
+        false
+    }
+    /// This integration's statistics up to the last accepted step, with the backend's own
+    /// counters (evaluations, Newton iterations, failures) as of now, when
+    /// [`Self::wants_stats`] asked.
+    fn on_stats(&mut self, _stats: &super::SolverStats) {}
 }
 
 /// An observer that ignores everything (for benchmarks and tests of the integrators alone).

@@ -77,6 +77,9 @@ pub(crate) fn integrate(
             continue;
         }
         while t < t_out {
+            if observer.wants_stats() {
+                observer.on_stats(&stats);
+            }
             if observer.stop_requested() {
                 stats.wall_s = start.elapsed().as_secs_f64();
                 return Ok(stats);
