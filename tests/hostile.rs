@@ -323,6 +323,125 @@ fn data_loss_cases_leave_every_user_file_as_it_was() {
 }
 
 #[test]
+fn velocity_validate_figures_and_converge_check_the_folder_identity_as_run_does() {
+    let velocity = |out: &str, cells: &str| -> Vec<String> {
+        ["velocity", "--cells", cells, "--out", out]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let setup = |d: &Path| {
+        small_run(d, "o/a", &[]);
+        let st = bin()
+            .args(velocity("o/v", "64"))
+            .current_dir(d)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(st.success());
+        fs::write(d.join("o/v/notes.txt"), "mine").unwrap();
+        // A user's file named like velocity's output, of no identified inputs.
+        fs::create_dir_all(d.join("o/u")).unwrap();
+        fs::write(d.join("o/u/velocity_t0.csv"), "z,v\n0,0\n").unwrap();
+    };
+    let v = |extra: &[&'static str]| {
+        let mut a = vec!["velocity", "--cells", "64"];
+        a.extend_from_slice(extra);
+        a
+    };
+    let cases = vec![
+        case(
+            "velocity into a run's folder",
+            &v(&["--out", "o/a"]),
+            2,
+            "output folder o/a holds a completed run",
+            &["o/a/summary.json"],
+            &["o/a/velocity_t0.csv"],
+        ),
+        case(
+            "velocity rerun with identical inputs",
+            &v(&["--out", "o/v"]),
+            0,
+            "",
+            &["o/v/velocity_t0.csv", "o/v/notes.txt"],
+            &[],
+        ),
+        case(
+            "velocity with other inputs into velocity's folder",
+            &["velocity", "--cells", "128", "--out", "o/v"],
+            2,
+            "holds `gelcollapse velocity` outputs of other inputs",
+            &["o/v/velocity_t0.csv"],
+            &[],
+        ),
+        case(
+            "velocity with other inputs and --force keeps the user's file",
+            &["velocity", "--cells", "128", "--out", "o/v", "--force"],
+            0,
+            "",
+            &["o/v/velocity_t0.csv", "o/v/notes.txt"],
+            &[],
+        ),
+        case(
+            "velocity --force into a run's folder removes none of the run's files",
+            &v(&["--out", "o/a", "--force"]),
+            0,
+            "",
+            &[
+                "o/a/summary.json",
+                "o/a/profiles.csv",
+                "o/a/velocity_t0.csv",
+            ],
+            &[],
+        ),
+        case(
+            "velocity over a user's file named like its output",
+            &v(&["--out", "o/u"]),
+            2,
+            "holds `gelcollapse velocity` outputs of unidentified inputs",
+            &["o/u/velocity_t0.csv"],
+            &[],
+        ),
+        case(
+            "validate into velocity's folder",
+            &[
+                "validate", "--cells", "64", "--t-end", "0.5", "--out", "o/v",
+            ],
+            2,
+            "output folder o/v holds the outputs of `gelcollapse velocity`",
+            &[],
+            &["o/v/validation.csv"],
+        ),
+        case(
+            "converge into a run's folder",
+            &["converge", "--t-end", "0.5", "--out", "o/a"],
+            2,
+            "output folder o/a holds a completed run",
+            &[],
+            &["o/a/converge.csv"],
+        ),
+        case(
+            "figures into velocity's folder",
+            &["figures", "--quick", "--cells", "64", "--out", "o/v"],
+            2,
+            "output folder o/v holds the outputs of `gelcollapse velocity`",
+            &[],
+            &[],
+        ),
+        case(
+            "a run into velocity's folder",
+            &run_args(&["--out", "o/v"]),
+            2,
+            "output folder o/v holds the outputs of `gelcollapse velocity`",
+            &["o/v/velocity_t0.csv"],
+            &["o/v/summary.json"],
+        ),
+    ];
+    check(cases, setup);
+}
+
+#[test]
 fn force_replaces_the_old_run_entirely_and_keeps_other_files() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -234,6 +234,10 @@ pub struct ValidateArgs {
     /// Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an output folder that holds another run's or command's outputs, or this
+    /// command's outputs of other inputs (only this command's old files are removed).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file with the keys of `run`; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -249,6 +253,10 @@ pub struct VelocityArgs {
     /// Output folder [default: results/velocity_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an output folder that holds another run's or command's outputs, or this
+    /// command's outputs of other inputs (only this command's old files are removed).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file with the same keys as the flags; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -67,6 +67,10 @@ pub struct ConvergeArgs {
     /// Output folder [default: results/converge_phi0-<phi0>_U-<U>_N-<finest>].
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an output folder that holds another run's or command's outputs, or this
+    /// command's outputs of other inputs (only this command's old files are removed).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file with the keys of `run`; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -203,6 +207,7 @@ impl Monitor for GridMonitor {
 pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "converge")?;
+    let claim = super::folder::claim_command(&out, "converge", &cfg, args.force)?;
     let p = &cfg.case.params;
     let s = &cfg.case.solver;
     crate::say!(
@@ -253,6 +258,7 @@ pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
     }
     super::console::out_text(&report::table(&study));
     let written = report::write_all(&study, &out).map_err(CliError::Failed)?;
+    claim.finish(&written)?;
     crate::say!("results in {} ({} files)", out.display(), written.len());
     let failed: Vec<String> = study
         .grids

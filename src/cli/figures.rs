@@ -26,6 +26,10 @@ pub struct FiguresArgs {
     /// Reduced grids of cases (a quick look, and the tests).
     #[arg(long)]
     pub quick: bool,
+    /// Write into an output folder that holds another run's or command's outputs, or figures
+    /// of other inputs (only this command's old files are removed).
+    #[arg(long)]
+    pub force: bool,
     /// Runs at once [default: the number of cores].
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -63,6 +67,9 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
         return Err(CliError::Input(errors.join("\n")));
     }
     let _lock = super::folder::lock(&args.out, "figures")?;
+    // The identity leaves out --jobs (it changes no output).
+    let inputs = (args.cells, args.solver, args.rtol, args.quick);
+    let claim = super::folder::claim_command(&args.out, "figures", &inputs, args.force)?;
     let settings = FigureSettings {
         cells: args.cells,
         solver: SolverSettings {
@@ -76,6 +83,7 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
     };
     let files = make_figures(&settings, &args.out).map_err(|e| CliError::Failed(e.to_string()))?;
+    claim.finish(&files)?;
     crate::say!("{} files in {}", files.len(), args.out.display());
     Ok(())
 }

@@ -184,6 +184,9 @@ pub fn holder(dir: &Path) -> Holder {
             Err(_) => Holder::Unknown(format!("{FILE_NAME} of an unidentified run")),
         };
     }
+    if let Some(c) = commands_present(dir, None).first() {
+        return Holder::Unknown(c.clone());
+    }
     let present: Vec<&str> = RUN_FILES
         .iter()
         .copied()
@@ -296,6 +299,220 @@ pub fn claim(dir: &Path, config: &RunConfig, force: bool, command: &str) -> Resu
     });
     let text = serde_json::to_string_pretty(&manifest).map_err(|e| fail(io::Error::other(e)))?;
     crate::io::atomic::write_atomic(&dir.join(MANIFEST_NAME), text.as_bytes()).map_err(fail)
+}
+
+/// The commands other than `run` that claim their output folder ([`claim_command`]), with the
+/// files each writes under fixed names (figures' names depend on its cases; its manifest lists
+/// them).
+pub const COMMANDS: &[(&str, &[&str])] = &[
+    ("velocity", &["velocity_t0.csv", "velocity_t0.png"]),
+    (
+        "validate",
+        &[
+            "validation.csv",
+            "validation.png",
+            "validation.json",
+            "validation_windows.png",
+        ],
+    ),
+    (
+        "converge",
+        &["converge.csv", "converge.png", "converge.json"],
+    ),
+    ("figures", &[]),
+];
+
+/// The manifest of `command`'s outputs in a folder: its identity and the files it wrote.
+pub fn command_manifest_name(command: &str) -> String {
+    format!(".gelcollapse-{command}.json")
+}
+
+/// The identity of a command's outputs: a hash of the command and every resolved input
+/// (`inputs` in its Debug form, which prints every float exactly).
+pub fn command_id(command: &str, inputs: &impl std::fmt::Debug) -> String {
+    let text = format!("{command}\n{inputs:?}");
+    format!("{:016x}", crate::checkpoint::fnv1a(text.as_bytes()))
+}
+
+/// (id, files) of `command`'s manifest in `dir`; None if there is none, Some((None, _)) if it
+/// cannot be read.
+fn command_manifest(dir: &Path, command: &str) -> Option<(Option<String>, Vec<String>)> {
+    let path = dir.join(command_manifest_name(command));
+    if fs::symlink_metadata(&path).is_err() {
+        return None;
+    }
+    let m = read_json(&path);
+    let id = m
+        .as_ref()
+        .and_then(|m| m.get("id")?.as_str().map(str::to_string));
+    let files = m
+        .as_ref()
+        .and_then(|m| m.get("files")?.as_array().cloned())
+        .unwrap_or_default()
+        .iter()
+        .filter_map(|f| f.as_str().map(str::to_string))
+        .collect();
+    Some((id, files))
+}
+
+/// What the folder holds of the commands other than `except`: "the outputs of `gelcollapse
+/// velocity`", one entry per command.
+fn commands_present(dir: &Path, except: Option<&str>) -> Vec<String> {
+    COMMANDS
+        .iter()
+        .filter(|(c, _)| Some(*c) != except)
+        .filter(|(c, files)| {
+            command_manifest(dir, c).is_some() || files.iter().any(|f| dir.join(f).exists())
+        })
+        .map(|(c, _)| format!("the outputs of `gelcollapse {c}`"))
+        .collect()
+}
+
+/// A file name a manifest may list: a plain name inside the folder (no path, not hidden).
+fn plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && !name.starts_with('.')
+        && !name.contains('/')
+        && Path::new(name).file_name().is_some_and(|n| n == name)
+}
+
+/// A folder claimed by one of [`COMMANDS`] ([`claim_command`]); [`Self::finish`] records the
+/// files written.
+#[derive(Debug)]
+pub struct CommandClaim {
+    dir: PathBuf,
+    command: String,
+    id: String,
+    inputs: String,
+}
+
+impl CommandClaim {
+    /// Records the files the command wrote in its manifest (replacing the list written at the
+    /// claim).
+    pub fn finish(&self, written: &[PathBuf]) -> Result<(), CliError> {
+        let files: Vec<String> = written
+            .iter()
+            .filter(|p| p.parent() == Some(self.dir.as_path()))
+            .filter_map(|p| p.file_name()?.to_str().map(str::to_string))
+            .collect();
+        write_command_manifest(&self.dir, &self.command, &self.id, &self.inputs, &files)
+    }
+}
+
+fn write_command_manifest(
+    dir: &Path,
+    command: &str,
+    id: &str,
+    inputs: &str,
+    files: &[String],
+) -> Result<(), CliError> {
+    let manifest = serde_json::json!({
+        "program": "gelcollapse",
+        "version": crate::io::summary::version(),
+        "command": command,
+        "id": id,
+        "inputs": inputs,
+        "files": files,
+    });
+    let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
+    crate::io::atomic::write_atomic(&dir.join(command_manifest_name(command)), text.as_bytes())
+        .map_err(|e| {
+            CliError::Input(format!(
+                "output folder {} is not writable: {e}",
+                dir.display()
+            ))
+        })
+}
+
+/// Claims the (locked) folder `dir` for `command` (one of [`COMMANDS`]) with resolved
+/// `inputs`, as [`claim`] does for a run (issue 14): a folder holding a run, another command's
+/// outputs, or this command's outputs of other inputs is refused (exit 2, naming it) unless
+/// `force`; a rerun with identical inputs is fine. `force` removes only this command's old
+/// files (those its manifest lists and its fixed names), never another run's or command's.
+pub fn claim_command(
+    dir: &Path,
+    command: &str,
+    inputs: &impl std::fmt::Debug,
+    force: bool,
+) -> Result<CommandClaim, CliError> {
+    let id = command_id(command, inputs);
+    let inputs = format!("{inputs:?}");
+    let fixed: &[&str] = COMMANDS
+        .iter()
+        .find(|(c, _)| *c == command)
+        .map_or(&[], |(_, f)| f);
+    let own = command_manifest(dir, command);
+    let hint = "choose another --out, or pass --force to write there (only this command's old \
+                files are removed)";
+    let refuse = |what: String| {
+        Err(CliError::Input(format!(
+            "output folder {} holds {what}; {hint}",
+            dir.display()
+        )))
+    };
+    let mut others = Vec::new();
+    match holder(dir) {
+        Holder::Empty => {}
+        Holder::Run { what, .. } => others.push(what),
+        // holder() names a command's outputs as Unknown: listed below, per command.
+        Holder::Unknown(what) if !what.starts_with("the outputs of `gelcollapse") => {
+            others.push(what)
+        }
+        Holder::Unknown(_) => {}
+    }
+    others.extend(commands_present(dir, Some(command)));
+    let mut old_files: Vec<String> = Vec::new();
+    let same = match &own {
+        Some((Some(other), files)) => {
+            old_files = files.clone();
+            *other == id
+        }
+        Some((None, _)) => false,
+        None => !fixed.iter().any(|f| dir.join(f).exists()),
+    };
+    if !force {
+        if let Some(what) = others.first() {
+            return refuse(what.clone());
+        }
+        if !same {
+            return refuse(match own {
+                Some((Some(_), _)) => format!("`gelcollapse {command}` outputs of other inputs"),
+                Some((None, _)) => format!(
+                    "an unreadable {} of `gelcollapse {command}`",
+                    command_manifest_name(command)
+                ),
+                None => format!("`gelcollapse {command}` outputs of unidentified inputs"),
+            });
+        }
+    }
+    if !same {
+        for name in old_files
+            .iter()
+            .map(String::as_str)
+            .chain(fixed.iter().copied())
+            .filter(|n| plain_name(n))
+        {
+            let p = dir.join(name);
+            if fs::symlink_metadata(&p).is_ok_and(|m| m.is_file()) {
+                let _ = fs::remove_file(&p);
+            }
+        }
+        old_files.clear();
+    }
+    clean_temporaries(dir);
+    // Written first: a command killed while writing leaves its identity, so that only a rerun
+    // with the same inputs (or --force) takes the folder.
+    let files: Vec<String> = old_files
+        .into_iter()
+        .chain(fixed.iter().map(|f| f.to_string()))
+        .collect();
+    write_command_manifest(dir, command, &id, &inputs, &files)?;
+    Ok(CommandClaim {
+        dir: dir.to_path_buf(),
+        command: command.to_string(),
+        id,
+        inputs,
+    })
 }
 
 /// `path` made absolute with its folder's symbolic links resolved (the file itself need not

@@ -99,6 +99,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
 pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "validate")?;
+    let claim = super::folder::claim_command(&out, "validate", &cfg, args.force)?;
     // The explicit step never exceeds the spacing of the output times (it lands on each):
     // say so, rather than let a table name a step that was not used (issue 14).
     let times = cfg.case.plan();
@@ -130,6 +131,7 @@ pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
     let v = validate(&cfg, |line| crate::say!("  {line}"));
     super::console::out_text(&report::table(&v));
     let written = report::write_all(&v, &out).map_err(CliError::Failed)?;
+    claim.finish(&written)?;
     crate::say!("results in {} ({} files)", out.display(), written.len());
     if v.reference.failure.is_some() {
         return Err(CliError::Failed(format!(

@@ -25,6 +25,7 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .or(file.out.clone())
         .unwrap_or_else(|| default_folder("velocity", &params));
     let _lock = super::folder::lock(&out, "velocity")?;
+    let claim = super::folder::claim_command(&out, "velocity", &params, args.force)?;
     let model = Model::new(&params);
     let scales = DerivedScales::new(&model);
     let mut column = Column::new(model, params.cells);
@@ -51,6 +52,7 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", csv.display())))?;
     let png = out.join("velocity_t0.png");
     plots::plot_velocity(&z, &v, &exact, &png).map_err(|e| CliError::Failed(e.to_string()))?;
+    claim.finish(&[csv, png])?;
     crate::say!(
         "t = 0 velocity, N = {}: max |v_c - v_exact| / V_g = {:.3e} (zeta = {:.5} H, V_g = {:.5} v_s)",
         params.cells,
