@@ -143,7 +143,8 @@ impl RunConfig {
     /// A lower bound on the explicit solver's step count, for the explicit and auto backends
     /// (None for IDA and CVODE, whose steps adapt): t_end/dt for a fixed step; with the CFL rule,
     /// the early stretch (a tenth of the fall from H to h_inf at V_g, the collapse's own time
-    /// scale, where the carrying speed is still that of t = 0) divided by the t = 0 CFL step.
+    /// scale, where the carrying speed is still that of t = 0) divided by the t = 0 step
+    /// cfl / R of the step rule.
     /// Issue 14: `--cfl 1e-300` and `--dt 1e-300` were accepted and never finished.
     pub fn estimated_steps(&self) -> Option<f64> {
         let s = &self.solver;
@@ -161,7 +162,22 @@ impl RunConfig {
                 let phi = column.initial_state();
                 let mut rate = vec![0.0; phi.len()];
                 let speed = column.rate_and_carrying_speed(&phi, &mut rate).ok()?;
-                (speed > 0.0).then(|| early * speed / (s.cfl * column.grid.dz))
+                // The step rule's R (docs/explicit-stability.md, (B)): the transport's speed over
+                // dz and, unless only the transport is bounded, the bed's modes, which grow like
+                // (zeta/dz)^2 (issue 14: `--l-r 1e45` passed this estimate and ran for ever).
+                let mut r = speed / column.grid.dz;
+                if !s.transport_only {
+                    let v = column.last_velocity();
+                    let bed = crate::discretisation::stability::max_rate(
+                        &column.model,
+                        &column.grid,
+                        &phi,
+                        v,
+                        false,
+                    );
+                    r = r.max(bed.0);
+                }
+                (r > 0.0).then(|| early * r / s.cfl)
             }
         }
     }

@@ -681,6 +681,40 @@ fn panics_hangs_and_wrong_answers_are_refused_with_exit_2_naming_the_culprit() {
             &[],
             &["o"],
         ),
+        // Issue 14: l_r = 1e65 m passed the old bound ((zeta/dz)^2 <= 1e200), the velocity solve
+        // overflowed and the run blamed "phi = NaN"; the bound is now 1e100.
+        case(
+            "run --l-r 1e65: the coefficients would overflow the velocity solve",
+            &["run", "--l-r", "1e65", "--cells", "100", "--t-end", "0.05", "--solver", "cvode", "--out", "o"],
+            2,
+            "invalid `l_r` = 1e65: must be such that every derived scale is finite and > 0 and (zeta/dz)^2 <= 1e100",
+            &[],
+            &["o"],
+        ),
+        case(
+            "explicit --l-r 1e65 likewise",
+            &["run", "--l-r", "1e65", "--cells", "100", "--t-end", "0.05", "--solver", "explicit", "--out", "o"],
+            2,
+            "(zeta/dz)^2 = 1.8340179620073",
+            &[],
+            &["o"],
+        ),
+        case(
+            "a large l_r inside the bound runs with finite outputs (CVODE)",
+            &["run", "--l-r", "1e45", "--cells", "100", "--t-end", "0.05", "--solver", "cvode", "--no-progress", "--out", "o"],
+            0,
+            "",
+            &["o/summary.json", "o/velocity.csv"],
+            &[],
+        ),
+        case(
+            "explicit with a large l_r: the bed's modes make the step count prohibitive (it hung)",
+            &["run", "--l-r", "1e45", "--cells", "100", "--t-end", "0.05", "--solver", "explicit", "--no-progress", "--out", "o"],
+            2,
+            "more than max_steps = 100000000",
+            &[],
+            &["o/summary.json"],
+        ),
         // Smaller.
         case(
             "a bad --times does not hide the other bad flags",

@@ -63,7 +63,38 @@ impl Column {
         check_state(phi, self.model.phi_m, self.tolerate_negative)?;
         self.solver
             .solve(&self.model, &self.grid, phi, &mut self.velocity);
-        Ok(&self.velocity)
+        match self.velocity_fault(phi) {
+            Some(e) => Err(e),
+            None => Ok(&self.velocity),
+        }
+    }
+
+    /// The first face whose velocity from the last solve (at `phi`) is not finite, named with
+    /// its cells and coefficients; None when every velocity is finite (one pass that
+    /// vectorises). The solver's own guards keep it finite for every input that
+    /// `physics::scales::check_scales` admits; this names the culprit if that ever fails,
+    /// instead of the NaN phi it would leave one step later.
+    pub fn velocity_fault(&self, phi: &[f64]) -> Option<StateError> {
+        let v = &self.velocity;
+        if v.iter().fold(true, |ok, x| ok & x.is_finite()) {
+            return None;
+        }
+        let face = v.iter().position(|x| !x.is_finite())?;
+        let n = phi.len();
+        let (below, above) = (phi[face.saturating_sub(1)], phi[face.min(n - 1)]);
+        let c = if (1..n).contains(&face) {
+            super::velocity::face_coefficients(&self.model, phi, face)
+        } else {
+            super::velocity::FaceCoefficients::default()
+        };
+        Some(StateError::VelocityNotFinite {
+            face,
+            v: v[face],
+            below,
+            above,
+            coupling: c.upper / (self.grid.dz * self.grid.dz),
+            gravity: c.gravity,
+        })
     }
 
     /// The face velocities of the last evaluation.
@@ -87,7 +118,11 @@ impl Column {
         dphidt: &mut [f64],
     ) -> Result<f64, StateError> {
         check_state(phi, self.model.phi_m, self.tolerate_negative)?;
-        Ok(self.rate_of_admissible(phi, dphidt))
+        let speed = self.rate_of_admissible(phi, dphidt);
+        match self.velocity_fault(phi) {
+            Some(e) => Err(e),
+            None => Ok(speed),
+        }
     }
 
     /// [`Self::rate_and_carrying_speed`] for a state the caller has already checked (every cell

@@ -23,6 +23,29 @@ pub enum StateError {
         /// Its volume fraction.
         phi: f64,
     },
+    /// The velocity solve of an admissible state gave a non-finite velocity: the coefficients
+    /// overflowed the elimination (issue 14: this was reported as "phi = NaN in cell 0" one step
+    /// later, though phi was 0.25).
+    #[error(
+        "the velocity at face {face} is {v} although phi is finite ({below} below, {above} above \
+         it): the velocity problem's coefficients overflow floating point there (coupling \
+         F Lam/dz^2 = {coupling:e} up, gravity term {gravity:e} v_s); the inputs (l_r, z_max, U, \
+         k0, the cells) make the gel's screening length too long for the solve"
+    )]
+    VelocityNotFinite {
+        /// Face index (0 = bottom wall).
+        face: usize,
+        /// Its velocity [v_s].
+        v: f64,
+        /// phi of the cell below the face.
+        below: f64,
+        /// phi of the cell above the face.
+        above: f64,
+        /// C+/dz^2 at the face [-].
+        coupling: f64,
+        /// G(phi_f) at the face [v_s].
+        gravity: f64,
+    },
     /// NaN or infinity.
     #[error("phi = {phi} in cell {cell} is not finite")]
     NotFinite {

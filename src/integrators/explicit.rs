@@ -267,7 +267,11 @@ impl Integrator for ExplicitEuler {
                     }
                 }
                 if pass.inadmissible {
-                    let source = inadmissible(nxt, phi_m).expect("the update pass saw one");
+                    // A velocity that overflowed is the culprit, not the NaN it left in phi.
+                    let source = column
+                        .velocity_fault(cur)
+                        .or_else(|| inadmissible(nxt, phi_m))
+                        .expect("the update pass saw one");
                     hand_back(cur, nxt, flipped);
                     let e = SolveError::InadmissibleStep {
                         t,

@@ -49,9 +49,18 @@ impl DerivedScales {
 /// underflow or overflow (issue 14: phi0 = 5e-324 "completed" with all its mass gone).
 pub const PHI0_MIN: f64 = 1e-4;
 
-/// Largest (zeta/dz)^2 accepted, the velocity system's coefficient: 1e200 leaves the band
-/// solve's products far from overflow (a screening length of 1e100 cells is no physical case).
-pub const MAX_STIFFNESS: f64 = 1e200;
+/// Largest (zeta/dz)^2 accepted, the velocity system's coefficient F Lam / dz^2 at phi0 [-].
+///
+/// Measured (issue 14) at N = 100: the velocity solve's elimination multiplies couplings and
+/// continuants (rescaled at 2^600), so it overflows long before a coupling does. The t = 0
+/// velocity was finite for (zeta/dz)^2 = 1.8e128 (l_r = 1e60 m) and NaN for 1.8e138 (l_r =
+/// 1e65 m), which the former bound 1e200 admitted (the run then blamed a NaN phi); an emptying
+/// front and a packed bed under a supernatant held up to 1e128-1e130. 1e100 leaves a margin of
+/// 1e28 (a screening length of 1e50 cells is no physical case). A coupling also grows like 1/s^2
+/// next to a cell within rounding of phi_m: cells at phi_m - 1 ulp between empty ones overflowed
+/// from (zeta/dz)^2 = 10 on (no run reaches such a state; `Column::velocity_fault` then names
+/// the face).
+pub const MAX_STIFFNESS: f64 = 1e100;
 
 /// A number as a person writes it: `0.25`, `1e308`, `5e-324` (not 300 digits).
 pub fn compact(x: f64) -> String {
@@ -170,6 +179,62 @@ pub fn check_scales(p: &super::Params) -> Result<(), super::params::ParamErrors>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// At the largest admitted stiffness the velocity solve stays finite on the states of a
+    /// run (uniform, an emptying front, a packed bed under a supernatant); beyond it the column
+    /// names the face whose velocity overflowed (issue 14).
+    #[test]
+    fn the_velocity_is_finite_up_to_the_largest_admitted_stiffness() {
+        let cells = 100;
+        let base = crate::physics::Params {
+            cells,
+            ..Default::default()
+        };
+        let zeta0 = DerivedScales::new(&Model::new(&base)).zeta;
+        // (zeta N)^2 is proportional to l_r^2: put it just inside the bound.
+        let l_r = base.l_r * (0.99 * MAX_STIFFNESS).sqrt() / (zeta0 * cells as f64);
+        let p = crate::physics::Params { l_r, ..base };
+        assert!(check_scales(&p).is_ok());
+        let too_stiff = crate::physics::Params {
+            l_r: 1.1 * l_r,
+            ..p
+        };
+        assert!(check_scales(&too_stiff).is_err());
+        let mut column = crate::discretisation::Column::new(Model::new(&p), cells);
+        let packed = p.phi_m * (1.0 - 1e-6);
+        let states: Vec<Vec<f64>> = vec![
+            vec![p.phi0; cells],
+            (0..cells).map(|k| if k < 60 { 0.3 } else { 0.0 }).collect(),
+            (0..cells)
+                .map(|k| {
+                    if k < 30 {
+                        packed
+                    } else if k < 31 {
+                        1e-300
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        ];
+        for (i, phi) in states.iter().enumerate() {
+            let v = column
+                .velocity(phi)
+                .unwrap_or_else(|e| panic!("state {i}: {e}"));
+            assert!(v.iter().all(|x| x.is_finite()), "state {i}");
+        }
+        // Beyond the bound the solve overflows, and the column names the face, not a NaN phi.
+        let p = crate::physics::Params { l_r: 1e65, ..p };
+        let mut column = crate::discretisation::Column::new(Model::new(&p), cells);
+        let e = column
+            .velocity(&vec![p.phi0; cells])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("the velocity at face 1 is NaN") && e.contains("0.25 below"),
+            "{e}"
+        );
+    }
     use crate::physics::Params;
 
     #[test]
