@@ -181,14 +181,15 @@ fn cvode_default_to_200(positivity: bool) -> (f64, f64, f64) {
 }
 
 /// Issue 14: CVODE undershot phi to -80 atol by t = 200 t_s; its Newton coefficient and
-/// per-cell atol (`CvodeSolver::NEWTON_COEF`, `cell_atol`) keep it within 5 atol with mass
-/// conserved to round-off, and the old settings still show the undershoot (so this test can
-/// fail).
+/// per-cell atol (`CvodeSolver::NEWTON_COEF`, `cell_atol`) keep it within a few atol (measured
+/// -3.2 atol with these output times, -3.8 to -7.6 atol with others: the undershoot depends on
+/// the step sequence) with mass conserved to round-off, and the old settings still show the
+/// undershoot (so this test can fail).
 #[test]
 fn cvode_keeps_phi_within_a_few_atol_of_zero_with_mass_conserved() {
     let atol = 1e-10;
     let (phi_min, mass, h) = cvode_default_to_200(true);
-    assert!(phi_min >= -5.0 * atol, "phi_min {phi_min:e}");
+    assert!(phi_min >= -10.0 * atol, "phi_min {phi_min:e}");
     assert!(mass <= 1e-13, "mass error {mass:e}");
     let (old_min, old_mass, old_h) = cvode_default_to_200(false);
     assert!(old_min < -20.0 * atol, "old phi_min {old_min:e}");

@@ -122,8 +122,10 @@ impl CvodeSolver {
     /// Why: CVODE's error test bounds a weighted RMS over all N cells, so a local error that
     /// lives in m cells may reach sqrt(N / m) atol in each; at the emptying front m is a few
     /// cells. Scaling atol by sqrt(100 / N) caps that dilution at 100 cells. Measured on the
-    /// default case, N = 1000, rtol 1e-8, with [`Self::NEWTON_COEF`]: phi_min -3.8e-10 (-3.8
-    /// atol) at t = 4 and t = 200 t_s, against -1.9e-9 and -1.0e-9 without the scaling; rhs
+    /// default case, N = 1000, rtol 1e-8, with [`Self::NEWTON_COEF`]: phi_min -3.2 to -7.6 atol
+    /// at t = 4 and t = 200 t_s (it depends on the step sequence, so on the output times),
+    /// against -19 and -10 atol without the scaling; at N = 4000, t = 4: -13 atol (old
+    /// settings: -190 atol), so the dilution is capped, not removed; rhs
     /// evaluations +5% at t = 4 and -17% at t = 200 against the old defaults, h(4) and h(200)
     /// changed by 5e-10 and 4e-10 relative. atol sqrt(1/N) (a bound per cell) costs +41% rhs
     /// evaluations at t = 4. Rejected: an outflow max(phi, 0) (a negative cell cannot drain)
