@@ -143,7 +143,8 @@ impl RunConfig {
     /// A lower bound on the explicit solver's step count, for the explicit and auto backends
     /// (None for IDA and CVODE, whose steps adapt): t_end/dt for a fixed step; with the CFL rule,
     /// the early stretch (a tenth of the fall from H to h_inf at V_g, the collapse's own time
-    /// scale, where the carrying speed is still that of t = 0) divided by the t = 0 CFL step.
+    /// scale, where the carrying speed is still that of t = 0) divided by the t = 0 step
+    /// cfl / R of the step rule.
     /// Issue 14: `--cfl 1e-300` and `--dt 1e-300` were accepted and never finished.
     pub fn estimated_steps(&self) -> Option<f64> {
         let s = &self.solver;
@@ -161,7 +162,22 @@ impl RunConfig {
                 let phi = column.initial_state();
                 let mut rate = vec![0.0; phi.len()];
                 let speed = column.rate_and_carrying_speed(&phi, &mut rate).ok()?;
-                (speed > 0.0).then(|| early * speed / (s.cfl * column.grid.dz))
+                // The step rule's R (docs/explicit-stability.md, (B)): the transport's speed over
+                // dz and, unless only the transport is bounded, the bed's modes, which grow like
+                // (zeta/dz)^2 (issue 14: `--l-r 1e45` passed this estimate and ran for ever).
+                let mut r = speed / column.grid.dz;
+                if !s.transport_only {
+                    let v = column.last_velocity();
+                    let bed = crate::discretisation::stability::max_rate(
+                        &column.model,
+                        &column.grid,
+                        &phi,
+                        v,
+                        false,
+                    );
+                    r = r.max(bed.0);
+                }
+                (r > 0.0).then(|| early * r / s.cfl)
             }
         }
     }
@@ -232,9 +248,8 @@ pub struct RunState<'a> {
     pub phi: &'a [f64],
     /// Everything recorded up to `t`.
     pub trajectory: &'a Trajectory,
-    /// Statistics up to `t`: steps and step sizes exact; the backend's other counters (Newton
-    /// iterations, evaluations) as of the start of this integration, since only the
-    /// integrator holds them.
+    /// Statistics up to `t`, the backend's counters (evaluations, Newton iterations,
+    /// failures) included, as the integrator reports them at `t` ([`Observer::on_stats`]).
     pub stats: SolverStats,
 }
 
@@ -282,6 +297,8 @@ struct Recorder<'a> {
     started: std::time::Instant,
     /// A checkpoint asked for: the time and state, written before the next step.
     pending: Option<(f64, Vec<f64>)>,
+    /// The integrator's statistics at the pending checkpoint ([`Observer::on_stats`]).
+    backend: Option<SolverStats>,
 }
 
 impl Recorder<'_> {
@@ -290,6 +307,19 @@ impl Recorder<'_> {
             return;
         };
         let mut counted = self.counted.clone();
+        if let Some(b) = self.backend.take() {
+            // The backend's counters at `t`; steps and step sizes as counted here.
+            counted.rhs_evals = b.rhs_evals;
+            counted.jac_evals = b.jac_evals;
+            counted.lin_setups = b.lin_setups;
+            counted.nonlin_iters = b.nonlin_iters;
+            counted.nonlin_conv_fails = b.nonlin_conv_fails;
+            counted.step_solve_fails = b.step_solve_fails;
+            counted.lin_iters = b.lin_iters;
+            counted.prec_evals = b.prec_evals;
+            counted.rejected_trials = b.rejected_trials;
+            counted.err_test_fails = b.err_test_fails;
+        }
         counted.wall_s = self.started.elapsed().as_secs_f64();
         let stats = continued(self.before.as_ref(), self.t0, counted);
         let state = RunState {
@@ -337,6 +367,12 @@ impl Observer for Recorder<'_> {
     }
     fn on_handover(&mut self, handover: &crate::integrators::Handover) {
         self.counted.handover = Some(handover.clone());
+    }
+    fn wants_stats(&mut self) -> bool {
+        self.pending.is_some()
+    }
+    fn on_stats(&mut self, stats: &SolverStats) {
+        self.backend = Some(stats.clone());
     }
     fn stop_requested(&mut self) -> bool {
         self.hand_over_checkpoint();
@@ -432,6 +468,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         t_prev: t0,
         started: std::time::Instant::now(),
         pending: None,
+        backend: None,
     };
     let result = solver.integrate_from(&mut column, &mut phi, t0, &config.plan(), &mut recorder);
     let stopped = recorder.stopped;

@@ -25,6 +25,7 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .or(file.out.clone())
         .unwrap_or_else(|| default_folder("velocity", &params));
     let _lock = super::folder::lock(&out, "velocity")?;
+    let claim = super::folder::claim_command(&out, "velocity", &params, args.force)?;
     let model = Model::new(&params);
     let scales = DerivedScales::new(&model);
     let mut column = Column::new(model, params.cells);
@@ -52,6 +53,8 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
     let png = out.join("velocity_t0.png");
     chart::render(&run_plots::velocity_chart(&z, &v, &exact), &png)
         .map_err(|e| CliError::Failed(e.to_string()))?;
+    let svg = png.with_extension("svg");
+    claim.finish(&[csv, png, svg])?;
     crate::say!(
         "t = 0 velocity, N = {}: max |v_c - v_exact| / V_g = {:.3e} (zeta = {:.5} H, V_g = {:.5} v_s)",
         params.cells,

@@ -41,6 +41,11 @@ pub(crate) trait Stepper {
     /// Whether the delay event has already happened in the initial state (its indicator is
     /// <= 0); if so the stepper stops looking for it.
     fn delay_passed(&mut self) -> Result<bool, SolveError>;
+    /// This integration's statistics so far with the backend's own counters as of now (a
+    /// checkpoint being written asks, [`Observer::wants_stats`]).
+    fn stats_so_far(&self, stats: &SolverStats) -> SolverStats {
+        stats.clone()
+    }
     /// One step from `t` towards `t_out`, never past it. `stats` gets what only the stepper
     /// knows (evaluations, rejected trials, instabilities); the loop records the step itself.
     fn advance(
@@ -102,6 +107,9 @@ fn drive(
             continue;
         }
         while t < t_out {
+            if observer.wants_stats() {
+                observer.on_stats(&stepper.stats_so_far(stats));
+            }
             if observer.stop_requested() {
                 return Ok(());
             }

@@ -312,7 +312,12 @@ impl Stepper for EulerStepper<'_> {
             }
         }
         if pass.inadmissible {
-            let source = inadmissible(&self.nxt, phi_m).expect("the update pass saw one");
+            // A velocity that overflowed is the culprit, not the NaN it left in phi.
+            let source = self
+                .column
+                .velocity_fault(&self.cur)
+                .or_else(|| inadmissible(&self.nxt, phi_m))
+                .expect("the update pass saw one");
             return Err(SolveError::InadmissibleStep {
                 t,
                 step: stats.steps + 1,

@@ -363,6 +363,11 @@ impl Stepper for IdaStepper {
         }
         Ok(passed)
     }
+    fn stats_so_far(&self, stats: &SolverStats) -> SolverStats {
+        let mut now = stats.clone();
+        fill_stats(&mut now, &self.ida.counters(), false);
+        now
+    }
     fn advance(
         &mut self,
         _t: f64,
