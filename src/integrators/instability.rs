@@ -2,9 +2,10 @@
 //!
 //! Forward Euler beyond its stability limit amplifies a grid-scale mode geometrically, step
 //! after step. Its signature, read from the rate d(phi)/dt after every step: in some run of
-//! three occupied cells the rates alternate in sign (r_(k-1) r_k < 0 and r_k r_(k+1) < 0), and
-//! the largest |r_k| over such cells keeps growing. The detector fires when that amplitude has
-//! grown in `STREAK` consecutive steps by a factor of at least `GAIN` overall: a stable step
+//! [`RUN`] occupied cells the rates alternate in sign from cell to cell, and the largest |r_k|
+//! over such cells keeps growing. The detector fires when that amplitude has grown by at least
+//! [`STEP_GAIN`] in each of `STREAK` consecutive steps and by a factor of at least `GAIN`
+//! overall: a stable step
 //! damps such an alternation (|1 + dt lambda| < 1), and a physical alternation (debris meeting
 //! the bed) does not grow geometrically for that long. One pass over the cells, no division,
 //! no allocation.
@@ -15,6 +16,12 @@ use serde::{Deserialize, Serialize};
 pub const STREAK: u32 = 20;
 /// Overall growth of the alternating amplitude over the streak that fires the detector.
 pub const GAIN: f64 = 8.0;
+/// Growth of the amplitude in one step that counts towards the streak: an unstable step
+/// amplifies by the same factor |1 + dt lambda| every step (GAIN over STREAK steps is 1.11 per
+/// step), while a run of alternating cells that merely extends to a larger rate jumps once and
+/// then drifts (the false alarm at 88 t_s of the default case at N = 1000, CFL 0.5: a jump of
+/// 8.5x, then 0.14 % per step).
+pub const STEP_GAIN: f64 = 1.05;
 
 /// What the detector found: recorded once in summary.json as `solver.instability`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -81,7 +88,7 @@ impl Detector {
         let (amp, lo, hi, scale) = alternation(phi, rate);
         // An alternation at round-off (below 1e-9 of the largest rate) is noise, not a mode.
         let significant = amp > 1e-9 * scale;
-        if significant && self.last > 1e-9 * scale && amp > self.last {
+        if significant && self.last > 1e-9 * scale && amp > STEP_GAIN * self.last {
             if self.streak == 0 {
                 self.base = self.last;
             }
@@ -164,6 +171,16 @@ mod tests {
         let f = fired.expect("a growing alternation");
         assert_eq!(f.cells, (4, 7));
         assert!(f.growth >= GAIN && f.steps_growing >= STREAK);
+        // A run that extends once to a larger rate (a jump of 8.5x) and then drifts up slowly
+        // never fires (the false alarm of the default case at 88 t_s, N = 1000, CFL 0.5).
+        let mut d = Detector::new();
+        for step in 0..200u64 {
+            let amp = if step < 50 { 1e-3 } else { 8.5e-3 } * 1.0014f64.powi(step as i32);
+            let rate: Vec<f64> = (0..10)
+                .map(|k| amp * if k % 2 == 0 { 1.0 } else { -1.0 })
+                .collect();
+            assert!(d.observe(step as f64, step, 1.0, &phi, &rate).is_none());
+        }
         // A decaying one never fires.
         let mut d = Detector::new();
         for step in 0..200u64 {
