@@ -2,10 +2,12 @@
 //! 1e-8) to the last of the given times, and at each of them the dense Jacobian d(rate)/d(phi)
 //! of the reduced ODE (central differences of `Column::rate`), its eigenvalues (nalgebra's
 //! Schur form), the exact forward-Euler step limit `min over lambda of -2 Re(lambda)/|lambda|^2`
-//! and the bound of `discretisation::stability::rate_bound` (step 2/bound).
+//! against the cheap frozen-coefficient step 1/max(R, max|v|/dz) (eq. (B)) and the rule's step
+//! at cfl = 1, 1/max(min(R, 1/(S L_K)), max|v|/dz) (eq. (K), `StepBound`); also the analytic
+//! J-vector product of `Linearisation` against the dense Jacobian (relative max difference).
 //!
 //! `cargo run --release --example stability_check -- CELLS T1,T2,...`
-use gelcollapse::discretisation::stability::max_rate;
+use gelcollapse::discretisation::stability::{krylov_limit, max_rate, Linearisation, StepBound};
 use gelcollapse::discretisation::Column;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::Params;
@@ -71,7 +73,8 @@ fn main() {
     }
     let verbose = args.get(3).is_some();
     let mut column = Column::new(r.model, cells);
-    println!("| t [t_s] | max Re | max Im | rho | true dt limit | bound dt 1/B | ratio | true/exact-symbol | cell |");
+    println!("| t [t_s] | limiting eigenvalue | true limit [t_s] | cheap step (B) | ratio | rule step (K) | ratio | Krylov/true | J u check |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for s in &r.trajectory.snapshots {
         if s.t == 0.0 {
             continue;
@@ -117,38 +120,51 @@ fn main() {
             false,
         );
         let bound_dt = 1.0 / cheap;
-        let mut variants = String::new();
-        for xmin in [1.0 / 256.0, 1.0 / 64.0, 1.0 / 32.0, 1.0 / 16.0, 1.0 / 8.0] {
-            let mut worst_rate = 0.0f64;
-            for k in 0..cells {
-                if let Some(sym) = gelcollapse::discretisation::stability::cell_symbol(
-                    &column.model,
-                    &column.grid,
-                    &phi,
-                    column.last_velocity(),
-                    k,
-                ) {
-                    for j in 0..=200 {
-                        let x = xmin + (1.0 - xmin) * (j as f64 / 200.0);
-                        worst_rate = worst_rate.max(sym.phi(x));
+        {
+            // The analytic product of `Linearisation` against the dense difference Jacobian,
+            // its Krylov limit, and the step rule's rate at cfl = 1.
+            let v = column.last_velocity().to_vec();
+            let mut lin = Linearisation::new(cells);
+            lin.assemble(&column.model, &column.grid, &phi, &v);
+            let u: Vec<f64> = (0..cells)
+                .map(|k| {
+                    if phi[k] > 0.0 {
+                        ((k as f64) * 0.37).sin()
+                    } else {
+                        0.0
                     }
-                }
-            }
-            variants += &format!(" {:.2}", limit * worst_rate);
+                })
+                .collect();
+            let mut ju = vec![0.0; cells];
+            lin.apply(&u, &mut ju);
+            let uo = nalgebra::DVector::from_fn(occ.len(), |i, _| u[occ[i]]);
+            let dense = &jac * &uo;
+            let err = (0..occ.len())
+                .map(|i| (dense[i] - ju[occ[i]]).abs())
+                .fold(0.0, f64::max);
+            let scale = dense.amax();
+            let (kl, kval) = krylov_limit(&mut lin, &phi, &mut Vec::new());
+            let speed = column.max_carrying_speed(&phi);
+            let mut sb = StepBound::new(cells);
+            let rule = sb
+                .rate(&column.model, &column.grid, &phi, &v, speed)
+                .max(speed / column.grid.dz);
+            let cheap_step = 1.0 / cheap.max(speed / column.grid.dz);
+            println!(
+                "| {} | {:.3e} {:+.3e}i | {:.3e} | {:.3e} | {:.2} | {:.3e} | {:.3} | {:.4} | {:.1e} |",
+                s.t,
+                worst.0,
+                worst.1.abs(),
+                limit,
+                cheap_step,
+                limit / cheap_step,
+                1.0 / rule,
+                limit * rule,
+                kl / limit,
+                err / scale
+            );
+            let _ = (kval, exact, bound_dt, max_re, max_im, rho);
         }
-        println!(
-            "| {} | {:.3e} | {:.3e} | {:.4e} | {:.4e} | {:.4e} | {:.3} | {:.3} | {} |",
-            s.t,
-            max_re,
-            max_im,
-            rho,
-            limit,
-            bound_dt,
-            limit / bound_dt,
-            limit * exact,
-            cell
-        );
-        println!("    ratio true/bound for x_min = 1/256, 1/64, 1/32, 1/16, 1/8:{variants}");
         if verbose {
             dump(&column, &phi, cell);
             for theta in [0.1f64, 0.3, 0.6, 1.0, 2.0, std::f64::consts::PI] {

@@ -1,10 +1,11 @@
 //! The explicit solver over a long compaction (issue 12, docs/explicit-stability.md): accuracy
-//! against IDA far into the bed's compaction with the CFL rule, and no false alarm of the
-//! instability detector.
+//! against IDA far into the bed's compaction with the CFL rule, no false alarm of the
+//! instability detector, the linear collapse's first-order time error, and the step rule
+//! against dense eigenvalues.
 
 mod common;
 use common::{completed, explicit_case};
-use gelcollapse::discretisation::stability::max_rate;
+use gelcollapse::discretisation::stability::{max_rate, StepBound};
 use gelcollapse::discretisation::Column;
 use gelcollapse::integrators::SolverKind;
 
@@ -26,9 +27,10 @@ fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
     let ida = completed(&config);
     let e = gelcollapse::validation::compare(&explicit, &ida);
     assert!(e.complete);
-    // From the compaction on (t >= 10 t_s): during the linear collapse (t = 1, 3) the error is
-    // forward Euler's first-order time error at CFL 0.5 (4.5e-5 H at t = 1), not a stability
-    // matter; it is bounded by 1e-4 there.
+    // From the compaction on (t >= 10 t_s) 2e-5. During the linear collapse (t = 1, 3) the step
+    // is the transport CFL step (positivity, dt = cfl dz/|v|) and the error is forward Euler's
+    // first-order time error: 4.3e-5 H at t = 1 and 9.3e-5 at t = 3 at CFL 0.5, halving with the
+    // CFL number (checked below): 2e-5 is not reachable there at CFL 0.5, 1e-4 is the bound.
     for (t, dh) in e.times.iter().zip(&e.h) {
         let tol = if *t >= 10.0 { 2e-5 } else { 1e-4 };
         assert!(
@@ -38,6 +40,49 @@ fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
         );
     }
     eprintln!("|h - h_IDA| at {:?}: {:?}", e.times, e.h);
+    // No neighbour alternation in the bed beyond the semi-discrete solution's own: the explicit
+    // profile at 300 t_s agrees with IDA's cell by cell (the checkerboard of the converged
+    // semi-discrete solution, ~3e-3 in phi, is in both).
+    let (a, b) = (
+        explicit.trajectory.snapshots.last().unwrap(),
+        ida.trajectory.snapshots.last().unwrap(),
+    );
+    assert_eq!((a.t, b.t), (300.0, 300.0));
+    let dphi = a
+        .phi
+        .iter()
+        .zip(&b.phi)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(dphi < 1e-4, "max |phi - phi_IDA| at 300 t_s = {dphi:e}");
+}
+
+#[test]
+fn the_linear_collapse_error_is_first_order_in_the_cfl_number() {
+    // Issue 12's 2e-5 at t = 1, 3 t_s: the error of CFL 0.5 there is forward Euler's time
+    // error, not the output landing or the step rule: it halves when the CFL number halves.
+    let times = vec![1.0, 3.0];
+    let mut config = explicit_case(1000, 3.0, 0.5, times.clone());
+    config.solver.kind = SolverKind::Ida;
+    config.solver.rtol = 1e-9;
+    config.solver.atol = 1e-13;
+    let ida = completed(&config);
+    let err = |cfl| {
+        gelcollapse::validation::compare(
+            &completed(&explicit_case(1000, 3.0, cfl, times.clone())),
+            &ida,
+        )
+        .h
+    };
+    let (e1, e2) = (err(0.5), err(0.25));
+    for (a, b) in e1.iter().zip(&e2) {
+        let r = b / a;
+        assert!(
+            (0.4..0.6).contains(&r),
+            "errors {e1:?} at CFL 0.5, {e2:?} at 0.25"
+        );
+    }
+    eprintln!("|h - h_IDA| at t = 1, 3: CFL 0.5 {e1:?}, CFL 0.25 {e2:?}");
 }
 
 /// The dense Jacobian of the reduced ODE over the occupied cells (central differences of
@@ -68,59 +113,83 @@ fn occupied_jacobian(column: &mut Column, phi: &[f64]) -> nalgebra::DMatrix<f64>
     jac
 }
 
-#[test]
-fn the_step_bound_holds_against_dense_eigenvalues_along_a_long_run() {
-    // States of an IDA run of the default case (N = 200) through the linear collapse and the
-    // compaction: forward Euler's exact limit is min over eigenvalues of -2 Re/|lambda|^2; the
-    // rule's step at CFL 1, 1/R, must not exceed it. (It is 2x below it where transport
-    // dominates, the upwind matrix being triangular, and 5-30x below it in the bed, where the
-    // frozen-coefficient long-wave limit a/(a - g)^2 binds: docs/explicit-stability.md.)
-    let cells = 200;
-    let times = vec![1.0, 10.0, 100.0, 300.0];
-    let mut config = explicit_case(cells, 300.0, 0.5, times.clone());
+/// IDA states (rtol 1e-8) of the default case on `cells` cells at `times`, cells below 1e-12
+/// set to 0 (the supernatant: empty cells stay empty).
+fn ida_states(
+    cells: usize,
+    times: Vec<f64>,
+) -> (gelcollapse::simulation::RunRecord, Vec<(f64, Vec<f64>)>) {
+    let t_end = *times.last().unwrap();
+    let mut config = explicit_case(cells, t_end, 0.5, times);
     config.solver.kind = SolverKind::Ida;
     config.solver.rtol = 1e-8;
     config.solver.atol = 1e-12;
     let r = completed(&config);
+    let states = r
+        .trajectory
+        .snapshots
+        .iter()
+        .filter(|s| s.t > 0.0)
+        .map(|s| {
+            let phi = s
+                .phi
+                .iter()
+                .map(|&p| if p < 1e-12 { 0.0 } else { p })
+                .collect();
+            (s.t, phi)
+        })
+        .collect();
+    (r, states)
+}
+
+/// Forward Euler's exact limit min over eigenvalues of -2 Re/|lambda|^2 (Re < 0) [t_s].
+fn dense_limit(column: &mut Column, phi: &[f64]) -> f64 {
+    occupied_jacobian(column, phi)
+        .complex_eigenvalues()
+        .iter()
+        .filter(|l| l.re < 0.0)
+        .map(|l| -2.0 * l.re / (l.re * l.re + l.im * l.im))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn the_step_bound_holds_against_dense_eigenvalues_along_a_long_run() {
+    // Issue 12: the rule's step at CFL 1, 1/max(R_K, max|v|/dz) (docs/explicit-stability.md,
+    // eq. (K)), lies between forward Euler's exact limit (dense eigenvalues of the assembled
+    // Jacobian) and 2x below it, at states of an IDA run of the default case (N = 200) through
+    // the linear collapse and the compaction to 1000 t_s. (Where transport binds the ratio is
+    // exactly 2: the upwind matrix is triangular; in the bed it is 1/S = 1.67.) The old cheap
+    // frozen-coefficient rate alone is 5-30x below it in the bed.
+    let cells = 200;
+    let (r, states) = ida_states(cells, vec![1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0]);
     let mut column = Column::new(r.model, cells);
-    for s in r.trajectory.snapshots.iter().filter(|s| s.t > 0.0) {
-        let phi: Vec<f64> = s
-            .phi
-            .iter()
-            .map(|&p| if p < 1e-12 { 0.0 } else { p })
-            .collect();
-        let eig = occupied_jacobian(&mut column, &phi).complex_eigenvalues();
-        let limit = eig
-            .iter()
-            .filter(|l| l.re < 0.0)
-            .map(|l| -2.0 * l.re / (l.re * l.re + l.im * l.im))
-            .fold(f64::INFINITY, f64::min);
+    let mut worst_cheap = 0.0f64;
+    for (t, phi) in &states {
+        let limit = dense_limit(&mut column, phi);
         let mut rate = vec![0.0; cells];
-        column.rate(&phi, &mut rate).unwrap();
-        let (bound, _) = max_rate(
-            &column.model,
-            &column.grid,
-            &phi,
-            column.last_velocity(),
-            false,
-        );
-        let step = 1.0 / bound;
+        column.rate(phi, &mut rate).unwrap();
+        let v = column.last_velocity().to_vec();
+        let speed = column.max_carrying_speed(phi);
+        let mut bound = StepBound::new(cells);
+        let rule = bound
+            .rate(&column.model, &column.grid, phi, &v, speed)
+            .max(speed / column.grid.dz);
+        let step = 1.0 / rule;
+        assert!(step <= limit, "t = {t}: step {step:e} > limit {limit:e}");
         assert!(
-            step <= limit,
-            "t = {}: step {step:e} > limit {limit:e}",
-            s.t
+            step >= limit / 2.05,
+            "t = {t}: step {step:e} more than 2x below the limit {limit:e}"
         );
-        assert!(
-            step >= limit / 40.0,
-            "t = {}: step {step:e} << limit {limit:e}",
-            s.t
-        );
+        let (cheap, _) = max_rate(&column.model, &column.grid, phi, &v, false);
+        worst_cheap = worst_cheap.max(limit * cheap.max(speed / column.grid.dz));
         eprintln!(
-            "t = {}: limit {limit:.4e}, bound step {step:.4e}, ratio {:.2}",
-            s.t,
-            limit / step
+            "t = {t}: limit {limit:.4e}, rule step {step:.4e}, ratio {:.3}; cheap ratio {:.2}",
+            limit / step,
+            limit * cheap.max(speed / column.grid.dz)
         );
     }
+    // The Krylov estimate is what brings it within 2x: the cheap rate alone is not.
+    assert!(worst_cheap > 5.0, "{worst_cheap}");
 }
 
 #[test]

@@ -9,7 +9,14 @@
 //! when `dt phi(x) <= 1` (doc, (S)); [`max_rate`] returns R, the largest `phi_k(x)` over the
 //! occupied cells at the sampled modes [`STEP_MODES`], and the CFL rule takes dt = cfl / R
 //! (doc, (B)). In pure transport R = max|v|/dz, the usual CFL. O(N), one square root per cell,
-//! no allocation. SSP-RK2 is stable wherever forward Euler is (doc, section 4).
+//! no allocation. SSP-RK2 is stable wherever forward Euler is (doc, section 5) and keeps (B).
+//!
+//! (B) is 4-30x conservative in the bed (doc, section 4). The forward-Euler step rule
+//! ([`StepBound`], doc, eq. (K)) therefore also estimates the exact limit
+//! `L = min over eigenvalues of -2 Re(lambda)/|lambda|^2` of the assembled Jacobian by 40
+//! Arnoldi steps on analytic J-vector products ([`Linearisation`], one tridiagonal solve each),
+//! refreshed every 100 steps, and takes dt = cfl / max(min(R, 1/(0.6 L_K)), max|v|/dz): within
+//! 2x of L and below it at every state checked (doc, section 5).
 
 use super::grid::Grid;
 use crate::physics::Model;
@@ -130,10 +137,443 @@ pub fn max_rate(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], exact: bool)
     best
 }
 
+/// The Jacobian J = d(rate)/d(phi) of the reduced ODE (upwind transport) at one state, applied
+/// without forming it (docs/explicit-stability.md, section 5): `J u = -(1/dz) D [v u_up +
+/// phi_up dv]`, `dv = -A^{-1} (dR/dphi) u` with A = dR/dv the tridiagonal velocity matrix. The
+/// velocity rows are the analytic ones of the DAE ([`super::jacobian`], the band IDA uses), so
+/// one product is one tridiagonal solve, O(N), no allocation.
+#[derive(Clone, Debug)]
+pub struct Linearisation {
+    n: usize,
+    inv_dz: f64,
+    /// Per face i (1..N-1): A's diagonal, its couplings to v_(i+1) and v_(i-1), and dR_i/dphi
+    /// of the cell above (i) and below (i - 1).
+    diag: Vec<f64>,
+    upper: Vec<f64>,
+    lower: Vec<f64>,
+    d_above: Vec<f64>,
+    d_below: Vec<f64>,
+    /// The face velocities and the upwind phi of each face.
+    v: Vec<f64>,
+    phi_up: Vec<f64>,
+    up: Vec<usize>,
+    /// Thomas workspace and dv (N+1, walls 0).
+    ratio: Vec<f64>,
+    dv: Vec<f64>,
+}
+
+impl super::jacobian::BandSink for Linearisation {
+    fn set(&mut self, row: usize, col: usize, value: f64) {
+        // Velocity rows only: row 2i - 1 is face i; columns 2i - 1 +- 2 are v_(i+-1), 2i and
+        // 2i - 2 the cells above and below (DaeLayout).
+        let i = row.div_ceil(2);
+        if col == row {
+            self.diag[i] = value;
+        } else if col == row + 2 {
+            self.upper[i] = value;
+        } else if col + 2 == row {
+            self.lower[i] = value;
+        } else if col == row + 1 {
+            self.d_above[i] = value;
+        } else if col + 1 == row {
+            self.d_below[i] = value;
+        }
+    }
+}
+
+impl Linearisation {
+    /// Workspace for `cells` cells.
+    pub fn new(cells: usize) -> Self {
+        let f = vec![0.0; cells + 1];
+        Self {
+            n: cells,
+            inv_dz: cells as f64,
+            diag: f.clone(),
+            upper: f.clone(),
+            lower: f.clone(),
+            d_above: f.clone(),
+            d_below: f.clone(),
+            v: f.clone(),
+            phi_up: f.clone(),
+            up: vec![0; cells + 1],
+            ratio: f.clone(),
+            dv: f,
+        }
+    }
+
+    /// Linearises about the state `phi` with its face velocities `v` (N+1).
+    pub fn assemble(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64]) {
+        let n = self.n;
+        self.inv_dz = 1.0 / grid.dz;
+        for x in [
+            &mut self.diag,
+            &mut self.upper,
+            &mut self.lower,
+            &mut self.d_above,
+            &mut self.d_below,
+        ] {
+            x.iter_mut().for_each(|c| *c = 0.0);
+        }
+        super::jacobian::velocity_rows(model, grid, phi, v, self);
+        self.v.copy_from_slice(v);
+        for i in 1..n {
+            let k = super::volume_balance::upwind_cell(v, i);
+            self.up[i] = k;
+            self.phi_up[i] = phi[k];
+        }
+    }
+
+    /// `out = J u` [1/t_s] (`u`, `out`: N cells).
+    #[allow(clippy::needless_range_loop)] // faces and cells indexed side by side
+    pub fn apply(&mut self, u: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        // Forward sweep of A dv = -(dR/dphi) u over faces 1..N-1 (strictly diagonally dominant).
+        let dv = &mut self.dv;
+        dv[0] = 0.0;
+        dv[n] = 0.0;
+        for i in 1..n {
+            let b = -(self.d_above[i] * u[i] + self.d_below[i] * u[i - 1]);
+            let (l, prev_r, prev_d) = if i > 1 {
+                (self.lower[i], self.ratio[i - 1], dv[i - 1])
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            let denom = self.diag[i] - l * prev_r;
+            self.ratio[i] = self.upper[i] / denom;
+            dv[i] = (b - l * prev_d) / denom;
+        }
+        for i in (1..n.saturating_sub(1)).rev() {
+            dv[i] -= self.ratio[i] * dv[i + 1];
+        }
+        let mut below = 0.0;
+        for k in 0..n {
+            let above = if k + 1 < n {
+                let i = k + 1;
+                self.v[i] * u[self.up[i]] + self.phi_up[i] * dv[i]
+            } else {
+                0.0
+            };
+            out[k] = -(above - below) * self.inv_dz;
+            below = above;
+        }
+    }
+}
+
+/// Arnoldi steps of the Krylov estimate (docs/explicit-stability.md, section 5).
+pub const KRYLOV_DIM: usize = 40;
+
+/// Forward Euler's step limit `min over lambda of -2 Re(lambda)/|lambda|^2` over the Ritz values
+/// of `KRYLOV_DIM` Arnoldi steps on J restricted to the occupied cells (empty cells stay
+/// empty), from a fixed pseudo-random start [t_s]; and the limiting Ritz value (re, im).
+/// Ritz values with Re >= 0 (growth of the ODE itself) are not counted. `basis` is workspace.
+pub fn krylov_limit(
+    lin: &mut Linearisation,
+    phi: &[f64],
+    basis: &mut Vec<Vec<f64>>,
+) -> (f64, (f64, f64)) {
+    let n = phi.len();
+    let occ: Vec<usize> = (0..n).filter(|&k| phi[k] > 0.0).collect();
+    let m_occ = occ.len();
+    let dim = KRYLOV_DIM.min(m_occ);
+    if dim == 0 {
+        return (f64::INFINITY, (0.0, 0.0));
+    }
+    basis.resize_with(dim + 1, Vec::new);
+    for b in basis.iter_mut() {
+        b.resize(m_occ, 0.0);
+    }
+    let (mut full, mut out) = (vec![0.0; n], vec![0.0; n]);
+    // A fixed start touching every occupied cell (golden-ratio sequence), normalised.
+    for (j, x) in basis[0].iter_mut().enumerate() {
+        *x = (j as f64 * 0.618_033_988_749_895).fract() - 0.5;
+    }
+    let norm = basis[0].iter().map(|x| x * x).sum::<f64>().sqrt();
+    basis[0].iter_mut().for_each(|x| *x /= norm);
+    let mut h = vec![vec![0.0; dim]; dim + 1];
+    let mut k_dim = dim;
+    for j in 0..dim {
+        for (&k, &x) in occ.iter().zip(&basis[j]) {
+            full[k] = x;
+        }
+        lin.apply(&full, &mut out);
+        let mut w: Vec<f64> = occ.iter().map(|&k| out[k]).collect();
+        // Modified Gram-Schmidt, twice (the basis stays orthogonal to rounding).
+        for _ in 0..2 {
+            for (i, q) in basis[..=j].iter().enumerate() {
+                let hij: f64 = q.iter().zip(&w).map(|(a, b)| a * b).sum();
+                h[i][j] += hij;
+                w.iter_mut().zip(q).for_each(|(x, &qi)| *x -= hij * qi);
+            }
+        }
+        let nw = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        h[j + 1][j] = nw;
+        // (A NaN norm stops the iteration too.)
+        let grows = nw > 1e-13 * h[j][j].abs().max(1e-300);
+        if !grows || j + 1 == dim {
+            k_dim = j + 1;
+            break;
+        }
+        basis[j + 1]
+            .iter_mut()
+            .zip(&w)
+            .for_each(|(q, &x)| *q = x / nw);
+    }
+    let hk: Vec<Vec<f64>> = h[..k_dim].iter().map(|r| r[..k_dim].to_vec()).collect();
+    let mut best = (f64::INFINITY, (0.0, 0.0));
+    for (re, im) in hessenberg_eigenvalues(&hk) {
+        let m2 = re * re + im * im;
+        if re < 0.0 {
+            let lim = -2.0 * re / m2;
+            if lim < best.0 {
+                best = (lim, (re, im));
+            }
+        }
+    }
+    best
+}
+
+/// A complex number for [`hessenberg_eigenvalues`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Cx(f64, f64);
+
+impl Cx {
+    fn add(self, o: Cx) -> Cx {
+        Cx(self.0 + o.0, self.1 + o.1)
+    }
+    fn sub(self, o: Cx) -> Cx {
+        Cx(self.0 - o.0, self.1 - o.1)
+    }
+    fn mul(self, o: Cx) -> Cx {
+        Cx(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
+    }
+    fn conj(self) -> Cx {
+        Cx(self.0, -self.1)
+    }
+    fn abs(self) -> f64 {
+        self.0.hypot(self.1)
+    }
+    fn scale(self, s: f64) -> Cx {
+        Cx(self.0 * s, self.1 * s)
+    }
+    fn sqrt(self) -> Cx {
+        let r = self.abs();
+        let re = (0.5 * (r + self.0)).max(0.0).sqrt();
+        let im = (0.5 * (r - self.0)).max(0.0).sqrt();
+        Cx(re, if self.1 < 0.0 { -im } else { im })
+    }
+}
+
+/// The eigenvalues (re, im) of the real upper Hessenberg matrix `h` (rows; m <= a few dozen):
+/// the complex shifted QR algorithm with Wilkinson shifts, Givens rotations and deflation on the
+/// active block (eigenvalues only, no Schur vectors). O(m^3) per sweep of deflations.
+#[allow(clippy::needless_range_loop)] // rows and columns of the active block
+pub fn hessenberg_eigenvalues(h: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let m = h.len();
+    let mut a: Vec<Vec<Cx>> = h
+        .iter()
+        .map(|r| r.iter().map(|&x| Cx(x, 0.0)).collect())
+        .collect();
+    let mut out = Vec::with_capacity(m);
+    let mut hi = m; // active block [lo, hi)
+    let mut iter = 0u32;
+    let mut rot = vec![(Cx::default(), Cx::default()); m];
+    while hi > 0 {
+        if hi == 1 {
+            out.push((a[0][0].0, a[0][0].1));
+            break;
+        }
+        // Deflate negligible subdiagonals; lo = start of the unreduced block ending at hi - 1.
+        let mut lo = hi - 1;
+        while lo > 0 {
+            let tiny = f64::EPSILON * (a[lo][lo].abs() + a[lo - 1][lo - 1].abs());
+            if a[lo][lo - 1].abs() <= tiny {
+                a[lo][lo - 1] = Cx::default();
+                break;
+            }
+            lo -= 1;
+        }
+        if lo == hi - 1 {
+            out.push((a[lo][lo].0, a[lo][lo].1));
+            hi -= 1;
+            iter = 0;
+            continue;
+        }
+        iter += 1;
+        if iter > 300 {
+            // Not converged (never seen): report the diagonal of the block as it stands.
+            for d in (lo..hi).map(|k| a[k][k]) {
+                out.push((d.0, d.1));
+            }
+            hi = lo;
+            iter = 0;
+            continue;
+        }
+        // Wilkinson shift: the eigenvalue of the trailing 2x2 closest to its last entry
+        // (an exceptional shift every 11th iteration).
+        let (p, q) = (hi - 2, hi - 1);
+        let shift = if iter % 11 == 0 {
+            a[q][q].add(Cx(a[q][p].abs() * 0.75, a[q][p].abs() * 0.5))
+        } else {
+            let (x, y, z, w) = (a[p][p], a[p][q], a[q][p], a[q][q]);
+            let half = x.sub(w).scale(0.5);
+            let disc = half.mul(half).add(y.mul(z)).sqrt();
+            let (m1, m2) = (w.add(half).add(disc), w.add(half).sub(disc));
+            if m1.sub(w).abs() < m2.sub(w).abs() {
+                m1
+            } else {
+                m2
+            }
+        };
+        for k in lo..hi {
+            a[k][k] = a[k][k].sub(shift);
+        }
+        // QR by Givens rotations on the block, then RQ.
+        for k in lo..hi - 1 {
+            let (x, y) = (a[k][k], a[k + 1][k]);
+            let r = x.abs().hypot(y.abs());
+            let (c, s) = if r == 0.0 {
+                (Cx(1.0, 0.0), Cx::default())
+            } else {
+                (x.scale(1.0 / r), y.scale(1.0 / r))
+            };
+            rot[k] = (c, s);
+            for j in k..hi {
+                let (u, v) = (a[k][j], a[k + 1][j]);
+                a[k][j] = c.conj().mul(u).add(s.conj().mul(v));
+                a[k + 1][j] = c.mul(v).sub(s.mul(u));
+            }
+        }
+        for k in lo..hi - 1 {
+            let (c, s) = rot[k];
+            for row in a.iter_mut().take((k + 2).min(hi)).skip(lo) {
+                let (u, v) = (row[k], row[k + 1]);
+                row[k] = u.mul(c).add(v.mul(s));
+                row[k + 1] = v.mul(c.conj()).sub(u.mul(s.conj()));
+            }
+        }
+        for k in lo..hi {
+            a[k][k] = a[k][k].add(shift);
+        }
+    }
+    out
+}
+
+/// The fraction of the Krylov limit the step rule takes at cfl = 1.
+pub const KRYLOV_SAFETY: f64 = 0.6;
+/// Steps between Krylov refreshes (sooner when the cheap rate moves by more than
+/// `REFRESH_DRIFT` relatively).
+pub const REFRESH_STEPS: u32 = 100;
+/// Relative change of the cheap rate [`max_rate`] that forces a Krylov refresh. (0.1 refreshed
+/// about every second step from 1e3 t_s on, the cheap rate's maximum jumping between cells:
+/// 4x the cost of a step; a drift of 50 % of the limit within a refresh leaves the step at
+/// 0.6 x 1.5 = 0.9 of it.)
+pub const REFRESH_DRIFT: f64 = 0.5;
+
+/// The stability rate of the step rule (docs/explicit-stability.md, eq. (K)): the cheap
+/// frozen-coefficient rate R of [`max_rate`] every step, and, where it binds (R > max|v|/dz),
+/// the Krylov rate 1/(S L_K) refreshed every [`REFRESH_STEPS`] steps, or sooner when R drifts:
+/// the step is `cfl / max(min(R, 1/(S L_K)), max|v|/dz)`.
+#[derive(Clone, Debug)]
+pub struct StepBound {
+    lin: Linearisation,
+    basis: Vec<Vec<f64>>,
+    /// 1/(S L_K) of the last refresh [1/t_s] (0 before the first).
+    krylov_rate: f64,
+    /// The cheap rate at that refresh [1/t_s].
+    cheap_then: f64,
+    since: u32,
+    /// Refreshes so far.
+    pub refreshes: u64,
+}
+
+impl StepBound {
+    /// Workspace for `cells` cells.
+    pub fn new(cells: usize) -> Self {
+        Self {
+            lin: Linearisation::new(cells),
+            basis: Vec::new(),
+            krylov_rate: 0.0,
+            cheap_then: 0.0,
+            since: 0,
+            refreshes: 0,
+        }
+    }
+
+    /// The rate [1/t_s] of the state `phi` with face velocities `v`, whose largest carrying
+    /// speed is `speed` [v_s]: the step at `cfl` is `cfl / max(rate, speed/dz)`.
+    pub fn rate(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64], speed: f64) -> f64 {
+        let cheap = max_rate(model, grid, phi, v, false).0;
+        if cheap <= speed / grid.dz {
+            // Transport binds: the cheap rate already lies below it.
+            self.since = self.since.saturating_add(1);
+            return cheap;
+        }
+        // (NaN before the first refresh: cheap_then = 0.)
+        let steady = (cheap / self.cheap_then - 1.0).abs() <= REFRESH_DRIFT;
+        if self.krylov_rate == 0.0 || self.since >= REFRESH_STEPS || !steady {
+            self.refresh(model, grid, phi, v, cheap);
+        }
+        self.since = self.since.saturating_add(1);
+        cheap.min(self.krylov_rate)
+    }
+
+    /// Recomputes the Krylov rate at `phi`.
+    fn refresh(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64], cheap: f64) {
+        self.lin.assemble(model, grid, phi, v);
+        let (limit, _) = krylov_limit(&mut self.lin, phi, &mut self.basis);
+        self.krylov_rate = if limit.is_finite() && limit > 0.0 {
+            1.0 / (KRYLOV_SAFETY * limit)
+        } else {
+            cheap
+        };
+        self.cheap_then = cheap;
+        self.since = 0;
+        self.refreshes += 1;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::physics::Params;
+
+    #[test]
+    fn hessenberg_eigenvalues_match_nalgebra() {
+        // Pseudo-random real Hessenberg matrices, with complex pairs and a near-imaginary pair.
+        for (m, seed) in [(1usize, 1u64), (2, 2), (5, 3), (17, 4), (40, 5)] {
+            let mut x = seed;
+            let mut next = || {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+            };
+            let h: Vec<Vec<f64>> = (0..m)
+                .map(|i| {
+                    (0..m)
+                        .map(|j| if i > j + 1 { 0.0 } else { next() })
+                        .collect()
+                })
+                .collect();
+            let mut got = hessenberg_eigenvalues(&h);
+            let d = nalgebra::DMatrix::from_fn(m, m, |i, j| h[i][j]);
+            let mut want: Vec<(f64, f64)> = d
+                .complex_eigenvalues()
+                .iter()
+                .map(|c| (c.re, c.im))
+                .collect();
+            let key = |a: &(f64, f64)| (a.0 * 1e6).round() * 1e7 + a.1;
+            got.sort_by(|a, b| key(a).total_cmp(&key(b)));
+            want.sort_by(|a, b| key(a).total_cmp(&key(b)));
+            assert_eq!(got.len(), m);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g.0 - w.0).abs() + (g.1 - w.1).abs() < 1e-9,
+                    "m {m}: {g:?} vs {w:?}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn log_lam_slope_matches_a_central_difference() {

@@ -23,10 +23,13 @@ pub(crate) const CFL_MAX: f64 = 1.0 - 1e-12;
 /// How the explicit step is chosen: the timestep choice that `validate` judges.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StepRule {
-    /// dt = cfl / R, R the stability rate of [`stability::max_rate`] (docs/explicit-stability.md,
-    /// eq. (B)): at least max|v_c|/dz over faces that carry colloids (so 0 < cfl <= 1 keeps
-    /// phi >= 0), and it also bounds the bed's compaction and kinematic-wave modes, so that any
-    /// cfl <= 1 is stable; and no cell closing more than `cfl` of its gap to phi_m in one step.
+    /// dt = cfl / R, R the stability rate of [`stability::StepBound`] (docs/explicit-stability.md,
+    /// eq. (K)): at least max|v_c|/dz over faces that carry colloids (so 0 < cfl <= 1 keeps
+    /// phi >= 0), and where the bed binds the Krylov estimate of forward Euler's limit there
+    /// (taken at the fraction S = 0.6, refreshed every 100 steps or when the cheap rate of
+    /// [`stability::max_rate`] drifts by 10 %), never less than the cheap rate allows, so that
+    /// any cfl <= 1 is stable; and no cell closing more than `cfl` of its gap to phi_m in one
+    /// step.
     Cfl(f64),
     /// A fixed step [t_s] (shortened only to land on output times).
     Fixed(f64),
@@ -75,21 +78,26 @@ impl ExplicitEuler {
         }
     }
 
-    /// The stability rate of the state `phi` whose velocities the column holds (0 for a fixed
-    /// step, which does not use it).
-    fn bound(&self, column: &Column, phi: &[f64]) -> f64 {
+    /// The stability rate of the state `phi` whose velocities the column holds and whose largest
+    /// carrying speed is `speed` (0 for a fixed step or the transport-only rule, which do not use
+    /// it): [`stability::StepBound::rate`], the cheap frozen-coefficient rate and, where it binds,
+    /// the refreshed Krylov estimate of the bed's limit (docs/explicit-stability.md, eq. (K)).
+    fn bound(
+        &self,
+        bounder: &mut stability::StepBound,
+        column: &Column,
+        phi: &[f64],
+        speed: f64,
+    ) -> f64 {
         match self.rule {
             StepRule::Fixed(_) | StepRule::TransportCfl(_) => 0.0,
-            StepRule::Cfl(_) => {
-                stability::max_rate(
-                    &column.model,
-                    &column.grid,
-                    phi,
-                    column.last_velocity(),
-                    false,
-                )
-                .0
-            }
+            StepRule::Cfl(_) => bounder.rate(
+                &column.model,
+                &column.grid,
+                phi,
+                column.last_velocity(),
+                speed,
+            ),
         }
     }
 
@@ -204,7 +212,8 @@ impl Integrator for ExplicitEuler {
             }
         };
         stats.rhs_evals += 1;
-        let mut bound = self.bound(column, phi);
+        let mut bounder = stability::StepBound::new(n);
+        let mut bound = self.bound(&mut bounder, column, phi, speed);
         let mut detector = Detector::new();
         if fresh {
             observer.on_step(t, phi);
@@ -286,7 +295,7 @@ impl Integrator for ExplicitEuler {
                 t = t_new;
                 stats.record_step(dt);
                 speed = column.rate_of_admissible(cur, &mut rate);
-                bound = self.bound(column, cur);
+                bound = self.bound(&mut bounder, column, cur, speed);
                 stats.rhs_evals += 1;
                 if let Some(found) = detector.observe(t, stats.steps, dt, cur, &rate) {
                     // Written, never panicking on a closed stderr (issue 14); also in the summary.
@@ -341,6 +350,7 @@ mod tests {
         let mut phi = column.initial_state();
         let (mut rate, mut next) = (vec![0.0; n], vec![0.0; n]);
         let mut rec = Record::default();
+        let mut bounder = stability::StepBound::new(n);
         column.rate(&phi, &mut rate).unwrap();
         rec.on_step(0.0, &phi);
         let mut t = 0.0;
@@ -351,12 +361,12 @@ mod tests {
                     StepRule::TransportCfl(_) => unreachable!("not a reference case"),
                     StepRule::Cfl(cfl) => {
                         let speed = column.max_carrying_speed(&phi);
-                        let (bound, _) = stability::max_rate(
+                        let bound = bounder.rate(
                             &column.model,
                             &column.grid,
                             &phi,
                             column.last_velocity(),
-                            false,
+                            speed,
                         );
                         let stab = bound.max(speed / column.grid.dz);
                         let mut dt = if stab > 0.0 {
