@@ -7,7 +7,9 @@
 //! J-vector product of `Linearisation` against the dense Jacobian (relative max difference).
 //!
 //! `cargo run --release --example stability_check -- CELLS T1,T2,...`
-use gelcollapse::discretisation::stability::{krylov_limit, max_rate, Linearisation, StepBound};
+use gelcollapse::discretisation::stability::{
+    krylov_limit, max_rate, KrylovWork, Linearisation, StepBound,
+};
 use gelcollapse::discretisation::Column;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::Params;
@@ -143,7 +145,7 @@ fn main() {
                 .map(|i| (dense[i] - ju[occ[i]]).abs())
                 .fold(0.0, f64::max);
             let scale = dense.amax();
-            let (kl, kval) = krylov_limit(&mut lin, &phi, &mut Vec::new());
+            let (kl, kval) = krylov_limit(&mut lin, &phi, &mut KrylovWork::new(cells));
             let speed = column.max_carrying_speed(&phi);
             let mut sb = StepBound::new(cells);
             let rule = sb

@@ -262,45 +262,91 @@ impl Linearisation {
 /// Arnoldi steps of the Krylov estimate (docs/explicit-stability.md, section 5).
 pub const KRYLOV_DIM: usize = 40;
 
+/// Workspace of [`krylov_limit`], allocated once for a grid (so that a refresh inside the
+/// explicit time loop allocates nothing).
+#[derive(Clone, Debug)]
+pub struct KrylovWork {
+    occ: Vec<usize>,
+    full: Vec<f64>,
+    out: Vec<f64>,
+    w: Vec<f64>,
+    basis: Vec<Vec<f64>>,
+    h: Vec<Vec<f64>>,
+    a: Vec<Vec<Cx>>,
+    rot: Vec<(Cx, Cx)>,
+    eig: Vec<(f64, f64)>,
+}
+
+impl KrylovWork {
+    /// Workspace for `cells` cells.
+    pub fn new(cells: usize) -> Self {
+        let m = KRYLOV_DIM;
+        Self {
+            occ: Vec::with_capacity(cells),
+            full: vec![0.0; cells],
+            out: vec![0.0; cells],
+            w: vec![0.0; cells],
+            basis: vec![vec![0.0; cells]; m + 1],
+            h: vec![vec![0.0; m]; m + 1],
+            a: vec![vec![Cx::default(); m]; m],
+            rot: vec![(Cx::default(), Cx::default()); m],
+            eig: Vec::with_capacity(m),
+        }
+    }
+}
+
 /// Forward Euler's step limit `min over lambda of -2 Re(lambda)/|lambda|^2` over the Ritz values
 /// of `KRYLOV_DIM` Arnoldi steps on J restricted to the occupied cells (empty cells stay
 /// empty), from a fixed pseudo-random start [t_s]; and the limiting Ritz value (re, im).
-/// Ritz values with Re >= 0 (growth of the ODE itself) are not counted. `basis` is workspace.
+/// Ritz values with Re >= 0 (growth of the ODE itself) are not counted. No allocation.
 pub fn krylov_limit(
     lin: &mut Linearisation,
     phi: &[f64],
-    basis: &mut Vec<Vec<f64>>,
+    work: &mut KrylovWork,
 ) -> (f64, (f64, f64)) {
     let n = phi.len();
-    let occ: Vec<usize> = (0..n).filter(|&k| phi[k] > 0.0).collect();
+    let KrylovWork {
+        occ,
+        full,
+        out,
+        w,
+        basis,
+        h,
+        a,
+        rot,
+        eig,
+    } = work;
+    occ.clear();
+    occ.extend((0..n).filter(|&k| phi[k] > 0.0));
     let m_occ = occ.len();
     let dim = KRYLOV_DIM.min(m_occ);
     if dim == 0 {
         return (f64::INFINITY, (0.0, 0.0));
     }
-    basis.resize_with(dim + 1, Vec::new);
-    for b in basis.iter_mut() {
-        b.resize(m_occ, 0.0);
-    }
-    let (mut full, mut out) = (vec![0.0; n], vec![0.0; n]);
+    full.iter_mut().for_each(|x| *x = 0.0);
+    h.iter_mut()
+        .for_each(|r| r.iter_mut().for_each(|x| *x = 0.0));
     // A fixed start touching every occupied cell (golden-ratio sequence), normalised.
-    for (j, x) in basis[0].iter_mut().enumerate() {
+    for (j, x) in basis[0][..m_occ].iter_mut().enumerate() {
         *x = (j as f64 * 0.618_033_988_749_895).fract() - 0.5;
     }
-    let norm = basis[0].iter().map(|x| x * x).sum::<f64>().sqrt();
-    basis[0].iter_mut().for_each(|x| *x /= norm);
-    let mut h = vec![vec![0.0; dim]; dim + 1];
+    let norm = basis[0][..m_occ].iter().map(|x| x * x).sum::<f64>().sqrt();
+    basis[0][..m_occ].iter_mut().for_each(|x| *x /= norm);
     let mut k_dim = dim;
     for j in 0..dim {
-        for (&k, &x) in occ.iter().zip(&basis[j]) {
+        for (&k, &x) in occ.iter().zip(&basis[j][..m_occ]) {
             full[k] = x;
         }
-        lin.apply(&full, &mut out);
-        let mut w: Vec<f64> = occ.iter().map(|&k| out[k]).collect();
+        lin.apply(full, out);
+        let w = &mut w[..m_occ];
+        for (x, &k) in w.iter_mut().zip(occ.iter()) {
+            *x = out[k];
+        }
         // Modified Gram-Schmidt, twice (the basis stays orthogonal to rounding).
         for _ in 0..2 {
             for (i, q) in basis[..=j].iter().enumerate() {
-                let hij: f64 = q.iter().zip(&w).map(|(a, b)| a * b).sum();
+                let q = &q[..m_occ];
+                let hij: f64 = q.iter().zip(w.iter()).map(|(a, b)| a * b).sum();
                 h[i][j] += hij;
                 w.iter_mut().zip(q).for_each(|(x, &qi)| *x -= hij * qi);
             }
@@ -313,14 +359,19 @@ pub fn krylov_limit(
             k_dim = j + 1;
             break;
         }
-        basis[j + 1]
+        basis[j + 1][..m_occ]
             .iter_mut()
-            .zip(&w)
+            .zip(w.iter())
             .for_each(|(q, &x)| *q = x / nw);
     }
-    let hk: Vec<Vec<f64>> = h[..k_dim].iter().map(|r| r[..k_dim].to_vec()).collect();
+    for (row_a, row_h) in a.iter_mut().zip(h.iter()).take(k_dim) {
+        for (x, &y) in row_a.iter_mut().zip(row_h.iter()).take(k_dim) {
+            *x = Cx(y, 0.0);
+        }
+    }
+    hessenberg_into(&mut a[..k_dim], k_dim, rot, eig);
     let mut best = (f64::INFINITY, (0.0, 0.0));
-    for (re, im) in hessenberg_eigenvalues(&hk) {
+    for &(re, im) in eig.iter() {
         let m2 = re * re + im * im;
         if re < 0.0 {
             let lim = -2.0 * re / m2;
@@ -374,9 +425,18 @@ pub fn hessenberg_eigenvalues(h: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .map(|r| r.iter().map(|&x| Cx(x, 0.0)).collect())
         .collect();
     let mut out = Vec::with_capacity(m);
+    let mut rot = vec![(Cx::default(), Cx::default()); m];
+    hessenberg_into(&mut a, m, &mut rot, &mut out);
+    out
+}
+
+/// [`hessenberg_eigenvalues`] of the leading m x m block of `a` (overwritten), into `out`
+/// (cleared; no allocation when its capacity is >= m), `rot` workspace (>= m).
+#[allow(clippy::needless_range_loop)] // rows and columns of the active block
+fn hessenberg_into(a: &mut [Vec<Cx>], m: usize, rot: &mut [(Cx, Cx)], out: &mut Vec<(f64, f64)>) {
+    out.clear();
     let mut hi = m; // active block [lo, hi)
     let mut iter = 0u32;
-    let mut rot = vec![(Cx::default(), Cx::default()); m];
     while hi > 0 {
         if hi == 1 {
             out.push((a[0][0].0, a[0][0].1));
@@ -455,7 +515,6 @@ pub fn hessenberg_eigenvalues(h: &[Vec<f64>]) -> Vec<(f64, f64)> {
             a[k][k] = a[k][k].add(shift);
         }
     }
-    out
 }
 
 /// The fraction of the Krylov limit the step rule takes at cfl = 1.
@@ -476,7 +535,7 @@ pub const REFRESH_DRIFT: f64 = 0.5;
 #[derive(Clone, Debug)]
 pub struct StepBound {
     lin: Linearisation,
-    basis: Vec<Vec<f64>>,
+    work: KrylovWork,
     /// 1/(S L_K) of the last refresh [1/t_s] (0 before the first).
     krylov_rate: f64,
     /// The cheap rate at that refresh [1/t_s].
@@ -491,7 +550,7 @@ impl StepBound {
     pub fn new(cells: usize) -> Self {
         Self {
             lin: Linearisation::new(cells),
-            basis: Vec::new(),
+            work: KrylovWork::new(cells),
             krylov_rate: 0.0,
             cheap_then: 0.0,
             since: 0,
@@ -520,7 +579,7 @@ impl StepBound {
     /// Recomputes the Krylov rate at `phi`.
     fn refresh(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64], cheap: f64) {
         self.lin.assemble(model, grid, phi, v);
-        let (limit, _) = krylov_limit(&mut self.lin, phi, &mut self.basis);
+        let (limit, _) = krylov_limit(&mut self.lin, phi, &mut self.work);
         self.krylov_rate = if limit.is_finite() && limit > 0.0 {
             1.0 / (KRYLOV_SAFETY * limit)
         } else {
