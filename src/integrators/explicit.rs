@@ -24,10 +24,13 @@ pub(crate) const CFL_MAX: f64 = 1.0 - 1e-12;
 /// How the explicit step is chosen: the timestep choice that `validate` judges.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StepRule {
-    /// dt = cfl / R, R the stability rate of [`stability::max_rate`] (docs/explicit-stability.md,
-    /// eq. (B)): at least max|v_c|/dz over faces that carry colloids (so 0 < cfl <= 1 keeps
-    /// phi >= 0), and it also bounds the bed's compaction and kinematic-wave modes, so that any
-    /// cfl <= 1 is stable; and no cell closing more than `cfl` of its gap to phi_m in one step.
+    /// dt = cfl / R, R the stability rate of [`stability::StepBound`] (docs/explicit-stability.md,
+    /// eq. (K)): at least max|v_c|/dz over faces that carry colloids (so 0 < cfl <= 1 keeps
+    /// phi >= 0), and where the bed binds the Krylov estimate of forward Euler's limit there
+    /// (taken at the fraction S = 0.6, refreshed every 100 steps or when the cheap rate of
+    /// [`stability::max_rate`] drifts by 10 %), never less than the cheap rate allows, so that
+    /// any cfl <= 1 is stable; and no cell closing more than `cfl` of its gap to phi_m in one
+    /// step.
     Cfl(f64),
     /// A fixed step [t_s] (shortened only to land on output times).
     Fixed(f64),
@@ -76,21 +79,26 @@ impl ExplicitEuler {
         }
     }
 
-    /// The stability rate of the state `phi` whose velocities the column holds (0 for a fixed
-    /// step, which does not use it).
-    fn bound(&self, column: &Column, phi: &[f64]) -> f64 {
+    /// The stability rate of the state `phi` whose velocities the column holds and whose largest
+    /// carrying speed is `speed` (0 for a fixed step or the transport-only rule, which do not use
+    /// it): [`stability::StepBound::rate`], the cheap frozen-coefficient rate and, where it binds,
+    /// the refreshed Krylov estimate of the bed's limit (docs/explicit-stability.md, eq. (K)).
+    fn bound(
+        &self,
+        bounder: &mut stability::StepBound,
+        column: &Column,
+        phi: &[f64],
+        speed: f64,
+    ) -> f64 {
         match self.rule {
             StepRule::Fixed(_) | StepRule::TransportCfl(_) => 0.0,
-            StepRule::Cfl(_) => {
-                stability::max_rate(
-                    &column.model,
-                    &column.grid,
-                    phi,
-                    column.last_velocity(),
-                    false,
-                )
-                .0
-            }
+            StepRule::Cfl(_) => bounder.rate(
+                &column.model,
+                &column.grid,
+                phi,
+                column.last_velocity(),
+                speed,
+            ),
         }
     }
 
@@ -234,6 +242,8 @@ struct EulerStepper<'a> {
     speed: f64,
     /// Stability rate of `cur` [1/t_s].
     bound: f64,
+    /// The step bound's state (its Krylov estimate of the bed's limit, refreshed as it goes).
+    bounder: stability::StepBound,
     detector: Detector,
     delay_found: bool,
 }
@@ -248,7 +258,8 @@ impl<'a> EulerStepper<'a> {
         let n = phi.len();
         let mut rate = vec![0.0; n];
         let speed = column.rate_and_carrying_speed(phi, &mut rate)?;
-        let bound = euler.bound(column, phi);
+        let mut bounder = stability::StepBound::new(n);
+        let bound = euler.bound(&mut bounder, column, phi, speed);
         Ok(Self {
             euler,
             column,
@@ -257,6 +268,7 @@ impl<'a> EulerStepper<'a> {
             rate,
             speed,
             bound,
+            bounder,
             detector: Detector::new(),
             delay_found: false,
         })
@@ -336,7 +348,7 @@ impl Stepper for EulerStepper<'_> {
         std::mem::swap(&mut self.cur, &mut self.nxt);
         let t_new = if landed { t_out } else { t + dt };
         self.speed = self.column.rate_of_admissible(&self.cur, &mut self.rate);
-        self.bound = euler.bound(self.column, &self.cur);
+        self.bound = euler.bound(&mut self.bounder, self.column, &self.cur, self.speed);
         stats.rhs_evals += 1;
         if let Some(found) =
             self.detector
@@ -393,6 +405,7 @@ mod tests {
         let mut phi = column.initial_state();
         let (mut rate, mut next) = (vec![0.0; n], vec![0.0; n]);
         let mut rec = Record::default();
+        let mut bounder = stability::StepBound::new(n);
         column.rate(&phi, &mut rate).unwrap();
         rec.on_step(0.0, &phi);
         let mut t = 0.0;
@@ -403,12 +416,12 @@ mod tests {
                     StepRule::TransportCfl(_) => unreachable!("not a reference case"),
                     StepRule::Cfl(cfl) => {
                         let speed = column.max_carrying_speed(&phi);
-                        let (bound, _) = stability::max_rate(
+                        let bound = bounder.rate(
                             &column.model,
                             &column.grid,
                             &phi,
                             column.last_velocity(),
-                            false,
+                            speed,
                         );
                         let stab = bound.max(speed / column.grid.dz);
                         let mut dt = if stab > 0.0 {
