@@ -105,12 +105,14 @@ pub fn detect_linear_regime(trace: &[(f64, f64)], tol: f64) -> Option<LinearRegi
     }
     let (start, end) = (speeds[run.0].0, speeds[run.1 - 1].0);
     // Fit inside the stretch less half a window at each end, where the windowed speed still
-    // averages over the neighbouring regime.
+    // averages over the neighbouring regime; on the uniform samples, not the solver's steps, so
+    // that the fit weighs time evenly whatever the step sequence (fitting the raw trace moved
+    // the speed by ~4e-5 relative between IDA runs that differed by round-off in their steps).
     let w = half as f64 * dt;
-    let pts: Vec<(f64, f64)> = trace
-        .iter()
-        .copied()
-        .filter(|&(t, _)| t >= start + w && t <= end - w)
+    let pts: Vec<(f64, f64)> = (0..=m)
+        .map(|j| t0 + j as f64 * dt)
+        .filter(|&t| t >= start + w && t <= end - w)
+        .map(|t| (t, sample(trace, t)))
         .collect();
     if pts.len() < 3 {
         return None;
@@ -211,5 +213,32 @@ mod tests {
     fn a_resting_interface_has_no_linear_regime() {
         let trace: Vec<(f64, f64)> = (0..100).map(|i| (i as f64, 1.0)).collect();
         assert!(detect_linear_regime(&trace, 0.05).is_none());
+    }
+
+    #[test]
+    fn the_fitted_speed_does_not_depend_on_where_the_solver_stepped() {
+        // One trace, h = 1 - 0.2 t with a small wiggle (an interface crossing cells), sampled
+        // by two step sequences: uniform, and crowded into the first half of the stretch.
+        let h = |t: f64| 1.0 - 0.2 * t + 1e-4 * (40.0 * t).sin();
+        let uniform: Vec<(f64, f64)> = (0..=4000)
+            .map(|i| i as f64 * 1e-3)
+            .map(|t| (t, h(t)))
+            .collect();
+        let crowded: Vec<(f64, f64)> = (0..=8000)
+            .map(|i| {
+                let x = i as f64 / 8000.0;
+                4.0 * x * x // dense near t = 0, sparse near t = 4
+            })
+            .map(|t| (t, h(t)))
+            .collect();
+        let a = detect_linear_regime(&uniform, 0.05).expect("a linear regime");
+        let b = detect_linear_regime(&crowded, 0.05).expect("a linear regime");
+        assert!((a.speed - 0.2).abs() < 1e-3, "{}", a.speed);
+        assert!(
+            (a.speed - b.speed).abs() < 1e-6 * a.speed,
+            "{} vs {}",
+            a.speed,
+            b.speed
+        );
     }
 }
