@@ -200,3 +200,81 @@ fn cfl_one_keeps_every_cell_admissible() {
     let (lo, hi) = r.trajectory.phi_range;
     assert!(lo >= 0.0 && hi < r.model.phi_m);
 }
+
+#[test]
+fn a_fixed_step_above_the_limit_is_flagged_by_the_detector() {
+    // Issue 12: a fixed step well above forward Euler's limit is flagged within the run. From
+    // the IDA state at 100 t_s (N = 200; the supernatant's traces below 1e-6 emptied, else the
+    // fixed step first fails positivity in them: dt |v|/dz > 1 there), forward Euler with
+    // dt = k L, L the exact limit of the dense eigenvalues (limiting pair -0.0209 + 0.582i,
+    // |1 + dt lambda| = 1.015 at k = 3, 1.050 at k = 5). The bed's mode grows the alternating
+    // amplitude 7x in 30-35 steps, then the bed top passes phi_m (step 748 at k = 3, 90 at
+    // k = 5): the detector fires first (docs/explicit-stability.md, section 6; the rule before,
+    // 8x at 5 % per step, never fired in either run). Below the limit (k = 0.5) it stays quiet.
+    use gelcollapse::integrators::{ExplicitEuler, Integrator, OutputPlan, StepRule};
+    let cells = 200;
+    let t0 = 100.0;
+    let (r, _) = ida_states(cells, vec![t0]);
+    let phi0: Vec<f64> = r
+        .trajectory
+        .snapshots
+        .last()
+        .unwrap()
+        .phi
+        .iter()
+        .map(|&p| if p < 1e-6 { 0.0 } else { p })
+        .collect();
+    let top = phi0.iter().rposition(|&p| p > 0.0).unwrap();
+    let mut column = Column::new(r.model, cells);
+    let limit = dense_limit(&mut column, &phi0);
+    for (k, steps) in [(3.0, 1000.0), (5.0, 1000.0), (0.5, 2000.0)] {
+        let dt = k * limit;
+        let t_end = t0 + steps * dt;
+        let mut phi = phi0.clone();
+        let mut euler = ExplicitEuler::new(StepRule::Fixed(dt));
+        let plan = OutputPlan::new(vec![t_end], t_end);
+        let observer = &mut gelcollapse::integrators::observer::NullObserver;
+        let (stats, failed_at) =
+            match euler.integrate_from(&mut column, &mut phi, t0, &plan, observer) {
+                Ok(stats) => (stats, None),
+                Err(f) => {
+                    let step = f.stats.steps + 1;
+                    (f.stats, Some(step))
+                }
+            };
+        eprintln!(
+            "k = {k}: dt = {dt:.4e}, {} steps, failed at step {failed_at:?}, {:?}",
+            stats.steps, stats.instability
+        );
+        if k < 1.0 {
+            assert!(failed_at.is_none());
+            assert!(stats.instability.is_none(), "{:?}", stats.instability);
+            continue;
+        }
+        let found = stats.instability.expect("the detector fires");
+        // Before any failure, in the top of the bed (the mode's cells).
+        assert!(failed_at.map_or(true, |s| found.step < s), "{found:?}");
+        assert!(found.t > t0 && found.t <= t0 + stats.steps as f64 * dt * (1.0 + 1e-12));
+        assert!(
+            found.cells.0 + 20 >= top && found.cells.1 <= top,
+            "cells {:?}, top of the bed {top}",
+            found.cells
+        );
+        assert!(found.growth >= 3.0 && found.steps_growing >= 20);
+    }
+}
+
+#[test]
+fn the_cfl_rule_is_never_flagged_at_cfl_half_and_one() {
+    // No false alarm of the detector (docs/explicit-stability.md, section 6) with the default
+    // rule on the default case to 300 t_s: N = 200 at CFL 0.5 and 1, N = 1000 at CFL 1 (CFL 0.5
+    // at N = 1000 is checked above).
+    for (cells, cfl) in [(200, 0.5), (200, 1.0), (1000, 1.0)] {
+        let r = completed(&explicit_case(cells, 300.0, cfl, vec![300.0]));
+        assert!(
+            r.stats.instability.is_none(),
+            "N = {cells}, CFL {cfl}: {:?}",
+            r.stats.instability
+        );
+    }
+}

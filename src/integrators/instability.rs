@@ -4,24 +4,27 @@
 //! after step. Its signature, read from the rate d(phi)/dt after every step: in some run of
 //! [`RUN`] occupied cells the rates alternate in sign from cell to cell, and the largest |r_k|
 //! over such cells keeps growing. The detector fires when that amplitude has grown by at least
-//! [`STEP_GAIN`] in each of `STREAK` consecutive steps and by a factor of at least `GAIN`
-//! overall: a stable step
-//! damps such an alternation (|1 + dt lambda| < 1), and a physical alternation (debris meeting
-//! the bed) does not grow geometrically for that long. One pass over the cells, no division,
-//! no allocation.
+//! [`STEP_GAIN`] in each of at least [`STREAK`] consecutive steps and by a factor of at least
+//! [`GAIN`] over that streak: a stable step damps such an alternation (|1 + dt lambda| < 1),
+//! and a physical alternation (debris meeting the bed) does not grow geometrically for that
+//! long. The bed's limiting mode is a wave of 0.4-1 rad per cell, not a pure checkerboard, but
+//! on top of the bed's own checkerboard it makes the alternating amplitude grow by 7x in 30-35
+//! steps at 3-5x forward Euler's limit (measured, section 6). One pass over the cells, no
+//! division, no allocation.
 
 use serde::{Deserialize, Serialize};
 
-/// Consecutive steps of growth before the detector fires.
+/// Consecutive steps of growth before the detector may fire.
 pub const STREAK: u32 = 20;
 /// Overall growth of the alternating amplitude over the streak that fires the detector.
-pub const GAIN: f64 = 8.0;
-/// Growth of the amplitude in one step that counts towards the streak: an unstable step
-/// amplifies by the same factor |1 + dt lambda| every step (GAIN over STREAK steps is 1.11 per
-/// step), while a run of alternating cells that merely extends to a larger rate jumps once and
-/// then drifts (the false alarm at 88 t_s of the default case at N = 1000, CFL 0.5: a jump of
-/// 8.5x, then 0.14 % per step).
-pub const STEP_GAIN: f64 = 1.05;
+pub const GAIN: f64 = 3.0;
+/// Growth of the amplitude in one step that counts towards the streak. At 3-5x the limit the
+/// bed's mode grows the amplitude by 2-10 % per step for 30-35 steps (7x in all) before the
+/// bed's nonlinearity saturates it, so 8x at 5 % per step (the rule before) never fired; a run
+/// of alternating cells that merely extends to a larger rate jumps once and then drifts (the
+/// false alarm at 88 t_s of the default case at N = 1000, CFL 0.5: a jump of 8.5x, then
+/// 0.14 % per step), which 2 % per step excludes.
+pub const STEP_GAIN: f64 = 1.02;
 
 /// What the detector found: recorded once in summary.json as `solver.instability`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -32,7 +35,8 @@ pub struct Instability {
     pub step: u64,
     /// Step size then [t_s].
     pub dt: f64,
-    /// The cells (lowest, highest) of the alternating rates, 0 = bottom.
+    /// The cells (lowest, highest) of the run of alternating rates with the largest amplitude,
+    /// 0 = bottom.
     pub cells: (usize, usize),
     /// Growth factor of the alternating amplitude over the last `steps_growing` steps.
     pub growth: f64,
@@ -98,10 +102,6 @@ impl Detector {
         }
         self.last = amp;
         let growth = amp / self.base;
-        if self.streak >= STREAK && growth < GAIN {
-            // Grown for STREAK steps, but slower than an unstable step amplifies: start over.
-            self.streak = 0;
-        }
         if self.streak >= STREAK && growth >= GAIN {
             self.fired = true;
             return Some(Instability {
@@ -121,8 +121,8 @@ impl Detector {
 pub const RUN: usize = 4;
 
 /// The largest |r_k| over runs of at least [`RUN`] occupied cells whose rates alternate in
-/// sign from each cell to the next, the lowest and highest cell of those runs, and the largest
-/// |r_k| of all [1/t_s].
+/// sign from each cell to the next, the lowest and highest cell of the run that holds it, and
+/// the largest |r_k| of all [1/t_s].
 pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
     let n = phi.len().min(rate.len());
     let (mut amp, mut lo, mut hi) = (0.0f64, usize::MAX, 0);
@@ -135,10 +135,11 @@ pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
             run_amp = 0.0;
         }
         run_amp = run_amp.max(rate[k].abs());
-        if phi[k] > 0.0 && k + 1 - start >= RUN {
-            amp = amp.max(run_amp);
-            lo = lo.min(start);
-            hi = hi.max(k);
+        if phi[k] > 0.0 && k + 1 - start >= RUN && (run_amp > amp || start == lo) {
+            // The run holding the largest amplitude (extended while it continues).
+            amp = run_amp;
+            lo = start;
+            hi = k;
         }
     }
     (amp, lo.min(hi), hi, scale)
