@@ -64,7 +64,7 @@ pub struct SolverStats {
     /// `--solver auto`: the handover from the explicit solver to IDA, if it happened.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub handover: Option<Handover>,
-    /// The explicit solver's instability detector fired (docs/explicit-stability.md, section 5):
+    /// The explicit solver's instability detector fired (docs/explicit-stability.md, section 6):
     /// where and when, once per run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instability: Option<super::instability::Instability>,
