@@ -187,7 +187,7 @@ impl Column {
     pub fn max_carrying_speed(&self, phi: &[f64]) -> f64 {
         let v = &self.velocity;
         (1..self.grid.cells)
-            .filter(|&i| phi[volume_balance::upwind_cell(v, i)] > 0.0)
+            .filter(|&i| phi[volume_balance::upwind_cell(v, i)] >= volume_balance::PHI_CARRIED)
             .map(|i| v[i].abs())
             .fold(0.0, f64::max)
     }

@@ -103,7 +103,8 @@ pub fn cell_symbol(
 ) -> Option<CellSymbol> {
     let n = phi.len();
     let p = phi[k];
-    if p <= 0.0 || n < 2 {
+    // Empty, or the trace an emptied cell leaves below the carried floor (it carries nothing).
+    if p < super::volume_balance::PHI_CARRIED || n < 2 {
         return None;
     }
     let inv_dz = 1.0 / grid.dz;
@@ -317,7 +318,7 @@ pub fn krylov_limit(
         eig,
     } = work;
     occ.clear();
-    occ.extend((0..n).filter(|&k| phi[k] > 0.0));
+    occ.extend((0..n).filter(|&k| phi[k] >= super::volume_balance::PHI_CARRIED));
     let m_occ = occ.len();
     let dim = KRYLOV_DIM.min(m_occ);
     if dim == 0 {

@@ -129,13 +129,13 @@ pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
     let scale = rate[..n].iter().fold(0.0f64, |m, r| m.max(r.abs()));
     let (mut start, mut run_amp) = (0, 0.0f64);
     for k in 0..n {
-        let continues = k > start && phi[k] > 0.0 && rate[k] * rate[k - 1] < 0.0;
+        let continues = k > start && occupied(phi[k]) && rate[k] * rate[k - 1] < 0.0;
         if !continues {
             start = k;
             run_amp = 0.0;
         }
         run_amp = run_amp.max(rate[k].abs());
-        if phi[k] > 0.0 && k + 1 - start >= RUN && (run_amp > amp || start == lo) {
+        if occupied(phi[k]) && k + 1 - start >= RUN && (run_amp > amp || start == lo) {
             // The run holding the largest amplitude (extended while it continues).
             amp = run_amp;
             lo = start;
@@ -143,6 +143,13 @@ pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
         }
     }
     (amp, lo.min(hi), hi, scale)
+}
+
+/// A cell that holds colloids: at or above the carried floor (`volume_balance::PHI_CARRIED`);
+/// the traces an emptied cell leaves below it are empty.
+#[inline]
+fn occupied(phi: f64) -> bool {
+    phi >= crate::discretisation::volume_balance::PHI_CARRIED
 }
 
 #[cfg(test)]
