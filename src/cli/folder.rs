@@ -13,8 +13,8 @@ use crate::io::read::{read_text_capped, JSON_CAP};
 use crate::io::summary::run_id;
 use crate::simulation::RunConfig;
 use std::fs::{self, File, OpenOptions};
-use std::io::{self, Read, Write};
-use std::os::unix::fs::MetadataExt;
+use std::io::{self, Read};
+use std::os::unix::fs::{FileExt, MetadataExt};
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
@@ -36,6 +36,13 @@ pub const RUN_FILES: &[&str] = &[
     MANIFEST_NAME,
 ];
 
+/// The lock note (`pid N (command)`), read from offset 0 whatever the file position.
+fn lock_note(file: &File) -> String {
+    let mut buf = [0u8; 4096];
+    let n = file.read_at(&mut buf, 0).unwrap_or(0);
+    String::from_utf8_lossy(&buf[..n]).trim().to_string()
+}
+
 /// An exclusive lock on an output folder, released when dropped (or when the process dies,
 /// so a lock left by a killed run is never stale).
 #[derive(Debug)]
@@ -53,7 +60,7 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
         ))
     })?;
     let path = dir.join(LOCK_NAME);
-    let mut file = OpenOptions::new()
+    let file = OpenOptions::new()
         .read(true)
         .write(true)
         .create(true)
@@ -70,9 +77,17 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
     if rc != 0 {
         let e = io::Error::last_os_error();
         if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-            let mut holder = String::new();
-            let _ = (&file).take(4096).read_to_string(&mut holder);
-            let holder = holder.trim();
+            // The holder writes its pid just after taking the lock: wait briefly for it, so
+            // the message names the holder rather than "starting up".
+            let mut holder = lock_note(&file);
+            for _ in 0..50 {
+                if holder.ends_with(')') {
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+                holder = lock_note(&file);
+            }
+            let holder = holder.as_str();
             return Err(CliError::Input(format!(
                 "output folder {} is in use by another gelcollapse ({}); wait for it to \
                  finish or choose another --out",
@@ -90,9 +105,10 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
             dir.display()
         );
     }
+    // Written in place, then cut to length: the file is never empty once a run held it.
     let note = format!("pid {} ({what})\n", std::process::id());
-    file.set_len(0)
-        .and_then(|_| file.write_all(note.as_bytes()))
+    file.write_all_at(note.as_bytes(), 0)
+        .and_then(|_| file.set_len(note.len() as u64))
         .map_err(|e| {
             CliError::Input(format!(
                 "output folder {} is not writable: {e}",
