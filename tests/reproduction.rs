@@ -4,46 +4,67 @@
 //! of the last digit differently), compared as numbers, never as text.
 
 use gelcollapse::cli::reproduce::settings;
+use gelcollapse::discretisation::{Limiter, TransportKind};
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::reproduction::compute_claims;
+use gelcollapse::reproduction::table::section_heading;
+
+/// The section of `table` headed `heading`, up to the next section.
+fn section<'a>(table: &'a str, heading: &str) -> &'a str {
+    let start = table
+        .find(heading)
+        .unwrap_or_else(|| panic!("no section {heading:?} in the table"));
+    let rest = &table[start + heading.len()..];
+    &rest[..rest.find("\n## ").unwrap_or(rest.len())]
+}
 
 #[test]
-fn claims_table_coarsest_column_agrees_with_fresh_runs() {
+fn claims_table_coarsest_column_agrees_with_fresh_runs_for_both_transports() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/reproduction.md");
     let table = std::fs::read_to_string(path).expect("docs/reproduction.md is committed");
-    let header = table
-        .lines()
-        .find(|l| l.starts_with("| claim |"))
-        .expect("a header row");
-    let columns: Vec<&str> = header.split('|').map(str::trim).collect();
-    let (col, coarsest) = columns
-        .iter()
-        .enumerate()
-        .find_map(|(i, c)| {
-            c.strip_prefix("N = ")
-                .map(|n| (i, n.parse::<usize>().unwrap()))
-        })
-        .expect("an N column");
-    let claims = compute_claims(&settings(vec![coarsest], SolverKind::Ida, 1e-6, None)).unwrap();
-    for claim in &claims {
-        let row = table
+    for transport in [
+        (TransportKind::Upwind, Limiter::VanLeer),
+        (TransportKind::Muscl, Limiter::VanLeer),
+    ] {
+        let probe = settings(vec![16], transport, SolverKind::Ida, 1e-6, None);
+        let text = section(&table, &section_heading(&probe));
+        let header = text
             .lines()
-            .find(|l| l.starts_with(&format!("| {} |", claim.id)))
-            .unwrap_or_else(|| panic!("claim {} missing from the table", claim.id));
-        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-        let (table_value, fresh) = (cells[col], claim.values[&coarsest].as_str());
-        match (table_value.parse::<f64>(), fresh.parse::<f64>()) {
-            (Ok(a), Ok(b)) => assert!(
-                (a - b).abs() <= 1e-3 * a.abs().max(b.abs()) + 1e-12,
-                "claim {} at N = {coarsest}: table says {a}, fresh run gives {b}",
-                claim.id
-            ),
-            _ => assert_eq!(
-                table_value, fresh,
-                "claim {} at N = {coarsest} (not a number)",
-                claim.id
-            ),
+            .find(|l| l.starts_with("| claim |"))
+            .expect("a header row");
+        let columns: Vec<&str> = header.split('|').map(str::trim).collect();
+        let (col, coarsest) = columns
+            .iter()
+            .enumerate()
+            .find_map(|(i, c)| {
+                c.strip_prefix("N = ")
+                    .map(|n| (i, n.parse::<usize>().unwrap()))
+            })
+            .expect("an N column");
+        let claims =
+            compute_claims(&settings(vec![coarsest], transport, SolverKind::Ida, 1e-6, None))
+                .unwrap();
+        for claim in &claims {
+            let row = text
+                .lines()
+                .find(|l| l.starts_with(&format!("| {} |", claim.id)))
+                .unwrap_or_else(|| panic!("claim {} missing from the table", claim.id));
+            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+            let (table_value, fresh) = (cells[col], claim.values[&coarsest].as_str());
+            match (table_value.parse::<f64>(), fresh.parse::<f64>()) {
+                (Ok(a), Ok(b)) => assert!(
+                    (a - b).abs() <= 1e-3 * a.abs().max(b.abs()) + 1e-12,
+                    "claim {} at N = {coarsest} ({}): table says {a}, fresh run gives {b}",
+                    claim.id,
+                    probe.transport_label()
+                ),
+                _ => assert_eq!(
+                    table_value, fresh,
+                    "claim {} at N = {coarsest} (not a number)",
+                    claim.id
+                ),
+            }
         }
+        assert!(text.contains("| three-regimes |"));
     }
-    assert!(table.contains("| three-regimes |"));
 }

@@ -78,6 +78,7 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
             ..SolverSettings::default()
         },
         quick: args.quick,
+        transport: Default::default(),
         jobs: args
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),

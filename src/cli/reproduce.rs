@@ -2,6 +2,7 @@
 
 use super::times::parse_values;
 use super::CliError;
+use crate::discretisation::{Limiter, TransportKind};
 use crate::integrators::SolverKind;
 use crate::reproduction::{compute_claims, render_markdown, ClaimSettings};
 use crate::simulation::SolverSettings;
@@ -15,6 +16,12 @@ pub struct ReproduceArgs {
     /// The grids N, coarsest first; the verdicts use the last.
     #[arg(long, default_value = "250,500,1000,2000")]
     pub cells: String,
+    /// Transports, one table section each: "upwind", "muscl" or "upwind,muscl".
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "upwind,muscl")]
+    pub transports: Vec<TransportKind>,
+    /// Slope limiter of the MUSCL section.
+    #[arg(long, value_enum, default_value = "van-leer")]
+    pub limiter: Limiter,
     /// Time integrator of every run.
     #[arg(long, value_enum, default_value = "ida")]
     pub solver: SolverKind,
@@ -32,12 +39,14 @@ pub struct ReproduceArgs {
 /// The settings the table's defaults stand for (shared with the test that checks the table).
 pub fn settings(
     cells: Vec<usize>,
+    transport: (TransportKind, Limiter),
     solver: SolverKind,
     rtol: f64,
     jobs: Option<usize>,
 ) -> ClaimSettings {
     ClaimSettings {
         cells,
+        transport,
         solver: SolverSettings {
             kind: solver,
             rtol,
@@ -88,22 +97,35 @@ pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
     if !errors.is_empty() {
         return Err(CliError::Input(errors.join("\n")));
     }
-    let s = settings(cells, args.solver, args.rtol, args.jobs);
-    let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
+    let mut sections = Vec::new();
+    let mut transports = args.transports.clone();
+    transports.dedup();
+    for kind in transports {
+        let s = settings(
+            cells.clone(),
+            (kind, args.limiter),
+            args.solver,
+            args.rtol,
+            args.jobs,
+        );
+        crate::say!("transport {}:", s.transport_label());
+        let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
+        for c in &claims {
+            crate::say!(
+                "  {:32} {:40} {}",
+                c.id,
+                c.verdict,
+                c.values.values().cloned().collect::<Vec<_>>().join("  ")
+            );
+        }
+        sections.push((s, claims));
+    }
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", dir.display())))?;
     }
-    crate::io::atomic::write_atomic(&args.out, render_markdown(&claims, &s).as_bytes())
+    crate::io::atomic::write_atomic(&args.out, render_markdown(&sections).as_bytes())
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", args.out.display())))?;
-    for c in &claims {
-        crate::say!(
-            "{:32} {:40} {}",
-            c.id,
-            c.verdict,
-            c.values.values().cloned().collect::<Vec<_>>().join("  ")
-        );
-    }
     crate::say!("claims table in {}", args.out.display());
     Ok(())
 }

@@ -6,6 +6,7 @@ pub mod fig2;
 pub mod fig3;
 
 use crate::io::atomic::write_atomic;
+use crate::discretisation::{Limiter, TransportKind};
 use crate::physics::Params;
 use crate::simulation::{run, RunConfig, RunRecord, SolverSettings};
 use rayon::prelude::*;
@@ -40,6 +41,8 @@ pub struct FigureSettings {
     pub solver: SolverSettings,
     /// Reduced grids of cases (for tests and quick looks).
     pub quick: bool,
+    /// Transport of every run, with its limiter (docs/transport.md).
+    pub transport: (TransportKind, Limiter),
     /// Runs at once.
     pub jobs: usize,
 }
@@ -52,6 +55,8 @@ impl FigureSettings {
                 phi0,
                 u,
                 cells: self.cells,
+                transport: self.transport.0,
+                limiter: self.transport.1,
                 ..Params::default()
             },
             t_end,
