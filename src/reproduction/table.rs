@@ -33,14 +33,13 @@ fn bar_cells(c: &Claim) -> (String, String) {
                 None => "-".into(),
             };
             let flags = b.estimate.flag_names();
-            (
-                format!("{} +- {:.1e}", sig4(b.centre), b.half_width),
-                if flags.is_empty() {
-                    order
-                } else {
-                    format!("{order} ({flags})")
-                },
-            )
+            let value = format!("{} +- {:.1e}", sig4(b.centre), b.half_width);
+            if flags.is_empty() {
+                (value, order)
+            } else {
+                // Bracketed as `converge` prints it: conservative numbers, not an error bar.
+                (format!("[{value}]"), format!("{order} ({flags})"))
+            }
         }
     }
 }
@@ -92,8 +91,8 @@ pub fn render_markdown(sections: &[(ClaimSettings, Vec<Claim>)]) -> String {
          v_s, t_s = H/v_s. Each quantity is shown on every grid, then as its Richardson-extrapolated \
          value +- GCI_fine (Celik et al. 2008: observed order from the three finest grids, safety \
          factor 1.25, or 3 with the order clamped into [0.5, 4] where a flag is raised; \
-         src/convergence/gci.rs) with the observed order and the flags that make the bar \
-         untrustworthy. The verdict applies the rule in the notes to the whole bar: a rule that \
+         src/convergence/gci.rs) with the observed order; [bracketed] bars carry flags that make \
+         them conservative estimates rather than error bars (non-monotone, not asymptotic, ...). The verdict applies the rule in the notes to the whole bar: a rule that \
          holds on part of it only is \"undecided\". Counts (three-regimes, exponential-compaction) \
          are judged on the finest grid. Numbers carry 4 significant digits; `tests/reproduction.rs` \
          recomputes the coarsest column of each section and checks it against this file. Nothing \

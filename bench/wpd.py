@@ -1,0 +1,264 @@
+#!/usr/bin/env python3
+"""Work-precision diagrams (issue 13): wall time against the error of h(t <= 4 t_s).
+
+Run from the repository root with the peers' venv (bench/peer/setup.sh makes it; `make bench`
+runs this after bench/run.py):
+
+    bench/peer/.venv/bin/python bench/wpd.py [--reps 3] [--cells 1000,4000] [--quick]
+
+Default case (phi0 = 0.25, U = 30), t = 4 t_s, h at t = 0.5, 1, ..., 4. Two error measures,
+each its own plot per grid:
+- time error: max |h - h_ref| against a tight run on the same grid and transport (CVODE at
+  rtol 1e-11, atol 1e-13): what the time integrator controls;
+- continuum error: max |h - h_ext| against the Richardson-extrapolated value of
+  `gelcollapse converge` (MUSCL/van Leer, CVODE rtol 1e-8, N = 2000 to 16000): what a user cares
+  about. Its GCI is drawn as a band: an error inside it is not resolved by the reference.
+
+Series, for both transports: the explicit solver (CFL sweep; forward Euler for upwind, SSP-RK2 for
+MUSCL), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; and the Python peers (upwind only):
+the numpy explicit scheme (CFL sweep) and scipy's BDF (rtol sweep, band Jacobian).
+Wall time is the solver's own (summary.json `solver.wall_s`, outputs not included; the peers time
+their loop alone). Every point is the median of --reps repetitions, interleaved (rep 1 of every
+point, then rep 2, ...). Writes bench/wpd.csv, bench/wpd-{time,continuum}-N{cells}.png/.svg and
+caches the references in bench/wpd-reference.json (delete it to recompute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+BUILT = REPO / "target" / "release" / "gelcollapse"
+EXE = BUILT  # replaced by a private copy in main(), so a rebuild during the run changes nothing
+sys.path.insert(0, str(HERE / "peer"))
+
+TIMES = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
+T_END = 4.0
+TRANSPORTS = ["upwind", "muscl"]
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def times_arg() -> str:
+    return ",".join(f"{t:g}" for t in TIMES)
+
+
+def gc_run(cells: int, transport: str, solver: str, tmp: Path, rtol=None, atol=None,
+           cfl=None) -> dict:
+    """One `gelcollapse run`; returns wall, steps and h at TIMES."""
+    out = tmp / "run"
+    cmd = [str(EXE), "run", "--cells", str(cells), "--transport", transport, "--solver", solver,
+           "--t-end", str(T_END), "--times", times_arg(), "--out", str(out), "--force",
+           "--no-progress"]
+    if rtol is not None:
+        cmd += ["--rtol", f"{rtol:g}"]
+    if atol is not None:
+        cmd += ["--atol", f"{atol:g}"]
+    if cfl is not None:
+        cmd += ["--cfl", f"{cfl:g}"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        return {"failed": p.stderr.strip().splitlines()[-1] if p.stderr.strip() else "failed"}
+    s = json.loads((out / "summary.json").read_text())
+    h = {}
+    with open(out / "interface.csv") as f:
+        for row in csv.DictReader(f):
+            t = float(row["t"])
+            for tt in TIMES:
+                if abs(t - tt) < 1e-9:
+                    h[tt] = float(row["h"])
+    return {"wall": s["solver"]["wall_s"], "steps": s["solver"]["steps"], "h": h}
+
+
+def references(cells_list, tmp: Path) -> dict:
+    """Same-grid references per (N, transport) and the continuum value; cached."""
+    path = HERE / "wpd-reference.json"
+    ref = json.loads(path.read_text()) if path.exists() else {}
+    changed = False
+    for n in cells_list:
+        for tr in TRANSPORTS:
+            key = f"{tr}-N{n}"
+            if key in ref.get("same_grid", {}):
+                continue
+            log(f"reference {key}: CVODE rtol 1e-11, atol 1e-13")
+            r = gc_run(n, tr, "cvode", tmp, rtol=1e-11, atol=1e-13)
+            if "failed" in r:
+                raise RuntimeError(f"reference {key}: {r['failed']}")
+            ref.setdefault("same_grid", {})[key] = {str(t): h for t, h in r["h"].items()}
+            changed = True
+    if "continuum" not in ref:
+        log("continuum reference: converge MUSCL/van Leer, N = 2000..16000 (several minutes)")
+        out = tmp / "converge"
+        subprocess.run([str(EXE), "converge", "--transport", "muscl", "--cells",
+                        "2000,4000,8000,16000", "--t-end", str(T_END), "--times", times_arg(),
+                        "--solver", "cvode", "--no-progress", "--out", str(out), "--force"],
+                       check=True, capture_output=True)
+        obs = json.loads((out / "converge.json").read_text())["observables"]
+        cont = {}
+        for t in TIMES:
+            name = next(k for k in obs if k.startswith("h(") and abs(float(k[2:-1]) - t) < 1e-9)
+            o = obs[name]
+            cont[str(t)] = {"value": o["extrapolated"], "gci_abs": o["gci_abs"],
+                            "flags": o["flags"], "finest": o["values"][-1]}
+        ref["continuum"] = cont
+        changed = True
+    if changed:
+        path.write_text(json.dumps(ref, indent=1) + "\n")
+    return ref
+
+
+def points(cells: int, quick: bool):
+    """(series, transport, solver, knob name, knob value) for one grid."""
+    rtols = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
+    cfls = [1.0, 0.5, 0.25, 0.125]
+    if quick:
+        rtols, cfls = [1e-4, 1e-6, 1e-8], [1.0, 0.5]
+    if cells > 2000:
+        rtols = [r for r in rtols if r >= 1e-9]
+    out = []
+    for tr in TRANSPORTS:
+        out += [(f"ida {tr}", tr, "ida", "rtol", r) for r in rtols]
+        out += [(f"cvode {tr}", tr, "cvode", "rtol", r) for r in rtols]
+        out += [(f"explicit {tr}", tr, "explicit", "cfl", c) for c in cfls]
+        out += [(f"auto {tr}", tr, "auto", "rtol", r) for r in ([1e-6, 1e-8] if not quick else [1e-6])]
+    out += [("numpy explicit upwind", "upwind", "numpy", "cfl", c) for c in cfls]
+    if cells <= 1000:
+        out += [("scipy BDF upwind", "upwind", "scipy-bdf", "rtol", r)
+                for r in ([1e-4, 1e-6, 1e-8] if not quick else [1e-4])]
+    return out
+
+
+def peer_run(cells: int, solver: str, knob: float) -> dict:
+    import explicit_numpy
+    import scipy_bdf
+    from model import Model, Params
+    model = Model(Params(cells=cells))
+    if solver == "numpy":
+        rows, st = explicit_numpy.integrate(model, TIMES, cfl=knob)
+        return {"wall": st["wall_s"], "steps": st["steps"], "h": {t: h for t, h in rows}}
+    rows, info = scipy_bdf.run(model, [0.0] + TIMES, "BDF", "band", 100, knob, knob / 100,
+                               time_limit=600.0)
+    if rows is None:
+        return {"failed": "stopped at the 600 s limit"}
+    return {"wall": info["wall_s"], "steps": None, "h": {t: h for t, h in rows if t > 0}}
+
+
+def max_error(h: dict, ref: dict) -> float:
+    return max(abs(h[t] - ref[t]) for t in TIMES)
+
+
+def plot(rows, cells: int, measure: str, ref: dict) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 6))
+    colours = {"ida": "C0", "cvode": "C1", "explicit": "C2", "auto": "C3", "numpy": "C4",
+               "scipy": "C5"}
+    series = sorted({r["series"] for r in rows if r["cells"] == cells})
+    for s in series:
+        pts = sorted((r[f"{measure}_error"], r["wall_median"]) for r in rows
+                     if r["cells"] == cells and r["series"] == s and r["wall_median"] is not None)
+        if not pts:
+            continue
+        ls = "--" if "upwind" in s else "-"
+        ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
+                  color=colours[s.split()[0]], label=s)
+    if measure == "continuum":
+        gci = max(ref["continuum"][str(t)]["gci_abs"] for t in TIMES)
+        ax.axvspan(ax.get_xlim()[0], gci, color="0.85", zorder=0,
+                   label=f"reference GCI ({gci:.1e} H)")
+    ax.set_xlabel(f"max |h - h_ref| over t = 0.5..4 t_s [H] ({measure} error)")
+    ax.set_ylabel("solver wall time [s] (median)")
+    ax.set_title(f"default case, N = {cells}, t = 4 t_s: "
+                 + ("time error (same-grid reference)" if measure == "time"
+                    else "error against the continuum value"))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    files = []
+    for ext in ("png", "svg"):
+        p = HERE / f"wpd-{measure}-N{cells}.{ext}"
+        fig.savefig(p, dpi=120)
+        files.append(p)
+    plt.close(fig)
+    return files
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--cells", default="1000,4000")
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    cells_list = [int(x) for x in a.cells.split(",")]
+    global EXE
+    if not BUILT.exists():
+        print(f"{BUILT} missing: run `cargo build --release` first", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        EXE = tmp / "gelcollapse"
+        shutil.copy2(BUILT, EXE)
+        ref = references(cells_list, tmp)
+        plan = [(n, *p) for n in cells_list for p in points(n, a.quick)]
+        walls = {i: [] for i in range(len(plan))}
+        result = {}
+        for rep in range(a.reps):
+            for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
+                log(f"rep {rep + 1}/{a.reps} N = {n} {series} {knob_name} {knob:g}")
+                if solver in ("numpy", "scipy-bdf"):
+                    r = peer_run(n, solver, knob)
+                else:
+                    kw = {"cfl": knob} if knob_name == "cfl" else {"rtol": knob,
+                                                                   "atol": knob / 100}
+                    r = gc_run(n, tr, solver, tmp, **kw)
+                if "failed" in r:
+                    log(f"  failed: {r['failed']}")
+                    result[i] = r
+                    continue
+                walls[i].append(r["wall"])
+                result[i] = r
+    rows = []
+    for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
+        r = result[i]
+        same = {float(t): h for t, h in ref["same_grid"][f"{tr}-N{n}"].items()}
+        cont = {float(t): v["value"] for t, v in ref["continuum"].items()}
+        ok = "failed" not in r
+        rows.append({
+            "cells": n, "series": series, "transport": tr, "solver": solver,
+            "knob": knob_name, "value": knob,
+            "wall_median": statistics.median(walls[i]) if walls[i] else None,
+            "wall_min": min(walls[i]) if walls[i] else None,
+            "wall_max": max(walls[i]) if walls[i] else None,
+            "reps": len(walls[i]),
+            "steps": r.get("steps") if ok else None,
+            "time_error": max_error(r["h"], same) if ok else None,
+            "continuum_error": max_error(r["h"], cont) if ok else None,
+            "failure": r.get("failed", ""),
+        })
+    with open(HERE / "wpd.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    files = [HERE / "wpd.csv"]
+    for n in cells_list:
+        ok_rows = [r for r in rows if r["wall_median"] is not None]
+        for measure in ("time", "continuum"):
+            files += plot(ok_rows, n, measure, ref)
+    log("wrote " + ", ".join(str(p.relative_to(REPO)) for p in files))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
