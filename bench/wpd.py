@@ -218,7 +218,10 @@ def main() -> int:
             for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
                 log(f"rep {rep + 1}/{a.reps} N = {n} {series} {knob_name} {knob:g}")
                 if solver in ("numpy", "scipy-bdf"):
-                    r = peer_run(n, solver, knob)
+                    try:
+                        r = peer_run(n, solver, knob)
+                    except (FloatingPointError, RuntimeError, ValueError) as e:
+                        r = {"failed": f"{type(e).__name__}: {e}"}
                 else:
                     kw = {"cfl": knob} if knob_name == "cfl" else {"rtol": knob,
                                                                    "atol": knob / 100}

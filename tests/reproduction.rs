@@ -41,9 +41,14 @@ fn claims_table_coarsest_column_agrees_with_fresh_runs_for_both_transports() {
                     .map(|n| (i, n.parse::<usize>().unwrap()))
             })
             .expect("an N column");
-        let claims =
-            compute_claims(&settings(vec![coarsest], transport, SolverKind::Ida, 1e-6, None))
-                .unwrap();
+        let claims = compute_claims(&settings(
+            vec![coarsest],
+            transport,
+            SolverKind::Ida,
+            1e-6,
+            None,
+        ))
+        .unwrap();
         for claim in &claims {
             let row = text
                 .lines()

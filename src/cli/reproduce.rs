@@ -17,7 +17,12 @@ pub struct ReproduceArgs {
     #[arg(long, default_value = "250,500,1000,2000")]
     pub cells: String,
     /// Transports, one table section each: "upwind", "muscl" or "upwind,muscl".
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "upwind,muscl")]
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "upwind,muscl"
+    )]
     pub transports: Vec<TransportKind>,
     /// Slope limiter of the MUSCL section.
     #[arg(long, value_enum, default_value = "van-leer")]

@@ -5,8 +5,8 @@ pub mod fig1;
 pub mod fig2;
 pub mod fig3;
 
-use crate::io::atomic::write_atomic;
 use crate::discretisation::{Limiter, TransportKind};
+use crate::io::atomic::write_atomic;
 use crate::physics::Params;
 use crate::simulation::{run, RunConfig, RunRecord, SolverSettings};
 use rayon::prelude::*;

@@ -503,7 +503,10 @@ mod tests {
         assert_eq!(Rule::Below(0.1).judge(0.05, 0.09), Judgement::Holds);
         assert_eq!(Rule::Below(0.1).judge(0.1, 0.2), Judgement::Fails);
         assert_eq!(Rule::Below(0.1).judge(0.09, 0.11), Judgement::Undecided);
-        let near = Rule::Near { target: 2.1, tol: 0.105 };
+        let near = Rule::Near {
+            target: 2.1,
+            tol: 0.105,
+        };
         assert_eq!(near.judge(2.0, 2.05), Judgement::Holds);
         assert_eq!(near.judge(1.9, 1.98), Judgement::Fails);
         assert_eq!(near.judge(1.99, 2.01), Judgement::Undecided);
@@ -519,7 +522,11 @@ mod tests {
             .collect();
         let b = bar(&v).unwrap();
         assert!((b.centre - 0.04357).abs() < 1e-12, "{}", b.centre);
-        assert!(b.half_width > 0.0 && b.half_width < 0.7 / 2000.0 * 1.26, "{}", b.half_width);
+        assert!(
+            b.half_width > 0.0 && b.half_width < 0.7 / 2000.0 * 1.26,
+            "{}",
+            b.half_width
+        );
         assert_eq!(b.estimate.order.map(|p| (p - 1.0).abs() < 1e-9), Some(true));
     }
 
