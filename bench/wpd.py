@@ -152,10 +152,15 @@ def peer_run(cells: int, solver: str, knob: float) -> dict:
                                time_limit=600.0)
     if rows is None:
         return {"failed": "stopped at the 600 s limit"}
+    if info["status"] != "ok":
+        return {"failed": info["status"]}
     return {"wall": info["wall_s"], "steps": None, "h": {t: h for t, h in rows if t > 0}}
 
 
-def max_error(h: dict, ref: dict) -> float:
+def max_error(h: dict, ref: dict):
+    """max |h - ref| over TIMES, or None when a time is missing from h."""
+    if any(t not in h for t in TIMES):
+        return None
     return max(abs(h[t] - ref[t]) for t in TIMES)
 
 
@@ -211,6 +216,7 @@ def main() -> int:
         EXE = tmp / "gelcollapse"
         shutil.copy2(BUILT, EXE)
         ref = references(cells_list, tmp)
+        (HERE / "wpd-raw.jsonl").unlink(missing_ok=True)
         plan = [(n, *p) for n in cells_list for p in points(n, a.quick)]
         walls = {i: [] for i in range(len(plan))}
         result = {}
@@ -232,20 +238,29 @@ def main() -> int:
                     continue
                 walls[i].append(r["wall"])
                 result[i] = r
+                with open(HERE / "wpd-raw.jsonl", "a") as raw:
+                    raw.write(json.dumps({"cells": n, "series": series, "knob": knob,
+                                          "rep": rep, "wall": r["wall"],
+                                          "h": {str(t): h for t, h in r["h"].items()}}) + "\n")
     rows = []
     for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
         r = result[i]
         same = {float(t): h for t, h in ref["same_grid"][f"{tr}-N{n}"].items()}
         cont = {float(t): v["value"] for t, v in ref["continuum"].items()}
         ok = "failed" not in r
+        if ok and max_error(r["h"], same) is None:
+            r = {"failed": "missing output times: " + ",".join(
+                f"{t:g}" for t in TIMES if t not in r["h"])}
+            ok = False
         rows.append({
             "cells": n, "series": series, "transport": tr, "solver": solver,
             "knob": knob_name, "value": knob,
-            "wall_median": statistics.median(walls[i]) if walls[i] else None,
+            "wall_median": statistics.median(walls[i]) if walls[i] and ok else None,
             "wall_min": min(walls[i]) if walls[i] else None,
             "wall_max": max(walls[i]) if walls[i] else None,
             "reps": len(walls[i]),
             "steps": r.get("steps") if ok else None,
+            # (a point whose repetitions failed keeps no wall time)
             "time_error": max_error(r["h"], same) if ok else None,
             "continuum_error": max_error(r["h"], cont) if ok else None,
             "failure": r.get("failed", ""),
