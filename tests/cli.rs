@@ -390,3 +390,43 @@ fn help_explains_each_parameter_with_its_unit() {
                 .and(predicate::str::contains("--config")),
         );
 }
+
+#[test]
+fn a_thinned_interface_csv_keeps_every_output_time() {
+    // 30000 fixed steps: more than the 20000 rows interface.csv keeps, so the trace is thinned
+    // (stride 2); the output times 0.10001 and 0.20001 fall on odd steps and must survive.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    gelcollapse()
+        .args([
+            "run", "--solver", "explicit", "--dt", "1e-5", "--cells", "100",
+        ])
+        .args([
+            "--t-end",
+            "0.3",
+            "--times",
+            "0.10001,0.20001,0.3",
+            "--no-progress",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let text = fs::read_to_string(out.join("interface.csv")).unwrap();
+    let times: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        times.len() <= 20_001 && times.len() > 10_000,
+        "{}",
+        times.len()
+    );
+    for t in [0.10001, 0.20001, 0.3] {
+        assert!(
+            times.iter().any(|&x| (x - t).abs() < 1e-12),
+            "output time {t} missing from the thinned trace"
+        );
+    }
+}

@@ -25,15 +25,18 @@ fn finite(x: f64, column: &str, row: usize) -> io::Result<f64> {
 pub const MAX_INTERFACE_ROWS: usize = 20_000;
 
 /// `interface.csv`: `t,h,h_scaled` after every solver step (thinned to at most
-/// [`MAX_INTERFACE_ROWS`]); t in t_s, h in H, h_scaled = (h - h_inf)/(H - h_inf).
+/// [`MAX_INTERFACE_ROWS`], the output times always kept); t in t_s, h in H,
+/// h_scaled = (h - h_inf)/(H - h_inf).
 pub fn write_interface(record: &RunRecord, path: &Path) -> io::Result<()> {
     let trace = &record.trajectory.interface;
     let h_inf = record.derived.h_inf;
     let stride = trace.len().div_ceil(MAX_INTERFACE_ROWS).max(1);
+    let outputs: Vec<f64> = record.trajectory.snapshots.iter().map(|s| s.t).collect();
+    let is_output = |t: f64| outputs.contains(&t);
     write_atomic_with(path, |w| {
         writeln!(w, "t,h,h_scaled")?;
         for (i, &(t, h)) in trace.iter().enumerate() {
-            if i % stride == 0 || i + 1 == trace.len() {
+            if i % stride == 0 || i + 1 == trace.len() || is_output(t) {
                 let hs = finite(scaled_height(h, h_inf), "h_scaled", i)?;
                 let (t, h) = (finite(t, "t", i)?, finite(h, "h", i)?);
                 writeln!(w, "{t:.10e},{h:.10e},{hs:.10e}")?;
