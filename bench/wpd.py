@@ -205,6 +205,8 @@ def main() -> int:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--cells", default="1000,4000")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--from-raw", action="store_true",
+                    help="no runs: rebuild the CSV and plots from bench/wpd-raw.jsonl")
     a = ap.parse_args()
     cells_list = [int(x) for x in a.cells.split(",")]
     global EXE
@@ -216,11 +218,23 @@ def main() -> int:
         EXE = tmp / "gelcollapse"
         shutil.copy2(BUILT, EXE)
         ref = references(cells_list, tmp)
-        (HERE / "wpd-raw.jsonl").unlink(missing_ok=True)
+        if not a.from_raw:
+            (HERE / "wpd-raw.jsonl").unlink(missing_ok=True)
         plan = [(n, *p) for n in cells_list for p in points(n, a.quick)]
         walls = {i: [] for i in range(len(plan))}
         result = {}
-        for rep in range(a.reps):
+        if a.from_raw:
+            index = {(n, series, knob): i for i, (n, series, _, _, _, knob) in enumerate(plan)}
+            for line in (HERE / "wpd-raw.jsonl").read_text().splitlines():
+                d = json.loads(line)
+                i = index.get((d["cells"], d["series"], d["knob"]))
+                if i is not None:
+                    walls[i].append(d["wall"])
+                    result[i] = {"wall": d["wall"], "steps": d.get("steps"),
+                                 "h": {float(t): h for t, h in d["h"].items()}}
+            for i in range(len(plan)):
+                result.setdefault(i, {"failed": "not in bench/wpd-raw.jsonl"})
+        for rep in range(0 if a.from_raw else a.reps):
             for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
                 log(f"rep {rep + 1}/{a.reps} N = {n} {series} {knob_name} {knob:g}")
                 if solver in ("numpy", "scipy-bdf"):
@@ -240,7 +254,7 @@ def main() -> int:
                 result[i] = r
                 with open(HERE / "wpd-raw.jsonl", "a") as raw:
                     raw.write(json.dumps({"cells": n, "series": series, "knob": knob,
-                                          "rep": rep, "wall": r["wall"],
+                                          "rep": rep, "wall": r["wall"], "steps": r.get("steps"),
                                           "h": {str(t): h for t, h in r["h"].items()}}) + "\n")
     rows = []
     for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
