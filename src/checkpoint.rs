@@ -23,6 +23,7 @@
 
 use crate::discretisation::{check_state, Column};
 use crate::integrators::SolverStats;
+pub use crate::io::summary::fnv1a;
 use crate::observables::{Snapshot, Trajectory};
 use crate::physics::Model;
 use crate::simulation::{RunConfig, RunRecord, Start};
@@ -97,16 +98,6 @@ pub struct Checkpoint {
     pub trajectory: Trajectory,
     /// Statistics up to `t`.
     pub stats: SolverStats,
-}
-
-/// FNV-1a, 64 bit.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
 }
 
 impl Checkpoint {

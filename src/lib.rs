@@ -7,11 +7,8 @@
 //! fluxes, step bounds) -> [`observables`] (interface, delay, regimes, the trajectory) ->
 //! [`sundials`] (the one `unsafe` module) -> [`integrators`] (one time loop: explicit, SSP-RK2,
 //! IDA, CVODE, auto) -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] ->
-//! [`convergence`], [`validation`], [`sweep`], [`figures`], [`reproduction`] -> [`cli`].
-//!
-//! Known exceptions, still to be removed: `physics::params` names the transport choice of
-//! `discretisation`; `io::summary` uses the checksum of `checkpoint`; `sweep` cleans temporary
-//! files through `cli::folder`.
+//! [`convergence`], [`validation`], [`sweep`], [`figures`], [`reproduction`] -> [`cli`]. Unit tests
+//! may reach any layer.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!

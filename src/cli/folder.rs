@@ -9,6 +9,7 @@
 
 use super::CliError;
 use crate::checkpoint::{Checkpoint, FILE_NAME, MAGIC};
+use crate::io::atomic::clean_temporaries;
 use crate::io::read::{read_text_capped, JSON_CAP};
 use crate::io::summary::run_id;
 use crate::simulation::RunConfig;
@@ -231,48 +232,6 @@ pub fn remove_run_files(dir: &Path) {
             let _ = fs::remove_file(&p);
         }
     }
-}
-
-/// Whether `name` is a temporary file of [`crate::io::atomic`] or of the plots:
-/// `.NAME.PID.tmp` or `.NAME.PID-K.tmp.EXT`; returns the writer's pid.
-fn temporary_pid(name: &str) -> Option<u32> {
-    let rest = name.strip_prefix('.')?;
-    let (stem, tail) = match rest.rsplit_once(".tmp") {
-        Some((stem, tail)) if tail.is_empty() || matches!(tail, ".png" | ".svg") => (stem, tail),
-        _ => return None,
-    };
-    let _ = tail;
-    let (_, pid) = stem.rsplit_once('.')?;
-    let pid = pid.split('-').next()?;
-    pid.parse().ok()
-}
-
-/// Whether process `pid` is alive.
-fn alive(pid: u32) -> bool {
-    // SAFETY: kill with signal 0 only checks for the process.
-    pid == std::process::id()
-        || unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
-        || io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-}
-
-/// Removes the temporary files a killed run left in `dir`; returns how many.
-pub fn clean_temporaries(dir: &Path) -> usize {
-    let Ok(entries) = fs::read_dir(dir) else {
-        return 0;
-    };
-    let mut removed = 0;
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if let Some(pid) = temporary_pid(&name) {
-            if !alive(pid)
-                && e.file_type().is_ok_and(|t| t.is_file())
-                && fs::remove_file(e.path()).is_ok()
-            {
-                removed += 1;
-            }
-        }
-    }
-    removed
 }
 
 /// Claims the (locked) folder `dir` for the run `config`: refuses a folder holding another run
@@ -631,6 +590,7 @@ pub fn check_checkpoint_path(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::io::atomic::temporary_pid;
 
     #[test]
     fn temporaries_are_recognised_by_their_pattern_only() {

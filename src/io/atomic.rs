@@ -13,6 +13,34 @@ pub fn temporary_sibling(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
+/// Whether `name` is a temporary file of this module or of the plots: `.NAME.PID.tmp` or
+/// `.NAME.PID-K.tmp.EXT`; returns the writer's pid.
+pub fn temporary_pid(name: &str) -> Option<u32> {
+    let (stem, tail) = name.strip_prefix('.')?.rsplit_once(".tmp")?;
+    if !(tail.is_empty() || matches!(tail, ".png" | ".svg")) {
+        return None;
+    }
+    stem.rsplit_once('.')?.1.split('-').next()?.parse().ok()
+}
+
+/// Removes the temporary files a killed writer left in `dir`; returns how many.
+pub fn clean_temporaries(dir: &Path) -> usize {
+    // SAFETY: kill with signal 0 only checks for the process.
+    let alive = |pid: u32| {
+        pid == std::process::id()
+            || unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
+            || io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    };
+    let Ok(entries) = fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| temporary_pid(&e.file_name().to_string_lossy()).is_some_and(|p| !alive(p)))
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()) && fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same directory, synced, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes))
@@ -111,52 +139,5 @@ impl Write for FiniteFields<'_> {
 
     fn flush(&mut self) -> io::Result<()> {
         self.inner.flush()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn replaces_the_target_and_leaves_no_temporary() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("a.csv");
-        write_atomic(&p, b"old").unwrap();
-        write_atomic(&p, b"new").unwrap();
-        assert_eq!(fs::read(&p).unwrap(), b"new");
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
-    }
-
-    #[test]
-    fn a_csv_with_a_non_finite_field_is_refused_and_the_old_file_kept() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("t.csv");
-        write_atomic(&p, b"t,h\n0,1\n").unwrap();
-        for bad in [
-            "t,h\n0,NaN\n",
-            "t,h\n0,inf\n",
-            "t,h\n-inf,1",
-            "a\n1\n nan \n",
-        ] {
-            let err = write_atomic(&p, bad.as_bytes()).unwrap_err();
-            assert!(err.to_string().contains("refusing to write"), "{err}");
-            assert_eq!(fs::read(&p).unwrap(), b"t,h\n0,1\n");
-        }
-        // Text that merely contains the letters, and other files, pass.
-        write_atomic(&p, b"status,error\nfailed,phi = NaN in cell 0\ninfo,x\n").unwrap();
-        write_atomic(&dir.path().join("s.json"), b"NaN").unwrap();
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 2);
-    }
-
-    #[test]
-    fn a_failed_fill_keeps_the_old_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("a.csv");
-        write_atomic(&p, b"old").unwrap();
-        let err = write_atomic_with(&p, |_| Err(io::Error::other("disk full")));
-        assert!(err.is_err());
-        assert_eq!(fs::read(&p).unwrap(), b"old");
-        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

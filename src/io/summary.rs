@@ -39,7 +39,17 @@ pub fn git_commit() -> Option<&'static str> {
 /// before a folder is reused (issue 14: a run differing only in `--times` is another run).
 pub fn run_id(config: &crate::simulation::RunConfig) -> String {
     let text = serde_json::to_string(config).unwrap_or_default();
-    format!("{:016x}", crate::checkpoint::fnv1a(text.as_bytes()))
+    format!("{:016x}", fnv1a(text.as_bytes()))
+}
+
+/// FNV-1a, 64 bit: the run id here, the checksum of a checkpoint.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }
 
 /// The summary of a run as JSON (natural units; the unit system is stated in the file).

@@ -8,9 +8,11 @@ pub mod closures;
 pub mod exact;
 pub mod params;
 pub mod scales;
+pub mod scheme;
 pub mod units;
 
 pub use closures::Model;
 pub use params::{ParamError, Params};
 pub use scales::DerivedScales;
+pub use scheme::{Limiter, TransportKind};
 pub use units::Units;

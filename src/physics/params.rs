@@ -1,6 +1,6 @@
 //! Physical and grid inputs in SI, with MODEL.md's defaults, and their validation.
 
-use crate::discretisation::{Limiter, Transport, TransportKind};
+use super::scheme::{Limiter, TransportKind};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -53,13 +53,6 @@ impl Default for Params {
             transport: TransportKind::default(),
             limiter: Limiter::default(),
         }
-    }
-}
-
-impl Params {
-    /// The transport scheme with its limiter.
-    pub fn transport_scheme(&self) -> Transport {
-        self.transport.with_limiter(self.limiter)
     }
 }
 

@@ -135,7 +135,7 @@ fn run_case(case: &SweepCase, dir: &Path) -> Result<bool, String> {
             }
             _ => {}
         }
-        crate::cli::folder::clean_temporaries(dir);
+        crate::io::atomic::clean_temporaries(dir);
         let record = run(&case.config);
         write_run(&record, dir, false).map_err(|e| e.to_string())?;
         Ok(record.failure.is_none())

@@ -1,0 +1,59 @@
+//! The names of the transport choices (`--transport`, `--limiter`), declared here so that
+//! [`super::Params`] can hold them; their numerics live in [`crate::discretisation::transport`].
+
+use serde::{Deserialize, Serialize};
+
+/// The slope limiter of the MUSCL reconstruction.
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Limiter {
+    /// minmod(a, b): the most diffusive TVD limiter.
+    Minmod,
+    /// van Leer's harmonic mean 2ab/(a + b).
+    #[default]
+    VanLeer,
+    /// Monotonized central: minmod(2a, (a + b)/2, 2b).
+    Mc,
+    /// Roe's superbee: the most compressive TVD limiter.
+    Superbee,
+    /// van Albada's ab(a + b)/(a^2 + b^2) (TVD form): smooth away from extrema.
+    VanAlbada,
+}
+
+impl Limiter {
+    /// Every limiter, in the order of the comparison in docs/.
+    pub const ALL: [Limiter; 5] = [
+        Limiter::Minmod,
+        Limiter::VanLeer,
+        Limiter::Mc,
+        Limiter::Superbee,
+        Limiter::VanAlbada,
+    ];
+
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Limiter::Minmod => "minmod",
+            Limiter::VanLeer => "van-leer",
+            Limiter::Mc => "mc",
+            Limiter::Superbee => "superbee",
+            Limiter::VanAlbada => "van-albada",
+        }
+    }
+}
+
+/// The transport scheme as the command line and TOML name it (`--transport`); with MUSCL the
+/// limiter is a separate input (`--limiter`).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum TransportKind {
+    /// The paper's first-order upwind scheme.
+    #[default]
+    Upwind,
+    /// Limited second-order reconstruction (MUSCL).
+    Muscl,
+}
