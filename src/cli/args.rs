@@ -1,6 +1,5 @@
 //! Flags of every command, each with its unit.
 
-use crate::discretisation::{Limiter, TransportKind};
 use crate::integrators::SolverKind;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -67,47 +66,77 @@ pub fn parse_cells(s: &str) -> Result<usize, String> {
     usize::try_from(n).map_err(|_| "must be <= 10000000".to_string())
 }
 
-/// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).
+/// Builds the physics flags of every command from [`crate::physics::params::physics_parameters`].
+macro_rules! physics_flags {
+    (reals { $($r:ident: $rh:literal, $rs:literal;)* }
+     count { $c:ident: $ch:literal, $cs:literal; }
+     choices { $($k:ident: $kt:ty, $kh:literal;)* }) => {
+        /// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).
+        #[derive(Debug, Default, Clone, Args)]
+        pub struct PhysicsArgs {
+            $(#[doc = $rh] #[arg(long, allow_hyphen_values = true)] pub $r: Option<f64>,)*
+            #[doc = $ch]
+            #[arg(long, value_parser = parse_cells, allow_hyphen_values = true)]
+            pub $c: Option<usize>,
+            $(#[doc = $kh] #[arg(long, value_enum)] pub $k: Option<$kt>,)*
+        }
+
+        /// The physics flags of `sweep`: each number takes one value, a list "V1,V2,..." or a
+        /// range "START:STOP:COUNT"; the choices hold for every case.
+        #[derive(Debug, Default, Clone, Args)]
+        pub struct SweepPhysicsArgs {
+            $(#[doc = $rs] #[arg(long, allow_hyphen_values = true)] pub $r: Option<String>,)*
+            #[doc = $cs]
+            #[arg(long, allow_hyphen_values = true)]
+            pub $c: Option<String>,
+            $(#[doc = $kh] #[arg(long, value_enum)] pub $k: Option<$kt>,)*
+        }
+
+        impl SweepPhysicsArgs {
+            /// The axis flags by their TOML names, in axis order.
+            pub fn axis_flags(&self) -> Vec<(&'static str, Option<&str>)> {
+                vec![$((stringify!($r), self.$r.as_deref()),)* (stringify!($c), self.$c.as_deref())]
+            }
+
+            /// The flags whose one value holds for every case.
+            pub fn fixed(&self) -> PhysicsArgs {
+                PhysicsArgs { $($k: self.$k,)* ..PhysicsArgs::default() }
+            }
+        }
+    };
+}
+crate::physics::params::physics_parameters!(physics_flags!);
+
+/// The time integrator's flags of `run` and `sweep`.
 #[derive(Debug, Default, Clone, Args)]
-pub struct PhysicsArgs {
-    /// Initial colloid volume fraction phi0 [-], 1e-4 <= phi0 < phi_m (no gel below 1e-4)
-    /// [default: 0.25].
-    #[arg(long, allow_hyphen_values = true)]
-    pub phi0: Option<f64>,
-    /// Bond strength U = eps0/kBT [-], > 0 [default: 30].
-    #[arg(long, allow_hyphen_values = true)]
-    pub u: Option<f64>,
-    /// Maximum packing fraction phi_m [-], phi0 < phi_m < 1 [default: 0.7].
-    #[arg(long, allow_hyphen_values = true)]
-    pub phi_m: Option<f64>,
-    /// Maximum number of bonds per colloid z_max [-] (not given by the paper) [default: 12].
-    #[arg(long, allow_hyphen_values = true)]
-    pub z_max: Option<f64>,
-    /// Permeability constant k0 [-] of K = (1 - phi/phi_m)^3/(k0^2 phi) [default: 3 sqrt 2].
-    #[arg(long, allow_hyphen_values = true)]
-    pub k0: Option<f64>,
-    /// Sample height H [m] [default: 0.05].
-    #[arg(long, allow_hyphen_values = true)]
-    pub height: Option<f64>,
-    /// Stokes settling speed of one colloid v_s [m/s] [default: 1e-5].
-    #[arg(long, allow_hyphen_values = true)]
-    pub stokes_speed: Option<f64>,
-    /// Representative-elementary-volume size l_R [m] [default: 1.3e-4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub l_r: Option<f64>,
-    /// Delay-law constant a0 [-] of T_d = a0 (1 - phi0/phi_m) tau_d [default: 2.5].
-    #[arg(long, allow_hyphen_values = true)]
-    pub a0: Option<f64>,
-    /// Number of cells N [-], >= 16; dz = H/N [default: 1000].
-    #[arg(long, value_parser = parse_cells, allow_hyphen_values = true)]
-    pub cells: Option<usize>,
-    /// Transport of the volume-balance fluxes: `upwind` (the paper's first-order scheme) or
-    /// `muscl` (limited second-order reconstruction, docs/transport.md) [default: upwind].
+pub struct SolverArgs {
+    /// Time integrator; `auto`: explicit while the front moves, IDA once the interface meets
+    /// the bed [default: ida].
     #[arg(long, value_enum)]
-    pub transport: Option<TransportKind>,
-    /// Slope limiter of `--transport muscl` [default: van-leer].
-    #[arg(long, value_enum)]
-    pub limiter: Option<Limiter>,
+    pub solver: Option<SolverKind>,
+    /// Explicit solver: CFL number, 0 < cfl <= 1, of dt = cfl / R, R bounding the transport and the bed's modes (docs/explicit-stability.md) [default: 0.5].
+    #[arg(long, allow_hyphen_values = true)]
+    pub cfl: Option<f64>,
+    /// Explicit solver: fixed time step [t_s] (overrides --cfl).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<f64>,
+    /// Tolerances and step budget.
+    #[command(flatten)]
+    pub tolerances: ToleranceArgs,
+}
+
+/// The tolerances and step budget of `run`, `sweep` and `validate`.
+#[derive(Debug, Default, Clone, Args)]
+pub struct ToleranceArgs {
+    /// SUNDIALS: relative tolerance [default: 1e-6].
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// SUNDIALS: absolute tolerance on phi [default: 1e-10].
+    #[arg(long, allow_hyphen_values = true)]
+    pub atol: Option<f64>,
+    /// Step budget [default: 1e8].
+    #[arg(long, value_parser = parse_count, allow_hyphen_values = true)]
+    pub max_steps: Option<u64>,
 }
 
 /// Flags of `gelcollapse run` (a repeated flag: the last one wins).
@@ -120,25 +149,9 @@ pub struct RunArgs {
     /// End time [t_s], > 0 [default: 4].
     #[arg(long, allow_hyphen_values = true)]
     pub t_end: Option<f64>,
-    /// Time integrator; `auto`: explicit while the front moves, IDA once the interface meets
-    /// the bed [default: ida].
-    #[arg(long, value_enum)]
-    pub solver: Option<SolverKind>,
-    /// Explicit solver: CFL number, 0 < cfl <= 1, of dt = cfl / R, R bounding the transport and the bed's modes (docs/explicit-stability.md) [default: 0.5].
-    #[arg(long, allow_hyphen_values = true)]
-    pub cfl: Option<f64>,
-    /// Explicit solver: fixed time step [t_s] (overrides --cfl).
-    #[arg(long, allow_hyphen_values = true)]
-    pub dt: Option<f64>,
-    /// SUNDIALS: relative tolerance [default: 1e-6].
-    #[arg(long, allow_hyphen_values = true)]
-    pub rtol: Option<f64>,
-    /// SUNDIALS: absolute tolerance on phi [default: 1e-10].
-    #[arg(long, allow_hyphen_values = true)]
-    pub atol: Option<f64>,
-    /// Step budget [default: 1e8].
-    #[arg(long, value_parser = parse_count, allow_hyphen_values = true)]
-    pub max_steps: Option<u64>,
+    /// Time integrator.
+    #[command(flatten)]
+    pub integrator: SolverArgs,
     /// Output times [t_s] for profiles: "START:STOP:COUNT" (inclusive) or "T1,T2,..."
     /// [default: 41 times from 0 to t_end].
     #[arg(long)]
@@ -193,6 +206,9 @@ pub struct ResumeArgs {
 /// Flags of `gelcollapse validate` (the case flags are those of `run`).
 #[derive(Debug, Default, Clone, Args)]
 #[command(args_override_self = true)]
+#[command(mut_arg("rtol", |a| a.help("Relative tolerance of the IDA reference [default: 1e-9]")))]
+#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi of the IDA reference [default: 1e-12]")))]
+#[command(mut_arg("max_steps", |a| a.help("Step budget per run [default: 1e8]")))]
 pub struct ValidateArgs {
     /// Physical inputs.
     #[command(flatten)]
@@ -215,12 +231,9 @@ pub struct ValidateArgs {
     /// compaction) to judge beside the others, "C1,C2,...".
     #[arg(long, allow_hyphen_values = true)]
     pub cfl_transport: Option<String>,
-    /// Relative tolerance of the IDA reference [default: 1e-9].
-    #[arg(long, allow_hyphen_values = true)]
-    pub rtol: Option<f64>,
-    /// Absolute tolerance on phi of the IDA reference [default: 1e-12].
-    #[arg(long, allow_hyphen_values = true)]
-    pub atol: Option<f64>,
+    /// Tolerances of the IDA reference and the step budget per run.
+    #[command(flatten)]
+    pub tolerances: ToleranceArgs,
     /// Tolerance on max |h - h_ref| [H] that names the largest acceptable timestep
     /// [default: 1e-3].
     #[arg(long, allow_hyphen_values = true)]
@@ -228,9 +241,6 @@ pub struct ValidateArgs {
     /// Skip the spatial-error references on 2N and 4N cells.
     #[arg(long)]
     pub no_spatial: bool,
-    /// Step budget per run [default: 1e8].
-    #[arg(long, value_parser = parse_count, allow_hyphen_values = true)]
-    pub max_steps: Option<u64>,
     /// Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -267,64 +277,17 @@ pub struct VelocityArgs {
 /// phi0, u, phi_m, z_max, k0, height, stokes_speed, l_r, a0, cells).
 #[derive(Debug, Default, Clone, Args)]
 #[command(args_override_self = true)]
+#[command(mut_arg("max_steps", |a| a.help("Step budget per case [default: 1e8]")))]
 pub struct SweepArgs {
-    /// Initial volume fractions phi0 [-], e.g. 0.05:0.55:11.
-    #[arg(long, allow_hyphen_values = true)]
-    pub phi0: Option<String>,
-    /// Bond strengths U [-], e.g. 5,10,20,30,50.
-    #[arg(long, allow_hyphen_values = true)]
-    pub u: Option<String>,
-    /// Maximum packing fractions phi_m [-].
-    #[arg(long, allow_hyphen_values = true)]
-    pub phi_m: Option<String>,
-    /// Bonds per colloid z_max [-].
-    #[arg(long, allow_hyphen_values = true)]
-    pub z_max: Option<String>,
-    /// Permeability constants k0 [-].
-    #[arg(long, allow_hyphen_values = true)]
-    pub k0: Option<String>,
-    /// Sample heights H [m].
-    #[arg(long, allow_hyphen_values = true)]
-    pub height: Option<String>,
-    /// Stokes speeds v_s [m/s].
-    #[arg(long, allow_hyphen_values = true)]
-    pub stokes_speed: Option<String>,
-    /// REV sizes l_R [m].
-    #[arg(long, allow_hyphen_values = true)]
-    pub l_r: Option<String>,
-    /// Delay-law constants a0 [-].
-    #[arg(long, allow_hyphen_values = true)]
-    pub a0: Option<String>,
-    /// Cell counts N [-].
-    #[arg(long, allow_hyphen_values = true)]
-    pub cells: Option<String>,
+    /// Physical inputs: the axes and the transport of every case.
+    #[command(flatten)]
+    pub physics: SweepPhysicsArgs,
     /// End time [t_s] of every case [default: 4].
     #[arg(long, allow_hyphen_values = true)]
     pub t_end: Option<f64>,
-    /// Transport of every case: `upwind` or `muscl` [default: upwind].
-    #[arg(long, value_enum)]
-    pub transport: Option<TransportKind>,
-    /// Slope limiter of `--transport muscl` [default: van-leer].
-    #[arg(long, value_enum)]
-    pub limiter: Option<Limiter>,
     /// Time integrator of every case.
-    #[arg(long, value_enum)]
-    pub solver: Option<SolverKind>,
-    /// Explicit solver: CFL number.
-    #[arg(long, allow_hyphen_values = true)]
-    pub cfl: Option<f64>,
-    /// Explicit solver: fixed time step [t_s].
-    #[arg(long, allow_hyphen_values = true)]
-    pub dt: Option<f64>,
-    /// SUNDIALS: relative tolerance.
-    #[arg(long, allow_hyphen_values = true)]
-    pub rtol: Option<f64>,
-    /// SUNDIALS: absolute tolerance on phi.
-    #[arg(long, allow_hyphen_values = true)]
-    pub atol: Option<f64>,
-    /// Step budget per case.
-    #[arg(long, value_parser = parse_count, allow_hyphen_values = true)]
-    pub max_steps: Option<u64>,
+    #[command(flatten)]
+    pub integrator: SolverArgs,
     /// Output times [t_s] of every case.
     #[arg(long)]
     pub times: Option<String>,
@@ -341,24 +304,6 @@ pub struct SweepArgs {
     /// TOML file: the keys of `run` plus list- or range-valued parameters; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
-}
-
-impl SweepArgs {
-    /// The axis flags by their TOML names.
-    pub fn axis_flags(&self) -> [(&'static str, Option<String>); 10] {
-        [
-            ("phi0", self.phi0.clone()),
-            ("u", self.u.clone()),
-            ("phi_m", self.phi_m.clone()),
-            ("z_max", self.z_max.clone()),
-            ("k0", self.k0.clone()),
-            ("height", self.height.clone()),
-            ("stokes_speed", self.stokes_speed.clone()),
-            ("l_r", self.l_r.clone()),
-            ("a0", self.a0.clone()),
-            ("cells", self.cells.clone()),
-        ]
-    }
 }
 
 /// Flags of `gelcollapse merge`.

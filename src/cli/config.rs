@@ -3,7 +3,6 @@
 use super::args::{PhysicsArgs, RunArgs};
 use super::times::parse_times;
 use super::CliError;
-use crate::discretisation::{Limiter, TransportKind};
 use crate::integrators::{OutputPlan, SolverKind};
 use crate::physics::Params;
 use crate::simulation::{RunConfig, SolverSettings};
@@ -20,24 +19,37 @@ pub enum TimesEntry {
     List(Vec<f64>),
 }
 
-/// Every key a configuration file may hold: the flags' names in snake_case. Unknown keys are
-/// errors, not silently ignored.
-#[derive(Debug, Default, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-#[allow(missing_docs)]
-pub struct ConfigFile {
-    pub phi0: Option<f64>,
-    pub u: Option<f64>,
-    pub phi_m: Option<f64>,
-    pub z_max: Option<f64>,
-    pub k0: Option<f64>,
-    pub height: Option<f64>,
-    pub stokes_speed: Option<f64>,
-    pub l_r: Option<f64>,
-    pub a0: Option<f64>,
-    pub cells: Option<usize>,
-    pub transport: Option<TransportKind>,
-    pub limiter: Option<Limiter>,
+/// Builds [`ConfigFile`] and [`resolve_params`] from
+/// [`crate::physics::params::physics_parameters`].
+macro_rules! config_file {
+    ({ $($extra:tt)* }
+     reals { $($r:ident: $rh:literal, $rs:literal;)* }
+     count { $c:ident: $ch:literal, $cs:literal; }
+     choices { $($k:ident: $kt:ty, $kh:literal;)* }) => {
+        /// Every key a configuration file may hold: the flags' names in snake_case. Unknown keys
+        /// are errors, not silently ignored.
+        #[derive(Debug, Default, Clone, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(missing_docs)]
+        pub struct ConfigFile {
+            $(pub $r: Option<f64>,)*
+            pub $c: Option<usize>,
+            $(pub $k: Option<$kt>,)*
+            $($extra)*
+        }
+
+        /// The parameters from flags over file over defaults.
+        pub fn resolve_params(flags: &PhysicsArgs, file: &ConfigFile) -> Params {
+            let d = Params::default();
+            Params {
+                $($r: flags.$r.or(file.$r).unwrap_or(d.$r),)*
+                $c: flags.$c.or(file.$c).unwrap_or(d.$c),
+                $($k: flags.$k.or(file.$k).unwrap_or(d.$k),)*
+            }
+        }
+    };
+}
+crate::physics::params::physics_parameters!(config_file! {
     pub t_end: Option<f64>,
     pub solver: Option<SolverKind>,
     pub cfl: Option<f64>,
@@ -48,7 +60,7 @@ pub struct ConfigFile {
     pub times: Option<TimesEntry>,
     pub log_times: Option<bool>,
     pub out: Option<PathBuf>,
-}
+});
 
 impl ConfigFile {
     /// Parses a configuration from TOML text; `origin` names it in errors.
@@ -109,28 +121,6 @@ pub fn is_long(t_end: f64) -> bool {
     t_end > LONG_RUN
 }
 
-/// The parameters from flags over file over defaults.
-pub fn resolve_params(flags: &PhysicsArgs, file: &ConfigFile) -> Params {
-    let d = Params::default();
-    Params {
-        phi0: flags.phi0.or(file.phi0).unwrap_or(d.phi0),
-        u: flags.u.or(file.u).unwrap_or(d.u),
-        phi_m: flags.phi_m.or(file.phi_m).unwrap_or(d.phi_m),
-        z_max: flags.z_max.or(file.z_max).unwrap_or(d.z_max),
-        k0: flags.k0.or(file.k0).unwrap_or(d.k0),
-        height: flags.height.or(file.height).unwrap_or(d.height),
-        stokes_speed: flags
-            .stokes_speed
-            .or(file.stokes_speed)
-            .unwrap_or(d.stokes_speed),
-        l_r: flags.l_r.or(file.l_r).unwrap_or(d.l_r),
-        a0: flags.a0.or(file.a0).unwrap_or(d.a0),
-        cells: flags.cells.or(file.cells).unwrap_or(d.cells),
-        transport: flags.transport.or(file.transport).unwrap_or(d.transport),
-        limiter: flags.limiter.or(file.limiter).unwrap_or(d.limiter),
-    }
-}
-
 /// The validated run configuration and output folder of `gelcollapse run`.
 pub fn resolve_run(args: &RunArgs) -> Result<(RunConfig, PathBuf), CliError> {
     let file = ConfigFile::load_optional(args.config.as_ref())?;
@@ -146,20 +136,18 @@ pub fn resolve_run_with(
     let defaults = RunConfig::default();
     let d = SolverSettings::default();
     let t_end = args.t_end.or(file.t_end).unwrap_or(defaults.t_end);
+    let (s, tol) = (&args.integrator, &args.integrator.tolerances);
     let solver = SolverSettings {
-        kind: args.solver.or(file.solver).unwrap_or(d.kind),
-        cfl: args.cfl.or(file.cfl).unwrap_or(d.cfl),
-        dt: args.dt.or(file.dt).or(d.dt),
-        rtol: args
-            .rtol
-            .or(file.rtol)
-            .unwrap_or(if t_end > LONG_RUN_TIGHT {
-                LONG_RUN_RTOL
-            } else {
-                d.rtol
-            }),
-        atol: args.atol.or(file.atol).unwrap_or(d.atol),
-        max_steps: args.max_steps.or(file.max_steps).unwrap_or(d.max_steps),
+        kind: s.solver.or(file.solver).unwrap_or(d.kind),
+        cfl: s.cfl.or(file.cfl).unwrap_or(d.cfl),
+        dt: s.dt.or(file.dt).or(d.dt),
+        rtol: tol.rtol.or(file.rtol).unwrap_or(if t_end > LONG_RUN_TIGHT {
+            LONG_RUN_RTOL
+        } else {
+            d.rtol
+        }),
+        atol: tol.atol.or(file.atol).unwrap_or(d.atol),
+        max_steps: tol.max_steps.or(file.max_steps).unwrap_or(d.max_steps),
         transport_only: false,
         fault_at: args.inject_fault_at,
     };

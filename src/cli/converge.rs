@@ -1,7 +1,7 @@
 //! `gelcollapse converge`: one case on a grid sequence, with observed orders, extrapolated
 //! values and grid convergence indices ([`crate::convergence`], issue 11).
 
-use super::args::{PhysicsArgs, RunArgs};
+use super::args::{PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
 use super::config::{default_folder, resolve_run_with, ConfigFile};
 use super::progress::fraction;
 use super::times::parse_values;
@@ -133,10 +133,15 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
         },
         t_end: args.t_end,
         times,
-        solver: Some(solver),
-        rtol: Some(args.rtol.or(file.rtol).unwrap_or(convergence::DEFAULT_RTOL)),
-        atol: Some(args.atol.or(file.atol).unwrap_or(convergence::DEFAULT_ATOL)),
-        max_steps: args.max_steps,
+        integrator: SolverArgs {
+            solver: Some(solver),
+            tolerances: ToleranceArgs {
+                rtol: Some(args.rtol.or(file.rtol).unwrap_or(convergence::DEFAULT_RTOL)),
+                atol: Some(args.atol.or(file.atol).unwrap_or(convergence::DEFAULT_ATOL)),
+                max_steps: args.max_steps,
+            },
+            ..SolverArgs::default()
+        },
         out: args.out.clone(),
         ..RunArgs::default()
     };

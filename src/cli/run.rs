@@ -346,7 +346,8 @@ pub fn ignored_flags(args: &RunArgs, config: &RunConfig) -> Vec<String> {
     use crate::integrators::SolverKind;
     let mut w = Vec::new();
     if matches!(config.solver.kind, SolverKind::Ida | SolverKind::Cvode) {
-        for (flag, given) in [("--dt", args.dt.is_some()), ("--cfl", args.cfl.is_some())] {
+        let s = &args.integrator;
+        for (flag, given) in [("--dt", s.dt.is_some()), ("--cfl", s.cfl.is_some())] {
             if given {
                 w.push(format!(
                     "{flag} is ignored by --solver {} (its step is error-controlled: set \
@@ -359,7 +360,7 @@ pub fn ignored_flags(args: &RunArgs, config: &RunConfig) -> Vec<String> {
     if args.log_times.is_some() && args.times.is_some() {
         w.push("--log-times is ignored: --times gives the output times".into());
     }
-    if args.dt.is_some() && args.cfl.is_some() {
+    if args.integrator.dt.is_some() && args.integrator.cfl.is_some() {
         w.push("--cfl is ignored: --dt fixes the explicit step".into());
     }
     w

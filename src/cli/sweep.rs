@@ -1,10 +1,10 @@
 //! `gelcollapse sweep` and `gelcollapse merge`.
 
-use super::args::{MergeArgs, PhysicsArgs, RunArgs, SweepArgs};
+use super::args::{MergeArgs, RunArgs, SweepArgs};
 use super::config::{resolve_run_with, ConfigFile};
 use super::times::parse_values;
 use super::CliError;
-use crate::sweep::grid::{set_parameter, AXIS_NAMES};
+use crate::sweep::grid::set_parameter;
 use crate::sweep::runner::{SweepError, SweepOptions};
 use crate::sweep::{merge, run_sweep, Shard, SweepAxis, SweepGrid};
 use std::path::PathBuf;
@@ -49,17 +49,9 @@ pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError>
         }
         None => toml::Table::new(),
     };
-    let flags = args.axis_flags();
     let mut axes = Vec::new();
-    for name in AXIS_NAMES {
-        let from_file = table.remove(name);
-        let values = match (
-            flags
-                .iter()
-                .find(|(n, _)| *n == name)
-                .and_then(|f| f.1.as_ref()),
-            from_file,
-        ) {
+    for (name, flag) in args.physics.axis_flags() {
+        let values = match (flag, table.remove(name)) {
             (Some(spec), _) => parse_values(name, spec).map_err(CliError::Input)?,
             (None, Some(v)) => axis_from_toml(name, &v)?,
             (None, None) => continue,
@@ -79,18 +71,9 @@ pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError>
             CliError::Input(format!("invalid config {origin}: {}", e.message()))
         })?;
     let run_args = RunArgs {
-        physics: PhysicsArgs {
-            transport: args.transport,
-            limiter: args.limiter,
-            ..PhysicsArgs::default()
-        },
+        physics: args.physics.fixed(),
         t_end: args.t_end,
-        solver: args.solver,
-        cfl: args.cfl,
-        dt: args.dt,
-        rtol: args.rtol,
-        atol: args.atol,
-        max_steps: args.max_steps,
+        integrator: args.integrator.clone(),
         times: args.times.clone(),
         out: args.out.clone(),
         ..RunArgs::default()

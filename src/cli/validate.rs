@@ -1,7 +1,7 @@
 //! `gelcollapse validate`: the explicit solver's timestep choices against an IDA reference
 //! ([`crate::validation`]).
 
-use super::args::{RunArgs, ValidateArgs};
+use super::args::{RunArgs, SolverArgs, ToleranceArgs, ValidateArgs};
 use super::config::{default_folder, resolve_run};
 use super::times::parse_values;
 use super::CliError;
@@ -13,7 +13,13 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         physics: args.physics.clone(),
         t_end: args.t_end,
         times: args.times.clone(),
-        max_steps: args.max_steps,
+        integrator: SolverArgs {
+            tolerances: ToleranceArgs {
+                max_steps: args.tolerances.max_steps,
+                ..ToleranceArgs::default()
+            },
+            ..SolverArgs::default()
+        },
         out: args.out.clone(),
         config: args.config.clone(),
         ..RunArgs::default()
@@ -50,7 +56,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         }
         (None, None) => {}
     }
-    if let Some(r) = args.rtol {
+    if let Some(r) = args.tolerances.rtol {
         if !(r.is_finite() && r > 0.0 && r < 1.0) {
             return Err(CliError::Input(format!(
                 "invalid `rtol` = {r}: must be finite, 0 < rtol < 1"
@@ -58,7 +64,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         }
         cfg.ref_rtol = r;
     }
-    if let Some(a) = args.atol {
+    if let Some(a) = args.tolerances.atol {
         if !(a.is_finite() && a > 0.0) {
             return Err(CliError::Input(format!(
                 "invalid `atol` = {a}: must be finite and > 0"

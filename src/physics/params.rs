@@ -56,6 +56,50 @@ impl Default for Params {
     }
 }
 
+/// The physical inputs as the interface names them, declared once (axis order, first
+/// outermost): the field, the help of its flag and TOML key, and for a number the help of its
+/// sweep flag. `physics_parameters!(m!)` hands the list to `m`, which builds the flags, the
+/// configuration keys, the merge and the sweep axes from it; the merge names every field of
+/// [`Params`], so a field added there and not here does not compile.
+macro_rules! physics_parameters {
+    ($m:ident ! $($extra:tt)*) => {
+        $m! {
+            $($extra)*
+            reals {
+                phi0: "Initial colloid volume fraction phi0 [-], 1e-4 <= phi0 < phi_m (no gel below 1e-4) [default: 0.25].",
+                    "Initial volume fractions phi0 [-], e.g. 0.05:0.55:11.";
+                u: "Bond strength U = eps0/kBT [-], > 0 [default: 30].",
+                    "Bond strengths U [-], e.g. 5,10,20,30,50.";
+                phi_m: "Maximum packing fraction phi_m [-], phi0 < phi_m < 1 [default: 0.7].",
+                    "Maximum packing fractions phi_m [-].";
+                z_max: "Maximum number of bonds per colloid z_max [-] (not given by the paper) [default: 12].",
+                    "Bonds per colloid z_max [-].";
+                k0: "Permeability constant k0 [-] of K = (1 - phi/phi_m)^3/(k0^2 phi) [default: 3 sqrt 2].",
+                    "Permeability constants k0 [-].";
+                height: "Sample height H [m] [default: 0.05].",
+                    "Sample heights H [m].";
+                stokes_speed: "Stokes settling speed of one colloid v_s [m/s] [default: 1e-5].",
+                    "Stokes speeds v_s [m/s].";
+                l_r: "Representative-elementary-volume size l_R [m] [default: 1.3e-4].",
+                    "REV sizes l_R [m].";
+                a0: "Delay-law constant a0 [-] of T_d = a0 (1 - phi0/phi_m) tau_d [default: 2.5].",
+                    "Delay-law constants a0 [-].";
+            }
+            count {
+                cells: "Number of cells N [-], >= 16; dz = H/N [default: 1000].",
+                    "Cell counts N [-].";
+            }
+            choices {
+                transport: $crate::physics::TransportKind,
+                    "Transport of the volume-balance fluxes: `upwind` (the paper's first-order scheme) or `muscl` (limited second-order reconstruction, docs/transport.md) [default: upwind].";
+                limiter: $crate::physics::Limiter,
+                    "Slope limiter of `--transport muscl` [default: van-leer].";
+            }
+        }
+    };
+}
+pub(crate) use physics_parameters;
+
 /// One invalid input: its name (as on the command line), its value and what is allowed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("invalid `{name}` = {value}: must be {allowed}")]

@@ -4,20 +4,6 @@ use crate::physics::params::ParamError;
 use crate::simulation::RunConfig;
 use serde::{Deserialize, Serialize};
 
-/// The parameters a sweep can vary, by their TOML names.
-pub const AXIS_NAMES: [&str; 10] = [
-    "phi0",
-    "u",
-    "phi_m",
-    "z_max",
-    "k0",
-    "height",
-    "stokes_speed",
-    "l_r",
-    "a0",
-    "cells",
-];
-
 /// One varied parameter and its values.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SweepAxis {
@@ -88,35 +74,47 @@ impl Shard {
     }
 }
 
-/// Sets parameter `name` of `config` to `value`.
-pub fn set_parameter(config: &mut RunConfig, name: &str, value: f64) -> Result<(), ParamError> {
-    let p = &mut config.params;
-    match name {
-        "phi0" => p.phi0 = value,
-        "u" => p.u = value,
-        "phi_m" => p.phi_m = value,
-        "z_max" => p.z_max = value,
-        "k0" => p.k0 = value,
-        "height" => p.height = value,
-        "stokes_speed" => p.stokes_speed = value,
-        "l_r" => p.l_r = value,
-        "a0" => p.a0 = value,
-        "cells" => {
-            if value.fract() != 0.0 || !(0.0..=1e9).contains(&value) {
-                return Err(ParamError::new("cells", value, "a whole number >= 16"));
+/// Builds [`AXIS_NAMES`] and [`set_parameter`] from
+/// [`crate::physics::params::physics_parameters`]: the numbers are the axes.
+macro_rules! sweep_axes {
+    (reals { $($r:ident: $rh:literal, $rs:literal;)* }
+     count { $c:ident: $ch:literal, $cs:literal; }
+     choices { $($k:ident: $kt:ty, $kh:literal;)* }) => {
+        /// The parameters a sweep can vary, by their TOML names.
+        pub const AXIS_NAMES: &[&str] = &[$(stringify!($r),)* stringify!($c)];
+
+        /// Sets parameter `name` of `config` to `value`.
+        pub fn set_parameter(
+            config: &mut RunConfig,
+            name: &str,
+            value: f64,
+        ) -> Result<(), ParamError> {
+            let p = &mut config.params;
+            match name {
+                $(stringify!($r) => p.$r = value,)*
+                stringify!($c) => {
+                    if value.fract() != 0.0 || !(0.0..=1e9).contains(&value) {
+                        return Err(ParamError::new(
+                            stringify!($c),
+                            value,
+                            "a whole number >= 16",
+                        ));
+                    }
+                    p.$c = value as usize;
+                }
+                _ => {
+                    return Err(ParamError::new(
+                        "axis",
+                        name,
+                        format!("one of {}", AXIS_NAMES.join(", ")),
+                    ))
+                }
             }
-            p.cells = value as usize;
+            Ok(())
         }
-        _ => {
-            return Err(ParamError::new(
-                "axis",
-                name,
-                format!("one of {}", AXIS_NAMES.join(", ")),
-            ))
-        }
-    }
-    Ok(())
+    };
 }
+crate::physics::params::physics_parameters!(sweep_axes!);
 
 impl SweepGrid {
     /// Number of cases in the full grid.
