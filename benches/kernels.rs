@@ -22,18 +22,9 @@ use std::time::Duration;
 
 const SIZES: [usize; 3] = [1_000, 10_000, 100_000];
 
-/// phi at height z in [0, 1] of a column in mid-collapse (phi0 = 0.25).
-fn profile(z: f64) -> f64 {
-    if z < 0.1 {
-        0.25 + 0.3 * (0.1 - z) / 0.1 // compacting bed, up to 0.55 on the wall
-    } else if z < 0.7 {
-        0.25
-    } else if z < 0.75 {
-        0.25 * (0.75 - z) / 0.05 // the front
-    } else {
-        0.0 // supernatant
-    }
-}
+#[path = "../tests/common/states.rs"]
+mod states;
+use states::mid_collapse as profile;
 
 /// The case and its state on `cells` cells: model, cell values, face velocities.
 fn case(cells: usize) -> (Model, Vec<f64>, Vec<f64>) {

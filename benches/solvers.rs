@@ -324,18 +324,9 @@ fn run_weighted(args: &[String]) {
     );
 }
 
-/// A mid-collapse state on `cells` cells (as in benches/kernels.rs).
-fn profile(z: f64) -> f64 {
-    if z < 0.1 {
-        0.25 + 0.3 * (0.1 - z) / 0.1
-    } else if z < 0.7 {
-        0.25
-    } else if z < 0.75 {
-        0.25 * (0.75 - z) / 0.05
-    } else {
-        0.0
-    }
-}
+#[path = "../tests/common/states.rs"]
+mod states;
+use states::mid_collapse as profile;
 
 /// Median-of-`reps` ns per cell of one residual, one Jacobian assembly and one rhs (velocity
 /// solve + fluxes), each timed over enough calls to last about 20 ms.

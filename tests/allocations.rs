@@ -13,6 +13,8 @@ use gelcollapse::integrators::{ExplicitEuler, Integrator, OutputPlan, StepRule};
 use gelcollapse::physics::{Model, Params};
 use gelcollapse::sundials::{BandMut, DaeSystem};
 use std::alloc::{GlobalAlloc, Layout, System};
+
+mod common;
 use std::cell::Cell;
 
 struct Counting;
@@ -67,17 +69,7 @@ fn model() -> Model {
 
 /// A mid-collapse state: bed, gel, front, empty supernatant (every branch of the closures).
 fn state() -> Vec<f64> {
-    (0..CELLS)
-        .map(|k| {
-            let z = (k as f64 + 0.5) / CELLS as f64;
-            match z {
-                z if z < 0.1 => 0.25 + 3.0 * (0.1 - z),
-                z if z < 0.7 => 0.25,
-                z if z < 0.75 => 5.0 * (0.75 - z),
-                _ => 0.0,
-            }
-        })
-        .collect()
+    common::states::mid_collapse_cells(CELLS)
 }
 
 /// The DAE unknowns and a y' for `phi`.

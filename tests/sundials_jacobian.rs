@@ -1,10 +1,11 @@
 //! The analytic Jacobian of the interleaved DAE (discretisation/jacobian.rs) against finite
 //! differences of its residual, and the conservative CVODE Jacobian's zero column sums.
 use gelcollapse::discretisation::jacobian::{jacobian, residual, BandSink, DaeLayout, BANDWIDTHS};
-use gelcollapse::discretisation::{
-    muscl_dae, Column, ConservativeBandDq, Grid, Limiter, VelocitySolver,
-};
+use gelcollapse::discretisation::{muscl_dae, Column, ConservativeBandDq, Grid, Limiter};
 use gelcollapse::physics::{Model, Params};
+
+mod common;
+use common::states::{rough_state, rough_state_without_kinks};
 
 /// The residual of (y, y') written into its third argument.
 type ResidualInto<'a> = dyn FnMut(&[f64], &[f64], &mut [f64]) + 'a;
@@ -40,36 +41,6 @@ impl BandSink for Dense {
     }
 }
 
-/// `phi` with its consistent face velocities.
-fn with_velocities(model: &Model, phi: Vec<f64>) -> (Vec<f64>, Vec<f64>) {
-    let grid = Grid::new(phi.len());
-    let mut v = vec![0.0; phi.len() + 1];
-    VelocitySolver::new(&grid).solve(model, &grid, &phi, &mut v);
-    (phi, v)
-}
-
-/// A rough state: a dense bed near phi_m at the bottom, a bulk with a debris peak, a sharp
-/// front and colloid-free supernatant at the top; consistent face velocities.
-fn rough_state(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| {
-            let z = (k as f64 + 0.5) / cells as f64;
-            if z < 0.1 {
-                model.phi_m - 1e-4 * (1.0 + 10.0 * z) // near maximum packing
-            } else if z < 0.6 {
-                0.25 + 0.1 * (17.0 * z).sin()
-            } else if z < 0.65 {
-                0.45 // debris peak
-            } else if z < 0.7 {
-                1e-3 * (0.7 - z) / 0.05 // thinning front
-            } else {
-                0.0 // colloid-free supernatant
-            }
-        })
-        .collect();
-    with_velocities(model, phi)
-}
-
 #[test]
 fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
     let cells = 60;
@@ -85,29 +56,6 @@ fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
         &mut |y, cj, jac| jacobian(&model, &grid, y, cj, jac, &mut sp, &mut sv),
         &mut |y, yp, r| residual(&model, &grid, y, yp, r),
     );
-}
-
-/// A rough state without flat stretches or exact zeros, so that no limited difference sits on
-/// a kink of its limiter (where the analytic derivative is one-sided): a curved bed near phi_m,
-/// a bulk with a debris peak, a steep front and a thin, decaying supernatant.
-fn rough_state_without_kinks(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| {
-            let z = (k as f64 + 0.5) / cells as f64;
-            if z < 0.1 {
-                model.phi_m - 1e-4 * (1.0 + 10.0 * z + 37.0 * z * z)
-            } else if z < 0.6 {
-                0.25 + 0.1 * (17.0 * z).sin()
-            } else if z < 0.65 {
-                0.45 - 0.3 * (z - 0.625) * (z - 0.625) // debris peak
-            } else if z < 0.7 {
-                1e-3 * (0.7 - z) / 0.05 + 1e-5 * (0.7 - z)
-            } else {
-                1e-4 * (-5.0 * (z - 0.7)).exp() // thin supernatant
-            }
-        })
-        .collect();
-    with_velocities(model, phi)
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Shared cases for the integration tests.
 #![allow(dead_code)]
 
+pub mod states;
+
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::Params;
 use gelcollapse::simulation::{run, RunConfig, RunRecord, SolverSettings};
