@@ -116,7 +116,6 @@ pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]
     let (y, yp, r) = (&y[..len], &yp[..len], &mut r[..len]);
     let inv_dz = 1.0 / grid.dz;
     let inv_dz2 = inv_dz * inv_dz;
-    let k2 = model.k0 * model.k0;
     // Carried from face i-1 to face i: the cell below (i-1), v_{i-1}, J_{i-1}, and v_i.
     let mut below = y[0];
     let mut pb = volume_balance::present(below);
@@ -132,19 +131,8 @@ pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]
         // Upwind flux through face i, and the volume balance of cell i-1.
         let j_i = v_i * volume_balance::carried(if v_i < 0.0 { above } else { below });
         r[2 * i - 2] = yp[2 * i - 2] + (j_i - j_lo) * inv_dz;
-        // The velocity equation at face i (Model::face_coupling, both sides).
-        let sum = pa + pb;
-        let (c_up, c_lo) = if sum == 0.0 {
-            (0.0, 0.0)
-        } else {
-            let pf = 0.5 * sum;
-            let sf = model.s(pf);
-            let a = (1.0 - pf) * sf * sf * sf / k2;
-            (
-                2.0 * a * (pa / sum) * l_above,
-                2.0 * a * (pb / sum) * l_below,
-            )
-        };
+        // The velocity equation at face i.
+        let (c_up, c_lo) = model.face_couplings(pa, pb, l_above, l_below);
         let gravity = model.settling_speed((0.5 * (below + above)).max(0.0));
         let stress = c_up * (v_up - v_i) - c_lo * (v_i - v_lo);
         r[2 * i - 1] = v_i - stress * inv_dz2 + gravity;

@@ -141,7 +141,9 @@ fn cell_denominators(model: &Model, inv_phi_m: f64, phi: &[f64], w: &mut [f64]) 
 
 /// The couplings C-/dz^2, C+/dz^2 and the right-hand side -G of every interior face (N+1 slots;
 /// the wall slots are zeroed), from the cells' phi and W: one division per face. `scales` is
-/// (2 B / (k0^2 dz^2), 1/phi_m). Multiversioned like [`cell_denominators`].
+/// (2 B / (k0^2 dz^2), 1/phi_m). Multiversioned like [`cell_denominators`]. The coupling is
+/// [`Model::face_couplings`] rearranged to vectorise (so rounded differently); a unit test holds
+/// it to [`face_coefficients`], which calls the model.
 #[multiversion(targets("x86_64+avx2"))]
 fn face_couplings(
     scales: (f64, f64),

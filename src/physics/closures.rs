@@ -130,6 +130,28 @@ impl Model {
         self.face_coupling_with_derivatives(phi_a, phi_b).0
     }
 
+    /// A(phi_f) = (1 - phi_f)(1 - phi_f/phi_m)^3 / k0^2 of a face's coupling.
+    #[inline]
+    fn face_darcy_numerator(&self, pf: f64) -> f64 {
+        let sf = self.s(pf);
+        (1.0 - pf) * sf * sf * sf / (self.k0 * self.k0)
+    }
+
+    /// Both couplings of a face [H^2], `(C+, C-) = 2 A(phi_f) (pa, pb)/(pa + pb) (la, lb)`, from
+    /// the clamped values `pa` (above), `pb` (below) and their Lam/phi `la`, `lb`
+    /// ([`Self::lam_over_phi`], passed in so that a pass over the faces evaluates each once).
+    /// The one form of the coupling: [`Self::face_coupling_with_derivatives`] and IDA's fused
+    /// residual call it; the vectorised velocity solve is tested against it.
+    #[inline]
+    pub fn face_couplings(&self, pa: f64, pb: f64, la: f64, lb: f64) -> (f64, f64) {
+        let sum = pa + pb;
+        if sum == 0.0 {
+            return (0.0, 0.0);
+        }
+        let a = self.face_darcy_numerator(0.5 * sum);
+        (2.0 * a * (pa / sum) * la, 2.0 * a * (pb / sum) * lb)
+    }
+
     /// [`Self::face_coupling`] and its partial derivatives with respect to `phi_a` and `phi_b`.
     ///
     /// Where both cells are empty the coupling is only one-sidedly differentiable; we return the
@@ -142,8 +164,7 @@ impl Model {
         );
         let k2 = self.k0 * self.k0;
         let pf = 0.5 * (pa + pb);
-        let sf = self.s(pf);
-        let a = (1.0 - pf) * sf * sf * sf / k2;
+        let a = self.face_darcy_numerator(pf);
         let sum = pa + pb;
         if sum == 0.0 {
             let d_a = 2.0 * a * self.lam_over_phi_sq(0.0);
@@ -153,7 +174,7 @@ impl Model {
         let r = pa / sum;
         let l = self.lam_over_phi(pa);
         let lp = self.lam_over_phi_sq(pa);
-        let c = 2.0 * a * r * l;
+        let c = self.face_couplings(pa, pb, l, 0.0).0;
         let dc_da = 2.0
             * (0.5 * da * r * l
                 + a * r * (1.0 - r) * lp
