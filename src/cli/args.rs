@@ -209,6 +209,7 @@ pub struct ResumeArgs {
 #[command(mut_arg("rtol", |a| a.help("Relative tolerance of the IDA reference [default: 1e-9]")))]
 #[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi of the IDA reference [default: 1e-12]")))]
 #[command(mut_arg("max_steps", |a| a.help("Step budget per run [default: 1e8]")))]
+#[command(mut_arg("out", |a| a.help("Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>]")))]
 pub struct ValidateArgs {
     /// Physical inputs.
     #[command(flatten)]
@@ -241,7 +242,30 @@ pub struct ValidateArgs {
     /// Skip the spatial-error references on 2N and 4N cells.
     #[arg(long)]
     pub no_spatial: bool,
-    /// Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>].
+    /// Output folder, overwrite and configuration file.
+    #[command(flatten)]
+    pub folder: FolderArgs,
+}
+
+/// Flags of `gelcollapse velocity` (a repeated flag: the last one wins).
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+#[command(mut_arg("out", |a| a.help("Output folder [default: results/velocity_phi0-<phi0>_U-<U>_N-<cells>]")))]
+#[command(mut_arg("config", |a| a.help("TOML file with the same keys as the flags; flags override it")))]
+pub struct VelocityArgs {
+    /// Physical inputs.
+    #[command(flatten)]
+    pub physics: PhysicsArgs,
+    /// Output folder, overwrite and configuration file.
+    #[command(flatten)]
+    pub folder: FolderArgs,
+}
+
+/// The output folder, its overwrite and the configuration file of `validate`, `velocity` and
+/// `converge` (each names its default folder).
+#[derive(Debug, Default, Clone, Args)]
+pub struct FolderArgs {
+    /// Output folder [default: results/<command>_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write into an output folder that holds another run's or command's outputs, or this
@@ -249,25 +273,6 @@ pub struct ValidateArgs {
     #[arg(long)]
     pub force: bool,
     /// TOML file with the keys of `run`; flags override it.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-}
-
-/// Flags of `gelcollapse velocity` (a repeated flag: the last one wins).
-#[derive(Debug, Default, Clone, Args)]
-#[command(args_override_self = true)]
-pub struct VelocityArgs {
-    /// Physical inputs.
-    #[command(flatten)]
-    pub physics: PhysicsArgs,
-    /// Output folder [default: results/velocity_phi0-<phi0>_U-<U>_N-<cells>].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an output folder that holds another run's or command's outputs, or this
-    /// command's outputs of other inputs (only this command's old files are removed).
-    #[arg(long)]
-    pub force: bool,
-    /// TOML file with the same keys as the flags; flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

@@ -1,7 +1,7 @@
 //! `gelcollapse converge`: one case on a grid sequence, with observed orders, extrapolated
 //! values and grid convergence indices ([`crate::convergence`], issue 11).
 
-use super::args::{PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
+use super::args::{FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
 use super::config::{default_folder, resolve_run_with, ConfigFile};
 use super::progress::fraction;
 use super::times::parse_values;
@@ -25,6 +25,7 @@ pub const DEFAULT_TIMES: &str = "0.5,1,2,4";
 #[command(args_override_self = true)]
 // The physics flags' single `--cells` gives way to the grid list below.
 #[command(mut_arg("cells", |a| a.long("single-cells").hide(true)))]
+#[command(mut_arg("out", |a| a.help("Output folder [default: results/converge_phi0-<phi0>_U-<U>_N-<finest>]")))]
 pub struct ConvergeArgs {
     /// Physical inputs.
     #[command(flatten)]
@@ -64,16 +65,9 @@ pub struct ConvergeArgs {
     /// No progress bars (drawn only on a terminal anyway).
     #[arg(long)]
     pub no_progress: bool,
-    /// Output folder [default: results/converge_phi0-<phi0>_U-<U>_N-<finest>].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an output folder that holds another run's or command's outputs, or this
-    /// command's outputs of other inputs (only this command's old files are removed).
-    #[arg(long)]
-    pub force: bool,
-    /// TOML file with the keys of `run`; flags override it.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    /// Output folder, overwrite and configuration file.
+    #[command(flatten)]
+    pub folder: FolderArgs,
 }
 
 /// The validated study and output folder of a `converge` command line.
@@ -93,7 +87,7 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
     convergence::check_cells(&cells).map_err(CliError::Input)?;
     // The configuration file's keys count as flags do (flags win), so read it here for the
     // keys whose defaults differ from `run`'s.
-    let file = match &args.config {
+    let file = match &args.folder.config {
         Some(p) => ConfigFile::load(p)?,
         None => ConfigFile::default(),
     };
@@ -142,7 +136,7 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
             },
             ..SolverArgs::default()
         },
-        out: args.out.clone(),
+        out: args.folder.out.clone(),
         ..RunArgs::default()
     };
     let file_out = file.out.clone();
@@ -165,7 +159,7 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
         ..Settings::default()
     };
     let finest = *cells.last().expect("checked");
-    let out = args.out.clone().or(file_out).unwrap_or_else(|| {
+    let out = args.folder.out.clone().or(file_out).unwrap_or_else(|| {
         default_folder(
             "converge",
             &crate::physics::Params {
@@ -212,7 +206,7 @@ impl Monitor for GridMonitor {
 pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "converge")?;
-    let claim = super::folder::claim_command(&out, "converge", &cfg, args.force)?;
+    let claim = super::folder::claim_command(&out, "converge", &cfg, args.folder.force)?;
     let p = &cfg.case.params;
     let s = &cfg.case.solver;
     crate::say!(
@@ -299,7 +293,10 @@ mod tests {
         let file = dir.path().join("c.toml");
         std::fs::write(&file, "t_end = 1.5\nphi0 = 0.3\n").unwrap();
         let args = ConvergeArgs {
-            config: Some(file),
+            folder: FolderArgs {
+                config: Some(file),
+                ..FolderArgs::default()
+            },
             grids: Some("100,200,400".into()),
             ..ConvergeArgs::default()
         };

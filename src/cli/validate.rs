@@ -20,8 +20,8 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
             },
             ..SolverArgs::default()
         },
-        out: args.out.clone(),
-        config: args.config.clone(),
+        out: args.folder.out.clone(),
+        config: args.folder.config.clone(),
         ..RunArgs::default()
     };
     let (case, _) = resolve_run(&run_args)?;
@@ -95,6 +95,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         return Err(CliError::Input(errors.join("\n")));
     }
     let out = args
+        .folder
         .out
         .clone()
         .unwrap_or_else(|| default_folder("validate", &cfg.case.params));
@@ -105,7 +106,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
 pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "validate")?;
-    let claim = super::folder::claim_command(&out, "validate", &cfg, args.force)?;
+    let claim = super::folder::claim_command(&out, "validate", &cfg, args.folder.force)?;
     // The explicit step never exceeds the spacing of the output times (it lands on each):
     // say so, rather than let a table name a step that was not used (issue 14).
     let times = cfg.case.plan();

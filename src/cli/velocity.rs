@@ -10,7 +10,7 @@ use crate::physics::{exact::initial_velocity, DerivedScales, Model};
 
 /// Runs the command.
 pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
-    let file = match &args.config {
+    let file = match &args.folder.config {
         Some(p) => ConfigFile::load(p)?,
         None => ConfigFile::default(),
     };
@@ -20,12 +20,13 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .and_then(|()| crate::physics::scales::check_scales(&params))
         .map_err(|e| CliError::Input(e.to_string()))?;
     let out = args
+        .folder
         .out
         .clone()
         .or(file.out.clone())
         .unwrap_or_else(|| default_folder("velocity", &params));
     let _lock = super::folder::lock(&out, "velocity")?;
-    let claim = super::folder::claim_command(&out, "velocity", &params, args.force)?;
+    let claim = super::folder::claim_command(&out, "velocity", &params, args.folder.force)?;
     let model = Model::new(&params);
     let scales = DerivedScales::new(&model);
     let mut column = Column::new(model, params.cells);
