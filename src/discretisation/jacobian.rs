@@ -147,15 +147,32 @@ pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]
     r[2 * n - 2] = yp[2 * n - 2] + (0.0 - j_lo) * inv_dz;
 }
 
-/// The velocity rows r_v_i of the residual (the same for every transport) from the gathered
-/// state `phi` (N) and `v` (N+1).
-pub(crate) fn velocity_residual_rows(
+/// The residual from the gathered state `phi` (N) and `v` (N+1), with the flux J_i of interior
+/// face i from `flux(phi, v, i)` (the transport's), J = 0 on the walls.
+pub(crate) fn composed_residual(
     model: &Model,
     grid: &Grid,
     phi: &[f64],
     v: &[f64],
+    yp: &[f64],
     r: &mut [f64],
+    flux: impl Fn(&[f64], &[f64], usize) -> f64,
 ) {
+    let layout = DaeLayout::new(grid.cells);
+    let n = grid.cells;
+    let inv_dz = 1.0 / grid.dz;
+    let mut below = 0.0; // J_0
+    for k in 0..n {
+        let above = if k + 1 < n { flux(phi, v, k + 1) } else { 0.0 };
+        r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
+        below = above;
+    }
+    velocity_residual_rows(model, grid, phi, v, r);
+}
+
+/// The velocity rows r_v_i of the residual (the same for every transport) from the gathered
+/// state `phi` (N) and `v` (N+1).
+fn velocity_residual_rows(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], r: &mut [f64]) {
     let layout = DaeLayout::new(grid.cells);
     let inv_dz = 1.0 / grid.dz;
     let inv_dz2 = inv_dz * inv_dz;
@@ -299,9 +316,8 @@ mod tests {
     use super::*;
 
     /// The residual as first written (gather, then [`volume_balance::face_flux`] and
-    /// [`face_coefficients`] per face): the reference the fused [`residual`] must equal bit for bit,
-    /// kept public (hidden) for the side-by-side benchmark of the two.
-    #[doc(hidden)]
+    /// [`face_coefficients`] per face): the reference the fused [`residual`] must equal bit for
+    /// bit.
     fn residual_reference(
         model: &Model,
         grid: &Grid,
@@ -312,21 +328,11 @@ mod tests {
         v: &mut [f64],
     ) {
         let layout = DaeLayout::new(grid.cells);
-        let n = grid.cells;
         layout.gather_phi(y, phi);
         layout.gather_v(y, v);
-        let inv_dz = 1.0 / grid.dz;
-        let mut below = 0.0; // J_0
-        for k in 0..n {
-            let above = if k + 1 < n {
-                volume_balance::face_flux(phi, v, k + 1)
-            } else {
-                0.0
-            };
-            r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
-            below = above;
-        }
-        velocity_residual_rows(model, grid, phi, v, r);
+        composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
+            volume_balance::face_flux(phi, v, i)
+        });
     }
     use crate::physics::Params;
 

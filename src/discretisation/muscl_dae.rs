@@ -8,7 +8,7 @@
 //! than upwind in the interleaved order: half-bandwidths (4, 4) ([`BANDWIDTHS`]).
 
 use super::grid::Grid;
-use super::jacobian::{velocity_residual_rows, velocity_rows, BandSink, DaeLayout};
+use super::jacobian::{composed_residual, velocity_rows, BandSink, DaeLayout};
 use super::transport::{face_value, limited_differences, Limiter};
 use super::volume_balance;
 use crate::physics::Model;
@@ -76,23 +76,13 @@ pub fn residual(
     delta: &mut [f64],
 ) {
     let layout = DaeLayout::new(grid.cells);
-    let n = grid.cells;
     layout.gather_phi(y, phi);
     layout.gather_v(y, v);
     limited_differences(limiter, phi, delta);
-    let inv_dz = 1.0 / grid.dz;
-    let mut below = 0.0; // J_0
-    for k in 0..n {
-        let i = k + 1;
-        let above = if i < n {
-            v[i] * face_value(phi, delta, v[i], i)
-        } else {
-            0.0
-        };
-        r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
-        below = above;
-    }
-    velocity_residual_rows(model, grid, phi, v, r);
+    let delta = &*delta;
+    composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
+        v[i] * face_value(phi, delta, v[i], i)
+    });
 }
 
 /// Writes dF/dy + cj dF/dy' of [`residual`] into `jac`; `phi` and `v` are scratch.

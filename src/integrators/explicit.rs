@@ -185,39 +185,44 @@ impl Integrator for ExplicitEuler {
     ) -> Result<SolverStats, Box<Failure>> {
         let start = Instant::now();
         let mut stats = SolverStats::named(self.name());
+        let max_steps = self.max_steps;
         if let Transport::Muscl(_) = column.transport() {
             // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
             stats.rejected_trials = Some(0);
-            let stepper = super::ssp_rk2::HeunStepper::new(self, column, phi)
-                .map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
-            stats.rhs_evals += 1;
-            return driver::integrate(
-                stepper,
-                phi,
-                t0,
-                plan,
-                observer,
-                self.max_steps,
-                stats,
-                start,
-                |_, _| {},
-            );
+            let stepper = super::ssp_rk2::HeunStepper::new(self, column, phi);
+            return from_state(stepper, phi, t0, plan, observer, max_steps, stats, start);
         }
-        let stepper = EulerStepper::new(self, column, phi)
-            .map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
-        stats.rhs_evals += 1;
-        driver::integrate(
-            stepper,
-            phi,
-            t0,
-            plan,
-            observer,
-            self.max_steps,
-            stats,
-            start,
-            |_, _| {},
-        )
+        let stepper = EulerStepper::new(self, column, phi);
+        from_state(stepper, phi, t0, plan, observer, max_steps, stats, start)
     }
+}
+
+/// Runs `stepper` from `t0` ([`driver::integrate`]); a state whose first rate was refused fails
+/// at `t0`.
+#[allow(clippy::too_many_arguments)]
+fn from_state<S: Stepper>(
+    stepper: Result<S, StateError>,
+    phi: &mut [f64],
+    t0: f64,
+    plan: &OutputPlan,
+    observer: &mut dyn Observer,
+    max_steps: u64,
+    mut stats: SolverStats,
+    start: Instant,
+) -> Result<SolverStats, Box<Failure>> {
+    let stepper = stepper.map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
+    stats.rhs_evals += 1;
+    driver::integrate(
+        stepper,
+        phi,
+        t0,
+        plan,
+        observer,
+        max_steps,
+        stats,
+        start,
+        |_, _| {},
+    )
 }
 
 /// An initial state the column cannot evaluate, as the failure of step 0.
