@@ -6,11 +6,12 @@
 //! at N = 1000, rtol 1e-8 by the long-run default, a few seconds) that the signal lands mid-run.
 
 use assert_cmd::cargo::CommandCargoExt;
-use assert_cmd::Command;
+use gelcollapse::integrators::SolverKind;
 use predicates::prelude::*;
 use std::path::Path;
 use std::process::{Command as Std, Stdio};
-use std::time::{Duration, Instant};
+
+mod common;
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
@@ -42,24 +43,9 @@ fn interrupt(flags: &[&str], out: &Path) -> i32 {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let ck = out.join("checkpoint.gck");
-    let start = Instant::now();
-    while !ck.exists() {
-        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "finished before a checkpoint"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let status = Std::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    let code = out.status.code().unwrap_or(-1);
+    common::wait_for_file(&mut child, &out.join("checkpoint.gck"));
+    let (code, err) = common::terminate(child);
+    let code = code.unwrap_or(-1);
     if code == 143 {
         assert!(
             err.contains("interrupted by SIGTERM") && err.contains("gelcollapse resume"),
@@ -70,8 +56,7 @@ fn interrupt(flags: &[&str], out: &Path) -> i32 {
 }
 
 fn uninterrupted(flags: &[&str], out: &Path) {
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .arg("run")
         .args(flags)
         .args(["--out", out.to_str().unwrap()])
@@ -80,8 +65,7 @@ fn uninterrupted(flags: &[&str], out: &Path) {
 }
 
 fn resume(out: &Path) {
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .args(["resume", out.join("checkpoint.gck").to_str().unwrap()])
         .assert()
         .success()
@@ -149,8 +133,7 @@ fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one(
 
 #[test]
 fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("a");
+    let (dir, out) = common::temp_out("a");
     let code = interrupt(&["--solver", "ida", "--t-end", "2e3"], &out);
     assert_eq!(code, 143);
     let ck = out.join("checkpoint.gck");
@@ -158,8 +141,7 @@ fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     let bad = dir.path().join("bad.gck");
     let refuse = |content: &[u8], why: &str| {
         std::fs::write(&bad, content).unwrap();
-        Command::cargo_bin("gelcollapse")
-            .unwrap()
+        common::gelcollapse()
             .args(["resume", bad.to_str().unwrap()])
             .assert()
             .code(2)
@@ -176,8 +158,7 @@ fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
         b"hello world, not a checkpoint",
         "not a gelcollapse checkpoint",
     );
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .args(["resume", dir.path().join("missing.gck").to_str().unwrap()])
         .assert()
         .code(2)
@@ -221,26 +202,35 @@ impl gelcollapse::simulation::Monitor for Every {
     }
 }
 
+/// Every integrator.
+const KINDS: [SolverKind; 4] = [
+    SolverKind::Ida,
+    SolverKind::Cvode,
+    SolverKind::Explicit,
+    SolverKind::Auto,
+];
+
+/// The default case on 200 cells to 20 t_s with `kind`.
+fn case(kind: SolverKind) -> gelcollapse::simulation::RunConfig {
+    use gelcollapse::simulation::{RunConfig, SolverSettings};
+    let mut config = RunConfig {
+        t_end: 20.0,
+        solver: SolverSettings {
+            kind,
+            ..SolverSettings::default()
+        },
+        ..RunConfig::default()
+    };
+    config.params.cells = 200;
+    config.times = vec![0.0, 1.0, 5.0, 10.0, 20.0];
+    config
+}
+
 #[test]
 fn checkpoints_do_not_restart_the_integrator_same_steps_same_result() {
-    use gelcollapse::integrators::SolverKind;
-    use gelcollapse::simulation::{run, run_with, RunConfig, SolverSettings};
-    for kind in [
-        SolverKind::Ida,
-        SolverKind::Cvode,
-        SolverKind::Explicit,
-        SolverKind::Auto,
-    ] {
-        let mut config = RunConfig {
-            t_end: 20.0,
-            solver: SolverSettings {
-                kind,
-                ..SolverSettings::default()
-            },
-            ..RunConfig::default()
-        };
-        config.params.cells = 200;
-        config.times = vec![0.0, 1.0, 5.0, 10.0, 20.0];
+    use gelcollapse::simulation::{run, run_with};
+    for kind in KINDS {
+        let config = case(kind);
         let plain = run(&config);
         let mut every = Every {
             every: 37,
@@ -273,8 +263,7 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
     let flags = ["--solver", "ida", "--t-end", "2e3", "--no-progress"];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
-    let out = Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let out = common::gelcollapse()
         .arg("run")
         .args(flags)
         .args(["--checkpoint-every", "1", "--out", b.to_str().unwrap()])
@@ -327,25 +316,11 @@ impl gelcollapse::simulation::Monitor for Counting {
 /// counters plus those of the resumed part.
 #[test]
 fn checkpoints_hold_the_counters_at_their_time_and_a_resumed_run_adds_them_up() {
-    use gelcollapse::integrators::{SolverKind, SolverStats};
-    use gelcollapse::simulation::{run, run_with, RunConfig, SolverSettings, Start};
+    use gelcollapse::integrators::SolverStats;
+    use gelcollapse::simulation::{run, run_with, Start};
     let newton = |s: &SolverStats| [s.nonlin_iters, s.lin_setups, s.jac_evals];
-    for kind in [
-        SolverKind::Ida,
-        SolverKind::Cvode,
-        SolverKind::Explicit,
-        SolverKind::Auto,
-    ] {
-        let mut config = RunConfig {
-            t_end: 20.0,
-            solver: SolverSettings {
-                kind,
-                ..SolverSettings::default()
-            },
-            ..RunConfig::default()
-        };
-        config.params.cells = 200;
-        config.times = vec![0.0, 1.0, 5.0, 10.0, 20.0];
+    for kind in KINDS {
+        let config = case(kind);
         let plain = run(&config);
         let mut m = Counting {
             every: 97,

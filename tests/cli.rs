@@ -1,20 +1,16 @@
 //! The command line as a user meets it: exit codes, messages, outputs.
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use std::fs;
 
-fn gelcollapse() -> Command {
-    Command::cargo_bin("gelcollapse").unwrap()
-}
+mod common;
 
 /// Small, fast case flags.
 const SMALL: &[&str] = &["--cells", "64", "--t-end", "0.5"];
 
 #[test]
 fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o");
+    let (dir, out) = common::temp_out("o");
     let out = out.to_str().unwrap();
     let cases: &[(&[&str], &str)] = &[
         (
@@ -80,7 +76,7 @@ fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
         (&["--bogus", "1"], "unexpected argument '--bogus'"),
     ];
     for (args, message) in cases {
-        let assert = gelcollapse()
+        let assert = common::gelcollapse()
             .arg("run")
             .args(SMALL)
             .args(*args)
@@ -134,7 +130,7 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
         ),
     ];
     for (args, message) in cases {
-        gelcollapse()
+        common::gelcollapse()
             .args(*args)
             .assert()
             .code(2)
@@ -144,7 +140,7 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
 
 #[test]
 fn every_violation_is_reported_at_once() {
-    gelcollapse()
+    common::gelcollapse()
         .args(["run", "--phi0", "2", "--cells", "1", "--u", "-1"])
         .assert()
         .code(2)
@@ -160,7 +156,7 @@ fn config_file_keys_are_checked_and_flags_override_them() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("case.toml");
     fs::write(&cfg, "phi0 = 0.3\ncells = 64\nt_end = 0.2\nphi_zero = 1\n").unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args(["run", "--config", cfg.to_str().unwrap()])
         .assert()
         .code(2)
@@ -169,12 +165,12 @@ fn config_file_keys_are_checked_and_flags_override_them() {
                 .and(predicate::str::contains("line 4")),
         );
     fs::write(&cfg, "phi0 = \"a lot\"\n").unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args(["run", "--config", cfg.to_str().unwrap()])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("invalid type"));
-    gelcollapse()
+    common::gelcollapse()
         .args(["run", "--config", "/nonexistent/case.toml"])
         .assert()
         .code(2)
@@ -187,7 +183,7 @@ fn config_file_keys_are_checked_and_flags_override_them() {
     )
     .unwrap();
     let out = dir.path().join("run");
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "run",
             "--config",
@@ -211,9 +207,8 @@ fn config_file_keys_are_checked_and_flags_override_them() {
 
 #[test]
 fn a_run_writes_loadable_tables_and_a_summary_that_says_what_produced_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    gelcollapse()
+    let (_dir, out) = common::temp_out("run");
+    common::gelcollapse()
         .arg("run")
         .args(SMALL)
         .args(["--times", "0:0.5:3", "--out", out.to_str().unwrap()])
@@ -255,9 +250,8 @@ fn a_run_writes_loadable_tables_and_a_summary_that_says_what_produced_it() {
 
 #[test]
 fn a_failed_run_exits_1_with_the_reason_and_keeps_outputs_up_to_the_failure() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    gelcollapse()
+    let (_dir, out) = common::temp_out("run");
+    common::gelcollapse()
         .args([
             "run", "--cells", "200", "--t-end", "1", "--solver", "explicit", "--dt", "0.05",
         ])
@@ -283,10 +277,9 @@ fn a_failed_run_exits_1_with_the_reason_and_keeps_outputs_up_to_the_failure() {
 
 #[test]
 fn a_folder_holding_another_run_is_refused_unless_forced() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
+    let (_dir, out) = common::temp_out("run");
     let run = |extra: &[&str]| {
-        gelcollapse()
+        common::gelcollapse()
             .arg("run")
             .args(SMALL)
             .args(extra)
@@ -309,7 +302,7 @@ fn a_folder_holding_another_run_is_refused_unless_forced() {
 #[test]
 fn an_unresolved_screening_length_is_warned_about() {
     let dir = tempfile::tempdir().unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "run", "--cells", "100", "--t-end", "0.05", "--solver", "explicit", "--out",
         ])
@@ -328,7 +321,7 @@ fn a_long_explicit_run_is_no_longer_warned_about_its_compaction_step() {
     let dir = tempfile::tempdir().unwrap();
     let warning = "deep in the compaction";
     let run = |t_end: &str, out: &std::path::Path| {
-        gelcollapse()
+        common::gelcollapse()
             .args([
                 "run", "--cells", "32", "--t-end", t_end, "--solver", "explicit",
             ])
@@ -349,7 +342,7 @@ fn an_unwritable_output_folder_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let blocker = dir.path().join("file");
     fs::write(&blocker, "").unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .arg("run")
         .args(SMALL)
         .args(["--out", blocker.join("sub").to_str().unwrap()])
@@ -361,7 +354,7 @@ fn an_unwritable_output_folder_is_refused_before_the_run() {
 #[test]
 fn velocity_command_reports_the_error_against_the_exact_solution() {
     let dir = tempfile::tempdir().unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "velocity",
             "--cells",
@@ -379,7 +372,7 @@ fn velocity_command_reports_the_error_against_the_exact_solution() {
 
 #[test]
 fn help_explains_each_parameter_with_its_unit() {
-    gelcollapse()
+    common::gelcollapse()
         .args(["run", "--help"])
         .assert()
         .success()

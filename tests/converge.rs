@@ -1,7 +1,6 @@
 //! Grid-convergence studies (issue 11): the GCI machinery on a quantity of known order and
 //! value, and `gelcollapse converge` on a small case. Seconds each.
 
-use assert_cmd::Command;
 use gelcollapse::convergence::observables::velocity_layer;
 use gelcollapse::convergence::{analyse, Settings};
 use gelcollapse::discretisation::Column;
@@ -11,6 +10,8 @@ use gelcollapse::simulation::RunConfig;
 use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
 use serde_json::Value;
+
+mod common;
 
 /// The discrete t = 0 velocity at height `z` (a face) on `cells` cells, and the exact one.
 fn face_velocity(cells: usize, z: f64) -> (f64, f64) {
@@ -73,24 +74,23 @@ fn the_t0_velocity_at_a_fixed_face_converges_at_second_order_to_its_exact_value(
 
 #[test]
 fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("c");
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let (_dir, out) = common::temp_out("c");
+    common::gelcollapse()
         .args(["converge", "--cells", "100,200,400", "--t-end", "0.5"])
         .args(["--no-progress", "--out", out.to_str().unwrap()])
         .assert()
         .success()
         .stdout(predicate::str::contains("v_layer(0)"))
         .stdout(predicate::str::contains("within the GCI"));
-    for f in [
-        "converge.csv",
-        "converge.json",
-        "converge.png",
-        "converge.svg",
-    ] {
-        assert!(out.join(f).is_file(), "{f}");
-    }
+    common::assert_files(
+        &out,
+        &[
+            "converge.csv",
+            "converge.json",
+            "converge.png",
+            "converge.svg",
+        ],
+    );
     let js: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     assert_eq!(js["case"]["params"]["phi0"], 0.25);
@@ -133,8 +133,7 @@ fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
 #[test]
 fn converge_refuses_close_grids_and_uncontrolled_solvers() {
     let run = |args: &[&str]| {
-        Command::cargo_bin("gelcollapse")
-            .unwrap()
+        common::gelcollapse()
             .arg("converge")
             .args(args)
             .args(["--out", "/nonexistent/never-written"])

@@ -10,6 +10,8 @@ use gelcollapse::physics::{DerivedScales, Model, Params};
 use std::fs;
 use std::path::Path;
 
+mod common;
+
 fn rows(path: &Path) -> Vec<Vec<String>> {
     let text = fs::read_to_string(path).unwrap();
     let lines = text.lines().skip(1);
@@ -199,8 +201,7 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
 
 #[test]
 fn run_and_velocity_plots_are_written_with_their_labels() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
+    let (dir, out) = common::temp_out("run");
     let small = [
         "run", "--cells", "64", "--t-end", "0.5", "--solver", "explicit",
     ];

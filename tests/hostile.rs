@@ -10,6 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 fn bin() -> Command {
     Command::cargo_bin("gelcollapse").unwrap()
 }
@@ -777,8 +779,7 @@ fn panics_hangs_and_wrong_answers_are_refused_with_exit_2_naming_the_culprit() {
 
 #[test]
 fn a_closed_or_full_stdout_never_panics() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o");
+    let (_dir, out) = common::temp_out("o");
     // `| head -0`: the reading end closed before the program writes.
     let mut child = bin()
         .arg("run")
@@ -847,8 +848,7 @@ fn slow_run(out: &Path, u: &str, force: bool) -> std::process::Child {
 
 #[test]
 fn two_runs_into_one_folder_at_once_one_runs_the_other_exits_2() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o");
+    let (_dir, out) = common::temp_out("o");
     let a = slow_run(&out, "30", false);
     let b = slow_run(&out, "20", false);
     let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
@@ -883,8 +883,7 @@ fn two_runs_into_one_folder_at_once_one_runs_the_other_exits_2() {
 
 #[test]
 fn a_run_killed_during_a_forced_overwrite_leaves_a_folder_that_reads_incomplete() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o");
+    let (dir, out) = common::temp_out("o");
     small_run(dir.path(), out.to_str().unwrap(), &["--cells", "1000"]);
     assert!(out.join("summary.json").exists());
     let mut b = slow_run(&out, "20", true);
@@ -916,8 +915,7 @@ fn a_run_killed_during_a_forced_overwrite_leaves_a_folder_that_reads_incomplete(
 
 #[test]
 fn a_sweep_stopped_by_sigterm_says_so() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("s");
+    let (_dir, out) = common::temp_out("s");
     let args = [
         "sweep",
         "--phi0",
@@ -942,14 +940,8 @@ fn a_sweep_stopped_by_sigterm_says_so() {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(200));
-    let st = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(143), "{err}");
+    let (code, err) = common::terminate(child);
+    assert_eq!(code, Some(143), "{err}");
     assert!(
         err.contains("sweep interrupted by SIGTERM") && err.contains("run the same command again"),
         "{err}"

@@ -2,10 +2,11 @@
 //! test prints wall time and steps), outputs are logarithmic in time, `--solver auto` hands
 //! over to IDA once the interface meets the bed, and the progress bar stays off a pipe.
 
-use assert_cmd::Command;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
 use predicates::prelude::*;
+
+mod common;
 
 fn long(kind: SolverKind) -> RunConfig {
     RunConfig {
@@ -52,10 +53,8 @@ fn ida_and_auto_reach_1e3_t_s_at_n_1000_and_agree() {
 
 #[test]
 fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o");
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let (_dir, out) = common::temp_out("o");
+    common::gelcollapse()
         .args([
             "run", "--solver", "auto", "--cells", "200", "--t-end", "200",
         ])
@@ -81,8 +80,7 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
     assert!(s["solver"]["handover"]["reason"].is_string());
     assert!(out.join("interface.svg").is_file(), "the log-axis plot");
     // --log-times false restores uniform times.
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .args([
             "run",
             "--cells",

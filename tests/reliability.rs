@@ -1,12 +1,13 @@
 //! Reliability: an injected residual failure ends with the documented exit, message and partial
 //! outputs; a run killed with SIGKILL leaves only complete files and a checkpoint that resumes.
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use std::fs;
 use std::path::Path;
 use std::process::{Command as Std, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+mod common;
 
 /// Every visible file in `dir` is complete: CSVs rectangular and numeric, JSON parseable, PNGs
 /// ending in their IEND chunk, SVGs closed.
@@ -55,10 +56,8 @@ fn assert_complete(dir: &Path) {
 
 #[test]
 fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let (_dir, out) = common::temp_out("run");
+    common::gelcollapse()
         .args([
             "run",
             "--cells",
@@ -97,8 +96,7 @@ fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time()
 
 #[test]
 fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
+    let (_dir, out) = common::temp_out("run");
     let mut child = Std::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
         .args([
             "run",
@@ -116,18 +114,7 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
         .spawn()
         .unwrap();
     let ck = out.join("checkpoint.gck");
-    let start = Instant::now();
-    while !ck.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no checkpoint written"
-        );
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "finished before a checkpoint"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    common::wait_for_file(&mut child, &ck);
     std::thread::sleep(Duration::from_millis(1500)); // another checkpoint, then mid-run
     assert!(
         child.try_wait().unwrap().is_none(),
@@ -140,8 +127,7 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
         !out.join("summary.json").exists(),
         "a killed run must not claim completion"
     );
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .args(["resume", ck.to_str().unwrap(), "--no-progress"])
         .timeout(Duration::from_secs(300))
         .assert()
@@ -161,10 +147,8 @@ fn an_injected_fault_stops_every_solver_at_its_time() {
         ("explicit", "injected fault at t = "),
         ("auto", "injected fault at t = "),
     ] {
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("run");
-        Command::cargo_bin("gelcollapse")
-            .unwrap()
+        let (_dir, out) = common::temp_out("run");
+        common::gelcollapse()
             .args(["run", "--cells", "200", "--t-end", "1", "--solver", solver])
             .args(["--inject-fault-at", "0.3", "--out", out.to_str().unwrap()])
             .assert()

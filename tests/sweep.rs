@@ -1,13 +1,10 @@
 //! Sweeps: the table, resumption, sharding and merging, failed cases.
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use std::fs;
 use std::path::Path;
 
-fn gelcollapse() -> Command {
-    Command::cargo_bin("gelcollapse").unwrap()
-}
+mod common;
 
 const GRID: &[&str] = &[
     "sweep",
@@ -26,7 +23,7 @@ const GRID: &[&str] = &[
 ];
 
 fn sweep_into(dir: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
-    gelcollapse()
+    common::gelcollapse()
         .args(GRID)
         .args(extra)
         .args(["--out", dir.to_str().unwrap()])
@@ -69,7 +66,7 @@ fn rerun_skips_finished_cases_and_shards_merge_to_the_same_table() {
             .stdout(predicate::str::contains("2 cases: 2 run"));
     }
     let merged = shards.path().join("merged");
-    gelcollapse()
+    common::gelcollapse()
         .arg("merge")
         .args(dirs.iter().map(|d| d.to_str().unwrap()))
         .args(["--out", merged.to_str().unwrap()])
@@ -80,7 +77,7 @@ fn rerun_skips_finished_cases_and_shards_merge_to_the_same_table() {
         fs::read_to_string(whole.path().join("sweep.csv")).unwrap()
     );
     // A missing shard is named, not silently merged.
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "merge",
             dirs[0].to_str().unwrap(),
@@ -97,7 +94,7 @@ fn rerun_skips_finished_cases_and_shards_merge_to_the_same_table() {
 fn a_failing_case_is_recorded_and_the_others_finish() {
     let dir = tempfile::tempdir().unwrap();
     // A fixed step 10x beyond the CFL limit fails at the coarse grid's finer cells only.
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "sweep", "--cells", "16,256", "--t-end", "0.3", "--solver", "explicit", "--dt", "0.02",
         ])
@@ -117,34 +114,33 @@ fn a_failing_case_is_recorded_and_the_others_finish() {
 
 #[test]
 fn bad_grids_are_refused_before_anything_runs() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("s");
-    gelcollapse()
+    let (dir, out) = common::temp_out("s");
+    common::gelcollapse()
         .args(["sweep", "--phi0", "0.3,0.8", "--out", out.to_str().unwrap()])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("case 1: invalid `phi0` = 0.8"));
     assert!(!out.join("sweep.json").exists());
-    gelcollapse()
+    common::gelcollapse()
         .args(["sweep", "--u", "5:1:3"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("invalid `u`").and(predicate::str::contains("reversed")));
-    gelcollapse()
+    common::gelcollapse()
         .args(["sweep", "--shard", "2/2"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("invalid `shard`"));
     let cfg = dir.path().join("s.toml");
     fs::write(&cfg, "phi0 = [0.1, 0.2]\nu_value = 3\n").unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args(["sweep", "--config", cfg.to_str().unwrap()])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("unknown field `u_value`"));
     // A folder holding a different sweep is not mixed with this one.
     sweep_into(&out, &[]).success();
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "sweep",
             "--phi0",
@@ -170,7 +166,7 @@ fn a_toml_sweep_takes_lists_and_ranges() {
         "phi0 = \"0.1:0.3:3\"\nu = [10, 20]\ncells = 64\nt_end = 0.2\nsolver = \"explicit\"\n",
     )
     .unwrap();
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "sweep",
             "--config",

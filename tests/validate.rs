@@ -4,10 +4,11 @@
 //! (phi0 = 0.25, U = 30, N = 1000) to its default t_end = 4 t_s, without the 2N spatial
 //! reference (about 13 s alone); the command-line test uses N = 100, t_end = 1.
 
-use assert_cmd::Command;
 use gelcollapse::simulation::{run, RunConfig};
 use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
+
+mod common;
 
 fn default_case() -> ValidationConfig {
     ValidationConfig {
@@ -94,10 +95,8 @@ fn validation_of_the_default_case_names_a_largest_cfl_that_is_within_tol() {
 
 #[test]
 fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("v");
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let (_dir, out) = common::temp_out("v");
+    common::gelcollapse()
         .args([
             "validate", "--cells", "100", "--t-end", "1", "--cfl", "0.2,0.8",
         ])
@@ -107,14 +106,15 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
         .stdout(predicate::str::contains("largest CFL within tol"))
         .stdout(predicate::str::contains("observed order in time"))
         .stdout(predicate::str::contains("spatial error"));
-    for f in [
-        "validation.csv",
-        "validation.json",
-        "validation.png",
-        "validation.svg",
-    ] {
-        assert!(out.join(f).is_file(), "{f}");
-    }
+    common::assert_files(
+        &out,
+        &[
+            "validation.csv",
+            "validation.json",
+            "validation.png",
+            "validation.svg",
+        ],
+    );
     let csv = std::fs::read_to_string(out.join("validation.csv")).unwrap();
     // Four choices, the N vs 2N difference and the error against the extrapolation.
     assert_eq!(csv.lines().count(), 1 + 4 + 2, "{csv}");
@@ -127,8 +127,7 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
     assert_eq!(g["cells"], serde_json::json!([100, 200, 400]));
     assert!(g["max_h_error"].as_f64().unwrap() > 0.0, "{g}");
     assert!(g["asymptotic"].is_boolean());
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    common::gelcollapse()
         .args(["validate", "--cells", "100", "--cfl", "1.5"])
         .args(["--out", out.to_str().unwrap()])
         .assert()
