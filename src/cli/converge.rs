@@ -26,6 +26,9 @@ pub const DEFAULT_TIMES: &str = "0.5,1,2,4";
 // The physics flags' single `--cells` gives way to the grid list below.
 #[command(mut_arg("cells", |a| a.long("single-cells").hide(true)))]
 #[command(mut_arg("out", |a| a.help("Output folder [default: results/converge_phi0-<phi0>_U-<U>_N-<finest>]")))]
+#[command(mut_arg("rtol", |a| a.help("Relative tolerance; tight, so that the time error stays far below the space error [default: 1e-8]")))]
+#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi [default: 1e-12]")))]
+#[command(mut_arg("max_steps", |a| a.help("Step budget per grid [default: 1e8]")))]
 pub struct ConvergeArgs {
     /// Physical inputs.
     #[command(flatten)]
@@ -45,20 +48,13 @@ pub struct ConvergeArgs {
     /// SUNDIALS backend: cvode (the reduced ODE) or ida (the DAE) [default: cvode].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
-    /// Relative tolerance; tight, so that the time error stays far below the space error
-    /// [default: 1e-8].
-    #[arg(long, allow_hyphen_values = true)]
-    pub rtol: Option<f64>,
-    /// Absolute tolerance on phi [default: 1e-12].
-    #[arg(long, allow_hyphen_values = true)]
-    pub atol: Option<f64>,
+    /// Tolerances and step budget per grid.
+    #[command(flatten)]
+    pub tolerances: ToleranceArgs,
     /// Formal order of the scheme, used with two grids (Fs = 3) and for the asymptotic check on
     /// three grids.
     #[arg(long, allow_hyphen_values = true)]
     pub assumed_order: Option<f64>,
-    /// Step budget per grid [default: 1e8].
-    #[arg(long)]
-    pub max_steps: Option<u64>,
     /// Grids run at once [default: the number of cores, at most the number of grids].
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -120,6 +116,7 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
             }
         }),
     };
+    let tol = &args.tolerances;
     let run_args = RunArgs {
         physics: PhysicsArgs {
             cells: Some(cells[0]),
@@ -130,9 +127,9 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
         integrator: SolverArgs {
             solver: Some(solver),
             tolerances: ToleranceArgs {
-                rtol: Some(args.rtol.or(file.rtol).unwrap_or(convergence::DEFAULT_RTOL)),
-                atol: Some(args.atol.or(file.atol).unwrap_or(convergence::DEFAULT_ATOL)),
-                max_steps: args.max_steps,
+                rtol: Some(tol.rtol.or(file.rtol).unwrap_or(convergence::DEFAULT_RTOL)),
+                atol: Some(tol.atol.or(file.atol).unwrap_or(convergence::DEFAULT_ATOL)),
+                max_steps: tol.max_steps,
             },
             ..SolverArgs::default()
         },
