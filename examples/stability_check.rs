@@ -16,32 +16,21 @@ use gelcollapse::physics::Params;
 use gelcollapse::simulation::{run, RunConfig};
 use nalgebra::DMatrix;
 
+#[path = "../tests/common/states.rs"]
+mod states;
+
 /// The dense Jacobian of the reduced ODE at `phi` by central differences (one-sided at 0).
 pub fn jacobian(column: &mut Column, phi: &[f64]) -> DMatrix<f64> {
-    let n = phi.len();
     let phi_m = column.model.phi_m;
-    let mut jac = DMatrix::zeros(n, n);
-    let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
-    let mut x = phi.to_vec();
-    for j in 0..n {
-        let p = phi[j];
+    let cells: Vec<usize> = (0..phi.len()).collect();
+    states::rate_jacobian(column, phi, &cells, |p| {
         let room = (phi_m - p).min(p);
-        let h = if room > 1e-10 { 1e-6 * room } else { 1e-10 };
-        let (lo, hi) = if p - h < 0.0 {
-            (p, p + h)
+        if room > 1e-10 {
+            1e-6 * room
         } else {
-            (p - h, p + h)
-        };
-        x[j] = hi;
-        column.rate(&x, &mut plus).unwrap();
-        x[j] = lo;
-        column.rate(&x, &mut minus).unwrap();
-        x[j] = p;
-        for i in 0..n {
-            jac[(i, j)] = (plus[i] - minus[i]) / (hi - lo);
+            1e-10
         }
-    }
-    jac
+    })
 }
 
 fn main() {

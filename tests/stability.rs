@@ -96,29 +96,9 @@ fn the_linear_collapse_error_is_first_order_in_the_cfl_number() {
 /// The dense Jacobian of the reduced ODE over the occupied cells (central differences of
 /// `Column::rate`): empty cells stay empty, their rows hold only the diagonal.
 fn occupied_jacobian(column: &mut Column, phi: &[f64]) -> nalgebra::DMatrix<f64> {
-    let n = phi.len();
-    let occ: Vec<usize> = (0..n).filter(|&k| phi[k] > 0.0).collect();
+    let occ: Vec<usize> = (0..phi.len()).filter(|&k| phi[k] > 0.0).collect();
     let phi_m = column.model.phi_m;
-    let mut jac = nalgebra::DMatrix::zeros(occ.len(), occ.len());
-    let (mut plus, mut minus, mut x) = (vec![0.0; n], vec![0.0; n], phi.to_vec());
-    for (jj, &j) in occ.iter().enumerate() {
-        let p = phi[j];
-        let h = 1e-6 * (phi_m - p).min(p);
-        let (lo, hi) = if p - h < 0.0 {
-            (p, p + h)
-        } else {
-            (p - h, p + h)
-        };
-        x[j] = hi;
-        column.rate(&x, &mut plus).unwrap();
-        x[j] = lo;
-        column.rate(&x, &mut minus).unwrap();
-        x[j] = p;
-        for (ii, &i) in occ.iter().enumerate() {
-            jac[(ii, jj)] = (plus[i] - minus[i]) / (hi - lo);
-        }
-    }
-    jac
+    common::states::rate_jacobian(column, phi, &occ, |p| 1e-6 * (phi_m - p).min(p))
 }
 
 /// IDA states (rtol 1e-8) of the default case on `cells` cells at `times`, cells below 1e-12

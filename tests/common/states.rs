@@ -2,7 +2,7 @@
 //! that a test and a benchmark of the same kernel see the same column.
 #![allow(dead_code)]
 
-use gelcollapse::discretisation::{Grid, VelocitySolver};
+use gelcollapse::discretisation::{Column, Grid, VelocitySolver};
 use gelcollapse::physics::Model;
 
 /// phi at height z in [0, 1] of a column in mid-collapse (phi0 = 0.25): a compacting bed up to
@@ -77,4 +77,35 @@ pub fn rough_state_without_kinks(cells: usize, model: &Model) -> (Vec<f64>, Vec<
         })
         .collect();
     with_velocities(model, phi)
+}
+
+/// The dense Jacobian d(rate_i)/d(phi_j) of the reduced ODE over `cells` (rows and columns) by
+/// central differences of `Column::rate` with step `step(phi_j)`, one-sided where phi_j - h < 0.
+pub fn rate_jacobian(
+    column: &mut Column,
+    phi: &[f64],
+    cells: &[usize],
+    step: impl Fn(f64) -> f64,
+) -> nalgebra::DMatrix<f64> {
+    let n = phi.len();
+    let mut jac = nalgebra::DMatrix::zeros(cells.len(), cells.len());
+    let (mut plus, mut minus, mut x) = (vec![0.0; n], vec![0.0; n], phi.to_vec());
+    for (jj, &j) in cells.iter().enumerate() {
+        let p = phi[j];
+        let h = step(p);
+        let (lo, hi) = if p - h < 0.0 {
+            (p, p + h)
+        } else {
+            (p - h, p + h)
+        };
+        x[j] = hi;
+        column.rate(&x, &mut plus).unwrap();
+        x[j] = lo;
+        column.rate(&x, &mut minus).unwrap();
+        x[j] = p;
+        for (ii, &i) in cells.iter().enumerate() {
+            jac[(ii, jj)] = (plus[i] - minus[i]) / (hi - lo);
+        }
+    }
+    jac
 }
