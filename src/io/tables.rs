@@ -3,7 +3,7 @@
 
 use super::atomic::write_atomic_with;
 use crate::discretisation::Grid;
-use crate::observables::scaled_height;
+use crate::observables::{scaled_height, Snapshot};
 use crate::simulation::RunRecord;
 use std::io;
 use std::path::Path;
@@ -45,28 +45,29 @@ pub fn write_interface(record: &RunRecord, path: &Path) -> io::Result<()> {
 
 /// `profiles.csv`: `t,z,phi` at every output time and cell centre (t in t_s, z in H).
 pub fn write_profiles(record: &RunRecord, path: &Path) -> io::Result<()> {
-    let grid = Grid::new(record.config.params.cells);
-    write_atomic_with(path, |w| {
-        writeln!(w, "t,z,phi")?;
-        for s in &record.trajectory.snapshots {
-            for (k, &p) in s.phi.iter().enumerate() {
-                let p = finite(p, "phi", k)?;
-                writeln!(w, "{:.10e},{:.10e},{p:.10e}", s.t, grid.centre(k))?;
-            }
-        }
-        Ok(())
-    })
+    write_snapshots(record, path, "phi", |s| &s.phi, Grid::centre)
 }
 
 /// `velocity.csv`: `t,z,v_c` at every output time and face, walls included (v_c in v_s).
 pub fn write_velocity(record: &RunRecord, path: &Path) -> io::Result<()> {
+    write_snapshots(record, path, "v_c", |s| &s.v, Grid::face)
+}
+
+/// `t,z,<name>` rows of every snapshot's `values`, at heights `z(grid, index)`.
+fn write_snapshots(
+    record: &RunRecord,
+    path: &Path,
+    name: &'static str,
+    values: impl Fn(&Snapshot) -> &[f64],
+    z: impl Fn(&Grid, usize) -> f64,
+) -> io::Result<()> {
     let grid = Grid::new(record.config.params.cells);
     write_atomic_with(path, |w| {
-        writeln!(w, "t,z,v_c")?;
+        writeln!(w, "t,z,{name}")?;
         for s in &record.trajectory.snapshots {
-            for (i, &v) in s.v.iter().enumerate() {
-                let v = finite(v, "v_c", i)?;
-                writeln!(w, "{:.10e},{:.10e},{v:.10e}", s.t, grid.face(i))?;
+            for (k, &x) in values(s).iter().enumerate() {
+                let x = finite(x, name, k)?;
+                writeln!(w, "{:.10e},{:.10e},{x:.10e}", s.t, z(&grid, k))?;
             }
         }
         Ok(())
