@@ -26,24 +26,35 @@ fn face_velocity(cells: usize, z: f64) -> (f64, f64) {
     (v, initial_velocity(&scales, z))
 }
 
+/// The study of `(value, exact) = of(cells)` on the grids `cells`, asserted second order (within
+/// 0.1), reliable and covering the exact value; with that value.
+fn second_order(
+    cells: &[usize],
+    of: impl Fn(usize) -> (f64, f64),
+) -> (gelcollapse::convergence::Estimate, f64) {
+    let mut exact = 0.0;
+    let grids: Vec<(f64, f64)> = cells
+        .iter()
+        .map(|&n| {
+            let (v, x) = of(n);
+            exact = x;
+            (1.0 / n as f64, v)
+        })
+        .collect();
+    let e = analyse(&grids, &Settings::default());
+    let p = e.order.unwrap();
+    assert!((p - 2.0).abs() <= 0.1, "{cells:?}: order {p}");
+    assert!(e.reliable, "{cells:?}: {:?}", e.flags);
+    assert!(e.covers(exact), "{cells:?}: exact {exact} vs {e:?}");
+    (e, exact)
+}
+
 #[test]
 fn the_t0_velocity_layer_converges_at_second_order_to_its_exact_value() {
     // Constant ratio 2 and varying ratios 1.5, 1.5, 2 (the iterative form of Celik's eq. 3).
     for cells in [vec![200, 400, 800, 1600], vec![200, 300, 450, 900]] {
-        let mut exact = 0.0;
-        let grids: Vec<(f64, f64)> = cells
-            .iter()
-            .map(|&n| {
-                let (v, x) = velocity_layer(&Params::default(), n);
-                exact = x;
-                (1.0 / n as f64, v)
-            })
-            .collect();
-        let e = analyse(&grids, &Settings::default());
-        let p = e.order.unwrap();
-        assert!((p - 2.0).abs() <= 0.1, "{cells:?}: order {p}");
-        assert!(e.reliable && e.asymptotic, "{cells:?}: {:?}", e.flags);
-        assert!(e.covers(exact), "{cells:?}: exact {exact} vs {e:?}");
+        let (e, exact) = second_order(&cells, |n| velocity_layer(&Params::default(), n));
+        assert!(e.asymptotic, "{cells:?}: {:?}", e.flags);
         // The extrapolation is closer to the exact value than the finest grid.
         let fine = *e.values.last().unwrap();
         assert!((e.extrapolated.unwrap() - exact).abs() < 0.1 * (fine - exact).abs());
@@ -56,20 +67,7 @@ fn the_t0_velocity_at_a_fixed_face_converges_at_second_order_to_its_exact_value(
     // every grid, so no interpolation enters.
     let z = 0.02;
     let cells = [200, 300, 450, 900];
-    let mut exact = 0.0;
-    let grids: Vec<(f64, f64)> = cells
-        .iter()
-        .map(|&n| {
-            let (v, x) = face_velocity(n, z);
-            exact = x;
-            (1.0 / n as f64, v)
-        })
-        .collect();
-    let e = analyse(&grids, &Settings::default());
-    let p = e.order.unwrap();
-    assert!((p - 2.0).abs() <= 0.1, "order {p}");
-    assert!(e.reliable, "{:?}", e.flags);
-    assert!(e.covers(exact), "exact {exact} vs {e:?}");
+    second_order(&cells, |n| face_velocity(n, z));
 }
 
 #[test]

@@ -161,20 +161,15 @@ fn a_window_through_300_t_s_rejects_the_transport_only_rule_that_passes_the_shor
     for w in [short, last] {
         assert_eq!(w.choices.len(), 2);
     }
-    let transport = |w: &gelcollapse::validation::windows::Window| {
+    let of_kind = |w: &gelcollapse::validation::windows::Window, kind: &str| {
         w.choices
             .iter()
-            .find(|c| c.choice.kind() == "cfl-transport")
+            .find(|c| c.choice.kind() == kind)
             .unwrap()
             .clone()
     };
-    let bounded = |w: &gelcollapse::validation::windows::Window| {
-        w.choices
-            .iter()
-            .find(|c| c.choice.kind() == "cfl")
-            .unwrap()
-            .clone()
-    };
+    let transport = |w| of_kind(w, "cfl-transport");
+    let bounded = |w| of_kind(w, "cfl");
     assert!(transport(short).stable && transport(short).max_h_error <= cfg.tol);
     assert!(!transport(last).stable, "{:?}", transport(last));
     assert_eq!(v.largest_transport_cfl, None);
