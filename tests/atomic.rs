@@ -4,10 +4,11 @@ use gelcollapse::io::atomic::{write_atomic, write_atomic_with};
 use std::fs;
 use std::io;
 
+mod common;
+
 #[test]
 fn replaces_the_target_and_leaves_no_temporary() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("a.csv");
+    let (dir, p) = common::temp_out("a.csv");
     write_atomic(&p, b"old").unwrap();
     write_atomic(&p, b"new").unwrap();
     assert_eq!(fs::read(&p).unwrap(), b"new");
@@ -16,8 +17,7 @@ fn replaces_the_target_and_leaves_no_temporary() {
 
 #[test]
 fn a_csv_with_a_non_finite_field_is_refused_and_the_old_file_kept() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("t.csv");
+    let (dir, p) = common::temp_out("t.csv");
     write_atomic(&p, b"t,h\n0,1\n").unwrap();
     for bad in [
         "t,h\n0,NaN\n",
@@ -37,8 +37,7 @@ fn a_csv_with_a_non_finite_field_is_refused_and_the_old_file_kept() {
 
 #[test]
 fn a_failed_fill_keeps_the_old_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("a.csv");
+    let (dir, p) = common::temp_out("a.csv");
     write_atomic(&p, b"old").unwrap();
     let err = write_atomic_with(&p, |_| Err(io::Error::other("disk full")));
     assert!(err.is_err());
