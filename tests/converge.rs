@@ -1,7 +1,6 @@
 //! Grid-convergence studies (issue 11): the GCI machinery on a quantity of known order and
 //! value, and `gelcollapse converge` on a small case. Seconds each.
 
-use assert_cmd::Command;
 use gelcollapse::convergence::observables::velocity_layer;
 use gelcollapse::convergence::{analyse, Settings};
 use gelcollapse::discretisation::Column;
@@ -11,6 +10,8 @@ use gelcollapse::simulation::RunConfig;
 use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
 use serde_json::Value;
+
+mod common;
 
 /// The discrete t = 0 velocity at height `z` (a face) on `cells` cells, and the exact one.
 fn face_velocity(cells: usize, z: f64) -> (f64, f64) {
@@ -25,24 +26,35 @@ fn face_velocity(cells: usize, z: f64) -> (f64, f64) {
     (v, initial_velocity(&scales, z))
 }
 
+/// The study of `(value, exact) = of(cells)` on the grids `cells`, asserted second order (within
+/// 0.1), reliable and covering the exact value; with that value.
+fn second_order(
+    cells: &[usize],
+    of: impl Fn(usize) -> (f64, f64),
+) -> (gelcollapse::convergence::Estimate, f64) {
+    let mut exact = 0.0;
+    let grids: Vec<(f64, f64)> = cells
+        .iter()
+        .map(|&n| {
+            let (v, x) = of(n);
+            exact = x;
+            (1.0 / n as f64, v)
+        })
+        .collect();
+    let e = analyse(&grids, &Settings::default());
+    let p = e.order.unwrap();
+    assert!((p - 2.0).abs() <= 0.1, "{cells:?}: order {p}");
+    assert!(e.reliable, "{cells:?}: {:?}", e.flags);
+    assert!(e.covers(exact), "{cells:?}: exact {exact} vs {e:?}");
+    (e, exact)
+}
+
 #[test]
 fn the_t0_velocity_layer_converges_at_second_order_to_its_exact_value() {
     // Constant ratio 2 and varying ratios 1.5, 1.5, 2 (the iterative form of Celik's eq. 3).
     for cells in [vec![200, 400, 800, 1600], vec![200, 300, 450, 900]] {
-        let mut exact = 0.0;
-        let grids: Vec<(f64, f64)> = cells
-            .iter()
-            .map(|&n| {
-                let (v, x) = velocity_layer(&Params::default(), n);
-                exact = x;
-                (1.0 / n as f64, v)
-            })
-            .collect();
-        let e = analyse(&grids, &Settings::default());
-        let p = e.order.unwrap();
-        assert!((p - 2.0).abs() <= 0.1, "{cells:?}: order {p}");
-        assert!(e.reliable && e.asymptotic, "{cells:?}: {:?}", e.flags);
-        assert!(e.covers(exact), "{cells:?}: exact {exact} vs {e:?}");
+        let (e, exact) = second_order(&cells, |n| velocity_layer(&Params::default(), n));
+        assert!(e.asymptotic, "{cells:?}: {:?}", e.flags);
         // The extrapolation is closer to the exact value than the finest grid.
         let fine = *e.values.last().unwrap();
         assert!((e.extrapolated.unwrap() - exact).abs() < 0.1 * (fine - exact).abs());
@@ -55,42 +67,28 @@ fn the_t0_velocity_at_a_fixed_face_converges_at_second_order_to_its_exact_value(
     // every grid, so no interpolation enters.
     let z = 0.02;
     let cells = [200, 300, 450, 900];
-    let mut exact = 0.0;
-    let grids: Vec<(f64, f64)> = cells
-        .iter()
-        .map(|&n| {
-            let (v, x) = face_velocity(n, z);
-            exact = x;
-            (1.0 / n as f64, v)
-        })
-        .collect();
-    let e = analyse(&grids, &Settings::default());
-    let p = e.order.unwrap();
-    assert!((p - 2.0).abs() <= 0.1, "order {p}");
-    assert!(e.reliable, "{:?}", e.flags);
-    assert!(e.covers(exact), "exact {exact} vs {e:?}");
+    second_order(&cells, |n| face_velocity(n, z));
 }
 
 #[test]
 fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("c");
-    Command::cargo_bin("gelcollapse")
-        .unwrap()
+    let (_dir, out) = common::temp_out("c");
+    common::gelcollapse()
         .args(["converge", "--cells", "100,200,400", "--t-end", "0.5"])
         .args(["--no-progress", "--out", out.to_str().unwrap()])
         .assert()
         .success()
         .stdout(predicate::str::contains("v_layer(0)"))
         .stdout(predicate::str::contains("within the GCI"));
-    for f in [
-        "converge.csv",
-        "converge.json",
-        "converge.png",
-        "converge.svg",
-    ] {
-        assert!(out.join(f).is_file(), "{f}");
-    }
+    common::assert_files(
+        &out,
+        &[
+            "converge.csv",
+            "converge.json",
+            "converge.png",
+            "converge.svg",
+        ],
+    );
     let js: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     assert_eq!(js["case"]["params"]["phi0"], 0.25);
@@ -133,8 +131,7 @@ fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
 #[test]
 fn converge_refuses_close_grids_and_uncontrolled_solvers() {
     let run = |args: &[&str]| {
-        Command::cargo_bin("gelcollapse")
-            .unwrap()
+        common::gelcollapse()
             .arg("converge")
             .args(args)
             .args(["--out", "/nonexistent/never-written"])
