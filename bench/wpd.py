@@ -181,9 +181,11 @@ def plot(rows, cells: int, measure: str, ref: dict) -> list[Path]:
         ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
                   color=colours[s.split()[0]], label=s)
     if measure == "continuum":
+        # Errors below the reference's own bar are not resolved by it.
         gci = max(ref["continuum"][str(t)]["gci_abs"] for t in TIMES)
-        ax.axvspan(ax.get_xlim()[0], gci, color="0.85", zorder=0,
-                   label=f"reference GCI ({gci:.1e} H)")
+        lo = min(ax.get_xlim()[0], gci / 3)
+        ax.axvspan(lo, gci, color="0.85", zorder=0, label=f"reference GCI ({gci:.1e} H)")
+        ax.set_xlim(lo, ax.get_xlim()[1])
     ax.set_xlabel(f"max |h - h_ref| over t = 0.5..4 t_s [H] ({measure} error)")
     ax.set_ylabel("solver wall time [s] (median)")
     ax.set_title(f"default case, N = {cells}, t = 4 t_s: "

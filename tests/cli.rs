@@ -390,7 +390,7 @@ fn a_thinned_interface_csv_keeps_every_output_time() {
     // (stride 2); the output times 0.10001 and 0.20001 fall on odd steps and must survive.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    gelcollapse()
+    common::gelcollapse()
         .args([
             "run", "--solver", "explicit", "--dt", "1e-5", "--cells", "100",
         ])
