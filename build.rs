@@ -7,6 +7,8 @@
 //! - The system headers must be SUNDIALS 6 (Debian's libsundials-dev 6.4): the header itself
 //!   `#error`s otherwise, and `src/sundials/mod.rs` asserts at compile time that sundials-sys
 //!   bound version 6 too (it silently falls back to a vendored SUNDIALS 7 if bindgen fails).
+//! - The integrators are IDAS and CVODES (sundials-sys features `idas`, `cvodes`), supersets of
+//!   IDA and CVODE; the two are never linked together (SUNDIALS forbids it).
 use std::env;
 use std::path::PathBuf;
 

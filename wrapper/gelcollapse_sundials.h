@@ -2,8 +2,10 @@
  * The thin C-side layer of gelcollapse's SUNDIALS wrapper (read by bindgen from build.rs).
  *
  * What is here and why:
- *  - cvode/cvode_bandpre.h: CVODE's band preconditioner (CVBandPrecInit and its counters) is a
+ *  - cvodes/cvodes_bandpre.h: CVODE's band preconditioner (CVBandPrecInit and its counters) is a
  *    real SUNDIALS 6 function, but sundials-sys 0.6 does not include this header in its bindings.
+ *    The program links CVODES (sundials-sys feature `cvodes`, issue 16), never CVODE beside it, so
+ *    the declarations come from CVODES' header (the same functions, in libsundials_cvodes).
  *    build.rs generates declarations for these functions only (allowlist, no recursion), so the
  *    types they use (sunindextype, long) come from sundials_sys: one set of SUNDIALS types.
  *
@@ -21,7 +23,7 @@
 #define GELCOLLAPSE_SUNDIALS_H
 
 #include <sundials/sundials_config.h>
-#include <cvode/cvode_bandpre.h>
+#include <cvodes/cvodes_bandpre.h>
 
 #if SUNDIALS_VERSION_MAJOR != 6
 #error "gelcollapse is written against SUNDIALS 6 (Debian libsundials-dev 6.4)"
