@@ -302,9 +302,19 @@ impl<S: OdeSystem> Cvode<S> {
         }
     }
 
+    /// The integrator memory, for the sensitivity extension (`cvodes_sens`).
+    pub(super) fn raw_mem(&self) -> *mut std::os::raw::c_void {
+        self.mem.raw()
+    }
+
+    /// The context every handle of this integrator holds.
+    pub(super) fn context(&self) -> &Rc<Context> {
+        &self._ctx
+    }
+
     /// Maps a return flag through the decoder; a panic caught in a callback or in the linear
     /// solver takes precedence.
-    fn decode(
+    pub(super) fn decode(
         &mut self,
         flag: c_int,
         module: Module,

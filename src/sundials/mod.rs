@@ -13,6 +13,8 @@
 //!   so SUNDIALS retries with a smaller step.
 //! - [`error`]: every return code through one decoder into [`SundialsError`], naming the function,
 //!   the flag name and the time reached.
+//! - [`cvodes_sens`]: CVODES' forward sensitivities on [`Cvode`], with the parameter array
+//!   that SUNDIALS' difference quotients perturb owned here.
 //! - [`ida`], [`cvode`]: the integrators, on what they share in `solver_memory` (the owner of
 //!   the integrator memory, the user data, flag decoding).
 //! - `newton`: IDA's Newton solver as a SUNNonlinearSolver of our own (public API), which
@@ -24,6 +26,7 @@ pub mod band_lu;
 pub mod callbacks;
 pub mod context;
 pub mod cvode;
+pub mod cvodes_sens;
 pub mod error;
 pub mod ida;
 pub mod linsol;
@@ -37,6 +40,9 @@ pub mod version;
 
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
 pub use cvode::{Cvode, CvodeConfig, CvodeLinearSolver};
+pub use cvodes_sens::{
+    CvodesSens, ParametricOdeSystem, SensConfig, SensCounters, SensMethod, SensTolerances,
+};
 pub use error::SundialsError;
 pub use ida::{Ida, IdaConfig};
 pub use linsol::BandFactorisation;
