@@ -6,7 +6,7 @@
 //! [`physics`] (closures, scales, exact solutions) -> [`discretisation`] (grid, velocity solve,
 //! fluxes, step bounds) -> [`observables`] (interface, delay, regimes, the trajectory) ->
 //! [`sundials`] (the one `unsafe` module) -> [`integrators`] (one time loop: explicit, SSP-RK2,
-//! IDA, CVODE, auto) -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] ->
+//! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] ->
 //! [`convergence`], [`validation`], [`sweep`], [`figures`], [`reproduction`] -> [`cli`].
 //!
 //! Known exceptions, still to be removed: `physics::params` names the transport choice of
@@ -46,6 +46,7 @@ pub mod io;
 pub mod observables;
 pub mod physics;
 pub mod reproduction;
+pub mod sensitivity;
 pub mod simulation;
 pub mod sundials;
 pub mod sweep;

@@ -61,7 +61,7 @@ impl CvodeLinear {
         }
     }
 
-    fn sundials(self) -> CvodeLinearSolver {
+    pub(crate) fn sundials(self) -> CvodeLinearSolver {
         match self {
             CvodeLinear::ConservativeBand { flux_halfwidth } => {
                 let (mu, ml) = ConservativeBandDq::bandwidths(flux_halfwidth);
@@ -168,6 +168,35 @@ pub struct ColumnOde {
 }
 
 impl ColumnOde {
+    /// The column (a clone with `tolerate_negative` set, as [`CvodeSolver`] makes it) as an ODE
+    /// with the Newton matrix of `linear` (already widened for the column's transport), for the
+    /// sensitivity runs of [`crate::sensitivity`].
+    pub(crate) fn for_sensitivities(column: Column, linear: CvodeLinear) -> Self {
+        let dq = match linear {
+            CvodeLinear::ConservativeBand { flux_halfwidth } => {
+                Some(ConservativeBandDq::new(column.grid.cells, flux_halfwidth))
+            }
+            _ => None,
+        };
+        let cells = column.grid.cells;
+        Self {
+            column,
+            dq,
+            rejected: 0,
+            scrubbed: Vec::with_capacity(cells),
+        }
+    }
+
+    /// The column, to change its model between evaluations.
+    pub(crate) fn column_mut(&mut self) -> &mut Column {
+        &mut self.column
+    }
+
+    /// Trial states the column rejected.
+    pub(crate) fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
     /// `y` with subnormal values replaced by zero (a copy only when there are any).
     ///
     /// Why: CVODE's iterates of emptying cells decay into subnormals, which once overflowed a

@@ -1,0 +1,472 @@
+//! Forward sensitivities of the column and of the interface height h(t) with respect to the
+//! model's parameters in natural units (issue 16), by CVODES on the reduced ODE
+//! d(phi)/dt = f(phi; p) of the CVODE backend ([`crate::integrators::cvode`]).
+//!
+//! # Parameters
+//! In natural units (length H, speed v_s, time t_s) the dynamics depend on three numbers only
+//! (MODEL.md, "Useful facts"):
+//! - phi0, through the initial condition phi(z, 0) = phi0 alone (f does not contain it): its
+//!   sensitivity starts at 1 in every cell and has no forcing. It also sets the interface level
+//!   phi0/2, which [`interface_sensitivity`] accounts for.
+//! - phi_m, through s = 1 - phi/phi_m in the permeability, the settling speed and lambda.
+//! - ell, the stress length: ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 = B / k0^2 with the
+//!   stress prefactor B of [`Model`]. U, z_max, l_R and k0 enter only through it (k0 cancels from
+//!   the gravity term and appears in F = (1 - phi) s^3 / (k0^2 phi) only beside Lam, which is
+//!   proportional to B), so a sensitivity to any of them is the chain rule on ell, and two of
+//!   them are never separately identifiable. The column is evaluated at B = (ell k0)^2 with the
+//!   case's own k0, which reproduces every coefficient of the velocity solve.
+//!
+//! # Method
+//! CVODES' difference quotients of f with respect to y and p together (CVodeSetSensParams with
+//! pbar = |p|, centred, CVODES' default: 2 evaluations of f per sensitivity per corrector
+//! iteration), sensitivities in the local error test (CVodeSetSensErrCon), their absolute
+//! tolerance on the scaled sensitivity p dphi/dp ([`SensitivitySolver::SCALED_ATOL`], not
+//! CVodeSensEEtolerances: measured there). The right-hand side reads the parameter array CVODES
+//! perturbs ([`crate::sundials::ParametricOdeSystem`]) and applies it to the column before each
+//! evaluation. Newton matrix, state tolerances, the per-cell atol and the Newton coefficient are
+//! the CVODE backend's ([`CvodeSolver`]).
+//!
+//! Measured limits of the difference quotients (tests/sensitivity.rs, N = 120): upwind dh/dp
+//! agrees with central differences of full runs to 1.4e-5 at rtol 1e-8; below rtol ~1e-8 the
+//! quotients' round-off noise (their increment is one error-weight unit) forces tiny steps
+//! (rtol 1e-10: 3.8e6 steps to t = 2 against 1683 for the plain run); MUSCL's limiter makes f
+//! only piecewise smooth and the ell sensitivity disagrees (1.6e-2). Analytic sensitivity
+//! right-hand sides (the velocity solve differentiated: one more tridiagonal solve per
+//! parameter) would remove both limits; they are not written yet.
+
+use crate::discretisation::{Column, Grid};
+use crate::integrators::cvode::{ColumnOde, CvodeLinear};
+use crate::integrators::CvodeSolver;
+use crate::observables::interface_height;
+use crate::physics::Model;
+use crate::sundials::{BandFactorisation, Counters};
+use crate::sundials::{
+    BandMut, CallbackError, CallbackResult, CvodeConfig, CvodesSens, ParametricOdeSystem,
+    SensConfig, SensCounters, SensMethod, SensTolerances, SundialsError,
+};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// A model parameter in natural units that sensitivities can be taken with respect to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Parameter {
+    /// Initial volume fraction phi0 [-].
+    Phi0,
+    /// Maximum packing fraction phi_m [-].
+    PhiM,
+    /// Stress length ell = sqrt(B)/k0 [H] ([`ell`]).
+    Ell,
+}
+
+impl Parameter {
+    /// Every parameter, in the order of the parameter array the right-hand side reads.
+    pub const ALL: [Parameter; 3] = [Parameter::Phi0, Parameter::PhiM, Parameter::Ell];
+
+    /// Its index in the parameter array.
+    pub fn index(self) -> usize {
+        match self {
+            Parameter::Phi0 => 0,
+            Parameter::PhiM => 1,
+            Parameter::Ell => 2,
+        }
+    }
+
+    /// The name used in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Parameter::Phi0 => "phi0",
+            Parameter::PhiM => "phi_m",
+            Parameter::Ell => "ell",
+        }
+    }
+
+    /// Its value in `model`.
+    pub fn value(self, model: &Model) -> f64 {
+        match self {
+            Parameter::Phi0 => model.phi0,
+            Parameter::PhiM => model.phi_m,
+            Parameter::Ell => ell(model),
+        }
+    }
+
+    /// `model` with this parameter set to `value` (the others unchanged).
+    pub fn with_value(self, model: &Model, value: f64) -> Model {
+        let mut m = *model;
+        match self {
+            Parameter::Phi0 => m.phi0 = value,
+            Parameter::PhiM => m.phi_m = value,
+            Parameter::Ell => m.stress_prefactor = (value * m.k0).powi(2),
+        }
+        m
+    }
+}
+
+/// The stress length ell = sqrt(B)/k0 [H] of `model`: ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 /
+/// k0^2 (MODEL.md, "Useful facts").
+pub fn ell(model: &Model) -> f64 {
+    model.stress_prefactor.sqrt() / model.k0
+}
+
+/// The parameter array [phi0, phi_m, ell] of `model` ([`Parameter::index`]).
+pub fn parameter_array(model: &Model) -> [f64; 3] {
+    Parameter::ALL.map(|p| p.value(model))
+}
+
+/// The sensitivity of the interface height, dh/dp [H per unit of p], at the state `phi` with
+/// sensitivity `dphi = dphi/dp`, for an interface level phi0/2 whose own derivative is
+/// `dphi0 = dphi0/dp` (1 for p = phi0, else 0).
+///
+/// Derivation. [`interface_height`] is h = H while the top cell is above phi0/2; otherwise, with
+/// k the highest cell above the level L = phi0/2, lo = phi_k > L >= hi = phi_(k+1) and the cell
+/// centre z_k, the crossing of the linear interpolant between the two centres:
+///
+/// ```text
+///     phi_lin(z) = lo + (hi - lo) (z - z_k)/dz,     phi_lin(h) = L,
+///     h = z_k + dz (lo - L)/(lo - hi).
+/// ```
+///
+/// The bracket (k, k+1) is locally constant in p (h is piecewise smooth; dh/dp is one-sided
+/// where the bracket changes), so by the implicit function theorem on phi_lin(h; p) = L(p):
+///
+/// ```text
+///     dh/dp = -(dphi_lin/dp (h) - (1/2) dphi0/dp) / (dphi_lin/dz)
+///           = -((1 - theta) dlo + theta dhi - dL) / ((hi - lo)/dz),
+///     theta = (h - z_k)/dz = (lo - L)/(lo - hi),   dL = dphi0/dp / 2,
+/// ```
+///
+/// i.e. the sensitivity interpolated to the crossing with the interface's own weights, minus that
+/// of the level, over the interpolant's slope; it is exactly the derivative of the closed form of
+/// h above. While h = H (and where no cell exceeds the level, h = 0) h does not depend on p
+/// locally: dh/dp = 0.
+pub fn interface_sensitivity(grid: &Grid, phi: &[f64], dphi: &[f64], phi0: f64, dphi0: f64) -> f64 {
+    let level = 0.5 * phi0;
+    let n = grid.cells;
+    if phi[n - 1] > level {
+        return 0.0;
+    }
+    for k in (0..n - 1).rev() {
+        if phi[k] > level {
+            let (lo, hi) = (phi[k], phi[k + 1]);
+            let theta = (lo - level) / (lo - hi);
+            let d_interp = (1.0 - theta) * dphi[k] + theta * dphi[k + 1];
+            let slope = (hi - lo) / grid.dz;
+            return -(d_interp - 0.5 * dphi0) / slope;
+        }
+    }
+    0.0
+}
+
+/// The column as a [`ParametricOdeSystem`]: the CVODE backend's [`ColumnOde`] with the
+/// parameters of each call applied to its model first.
+#[derive(Debug)]
+pub struct SensColumn {
+    ode: ColumnOde,
+    applied: [f64; 3],
+}
+
+impl SensColumn {
+    fn new(column: Column, linear: CvodeLinear) -> Self {
+        let applied = parameter_array(&column.model);
+        Self {
+            ode: ColumnOde::for_sensitivities(column, linear),
+            applied,
+        }
+    }
+
+    /// Sets phi_m and ell of the model to `p` (phi0 is not in f); a parameter outside its range
+    /// is a recoverable failure (CVODES retries with a smaller perturbation only through a
+    /// smaller step, so this only guards against nonsense).
+    fn apply(&mut self, p: &[f64]) -> CallbackResult {
+        if p[1..] == self.applied[1..] {
+            return Ok(());
+        }
+        let (phi_m, ell) = (p[Parameter::PhiM.index()], p[Parameter::Ell.index()]);
+        if !(phi_m > 0.0 && phi_m < 1.0 && ell.is_finite() && ell > 0.0) {
+            return Err(CallbackError::Recoverable(format!(
+                "parameters out of range: phi_m = {phi_m}, ell = {ell}"
+            )));
+        }
+        let column = self.ode.column_mut();
+        column.model =
+            Parameter::Ell.with_value(&Parameter::PhiM.with_value(&column.model, phi_m), ell);
+        self.applied.copy_from_slice(&p[..3]);
+        Ok(())
+    }
+
+    /// Trial states the column rejected (phi >= phi_m, non-finite).
+    pub fn rejected(&self) -> u64 {
+        self.ode.rejected()
+    }
+}
+
+impl ParametricOdeSystem for SensColumn {
+    fn rhs(&mut self, t: f64, y: &[f64], p: &[f64], ydot: &mut [f64]) -> CallbackResult {
+        use crate::sundials::OdeSystem;
+        self.apply(p)?;
+        self.ode.rhs(t, y, ydot)
+    }
+
+    fn jacobian(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        p: &[f64],
+        fy: &[f64],
+        jac: &mut BandMut<'_>,
+    ) -> CallbackResult {
+        use crate::sundials::OdeSystem;
+        self.apply(p)?;
+        self.ode.jacobian(t, y, fy, jac)
+    }
+}
+
+/// How sensitivity runs are made.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SensitivitySolver {
+    /// Scalar relative tolerance (of the state and, through CVodeSensEEtolerances, of the
+    /// sensitivities).
+    pub rtol: f64,
+    /// Absolute tolerance on phi [-] (per cell as [`CvodeSolver::cell_atol`]); the
+    /// sensitivities' is atol / |p|.
+    pub atol: f64,
+    /// Corrector of the sensitivities.
+    pub method: SensMethod,
+    /// Include the sensitivities in the local error test.
+    pub error_control: bool,
+    /// Newton linear solver (the CVODE backend's default).
+    pub linear: CvodeLinear,
+    /// Safety factor of the Newton convergence test (CVodeSetNonlinConvCoef).
+    pub nonlin_conv_coef: Option<f64>,
+    /// Corrector iterations of the sensitivities per step (CVodeSetSensMaxNonlinIters).
+    pub max_nonlin_iters: Option<usize>,
+    /// Absolute tolerance of the scaled sensitivities p dphi/dp [-] (CVodeSensSStolerances with
+    /// atol_i = this / |p_i| and the state's rtol); None: CVodeSensEEtolerances (atol / |p_i|
+    /// with the state's per-cell atol).
+    pub scaled_atol: Option<f64>,
+}
+
+impl SensitivitySolver {
+    /// The default absolute tolerance of the scaled sensitivities p dphi/dp [-].
+    ///
+    /// Why not CVodeSensEEtolerances (atol/|p| with the state's atol): SUNDIALS' difference
+    /// quotients perturb y by about one error-weight unit (Delta = 1/||s||_WRMS), so the
+    /// sensitivity right-hand side carries round-off noise of about eps |J_flux|/dz / Delta in
+    /// every cell, set by the largest sensitivities (at the front); the phi_m and ell
+    /// sensitivities are ~1e-6 in the bulk, where an absolute tolerance of atol/|p| ~ 1e-12
+    /// then holds the step near 1e-6 t_s. Measured (N = 120, upwind, rtol 1e-8, atol 1e-12, to
+    /// t = 0.5, all three parameters): EE tolerances 143113 steps (phi_m alone 191078, ell
+    /// 30104, phi0 848); scaled atol 1e-10: 7297 steps; 1e-8: 368 steps; 1e-6: 296, with dh/dp
+    /// the same to 2e-7 relative in all of them.
+    pub const SCALED_ATOL: f64 = 1e-8;
+
+    /// The defaults with tolerances `rtol`, `atol`: simultaneous corrector, error control on.
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Self {
+            rtol,
+            atol,
+            method: SensMethod::Simultaneous,
+            error_control: true,
+            linear: CvodeSolver::DEFAULT_LINEAR,
+            nonlin_conv_coef: Some(CvodeSolver::NEWTON_COEF),
+            max_nonlin_iters: None,
+            scaled_atol: Some(Self::SCALED_ATOL),
+        }
+    }
+}
+
+/// The state and its sensitivities at one output time.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SensitivityOutput {
+    /// Time [t_s].
+    pub t: f64,
+    /// Interface height h [H].
+    pub h: f64,
+    /// dh/dp per parameter of the run [H per unit of p].
+    pub dh: Vec<f64>,
+    /// Mean of phi (the colloid volume per unit area) [H].
+    pub mean_phi: f64,
+    /// Mean of dphi/dp per parameter (d(mass)/dp).
+    pub mean_dphi: Vec<f64>,
+    /// The profile phi(z) [-].
+    #[serde(skip)]
+    pub phi: Vec<f64>,
+    /// dphi/dp per parameter.
+    #[serde(skip)]
+    pub dphi: Vec<Vec<f64>>,
+}
+
+/// A finished sensitivity run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SensitivityRun {
+    /// The parameters, in the order of every per-parameter vector.
+    pub parameters: Vec<Parameter>,
+    /// Their values [natural units].
+    pub values: Vec<f64>,
+    /// One entry per output time.
+    pub outputs: Vec<SensitivityOutput>,
+    /// CVODE's counters of the state.
+    pub counters: Counters,
+    /// CVODES' counters of the sensitivities.
+    pub sens_counters: SensCounters,
+    /// Wall time of the integration.
+    pub wall: Duration,
+}
+
+/// Why a sensitivity run failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SensitivityError {
+    /// CVODES failed.
+    #[error(transparent)]
+    Sundials(#[from] SundialsError),
+    /// The request itself is invalid.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl SensitivitySolver {
+    /// Integrates `column` from its initial state (uniform phi0) and returns h, dh/dp and the
+    /// profiles' sensitivities for each of `parameters` at each of `times` (increasing, > 0).
+    pub fn run(
+        &self,
+        column: &Column,
+        parameters: &[Parameter],
+        times: &[f64],
+    ) -> Result<SensitivityRun, SensitivityError> {
+        if parameters.is_empty() {
+            return Err(SensitivityError::Invalid("no parameters".into()));
+        }
+        for (i, p) in parameters.iter().enumerate() {
+            if parameters[..i].contains(p) {
+                return Err(SensitivityError::Invalid(format!(
+                    "parameter {} given twice",
+                    p.name()
+                )));
+            }
+        }
+        if !times.windows(2).all(|w| w[0] < w[1])
+            || times.iter().any(|t| !(t.is_finite() && *t > 0.0))
+        {
+            return Err(SensitivityError::Invalid(
+                "output times must be finite, > 0 and increasing".into(),
+            ));
+        }
+        let start = Instant::now();
+        let model = column.model;
+        let n = column.grid.cells;
+        let grid = column.grid;
+        let phi0 = column.initial_state();
+        let linear = self.linear.widened_for(column.transport());
+        let mut inner = column.clone();
+        inner.tolerate_negative = true;
+        let p = parameter_array(&model);
+        let sens = SensConfig {
+            method: self.method,
+            p: p.to_vec(),
+            plist: parameters.iter().map(|q| q.index()).collect(),
+            pbar: parameters.iter().map(|q| p[q.index()].abs()).collect(),
+            initial: parameters
+                .iter()
+                .map(|&q| vec![if q == Parameter::Phi0 { 1.0 } else { 0.0 }; n])
+                .collect(),
+            error_control: self.error_control,
+            max_nonlin_iters: self.max_nonlin_iters,
+            tolerances: match self.scaled_atol {
+                None => SensTolerances::Estimated,
+                Some(a) => SensTolerances::Scalar {
+                    rtol: self.rtol,
+                    atol: parameters.iter().map(|q| a / p[q.index()].abs()).collect(),
+                },
+            },
+        };
+        let cfg = CvodeConfig {
+            rtol: self.rtol,
+            atol: vec![CvodeSolver::cell_atol(self.atol, n); n],
+            linear: linear.sundials(),
+            band_lu: BandFactorisation::default(),
+            roots: 0,
+            root_direction: None,
+            max_step: None,
+            nonlin_conv_coef: self.nonlin_conv_coef,
+        };
+        let system = SensColumn::new(inner, linear);
+        let mut cvodes = CvodesSens::new(system, 0.0, &phi0, &cfg, &sens)?;
+        let mut outputs = Vec::with_capacity(times.len());
+        for &t in times {
+            cvodes.advance_to(t)?;
+            let phi = cvodes.y().to_vec();
+            let dphi: Vec<Vec<f64>> = (0..parameters.len())
+                .map(|i| cvodes.sensitivity(i).to_vec())
+                .collect();
+            outputs.push(output_at(&grid, model.phi0, parameters, t, phi, dphi));
+        }
+        Ok(SensitivityRun {
+            parameters: parameters.to_vec(),
+            values: parameters.iter().map(|q| p[q.index()]).collect(),
+            outputs,
+            counters: cvodes.counters(),
+            sens_counters: cvodes.sens_counters(),
+            wall: start.elapsed(),
+        })
+    }
+}
+
+fn output_at(
+    grid: &Grid,
+    phi0: f64,
+    parameters: &[Parameter],
+    t: f64,
+    phi: Vec<f64>,
+    dphi: Vec<Vec<f64>>,
+) -> SensitivityOutput {
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let dh = parameters
+        .iter()
+        .zip(&dphi)
+        .map(|(&q, s)| {
+            let dphi0 = if q == Parameter::Phi0 { 1.0 } else { 0.0 };
+            interface_sensitivity(grid, &phi, s, phi0, dphi0)
+        })
+        .collect();
+    SensitivityOutput {
+        t,
+        h: interface_height(grid, &phi, phi0),
+        dh,
+        mean_phi: mean(&phi),
+        mean_dphi: dphi.iter().map(|s| mean(s)).collect(),
+        phi,
+        dphi,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_interface_sensitivity_is_the_derivative_of_the_interface_height() {
+        let g = Grid::new(8);
+        let phi = [0.3, 0.3, 0.29, 0.28, 0.2, 0.05, 0.0, 0.0];
+        let dphi = [0.1, -0.2, 0.3, 0.05, 0.7, -0.4, 0.0, 0.0];
+        for (phi0, dphi0) in [(0.25, 0.0), (0.25, 1.0)] {
+            let e = 1e-7;
+            let hp = |s: f64| {
+                let p: Vec<f64> = phi.iter().zip(&dphi).map(|(a, b)| a + s * b).collect();
+                interface_height(&g, &p, phi0 + s * dphi0)
+            };
+            let fd = (hp(e) - hp(-e)) / (2.0 * e);
+            let d = interface_sensitivity(&g, &phi, &dphi, phi0, dphi0);
+            assert!((d - fd).abs() < 1e-7 * d.abs().max(1.0), "{d} vs {fd}");
+        }
+        assert_eq!(interface_sensitivity(&g, &[0.3; 8], &dphi, 0.25, 1.0), 0.0);
+    }
+
+    #[test]
+    fn ell_round_trips_through_the_stress_prefactor() {
+        let m = Model::new(&crate::physics::Params::default());
+        let e = ell(&m);
+        let back = Parameter::Ell.with_value(&m, e);
+        assert!((back.stress_prefactor - m.stress_prefactor).abs() < 1e-15 * m.stress_prefactor);
+        assert!((e - 0.0349).abs() < 1e-3, "{e}");
+    }
+}

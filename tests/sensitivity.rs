@@ -1,0 +1,213 @@
+//! CVODES forward sensitivities of the interface height (issue 16) against central finite
+//! differences of full CVODE runs, and the mass check of the phi0 sensitivity.
+
+use gelcollapse::discretisation::{Column, Limiter, TransportKind};
+use gelcollapse::integrators::SolverKind;
+use gelcollapse::observables::interface_height;
+use gelcollapse::physics::{Model, Params};
+use gelcollapse::sensitivity::{Parameter, SensitivityRun, SensitivitySolver};
+use gelcollapse::simulation::{run, RunConfig, SolverSettings};
+use gelcollapse::sundials::SensMethod;
+
+const CELLS: usize = 120;
+const TIMES: [f64; 3] = [0.5, 1.0, 2.0];
+/// Tolerance of the full runs that the finite differences are made of.
+const RTOL: f64 = 1e-10;
+/// Tolerance of the sensitivity runs (SUNDIALS' difference quotients are noise-limited below
+/// about 1e-8: `SensitivitySolver::SCALED_ATOL`).
+const SENS_RTOL: f64 = 1e-8;
+const ATOL: f64 = 1e-12;
+/// Relative step of the central differences (of phi0, phi_m and l_R, so of ell). Their
+/// truncation error is quadratic in it: measured worst relative difference (upwind) 1.4e-3 at
+/// 1e-3, 1.4e-5 at 1e-4 (dominated by phi0 and phi_m at t = 2).
+const DELTA: f64 = 1e-4;
+/// Absolute tolerance of the scaled sensitivities p dphi/dp.
+const SCALED_ATOL: f64 = 1e-8;
+/// Bound on |mean(dphi/dphi0) - 1| and |mean(dphi/dp)| for p = phi_m, ell.
+const MASS_TOL: f64 = 1e-8;
+
+fn case(transport: TransportKind) -> Params {
+    Params {
+        cells: CELLS,
+        transport,
+        limiter: Limiter::VanLeer,
+        ..Params::default()
+    }
+}
+
+/// h at `TIMES` from a full CVODE run of `params` at rtol 1e-10 (the program's `run` path).
+fn full_run_heights(params: &Params) -> Vec<f64> {
+    let config = RunConfig {
+        params: params.clone(),
+        t_end: *TIMES.last().unwrap(),
+        times: TIMES.to_vec(),
+        solver: SolverSettings {
+            kind: SolverKind::Cvode,
+            rtol: RTOL,
+            atol: ATOL,
+            ..SolverSettings::default()
+        },
+    };
+    let record = run(&config);
+    assert!(record.failure.is_none(), "{:?}", record.failure);
+    let grid = Column::new(Model::new(params), params.cells).grid;
+    TIMES
+        .iter()
+        .map(|&t| {
+            let s = record
+                .trajectory
+                .snapshots
+                .iter()
+                .find(|s| s.t == t)
+                .unwrap_or_else(|| panic!("no snapshot at t = {t}"));
+            interface_height(&grid, &s.phi, params.phi0)
+        })
+        .collect()
+}
+
+/// `params` with parameter `q` scaled by `factor` (ell through l_R, to which it is proportional).
+fn scaled(params: &Params, q: Parameter, factor: f64) -> Params {
+    let mut p = params.clone();
+    match q {
+        Parameter::Phi0 => p.phi0 *= factor,
+        Parameter::PhiM => p.phi_m *= factor,
+        Parameter::Ell => p.l_r *= factor,
+    }
+    p
+}
+
+fn sensitivities(params: &Params, method: SensMethod) -> SensitivityRun {
+    let model = Model::new(params);
+    let column = Column::with_transport(model, params.cells, params.transport_scheme());
+    let solver = SensitivitySolver {
+        method,
+        scaled_atol: Some(SCALED_ATOL),
+        ..SensitivitySolver::new(SENS_RTOL, ATOL)
+    };
+    solver
+        .run(&column, &Parameter::ALL, &TIMES)
+        .expect("the sensitivity run succeeds")
+}
+
+fn check_against_finite_differences(transport: TransportKind) {
+    let params = case(transport);
+    let sens = sensitivities(&params, SensMethod::Simultaneous);
+    let h0 = full_run_heights(&params);
+    let mut worst: f64 = 0.0;
+    for (j, &q) in Parameter::ALL.iter().enumerate() {
+        let p = sens.values[j];
+        let up = full_run_heights(&scaled(&params, q, 1.0 + DELTA));
+        let down = full_run_heights(&scaled(&params, q, 1.0 - DELTA));
+        for (i, &t) in TIMES.iter().enumerate() {
+            let fd = (up[i] - down[i]) / (2.0 * DELTA * p);
+            let s = sens.outputs[i].dh[j];
+            let rel = (s - fd).abs() / fd.abs();
+            eprintln!(
+                "{transport:?} t = {t}: h = {:.6} (full run {:.6}), d h/d {} = {s:.9e}, central FD \
+                 {fd:.9e}, relative difference {rel:.2e}",
+                sens.outputs[i].h,
+                h0[i],
+                q.name()
+            );
+            assert!(
+                (sens.outputs[i].h - h0[i]).abs() < 1e-7,
+                "h of the sensitivity run {} against {}",
+                sens.outputs[i].h,
+                h0[i]
+            );
+            assert!(h0[i] < 1.0, "t = {t} is after the delay");
+            worst = worst.max(rel);
+        }
+    }
+    eprintln!(
+        "{transport:?}: worst relative difference {worst:.2e}; counters {:?}; sens {:?}",
+        sens.counters, sens.sens_counters
+    );
+    assert!(worst <= 1e-4, "worst relative difference {worst:e}");
+}
+
+#[test]
+fn interface_sensitivities_match_central_differences_of_full_runs_upwind() {
+    check_against_finite_differences(TransportKind::Upwind);
+}
+
+/// MUSCL (van Leer): not yet. phi0 and phi_m agree (worst 4.2e-5 and 2.9e-5 at t = 2), ell does
+/// not: 1.6e-2 at t = 0.5 (where dh/dell = -1.0e-3 passes through zero), 5.2e-5 at t = 1,
+/// 5.5e-4 at t = 2, and the run takes 10067 steps with 1622 error-test failures (upwind: 1267
+/// and 4). The limiter is not differentiable where a slope ratio changes sign, so f(phi; p) is
+/// only piecewise smooth, and SUNDIALS' difference quotients straddle the kinks. Run with
+/// `--ignored` to see the numbers.
+#[test]
+#[ignore = "MUSCL sensitivities to ell disagree with finite differences (limiter kinks)"]
+fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
+    check_against_finite_differences(TransportKind::Muscl);
+}
+
+/// The fluxes conserve sum(phi) for every state, so d(mean phi)/dphi0 = 1 for all time (the
+/// initial sensitivity is 1 everywhere), and the mass does not depend on phi_m or ell.
+///
+/// Not to round-off: each sensitivity right-hand side is a difference quotient of f, whose cells
+/// sum to zero only to round-off, eps |J|/dz, and the quotient divides that by its increment
+/// (about one error-weight unit), so the mean drifts by about 1e-10 per t_s at rtol 1e-8
+/// (measured at t = 2, N = 120: -2.2e-10 simultaneous, -3.1e-10 staggered).
+#[test]
+fn the_phi0_sensitivity_of_the_mass_stays_one() {
+    for method in [SensMethod::Simultaneous, SensMethod::Staggered] {
+        let run = sensitivities(&case(TransportKind::Upwind), method);
+        for out in &run.outputs {
+            eprintln!(
+                "{method:?} t = {}: mean dphi/dphi0 - 1 = {:.3e}, mean dphi/dphi_m = {:.3e}, mean \
+                 dphi/dell = {:.3e}",
+                out.t,
+                out.mean_dphi[0] - 1.0,
+                out.mean_dphi[1],
+                out.mean_dphi[2]
+            );
+            assert!(
+                (out.mean_dphi[0] - 1.0).abs() < MASS_TOL,
+                "{}",
+                out.mean_dphi[0]
+            );
+            assert!(out.mean_dphi[1].abs() < MASS_TOL);
+            assert!(out.mean_dphi[2].abs() < MASS_TOL);
+        }
+    }
+}
+
+/// The staggered and the simultaneous corrector agree to the tolerances.
+#[test]
+fn staggered_and_simultaneous_correctors_agree() {
+    let params = case(TransportKind::Upwind);
+    let a = sensitivities(&params, SensMethod::Simultaneous);
+    let b = sensitivities(&params, SensMethod::Staggered);
+    for (x, y) in a.outputs.iter().zip(&b.outputs) {
+        for (p, q) in x.dh.iter().zip(&y.dh) {
+            assert!((p - q).abs() <= 1e-6 * p.abs().max(q.abs()), "{p} vs {q}");
+        }
+    }
+}
+
+/// The program links SUNDIALS' sensitivity-capable integrators only: CVODES (and IDAS), never
+/// CVODE or IDA beside them (issue 16; SUNDIALS forbids linking both).
+#[test]
+#[cfg(target_os = "linux")]
+fn links_cvodes_and_idas_never_cvode_or_ida() {
+    // Make sure the SUNDIALS libraries are in use in this process.
+    let _ = sensitivities(
+        &Params {
+            cells: 32,
+            ..case(TransportKind::Upwind)
+        },
+        SensMethod::Simultaneous,
+    );
+    let maps = std::fs::read_to_string("/proc/self/maps").expect("/proc/self/maps");
+    let libs: std::collections::BTreeSet<&str> = maps
+        .split_whitespace()
+        .filter_map(|w| w.rsplit('/').next())
+        .filter(|w| w.starts_with("libsundials_"))
+        .collect();
+    eprintln!("{libs:?}");
+    assert!(libs.iter().any(|l| l.starts_with("libsundials_cvodes.so")));
+    assert!(!libs.iter().any(|l| l.starts_with("libsundials_cvode.so")));
+    assert!(!libs.iter().any(|l| l.starts_with("libsundials_ida.so")));
+}
