@@ -5,7 +5,7 @@ use gelcollapse::discretisation::{Column, Limiter, TransportKind};
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::observables::interface_height;
 use gelcollapse::physics::{Model, Params};
-use gelcollapse::sensitivity::{Parameter, SensitivityRun, SensitivitySolver};
+use gelcollapse::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
 use gelcollapse::sundials::SensMethod;
 
@@ -124,6 +124,10 @@ fn check_against_finite_differences(transport: TransportKind) {
         sens.counters, sens.sens_counters
     );
     assert!(worst <= 1e-4, "worst relative difference {worst:e}");
+    let summary = Identifiability::of(&sens);
+    eprintln!("{transport:?}: {summary:?}");
+    let s = &summary.singular_values;
+    assert!(s.len() == 3 && s[0] >= s[1] && s[1] >= s[2] && s[2] > 0.0);
 }
 
 #[test]

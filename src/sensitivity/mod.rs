@@ -34,6 +34,10 @@
 //! right-hand sides (the velocity solve differentiated: one more tridiagonal solve per
 //! parameter) would remove both limits; they are not written yet.
 
+pub mod identifiability;
+
+pub use identifiability::Identifiability;
+
 use crate::discretisation::{Column, Grid};
 use crate::integrators::cvode::{ColumnOde, CvodeLinear};
 use crate::integrators::CvodeSolver;
