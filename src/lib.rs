@@ -5,10 +5,11 @@
 //! Layers, each depending only on those before it:
 //! [`physics`] (closures, scales, exact solutions) -> [`discretisation`] (grid, velocity solve,
 //! fluxes, step bounds) -> [`observables`] (interface, delay, regimes, the trajectory) ->
-//! [`sundials`] (the one `unsafe` module) -> [`integrators`] (one time loop: explicit, SSP-RK2,
-//! IDA, CVODE, auto) -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] ->
-//! [`convergence`], [`validation`], [`sweep`], [`figures`], [`reproduction`] -> [`cli`]. Unit tests
-//! may reach any layer.
+//! [`sundials`] (all FFI `unsafe`; only two libc calls live elsewhere: `flock` in `cli::folder`,
+//! `kill(pid, 0)` in `io::atomic`) -> [`integrators`] (one time loop: explicit, SSP-RK2,
+//! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] ->
+//! [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`], [`validation`], [`sweep`],
+//! [`figures`], [`reproduction`] -> [`cli`]. Unit tests may reach any layer.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!
@@ -43,6 +44,7 @@ pub mod io;
 pub mod observables;
 pub mod physics;
 pub mod reproduction;
+pub mod sensitivity;
 pub mod simulation;
 pub mod sundials;
 pub mod sweep;
