@@ -39,6 +39,9 @@ pub enum Command {
     /// Run one case on a grid sequence: observed orders, extrapolated values and GCIs
     /// (Celik et al. 2008) per observable into converge.csv/.json/.png.
     Converge(super::converge::ConvergeArgs),
+    /// Forward sensitivities of h(t) to phi0, phi_m and ell (CVODES): p dh/dp into
+    /// sensitivity.csv, and what an h(t) curve determines (sensitivity.json).
+    Sensitivity(super::sensitivity::SensitivityArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole

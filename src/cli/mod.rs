@@ -14,6 +14,7 @@ pub mod progress;
 pub mod reproduce;
 pub mod resume;
 pub mod run;
+pub mod sensitivity;
 pub mod sweep;
 pub mod times;
 pub mod validate;
@@ -64,5 +65,6 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Validate(args) => validate::execute(&args),
         Command::Resume(args) => resume::execute(&args),
         Command::Converge(args) => converge::execute(&args),
+        Command::Sensitivity(args) => sensitivity::execute(&args),
     }
 }

@@ -1,0 +1,236 @@
+//! `gelcollapse sensitivity` (issue 16): the forward sensitivities of the interface height h(t) to
+//! phi0, phi_m and the stress length ell (CVODES, src/sensitivity/), scaled as p dh/dp [H], and
+//! what an h(t) curve can determine: the singular values and vectors of the scaled sensitivity
+//! matrix and the relative standard errors a fit to h(t) with noise sigma would have.
+
+use super::args::{FolderArgs, PhysicsArgs};
+use super::config::{default_folder, resolve_params, ConfigFile};
+use super::CliError;
+use crate::discretisation::Column;
+use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
+use crate::io::{atomic::write_atomic, summary::version, tables};
+use crate::physics::Model;
+use crate::sensitivity::{Identifiability, Parameter, SensitivitySolver};
+use clap::Args;
+use plotters::style::RGBColor;
+
+/// Flags of `gelcollapse sensitivity`.
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+#[command(mut_arg("out", |a| a.help("Output folder [default: results/sensitivity_phi0-<phi0>_U-<U>_N-<cells>]")))]
+pub struct SensitivityArgs {
+    /// Physical inputs.
+    #[command(flatten)]
+    pub physics: PhysicsArgs,
+    /// End time [t_s], > 0 [default: 4].
+    #[arg(long, allow_hyphen_values = true)]
+    pub t_end: Option<f64>,
+    /// Output times [t_s], > 0: "START:STOP:COUNT" or "T1,T2,..." [default: 40 times from
+    /// t_end/40 to t_end].
+    #[arg(long)]
+    pub times: Option<String>,
+    /// CVODES relative tolerance (state and sensitivities) [default: 1e-6].
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// Noise of one measured h [H] for the standard errors of the summary [default: 1e-3].
+    #[arg(long, allow_hyphen_values = true)]
+    pub sigma: Option<f64>,
+    /// Output folder, overwrite and configuration file.
+    #[command(flatten)]
+    pub folder: FolderArgs,
+}
+
+const PARAMETERS: [Parameter; 3] = [Parameter::Phi0, Parameter::PhiM, Parameter::Ell];
+const COLOURS: [RGBColor; 3] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+];
+
+/// Relative standard errors sqrt(diag(sigma^2 (S^T S)^-1)) of the parameters from the SVD of the
+/// scaled sensitivity matrix S (rows: output times, columns: p dh/dp): (S^T S)^-1 = V diag(1/s^2)
+/// V^T. Infinite where a singular value is zero.
+fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
+    let n = id.parameters.len();
+    (0..n)
+        .map(|j| {
+            let var: f64 = id
+                .singular_values
+                .iter()
+                .zip(&id.vectors)
+                .map(|(s, v)| v[j] * v[j] / (s * s))
+                .sum();
+            sigma * var.sqrt()
+        })
+        .collect()
+}
+
+/// Runs the command.
+pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
+    let file = match &args.folder.config {
+        Some(p) => ConfigFile::load(p)?,
+        None => ConfigFile::default(),
+    };
+    let params = resolve_params(&args.physics, &file);
+    let mut errors = Vec::new();
+    if let Err(e) = params
+        .validate()
+        .and_then(|()| crate::physics::scales::check_scales(&params))
+    {
+        errors.push(e.to_string());
+    }
+    let t_end = args.t_end.or(file.t_end).unwrap_or(4.0);
+    if !(t_end.is_finite() && t_end > 0.0) {
+        errors.push(format!(
+            "invalid `t_end` = {t_end}: must be finite and > 0 [t_s]"
+        ));
+    }
+    let times = match &args.times {
+        Some(spec) => super::times::parse_times(spec).and_then(|t| {
+            if t.iter().all(|&x| x > 0.0 && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
+                Ok(t)
+            } else {
+                Err(format!(
+                    "invalid `times` = \"{spec}\": must increase, each 0 < t <= t_end = {t_end}"
+                ))
+            }
+        }),
+        None => Ok((1..=40).map(|k| t_end * k as f64 / 40.0).collect()),
+    };
+    let times = times.unwrap_or_else(|e| {
+        errors.push(e);
+        Vec::new()
+    });
+    let rtol = args.rtol.unwrap_or(1e-6);
+    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+        errors.push(format!(
+            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
+        ));
+    }
+    let sigma = args.sigma.unwrap_or(1e-3);
+    if !(sigma.is_finite() && sigma > 0.0) {
+        errors.push(format!(
+            "invalid `sigma` = {sigma}: must be finite and > 0 [H]"
+        ));
+    }
+    if !errors.is_empty() {
+        return Err(CliError::Input(errors.join("\n")));
+    }
+    let out = args
+        .folder
+        .out
+        .clone()
+        .or(file.out.clone())
+        .unwrap_or_else(|| default_folder("sensitivity", &params));
+    let _lock = super::folder::lock(&out, "sensitivity")?;
+    let inputs = (&params, t_end, &times, rtol, sigma);
+    let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;
+
+    let model = Model::new(&params);
+    let column = Column::with_transport(model, params.cells, params.transport_scheme());
+    let solver = SensitivitySolver::new(rtol, 1e-10);
+    let run = solver
+        .run(&column, &PARAMETERS, &times)
+        .map_err(|e| CliError::Failed(format!("sensitivity run failed: {e}")))?;
+    let id = Identifiability::of(&run);
+    let rse = relative_standard_errors(&id, sigma);
+
+    // sensitivity.csv: t, h and p dh/dp per parameter [H].
+    let t: Vec<f64> = run.outputs.iter().map(|o| o.t).collect();
+    let h: Vec<f64> = run.outputs.iter().map(|o| o.h).collect();
+    let scaled: Vec<Vec<f64>> = (0..PARAMETERS.len())
+        .map(|j| {
+            run.outputs
+                .iter()
+                .map(|o| run.values[j] * o.dh[j])
+                .collect()
+        })
+        .collect();
+    let names: Vec<String> = PARAMETERS
+        .iter()
+        .map(|p| format!("{0}_dh_d{0}", p.name()))
+        .collect();
+    let mut header = vec!["t", "h"];
+    header.extend(names.iter().map(String::as_str));
+    let mut columns: Vec<&[f64]> = vec![&t, &h];
+    columns.extend(scaled.iter().map(Vec::as_slice));
+    let csv = out.join("sensitivity.csv");
+    tables::write_columns(&csv, &header, &columns)
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", csv.display())))?;
+
+    let json = out.join("sensitivity.json");
+    let summary = serde_json::json!({
+        "program": "gelcollapse",
+        "version": version(),
+        "params": params,
+        "settings": {"t_end": t_end, "times": times, "rtol": rtol, "atol": 1e-10,
+                     "method": "CVODES forward sensitivities, simultaneous corrector, \
+                                SUNDIALS' centred difference quotients with pbar = |p|"},
+        "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
+            serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
+        "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",
+        "identifiability": {
+            "singular_values": id.singular_values,
+            "vectors": id.vectors,
+            "sigma": sigma,
+            "relative_standard_errors": PARAMETERS.iter().zip(&rse).map(|(p, e)|
+                (p.name().to_string(), serde_json::json!(e))).collect::<serde_json::Map<_, _>>(),
+        },
+        "wall_s": run.wall.as_secs_f64(),
+    });
+    let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");
+    write_atomic(&json, format!("{text}\n").as_bytes())
+        .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", json.display())))?;
+
+    let chart = Chart {
+        title: format!(
+            "Sensitivity of h(t): phi0 = {}, U = {}, N = {}",
+            params.phi0, params.u, params.cells
+        ),
+        panels: vec![Panel {
+            x_label: "t / t_s".into(),
+            y_label: "p dh/dp / H".into(),
+            series: PARAMETERS
+                .iter()
+                .zip(&scaled)
+                .zip(COLOURS)
+                .map(|((p, s), color)| Series {
+                    label: format!("{0} dh/d{0}", p.name()),
+                    points: t.iter().copied().zip(s.iter().copied()).collect(),
+                    color,
+                    style: LineStyle::SolidWithMarkers,
+                })
+                .collect(),
+            ..Panel::default()
+        }],
+        ..Chart::default()
+    };
+    let png = out.join("sensitivity.png");
+    chart::render(&chart, &png).map_err(|e| CliError::Failed(e.to_string()))?;
+    claim.finish(&[csv, json, png.clone(), png.with_extension("svg")])?;
+    crate::say!(
+        "sensitivities of h to {} at {} times ({:.2} s): singular values {}",
+        PARAMETERS.map(|p| p.name()).join(", "),
+        times.len(),
+        run.wall.as_secs_f64(),
+        id.singular_values
+            .iter()
+            .map(|s| format!("{s:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for (p, e) in PARAMETERS.iter().zip(&rse) {
+        crate::say!(
+            "  {:6} relative standard error {:.2e} from h(t) with sigma = {sigma:e} H{}",
+            p.name(),
+            e,
+            if *e <= 0.01 {
+                ""
+            } else {
+                " (not determined to 1%)"
+            }
+        );
+    }
+    crate::say!("results in {}", out.display());
+    Ok(())
+}
