@@ -280,6 +280,29 @@ pub struct FolderArgs {
     pub config: Option<PathBuf>,
 }
 
+impl FolderArgs {
+    /// The configuration file `--config` names, or an empty one.
+    pub fn config_file(&self) -> Result<super::config::ConfigFile, super::CliError> {
+        match &self.config {
+            Some(p) => super::config::ConfigFile::load(p),
+            None => Ok(super::config::ConfigFile::default()),
+        }
+    }
+
+    /// `--out`, else the configuration file's `out`, else `results/<command>_<case>`.
+    pub fn out_or_default(
+        &self,
+        file_out: Option<PathBuf>,
+        command: &str,
+        params: &crate::physics::Params,
+    ) -> PathBuf {
+        self.out
+            .clone()
+            .or(file_out)
+            .unwrap_or_else(|| super::config::default_folder(command, params))
+    }
+}
+
 /// Flags of `gelcollapse sweep`. Each parameter takes one value, a list "V1,V2,..." or a range
 /// "START:STOP:COUNT"; parameters with several values are the sweep's axes (first listed outermost:
 /// phi0, u, phi_m, z_max, k0, height, stokes_speed, l_r, a0, cells).

@@ -2,7 +2,7 @@
 //! values and grid convergence indices ([`crate::convergence`], issue 11).
 
 use super::args::{FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
-use super::config::{default_folder, resolve_run_with, ConfigFile};
+use super::config::resolve_run_with;
 use super::progress::fraction;
 use super::times::parse_values;
 use super::CliError;
@@ -83,10 +83,7 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
     convergence::check_cells(&cells).map_err(CliError::Input)?;
     // The configuration file's keys count as flags do (flags win), so read it here for the
     // keys whose defaults differ from `run`'s.
-    let file = match &args.folder.config {
-        Some(p) => ConfigFile::load(p)?,
-        None => ConfigFile::default(),
-    };
+    let file = args.folder.config_file()?;
     let solver = args
         .solver
         .or(file.solver)
@@ -156,15 +153,13 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
         ..Settings::default()
     };
     let finest = *cells.last().expect("checked");
-    let out = args.folder.out.clone().or(file_out).unwrap_or_else(|| {
-        default_folder(
-            "converge",
-            &crate::physics::Params {
-                cells: finest,
-                ..case.params.clone()
-            },
-        )
-    });
+    let finest_case = crate::physics::Params {
+        cells: finest,
+        ..case.params.clone()
+    };
+    let out = args
+        .folder
+        .out_or_default(file_out, "converge", &finest_case);
     Ok((
         StudyConfig {
             case,

@@ -4,7 +4,7 @@
 //! matrix and the relative standard errors a fit to h(t) with noise sigma would have.
 
 use super::args::{FolderArgs, PhysicsArgs};
-use super::config::{default_folder, resolve_params, ConfigFile};
+use super::config::resolve_params;
 use super::CliError;
 use crate::discretisation::Column;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
@@ -67,10 +67,7 @@ fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
 
 /// Runs the command.
 pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
-    let file = match &args.folder.config {
-        Some(p) => ConfigFile::load(p)?,
-        None => ConfigFile::default(),
-    };
+    let file = args.folder.config_file()?;
     let params = resolve_params(&args.physics, &file);
     let mut errors = Vec::new();
     if let Err(e) = params
@@ -118,10 +115,7 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     }
     let out = args
         .folder
-        .out
-        .clone()
-        .or(file.out.clone())
-        .unwrap_or_else(|| default_folder("sensitivity", &params));
+        .out_or_default(file.out.clone(), "sensitivity", &params);
     let _lock = super::folder::lock(&out, "sensitivity")?;
     let inputs = (&params, t_end, &times, rtol, sigma);
     let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;

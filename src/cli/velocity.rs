@@ -2,7 +2,7 @@
 //! v_c_init), and its maximum error relative to V_g.
 
 use super::args::VelocityArgs;
-use super::config::{default_folder, resolve_params, ConfigFile};
+use super::config::resolve_params;
 use super::CliError;
 use crate::discretisation::Column;
 use crate::io::{chart, run_plots, tables};
@@ -10,10 +10,7 @@ use crate::physics::{exact::initial_velocity, DerivedScales, Model};
 
 /// Runs the command.
 pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
-    let file = match &args.folder.config {
-        Some(p) => ConfigFile::load(p)?,
-        None => ConfigFile::default(),
-    };
+    let file = args.folder.config_file()?;
     let params = resolve_params(&args.physics, &file);
     params
         .validate()
@@ -21,10 +18,7 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(e.to_string()))?;
     let out = args
         .folder
-        .out
-        .clone()
-        .or(file.out.clone())
-        .unwrap_or_else(|| default_folder("velocity", &params));
+        .out_or_default(file.out.clone(), "velocity", &params);
     let _lock = super::folder::lock(&out, "velocity")?;
     let claim = super::folder::claim_command(&out, "velocity", &params, args.folder.force)?;
     let model = Model::new(&params);
