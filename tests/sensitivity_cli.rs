@@ -109,3 +109,29 @@ fn bad_sensitivity_inputs_exit_2_naming_every_field() {
         .stderr(predicates::str::contains("`rtol` = 2"))
         .stderr(predicates::str::contains("`times` = \"0,9\""));
 }
+
+#[test]
+fn during_the_delay_no_parameter_is_determined_and_the_summary_says_so() {
+    // phi0 close to phi_m: h stays at H to t = 0.5, every sensitivity of h is zero.
+    let (_dir, out) = temp_out("delay");
+    gelcollapse()
+        .args([
+            "sensitivity",
+            "--phi0",
+            "0.69",
+            "--cells",
+            "100",
+            "--t-end",
+            "0.2",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains(
+            "phi_m  not determined: h(t) does not depend on it",
+        ));
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("sensitivity.json")).unwrap()).unwrap();
+    assert!(s["identifiability"]["relative_standard_errors"]["phi_m"].is_null());
+}

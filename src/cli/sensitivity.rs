@@ -49,7 +49,8 @@ const COLOURS: [RGBColor; 3] = [
 
 /// Relative standard errors sqrt(diag(sigma^2 (S^T S)^-1)) of the parameters from the SVD of the
 /// scaled sensitivity matrix S (rows: output times, columns: p dh/dp): (S^T S)^-1 = V diag(1/s^2)
-/// V^T. Infinite where a singular value is zero.
+/// V^T. Infinite where a direction the parameter enters has a zero singular value (h(t) does not
+/// see it at these times, e.g. during the delay, when h = H).
 fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
     let n = id.parameters.len();
     (0..n)
@@ -58,7 +59,11 @@ fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
                 .singular_values
                 .iter()
                 .zip(&id.vectors)
-                .map(|(s, v)| v[j] * v[j] / (s * s))
+                .map(|(s, v)| match v[j] * v[j] {
+                    0.0 => 0.0,
+                    w if *s > 0.0 => w / (s * s),
+                    _ => f64::INFINITY,
+                })
                 .sum();
             sigma * var.sqrt()
         })
@@ -167,8 +172,10 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
             "singular_values": id.singular_values,
             "vectors": id.vectors,
             "sigma": sigma,
+            // null: not determined at all (JSON has no infinity).
             "relative_standard_errors": PARAMETERS.iter().zip(&rse).map(|(p, e)|
-                (p.name().to_string(), serde_json::json!(e))).collect::<serde_json::Map<_, _>>(),
+                (p.name().to_string(), serde_json::json!(e.is_finite().then_some(*e))))
+                .collect::<serde_json::Map<_, _>>(),
         },
         "wall_s": run.wall.as_secs_f64(),
     });
@@ -214,16 +221,22 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
             .join(", ")
     );
     for (p, e) in PARAMETERS.iter().zip(&rse) {
-        crate::say!(
-            "  {:6} relative standard error {:.2e} from h(t) with sigma = {sigma:e} H{}",
-            p.name(),
-            e,
-            if *e <= 0.01 {
+        if e.is_finite() {
+            let verdict = if *e <= 0.01 {
                 ""
             } else {
                 " (not determined to 1%)"
-            }
-        );
+            };
+            crate::say!(
+                "  {:6} relative standard error {e:.2e} from h(t) with sigma = {sigma:e} H{verdict}",
+                p.name()
+            );
+        } else {
+            crate::say!(
+                "  {:6} not determined: h(t) does not depend on it at these times",
+                p.name()
+            );
+        }
     }
     crate::say!("results in {}", out.display());
     Ok(())
