@@ -2,11 +2,11 @@
 //! Attractive Colloidal Suspensions", discretised by staggered finite volumes and integrated by
 //! the paper's explicit scheme or by SUNDIALS.
 //!
-//! Layers, each depending only on those before it:
+//! Layers, each depending only on those before it: [`os`] (flock, process liveness) ->
 //! [`physics`] (closures, scales, exact solutions) -> [`discretisation`] (grid, velocity solve,
 //! fluxes, step bounds) -> [`observables`] (interface, delay, regimes, the trajectory) ->
-//! [`sundials`] (all FFI `unsafe`; only two libc calls live elsewhere: `flock` in `cli::folder`,
-//! `kill(pid, 0)` in `io::atomic`) -> [`integrators`] (one time loop: explicit, SSP-RK2,
+//! [`sundials`] (all FFI `unsafe`, with [`os`]'s two POSIX calls the only `unsafe` code) ->
+//! [`integrators`] (one time loop: explicit, SSP-RK2,
 //! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] ->
 //! [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`], [`validation`], [`sweep`],
 //! [`figures`], [`reproduction`] -> [`cli`]. Unit tests may reach any layer.
@@ -42,6 +42,7 @@ pub mod figures;
 pub mod integrators;
 pub mod io;
 pub mod observables;
+pub mod os;
 pub mod physics;
 pub mod reproduction;
 pub mod sensitivity;

@@ -16,7 +16,6 @@ use crate::simulation::RunConfig;
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, Read};
 use std::os::unix::fs::{FileExt, MetadataExt};
-use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
 /// The lock file of a folder (kept: removing it would race with a run that just opened it).
@@ -73,11 +72,9 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
                 dir.display()
             ))
         })?;
-    // SAFETY: flock on a file descriptor this function owns.
-    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if rc != 0 {
-        let e = io::Error::last_os_error();
-        if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+    match crate::os::try_lock_exclusive(&file) {
+        crate::os::Lock::Taken => {}
+        crate::os::Lock::HeldElsewhere => {
             // The holder writes its pid just after taking the lock: wait briefly for it, so
             // the message names the holder rather than "starting up".
             let mut holder = lock_note(&file);
@@ -100,11 +97,11 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
                 }
             )));
         }
-        crate::warn_line!(
+        crate::os::Lock::Unsupported(e) => crate::warn_line!(
             "warning: cannot lock output folder {} ({e}): two runs into it at once would not \
              be detected",
             dir.display()
-        );
+        ),
     }
     // Written in place, then cut to length: the file is never empty once a run held it.
     let note = format!("pid {} ({what})\n", std::process::id());

@@ -25,12 +25,7 @@ pub fn temporary_pid(name: &str) -> Option<u32> {
 
 /// Removes the temporary files a killed writer left in `dir`; returns how many.
 pub fn clean_temporaries(dir: &Path) -> usize {
-    // SAFETY: kill with signal 0 only checks for the process.
-    let alive = |pid: u32| {
-        pid == std::process::id()
-            || unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
-            || io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-    };
+    let alive = crate::os::process_alive;
     let Ok(entries) = fs::read_dir(dir) else {
         return 0;
     };
