@@ -125,6 +125,14 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     let inputs = (&params, t_end, &times, rtol, sigma);
     let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;
 
+    if params.transport != crate::physics::scheme::TransportKind::Upwind {
+        // tests/sensitivity.rs: with MUSCL, dh/d(ell) missed central differences by 1.6e-2 at
+        // t = 0.5 (the limiter's kinks against SUNDIALS' difference quotients).
+        crate::warn_line!(
+            "warning: sensitivities with --transport muscl are not verified: dh/d(ell) was off \
+             by up to 2% against finite differences; phi0 and phi_m agreed to 5e-5"
+        );
+    }
     let model = Model::new(&params);
     let column = Column::with_transport(model, params.cells, params.transport_scheme());
     let solver = SensitivitySolver::new(rtol, 1e-10);

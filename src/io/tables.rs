@@ -31,8 +31,9 @@ pub fn write_interface(record: &RunRecord, path: &Path) -> io::Result<()> {
     let trace = &record.trajectory.interface;
     let h_inf = record.derived.h_inf;
     let stride = trace.len().div_ceil(MAX_INTERFACE_ROWS).max(1);
+    // Snapshots are in time order: a binary search per row, not a scan of every output time.
     let outputs: Vec<f64> = record.trajectory.snapshots.iter().map(|s| s.t).collect();
-    let is_output = |t: f64| outputs.contains(&t);
+    let is_output = |t: f64| outputs.binary_search_by(|o| o.total_cmp(&t)).is_ok();
     write_atomic_with(path, |w| {
         writeln!(w, "t,h,h_scaled")?;
         for (i, &(t, h)) in trace.iter().enumerate() {
