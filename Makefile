@@ -1,7 +1,7 @@
 # gelcollapse: the two commands of the README, and helpers.
 OUT ?= results/default
 
-.PHONY: deps build run test lint figures reproduce bench clean
+.PHONY: deps build run test python lint figures reproduce bench clean
 
 deps:
 	@scripts/install-deps.sh
@@ -18,6 +18,13 @@ test: deps
 	scripts/valgrind-check.sh
 	cargo test --all-targets
 	cargo test --doc
+	scripts/python-setup.sh
+	python/.venv/bin/python -m pytest -q python/tests
+
+## python: the Python package (python/) built and installed into python/.venv; use it with
+## python/.venv/bin/python, or `pip install ./python` into an environment of your own
+python: deps
+	scripts/python-setup.sh
 
 ## figures: the paper's Figs. 1-3 (PNG, SVG, CSV) into results/figures
 figures: build
@@ -36,6 +43,7 @@ bench: build
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
+	cargo clippy -p gelcollapse-python -- -D warnings
 
 clean:
 	cargo clean

@@ -9,7 +9,7 @@
 //! [`integrators`] (one time loop: explicit, SSP-RK2,
 //! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] ->
 //! [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`], [`validation`], [`sweep`],
-//! [`figures`], [`reproduction`] -> [`cli`]. Unit tests may reach any layer.
+//! [`figures`], [`reproduction`] -> [`comparison`] -> [`cli`]. Unit tests may reach any layer.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!
@@ -36,6 +36,7 @@
 
 pub mod checkpoint;
 pub mod cli;
+pub mod comparison;
 pub mod convergence;
 pub mod discretisation;
 pub mod figures;

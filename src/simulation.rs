@@ -256,6 +256,18 @@ pub struct RunState<'a> {
 /// A monitor that watches nothing.
 impl Monitor for () {}
 
+/// A monitor that stops the run once its flag is set, from any thread: how a caller that is
+/// not the run's own thread (a Python interpreter's Ctrl-C, a GUI's stop button) ends a run
+/// between two steps ([`RunRecord::stopped`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Cancel<'a>(pub &'a std::sync::atomic::AtomicBool);
+
+impl Monitor for Cancel<'_> {
+    fn stop_requested(&mut self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
 /// Where a continued run starts: the state, trajectory and statistics of its earlier part.
 #[derive(Clone, Debug)]
 pub struct Start {

@@ -42,6 +42,9 @@ pub enum Command {
     /// Forward sensitivities of h(t) to phi0, phi_m and ell (CVODES): p dh/dp into
     /// sensitivity.csv, and what an h(t) curve determines (sensitivity.json).
     Sensitivity(super::sensitivity::SensitivityArgs),
+    /// Errors of a solution this program did not compute (h(t), optionally phi(z, t)) against
+    /// the converged reference of the same case, with the reference's error bars.
+    Compare(super::compare::CompareArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole
@@ -82,6 +85,14 @@ macro_rules! physics_flags {
             #[arg(long, value_parser = parse_cells, allow_hyphen_values = true)]
             pub $c: Option<usize>,
             $(#[doc = $kh] #[arg(long, value_enum)] pub $k: Option<$kt>,)*
+        }
+
+        impl PhysicsArgs {
+            /// Every flag set to `p`'s value: the command line of a case built elsewhere (the
+            /// Python package, issue 17), so that it resolves exactly as those flags would.
+            pub fn from_params(p: &crate::physics::Params) -> Self {
+                Self { $($r: Some(p.$r),)* $c: Some(p.$c), $($k: Some(p.$k),)* }
+            }
         }
 
         /// The physics flags of `sweep`: each number takes one value, a list "V1,V2,..." or a

@@ -70,8 +70,23 @@ impl ConfigFile {
             let location = e
                 .span()
                 .map(|s| {
-                    let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
-                    format!(" (line {line})")
+                    let start = s.start.min(text.len());
+                    let line = text[..start].matches('\n').count() + 1;
+                    // The key of that line, when the fault is its value (a bad choice, a
+                    // wrong type), so that the message names the field.
+                    let key = text
+                        .lines()
+                        .nth(line - 1)
+                        .and_then(|l| l.split_once('='))
+                        .map(|(k, _)| k.trim())
+                        .filter(|k| {
+                            !k.is_empty()
+                                && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                        });
+                    match key {
+                        Some(k) => format!(" (line {line}, `{k}`)"),
+                        None => format!(" (line {line})"),
+                    }
                 })
                 .unwrap_or_default();
             CliError::Input(format!("invalid config {origin}{location}: {msg}"))

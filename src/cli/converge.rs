@@ -170,6 +170,12 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
     ))
 }
 
+/// Grids run at once: `jobs`, or the number of cores, at most the number of grids.
+pub fn default_jobs(jobs: Option<usize>, grids: usize) -> usize {
+    jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, grids.max(1))
+}
+
 /// One grid's bar (simulated time on the log axis of `run`'s bar).
 struct GridMonitor {
     bar: ProgressBar,
@@ -213,10 +219,7 @@ pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
         s.rtol,
         s.atol
     );
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, cfg.cells.len());
+    let jobs = default_jobs(args.jobs, cfg.cells.len());
     let draw = !args.no_progress && std::io::stdout().is_terminal();
     let multi = MultiProgress::with_draw_target(if draw {
         ProgressDrawTarget::stdout()

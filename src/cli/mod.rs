@@ -5,6 +5,7 @@
 //! checkpoint is written).
 
 pub mod args;
+pub mod compare;
 pub mod config;
 pub mod console;
 pub mod converge;
@@ -66,5 +67,6 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Resume(args) => resume::execute(&args),
         Command::Converge(args) => converge::execute(&args),
         Command::Sensitivity(args) => sensitivity::execute(&args),
+        Command::Compare(args) => compare::execute(&args),
     }
 }

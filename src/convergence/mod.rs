@@ -12,6 +12,7 @@
 //! - The observables are those of [`observables::measure`]; each one's grid sequence goes
 //!   through [`gci::analyse`].
 
+pub mod bar;
 pub mod gci;
 pub mod observables;
 pub mod report;
@@ -198,6 +199,15 @@ pub fn run_study<M: Monitor + Send>(
     jobs: usize,
     monitor: impl Fn(usize) -> M + Sync,
 ) -> Result<Study, String> {
+    Ok(analyse_records(config, &run_grids(config, jobs, monitor)?))
+}
+
+/// The runs of [`run_study`], before their analysis (`records[i]` on `config.cells[i]`).
+pub fn run_grids<M: Monitor + Send>(
+    config: &StudyConfig,
+    jobs: usize,
+    monitor: impl Fn(usize) -> M + Sync,
+) -> Result<Vec<RunRecord>, String> {
     check_cells(&config.cells)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
@@ -218,8 +228,7 @@ pub fn run_study<M: Monitor + Send>(
             .collect()
     });
     records.sort_by_key(|(i, _)| *i);
-    let records: Vec<RunRecord> = records.into_iter().map(|(_, r)| r).collect();
-    Ok(analyse_records(config, &records))
+    Ok(records.into_iter().map(|(_, r)| r).collect())
 }
 
 /// The study of runs already made (`records[i]` on `config.cells[i]`).

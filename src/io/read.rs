@@ -43,9 +43,131 @@ pub fn read_text_capped(path: &Path, cap: u64) -> io::Result<String> {
         .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
 
+/// Most bytes of a data file read as a table (a solution to compare, measured data).
+pub const TABLE_CAP: u64 = 256 << 20;
+
+/// A CSV table of numbers under a header row, each row with the line it came from, so that an
+/// error can name it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NumericTable {
+    /// Column names, as in the header (trimmed).
+    pub header: Vec<String>,
+    /// The rows, each with one finite number per column.
+    pub rows: Vec<Vec<f64>>,
+    /// The 1-based line of each row in the file.
+    pub lines: Vec<usize>,
+}
+
+impl NumericTable {
+    /// Parses CSV text: the first line that is neither blank nor a `#` comment is the header;
+    /// every later such line must hold one finite number per header column. `origin` names the
+    /// file in errors, which give the line and the reason.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim()))
+            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+        let Some((_, head)) = lines.next() else {
+            return Err(format!(
+                "{origin}: empty: expected a header row naming the columns"
+            ));
+        };
+        let header: Vec<String> = head.split(',').map(|c| c.trim().to_string()).collect();
+        if let Some(c) = header.iter().find(|c| c.parse::<f64>().is_ok()) {
+            return Err(format!(
+                "{origin}: the first row must be a header naming the columns, found the number {c}"
+            ));
+        }
+        let mut table = Self {
+            header,
+            rows: Vec::new(),
+            lines: Vec::new(),
+        };
+        for (n, line) in lines {
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            if fields.len() != table.header.len() {
+                return Err(format!(
+                    "{origin} line {n}: {} fields, the header has {}",
+                    fields.len(),
+                    table.header.len()
+                ));
+            }
+            let mut row = Vec::with_capacity(fields.len());
+            for (name, f) in table.header.iter().zip(fields) {
+                match f.parse::<f64>() {
+                    Ok(x) if x.is_finite() => row.push(x),
+                    _ => {
+                        return Err(format!(
+                            "{origin} line {n}: column `{name}` = {f:?} is not a finite number"
+                        ))
+                    }
+                }
+            }
+            table.rows.push(row);
+            table.lines.push(n);
+        }
+        if table.rows.is_empty() {
+            return Err(format!("{origin}: a header and no data rows"));
+        }
+        Ok(table)
+    }
+
+    /// Reads and parses a CSV file of at most [`TABLE_CAP`] bytes.
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let origin = path.display().to_string();
+        let text = read_text_capped(path, TABLE_CAP).map_err(|e| format!("{origin}: {e}"))?;
+        Self::parse(&text, &origin)
+    }
+
+    /// The index of column `name`, or an error naming the columns there are.
+    pub fn index(&self, name: &str, origin: &str) -> Result<usize, String> {
+        self.header.iter().position(|c| c == name).ok_or_else(|| {
+            format!(
+                "{origin}: no column `{name}` (the header names {})",
+                self.header.join(", ")
+            )
+        })
+    }
+
+    /// The values of column `i`.
+    pub fn column(&self, i: usize) -> Vec<f64> {
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_numeric_table_names_the_line_and_column_of_each_fault() {
+        let t = NumericTable::parse("# a comment\nt, h\n0,1\n\n0.5, 0.9\n", "f").unwrap();
+        assert_eq!(t.header, ["t", "h"]);
+        assert_eq!(t.rows, [vec![0.0, 1.0], vec![0.5, 0.9]]);
+        assert_eq!(t.lines, [3, 5]);
+        assert_eq!(t.column(t.index("h", "f").unwrap()), [1.0, 0.9]);
+        let cases = [
+            ("", "empty"),
+            ("0,1\n", "must be a header"),
+            ("t,h\n", "no data rows"),
+            ("t,h\n0,1\n1\n", "line 3: 1 fields, the header has 2"),
+            (
+                "t,h\n0,nan\n",
+                "line 2: column `h` = \"nan\" is not a finite number",
+            ),
+            ("t,h\n0,x\n", "line 2: column `h` = \"x\""),
+        ];
+        for (text, want) in cases {
+            let e = NumericTable::parse(text, "f").unwrap_err();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
+        let e = t.index("sigma", "f").unwrap_err();
+        assert!(
+            e.contains("no column `sigma` (the header names t, h)"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn devices_folders_and_oversized_files_are_refused() {

@@ -2,7 +2,6 @@
 //! with the grid convergence index as its error bar (Celik et al. 2008, src/convergence/gci.rs),
 //! and a verdict decided on that bar by the rule stated beside the claim.
 
-use crate::convergence::gci::{self, Estimate};
 use crate::discretisation::{Limiter, TransportKind};
 use crate::figures::fig3::{fit_a0, measure};
 use crate::figures::{h_at, FigureError, FigureSettings};
@@ -81,36 +80,7 @@ impl Rule {
     }
 }
 
-/// The error bar of a claim's quantity: the extrapolated value +- GCI_fine.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Bar {
-    /// Richardson-extrapolated value (the finest value where no extrapolation exists).
-    pub centre: f64,
-    /// Half-width: GCI_fine in absolute terms (3 |f1 - f2| where no GCI exists).
-    pub half_width: f64,
-    /// The analysis behind it (observed order, flags).
-    pub estimate: Estimate,
-}
-
-/// The bar of a sequence of (cells, value), coarsest first.
-pub fn bar(values: &[(usize, f64)]) -> Option<Bar> {
-    let grids: Vec<(f64, f64)> = values
-        .iter()
-        .filter(|(_, v)| v.is_finite())
-        .map(|&(n, v)| (1.0 / n as f64, v))
-        .collect();
-    let finest = grids.last()?.1;
-    let estimate = gci::analyse(&grids, &gci::Settings::default());
-    let fallback = || match grids.len() {
-        0 | 1 => f64::NAN,
-        k => 3.0 * (grids[k - 1].1 - grids[k - 2].1).abs(),
-    };
-    Some(Bar {
-        centre: estimate.extrapolated.unwrap_or(finest),
-        half_width: estimate.gci_abs.unwrap_or_else(fallback),
-        estimate,
-    })
-}
+pub use crate::convergence::bar::{bar, Bar};
 
 /// One claim of the paper with its measurements.
 #[derive(Clone, Debug, PartialEq)]

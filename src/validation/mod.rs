@@ -32,8 +32,9 @@ use crate::discretisation::Grid;
 use crate::integrators::SolverKind;
 use crate::observables::interface_height;
 use crate::physics::Params;
-use crate::simulation::{run, RunConfig, RunRecord, SolverSettings};
-use serde::Serialize;
+use crate::simulation::{run_with, Cancel, RunConfig, RunRecord, SolverSettings};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::AtomicBool;
 
 /// What `validate` compares.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -295,60 +296,96 @@ pub fn restrict(fine: &[f64]) -> Vec<f64> {
     fine.chunks_exact(2).map(|c| 0.5 * (c[0] + c[1])).collect()
 }
 
-/// The errors of `run` against `reference`; `restrict_run` maps the run's profiles onto the
-/// reference grid (2N -> N) when the grids differ.
+/// What a solution holds at its output times, wherever it came from: this program's run, or a
+/// user's own solver ([`crate::comparison`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Samples {
+    /// Output times [t_s].
+    pub times: Vec<f64>,
+    /// h at each [H].
+    pub h: Vec<f64>,
+    /// The profile at each: cell averages of phi on a uniform grid.
+    pub phi: Vec<Vec<f64>>,
+    /// T_d [t_s], if the interface left H.
+    pub delay: Option<f64>,
+    /// Speed of the linear collapse [H/t_s], if one was found.
+    pub linear_speed: Option<f64>,
+    /// The solution reached its end time.
+    pub complete: bool,
+}
+
+impl Samples {
+    /// The samples of a run of this program: h from each output profile.
+    pub fn of_run(r: &RunRecord) -> Self {
+        let grid = Grid::new(r.config.params.cells);
+        let snaps = &r.trajectory.snapshots;
+        Self {
+            times: snaps.iter().map(|s| s.t).collect(),
+            h: snaps
+                .iter()
+                .map(|s| interface_height(&grid, &s.phi, r.model.phi0))
+                .collect(),
+            phi: snaps.iter().map(|s| s.phi.clone()).collect(),
+            delay: r.trajectory.delay_time,
+            linear_speed: r.linear.map(|l| l.speed),
+            complete: r.failure.is_none(),
+        }
+    }
+}
+
+/// The errors of `run` against `reference`; the run's profiles are restricted onto the
+/// reference grid (2N -> N) when it has twice the cells.
 pub fn compare(run: &RunRecord, reference: &RunRecord) -> Errors {
-    let n = reference.config.params.cells;
-    let grid = Grid::new(n);
-    let run_grid = Grid::new(run.config.params.cells);
-    let phi0 = reference.model.phi0;
+    compare_samples(&Samples::of_run(run), &Samples::of_run(reference))
+}
+
+/// [`compare`] on samples: at the common output times (in order, until the first time that
+/// differs), |h - h_ref|, dz sum |phi - phi_ref| [H] and max |phi - phi_ref|.
+pub fn compare_samples(run: &Samples, reference: &Samples) -> Errors {
     let mut e = Errors {
-        complete: run.failure.is_none(),
+        complete: run.complete,
         ..Errors::default()
     };
-    for (s_ref, s) in reference
-        .trajectory
-        .snapshots
-        .iter()
-        .zip(&run.trajectory.snapshots)
-    {
-        if (s.t - s_ref.t).abs() > 1e-12 * s_ref.t.abs().max(1.0) {
+    let n_ref = reference.phi.first().map_or(0, Vec::len);
+    let dz = 1.0 / n_ref.max(1) as f64;
+    for (i, &t_ref) in reference.times.iter().enumerate() {
+        let Some(&t) = run.times.get(i) else {
+            e.complete = false;
+            break;
+        };
+        if (t - t_ref).abs() > 1e-12 * t_ref.abs().max(1.0) {
             e.complete = false;
             break;
         }
-        let h = interface_height(&run_grid, &s.phi, phi0);
-        let h_ref = interface_height(&grid, &s_ref.phi, phi0);
-        let phi: Vec<f64> = if s.phi.len() == 2 * n {
-            restrict(&s.phi)
+        let (phi, phi_ref) = (&run.phi[i], &reference.phi[i]);
+        let phi: Vec<f64> = if phi.len() == 2 * phi_ref.len() {
+            restrict(phi)
         } else {
-            s.phi.clone()
+            phi.clone()
         };
         let (mut l1, mut mx) = (0.0, 0.0f64);
-        for (a, b) in phi.iter().zip(&s_ref.phi) {
+        for (a, b) in phi.iter().zip(phi_ref) {
             let d = (a - b).abs();
             l1 += d;
             mx = mx.max(d);
         }
-        e.times.push(s_ref.t);
-        e.h.push((h - h_ref).abs());
-        e.phi_l1.push(l1 * grid.dz);
+        e.times.push(t_ref);
+        e.h.push((run.h[i] - reference.h[i]).abs());
+        e.phi_l1.push(l1 * dz);
         e.phi_max.push(mx);
-    }
-    if run.trajectory.snapshots.len() < reference.trajectory.snapshots.len() {
-        e.complete = false;
     }
     let fmax = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
     e.max_h = fmax(&e.h);
     e.max_phi_l1 = fmax(&e.phi_l1);
     e.max_phi_max = fmax(&e.phi_max);
-    e.delay = match (run.trajectory.delay_time, reference.trajectory.delay_time) {
+    e.delay = match (run.delay, reference.delay) {
         (Some(a), Some(b)) => Some((a - b).abs()),
         _ => None,
     };
-    if let (Some(a), Some(b)) = (run.linear, reference.linear) {
-        let d = (a.speed - b.speed).abs();
+    if let (Some(a), Some(b)) = (run.linear_speed, reference.linear_speed) {
+        let d = (a - b).abs();
         e.linear_speed = Some(d);
-        e.linear_speed_rel = Some(d / b.speed.abs());
+        e.linear_speed_rel = Some(d / b.abs());
     }
     e
 }
@@ -373,7 +410,18 @@ pub fn log_slope(points: &[(f64, f64)]) -> Option<f64> {
 
 /// Runs the reference(s) and every choice, reporting progress through `progress` (one line per
 /// finished run).
-pub fn validate(config: &ValidationConfig, mut progress: impl FnMut(&str)) -> Validation {
+pub fn validate(config: &ValidationConfig, progress: impl FnMut(&str)) -> Validation {
+    validate_until(config, progress, &AtomicBool::new(false))
+}
+
+/// [`validate`], with every run stopped between two steps once `cancel` is set (the result is
+/// then incomplete and only fit to be dropped).
+pub fn validate_until(
+    config: &ValidationConfig,
+    mut progress: impl FnMut(&str),
+    cancel: &AtomicBool,
+) -> Validation {
+    let run = |c: &RunConfig| run_with(c, None, &mut Cancel(cancel));
     let n = config.case.params.cells;
     let reference = run(&config.reference_config(n));
     progress(&format!(
@@ -415,10 +463,11 @@ pub fn validate(config: &ValidationConfig, mut progress: impl FnMut(&str)) -> Va
     tcfls.sort_by(f64::total_cmp);
     tcfls.dedup();
     list.extend(tcfls.into_iter().map(Choice::TransportCfl));
+    let reference_samples = Samples::of_run(&reference);
     let mut choices = Vec::new();
     for choice in list {
         let r = run(&config.explicit_config(choice));
-        let errors = compare(&r, &reference);
+        let errors = compare_samples(&Samples::of_run(&r), &reference_samples);
         let (lo, hi) = r.trajectory.phi_range;
         let admissible = r.failure.is_none() && errors.complete && lo >= 0.0 && hi < r.model.phi_m;
         let steps = r.stats.steps;

@@ -94,7 +94,13 @@ pub fn write_csv(v: &Validation, path: &Path) -> io::Result<()> {
 
 /// `validation.json`: every input and result, with the per-output-time errors.
 pub fn write_json(v: &Validation, path: &Path) -> io::Result<()> {
-    let value = json!({
+    let text = serde_json::to_string_pretty(&json_value(v)).map_err(io::Error::other)?;
+    write_atomic(path, format!("{text}\n").as_bytes())
+}
+
+/// What `validation.json` holds.
+pub fn json_value(v: &Validation) -> serde_json::Value {
+    json!({
         "program": "gelcollapse",
         "version": version(),
         "method": "time error: explicit vs IDA on the same grid; spatial error: IDA on N \
@@ -105,9 +111,7 @@ pub fn write_json(v: &Validation, path: &Path) -> io::Result<()> {
                    [0, phi_m); order: least-squares slope of ln(error) vs ln(t_end/steps)",
         "validation": v,
         "windows": &v.windows,
-    });
-    let text = serde_json::to_string_pretty(&value).map_err(io::Error::other)?;
-    write_atomic(path, format!("{text}\n").as_bytes())
+    })
 }
 
 /// `validation.png` and `validation.svg`: error against mean step, log-log, with a reference

@@ -1,0 +1,472 @@
+"""gelcollapse from Python: the gravitational collapse of attractive colloidal gels.
+
+The 1D continuum model of Torre & de Graaf, "Delayed Gravitational Collapse of Attractive
+Colloidal Suspensions", solved by the Rust library `gelcollapse` on SUNDIALS (IDA, CVODE) or by
+the paper's explicit scheme. Names and units are those of the command line and its TOML files:
+times in t_s (the Stokes time H / v_s), heights in H, volume fractions dimensionless; the case
+inputs `height`, `stokes_speed` and `l_r` are SI (m, m/s, m). See the README's "From Python".
+
+>>> import gelcollapse as gc
+>>> case = gc.Case(phi0=0.25, u=30, cells=200)
+>>> result = gc.run(case, solver="cvode", t_end=2.0)
+>>> result.h[-1] < 1.0
+True
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import _native
+
+__all__ = [
+    "Case",
+    "CaseError",
+    "Result",
+    "SolverError",
+    "compare",
+    "converge",
+    "run",
+    "validate",
+    "__version__",
+]
+
+__version__: str = _native.version()
+
+_CASE_FIELDS = (
+    "phi0",
+    "u",
+    "phi_m",
+    "z_max",
+    "k0",
+    "height",
+    "stokes_speed",
+    "l_r",
+    "a0",
+    "cells",
+    "transport",
+    "limiter",
+)
+
+
+class CaseError(ValueError):
+    """A case or run setting out of its allowed range.
+
+    `errors` lists every violation as (name, value, allowed), with the names spelled as the
+    command line's flags and the TOML keys; the message is the one `gelcollapse run` prints
+    before it exits with status 2.
+    """
+
+    def __init__(self, message: str, errors: Sequence[Tuple[str, str, str]] = ()):
+        super().__init__(message)
+        self.errors: List[Tuple[str, str, str]] = list(errors)
+
+    @property
+    def fields(self) -> List[str]:
+        """The names of the bad inputs."""
+        return [name for name, _, _ in self.errors]
+
+
+class SolverError(RuntimeError):
+    """A run that could not reach its end time (a SUNDIALS failure, an inadmissible state).
+
+    `t_reached` [t_s] is how far it got and `result` is the partial `Result` up to there.
+    """
+
+    def __init__(self, message: str, t_reached: float, result: "Result"):
+        super().__init__(message)
+        self.t_reached = t_reached
+        self.result = result
+
+
+class Case:
+    """One physical case and its grid, validated at construction.
+
+    Every argument left as None takes the command line's default (`gelcollapse run --help`):
+    phi0 = 0.25, u = 30, phi_m = 0.7, z_max = 12, k0 = 3 sqrt 2, height = 0.05 m,
+    stokes_speed = 1e-5 m/s, l_r = 1.3e-4 m, a0 = 2.5, cells = 1000, transport = "upwind",
+    limiter = "van-leer". Raises `CaseError` (a ValueError) naming every bad field with its
+    allowed range.
+    """
+
+    __slots__ = ("_params",)
+
+    def __init__(
+        self,
+        phi0: Optional[float] = None,
+        u: Optional[float] = None,
+        phi_m: Optional[float] = None,
+        z_max: Optional[float] = None,
+        k0: Optional[float] = None,
+        height: Optional[float] = None,
+        stokes_speed: Optional[float] = None,
+        l_r: Optional[float] = None,
+        a0: Optional[float] = None,
+        cells: Optional[int] = None,
+        transport: Optional[str] = None,
+        limiter: Optional[str] = None,
+    ):
+        given = {
+            k: v
+            for k, v in dict(
+                phi0=phi0,
+                u=u,
+                phi_m=phi_m,
+                z_max=z_max,
+                k0=k0,
+                height=height,
+                stokes_speed=stokes_speed,
+                l_r=l_r,
+                a0=a0,
+                cells=cells,
+                transport=transport,
+                limiter=limiter,
+            ).items()
+            if v is not None
+        }
+        for k, v in given.items():
+            if k == "cells":
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+                    raise CaseError(
+                        f"invalid `cells` = {v!r}: must be a whole number >= 16",
+                        [("cells", repr(v), "a whole number >= 16")],
+                    )
+                given[k] = int(v)
+            elif k in ("transport", "limiter"):
+                if not isinstance(v, str):
+                    raise CaseError(f"invalid `{k}` = {v!r}: must be a string", [(k, repr(v), "a string")])
+            else:
+                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                    raise CaseError(f"invalid `{k}` = {v!r}: must be a number", [(k, repr(v), "a number")])
+                given[k] = float(v)
+        try:
+            params, errors = _native.check_case(_toml(given))
+        except ValueError as e:
+            raise CaseError(str(e)) from None
+        if errors:
+            message = "\n".join(f"invalid `{n}` = {v}: must be {a}" for n, v, a in errors)
+            raise CaseError(message, errors)
+        object.__setattr__(self, "_params", json.loads(params))
+
+    def __getattr__(self, name: str) -> Any:
+        params = object.__getattribute__(self, "_params")
+        if name in params:
+            return params[name]
+        raise AttributeError(f"Case has no field {name!r}; fields: {', '.join(_CASE_FIELDS)}")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("a Case is immutable: use case.replace(field=value)")
+
+    def replace(self, **changes: Any) -> "Case":
+        """A copy with some fields changed (validated again)."""
+        unknown = sorted(set(changes) - set(_CASE_FIELDS))
+        if unknown:
+            raise TypeError(f"Case has no field {unknown[0]!r}; fields: {', '.join(_CASE_FIELDS)}")
+        fields = dict(self._params)
+        fields.update(changes)
+        return Case(**fields)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Every field, as the `params` block of summary.json (and a TOML file) spells it."""
+        return dict(self._params)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Case) and self._params == other._params
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self._params, sort_keys=True))
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{k}={self._params[k]!r}" for k in _CASE_FIELDS if k in self._params)
+        return f"Case({inner})"
+
+    def _config(self) -> str:
+        """The case as the native module takes it: the TOML of a `--config` file."""
+        return _toml(self._params)
+
+
+def _toml(fields: Dict[str, Any]) -> str:
+    """TOML text of case fields (TOML, unlike JSON, spells nan and inf)."""
+    lines = []
+    for k, v in fields.items():
+        if isinstance(v, str):
+            lines.append(f"{k} = {json.dumps(v)}")
+        elif isinstance(v, int):
+            lines.append(f"{k} = {v}")
+        elif v != v:
+            lines.append(f"{k} = nan")
+        elif v in (float("inf"), float("-inf")):
+            lines.append(f"{k} = {'inf' if v > 0 else '-inf'}")
+        else:
+            lines.append(f"{k} = {float(v)!r}")
+    return "\n".join(lines) + "\n"
+
+
+class Result:
+    """One run's results, in natural units (t in t_s, z and h in H).
+
+    Arrays (float64, C order):
+    - `t`, `h`, `h_scaled`: the interface after every solver step; h_scaled = (h - h_inf) /
+      (H - h_inf) with h_inf = phi0 / phi_m;
+    - `times`: the output times; `h_times`: h at each output time (from that profile);
+    - `z`: cell centres, `profiles`: phi at the output times (len(times) x cells);
+    - `z_faces`, `velocity`: the colloid velocity [v_s] on the faces (len(times) x (cells + 1)).
+
+    `summary` is the dict that `gelcollapse run` writes to summary.json for the same case.
+    """
+
+    __slots__ = (
+        "t",
+        "h",
+        "h_scaled",
+        "times",
+        "h_times",
+        "z",
+        "z_faces",
+        "profiles",
+        "velocity",
+        "summary",
+        "failure",
+        "t_reached",
+    )
+
+    def __init__(self, raw: Dict[str, Any]):
+        for name in ("t", "h", "h_scaled", "times", "h_times", "z", "z_faces", "profiles", "velocity"):
+            setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
+        self.summary: Dict[str, Any] = json.loads(raw["summary"])
+        self.failure: Optional[str] = raw["failure"]
+        self.t_reached: float = raw["t_reached"]
+
+    @property
+    def h_final(self) -> float:
+        """h at the last time reached [H] (summary.json's results.h_final)."""
+        return self.summary["results"]["h_final"]
+
+    @property
+    def delay_time(self) -> Optional[float]:
+        """T_d [t_s], or None when the interface never left H (summary.json's results.T_d)."""
+        return self.summary["results"]["T_d"]
+
+    @property
+    def mass_error(self) -> float:
+        """|mean(phi) - phi0| / phi0 in the final state."""
+        return self.summary["results"]["mass_error"]
+
+    def to_pandas(self):
+        """The interface trace as a pandas DataFrame with columns t, h, h_scaled (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError as e:  # pragma: no cover - depends on the environment
+            raise ImportError("Result.to_pandas needs pandas: pip install pandas") from e
+        return pd.DataFrame({"t": self.t, "h": self.h, "h_scaled": self.h_scaled})
+
+    def __repr__(self) -> str:
+        status = self.summary["results"]["status"]
+        return (
+            f"<gelcollapse.Result {status}: t_reached={self.t_reached:.6g} t_s, "
+            f"h_final={self.h_final:.6g} H, {len(self.times)} profiles x {self.profiles.shape[1]} cells>"
+        )
+
+
+def _times(times: Optional[Sequence[float]]) -> Optional[List[float]]:
+    if times is None:
+        return None
+    return [float(x) for x in np.asarray(times, dtype=np.float64).ravel()]
+
+
+def _with_scheme(case: Case, transport: Optional[str], limiter: Optional[str]) -> Case:
+    if not isinstance(case, Case):
+        raise TypeError(f"expected a gelcollapse.Case, got {type(case).__name__}")
+    changes = {k: v for k, v in dict(transport=transport, limiter=limiter).items() if v is not None}
+    return case.replace(**changes) if changes else case
+
+
+def _call(fn, *args, **kwargs):
+    try:
+        return fn(*args, **kwargs)
+    except ValueError as e:
+        if isinstance(e, CaseError):
+            raise
+        raise CaseError(str(e)) from None
+
+
+def run(
+    case: Case,
+    solver: Optional[str] = None,
+    transport: Optional[str] = None,
+    limiter: Optional[str] = None,
+    t_end: Optional[float] = None,
+    times: Optional[Sequence[float]] = None,
+    rtol: Optional[float] = None,
+    atol: Optional[float] = None,
+    cfl: Optional[float] = None,
+    dt: Optional[float] = None,
+    max_steps: Optional[int] = None,
+    log_times: Optional[bool] = None,
+    allow_large_output: bool = False,
+) -> Result:
+    """Runs one case, as `gelcollapse run` with the same flags does, and returns its `Result`.
+
+    solver: "ida" (the default), "cvode", "explicit" or "auto". transport/limiter override the
+    case's. t_end [t_s] defaults to 4; times [t_s] to 41 uniform outputs (logarithmic beyond
+    50 t_s). rtol/atol are SUNDIALS' tolerances, cfl/dt the explicit solver's step rule.
+
+    The GIL is released while it runs, so runs in threads proceed in parallel. Ctrl-C stops it
+    between two steps (KeyboardInterrupt). Raises `CaseError` on bad inputs and `SolverError`,
+    carrying the partial result, when the solver fails.
+    """
+    case = _with_scheme(case, transport, limiter)
+    raw = _call(
+        _native.run,
+        case._config(),
+        solver=solver,
+        t_end=None if t_end is None else float(t_end),
+        times=_times(times),
+        log_times=log_times,
+        rtol=rtol,
+        atol=atol,
+        cfl=cfl,
+        dt=dt,
+        max_steps=max_steps,
+        allow_large_output=allow_large_output,
+    )
+    result = Result(raw)
+    if result.failure is not None:
+        raise SolverError(result.failure, result.t_reached, result)
+    return result
+
+
+def converge(
+    case: Case,
+    cells: Optional[Sequence[int]] = None,
+    t_end: Optional[float] = None,
+    times: Optional[Sequence[float]] = None,
+    solver: Optional[str] = None,
+    rtol: Optional[float] = None,
+    atol: Optional[float] = None,
+    assumed_order: Optional[float] = None,
+    jobs: Optional[int] = None,
+) -> Dict[str, Any]:
+    """A grid-convergence study of one case, as `gelcollapse converge`; returns what
+    converge.json holds: per observable (h(t) at the output times, T_d, linear speed, ...) its
+    values per grid, observed order, Richardson-extrapolated value and GCI.
+
+    cells: the grids, increasing, ratio >= 1.3 (default 500, 1000, 2000, 4000). The case's own
+    `cells` is ignored. solver: "cvode" (default) or "ida", at rtol 1e-8 by default.
+    """
+    _with_scheme(case, None, None)
+    text = _call(
+        _native.converge,
+        case._config(),
+        cells=None if cells is None else [int(n) for n in cells],
+        t_end=None if t_end is None else float(t_end),
+        times=_times(times),
+        solver=solver,
+        rtol=rtol,
+        atol=atol,
+        assumed_order=assumed_order,
+        jobs=jobs,
+    )
+    return json.loads(text)
+
+
+def validate(
+    case: Case,
+    cfl: Optional[Sequence[float]] = None,
+    dt: Optional[Sequence[float]] = None,
+    t_end: Optional[float] = None,
+    times: Optional[Sequence[float]] = None,
+    rtol: Optional[float] = None,
+    atol: Optional[float] = None,
+    tol: Optional[float] = None,
+    spatial: bool = True,
+) -> Dict[str, Any]:
+    """Judges the explicit solver's timestep choices against an IDA reference on the same grid,
+    as `gelcollapse validate`; returns what validation.json holds.
+
+    cfl: CFL numbers (default 0.1, 0.2, 0.5, 0.9); dt: fixed steps [t_s]; tol: the tolerance on
+    max |h - h_ref| [H] that names the largest safe step (default 1e-3); spatial: also run the
+    references on 2N and 4N cells for the spatial error.
+    """
+    _with_scheme(case, None, None)
+    text = _call(
+        _native.validate,
+        case._config(),
+        cfl=_times(cfl),
+        dt=_times(dt),
+        t_end=None if t_end is None else float(t_end),
+        times=_times(times),
+        rtol=rtol,
+        atol=atol,
+        tol=tol,
+        spatial=spatial,
+    )
+    return json.loads(text)
+
+
+def compare(
+    case: Case,
+    t: Sequence[float],
+    h: Sequence[float],
+    profiles: Optional[Any] = None,
+    times: Optional[Sequence[float]] = None,
+    delay_time: Optional[float] = None,
+    reference_cells: Optional[Sequence[int]] = None,
+    solver: Optional[str] = None,
+    rtol: Optional[float] = None,
+    max_times: Optional[int] = None,
+    cache: Any = True,
+    jobs: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Errors of a solution this program did not compute, as `gelcollapse compare`; returns
+    what compare.json holds.
+
+    t [t_s] and h [H]: the solution's interface, t increasing. profiles (optional): phi as a 2-D
+    array (len(times) x N cells, cell averages on a uniform grid, bottom first) at `times`
+    [t_s]. delay_time [t_s]: T_d as the solver found it (else the first row with h < H).
+
+    `comparison.continuum` holds h - h_ref at each row against the Richardson-extrapolated
+    reference with its bar (GCI): rows whose difference lies within the bar are counted as
+    `not_judged`, the reference cannot tell them from zero; T_d likewise; and the L1 error of
+    each profile. `comparison.same_grid` (with profiles) holds `validate`'s errors against IDA
+    on the solution's own grid. reference_cells: the grids (default 500, 1000, 2000, 4000);
+    cache: True (the default folder), a folder, or False (no cache).
+    """
+    _with_scheme(case, None, None)
+    t_arr = np.asarray(t, dtype=np.float64).ravel()
+    h_arr = np.asarray(h, dtype=np.float64).ravel()
+    prof = None
+    ptimes = None
+    if profiles is not None or times is not None:
+        if profiles is None or times is None:
+            raise CaseError("profiles and times go together: give both or neither")
+        p = np.asarray(profiles, dtype=np.float64)
+        if p.ndim != 2:
+            raise CaseError(f"profiles must be a 2-D array (times x cells), got shape {p.shape}")
+        prof = [list(map(float, row)) for row in p]
+        ptimes = _times(times)
+    if cache is True:
+        cache_dir: Optional[str] = _native.default_cache()
+    elif cache is False or cache is None:
+        cache_dir = None
+    else:
+        cache_dir = str(cache)
+    text = _call(
+        _native.compare,
+        case._config(),
+        [float(x) for x in t_arr],
+        [float(x) for x in h_arr],
+        profiles=prof,
+        profile_times=ptimes,
+        delay_time=None if delay_time is None else float(delay_time),
+        reference_cells=None if reference_cells is None else [int(n) for n in reference_cells],
+        solver=solver,
+        rtol=rtol,
+        max_times=max_times,
+        cache=cache_dir,
+        jobs=jobs,
+    )
+    return json.loads(text)

@@ -1,0 +1,400 @@
+//! `gelcollapse._native`: the compiled half of the Python package (issue 17). The Python half
+//! (`gelcollapse/__init__.py`) holds the public API, its docstrings and its types; this module
+//! only hands cases to the library and its results back as numpy arrays.
+//!
+//! Every entry point builds the command line the CLI would build ([`PhysicsArgs::from_params`]
+//! and the command's own `resolve`), so that a call from Python and the same flags on the
+//! command line run the same configuration, with the same defaults and the same error messages.
+//! Solves run on a worker thread with the GIL released; the calling thread waits on it and
+//! checks for signals every [`POLL`], so Ctrl-C stops a run between two solver steps.
+
+use gelcollapse::cli::args::{
+    FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs, ValidateArgs,
+};
+use gelcollapse::cli::compare::CompareArgs;
+use gelcollapse::cli::config::{check_output_size, resolve_params, resolve_run_with, ConfigFile};
+use gelcollapse::cli::converge::ConvergeArgs;
+use gelcollapse::cli::CliError;
+use gelcollapse::comparison::{Profiles, Solution};
+use gelcollapse::integrators::SolverKind;
+use gelcollapse::observables::{interface_height, scaled_height};
+use gelcollapse::physics::params::ParamErrors;
+use gelcollapse::physics::Params;
+use gelcollapse::simulation::{run_with, Cancel, RunRecord};
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Duration;
+
+/// How often a waiting call looks for a pending signal (Ctrl-C) [s of wall time].
+const POLL: Duration = Duration::from_millis(20);
+
+/// The library's version, as summary.json states it.
+#[pyfunction]
+fn version() -> &'static str {
+    gelcollapse::io::summary::version()
+}
+
+/// One bad input: (name, value, allowed), as [`gelcollapse::physics::params::ParamError`].
+type Violation = (String, String, String);
+
+/// A case from its TOML text (the keys of a `--config` file: phi0, u, phi_m, ..., cells,
+/// transport, limiter; missing keys take the CLI's defaults; TOML, unlike JSON, carries nan and
+/// inf, so that a bad value is reported as the CLI reports it), checked as `run` checks it. Returns the complete parameters as
+/// JSON and the violations as (name, value, allowed) triples, all of them at once.
+#[pyfunction]
+fn check_case(case: &str) -> PyResult<(String, Vec<Violation>)> {
+    let params = params_from_toml(case)?;
+    let mut errors = match params.validate() {
+        Ok(()) => Vec::new(),
+        Err(ParamErrors(e)) => e,
+    };
+    if errors.is_empty() {
+        if let Err(ParamErrors(e)) = gelcollapse::physics::scales::check_scales(&params) {
+            errors = e;
+        }
+    }
+    let triples = errors
+        .into_iter()
+        .map(|e| (e.name.to_string(), e.value, e.allowed))
+        .collect();
+    Ok((to_json(&params)?, triples))
+}
+
+/// The parameters of a case's TOML text, over the CLI's defaults, parsed as a `--config` file
+/// is (unknown keys and wrong types are `ValueError`s naming them).
+fn params_from_toml(case: &str) -> PyResult<Params> {
+    let file = ConfigFile::parse(case, "(the case given from Python)").map_err(input_error)?;
+    Ok(resolve_params(&PhysicsArgs::default(), &file))
+}
+
+fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+fn input_error(e: CliError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn solver_kind(name: Option<&str>) -> PyResult<Option<SolverKind>> {
+    name.map(|s| {
+        <SolverKind as clap::ValueEnum>::from_str(s, false).map_err(|_| {
+            PyValueError::new_err(format!(
+                "invalid `solver` = {s:?}: must be one of explicit, ida, cvode, auto"
+            ))
+        })
+    })
+    .transpose()
+}
+
+/// Output times as the CLI's `--times` list (Rust prints an f64 so that it parses back to the
+/// same number).
+fn times_spec(times: Option<Vec<f64>>) -> Option<String> {
+    times.map(|t| {
+        t.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    })
+}
+
+/// Runs `job` on a worker thread with the GIL released, waking every [`POLL`] to check for
+/// signals: on one (KeyboardInterrupt) it sets the job's cancel flag, waits for the job to stop
+/// between two steps and raises. A panic in the job is a RuntimeError, never an abort.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    job: impl FnOnce(&AtomicBool) -> T + Send,
+) -> PyResult<T> {
+    let cancel = AtomicBool::new(false);
+    let done = (Mutex::new(false), Condvar::new());
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            let out = catch_unwind(AssertUnwindSafe(|| job(&cancel)));
+            let (lock, cv) = &done;
+            *lock.lock().unwrap_or_else(|e| e.into_inner()) = true;
+            cv.notify_all();
+            out
+        });
+        let mut interrupted = None;
+        loop {
+            let finished = py.detach(|| {
+                let (lock, cv) = &done;
+                let guard = lock.lock().unwrap_or_else(|e| e.into_inner());
+                let (guard, _) = cv
+                    .wait_timeout_while(guard, POLL, |d| !*d)
+                    .unwrap_or_else(|e| e.into_inner());
+                *guard
+            });
+            if finished {
+                break;
+            }
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    cancel.store(true, Ordering::Relaxed);
+                    interrupted = Some(e);
+                }
+            }
+        }
+        let out = py.detach(|| worker.join());
+        if let Some(e) = interrupted {
+            return Err(e);
+        }
+        match out {
+            Ok(Ok(value)) => Ok(value),
+            Ok(Err(panic)) | Err(panic) => {
+                let msg = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown panic".into());
+                Err(PyRuntimeError::new_err(format!(
+                    "gelcollapse panicked (a bug, please report it): {msg}"
+                )))
+            }
+        }
+    })
+}
+
+/// One run, as `gelcollapse run` with the same flags would make it; returns the arrays and the
+/// summary (summary.json's text) in a dict, for the Python `Result`.
+#[pyfunction]
+#[pyo3(signature = (case, solver=None, t_end=None, times=None, log_times=None, rtol=None, atol=None, cfl=None, dt=None, max_steps=None, allow_large_output=false))]
+#[allow(clippy::too_many_arguments)]
+fn run<'py>(
+    py: Python<'py>,
+    case: &str,
+    solver: Option<&str>,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    log_times: Option<bool>,
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    cfl: Option<f64>,
+    dt: Option<f64>,
+    max_steps: Option<u64>,
+    allow_large_output: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let params = params_from_toml(case)?;
+    let args = RunArgs {
+        physics: PhysicsArgs::from_params(&params),
+        t_end,
+        times: times_spec(times),
+        log_times,
+        integrator: SolverArgs {
+            solver: solver_kind(solver)?,
+            cfl,
+            dt,
+            tolerances: ToleranceArgs {
+                rtol,
+                atol,
+                max_steps,
+            },
+        },
+        ..RunArgs::default()
+    };
+    let (config, _) = resolve_run_with(&args, ConfigFile::default()).map_err(input_error)?;
+    check_output_size(&config, allow_large_output, ", or allow_large_output=True")
+        .map_err(input_error)?;
+    let record = interruptible(py, |cancel| run_with(&config, None, &mut Cancel(cancel)))?;
+    record_dict(py, &record)
+}
+
+fn record_dict<'py>(py: Python<'py>, record: &RunRecord) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let trajectory = &record.trajectory;
+    let h_inf = record.derived.h_inf;
+    let (t, h): (Vec<f64>, Vec<f64>) = trajectory.interface.iter().copied().unzip();
+    let h_scaled: Vec<f64> = h.iter().map(|&h| scaled_height(h, h_inf)).collect();
+    d.set_item(
+        "summary",
+        to_json(&gelcollapse::io::summary::summary(record))?,
+    )?;
+    d.set_item("t", PyArray1::from_vec(py, t))?;
+    d.set_item("h", PyArray1::from_vec(py, h))?;
+    d.set_item("h_scaled", PyArray1::from_vec(py, h_scaled))?;
+    d.set_item("times", trajectory.output_times().into_pyarray(py))?;
+    // h at the output times, from each profile: what `validate` compares (validation::compare).
+    let grid = gelcollapse::discretisation::Grid::new(record.config.params.cells);
+    let h_times: Vec<f64> = trajectory
+        .snapshots
+        .iter()
+        .map(|s| interface_height(&grid, &s.phi, record.model.phi0))
+        .collect();
+    d.set_item("h_times", PyArray1::from_vec(py, h_times))?;
+    d.set_item("z", trajectory.cell_centres().into_pyarray(py))?;
+    d.set_item("z_faces", trajectory.faces().into_pyarray(py))?;
+    d.set_item("profiles", trajectory.profiles().into_pyarray(py))?;
+    d.set_item("velocity", trajectory.velocities().into_pyarray(py))?;
+    d.set_item("failure", record.failure.as_ref().map(|f| f.to_string()))?;
+    d.set_item("t_reached", trajectory.t_last())?;
+    d.set_item("stopped", record.stopped)?;
+    Ok(d)
+}
+
+/// A grid-convergence study, as `gelcollapse converge` with the same flags; returns
+/// converge.json's text.
+#[pyfunction]
+#[pyo3(signature = (case, cells=None, t_end=None, times=None, solver=None, rtol=None, atol=None, assumed_order=None, jobs=None))]
+#[allow(clippy::too_many_arguments)]
+fn converge(
+    py: Python<'_>,
+    case: &str,
+    cells: Option<Vec<usize>>,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    solver: Option<&str>,
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    assumed_order: Option<f64>,
+    jobs: Option<usize>,
+) -> PyResult<String> {
+    let params = params_from_toml(case)?;
+    let args = ConvergeArgs {
+        physics: PhysicsArgs::from_params(&params),
+        grids: cells.map(|c| {
+            c.iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        }),
+        t_end,
+        times: times_spec(times),
+        solver: solver_kind(solver)?,
+        tolerances: ToleranceArgs {
+            rtol,
+            atol,
+            max_steps: None,
+        },
+        assumed_order,
+        jobs,
+        no_progress: true,
+        folder: FolderArgs::default(),
+    };
+    let (study, _) = gelcollapse::cli::converge::resolve(&args).map_err(input_error)?;
+    let jobs = gelcollapse::cli::converge::default_jobs(args.jobs, study.cells.len());
+    let result = interruptible(py, |cancel| {
+        gelcollapse::convergence::run_study(&study, jobs, |_| Cancel(cancel))
+    })?;
+    let study = result.map_err(PyRuntimeError::new_err)?;
+    to_json(&gelcollapse::convergence::report::json_value(&study))
+}
+
+/// The explicit solver's timestep choices judged, as `gelcollapse validate` with the same
+/// flags; returns validation.json's text.
+#[pyfunction]
+#[pyo3(signature = (case, cfl=None, dt=None, t_end=None, times=None, rtol=None, atol=None, tol=None, spatial=true))]
+#[allow(clippy::too_many_arguments)]
+fn validate(
+    py: Python<'_>,
+    case: &str,
+    cfl: Option<Vec<f64>>,
+    dt: Option<Vec<f64>>,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    tol: Option<f64>,
+    spatial: bool,
+) -> PyResult<String> {
+    let params = params_from_toml(case)?;
+    let args = ValidateArgs {
+        physics: PhysicsArgs::from_params(&params),
+        t_end,
+        times: times_spec(times),
+        cfl: times_spec(cfl),
+        dt: times_spec(dt),
+        tolerances: ToleranceArgs {
+            rtol,
+            atol,
+            max_steps: None,
+        },
+        tol,
+        no_spatial: !spatial,
+        ..ValidateArgs::default()
+    };
+    let (config, _) = gelcollapse::cli::validate::resolve(&args).map_err(input_error)?;
+    let v = interruptible(py, |cancel| {
+        gelcollapse::validation::validate_until(&config, |_| {}, cancel)
+    })?;
+    to_json(&gelcollapse::validation::report::json_value(&v))
+}
+
+/// The errors of a solution given as arrays against the references of its case, as
+/// `gelcollapse compare` with the same flags; returns compare.json's text.
+#[pyfunction]
+#[pyo3(signature = (case, t, h, profiles=None, profile_times=None, delay_time=None, reference_cells=None, solver=None, rtol=None, max_times=None, cache=None, jobs=None))]
+#[allow(clippy::too_many_arguments)]
+fn compare(
+    py: Python<'_>,
+    case: &str,
+    t: Vec<f64>,
+    h: Vec<f64>,
+    profiles: Option<Vec<Vec<f64>>>,
+    profile_times: Option<Vec<f64>>,
+    delay_time: Option<f64>,
+    reference_cells: Option<Vec<usize>>,
+    solver: Option<&str>,
+    rtol: Option<f64>,
+    max_times: Option<usize>,
+    cache: Option<std::path::PathBuf>,
+    jobs: Option<usize>,
+) -> PyResult<String> {
+    let params = params_from_toml(case)?;
+    let args = CompareArgs {
+        physics: PhysicsArgs::from_params(&params),
+        reference_cells: reference_cells.map(|c| {
+            c.iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        }),
+        solver: solver_kind(solver)?,
+        rtol,
+        max_times,
+        no_cache: cache.is_none(),
+        cache,
+        jobs,
+        ..CompareArgs::default()
+    };
+    let (config, _) = gelcollapse::cli::compare::settings(&args)
+        .map_err(|e| PyValueError::new_err(e.join("\n")))?;
+    let profiles = match (profiles, profile_times) {
+        (Some(phi), Some(times)) => Some(Profiles { times, phi }),
+        (None, None) => None,
+        _ => {
+            return Err(PyValueError::new_err(
+                "profiles and times go together: give both or neither",
+            ))
+        }
+    };
+    let solution = Solution::new(t, h, profiles, delay_time, &|i| format!("row {i}"))
+        .map_err(PyValueError::new_err)?;
+    let c = interruptible(py, |cancel| {
+        gelcollapse::comparison::compare(&solution, &config, cancel, |_| {})
+    })?
+    .map_err(PyRuntimeError::new_err)?;
+    to_json(&gelcollapse::cli::compare::json_value(&config, &c))
+}
+
+/// The default reference cache folder of `compare` (None without a home folder).
+#[pyfunction]
+fn default_cache() -> Option<std::path::PathBuf> {
+    gelcollapse::comparison::cache::default_folder()
+}
+
+/// The module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(version, m)?)?;
+    m.add_function(wrap_pyfunction!(check_case, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(converge, m)?)?;
+    m.add_function(wrap_pyfunction!(validate, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(default_cache, m)?)?;
+    Ok(())
+}

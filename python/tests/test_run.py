@@ -1,0 +1,200 @@
+"""gelcollapse.run from Python against the command line, and its arrays, errors and threads."""
+
+import _thread
+import json
+import os
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import gelcollapse as gc
+
+
+def test_a_python_run_equals_the_cli_summary(cli, tmp_path):
+    out = tmp_path / "run"
+    subprocess.run(
+        [str(cli), "run", "--cells", "200", "--t-end", "2", "--solver", "cvode", "--out", str(out),
+         "--no-progress"],
+        check=True, capture_output=True,
+    )
+    on_disk = json.loads((out / "summary.json").read_text())
+    r = gc.run(gc.Case(cells=200), solver="cvode", t_end=2)
+    for key in ("h_final", "T_d", "mass_error", "max_mass_error", "linear_speed"):
+        a, b = r.summary["results"][key], on_disk["results"][key]
+        assert abs(a - b) <= 1e-12 * max(1.0, abs(b)), (key, a, b)
+    assert r.summary["params"] == on_disk["params"]
+    assert r.summary["run"]["output_times"] == on_disk["run"]["output_times"]
+    assert r.summary["solver"]["steps"] == on_disk["solver"]["steps"]
+    assert r.h_final == on_disk["results"]["h_final"]
+    assert r.delay_time == on_disk["results"]["T_d"]
+
+
+def test_arrays_have_the_documented_shapes_dtype_and_order():
+    r = gc.run(gc.Case(cells=64), solver="explicit", t_end=0.5, times=[0, 0.25, 0.5])
+    n = 64
+    assert r.times.tolist() == [0.0, 0.25, 0.5]
+    assert r.profiles.shape == (3, n) and r.z.shape == (n,)
+    assert r.velocity.shape == (3, n + 1) and r.z_faces.shape == (n + 1,)
+    assert r.t.shape == r.h.shape == r.h_scaled.shape and r.t.ndim == 1
+    assert r.h_times.shape == (3,)
+    for a in (r.t, r.h, r.h_scaled, r.times, r.h_times, r.z, r.z_faces, r.profiles, r.velocity):
+        assert a.dtype == np.float64 and a.flags["C_CONTIGUOUS"]
+    # Cell centres of a uniform grid over [0, 1] H; phi0 everywhere at t = 0; mass conserved.
+    assert np.allclose(r.z, (np.arange(n) + 0.5) / n, rtol=0, atol=1e-15)
+    assert np.all(r.profiles[0] == 0.25)
+    assert abs(r.profiles[-1].mean() - 0.25) < 1e-13
+    # h_scaled = (h - h_inf)/(1 - h_inf), h_inf = phi0/phi_m.
+    h_inf = 0.25 / 0.7
+    assert np.allclose(r.h_scaled, (r.h - h_inf) / (1 - h_inf), rtol=0, atol=1e-15)
+    assert r.h[0] == 1.0 and r.h[-1] < 1.0
+
+
+@pytest.mark.parametrize(
+    "fields, names",
+    [
+        (dict(phi0=0.8), ["phi0"]),
+        (dict(phi0=-1.0), ["phi0"]),
+        (dict(u=0.0), ["u"]),
+        (dict(phi_m=1.2), ["phi_m"]),
+        (dict(cells=8), ["cells"]),
+        (dict(height=-1.0), ["height"]),
+        (dict(k0=float("nan")), ["k0"]),
+        (dict(phi0=-1.0, u=0.0, cells=8), ["phi0", "u", "cells"]),
+    ],
+)
+def test_a_bad_case_is_a_value_error_naming_every_field(fields, names):
+    with pytest.raises(ValueError) as e:
+        gc.Case(**fields)
+    for n in names:
+        assert f"`{n}`" in str(e.value)
+    assert sorted(e.value.fields) == sorted(names)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(rtol=2.0), "rtol"),
+        (dict(t_end=-1.0), "t_end"),
+        (dict(solver="explicit", cfl=1.5), "cfl"),
+        (dict(solver="euler"), "solver"),
+        (dict(times=[0.5, 9.0], t_end=1.0), "times"),
+        (dict(transport="quadratic"), "transport"),
+    ],
+)
+def test_bad_run_settings_are_value_errors_naming_the_field(kwargs, name):
+    with pytest.raises(ValueError) as e:
+        gc.run(gc.Case(cells=32), **kwargs)
+    assert name in str(e.value)
+
+
+def test_wrong_types_and_unknown_fields_are_refused():
+    with pytest.raises(ValueError, match="cells"):
+        gc.Case(cells=100.5)
+    with pytest.raises(ValueError, match="phi0"):
+        gc.Case(phi0="a lot")
+    with pytest.raises(TypeError):
+        gc.Case(phi_0=0.3)
+    with pytest.raises(TypeError):
+        gc.Case().replace(phi_0=0.3)
+    with pytest.raises(AttributeError):
+        gc.Case().phi0 = 0.3
+    c = gc.Case(phi0=0.3)
+    assert c.phi0 == 0.3 and c.u == 30.0 and c.cells == 1000
+    assert c.replace(u=10).u == 10.0 and c == gc.Case(phi0=0.3)
+
+
+def test_a_solver_failure_raises_carrying_the_partial_result():
+    with pytest.raises(gc.SolverError) as e:
+        gc.run(gc.Case(cells=100), solver="ida", t_end=4, max_steps=50)
+    err = e.value
+    assert 0 < err.t_reached < 4
+    assert err.result.t[-1] == pytest.approx(err.t_reached)
+    assert err.result.summary["results"]["status"] == "failed"
+
+
+def test_the_gil_is_released_while_a_run_solves():
+    # A Python thread keeps counting while another thread's run solves: with the GIL held by the
+    # solve, it could not run at all until the solve returned.
+    done = threading.Event()
+
+    def solve():
+        gc.run(gc.Case(cells=400), solver="ida", t_end=2, rtol=1e-7)
+        done.set()
+
+    th = threading.Thread(target=solve)
+    th.start()
+    n = 0
+    while not done.is_set():
+        n += 1
+    th.join()
+    assert n > 100_000, n
+
+
+def test_two_threads_run_in_parallel_with_the_sequential_results():
+    case = gc.Case(cells=400)
+    kw = dict(solver="ida", t_end=2, rtol=1e-7)
+    gc.run(case, **kw)  # warm up
+    t0 = time.perf_counter()
+    seq = [gc.run(case, **kw) for _ in range(2)]
+    sequential = time.perf_counter() - t0
+    results = [None, None]
+
+    def work(i):
+        results[i] = gc.run(case, **kw)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    t0 = time.perf_counter()
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    parallel = time.perf_counter() - t0
+    for a, b in zip(seq, results):
+        assert np.array_equal(a.h, b.h) and np.array_equal(a.profiles, b.profiles)
+    # Two free cores: with the GIL released the pair takes about one run's time, not two. On a
+    # machine whose cores are busy with other work the ratio says nothing about the GIL (the test
+    # above checks that directly).
+    if (os.cpu_count() or 1) < 2 or os.getloadavg()[0] > 1.0:
+        pytest.skip(f"needs two idle cores (load average {os.getloadavg()[0]:.1f})")
+    assert parallel < 0.75 * sequential, (parallel, sequential)
+
+
+def test_a_keyboard_interrupt_stops_a_long_run_and_the_next_run_works():
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        gc.run(gc.Case(cells=4000), solver="ida", t_end=100, rtol=1e-9)
+    elapsed = time.perf_counter() - t0
+    timer.join()
+    assert elapsed < 0.5 + 0.5, elapsed
+    r = gc.run(gc.Case(cells=50), solver="cvode", t_end=0.5)
+    assert r.summary["results"]["status"] == "completed"
+
+
+def _rss_kb():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    raise RuntimeError("no VmRSS")
+
+
+def test_500_small_runs_do_not_grow_resident_memory():
+    case = gc.Case(cells=32)
+    for _ in range(50):
+        gc.run(case, solver="cvode", t_end=0.2, times=[0.1, 0.2])
+    before = _rss_kb()
+    for _ in range(500):
+        gc.run(case, solver="cvode", t_end=0.2, times=[0.1, 0.2])
+    grown = _rss_kb() - before
+    assert grown < 5 * 1024, f"resident memory grew by {grown} kB"
+
+
+def test_to_pandas_where_pandas_is_installed():
+    pd = pytest.importorskip("pandas")
+    df = gc.run(gc.Case(cells=32), solver="cvode", t_end=0.2).to_pandas()
+    assert list(df.columns) == ["t", "h", "h_scaled"] and isinstance(df, pd.DataFrame)

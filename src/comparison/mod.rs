@@ -1,0 +1,565 @@
+//! `gelcollapse compare` (issue 17): the errors of a solution this program did not compute (a
+//! user's own explicit code, the paper's solver, another program) against this program's
+//! references of the same case.
+//!
+//! Method, stated so that its numbers can be judged:
+//! - **Against the continuum.** The reference is `converge`'s study of the case on a grid
+//!   sequence (default [`DEFAULT_CELLS`], CVODE at rtol 1e-8), with the solution's times as
+//!   output times. At each time the reference value is the Richardson-extrapolated h with
+//!   GCI_fine as its error bar ([`Bar`], as in the claims table); a difference smaller than the
+//!   bar is reported as not judged: the reference cannot tell it from zero. T_d likewise. The
+//!   profiles are compared in L1 (dz sum |phi - phi_ref| [H]) with the finest grid's profile
+//!   mapped onto the solution's grid ([`remap`], exact cell averages), and the L1 distance
+//!   between the two finest grids' profiles beside it as the reference's own uncertainty.
+//! - **On the same grid** (when profiles are given): `validate`'s reference (IDA, rtol 1e-9,
+//!   atol 1e-12) on the solution's grid at the profile times, and `validate`'s errors
+//!   ([`crate::validation::compare_samples`]): the time error of a solver that discretises
+//!   this model as this program does. For this program's own explicit output they are the
+//!   numbers `validate` reports for that choice.
+//! - h is compared at the solution's own rows, at most [`DEFAULT_MAX_TIMES`] of them (evenly
+//!   spaced rows, the first and last included: each is an output time of every reference run);
+//!   T_d is the solution's own if given, else the first row with h < H (placed to within the
+//!   gap to the row before, which is reported).
+//! - References are cached on disk ([`cache`]) under a hash of their whole configuration and
+//!   the program's version, so a second comparison of the same case costs no solve.
+
+pub mod cache;
+pub mod solution;
+
+pub use solution::{Profiles, Solution, SolutionUnits};
+
+use crate::convergence::bar::Bar;
+use crate::convergence::observables::h_name;
+use crate::convergence::{analyse_records, run_grids, Settings, StudyConfig};
+use crate::discretisation::Grid;
+use crate::observables::{detect_linear_regime, interface_height};
+use crate::simulation::{run_with, Cancel, RunConfig, RunRecord, LINEAR_REGIME_TOLERANCE};
+use crate::validation::{compare_samples, Errors, Samples, ValidationConfig};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+/// Default grids of the continuum reference: `converge`'s default.
+pub const DEFAULT_CELLS: [usize; 4] = [500, 1000, 2000, 4000];
+/// Most rows of h compared (each is an output time of every reference run, which keeps a
+/// profile there).
+pub const DEFAULT_MAX_TIMES: usize = 400;
+
+/// What a comparison runs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CompareConfig {
+    /// The case: its parameters, and the solver settings of the continuum reference (its grid
+    /// and output times are set here).
+    pub case: RunConfig,
+    /// Grids of the continuum reference, increasing.
+    pub reference_cells: Vec<usize>,
+    /// Most rows of h compared.
+    pub max_times: usize,
+    /// Folder of the reference cache (None: no cache).
+    pub cache: Option<PathBuf>,
+    /// Reference grids run at once.
+    pub jobs: usize,
+}
+
+/// A reference value with its error bar, as stored in the cache.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RefValue {
+    /// Extrapolated value (the finest value where none).
+    pub centre: f64,
+    /// GCI_fine, absolute (3 |f1 - f2| where none).
+    pub bar: f64,
+    /// Observed order, if any.
+    pub order: Option<f64>,
+    /// No flag raised by the convergence analysis.
+    pub reliable: bool,
+}
+
+impl RefValue {
+    fn of(bar: &Bar) -> Self {
+        Self {
+            centre: bar.centre,
+            bar: bar.half_width,
+            order: bar.estimate.order,
+            reliable: bar.estimate.reliable,
+        }
+    }
+}
+
+/// The continuum reference of a set of times, as cached.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContinuumReference {
+    /// The reference's output times [t_s].
+    pub times: Vec<f64>,
+    /// h at each [H].
+    pub h: Vec<RefValue>,
+    /// T_d [t_s].
+    pub delay: Option<RefValue>,
+    /// Cells of the grids.
+    pub cells: Vec<usize>,
+    /// Steps of each grid's run.
+    pub steps: Vec<u64>,
+    /// The finest grid's profiles at the profile times.
+    pub finest: Vec<Vec<f64>>,
+    /// The next finest grid's profiles at the profile times.
+    pub next: Vec<Vec<f64>>,
+}
+
+/// One row of h against the continuum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct HPoint {
+    /// Time [t_s].
+    pub t: f64,
+    /// The solution's h [H].
+    pub h: f64,
+    /// The reference's extrapolated h [H].
+    pub h_ref: f64,
+    /// Its error bar (GCI_fine) [H].
+    pub bar: f64,
+    /// h - h_ref [H].
+    pub error: f64,
+    /// |error| exceeds the bar: the reference can tell it from zero.
+    pub judged: bool,
+}
+
+/// A T_d against the continuum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct DelayPoint {
+    /// The solution's T_d [t_s].
+    pub t_d: f64,
+    /// How well its samples place it (0 when the solution gave it) [t_s].
+    pub sample_gap: f64,
+    /// The reference's extrapolated T_d [t_s].
+    pub t_d_ref: f64,
+    /// Its error bar [t_s].
+    pub bar: f64,
+    /// t_d - t_d_ref [t_s].
+    pub error: f64,
+    /// |error| exceeds the bar plus the sample gap.
+    pub judged: bool,
+}
+
+/// A profile against the continuum.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct L1Point {
+    /// Time [t_s].
+    pub t: f64,
+    /// dz sum |phi - phi_ref| on the solution's grid [H].
+    pub l1: f64,
+    /// The same distance between the two finest reference grids: the reference's own
+    /// uncertainty [H].
+    pub reference_l1: f64,
+}
+
+/// The errors against the continuum reference.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ContinuumErrors {
+    /// Grids of the reference.
+    pub reference_cells: Vec<usize>,
+    /// Read from the cache.
+    pub cached: bool,
+    /// Every compared row.
+    pub h: Vec<HPoint>,
+    /// max |h - h_ref| [H].
+    pub max_abs_h: f64,
+    /// rms of h - h_ref [H].
+    pub rms_h: f64,
+    /// Largest bar of the reference [H].
+    pub max_bar: f64,
+    /// Rows whose difference exceeds the bar.
+    pub judged: usize,
+    /// Rows whose difference lies within the bar.
+    pub not_judged: usize,
+    /// T_d, if both have one.
+    pub delay: Option<DelayPoint>,
+    /// Profiles, if given.
+    pub phi_l1: Vec<L1Point>,
+}
+
+/// The errors against the same-grid reference.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SameGridErrors {
+    /// The grid.
+    pub cells: usize,
+    /// The reference's tolerances.
+    pub rtol: f64,
+    /// Absolute tolerance on phi.
+    pub atol: f64,
+    /// Read from the cache.
+    pub cached: bool,
+    /// `validate`'s errors.
+    pub errors: Errors,
+    /// T_d was estimated from the rows, not given.
+    pub delay_estimated: bool,
+}
+
+/// Everything `compare` measured.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Comparison {
+    /// Rows of h in the solution.
+    pub rows: usize,
+    /// Rows compared.
+    pub compared: usize,
+    /// Against the continuum.
+    pub continuum: ContinuumErrors,
+    /// Against the same grid, if profiles were given.
+    pub same_grid: Option<SameGridErrors>,
+    /// What the numbers mean, in words.
+    pub notes: Vec<String>,
+}
+
+/// The rows of h compared: all, or `max` evenly spaced ones, the first and last included.
+pub fn compared_rows(rows: usize, max: usize) -> Vec<usize> {
+    if rows <= max.max(2) {
+        return (0..rows).collect();
+    }
+    let mut idx: Vec<usize> = (0..max)
+        .map(|k| ((k as f64) * (rows - 1) as f64 / (max - 1) as f64).round() as usize)
+        .collect();
+    idx.dedup();
+    idx
+}
+
+/// Cell averages of `fine` (a profile on a uniform grid over [0, 1]) on a uniform grid of `n`
+/// cells: differences of the cumulative volume, which is piecewise linear, so exact for
+/// finite volumes, and conserving the total.
+pub fn remap(fine: &[f64], n: usize) -> Vec<f64> {
+    let m = fine.len();
+    if m == n {
+        // The same grid: no round-off from the cumulative sums.
+        return fine.to_vec();
+    }
+    let mut cumulative = Vec::with_capacity(m + 1);
+    cumulative.push(0.0);
+    for (i, &x) in fine.iter().enumerate() {
+        cumulative.push(cumulative[i] + x / m as f64);
+    }
+    let at = |z: f64| {
+        let s = (z * m as f64).clamp(0.0, m as f64);
+        let i = (s.floor() as usize).min(m - 1);
+        cumulative[i] + (s - i as f64) * (cumulative[i + 1] - cumulative[i])
+    };
+    (0..n)
+        .map(|j| (at((j + 1) as f64 / n as f64) - at(j as f64 / n as f64)) * n as f64)
+        .collect()
+}
+
+fn l1(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() / a.len() as f64
+}
+
+fn profiles_at(record: &RunRecord, times: &[f64]) -> Vec<Vec<f64>> {
+    times
+        .iter()
+        .filter_map(|&t| {
+            record
+                .trajectory
+                .snapshots
+                .iter()
+                .find(|s| s.t == t)
+                .map(|s| s.phi.clone())
+        })
+        .collect()
+}
+
+fn failed(what: &str, r: &RunRecord) -> Option<String> {
+    r.failure.as_ref().map(|f| {
+        format!(
+            "the {what} on {} cells failed at t = {} t_s: {f}",
+            r.config.params.cells,
+            r.trajectory.t_last()
+        )
+    })
+}
+
+/// The continuum reference at `times`, with the profiles at `profile_times` (a subset).
+fn continuum_reference(
+    config: &CompareConfig,
+    times: &[f64],
+    profile_times: &[f64],
+    cancel: &AtomicBool,
+) -> Result<ContinuumReference, String> {
+    let study = StudyConfig {
+        case: RunConfig {
+            t_end: *times.last().expect("at least one time"),
+            times: times.to_vec(),
+            ..config.case.clone()
+        },
+        cells: config.reference_cells.clone(),
+        settings: Settings::default(),
+    };
+    let records = run_grids(&study, config.jobs, |_| Cancel(cancel))?;
+    if let Some(e) = records.iter().find_map(|r| failed("reference", r)) {
+        return Err(e);
+    }
+    let analysed = analyse_records(&study, &records);
+    let find = |name: &str| {
+        analysed
+            .observables
+            .iter()
+            .find(|o| o.name == name)
+            .and_then(Bar::of)
+            .map(|b| RefValue::of(&b))
+    };
+    let h = times
+        .iter()
+        .map(|&t| {
+            // h(0) = H on every grid: the initial condition, exact.
+            find(&h_name(t)).unwrap_or(RefValue {
+                centre: 1.0,
+                bar: 0.0,
+                order: None,
+                reliable: true,
+            })
+        })
+        .collect();
+    let k = records.len();
+    Ok(ContinuumReference {
+        times: times.to_vec(),
+        h,
+        delay: find("T_d"),
+        cells: config.reference_cells.clone(),
+        steps: records.iter().map(|r| r.stats.steps).collect(),
+        finest: profiles_at(&records[k - 1], profile_times),
+        next: profiles_at(&records[k - 2], profile_times),
+    })
+}
+
+/// Compares `solution` with the references of `config`'s case. `cancel` stops the reference
+/// runs between two steps (the result is then an error). `progress` hears one line per stage.
+pub fn compare(
+    solution: &Solution,
+    config: &CompareConfig,
+    cancel: &AtomicBool,
+    mut progress: impl FnMut(&str),
+) -> Result<Comparison, String> {
+    crate::convergence::check_cells(&config.reference_cells)?;
+    let rows = compared_rows(solution.t.len(), config.max_times);
+    let profile_times: Vec<f64> = solution
+        .profiles
+        .as_ref()
+        .map_or_else(Vec::new, |p| p.times.clone());
+    let mut times: Vec<f64> = rows.iter().map(|&i| solution.t[i]).collect();
+    times.extend(&profile_times);
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    if *times.last().expect("a solution has rows") <= 0.0 {
+        return Err("the solution ends at t = 0: there is nothing to compare".into());
+    }
+    let stopped = || cancel.load(std::sync::atomic::Ordering::Relaxed);
+    progress(&format!(
+        "continuum reference: grids {:?}, {} rtol {:e}, {} output times",
+        config.reference_cells,
+        config.case.solver.kind.name(),
+        config.case.solver.rtol,
+        times.len()
+    ));
+    let key = (
+        &config.case,
+        &config.reference_cells,
+        &times,
+        &profile_times,
+    );
+    let (reference, cached) = cache::cached(config.cache.as_deref(), "continuum", &key, || {
+        continuum_reference(config, &times, &profile_times, cancel)
+    })?;
+    if stopped() {
+        return Err("stopped".into());
+    }
+    let mut h = Vec::with_capacity(rows.len());
+    for &i in &rows {
+        let (t, hv) = (solution.t[i], solution.h[i]);
+        let k = reference
+            .times
+            .iter()
+            .position(|&x| x == t)
+            .expect("every compared time is a reference time");
+        let r = reference.h[k];
+        let error = hv - r.centre;
+        h.push(HPoint {
+            t,
+            h: hv,
+            h_ref: r.centre,
+            bar: r.bar,
+            error,
+            judged: error.abs() > r.bar,
+        });
+    }
+    let n = h.len() as f64;
+    let max_abs_h = h.iter().map(|p| p.error.abs()).fold(0.0, f64::max);
+    let rms_h = (h.iter().map(|p| p.error * p.error).sum::<f64>() / n).sqrt();
+    let max_bar = h.iter().map(|p| p.bar).fold(0.0, f64::max);
+    let judged = h.iter().filter(|p| p.judged).count();
+    let delay = match (solution.delay(), reference.delay) {
+        (Some((t_d, sample_gap)), Some(r)) => {
+            let error = t_d - r.centre;
+            Some(DelayPoint {
+                t_d,
+                sample_gap,
+                t_d_ref: r.centre,
+                bar: r.bar,
+                error,
+                judged: error.abs() > r.bar + sample_gap,
+            })
+        }
+        _ => None,
+    };
+    let phi_l1 = match &solution.profiles {
+        Some(p) => p
+            .times
+            .iter()
+            .zip(&p.phi)
+            .zip(reference.finest.iter().zip(&reference.next))
+            .map(|((&t, phi), (fine, next))| {
+                let fine = remap(fine, phi.len());
+                L1Point {
+                    t,
+                    l1: l1(phi, &fine),
+                    reference_l1: l1(&fine, &remap(next, phi.len())),
+                }
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let continuum = ContinuumErrors {
+        reference_cells: reference.cells.clone(),
+        cached,
+        max_abs_h,
+        rms_h,
+        max_bar,
+        judged,
+        not_judged: h.len() - judged,
+        h,
+        delay,
+        phi_l1,
+    };
+    let same_grid = match &solution.profiles {
+        Some(p) => Some(same_grid(solution, p, config, cancel, &mut progress)?),
+        None => None,
+    };
+    if stopped() {
+        return Err("stopped".into());
+    }
+    let mut notes = vec![format!(
+        "h: max |h - h_ref| = {max_abs_h:.3e} H, rms {rms_h:.3e} H over {} rows, against the \
+         continuum (extrapolated from {:?} cells; bar up to {max_bar:.3e} H)",
+        rows.len(),
+        reference.cells
+    )];
+    if continuum.not_judged > 0 {
+        notes.push(format!(
+            "{} of {} rows differ from the reference by less than its error bar (GCI): those \
+             differences cannot be judged; a finer reference (more or finer grids) can",
+            continuum.not_judged,
+            rows.len()
+        ));
+    }
+    if rows.len() < solution.t.len() {
+        notes.push(format!(
+            "{} of {} rows compared (evenly spaced, first and last included)",
+            rows.len(),
+            solution.t.len()
+        ));
+    }
+    Ok(Comparison {
+        rows: solution.t.len(),
+        compared: rows.len(),
+        continuum,
+        same_grid,
+        notes,
+    })
+}
+
+/// `validate`'s errors against `validate`'s reference on the solution's grid.
+fn same_grid(
+    solution: &Solution,
+    p: &Profiles,
+    config: &CompareConfig,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<SameGridErrors, String> {
+    let cells = p.cells();
+    if cells < crate::physics::params::MIN_CELLS {
+        return Err(format!(
+            "profiles on {cells} cells: the same-grid reference needs at least {}",
+            crate::physics::params::MIN_CELLS
+        ));
+    }
+    let case = RunConfig {
+        t_end: *p.times.last().expect("checked non-empty"),
+        times: p.times.clone(),
+        ..config.case.clone()
+    };
+    let reference = ValidationConfig::new(case).reference_config(cells);
+    progress(&format!(
+        "same-grid reference: IDA rtol {:e} on {cells} cells at {} profile times",
+        reference.solver.rtol,
+        p.times.len()
+    ));
+    let (samples, cached) =
+        cache::cached(config.cache.as_deref(), "same-grid", &reference, || {
+            let r = run_with(&reference, None, &mut Cancel(cancel));
+            match failed("same-grid reference", &r) {
+                Some(e) if !r.stopped => Err(e),
+                _ => Ok(Samples::of_run(&r)),
+            }
+        })?;
+    let grid = Grid::new(cells);
+    let delay = solution.delay();
+    let trace: Vec<(f64, f64)> = solution
+        .t
+        .iter()
+        .copied()
+        .zip(solution.h.iter().copied())
+        .collect();
+    let mine = Samples {
+        times: p.times.clone(),
+        h: p.phi
+            .iter()
+            .map(|phi| interface_height(&grid, phi, config.case.params.phi0))
+            .collect(),
+        phi: p.phi.clone(),
+        delay: delay.map(|d| d.0),
+        linear_speed: detect_linear_regime(&trace, LINEAR_REGIME_TOLERANCE).map(|l| l.speed),
+        complete: true,
+    };
+    Ok(SameGridErrors {
+        cells,
+        rtol: reference.solver.rtol,
+        atol: reference.solver.atol,
+        cached,
+        errors: compare_samples(&mine, &samples),
+        delay_estimated: solution.delay_time.is_none(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn remap_is_exact_for_cell_averages_and_conserves_the_total() {
+        let fine: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7).sin().abs()).collect();
+        assert_eq!(remap(&fine, 8), fine);
+        let coarse = remap(&fine, 4);
+        let pairs = crate::validation::restrict(&fine);
+        for (a, b) in coarse.iter().zip(&pairs) {
+            assert!((a - b).abs() < 1e-15, "{a} {b}");
+        }
+        let odd = remap(&fine, 3);
+        let total = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        assert!((total(&odd) - total(&fine)).abs() < 1e-15);
+        // The middle third of 8 cells: 2/3 of cell 2, all of 3 and 4, 2/3 of cell 5 ... in
+        // thirds of a cell width 8/3.
+        let want =
+            (fine[2] * (1.0 / 3.0) + fine[3] + fine[4] + fine[5] * (1.0 / 3.0)) / (8.0 / 3.0);
+        assert!((odd[1] - want).abs() < 1e-14, "{} {want}", odd[1]);
+    }
+
+    #[test]
+    fn compared_rows_keep_the_first_and_last_and_are_evenly_spaced() {
+        assert_eq!(compared_rows(5, 400), vec![0, 1, 2, 3, 4]);
+        let r = compared_rows(1001, 11);
+        assert_eq!(r, (0..=10).map(|k| 100 * k).collect::<Vec<_>>());
+        assert_eq!(compared_rows(3000, 400).len(), 400);
+    }
+}
