@@ -103,9 +103,9 @@ fn run(args: &[String]) {
         "ida" | "ida-reuse" | "ida-sundials-lu" => {
             let mut s = IdaSolver::new(rtol, atol);
             // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
-            s.jacobian_every_step = solver != "ida-reuse";
+            s.options.jacobian_every_step = solver != "ida-reuse";
             if solver == "ida-sundials-lu" {
-                s.band_lu = BandFactorisation::Sundials;
+                s.options.band_lu = BandFactorisation::Sundials;
             }
             if let Some(m) = max_steps {
                 s.max_steps = m;
@@ -227,7 +227,7 @@ impl DaeSystem for WeightedDae {
 
 /// IDA with [`WeightedDae`], set up as `IdaSolver::initialise` does, driven to the outputs.
 fn run_weighted(args: &[String]) {
-    use gelcollapse::sundials::{Ida, IdaConfig, StepOutcome};
+    use gelcollapse::sundials::{Ida, IdaConfig, IdaOptions, StepOutcome};
     let cells: usize = args[0].parse().expect("cells");
     let t_end: f64 = args[1].parse().expect("t_end");
     let mut times: Vec<f64> = args[2]
@@ -255,15 +255,13 @@ fn run_weighted(args: &[String]) {
         id: layout.differential_id(),
         constraints: None,
         bandwidths: BANDWIDTHS,
-        suppress_alg: true,
         roots: 1,
         root_direction: Some(vec![-1]),
-        max_step: None,
-        max_nonlin_iters: None,
-        nonlin_conv_coef: None,
-        delta_cj_lsetup: None,
-        jacobian_every_step: true,
-        ..IdaConfig::default()
+        options: IdaOptions {
+            suppress_alg: true,
+            jacobian_every_step: true,
+            ..IdaOptions::default()
+        },
     };
     let system = WeightedDae {
         inner: ColumnDae::new(model, grid),

@@ -167,11 +167,10 @@ fn main() {
                     for (c, s) in [(false, true), (true, true), (false, false)] {
                         let m = measure(
                             &|| {
-                                Box::new(IdaSolver {
-                                    constraints: c,
-                                    suppress_alg: s,
-                                    ..IdaSolver::new(rtol, 1e-10)
-                                })
+                                let mut ida = IdaSolver::new(rtol, 1e-10);
+                                ida.constraints = c;
+                                ida.options.suppress_alg = s;
+                                Box::new(ida)
                             },
                             n,
                             reps,
@@ -193,12 +192,11 @@ fn main() {
                     ] {
                         let m = measure(
                             &|| {
-                                Box::new(IdaSolver {
-                                    max_nonlin_iters: it,
-                                    nonlin_conv_coef: coef,
-                                    delta_cj_lsetup: dcj,
-                                    ..IdaSolver::new(rtol, 1e-10)
-                                })
+                                let mut ida = IdaSolver::new(rtol, 1e-10);
+                                ida.options.max_nonlin_iters = it;
+                                ida.options.nonlin_conv_coef = coef;
+                                ida.options.delta_cj_lsetup = dcj;
+                                Box::new(ida)
                             },
                             n,
                             reps,

@@ -3,7 +3,7 @@
 //! Toy problems (y' = -y) drive the same trampolines as the column.
 use gelcollapse::sundials::{
     BandMut, CallbackError, CallbackResult, Cvode, CvodeConfig, CvodeLinearSolver, DaeSystem, Ida,
-    IdaConfig, OdeSystem, SundialsError,
+    IdaConfig, OdeSystem, OneStep, SundialsError,
 };
 
 /// How a toy callback misbehaves after `after` good evaluations.
@@ -63,14 +63,6 @@ fn ida(fault: Fault, after: usize) -> Ida<ToyDae> {
         id: vec![1.0],
         constraints: None,
         bandwidths: (0, 0),
-        suppress_alg: false,
-        roots: 0,
-        root_direction: None,
-        max_step: None,
-        max_nonlin_iters: None,
-        nonlin_conv_coef: None,
-        delta_cj_lsetup: None,
-        jacobian_every_step: false,
         ..IdaConfig::default()
     };
     let sys = ToyDae {
@@ -81,12 +73,35 @@ fn ida(fault: Fault, after: usize) -> Ida<ToyDae> {
     Ida::new(sys, 0.0, &[1.0], &[-1.0], &cfg).expect("set up")
 }
 
-fn run_ida(mut ida: Ida<ToyDae>) -> Result<f64, SundialsError> {
+/// Steps `solver` to t = 1.
+fn to_one<I: OneStep>(mut solver: I) -> Result<I, SundialsError> {
     let mut t = 0.0;
     while t < 1.0 {
-        t = ida.step(1.0)?.0;
+        t = solver.one_step(1.0)?.0;
     }
-    Ok(ida.y()[0])
+    Ok(solver)
+}
+
+fn run_ida(ida: Ida<ToyDae>) -> Result<f64, SundialsError> {
+    Ok(to_one(ida)?.y()[0])
+}
+
+/// Asserts that `err` is the flag of `function`, one of `flag_names`, with `detail` in what the
+/// callbacks or SUNDIALS said.
+fn assert_flag(err: &SundialsError, function: &str, flag_names: &[&str], detail: &str) {
+    match err {
+        SundialsError::Flag {
+            function: f,
+            flag_name,
+            detail: d,
+            ..
+        } => {
+            assert_eq!(*f, function, "{err}");
+            assert!(flag_names.contains(&flag_name.as_str()), "{err}");
+            assert!(d.contains(detail), "{err}");
+        }
+        other => panic!("expected a flag, got {other}"),
+    }
 }
 
 #[test]
@@ -110,20 +125,8 @@ fn a_panicking_residual_ends_in_a_rust_error() {
 #[test]
 fn an_error_returning_residual_ends_in_a_named_flag() {
     let err = run_ida(ida(Fault::Fatal, 50)).unwrap_err();
+    assert_flag(&err, "IDASolve", &["IDA_RES_FAIL"], "injected fatal error");
     let text = err.to_string();
-    match &err {
-        SundialsError::Flag {
-            function,
-            flag_name,
-            detail,
-            ..
-        } => {
-            assert_eq!(*function, "IDASolve");
-            assert_eq!(flag_name, "IDA_RES_FAIL");
-            assert!(detail.contains("injected fatal error"), "{detail}");
-        }
-        other => panic!("expected a flag, got {other}"),
-    }
     assert!(text.contains("at t = "), "{text}");
 }
 
@@ -176,12 +179,7 @@ fn run_cvode(fault: Fault, after: usize, linear: CvodeLinearSolver) -> Result<f6
         after,
         calls: 0,
     });
-    let mut cvode = Cvode::new(sys, 0.0, &[1.0], &cfg)?;
-    let mut t = 0.0;
-    while t < 1.0 {
-        t = cvode.step(1.0)?.0;
-    }
-    Ok(cvode.y()[0])
+    Ok(to_one(Cvode::new(sys, 0.0, &[1.0], &cfg)?)?.y()[0])
 }
 
 #[test]
@@ -198,24 +196,14 @@ fn cvode_callbacks_fail_safely_with_every_linear_solver() {
         assert!((y - (-1.0f64).exp()).abs() < 1e-6, "{linear:?}: {y}");
         let err = run_cvode(Fault::Panic, 40, linear).unwrap_err();
         assert!(matches!(err, SundialsError::CallbackPanic { .. }), "{err}");
-        match run_cvode(Fault::Fatal, 40, linear).unwrap_err() {
-            SundialsError::Flag {
-                function,
-                flag_name,
-                detail,
-                ..
-            } => {
-                assert_eq!(function, "CVode");
-                // Inside GMRES the failing evaluation is a Jacobian-vector product, which CVODE
-                // reports as a linear-solver failure.
-                assert!(
-                    flag_name == "CV_RHSFUNC_FAIL" || flag_name == "CV_LSOLVE_FAIL",
-                    "{flag_name}"
-                );
-                assert!(detail.contains("injected fatal error"), "{detail}");
-            }
-            other => panic!("expected a flag, got {other}"),
-        }
+        // Inside GMRES the failing evaluation is a Jacobian-vector product, which CVODE reports
+        // as a linear-solver failure.
+        assert_flag(
+            &run_cvode(Fault::Fatal, 40, linear).unwrap_err(),
+            "CVode",
+            &["CV_RHSFUNC_FAIL", "CV_LSOLVE_FAIL"],
+            "injected fatal error",
+        );
     }
 }
 
@@ -228,19 +216,12 @@ fn a_system_without_a_jacobian_reports_it_instead_of_crashing() {
         CvodeLinearSolver::BandUser { mu: 0, ml: 0 },
     )
     .unwrap_err();
-    match &err {
-        SundialsError::Flag {
-            function,
-            flag_name,
-            detail,
-            ..
-        } => {
-            assert_eq!(*function, "CVode");
-            assert_eq!(flag_name, "CV_LSETUP_FAIL", "{err}");
-            assert!(detail.contains("this system has no Jacobian"), "{detail}");
-        }
-        other => panic!("expected a flag, got {other}"),
-    }
+    assert_flag(
+        &err,
+        "CVode",
+        &["CV_LSETUP_FAIL"],
+        "this system has no Jacobian",
+    );
 }
 
 #[test]

@@ -17,14 +17,11 @@
 //! consistent velocities and d(phi)/dt ([`IdaSolver::initialise_at`]).
 
 use super::stats::merge_stats;
-use super::{
-    ExplicitEuler, Failure, Handover, IdaSolver, Integrator, Observer, OutputPlan, SolverStats,
-};
+use super::{ExplicitEuler, Failure, Handover, IdaSolver, Integrator, Observer, SolverStats, Span};
 use crate::discretisation::{Column, Grid};
 use crate::observables::interface_height;
 use crate::physics::DerivedScales;
 use std::collections::VecDeque;
-use std::time::Instant;
 
 /// When the explicit solver hands over to IDA.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,10 +122,20 @@ impl AutoSolver {
     }
 }
 
-/// Forwards everything to the run's observer and asks to stop at the handover.
-struct Watching<'a> {
+/// Forwards everything to the run's observer, adding the statistics of the parts before this
+/// one to those the running part offers ([`Observer::on_stats`]); while the explicit part runs,
+/// it also watches for the handover and asks to stop there.
+struct Forward<'a> {
     inner: &'a mut dyn Observer,
-    watch: HandoverWatch,
+    before: &'a SolverStats,
+    /// The handover criterion while the explicit part runs.
+    watch: Option<Watch>,
+}
+
+/// The handover criterion as the explicit part runs: its reason, once met, the time reached, and
+/// whether the run's own observer asked to stop.
+struct Watch {
+    criterion: HandoverWatch,
     grid: Grid,
     phi0: f64,
     t: f64,
@@ -136,14 +143,14 @@ struct Watching<'a> {
     outer_stop: bool,
 }
 
-impl Observer for Watching<'_> {
+impl Observer for Forward<'_> {
     fn on_step(&mut self, t: f64, phi: &[f64]) {
         self.inner.on_step(t, phi);
-        self.t = t;
-        if self.reason.is_none() {
-            self.reason = self
-                .watch
-                .feed(t, interface_height(&self.grid, phi, self.phi0));
+        if let Some(w) = &mut self.watch {
+            w.t = t;
+            if w.reason.is_none() {
+                w.reason = w.criterion.feed(t, interface_height(&w.grid, phi, w.phi0));
+            }
         }
     }
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
@@ -156,44 +163,14 @@ impl Observer for Watching<'_> {
         self.inner.on_handover(handover);
     }
     fn stop_requested(&mut self) -> bool {
-        if self.inner.stop_requested() {
-            self.outer_stop = true;
-            return true;
+        let outer = self.inner.stop_requested();
+        match &mut self.watch {
+            Some(w) => {
+                w.outer_stop |= outer;
+                outer || w.reason.is_some()
+            }
+            None => outer,
         }
-        self.reason.is_some()
-    }
-    fn wants_stats(&mut self) -> bool {
-        self.inner.wants_stats()
-    }
-    fn on_stats(&mut self, stats: &SolverStats) {
-        let auto = SolverStats::named("auto");
-        self.inner
-            .on_stats(&merge_stats(&auto, stats, Some(auto.name.as_str())));
-    }
-}
-
-/// Forwards everything to the run's observer after the handover, adding the explicit part's
-/// statistics to those IDA offers ([`Observer::on_stats`]).
-struct AfterHandover<'a> {
-    inner: &'a mut dyn Observer,
-    before: &'a SolverStats,
-}
-
-impl Observer for AfterHandover<'_> {
-    fn on_step(&mut self, t: f64, phi: &[f64]) {
-        self.inner.on_step(t, phi);
-    }
-    fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
-        self.inner.on_output(t, phi, v);
-    }
-    fn on_delay(&mut self, t: f64) {
-        self.inner.on_delay(t);
-    }
-    fn on_handover(&mut self, handover: &Handover) {
-        self.inner.on_handover(handover);
-    }
-    fn stop_requested(&mut self) -> bool {
-        self.inner.stop_requested()
     }
     fn wants_stats(&mut self) -> bool {
         self.inner.wants_stats()
@@ -209,32 +186,34 @@ impl Integrator for AutoSolver {
         "auto"
     }
 
-    fn integrate_from(
-        &mut self,
-        column: &mut Column,
-        phi: &mut [f64],
-        t0: f64,
-        plan: &OutputPlan,
-        observer: &mut dyn Observer,
-    ) -> Result<SolverStats, Box<Failure>> {
+    fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
         let name = Some(self.name());
-        let mut before = SolverStats::named(self.name());
+        let Span {
+            phi,
+            t0,
+            plan,
+            observer,
+            stats: mut before,
+            start,
+        } = span;
         let mut t = t0;
         if self.handover.is_none() {
-            let start = Instant::now();
             let mut watch = HandoverWatch::new(column, self.rule);
             let mut reason = None;
             for &(t, h) in &self.history {
                 reason = reason.or_else(|| watch.feed(t, h));
             }
-            let mut w = Watching {
+            let mut w = Forward {
                 inner: observer,
-                watch,
-                grid: column.grid,
-                phi0: column.model.phi0,
-                t: t0,
-                reason,
-                outer_stop: false,
+                before: &before,
+                watch: Some(Watch {
+                    criterion: watch,
+                    grid: column.grid,
+                    phi0: column.model.phi0,
+                    t: t0,
+                    reason,
+                    outer_stop: false,
+                }),
             };
             let stats = match self.explicit.integrate_from(column, phi, t0, plan, &mut w) {
                 Ok(s) => s,
@@ -243,7 +222,15 @@ impl Integrator for AutoSolver {
                     return Err(f);
                 }
             };
-            let (reason, outer, t_reached) = (w.reason.take(), w.outer_stop, w.t);
+            let Some(Watch {
+                reason,
+                outer_stop: outer,
+                t: t_reached,
+                ..
+            }) = w.watch
+            else {
+                unreachable!("the explicit part is watched")
+            };
             let mut stats = merge_stats(&before, &stats, name);
             stats.wall_s = start.elapsed().as_secs_f64();
             match reason {
@@ -264,9 +251,10 @@ impl Integrator for AutoSolver {
                 _ => return Ok(stats), // finished, or stopped by the run's observer
             }
         }
-        let mut after = AfterHandover {
+        let mut after = Forward {
             inner: observer,
             before: &before,
+            watch: None,
         };
         match self.ida.integrate_from(column, phi, t, plan, &mut after) {
             Ok(s) => Ok(merge_stats(&before, &s, name)),

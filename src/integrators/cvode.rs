@@ -10,14 +10,14 @@
 //! Newton iteration ([`ConservativeBandDq`]). Driven like
 //! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
 
-use super::driver::{self, Progress, Stepper};
-use super::ida::{fill_stats, recoverable, solve_error, sundials_advance, SundialsStep};
-use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
+use super::driver;
+use super::ida::{recoverable, solve_error, ColumnSolver, SundialsStepper};
+use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
 use crate::sundials::{
-    BandFactorisation, BandMut, CallbackError, CallbackResult, Cvode, CvodeConfig,
-    CvodeLinearSolver, OdeSystem, StepOutcome, SundialsError,
+    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, Cvode, CvodeConfig,
+    CvodeLinearSolver, OdeSystem,
 };
 
 /// The linear solver of CVODE's Newton iteration on the column.
@@ -74,7 +74,6 @@ impl CvodeLinear {
         }
     }
 }
-use std::time::Instant;
 
 /// CVODE with a banded or Krylov linear solver.
 #[derive(Clone, Debug, PartialEq)]
@@ -255,48 +254,22 @@ impl OdeSystem for ColumnOde {
     }
 }
 
-/// CVODE under the time loop, with the cell values of its latest state.
-struct CvodeStepper {
-    cvode: Cvode<ColumnOde>,
-    phi: Vec<f64>,
-    /// The linear solver is iterative (its iterations are counted).
-    krylov: bool,
-}
-
-impl CvodeStepper {
-    fn gather(&mut self) {
+impl ColumnSolver for Cvode<ColumnOde> {
+    fn gather(&mut self, phi: &mut [f64], _v: &mut [f64]) {
         // Reported with subnormals as zero (as the explicit solver does), see ColumnOde::scrub.
-        for (p, &y) in self.phi.iter_mut().zip(self.cvode.y()) {
+        for (p, &y) in phi.iter_mut().zip(self.y()) {
             *p = if y.abs() < f64::MIN_POSITIVE { 0.0 } else { y };
         }
-    }
-}
-
-impl SundialsStep for Cvode<ColumnOde> {
-    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        Cvode::step(self, stop)
-    }
-    fn last_step(&self) -> f64 {
-        Cvode::last_step(self)
-    }
-    fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        Cvode::disable_roots(self)
-    }
-}
-
-impl Stepper for CvodeStepper {
-    fn phi(&self) -> &[f64] {
-        &self.phi
     }
     /// The velocities of an accepted state, solved when asked (at the outputs only): phi is
     /// within [0, phi_m) up to tiny negative values the column tolerates; a state outside that
     /// is an error, never zeros.
-    fn velocity(&mut self) -> Result<&[f64], SolveError> {
-        let t = self.cvode.current_time();
-        let system = self.cvode.system().map_err(solve_error)?;
+    fn velocity<'a>(&'a mut self, phi: &[f64], _v: &'a [f64]) -> Result<&'a [f64], SolveError> {
+        let t = self.current_time();
+        let system = self.system().map_err(solve_error)?;
         system
             .column
-            .velocity(&self.phi)
+            .velocity(phi)
             .map_err(|source| SolveError::InadmissibleStep {
                 t,
                 step: 0,
@@ -304,30 +277,15 @@ impl Stepper for CvodeStepper {
                 source,
             })
     }
-    fn delay_passed(&mut self) -> Result<bool, SolveError> {
-        let system = self.cvode.system().map_err(solve_error)?;
-        let passed = system.column.delay_indicator(&self.phi) <= 0.0;
-        if passed {
-            self.cvode.disable_roots().map_err(solve_error)?;
-        }
-        Ok(passed)
+    fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError> {
+        let system = self.system().map_err(solve_error)?;
+        Ok(system.column.delay_indicator(phi))
     }
-    fn advance(
-        &mut self,
-        _t: f64,
-        t_out: f64,
-        _: &mut SolverStats,
-    ) -> Result<Progress, SolveError> {
-        let progress = sundials_advance(&mut self.cvode, t_out)?;
-        if let Progress::Step { .. } = progress {
-            self.gather();
-        }
-        Ok(progress)
+    fn counters(&self) -> Counters {
+        Cvode::counters(self)
     }
-    fn stats_so_far(&self, stats: &SolverStats) -> SolverStats {
-        let mut now = stats.clone();
-        fill_stats(&mut now, &self.cvode.counters(), self.krylov);
-        now
+    fn rejected(&mut self) -> u64 {
+        self.system().map_or(0, |s| s.rejected)
     }
 }
 
@@ -336,16 +294,8 @@ impl Integrator for CvodeSolver {
         "cvode"
     }
 
-    fn integrate_from(
-        &mut self,
-        column: &mut Column,
-        phi: &mut [f64],
-        t0: f64,
-        plan: &OutputPlan,
-        observer: &mut dyn Observer,
-    ) -> Result<SolverStats, Box<Failure>> {
-        let start = Instant::now();
-        let stats = SolverStats::named(self.name());
+    fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
+        let phi = &*span.phi;
         let krylov = matches!(self.linear, CvodeLinear::Spgmr { .. });
         let linear = self.linear.widened_for(column.transport());
         let dq = match linear {
@@ -380,28 +330,9 @@ impl Integrator for CvodeSolver {
             rejected: 0,
             scrubbed: Vec::with_capacity(phi.len()),
         };
-        let cvode = Cvode::new(system, t0, phi, &cfg)
-            .map_err(|e| Failure::boxed(solve_error(e), t0, &stats, start))?;
-        let mut stepper = CvodeStepper {
-            cvode,
-            phi: phi.to_vec(),
-            krylov,
-        };
-        stepper.gather();
-        driver::integrate(
-            stepper,
-            phi,
-            t0,
-            plan,
-            observer,
-            self.max_steps,
-            stats,
-            start,
-            |mut stepper, stats| {
-                fill_stats(stats, &stepper.cvode.counters(), krylov);
-                stats.rejected_trials = Some(stepper.cvode.system().map_or(0, |s| s.rejected));
-                // `stepper` drops here: SUNDIALS is freed before the result is reported.
-            },
-        )
+        let cvode = Cvode::new(system, span.t0, phi, &cfg)
+            .map_err(|e| span.failed_at_start(solve_error(e)))?;
+        let stepper = SundialsStepper::new(cvode, phi.len(), krylov);
+        driver::integrate(stepper, span, self.max_steps, SundialsStepper::finish)
     }
 }

@@ -9,8 +9,7 @@
 //! every accepted step `on_delay` (if the step located it) and `on_step`, and `on_output` at each
 //! plan time. For t0 > 0 (a continued run) nothing at or before t0 is reported again.
 
-use super::{Failure, Observer, OutputPlan, SolveError, SolverStats};
-use std::time::Instant;
+use super::{Failure, Observer, OutputPlan, SolveError, SolverStats, Span};
 
 /// What one call of [`Stepper::advance`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,21 +55,24 @@ pub(crate) trait Stepper {
     ) -> Result<Progress, SolveError>;
 }
 
-/// Drives `stepper` from `t0` through `plan`, then copies its final (or last valid) state into
-/// `phi`, lets `finish` add the backend's own statistics (and free it), and returns the
-/// statistics with the wall time since `start`. Stops early, with `Ok`, when the observer asks.
-#[allow(clippy::too_many_arguments)]
+/// Drives `stepper` from the span's `t0` through its plan, then copies its final (or last
+/// valid) state into the span's `phi`, lets `finish` add the backend's own statistics (and free
+/// it), and returns the statistics with the wall time since the span's start. Stops early, with
+/// `Ok`, when the observer asks.
 pub(crate) fn integrate<S: Stepper>(
     mut stepper: S,
-    phi: &mut [f64],
-    t0: f64,
-    plan: &OutputPlan,
-    observer: &mut dyn Observer,
+    span: Span<'_>,
     max_steps: u64,
-    mut stats: SolverStats,
-    start: Instant,
     finish: impl FnOnce(S, &mut SolverStats),
 ) -> Result<SolverStats, Box<Failure>> {
+    let Span {
+        phi,
+        t0,
+        plan,
+        observer,
+        mut stats,
+        start,
+    } = span;
     let result = drive(&mut stepper, t0, plan, observer, &mut stats, max_steps);
     phi.copy_from_slice(stepper.phi());
     finish(stepper, &mut stats);

@@ -12,11 +12,10 @@
 
 use super::driver::{self, Progress, Stepper};
 use super::instability::Detector;
-use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
+use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::{stability, Column, StateError, Transport};
 use multiversion::multiversion;
 use std::io::Write;
-use std::time::Instant;
 
 /// The largest CFL number used: 1 less a relative 1e-12 (see [`ExplicitEuler::speed_step`]).
 pub(crate) const CFL_MAX: f64 = 1.0 - 1e-12;
@@ -175,54 +174,32 @@ impl Integrator for ExplicitEuler {
         "explicit"
     }
 
-    fn integrate_from(
+    fn run(
         &mut self,
         column: &mut Column,
-        phi: &mut [f64],
-        t0: f64,
-        plan: &OutputPlan,
-        observer: &mut dyn Observer,
+        mut span: Span<'_>,
     ) -> Result<SolverStats, Box<Failure>> {
-        let start = Instant::now();
-        let mut stats = SolverStats::named(self.name());
-        let max_steps = self.max_steps;
         if let Transport::Muscl(_) = column.transport() {
             // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
-            stats.rejected_trials = Some(0);
-            let stepper = super::ssp_rk2::HeunStepper::new(self, column, phi);
-            return from_state(stepper, phi, t0, plan, observer, max_steps, stats, start);
+            span.stats.rejected_trials = Some(0);
+            let stepper = Explicit::new(self, column, span.phi, super::ssp_rk2::Heun::new);
+            return from_state(stepper, span, self.max_steps);
         }
-        let stepper = EulerStepper::new(self, column, phi);
-        from_state(stepper, phi, t0, plan, observer, max_steps, stats, start)
+        let stepper = Explicit::new(self, column, span.phi, Euler::new);
+        from_state(stepper, span, self.max_steps)
     }
 }
 
-/// Runs `stepper` from `t0` ([`driver::integrate`]); a state whose first rate was refused fails
-/// at `t0`.
-#[allow(clippy::too_many_arguments)]
+/// Runs `stepper` through `span` ([`driver::integrate`]); a state whose first rate was refused
+/// fails at `t0`.
 fn from_state<S: Stepper>(
     stepper: Result<S, StateError>,
-    phi: &mut [f64],
-    t0: f64,
-    plan: &OutputPlan,
-    observer: &mut dyn Observer,
+    mut span: Span<'_>,
     max_steps: u64,
-    mut stats: SolverStats,
-    start: Instant,
 ) -> Result<SolverStats, Box<Failure>> {
-    let stepper = stepper.map_err(|e| Failure::boxed(initial_state(t0, e), t0, &stats, start))?;
-    stats.rhs_evals += 1;
-    driver::integrate(
-        stepper,
-        phi,
-        t0,
-        plan,
-        observer,
-        max_steps,
-        stats,
-        start,
-        |_, _| {},
-    )
+    let stepper = stepper.map_err(|e| span.failed_at_start(initial_state(span.t0, e)))?;
+    span.stats.rhs_evals += 1;
+    driver::integrate(stepper, span, max_steps, |_, _| {})
 }
 
 /// An initial state the column cannot evaluate, as the failure of step 0.
@@ -235,63 +212,78 @@ pub(crate) fn initial_state(t: f64, source: StateError) -> SolveError {
     }
 }
 
-/// Forward Euler as the time loop steps it: the state lives in `cur`; each step writes `nxt`
-/// and swaps the two (no copy).
-struct EulerStepper<'a> {
-    euler: &'a ExplicitEuler,
-    column: &'a mut Column,
-    cur: Vec<f64>,
-    nxt: Vec<f64>,
-    rate: Vec<f64>,
-    /// Largest carrying speed of `cur` [v_s].
-    speed: f64,
-    /// Stability rate of `cur` [1/t_s].
-    bound: f64,
-    /// The step bound's state (its Krylov estimate of the bed's limit, refreshed as it goes).
-    bounder: stability::StepBound,
-    detector: Detector,
+/// What an explicit method shares under the time loop ([`Explicit`]): the step rule, the
+/// column, the state `phi` with its rate and largest carrying speed [v_s], and `next`, which a
+/// step writes and which is then swapped with `phi` (no copy).
+pub(crate) struct Base<'a> {
+    pub(crate) euler: &'a ExplicitEuler,
+    pub(crate) column: &'a mut Column,
+    pub(crate) phi: Vec<f64>,
+    pub(crate) next: Vec<f64>,
+    pub(crate) rate: Vec<f64>,
+    pub(crate) speed: f64,
     delay_found: bool,
 }
 
-impl<'a> EulerStepper<'a> {
-    /// The stepper from `phi`, with its rate evaluated (one evaluation).
-    fn new(
+/// What one step of a [`Method`] took: its size and whether it landed on the output time.
+pub(crate) type Taken = Result<(f64, bool), SolveError>;
+
+/// One explicit method (forward Euler, SSP-RK2) on the state of [`Base`].
+pub(crate) trait Method {
+    /// Writes one step from `b.phi` at `t` towards `t_out` (never past it) into `b.next`.
+    fn step(&mut self, b: &mut Base<'_>, t: f64, t_out: f64, stats: &mut SolverStats) -> Taken;
+    /// After an accepted step of `dt` to `t_new`: the new state is `b.phi`, with its rate and
+    /// speed evaluated.
+    fn accepted(&mut self, _b: &mut Base<'_>, _t_new: f64, _dt: f64, _stats: &mut SolverStats) {}
+}
+
+/// An explicit method under the time loop. The delay event is located by linear interpolation
+/// of its indicator within the step: exactly for forward Euler, which is linear inside a step,
+/// to second order for SSP-RK2 (like its step).
+pub(crate) struct Explicit<'a, M> {
+    base: Base<'a>,
+    method: M,
+}
+
+impl<'a, M: Method> Explicit<'a, M> {
+    /// The stepper from `phi`, with its rate evaluated (one evaluation); `method` builds the
+    /// method's own state from it.
+    pub(crate) fn new(
         euler: &'a ExplicitEuler,
         column: &'a mut Column,
         phi: &[f64],
+        method: impl FnOnce(&mut Base<'a>) -> M,
     ) -> Result<Self, StateError> {
         let n = phi.len();
         let mut rate = vec![0.0; n];
         let speed = column.rate_and_carrying_speed(phi, &mut rate)?;
-        let mut bounder = stability::StepBound::new(n);
-        let bound = euler.bound(&mut bounder, column, phi, speed);
-        Ok(Self {
+        let mut base = Base {
             euler,
             column,
-            cur: phi.to_vec(),
-            nxt: vec![0.0; n],
+            phi: phi.to_vec(),
+            next: vec![0.0; n],
             rate,
             speed,
-            bound,
-            bounder,
-            detector: Detector::new(),
             delay_found: false,
-        })
+        };
+        let method = method(&mut base);
+        Ok(Self { base, method })
     }
 }
 
-impl Stepper for EulerStepper<'_> {
+impl<M: Method> Stepper for Explicit<'_, M> {
     fn phi(&self) -> &[f64] {
-        &self.cur
+        &self.base.phi
     }
 
     fn velocity(&mut self) -> Result<&[f64], SolveError> {
-        Ok(self.column.last_velocity())
+        Ok(self.base.column.last_velocity())
     }
 
     fn delay_passed(&mut self) -> Result<bool, SolveError> {
-        self.delay_found = self.column.delay_indicator(&self.cur) <= 0.0;
-        Ok(self.delay_found)
+        let b = &mut self.base;
+        b.delay_found = b.column.delay_indicator(&b.phi) <= 0.0;
+        Ok(b.delay_found)
     }
 
     fn advance(
@@ -300,11 +292,57 @@ impl Stepper for EulerStepper<'_> {
         t_out: f64,
         stats: &mut SolverStats,
     ) -> Result<Progress, SolveError> {
-        if let Some(message) = self.column.injected_fault(t) {
+        if let Some(message) = self.base.column.injected_fault(t) {
             return Err(SolveError::Injected { message, t });
         }
-        let euler = self.euler;
-        let phi_m = self.column.model.phi_m;
+        let (dt, landed) = self.method.step(&mut self.base, t, t_out, stats)?;
+        let b = &mut self.base;
+        let before = b.column.delay_indicator(&b.phi);
+        let after = b.column.delay_indicator(&b.next);
+        let mut delay = None;
+        if !b.delay_found && after <= 0.0 {
+            b.delay_found = true;
+            delay = Some(t + dt * before / (before - after));
+        }
+        std::mem::swap(&mut b.phi, &mut b.next);
+        let t_new = if landed { t_out } else { t + dt };
+        b.speed = b.column.rate_of_admissible(&b.phi, &mut b.rate);
+        stats.rhs_evals += 1;
+        self.method.accepted(b, t_new, dt, stats);
+        Ok(Progress::Step {
+            t: t_new,
+            dt,
+            landed,
+            delay,
+        })
+    }
+}
+
+/// Forward Euler's own state: the stability rate and the instability detector.
+struct Euler {
+    /// Stability rate of the state [1/t_s].
+    bound: f64,
+    /// The step bound's state (its Krylov estimate of the bed's limit, refreshed as it goes).
+    bounder: stability::StepBound,
+    detector: Detector,
+}
+
+impl Euler {
+    fn new(b: &mut Base<'_>) -> Self {
+        let mut bounder = stability::StepBound::new(b.phi.len());
+        let bound = b.euler.bound(&mut bounder, b.column, &b.phi, b.speed);
+        Self {
+            bound,
+            bounder,
+            detector: Detector::new(),
+        }
+    }
+}
+
+impl Method for Euler {
+    fn step(&mut self, b: &mut Base<'_>, t: f64, t_out: f64, stats: &mut SolverStats) -> Taken {
+        let euler = b.euler;
+        let phi_m = b.column.model.phi_m;
         let gap_cfl = match euler.rule {
             StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => Some(cfl),
             StepRule::Fixed(_) => None,
@@ -317,23 +355,23 @@ impl Stepper for EulerStepper<'_> {
                 (dt, false)
             }
         };
-        let dt_speed = euler.speed_step(self.column, self.speed, self.bound, t_out - t);
+        let dt_speed = euler.speed_step(b.column, b.speed, self.bound, t_out - t);
         let (mut dt, mut landed) = land(dt_speed);
         let gap = gap_cfl.map(|cfl| (cfl, dt_speed));
-        let mut pass = advance(&self.cur, &self.rate, &mut self.nxt, dt, phi_m, gap);
+        let mut pass = advance(&b.phi, &b.rate, &mut b.next, dt, phi_m, gap);
         if pass.gap_binds {
-            let limited = euler.gap_limited(phi_m, &self.cur, &self.rate, dt_speed);
+            let limited = euler.gap_limited(phi_m, &b.phi, &b.rate, dt_speed);
             if limited != dt_speed {
                 (dt, landed) = land(limited);
-                pass = advance(&self.cur, &self.rate, &mut self.nxt, dt, phi_m, None);
+                pass = advance(&b.phi, &b.rate, &mut b.next, dt, phi_m, None);
             }
         }
         if pass.inadmissible {
             // A velocity that overflowed is the culprit, not the NaN it left in phi.
-            let source = self
+            let source = b
                 .column
-                .velocity_fault(&self.cur)
-                .or_else(|| inadmissible(&self.nxt, phi_m))
+                .velocity_fault(&b.phi)
+                .or_else(|| inadmissible(&b.next, phi_m))
                 .expect("the update pass saw one");
             return Err(SolveError::InadmissibleStep {
                 t,
@@ -342,33 +380,19 @@ impl Stepper for EulerStepper<'_> {
                 source,
             });
         }
-        // Forward Euler is linear inside the step: the delay indicator's crossing is exact.
-        let before = self.column.delay_indicator(&self.cur);
-        let after = self.column.delay_indicator(&self.nxt);
-        let mut delay = None;
-        if !self.delay_found && after <= 0.0 {
-            self.delay_found = true;
-            delay = Some(t + dt * before / (before - after));
-        }
-        std::mem::swap(&mut self.cur, &mut self.nxt);
-        let t_new = if landed { t_out } else { t + dt };
-        self.speed = self.column.rate_of_admissible(&self.cur, &mut self.rate);
-        self.bound = euler.bound(&mut self.bounder, self.column, &self.cur, self.speed);
-        stats.rhs_evals += 1;
-        if let Some(found) =
-            self.detector
-                .observe(t_new, stats.steps + 1, dt, &self.cur, &self.rate)
+        Ok((dt, landed))
+    }
+
+    fn accepted(&mut self, b: &mut Base<'_>, t_new: f64, dt: f64, stats: &mut SolverStats) {
+        self.bound = b.euler.bound(&mut self.bounder, b.column, &b.phi, b.speed);
+        if let Some(found) = self
+            .detector
+            .observe(t_new, stats.steps + 1, dt, &b.phi, &b.rate)
         {
             // Written, never panicking on a closed stderr (issue 14); also in the summary.
             let _ = writeln!(std::io::stderr(), "{}", found.message());
             stats.instability = Some(found);
         }
-        Ok(Progress::Step {
-            t: t_new,
-            dt,
-            landed,
-            delay,
-        })
     }
 }
 
@@ -381,6 +405,7 @@ fn inadmissible(phi: &[f64], phi_m: f64) -> Option<StateError> {
 mod tests {
     use super::*;
     use crate::discretisation::check_state;
+    use crate::integrators::{Observer, OutputPlan};
     use crate::physics::{Model, Params};
 
     /// Every state the integrator reports, and the delay time.

@@ -9,16 +9,15 @@
 //! phi_top - phi0/2 (decreasing), locates the delay time T_d.
 
 use super::driver::{self, Progress, Stepper};
-use super::{Failure, Integrator, Observer, OutputPlan, SolveError, SolverStats};
+use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
 use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
 use crate::discretisation::{check_state, muscl_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
 use crate::sundials::{
-    BandFactorisation, BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig,
-    StepOutcome, SundialsError,
+    BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig, IdaOptions,
+    OneStep, StepOutcome, SundialsError,
 };
-use std::time::Instant;
 
 /// IDA with the analytic band Jacobian. Its defaults (algebraic variables out of the error
 /// test, no constraints, a Jacobian every step, IDA's Newton settings) were chosen by the
@@ -30,30 +29,19 @@ pub struct IdaSolver {
     /// Absolute tolerance on phi [-].
     pub atol: f64,
     /// Absolute tolerance on the face velocities [v_s] (they enter the Newton convergence test;
-    /// with `suppress_alg` not the error test).
+    /// with `options.suppress_alg` not the error test).
     pub velocity_atol: f64,
     /// Step budget.
     pub max_steps: u64,
-    /// Leave the algebraic velocities out of the local error test (IDASetSuppressAlg): the
-    /// velocities are slaved to phi, and controlling them too only shortens the steps
-    /// (3x fewer steps on a prototype of this model, h(t) unchanged).
-    pub suppress_alg: bool,
     /// Impose phi >= 0 through IDASetConstraints.
     pub constraints: bool,
-    /// Newton iterations per step (IDASetMaxNonlinIters; None: IDA's 4).
-    pub max_nonlin_iters: Option<i32>,
-    /// Newton convergence safety factor (IDASetNonlinConvCoef; None: IDA's 0.33).
-    pub nonlin_conv_coef: Option<f64>,
-    /// Relative cj change that forces a new Jacobian (IDASetDeltaCjLSetup; None: IDA's 0.25).
-    pub delta_cj_lsetup: Option<f64>,
-    /// A fresh Jacobian at every step (IdaConfig::jacobian_every_step) instead of IDA's reuse
-    /// until cj changes by 25% or the Newton iteration fails: on by default (see above).
-    pub jacobian_every_step: bool,
-    /// Which band LU factors the Newton matrix (SUNDIALS' own only for benchmarks).
-    pub band_lu: BandFactorisation,
-    /// Trace every Newton iteration into this file (src/sundials/newton_trace.rs).
-    #[cfg(feature = "newton-trace")]
-    pub newton_trace: Option<std::path::PathBuf>,
+    /// IDA's options. Here `suppress_alg` is on: the velocities are slaved to phi, and
+    /// controlling them too only shortens the steps (3x fewer steps on a prototype of this
+    /// model, h(t) unchanged); and so is `jacobian_every_step`, instead of IDA's reuse until cj
+    /// changes by 25% or the Newton iteration fails (see above). `band_lu` is SUNDIALS' own only
+    /// for benchmarks; `newton_trace` (feature `newton-trace`) traces every Newton iteration
+    /// (src/sundials/newton_trace.rs).
+    pub options: IdaOptions,
 }
 
 impl IdaSolver {
@@ -64,15 +52,12 @@ impl IdaSolver {
             atol,
             velocity_atol: atol,
             max_steps: 10_000_000,
-            suppress_alg: true,
             constraints: false,
-            max_nonlin_iters: None,
-            nonlin_conv_coef: None,
-            delta_cj_lsetup: None,
-            jacobian_every_step: true,
-            band_lu: BandFactorisation::default(),
-            #[cfg(feature = "newton-trace")]
-            newton_trace: None,
+            options: IdaOptions {
+                suppress_alg: true,
+                jacobian_every_step: true,
+                ..IdaOptions::default()
+            },
         }
     }
 }
@@ -261,24 +246,13 @@ pub(crate) fn fill_stats(stats: &mut SolverStats, c: &Counters, krylov: bool) {
     stats.last_step = c.last_step;
 }
 
-/// One SUNDIALS integrator under the time loop ([`super::driver`]): one internal step towards
-/// the output time (its stop time), the root of the delay indicator as [`Progress::Delay`].
-pub(crate) trait SundialsStep {
-    /// One internal step towards `stop` (never past it).
-    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError>;
-    /// Size of the last step.
-    fn last_step(&self) -> f64;
-    /// Stops root finding.
-    fn disable_roots(&mut self) -> Result<(), SundialsError>;
-}
-
 /// The loop's view of a SUNDIALS step: `Root` is the delay (root finding then stops), a step
 /// or the stop time an accepted step.
 pub(crate) fn sundials_advance(
-    solver: &mut dyn SundialsStep,
+    solver: &mut dyn OneStep,
     t_out: f64,
 ) -> Result<Progress, SolveError> {
-    let (t_new, outcome) = solver.step(t_out).map_err(solve_error)?;
+    let (t_new, outcome) = solver.one_step(t_out).map_err(solve_error)?;
     Ok(match outcome {
         StepOutcome::Root => {
             solver.disable_roots().map_err(solve_error)?;
@@ -300,72 +274,69 @@ fn initial_unknowns(layout: &DaeLayout, phi: &[f64]) -> Vec<f64> {
     y
 }
 
-/// IDA under the time loop, with the cell values and velocities of its latest state.
-struct IdaStepper {
-    ida: Ida<ColumnDae>,
-    layout: DaeLayout,
-    transport: Transport,
-    phi0: f64,
-    phi: Vec<f64>,
-    v: Vec<f64>,
+/// IDA or CVODE on the column, as [`SundialsStepper`] drives it.
+pub(crate) trait ColumnSolver: OneStep {
+    /// Copies the cell values (and, where the solver has them, the face velocities) of its
+    /// current state into `phi` and `v`.
+    fn gather(&mut self, phi: &mut [f64], v: &mut [f64]);
+    /// The face velocities of the accepted state `phi`, whose gathered velocities are `v`.
+    fn velocity<'a>(&'a mut self, phi: &[f64], v: &'a [f64]) -> Result<&'a [f64], SolveError>;
+    /// The delay indicator of the state `phi` (the root function's value).
+    fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError>;
+    /// SUNDIALS' counters.
+    fn counters(&self) -> Counters;
+    /// Trial states the column rejected.
+    fn rejected(&mut self) -> u64;
 }
 
-impl IdaStepper {
-    fn new(ida: Ida<ColumnDae>, column: &Column) -> Self {
-        let n = column.grid.cells;
+/// A SUNDIALS integrator under the time loop, with the cell values (and velocities) of its
+/// latest state.
+pub(crate) struct SundialsStepper<I> {
+    solver: I,
+    phi: Vec<f64>,
+    v: Vec<f64>,
+    /// The linear solver is iterative (its iterations are counted).
+    krylov: bool,
+}
+
+impl<I: ColumnSolver> SundialsStepper<I> {
+    /// The stepper of `solver` on `cells` cells, from its current state.
+    pub(crate) fn new(solver: I, cells: usize, krylov: bool) -> Self {
         let mut s = Self {
-            ida,
-            layout: DaeLayout::new(n),
-            transport: column.transport(),
-            phi0: column.model.phi0,
-            phi: vec![0.0; n],
-            v: vec![0.0; n + 1],
+            solver,
+            phi: vec![0.0; cells],
+            v: vec![0.0; cells + 1],
+            krylov,
         };
-        s.gather();
+        s.solver.gather(&mut s.phi, &mut s.v);
         s
     }
 
-    fn gather(&mut self) {
-        self.layout.gather_phi(self.ida.y(), &mut self.phi);
-        self.layout.gather_v(self.ida.y(), &mut self.v);
-    }
-
-    fn rejected(&mut self) -> u64 {
-        self.ida.system().map_or(0, |s| s.rejected)
+    /// Adds SUNDIALS' counters and the rejected trial states to `stats`; `self` drops here, so
+    /// SUNDIALS is freed before the result is reported.
+    pub(crate) fn finish(mut self, stats: &mut SolverStats) {
+        fill_stats(stats, &self.solver.counters(), self.krylov);
+        stats.rejected_trials = Some(self.solver.rejected());
     }
 }
 
-impl SundialsStep for Ida<ColumnDae> {
-    fn step(&mut self, stop: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        Ida::step(self, stop)
-    }
-    fn last_step(&self) -> f64 {
-        Ida::last_step(self)
-    }
-    fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        Ida::disable_roots(self)
-    }
-}
-
-impl Stepper for IdaStepper {
+impl<I: ColumnSolver> Stepper for SundialsStepper<I> {
     fn phi(&self) -> &[f64] {
         &self.phi
     }
     fn velocity(&mut self) -> Result<&[f64], SolveError> {
-        Ok(&self.v)
+        self.solver.velocity(&self.phi, &self.v)
     }
     fn delay_passed(&mut self) -> Result<bool, SolveError> {
-        let n = self.phi.len();
-        let top = [self.phi[n - 2], self.phi[n - 1]];
-        let passed = delay_indicator(self.transport, &top, self.phi0) <= 0.0;
+        let passed = self.solver.delay_indicator(&self.phi)? <= 0.0;
         if passed {
-            self.ida.disable_roots().map_err(solve_error)?;
+            self.solver.disable_roots().map_err(solve_error)?;
         }
         Ok(passed)
     }
     fn stats_so_far(&self, stats: &SolverStats) -> SolverStats {
         let mut now = stats.clone();
-        fill_stats(&mut now, &self.ida.counters(), false);
+        fill_stats(&mut now, &self.solver.counters(), self.krylov);
         now
     }
     fn advance(
@@ -374,11 +345,34 @@ impl Stepper for IdaStepper {
         t_out: f64,
         _: &mut SolverStats,
     ) -> Result<Progress, SolveError> {
-        let progress = sundials_advance(&mut self.ida, t_out)?;
+        let progress = sundials_advance(&mut self.solver, t_out)?;
         if let Progress::Step { .. } = progress {
-            self.gather();
+            self.solver.gather(&mut self.phi, &mut self.v);
         }
         Ok(progress)
+    }
+}
+
+impl ColumnSolver for Ida<ColumnDae> {
+    fn gather(&mut self, phi: &mut [f64], v: &mut [f64]) {
+        let layout = DaeLayout::new(phi.len());
+        layout.gather_phi(self.y(), phi);
+        layout.gather_v(self.y(), v);
+    }
+    fn velocity<'a>(&'a mut self, _phi: &[f64], v: &'a [f64]) -> Result<&'a [f64], SolveError> {
+        Ok(v)
+    }
+    fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError> {
+        let system = self.system().map_err(solve_error)?;
+        let n = phi.len();
+        let top = [phi[n - 2], phi[n - 1]];
+        Ok(delay_indicator(system.transport, &top, system.model.phi0))
+    }
+    fn counters(&self) -> Counters {
+        Ida::counters(self)
+    }
+    fn rejected(&mut self) -> u64 {
+        self.system().map_or(0, |s| s.rejected)
     }
 }
 
@@ -424,17 +418,9 @@ impl IdaSolver {
             id: layout.differential_id(),
             constraints,
             bandwidths: ColumnDae::bandwidths(column.transport()),
-            suppress_alg: self.suppress_alg,
             roots: 1,
             root_direction: Some(vec![-1]),
-            max_step: None,
-            max_nonlin_iters: self.max_nonlin_iters,
-            nonlin_conv_coef: self.nonlin_conv_coef,
-            delta_cj_lsetup: self.delta_cj_lsetup,
-            jacobian_every_step: self.jacobian_every_step,
-            band_lu: self.band_lu,
-            #[cfg(feature = "newton-trace")]
-            newton_trace: self.newton_trace.clone(),
+            options: self.options.clone(),
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
         system.fault_at = column.fault_at;
@@ -449,34 +435,11 @@ impl Integrator for IdaSolver {
         "ida"
     }
 
-    fn integrate_from(
-        &mut self,
-        column: &mut Column,
-        phi: &mut [f64],
-        t0: f64,
-        plan: &OutputPlan,
-        observer: &mut dyn Observer,
-    ) -> Result<SolverStats, Box<Failure>> {
-        let start = Instant::now();
-        let stats = SolverStats::named(self.name());
+    fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
         let ida = self
-            .initialise_at(column, phi, t0, plan.first_after(t0))
-            .map_err(|e| Failure::boxed(solve_error(e), t0, &stats, start))?;
-        let stepper = IdaStepper::new(ida, column);
-        driver::integrate(
-            stepper,
-            phi,
-            t0,
-            plan,
-            observer,
-            self.max_steps,
-            stats,
-            start,
-            |mut stepper, stats| {
-                fill_stats(stats, &stepper.ida.counters(), false);
-                stats.rejected_trials = Some(stepper.rejected());
-                // `stepper` drops here: SUNDIALS is freed before the result is reported.
-            },
-        )
+            .initialise_at(column, span.phi, span.t0, span.plan.first_after(span.t0))
+            .map_err(|e| span.failed_at_start(solve_error(e)))?;
+        let stepper = SundialsStepper::new(ida, column.grid.cells, false);
+        driver::integrate(stepper, span, self.max_steps, SundialsStepper::finish)
     }
 }

@@ -22,6 +22,7 @@ pub use observer::Observer;
 pub use outcome::{Failure, SolveError};
 pub use plan::OutputPlan;
 pub use stats::{Handover, SolverStats};
+use std::time::Instant;
 
 /// The backends a run can choose by name.
 #[derive(
@@ -85,5 +86,45 @@ pub trait Integrator {
         t0: f64,
         plan: &OutputPlan,
         observer: &mut dyn Observer,
-    ) -> Result<SolverStats, Box<Failure>>;
+    ) -> Result<SolverStats, Box<Failure>> {
+        let start = Instant::now();
+        let stats = SolverStats::named(self.name());
+        let span = Span {
+            phi,
+            t0,
+            plan,
+            observer,
+            stats,
+            start,
+        };
+        self.run(column, span)
+    }
+
+    /// The backend's part of [`Self::integrate_from`]: integrates `span` on `column`.
+    fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>>;
+}
+
+/// One integration as [`Integrator::run`] receives it: the state, where it starts, the plan and
+/// the observer, with the statistics so far (named after the backend) and the wall clock's
+/// start.
+pub struct Span<'a> {
+    /// On entry the state at `t0`, on return the state reached.
+    pub phi: &'a mut [f64],
+    /// The start time [t_s].
+    pub t0: f64,
+    /// The output times.
+    pub plan: &'a OutputPlan,
+    /// Sees every step and output.
+    pub observer: &'a mut dyn Observer,
+    /// The statistics so far.
+    pub stats: SolverStats,
+    /// When the integration started.
+    pub start: Instant,
+}
+
+impl Span<'_> {
+    /// A failure at `t0`, before any step (the backend could not start).
+    pub fn failed_at_start(&self, error: SolveError) -> Box<Failure> {
+        Failure::boxed(error, self.t0, &self.stats, self.start)
+    }
 }

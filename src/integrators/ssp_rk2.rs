@@ -23,66 +23,43 @@
 //! user's) fails there, as forward Euler's does. The delay event is located by linear
 //! interpolation of its indicator within the step (second-order accurate, like the step).
 
-use super::driver::{Progress, Stepper};
-use super::explicit::{ExplicitEuler, StepRule, CFL_MAX};
+use super::explicit::{Base, Method, StepRule, Taken, CFL_MAX};
 use super::{SolveError, SolverStats};
 use crate::discretisation::{check_state, stability, Column, StateError};
 
 /// Halvings of one step before the run fails.
 const MAX_HALVINGS: u32 = 40;
 
-/// `euler`'s step rule with SSP-RK2 stages on `column` (whose transport is MUSCL), as the time
-/// loop ([`super::driver`]) steps it.
-pub(crate) struct HeunStepper<'a> {
-    euler: &'a ExplicitEuler,
-    column: &'a mut Column,
-    phi: Vec<f64>,
-    rate_now: Vec<f64>,
+/// SSP-RK2's own state under the time loop ([`super::explicit::Explicit`], with the explicit
+/// step rule on a column whose transport is MUSCL): the workspace of the stages.
+pub(crate) struct Heun {
     rate1: Vec<f64>,
     stage: Vec<f64>,
-    next: Vec<f64>,
-    /// Positivity speed of `phi` [v_s].
-    speed: f64,
-    delay_found: bool,
 }
 
-impl<'a> HeunStepper<'a> {
-    /// The stepper from `phi`, with its rate evaluated (one evaluation).
-    pub(crate) fn new(
-        euler: &'a ExplicitEuler,
-        column: &'a mut Column,
-        phi: &[f64],
-    ) -> Result<Self, StateError> {
-        let n = phi.len();
-        let mut rate_now = vec![0.0; n];
-        let speed = column.rate_and_carrying_speed(phi, &mut rate_now)?;
-        Ok(Self {
-            euler,
-            column,
-            phi: phi.to_vec(),
-            rate_now,
+impl Heun {
+    pub(crate) fn new(b: &mut Base<'_>) -> Self {
+        let n = b.phi.len();
+        Self {
             rate1: vec![0.0; n],
             stage: vec![0.0; n],
-            next: vec![0.0; n],
-            speed,
-            delay_found: false,
-        })
+        }
     }
 
     /// The step the rule allows from the current state, before landing.
-    fn rule_step(&self, remaining: f64) -> f64 {
-        let (dz, phi_m) = (self.column.grid.dz, self.column.model.phi_m);
-        match self.euler.rule {
+    fn rule_step(b: &Base<'_>, remaining: f64) -> f64 {
+        let (dz, phi_m) = (b.column.grid.dz, b.column.model.phi_m);
+        match b.euler.rule {
             StepRule::Fixed(dt) => dt,
             StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => {
                 // The positivity speed of the MUSCL fluxes and, under `Cfl`, the bed's
                 // compaction and kinematic-wave modes (docs/explicit-stability.md, eq. (B);
                 // SSP-RK2 is stable wherever forward Euler is).
-                let mut rate = self.speed / dz;
-                if let StepRule::Cfl(_) = self.euler.rule {
-                    let c = &*self.column;
+                let mut rate = b.speed / dz;
+                if let StepRule::Cfl(_) = b.euler.rule {
+                    let c = &*b.column;
                     let bound =
-                        stability::max_rate(&c.model, &c.grid, &self.phi, c.last_velocity(), false);
+                        stability::max_rate(&c.model, &c.grid, &b.phi, c.last_velocity(), false);
                     rate = rate.max(bound.0);
                 }
                 let mut dt = if rate > 0.0 {
@@ -90,7 +67,7 @@ impl<'a> HeunStepper<'a> {
                 } else {
                     remaining
                 };
-                for (&p, &r) in self.phi.iter().zip(&self.rate_now) {
+                for (&p, &r) in b.phi.iter().zip(&b.rate) {
                     if r > 0.0 {
                         dt = dt.min(cfl * (phi_m - p) / r);
                     }
@@ -101,42 +78,21 @@ impl<'a> HeunStepper<'a> {
     }
 }
 
-impl Stepper for HeunStepper<'_> {
-    fn phi(&self) -> &[f64] {
-        &self.phi
-    }
-
-    fn velocity(&mut self) -> Result<&[f64], SolveError> {
-        Ok(self.column.last_velocity())
-    }
-
-    fn delay_passed(&mut self) -> Result<bool, SolveError> {
-        self.delay_found = self.column.delay_indicator(&self.phi) <= 0.0;
-        Ok(self.delay_found)
-    }
-
-    fn advance(
-        &mut self,
-        t: f64,
-        t_out: f64,
-        stats: &mut SolverStats,
-    ) -> Result<Progress, SolveError> {
-        if let Some(message) = self.column.injected_fault(t) {
-            return Err(SolveError::Injected { message, t });
-        }
-        let mut dt = self.rule_step(t_out - t);
+impl Method for Heun {
+    fn step(&mut self, b: &mut Base<'_>, t: f64, t_out: f64, stats: &mut SolverStats) -> Taken {
+        let mut dt = Self::rule_step(b, t_out - t);
         let mut halvings = 0;
         let (dt, landed) = loop {
             // Land exactly on the output time (and do not leave a sliver before it).
             let landing = t + dt * (1.0 + 1e-9) >= t_out;
             let h = if landing { t_out - t } else { dt };
             let stepped = heun_step(
-                self.column,
-                &self.phi,
-                &self.rate_now,
+                b.column,
+                &b.phi,
+                &b.rate,
                 &mut self.stage,
                 &mut self.rate1,
-                &mut self.next,
+                &mut b.next,
                 h,
             );
             match stepped {
@@ -147,7 +103,7 @@ impl Stepper for HeunStepper<'_> {
                     *stats.rejected_trials.get_or_insert(0) += 1;
                     // A fixed step is the user's: it fails as forward Euler's does, never
                     // silently shortened.
-                    let fixed = matches!(self.euler.rule, StepRule::Fixed(_));
+                    let fixed = matches!(b.euler.rule, StepRule::Fixed(_));
                     if fixed || halvings > MAX_HALVINGS {
                         return Err(SolveError::InadmissibleStep {
                             t,
@@ -161,24 +117,7 @@ impl Stepper for HeunStepper<'_> {
             }
         };
         stats.rhs_evals += 1;
-        let before = self.column.delay_indicator(&self.phi);
-        let after = self.column.delay_indicator(&self.next);
-        let mut delay = None;
-        if !self.delay_found && after <= 0.0 {
-            self.delay_found = true;
-            delay = Some(t + dt * before / (before - after));
-        }
-        std::mem::swap(&mut self.phi, &mut self.next);
-        self.speed = self
-            .column
-            .rate_of_admissible(&self.phi, &mut self.rate_now);
-        stats.rhs_evals += 1;
-        Ok(Progress::Step {
-            t: if landed { t_out } else { t + dt },
-            dt,
-            landed,
-            delay,
-        })
+        Ok((dt, landed))
     }
 }
 

@@ -156,6 +156,28 @@ unsafe fn guarded<S>(ptr: *mut c_void, f: impl FnOnce(&mut S, usize) -> Callback
     }
 }
 
+/// The values of the `roots` root functions that SUNDIALS asks for, at `g`.
+///
+/// # Safety
+/// `g` holds `roots` reals (it may be null when there are none).
+unsafe fn root_values<'a>(g: *mut ffi::realtype, roots: usize) -> &'a mut [f64] {
+    if roots == 0 {
+        &mut []
+    } else {
+        std::slice::from_raw_parts_mut(g, roots)
+    }
+}
+
+/// The band matrix `jac` that SUNDIALS passes a Jacobian callback, zeroed.
+///
+/// # Safety
+/// `jac` is a live band SUNMatrix that nothing else touches while the view lives.
+unsafe fn zeroed<'a>(jac: ffi::SUNMatrix) -> BandMut<'a> {
+    let mut band = BandMut::of(jac);
+    band.zero();
+    band
+}
+
 pub(super) unsafe extern "C" fn ida_residual<S: DaeSystem>(
     t: ffi::realtype,
     y: ffi::N_Vector,
@@ -184,9 +206,7 @@ pub(super) unsafe extern "C" fn ida_jacobian<S: DaeSystem>(
 ) -> c_int {
     guarded::<S>(user, |s, _| {
         let n = len_of(y);
-        let mut band = BandMut::of(jac);
-        band.zero();
-        s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut band)
+        s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut zeroed(jac))
     })
 }
 
@@ -199,12 +219,7 @@ pub(super) unsafe extern "C" fn ida_roots<S: DaeSystem>(
 ) -> c_int {
     guarded::<S>(user, |s, roots| {
         let n = len_of(y);
-        let g = if roots == 0 {
-            &mut [][..]
-        } else {
-            std::slice::from_raw_parts_mut(g, roots)
-        };
-        s.roots(t, slice_of(y, n), slice_of(yp, n), g)
+        s.roots(t, slice_of(y, n), slice_of(yp, n), root_values(g, roots))
     })
 }
 
@@ -244,9 +259,7 @@ pub(super) unsafe extern "C" fn cvode_jacobian<S: OdeSystem>(
 ) -> c_int {
     guarded::<S>(user, |s, _| {
         let n = len_of(y);
-        let mut band = BandMut::of(jac);
-        band.zero();
-        s.jacobian(t, slice_of(y, n), slice_of(fy, n), &mut band)
+        s.jacobian(t, slice_of(y, n), slice_of(fy, n), &mut zeroed(jac))
     })
 }
 
@@ -258,12 +271,7 @@ pub(super) unsafe extern "C" fn cvode_roots<S: OdeSystem>(
 ) -> c_int {
     guarded::<S>(user, |s, roots| {
         let n = len_of(y);
-        let g = if roots == 0 {
-            &mut [][..]
-        } else {
-            std::slice::from_raw_parts_mut(g, roots)
-        };
-        s.roots(t, slice_of(y, n), g)
+        s.roots(t, slice_of(y, n), root_values(g, roots))
     })
 }
 

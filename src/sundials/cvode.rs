@@ -8,7 +8,7 @@ use super::ffi;
 use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
 use super::nvector::NVector;
-use super::solver_memory::{SolverMem, StepOutcome, UserBox};
+use super::solver_memory::{checked, init_roots, Core, SolverMem, StepOutcome, UserBox, CVODE};
 use super::Counters;
 use std::os::raw::c_int;
 use std::rc::Rc;
@@ -66,16 +66,13 @@ pub struct CvodeConfig {
 }
 
 /// A CVODE integrator of `S`. Fields drop in declaration order: integrator memory, linear
-/// solver, matrix, vector, user data; the context (held by all of them) last.
+/// solver and user data (the [`Core`]), matrix, vector; the context (held by all of them) last.
 #[derive(Debug)]
 pub struct Cvode<S: OdeSystem> {
-    mem: SolverMem,
-    linsol: LinearSolver,
+    pub(super) core: Core<S>,
     _matrix: Option<BandMatrix>,
     y: NVector,
-    user: UserBox<S>,
     linear: CvodeLinearSolver,
-    stop_time: f64,
     _ctx: Rc<Context>,
 }
 
@@ -112,104 +109,55 @@ impl<S: OdeSystem> Cvode<S> {
         // SAFETY: as in Ida::new: all handles are live and outlive `mem`; callbacks match
         // CVODE's prototypes.
         unsafe {
-            ck(
-                ffi::CVodeSetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr()),
-                Module::Cvode,
-                "CVodeSetErrHandlerFn",
+            checked!(
+                ck,
+                Cvode,
+                CVodeSetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr())
             )?;
-            ck(
-                ffi::CVodeInit(raw, Some(cvode_rhs::<S>), t0, y.raw()),
-                Module::Cvode,
-                "CVodeInit",
-            )?;
-            ck(
-                ffi::CVodeSetUserData(raw, user.ptr()),
-                Module::Cvode,
-                "CVodeSetUserData",
-            )?;
-            ck(
-                ffi::CVodeSVtolerances(raw, cfg.rtol, atol.raw()),
-                Module::Cvode,
-                "CVodeSVtolerances",
-            )?;
+            checked!(ck, Cvode, CVodeInit(raw, Some(cvode_rhs::<S>), t0, y.raw()))?;
+            checked!(ck, Cvode, CVodeSetUserData(raw, user.ptr()))?;
+            checked!(ck, Cvode, CVodeSVtolerances(raw, cfg.rtol, atol.raw()))?;
             let a = matrix.as_ref().map_or(std::ptr::null_mut(), |m| m.raw());
-            ck(
-                ffi::CVodeSetLinearSolver(raw, linsol.raw(), a),
-                Module::CvodeLs,
-                "CVodeSetLinearSolver",
-            )?;
+            checked!(ck, CvodeLs, CVodeSetLinearSolver(raw, linsol.raw(), a))?;
             match cfg.linear {
                 CvodeLinearSolver::BandDq { .. } => {
-                    ck(
-                        ffi::CVodeSetJacFn(raw, None),
-                        Module::CvodeLs,
-                        "CVodeSetJacFn",
-                    )?;
+                    checked!(ck, CvodeLs, CVodeSetJacFn(raw, None))?;
                 }
                 CvodeLinearSolver::BandUser { .. } => {
-                    ck(
-                        ffi::CVodeSetJacFn(raw, Some(cvode_jacobian::<S>)),
-                        Module::CvodeLs,
-                        "CVodeSetJacFn",
-                    )?;
+                    checked!(ck, CvodeLs, CVodeSetJacFn(raw, Some(cvode_jacobian::<S>)))?;
                 }
                 CvodeLinearSolver::SpgmrBandPrec { mu, ml, .. } => {
-                    ck(
-                        ffi::CVBandPrecInit(
+                    checked!(
+                        ck,
+                        CvodeLs,
+                        CVBandPrecInit(
                             raw,
                             n as ffi::sunindextype,
                             mu as ffi::sunindextype,
-                            ml as ffi::sunindextype,
-                        ),
-                        Module::CvodeLs,
-                        "CVBandPrecInit",
+                            ml as ffi::sunindextype
+                        )
                     )?;
                 }
             }
-            ck(
-                ffi::CVodeSetMaxNumSteps(raw, -1),
-                Module::Cvode,
-                "CVodeSetMaxNumSteps",
-            )?;
+            checked!(ck, Cvode, CVodeSetMaxNumSteps(raw, -1))?;
             if let Some(c) = cfg.nonlin_conv_coef {
-                ck(
-                    ffi::CVodeSetNonlinConvCoef(raw, c),
-                    Module::Cvode,
-                    "CVodeSetNonlinConvCoef",
-                )?;
+                checked!(ck, Cvode, CVodeSetNonlinConvCoef(raw, c))?;
             }
             if let Some(h) = cfg.max_step {
-                ck(
-                    ffi::CVodeSetMaxStep(raw, h),
-                    Module::Cvode,
-                    "CVodeSetMaxStep",
-                )?;
+                checked!(ck, Cvode, CVodeSetMaxStep(raw, h))?;
             }
-            if cfg.roots > 0 {
-                ck(
-                    ffi::CVodeRootInit(raw, cfg.roots as c_int, Some(cvode_roots::<S>)),
-                    Module::Cvode,
-                    "CVodeRootInit",
-                )?;
-                if let Some(dir) = &cfg.root_direction {
-                    assert_eq!(dir.len(), cfg.roots);
-                    let mut dir: Vec<c_int> = dir.clone();
-                    ck(
-                        ffi::CVodeSetRootDirection(raw, dir.as_mut_ptr()),
-                        Module::Cvode,
-                        "CVodeSetRootDirection",
-                    )?;
-                }
-            }
+            init_roots(
+                cfg.roots,
+                cfg.root_direction.as_deref(),
+                |n| checked!(ck, Cvode, CVodeRootInit(raw, n, Some(cvode_roots::<S>))),
+                |dir| checked!(ck, Cvode, CVodeSetRootDirection(raw, dir)),
+            )?;
         }
         Ok(Self {
-            mem,
-            linsol,
+            core: Core::new(mem, linsol, user, &CVODE),
             _matrix: matrix,
             y,
-            user,
             linear: cfg.linear,
-            stop_time: f64::NAN,
             _ctx: ctx,
         })
     }
@@ -217,41 +165,11 @@ impl<S: OdeSystem> Cvode<S> {
     /// Takes one internal step towards `stop_time` without passing it (CV_ONE_STEP with
     /// CVodeSetStopTime); the state is then in [`Self::y`].
     pub fn step(&mut self, stop_time: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        let mut t = 0.0;
-        // SAFETY: live memory and vector; callbacks guarded.
-        let flag = unsafe {
-            if stop_time != self.stop_time {
-                let f = ffi::CVodeSetStopTime(self.mem.raw(), stop_time);
-                self.decode(f, Module::Cvode, "CVodeSetStopTime")?;
-                self.stop_time = stop_time;
-            }
-            ffi::CVode(
-                self.mem.raw(),
-                stop_time,
-                self.y.raw(),
-                &mut t,
-                ffi::CV_ONE_STEP,
-            )
-        };
-        let flag = self.decode(flag, Module::Cvode, "CVode")?;
-        let outcome = match flag {
-            ffi::CV_TSTOP_RETURN => {
-                self.stop_time = f64::NAN; // CVODE clears its stop time on return
-                StepOutcome::StopTime
-            }
-            ffi::CV_ROOT_RETURN => StepOutcome::Root,
-            _ => StepOutcome::Step,
-        };
-        Ok((t, outcome))
-    }
-
-    /// Stops root finding.
-    pub fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        // SAFETY: CVodeRootInit with 0 functions frees the root data.
-        let flag = unsafe { ffi::CVodeRootInit(self.mem.raw(), 0, None) };
-        self.decode(flag, Module::Cvode, "CVodeRootInit")?;
-        self.user.get_mut().roots = 0;
-        Ok(())
+        let y = self.y.raw();
+        self.core.step(stop_time, |mem, t| {
+            // SAFETY: live memory and vector; callbacks guarded.
+            unsafe { ffi::CVode(mem, stop_time, y, t, ffi::CV_ONE_STEP) }
+        })
     }
 
     /// The current state.
@@ -259,52 +177,19 @@ impl<S: OdeSystem> Cvode<S> {
         self.y.as_slice()
     }
 
-    /// The user problem; an error once one of its callbacks panicked (the solver is then
-    /// poisoned: the problem's state is unknown).
-    pub fn system(&mut self) -> Result<&mut S, SundialsError> {
-        let t = self.current_time();
-        self.user.system(t)
-    }
-
-    /// The integrator's current internal time.
-    pub fn current_time(&self) -> f64 {
-        self.mem.real(ffi::CVodeGetCurrentTime)
-    }
-
-    /// The size of the last internal step.
-    pub fn last_step(&self) -> f64 {
-        self.mem.real(ffi::CVodeGetLastStep)
-    }
-
     /// CVODE's own statistics (the band preconditioner's rhs evaluations count as linear-solver
     /// evaluations, and its evaluations as preconditioner evaluations).
     pub fn counters(&self) -> Counters {
-        let m = &self.mem;
-        let mut lin_fn_evals = m.long(ffi::CVodeGetNumLinRhsEvals);
+        let mut counters = self.core.counters();
         if let CvodeLinearSolver::SpgmrBandPrec { .. } = self.linear {
-            lin_fn_evals += m.long(ffi::CVBandPrecGetNumRhsEvals);
+            counters.lin_fn_evals += self.core.long(ffi::CVBandPrecGetNumRhsEvals);
         }
-        Counters {
-            steps: m.long(ffi::CVodeGetNumSteps),
-            fn_evals: m.long(ffi::CVodeGetNumRhsEvals),
-            lin_fn_evals,
-            jac_evals: m.long(ffi::CVodeGetNumJacEvals),
-            prec_evals: m.long(ffi::CVodeGetNumPrecEvals),
-            lin_setups: m.long(ffi::CVodeGetNumLinSolvSetups),
-            lin_iters: m.long(ffi::CVodeGetNumLinIters),
-            nonlin_iters: m.long(ffi::CVodeGetNumNonlinSolvIters),
-            nonlin_conv_fails: m.long(ffi::CVodeGetNumNonlinSolvConvFails),
-            step_solve_fails: m.long(ffi::CVodeGetNumStepSolveFails),
-            err_test_fails: m.long(ffi::CVodeGetNumErrTestFails),
-            last_step: m.real(ffi::CVodeGetLastStep),
-            current_step: m.real(ffi::CVodeGetCurrentStep),
-            current_time: self.current_time(),
-        }
+        counters
     }
 
     /// The integrator memory, for the sensitivity extension (`cvodes_sens`).
     pub(super) fn raw_mem(&self) -> *mut std::os::raw::c_void {
-        self.mem.raw()
+        self.core.raw()
     }
 
     /// The context every handle of this integrator holds.
@@ -320,10 +205,6 @@ impl<S: OdeSystem> Cvode<S> {
         module: Module,
         function: &'static str,
     ) -> Result<c_int, SundialsError> {
-        let t = self.current_time();
-        if flag < 0 {
-            self.linsol.sound(t)?;
-        }
-        self.user.decode(flag, module, function, t)
+        self.core.decode(flag, module, function)
     }
 }

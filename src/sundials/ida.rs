@@ -11,12 +11,13 @@ use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
 use super::newton::{NewtonOptions, NewtonSolver};
 use super::nvector::NVector;
-use super::solver_memory::{SolverMem, StepOutcome, UserBox};
+use super::solver_memory::{checked, init_roots, Core, SolverMem, StepOutcome, UserBox, IDA};
 use super::Counters;
 use std::os::raw::c_int;
 use std::rc::Rc;
 
-/// How IDA is set up.
+/// How IDA is set up: the problem's tolerances, structure and roots, and the integrator's
+/// options.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IdaConfig {
     /// Scalar relative tolerance.
@@ -29,12 +30,20 @@ pub struct IdaConfig {
     pub constraints: Option<Vec<f64>>,
     /// Upper and lower half-bandwidths of the Jacobian.
     pub bandwidths: (usize, usize),
-    /// Exclude the algebraic unknowns from the local error test (IDASetSuppressAlg).
-    pub suppress_alg: bool,
     /// Number of root functions of [`DaeSystem::roots`].
     pub roots: usize,
     /// Root directions (-1 only decreasing, 1 only increasing, 0 both); None: both.
     pub root_direction: Option<Vec<i32>>,
+    /// The integrator's options.
+    pub options: IdaOptions,
+}
+
+/// IDA's options that do not depend on the problem's size (error test, steps, Newton
+/// iteration, linear solver); the defaults are IDA's own.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IdaOptions {
+    /// Exclude the algebraic unknowns from the local error test (IDASetSuppressAlg).
+    pub suppress_alg: bool,
     /// Largest step size, if bounded.
     pub max_step: Option<f64>,
     /// Newton iterations per step before a convergence failure (IDASetMaxNonlinIters; IDA: 4).
@@ -55,18 +64,16 @@ pub struct IdaConfig {
     pub newton_trace: Option<std::path::PathBuf>,
 }
 
-/// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, Newton and
-/// linear solver, matrix, vectors, user data; the context (held by all of them) last.
+/// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear
+/// solver and user data (the [`Core`]), Newton solver, matrix, vectors; the context (held by all
+/// of them) last.
 #[derive(Debug)]
 pub struct Ida<S: DaeSystem> {
-    mem: SolverMem,
+    pub(super) core: Core<S>,
     _nls: Option<NewtonSolver>,
-    linsol: LinearSolver,
     _matrix: BandMatrix,
     y: NVector,
     yp: NVector,
-    user: UserBox<S>,
-    stop_time: f64,
     _ctx: Rc<Context>,
 }
 
@@ -87,7 +94,7 @@ impl<S: DaeSystem> Ida<S> {
         let user = UserBox::new(system, cfg.roots);
         let (mu, ml) = cfg.bandwidths;
         let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
-        let linsol = LinearSolver::band_with(&ctx, &y, &matrix, n, mu, ml, cfg.band_lu)?;
+        let linsol = LinearSolver::band_with(&ctx, &y, &matrix, n, mu, ml, cfg.options.band_lu)?;
         let atol = NVector::from_slice(&ctx, &cfg.atol)?;
         let id = NVector::from_slice(&ctx, &cfg.id)?;
         let constraints = match &cfg.constraints {
@@ -95,14 +102,14 @@ impl<S: DaeSystem> Ida<S> {
             None => None,
         };
         #[cfg(feature = "newton-trace")]
-        let traced = cfg.newton_trace.is_some();
+        let traced = cfg.options.newton_trace.is_some();
         #[cfg(not(feature = "newton-trace"))]
         let traced = false;
-        let nls = if cfg.jacobian_every_step || traced {
+        let nls = if cfg.options.jacobian_every_step || traced {
             let options = NewtonOptions {
-                setup_every_solve: cfg.jacobian_every_step,
+                setup_every_solve: cfg.options.jacobian_every_step,
                 #[cfg(feature = "newton-trace")]
-                trace: cfg.newton_trace.clone(),
+                trace: cfg.options.newton_trace.clone(),
             };
             Some(NewtonSolver::new(&ctx, &y, &options)?)
         } else {
@@ -118,113 +125,64 @@ impl<S: DaeSystem> Ida<S> {
         // `mem`; IDAFree leaves a Newton solver it did not create alone) and the user data (boxed,
         // dropped after `mem`). The callbacks match IDA's prototypes.
         unsafe {
-            ck(
-                ffi::IDASetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr()),
-                Module::Ida,
-                "IDASetErrHandlerFn",
+            checked!(
+                ck,
+                Ida,
+                IDASetErrHandlerFn(raw, Some(error_handler::<S>), user.ptr())
             )?;
-            ck(
-                ffi::IDAInit(raw, Some(ida_residual::<S>), t0, y.raw(), yp.raw()),
-                Module::Ida,
-                "IDAInit",
+            checked!(
+                ck,
+                Ida,
+                IDAInit(raw, Some(ida_residual::<S>), t0, y.raw(), yp.raw())
             )?;
             if let Some(newton) = &nls {
                 // Before IDASetMaxNonlinIters: attaching a solver resets it to IDA's 4.
-                ck(
-                    ffi::IDASetNonlinearSolver(raw, newton.raw()),
-                    Module::Ida,
-                    "IDASetNonlinearSolver",
-                )?;
+                checked!(ck, Ida, IDASetNonlinearSolver(raw, newton.raw()))?;
             }
-            ck(
-                ffi::IDASetUserData(raw, user.ptr()),
-                Module::Ida,
-                "IDASetUserData",
-            )?;
-            ck(
-                ffi::IDASVtolerances(raw, cfg.rtol, atol.raw()),
-                Module::Ida,
-                "IDASVtolerances",
-            )?;
-            ck(ffi::IDASetId(raw, id.raw()), Module::Ida, "IDASetId")?;
+            checked!(ck, Ida, IDASetUserData(raw, user.ptr()))?;
+            checked!(ck, Ida, IDASVtolerances(raw, cfg.rtol, atol.raw()))?;
+            checked!(ck, Ida, IDASetId(raw, id.raw()))?;
             if let Some(c) = &constraints {
-                ck(
-                    ffi::IDASetConstraints(raw, c.raw()),
-                    Module::Ida,
-                    "IDASetConstraints",
-                )?;
+                checked!(ck, Ida, IDASetConstraints(raw, c.raw()))?;
             }
-            ck(
-                ffi::IDASetLinearSolver(raw, linsol.raw(), matrix.raw()),
-                Module::IdaLs,
-                "IDASetLinearSolver",
+            checked!(
+                ck,
+                IdaLs,
+                IDASetLinearSolver(raw, linsol.raw(), matrix.raw())
             )?;
-            ck(
-                ffi::IDASetJacFn(raw, Some(ida_jacobian::<S>)),
-                Module::IdaLs,
-                "IDASetJacFn",
-            )?;
-            ck(
-                ffi::IDASetSuppressAlg(raw, cfg.suppress_alg as c_int),
-                Module::Ida,
-                "IDASetSuppressAlg",
+            checked!(ck, IdaLs, IDASetJacFn(raw, Some(ida_jacobian::<S>)))?;
+            checked!(
+                ck,
+                Ida,
+                IDASetSuppressAlg(raw, cfg.options.suppress_alg as c_int)
             )?;
             // The step budget is kept by the caller (per step in one-step mode).
-            ck(
-                ffi::IDASetMaxNumSteps(raw, -1),
-                Module::Ida,
-                "IDASetMaxNumSteps",
+            checked!(ck, Ida, IDASetMaxNumSteps(raw, -1))?;
+            if let Some(h) = cfg.options.max_step {
+                checked!(ck, Ida, IDASetMaxStep(raw, h))?;
+            }
+            if let Some(m) = cfg.options.max_nonlin_iters {
+                checked!(ck, Ida, IDASetMaxNonlinIters(raw, m))?;
+            }
+            if let Some(c) = cfg.options.nonlin_conv_coef {
+                checked!(ck, Ida, IDASetNonlinConvCoef(raw, c))?;
+            }
+            if let Some(d) = cfg.options.delta_cj_lsetup {
+                checked!(ck, IdaLs, IDASetDeltaCjLSetup(raw, d))?;
+            }
+            init_roots(
+                cfg.roots,
+                cfg.root_direction.as_deref(),
+                |n| checked!(ck, Ida, IDARootInit(raw, n, Some(ida_roots::<S>))),
+                |dir| checked!(ck, Ida, IDASetRootDirection(raw, dir)),
             )?;
-            if let Some(h) = cfg.max_step {
-                ck(ffi::IDASetMaxStep(raw, h), Module::Ida, "IDASetMaxStep")?;
-            }
-            if let Some(m) = cfg.max_nonlin_iters {
-                ck(
-                    ffi::IDASetMaxNonlinIters(raw, m),
-                    Module::Ida,
-                    "IDASetMaxNonlinIters",
-                )?;
-            }
-            if let Some(c) = cfg.nonlin_conv_coef {
-                ck(
-                    ffi::IDASetNonlinConvCoef(raw, c),
-                    Module::Ida,
-                    "IDASetNonlinConvCoef",
-                )?;
-            }
-            if let Some(d) = cfg.delta_cj_lsetup {
-                ck(
-                    ffi::IDASetDeltaCjLSetup(raw, d),
-                    Module::IdaLs,
-                    "IDASetDeltaCjLSetup",
-                )?;
-            }
-            if cfg.roots > 0 {
-                ck(
-                    ffi::IDARootInit(raw, cfg.roots as c_int, Some(ida_roots::<S>)),
-                    Module::Ida,
-                    "IDARootInit",
-                )?;
-                if let Some(dir) = &cfg.root_direction {
-                    assert_eq!(dir.len(), cfg.roots);
-                    let mut dir: Vec<c_int> = dir.clone();
-                    ck(
-                        ffi::IDASetRootDirection(raw, dir.as_mut_ptr()),
-                        Module::Ida,
-                        "IDASetRootDirection",
-                    )?;
-                }
-            }
         }
         Ok(Self {
-            mem,
+            core: Core::new(mem, linsol, user, &IDA),
             _nls: nls,
-            linsol,
             _matrix: matrix,
             y,
             yp,
-            user,
-            stop_time: f64::NAN,
             _ctx: ctx,
         })
     }
@@ -233,56 +191,41 @@ impl<S: DaeSystem> Ida<S> {
     /// differential ones from the given differential unknowns (IDACalcIC with IDA_YA_YDP_INIT),
     /// `t_first` being the first output time (it sets the scale of the first step).
     pub fn calc_ic(&mut self, t_first: f64) -> Result<(), SundialsError> {
-        // SAFETY: live memory and vectors; callbacks guarded.
-        let flag = unsafe { ffi::IDACalcIC(self.mem.raw(), ffi::IDA_YA_YDP_INIT, t_first) };
-        self.decode(flag, Module::Ida, "IDACalcIC")?;
-        // SAFETY: writes into our own vectors.
-        let flag = unsafe { ffi::IDAGetConsistentIC(self.mem.raw(), self.y.raw(), self.yp.raw()) };
-        self.decode(flag, Module::Ida, "IDAGetConsistentIC")?;
+        let raw = self.core.raw();
+        let mut ck = |flag, module, function| self.core.decode(flag, module, function);
+        // SAFETY: live memory and vectors (IDAGetConsistentIC writes into our own); callbacks
+        // guarded.
+        unsafe {
+            checked!(ck, Ida, IDACalcIC(raw, ffi::IDA_YA_YDP_INIT, t_first))?;
+            checked!(
+                ck,
+                Ida,
+                IDAGetConsistentIC(raw, self.y.raw(), self.yp.raw())
+            )?;
+        }
         Ok(())
     }
 
     /// Takes one internal step towards `stop_time` without passing it (IDA_ONE_STEP with
     /// IDASetStopTime). The state is then in [`Self::y`] / [`Self::yp`] at the returned time.
     pub fn step(&mut self, stop_time: f64) -> Result<(f64, StepOutcome), SundialsError> {
-        let mut t = 0.0;
-        // SAFETY: live memory and vectors; callbacks guarded.
-        let flag = unsafe {
-            if stop_time != self.stop_time {
-                let f = ffi::IDASetStopTime(self.mem.raw(), stop_time);
-                self.decode(f, Module::Ida, "IDASetStopTime")?;
-                self.stop_time = stop_time;
-            }
-            ffi::IDASolve(
-                self.mem.raw(),
-                stop_time,
-                &mut t,
-                self.y.raw(),
-                self.yp.raw(),
-                ffi::IDA_ONE_STEP,
-            )
-        };
-        let flag = self.decode(flag, Module::Ida, "IDASolve")?;
-        let outcome = match flag {
-            ffi::IDA_TSTOP_RETURN => {
-                self.stop_time = f64::NAN; // IDA clears its stop time on return
-                StepOutcome::StopTime
-            }
-            ffi::IDA_ROOT_RETURN => StepOutcome::Root,
-            _ => StepOutcome::Step,
-        };
-        Ok((t, outcome))
+        let (y, yp) = (self.y.raw(), self.yp.raw());
+        self.core.step(stop_time, |mem, t| {
+            // SAFETY: live memory and vectors; callbacks guarded.
+            unsafe { ffi::IDASolve(mem, stop_time, t, y, yp, ffi::IDA_ONE_STEP) }
+        })
     }
 
     /// Which root functions have a root at the last [`StepOutcome::Root`] (IDAGetRootInfo).
     pub fn root_info(&mut self) -> Result<Vec<i32>, SundialsError> {
-        let mut info = vec![0 as c_int; self.user.get().roots];
+        let mut info = vec![0 as c_int; self.core.roots()];
         if info.is_empty() {
             return Ok(info);
         }
+        let raw = self.core.raw();
+        let mut ck = |flag, module, function| self.core.decode(flag, module, function);
         // SAFETY: `info` holds one int per root function.
-        let flag = unsafe { ffi::IDAGetRootInfo(self.mem.raw(), info.as_mut_ptr()) };
-        self.decode(flag, Module::Ida, "IDAGetRootInfo")?;
+        unsafe { checked!(ck, Ida, IDAGetRootInfo(raw, info.as_mut_ptr()))? };
         Ok(info)
     }
 
@@ -291,19 +234,11 @@ impl<S: DaeSystem> Ida<S> {
     /// before [`Self::calc_ic`]. IDA evaluates the weights at the start of every step (and in
     /// IDACalcIC); rtol and atol of the configuration no longer apply.
     pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
+        let raw = self.core.raw();
+        let mut ck = |flag, module, function| self.core.decode(flag, module, function);
         // SAFETY: live memory; the trampoline matches IDAEwtFn and IDA passes it the user data
         // (IDA sets its weight-function data to the user data in its initial setup).
-        let flag = unsafe { ffi::IDAWFtolerances(self.mem.raw(), Some(ida_error_weights::<S>)) };
-        self.decode(flag, Module::Ida, "IDAWFtolerances")?;
-        Ok(())
-    }
-
-    /// Stops root finding (no further root evaluations).
-    pub fn disable_roots(&mut self) -> Result<(), SundialsError> {
-        // SAFETY: IDARootInit with 0 functions frees the root data.
-        let flag = unsafe { ffi::IDARootInit(self.mem.raw(), 0, None) };
-        self.decode(flag, Module::Ida, "IDARootInit")?;
-        self.user.get_mut().roots = 0;
+        unsafe { checked!(ck, Ida, IDAWFtolerances(raw, Some(ida_error_weights::<S>)))? };
         Ok(())
     }
 
@@ -317,56 +252,8 @@ impl<S: DaeSystem> Ida<S> {
         self.yp.as_slice()
     }
 
-    /// The user problem; an error once one of its callbacks panicked (the solver is then
-    /// poisoned: the problem's state is unknown).
-    pub fn system(&mut self) -> Result<&mut S, SundialsError> {
-        let t = self.current_time();
-        self.user.system(t)
-    }
-
-    /// The integrator's current internal time.
-    pub fn current_time(&self) -> f64 {
-        self.mem.real(ffi::IDAGetCurrentTime)
-    }
-
-    /// The size of the last internal step.
-    pub fn last_step(&self) -> f64 {
-        self.mem.real(ffi::IDAGetLastStep)
-    }
-
     /// IDA's own statistics.
     pub fn counters(&self) -> Counters {
-        let m = &self.mem;
-        Counters {
-            steps: m.long(ffi::IDAGetNumSteps),
-            fn_evals: m.long(ffi::IDAGetNumResEvals),
-            lin_fn_evals: m.long(ffi::IDAGetNumLinResEvals),
-            jac_evals: m.long(ffi::IDAGetNumJacEvals),
-            prec_evals: 0,
-            lin_setups: m.long(ffi::IDAGetNumLinSolvSetups),
-            lin_iters: 0,
-            nonlin_iters: m.long(ffi::IDAGetNumNonlinSolvIters),
-            nonlin_conv_fails: m.long(ffi::IDAGetNumNonlinSolvConvFails),
-            step_solve_fails: m.long(ffi::IDAGetNumStepSolveFails),
-            err_test_fails: m.long(ffi::IDAGetNumErrTestFails),
-            last_step: m.real(ffi::IDAGetLastStep),
-            current_step: m.real(ffi::IDAGetCurrentStep),
-            current_time: self.current_time(),
-        }
-    }
-
-    /// Maps a return flag through the decoder; a panic caught in a callback or in the linear
-    /// solver takes precedence.
-    fn decode(
-        &mut self,
-        flag: c_int,
-        module: Module,
-        function: &'static str,
-    ) -> Result<c_int, SundialsError> {
-        let t = self.current_time();
-        if flag < 0 {
-            self.linsol.sound(t)?;
-        }
-        self.user.decode(flag, module, function, t)
+        self.core.counters()
     }
 }

@@ -44,11 +44,11 @@ pub use cvodes_sens::{
     CvodesSens, ParametricOdeSystem, SensConfig, SensCounters, SensMethod, SensTolerances,
 };
 pub use error::SundialsError;
-pub use ida::{Ida, IdaConfig};
+pub use ida::{Ida, IdaConfig, IdaOptions};
 pub use linsol::BandFactorisation;
 pub use matrix::BandMut;
 pub use newton::NewtonOptions;
-pub use solver_memory::StepOutcome;
+pub use solver_memory::{OneStep, StepOutcome};
 
 /// The raw bindings: sundials-sys for SUNDIALS itself, plus the declarations bindgen generated
 /// from `wrapper/gelcollapse_sundials.h` (the band preconditioner of CVODE),

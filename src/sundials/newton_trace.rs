@@ -1,5 +1,5 @@
 //! A diagnostic trace of IDA's Newton iterations (cargo feature `newton-trace`; set
-//! `IdaSolver::newton_trace` / [`super::NewtonOptions::trace`] to a file). For investigations,
+//! `IdaSolver::options.newton_trace` / [`super::NewtonOptions::trace`] to a file). For investigations,
 //! not production runs.
 //!
 //! The Newton solver of [`super::newton`] hands its inner solver [`traced_test`] in place of
