@@ -142,23 +142,32 @@ pub struct ToleranceArgs {
     pub max_steps: Option<u64>,
 }
 
-/// Flags of `gelcollapse run` (a repeated flag: the last one wins).
+/// The case of `run`, `validate`, `converge` and `sensitivity`: the physical inputs, the end
+/// time and the output times (each command words the times' help for its own use).
 #[derive(Debug, Default, Clone, Args)]
-#[command(args_override_self = true)]
-pub struct RunArgs {
+pub struct CaseArgs {
     /// Physical inputs.
     #[command(flatten)]
     pub physics: PhysicsArgs,
     /// End time [t_s], > 0 [default: 4].
     #[arg(long, allow_hyphen_values = true)]
     pub t_end: Option<f64>,
-    /// Time integrator.
-    #[command(flatten)]
-    pub integrator: SolverArgs,
     /// Output times [t_s] for profiles: "START:STOP:COUNT" (inclusive) or "T1,T2,..."
     /// [default: 41 times from 0 to t_end].
     #[arg(long)]
     pub times: Option<String>,
+}
+
+/// Flags of `gelcollapse run` (a repeated flag: the last one wins).
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+pub struct RunArgs {
+    /// Physical inputs, end time and output times.
+    #[command(flatten)]
+    pub case: CaseArgs,
+    /// Time integrator.
+    #[command(flatten)]
+    pub integrator: SolverArgs,
     /// Output times spaced logarithmically, 10 per decade from 0.1 t_s (and t = 0), for long
     /// compactions; `--log-times false` turns it off [default: on when t_end > 50 t_s and no
     /// --times]. Long runs also draw interface.png on a log time axis.
@@ -213,17 +222,11 @@ pub struct ResumeArgs {
 #[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi of the IDA reference [default: 1e-12]")))]
 #[command(mut_arg("max_steps", |a| a.help("Step budget per run [default: 1e8]")))]
 #[command(mut_arg("out", |a| a.help("Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>]")))]
+#[command(mut_arg("times", |a| a.help("Output times [t_s] at which the runs are compared: \"START:STOP:COUNT\" or \"T1,T2,...\" [default: 41 times from 0 to t_end]")))]
 pub struct ValidateArgs {
-    /// Physical inputs.
+    /// Physical inputs, end time and the output times at which the runs are compared.
     #[command(flatten)]
-    pub physics: PhysicsArgs,
-    /// End time [t_s], > 0 [default: 4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub t_end: Option<f64>,
-    /// Output times [t_s] at which the runs are compared: "START:STOP:COUNT" or "T1,T2,..."
-    /// [default: 41 times from 0 to t_end].
-    #[arg(long)]
-    pub times: Option<String>,
+    pub case: CaseArgs,
     /// Explicit CFL numbers to judge, "C1,C2,..." or "START:STOP:COUNT"
     /// [default: 0.1,0.2,0.5,0.9 unless only --dt is given].
     #[arg(long, allow_hyphen_values = true)]

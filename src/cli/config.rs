@@ -132,10 +132,10 @@ pub fn resolve_run_with(
     args: &RunArgs,
     file: ConfigFile,
 ) -> Result<(RunConfig, PathBuf), CliError> {
-    let params = resolve_params(&args.physics, &file);
+    let params = resolve_params(&args.case.physics, &file);
     let defaults = RunConfig::default();
     let d = SolverSettings::default();
-    let t_end = args.t_end.or(file.t_end).unwrap_or(defaults.t_end);
+    let t_end = args.case.t_end.or(file.t_end).unwrap_or(defaults.t_end);
     let (s, tol) = (&args.integrator, &args.integrator.tolerances);
     let solver = SolverSettings {
         kind: s.solver.or(file.solver).unwrap_or(d.kind),
@@ -153,7 +153,7 @@ pub fn resolve_run_with(
     };
     // A bad --times is reported together with every other bad input (issue 14).
     let mut times_error = None;
-    let times = match (&args.times, &file.times) {
+    let times = match (&args.case.times, &file.times) {
         (Some(spec), _) | (None, Some(TimesEntry::Spec(spec))) => {
             parse_times(spec).unwrap_or_else(|e| {
                 times_error = Some(e);

@@ -1,7 +1,7 @@
 //! `gelcollapse converge`: one case on a grid sequence, with observed orders, extrapolated
 //! values and grid convergence indices ([`crate::convergence`], issue 11).
 
-use super::args::{FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
+use super::args::{CaseArgs, FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
 use super::config::resolve_run_with;
 use super::progress::fraction;
 use super::times::parse_values;
@@ -29,22 +29,16 @@ pub const DEFAULT_TIMES: &str = "0.5,1,2,4";
 #[command(mut_arg("rtol", |a| a.help("Relative tolerance; tight, so that the time error stays far below the space error [default: 1e-8]")))]
 #[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi [default: 1e-12]")))]
 #[command(mut_arg("max_steps", |a| a.help("Step budget per grid [default: 1e8]")))]
+#[command(mut_arg("times", |a| a.help("Output times [t_s] whose h is followed: \"T1,T2,...\" or \"START:STOP:COUNT\" [default: 0.5,1,2,4 up to t_end, and t_end]")))]
 pub struct ConvergeArgs {
-    /// Physical inputs.
+    /// Physical inputs, end time and the output times whose h is followed.
     #[command(flatten)]
-    pub physics: PhysicsArgs,
+    pub case: CaseArgs,
     /// Grids: cell counts "N1,N2,..." in increasing order, each ratio N_(i+1)/N_i >= 1.3
     /// (Celik et al. 2008); four or more grids let the asymptotic range be checked
     /// [default: 500,1000,2000,4000].
     #[arg(long = "cells", id = "grid_cells", value_name = "N1,N2,...")]
     pub grids: Option<String>,
-    /// End time [t_s], > 0 [default: 4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub t_end: Option<f64>,
-    /// Output times [t_s] whose h is followed: "T1,T2,..." or "START:STOP:COUNT"
-    /// [default: 0.5,1,2,4 up to t_end, and t_end].
-    #[arg(long)]
-    pub times: Option<String>,
     /// SUNDIALS backend: cvode (the reduced ODE) or ida (the DAE) [default: cvode].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
@@ -95,8 +89,8 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
             solver.name()
         )));
     }
-    let t_end = args.t_end.or(file.t_end).unwrap_or(4.0);
-    let times = match (&args.times, &file.times) {
+    let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
+    let times = match (&args.case.times, &file.times) {
         (Some(t), _) => Some(t.clone()),
         (None, Some(_)) => None,
         (None, None) => Some({
@@ -115,12 +109,14 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
     };
     let tol = &args.tolerances;
     let run_args = RunArgs {
-        physics: PhysicsArgs {
-            cells: Some(cells[0]),
-            ..args.physics.clone()
+        case: CaseArgs {
+            physics: PhysicsArgs {
+                cells: Some(cells[0]),
+                ..args.case.physics.clone()
+            },
+            t_end: args.case.t_end,
+            times,
         },
-        t_end: args.t_end,
-        times,
         integrator: SolverArgs {
             solver: Some(solver),
             tolerances: ToleranceArgs {

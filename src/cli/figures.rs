@@ -49,23 +49,7 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
             crate::physics::params::MAX_CELLS
         ));
     }
-    if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {}: must be finite, 0 < rtol < 1",
-            args.rtol
-        ));
-    }
-    if let Some(j) = args.jobs {
-        if !(1..=super::sweep::MAX_JOBS).contains(&j) {
-            errors.push(format!(
-                "invalid `jobs` = {j}: must be 1 <= jobs <= {}",
-                super::sweep::MAX_JOBS
-            ));
-        }
-    }
-    if !errors.is_empty() {
-        return Err(CliError::Input(errors.join("\n")));
-    }
+    check_rtol_and_jobs(errors, args.rtol, args.jobs)?;
     let _lock = super::folder::lock(&args.out, "figures")?;
     // The identity leaves out --jobs (it changes no output).
     let inputs = (args.cells, args.solver, args.rtol, args.quick);
@@ -87,4 +71,31 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
     claim.finish(&files)?;
     crate::say!("{} files in {}", files.len(), args.out.display());
     Ok(())
+}
+
+/// The checks `figures` and `reproduce` share, after their own (`errors`): every bad field at
+/// once, or `Ok`.
+pub(super) fn check_rtol_and_jobs(
+    mut errors: Vec<String>,
+    rtol: f64,
+    jobs: Option<usize>,
+) -> Result<(), CliError> {
+    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+        errors.push(format!(
+            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
+        ));
+    }
+    if let Some(j) = jobs {
+        if !(1..=super::sweep::MAX_JOBS).contains(&j) {
+            errors.push(format!(
+                "invalid `jobs` = {j}: must be 1 <= jobs <= {}",
+                super::sweep::MAX_JOBS
+            ));
+        }
+    }
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::Input(errors.join("\n")))
+    }
 }

@@ -85,23 +85,7 @@ pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
             Vec::new()
         }
     };
-    if !(args.rtol.is_finite() && args.rtol > 0.0 && args.rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {}: must be finite, 0 < rtol < 1",
-            args.rtol
-        ));
-    }
-    if let Some(j) = args.jobs {
-        if !(1..=super::sweep::MAX_JOBS).contains(&j) {
-            errors.push(format!(
-                "invalid `jobs` = {j}: must be 1 <= jobs <= {}",
-                super::sweep::MAX_JOBS
-            ));
-        }
-    }
-    if !errors.is_empty() {
-        return Err(CliError::Input(errors.join("\n")));
-    }
+    super::figures::check_rtol_and_jobs(errors, args.rtol, args.jobs)?;
     let mut sections = Vec::new();
     let mut transports = args.transports.clone();
     transports.dedup();

@@ -357,7 +357,7 @@ pub fn ignored_flags(args: &RunArgs, config: &RunConfig) -> Vec<String> {
             }
         }
     }
-    if args.log_times.is_some() && args.times.is_some() {
+    if args.log_times.is_some() && args.case.times.is_some() {
         w.push("--log-times is ignored: --times gives the output times".into());
     }
     if args.integrator.dt.is_some() && args.integrator.cfl.is_some() {

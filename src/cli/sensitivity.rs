@@ -3,7 +3,7 @@
 //! what an h(t) curve can determine: the singular values and vectors of the scaled sensitivity
 //! matrix and the relative standard errors a fit to h(t) with noise sigma would have.
 
-use super::args::{FolderArgs, PhysicsArgs};
+use super::args::{CaseArgs, FolderArgs};
 use super::config::resolve_params;
 use super::CliError;
 use crate::discretisation::Column;
@@ -18,17 +18,11 @@ use plotters::style::RGBColor;
 #[derive(Debug, Default, Clone, Args)]
 #[command(args_override_self = true)]
 #[command(mut_arg("out", |a| a.help("Output folder [default: results/sensitivity_phi0-<phi0>_U-<U>_N-<cells>]")))]
+#[command(mut_arg("times", |a| a.help("Output times [t_s], > 0: \"START:STOP:COUNT\" or \"T1,T2,...\" [default: 40 times from t_end/40 to t_end]")))]
 pub struct SensitivityArgs {
-    /// Physical inputs.
+    /// Physical inputs, end time and output times.
     #[command(flatten)]
-    pub physics: PhysicsArgs,
-    /// End time [t_s], > 0 [default: 4].
-    #[arg(long, allow_hyphen_values = true)]
-    pub t_end: Option<f64>,
-    /// Output times [t_s], > 0: "START:STOP:COUNT" or "T1,T2,..." [default: 40 times from
-    /// t_end/40 to t_end].
-    #[arg(long)]
-    pub times: Option<String>,
+    pub case: CaseArgs,
     /// CVODES relative tolerance (state and sensitivities) [default: 1e-6].
     #[arg(long, allow_hyphen_values = true)]
     pub rtol: Option<f64>,
@@ -73,7 +67,7 @@ fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
 /// Runs the command.
 pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     let file = args.folder.config_file()?;
-    let params = resolve_params(&args.physics, &file);
+    let params = resolve_params(&args.case.physics, &file);
     let mut errors = Vec::new();
     if let Err(e) = params
         .validate()
@@ -81,13 +75,13 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     {
         errors.push(e.to_string());
     }
-    let t_end = args.t_end.or(file.t_end).unwrap_or(4.0);
+    let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
     if !(t_end.is_finite() && t_end > 0.0) {
         errors.push(format!(
             "invalid `t_end` = {t_end}: must be finite and > 0 [t_s]"
         ));
     }
-    let times = match &args.times {
+    let times = match &args.case.times {
         Some(spec) => super::times::parse_times(spec).and_then(|t| {
             if t.iter().all(|&x| x > 0.0 && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
                 Ok(t)

@@ -1,6 +1,6 @@
 //! `gelcollapse sweep` and `gelcollapse merge`.
 
-use super::args::{MergeArgs, RunArgs, SweepArgs};
+use super::args::{CaseArgs, MergeArgs, RunArgs, SweepArgs};
 use super::config::{resolve_run_with, ConfigFile};
 use super::times::parse_values;
 use super::CliError;
@@ -71,10 +71,12 @@ pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError>
             CliError::Input(format!("invalid config {origin}: {}", e.message()))
         })?;
     let run_args = RunArgs {
-        physics: args.physics.fixed(),
-        t_end: args.t_end,
+        case: CaseArgs {
+            physics: args.physics.fixed(),
+            t_end: args.t_end,
+            times: args.times.clone(),
+        },
         integrator: args.integrator.clone(),
-        times: args.times.clone(),
         out: args.out.clone(),
         ..RunArgs::default()
     };

@@ -10,9 +10,7 @@ use crate::validation::{report, validate, ValidationConfig};
 /// The validated inputs and output folder of a `validate` command line.
 pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::PathBuf), CliError> {
     let run_args = RunArgs {
-        physics: args.physics.clone(),
-        t_end: args.t_end,
-        times: args.times.clone(),
+        case: args.case.clone(),
         integrator: SolverArgs {
             tolerances: ToleranceArgs {
                 max_steps: args.tolerances.max_steps,
