@@ -4,8 +4,7 @@
 use super::{ObservableStudy, Study};
 use crate::io::atomic::{write_atomic, write_atomic_with};
 use crate::io::chart::{palette, render, Chart, LineStyle, Panel, Series};
-use crate::io::summary::{git_commit, version, DELAY_CONVENTION};
-use crate::physics::units::{Units, UNIT_SYSTEM};
+use crate::io::summary::{with_provenance, DELAY_CONVENTION};
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
 use std::io;
@@ -65,29 +64,26 @@ pub fn json_value(s: &Study) -> Value {
     for o in &s.observables {
         obs.insert(o.name.clone(), observable_json(o));
     }
-    json!({
-        "program": "gelcollapse",
-        "version": version(),
-        "git_commit": git_commit(),
-        "sundials_version": crate::sundials::version::version(),
-        "unit_system": UNIT_SYSTEM,
-        "units_si": Units::new(c.params.height, c.params.stokes_speed),
-        "method": METHOD,
-        "T_d_convention": DELAY_CONVENTION,
-        "case": {
-            "params": &c.params,
-            "t_end": c.t_end,
-            "output_times": c.plan().times(),
-            "solver_settings": &c.solver,
-        },
-        "backend": format!(
-            "{} rtol {:e} atol {:e} (time error kept far below the space error)",
-            c.solver.kind.name(), c.solver.rtol, c.solver.atol
-        ),
-        "settings": &s.config.settings,
-        "grids": &s.grids,
-        "observables": obs,
-    })
+    with_provenance(
+        &c.params,
+        json!({
+            "method": METHOD,
+            "T_d_convention": DELAY_CONVENTION,
+            "case": {
+                "params": &c.params,
+                "t_end": c.t_end,
+                "output_times": c.plan().times(),
+                "solver_settings": &c.solver,
+            },
+            "backend": format!(
+                "{} rtol {:e} atol {:e} (time error kept far below the space error)",
+                c.solver.kind.name(), c.solver.rtol, c.solver.atol
+            ),
+            "settings": &s.config.settings,
+            "grids": &s.grids,
+            "observables": obs,
+        }),
+    )
 }
 
 /// Writes converge.json atomically.
@@ -325,12 +321,11 @@ pub fn table(s: &Study) -> String {
 
 /// Writes the outputs into `dir`; returns the files written (converge.json last).
 pub fn write_all(s: &Study, dir: &Path) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let csv = dir.join("converge.csv");
-    write_csv(s, &csv).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
-    let png = dir.join("converge.png");
-    write_plot(s, &png).map_err(|e| e.to_string())?;
-    let js = dir.join("converge.json");
-    write_json(s, &js).map_err(|e| format!("cannot write {}: {e}", js.display()))?;
-    Ok(vec![csv, png.with_extension("svg"), png, js])
+    crate::io::write_csv_plot_json(
+        dir,
+        "converge",
+        |p| write_csv(s, p),
+        |p| write_plot(s, p),
+        |p| write_json(s, p),
+    )
 }

@@ -83,23 +83,13 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
         "phi0,u,kind,t,h_scaled",
         &rows,
     )?];
-    let chart = Chart {
-        title: format!(
-            "Fig. 1: interface height, N = {}, solver {}",
-            settings.cells,
-            settings.solver.kind.name()
-        ),
-        panels: vec![Panel {
-            x_label: "t / t_s".into(),
-            y_label: "(h - h_inf) / (H - h_inf)".into(),
-            series,
-            x_range: Some((0.0, t_end)),
-            y_range: Some((0.0, 1.05)),
-            note: Some("dashed: slope (1 - phi0/phi_m)^-1 V_g".into()),
-            ..Panel::default()
-        }],
-        ..Chart::default()
+    let panel = Panel {
+        x_range: Some((0.0, t_end)),
+        y_range: Some((0.0, 1.05)),
+        note: Some("dashed: slope (1 - phi0/phi_m)^-1 V_g".into()),
+        ..Panel::new("t / t_s", "(h - h_inf) / (H - h_inf)", series)
     };
-    files.extend(render(&chart, dir, "fig1")?);
+    let title = format!("Fig. 1: interface height, {}", settings.caption());
+    files.extend(render(&Chart::single(title, panel), dir, "fig1")?);
     Ok(files)
 }

@@ -193,23 +193,13 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
         color: plotters::style::RGBColor(200, 30, 30),
         style: LineStyle::Solid,
     });
-    let chart = Chart {
-        title: format!(
-            "Fig. 3: delay time scaled by c(U) (N = {}, solver {})",
-            settings.cells,
-            settings.solver.kind.name()
-        ),
-        panels: vec![Panel {
-            x_label: "phi0".into(),
-            y_label: "T_d / c(U)  [t_s]".into(),
-            series,
-            log_y: true,
-            note: Some("T_d: top cell reaches phi0/2".into()),
-            ..Panel::default()
-        }],
-        ..Chart::default()
+    let panel = Panel {
+        log_y: true,
+        note: Some("T_d: top cell reaches phi0/2".into()),
+        ..Panel::new("phi0", "T_d / c(U)  [t_s]", series)
     };
-    files.extend(render(&chart, dir, "fig3")?);
+    let title = format!("Fig. 3: delay time scaled by c(U) ({})", settings.caption());
+    files.extend(render(&Chart::single(title, panel), dir, "fig3")?);
     Ok(Fig3 { files, points, fit })
 }
 

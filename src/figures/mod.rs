@@ -48,6 +48,11 @@ pub struct FigureSettings {
 }
 
 impl FigureSettings {
+    /// "N = <cells>, solver <name>", for figure titles.
+    pub fn caption(&self) -> String {
+        format!("N = {}, solver {}", self.cells, self.solver.kind.name())
+    }
+
     /// A configuration for (phi0, U) on these settings.
     pub fn case(&self, phi0: f64, u: f64, t_end: f64, times: Vec<f64>) -> RunConfig {
         RunConfig {

@@ -71,6 +71,19 @@ pub struct Panel {
     pub note: Option<String>,
 }
 
+impl Panel {
+    /// A panel of `series` with these axis descriptions (no title, the data's ranges, linear
+    /// axes, no note).
+    pub fn new(x_label: &str, y_label: &str, series: Vec<Series>) -> Self {
+        Self {
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            series,
+            ..Self::default()
+        }
+    }
+}
+
 /// A whole image: a title over panels laid out in rows.
 #[derive(Clone, Debug)]
 pub struct Chart {
@@ -84,6 +97,17 @@ pub struct Chart {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
+}
+
+impl Chart {
+    /// A chart of one panel under `title` (the default size).
+    pub fn single(title: String, panel: Panel) -> Self {
+        Self {
+            title,
+            panels: vec![panel],
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for Chart {

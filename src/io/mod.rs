@@ -62,3 +62,22 @@ pub fn write_run(
     written.push(p);
     Ok(written)
 }
+
+/// Writes `<stem>.csv`, `<stem>.png` (with its `.svg`) and `<stem>.json` into `dir` (created if
+/// missing) with the three writers; returns the files written, the JSON last.
+pub fn write_csv_plot_json<P: std::fmt::Display>(
+    dir: &Path,
+    stem: &str,
+    csv: impl FnOnce(&Path) -> std::io::Result<()>,
+    plot: impl FnOnce(&Path) -> Result<(), P>,
+    json: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let csv_path = dir.join(format!("{stem}.csv"));
+    csv(&csv_path).map_err(|e| format!("cannot write {}: {e}", csv_path.display()))?;
+    let png = dir.join(format!("{stem}.png"));
+    plot(&png).map_err(|e| e.to_string())?;
+    let js = dir.join(format!("{stem}.json"));
+    json(&js).map_err(|e| format!("cannot write {}: {e}", js.display()))?;
+    Ok(vec![csv_path, png.with_extension("svg"), png, js])
+}

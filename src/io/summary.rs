@@ -52,6 +52,23 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
+/// `fields` (a JSON object) with the provenance every JSON output of a case on `params` starts
+/// with: the program, its version and commit, the SUNDIALS version and the unit system.
+pub fn with_provenance(params: &crate::physics::Params, mut fields: Value) -> Value {
+    let provenance = json!({
+        "program": "gelcollapse",
+        "version": version(),
+        "git_commit": git_commit(),
+        "sundials_version": crate::sundials::version::version(),
+        "unit_system": UNIT_SYSTEM,
+        "units_si": Units::new(params.height, params.stokes_speed),
+    });
+    if let (Some(fields), Value::Object(provenance)) = (fields.as_object_mut(), provenance) {
+        fields.extend(provenance);
+    }
+    fields
+}
+
 /// The summary of a run as JSON (natural units; the unit system is stated in the file).
 pub fn summary(record: &RunRecord) -> Value {
     let p = &record.config.params;
@@ -68,51 +85,48 @@ pub fn summary(record: &RunRecord) -> Value {
             "tolerance": crate::simulation::LINEAR_REGIME_TOLERANCE,
         })
     });
-    json!({
-        "program": "gelcollapse",
-        "version": version(),
-        "git_commit": git_commit(),
-        "sundials_version": crate::sundials::version::version(),
-        "unit_system": UNIT_SYSTEM,
-        "units_si": Units::new(p.height, p.stokes_speed),
-        "params": p,
-        "run": {
-            "id": run_id(&record.config),
-            "config": &record.config,
-            "t_end": record.config.t_end,
-            "output_times": t.snapshots.iter().map(|s| s.t).collect::<Vec<_>>(),
-            "solver_settings": &record.config.solver,
-        },
-        "derived": d,
-        "results": {
-            "status": if record.failure.is_some() {
-                "failed"
-            } else if record.stopped {
-                "interrupted"
-            } else {
-                "completed"
+    with_provenance(
+        p,
+        json!({
+            "params": p,
+            "run": {
+                "id": run_id(&record.config),
+                "config": &record.config,
+                "t_end": record.config.t_end,
+                "output_times": t.snapshots.iter().map(|s| s.t).collect::<Vec<_>>(),
+                "solver_settings": &record.config.solver,
             },
-            "error": record.failure.as_ref().map(|f| f.to_string()),
-            "t_reached": t.t_last(),
-            "T_d": t.delay_time,
-            "T_d_convention": delay_convention(p.transport_scheme()),
-            "T_d_over_theory": t.delay_time.map(|td| td / d.T_d_theory),
-            "h_final": h_final,
-            "h_final_scaled": scaled_height(h_final, d.h_inf),
-            "mass_error": record.mass_error,
-            "max_mass_error": t.max_mass_error,
-            "phi_min": t.phi_range.0,
-            "phi_max": t.phi_range.1,
-            "linear_speed": record.linear.map(|l| l.speed),
-            "linear_regime": linear,
-            "regimes": {
-                "delay": {"end": t.delay_time},
-                "linear_collapse": linear_summary(record),
-                "compaction": record.compaction,
+            "derived": d,
+            "results": {
+                "status": if record.failure.is_some() {
+                    "failed"
+                } else if record.stopped {
+                    "interrupted"
+                } else {
+                    "completed"
+                },
+                "error": record.failure.as_ref().map(|f| f.to_string()),
+                "t_reached": t.t_last(),
+                "T_d": t.delay_time,
+                "T_d_convention": delay_convention(p.transport_scheme()),
+                "T_d_over_theory": t.delay_time.map(|td| td / d.T_d_theory),
+                "h_final": h_final,
+                "h_final_scaled": scaled_height(h_final, d.h_inf),
+                "mass_error": record.mass_error,
+                "max_mass_error": t.max_mass_error,
+                "phi_min": t.phi_range.0,
+                "phi_max": t.phi_range.1,
+                "linear_speed": record.linear.map(|l| l.speed),
+                "linear_regime": linear,
+                "regimes": {
+                    "delay": {"end": t.delay_time},
+                    "linear_collapse": linear_summary(record),
+                    "compaction": record.compaction,
+                },
             },
-        },
-        "solver": &record.stats,
-    })
+            "solver": &record.stats,
+        }),
+    )
 }
 
 fn linear_summary(record: &RunRecord) -> Value {

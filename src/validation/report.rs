@@ -23,6 +23,19 @@ fn num(x: f64) -> String {
     opt(Some(x))
 }
 
+/// The error columns of validation.csv (max_h_error .. linear_speed_rel_error).
+fn error_fields(e: &Errors) -> String {
+    [
+        num(e.max_h),
+        num(e.max_phi_l1),
+        num(e.max_phi_max),
+        opt(e.delay),
+        opt(e.linear_speed),
+        opt(e.linear_speed_rel),
+    ]
+    .join(",")
+}
+
 /// `validation.csv`: one row per explicit choice (empty fields where a value is missing or not
 /// finite), then one row `spatial` (reference N vs 2N, value = 2N, no steps) and one row `spatial_extrapolated` (grid N against the Richardson
 /// extrapolation of N, 2N, 4N: max |h_N - h_ext|, |T_d - T_d_ext|, |speed - speed_ext|;
@@ -35,21 +48,15 @@ pub fn write_csv(v: &Validation, path: &Path) -> io::Result<()> {
              T_d_error,linear_speed_error,linear_speed_rel_error,admissible,within_tol"
         )?;
         for c in &v.choices {
-            let e = &c.errors;
             writeln!(
                 w,
-                "{},{},{},{},{:.4},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{:.4},{},{},{}",
                 c.choice.kind(),
                 c.choice.value_text(),
                 num(c.mean_step),
                 c.steps,
                 c.wall_s,
-                num(e.max_h),
-                num(e.max_phi_l1),
-                num(e.max_phi_max),
-                opt(e.delay),
-                opt(e.linear_speed),
-                opt(e.linear_speed_rel),
+                error_fields(&c.errors),
                 c.admissible,
                 c.within_tol
             )?;
@@ -57,16 +64,11 @@ pub fn write_csv(v: &Validation, path: &Path) -> io::Result<()> {
         if let (Some(e), Some(r)) = (&v.spatial, &v.reference_2n) {
             writeln!(
                 w,
-                "spatial,{},,{},{:.4},{},{},{},{},{},{},{},",
+                "spatial,{},,{},{:.4},{},{},",
                 r.cells,
                 r.steps,
                 r.wall_s,
-                num(e.max_h),
-                num(e.max_phi_l1),
-                num(e.max_phi_max),
-                opt(e.delay),
-                opt(e.linear_speed),
-                opt(e.linear_speed_rel),
+                error_fields(e),
                 r.failure.is_none()
             )?;
         }
@@ -372,21 +374,15 @@ pub fn table(v: &Validation) -> String {
 
 /// Writes the three outputs into `dir`; returns the files written.
 pub fn write_all(v: &Validation, dir: &Path) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let csv = dir.join("validation.csv");
-    write_csv(v, &csv).map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
-    let png = dir.join("validation.png");
-    write_plot(v, &png).map_err(|e| e.to_string())?;
-    let js = dir.join("validation.json");
-    write_json(v, &js).map_err(|e| format!("cannot write {}: {e}", js.display()))?;
+    let mut written = crate::io::write_csv_plot_json(
+        dir,
+        "validation",
+        |p| write_csv(v, p),
+        |p| write_plot(v, p),
+        |p| write_json(v, p),
+    )?;
     let wpng = dir.join("validation_windows.png");
     super::windows::write_plot(&v.windows, v.config.tol, &wpng).map_err(|e| e.to_string())?;
-    Ok(vec![
-        csv,
-        png.with_extension("svg"),
-        png,
-        js,
-        wpng.with_extension("svg"),
-        wpng,
-    ])
+    written.extend([wpng.with_extension("svg"), wpng]);
+    Ok(written)
 }
