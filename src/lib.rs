@@ -49,4 +49,6 @@ pub mod sensitivity;
 pub mod simulation;
 pub mod sundials;
 pub mod sweep;
+#[cfg(test)]
+mod test_util;
 pub mod validation;

@@ -222,39 +222,64 @@ pub fn jacobian(
     phi: &mut [f64],
     v: &mut [f64],
 ) {
-    let layout = DaeLayout::new(grid.cells);
     let n = grid.cells;
+    with_cell_rows(
+        model,
+        grid,
+        y,
+        jac,
+        phi,
+        v,
+        |jac, layout, k, phi, v, inv_dz| {
+            let row = layout.phi(k);
+            let mut diag = cj;
+            // + J_{k+1}/dz
+            if k + 1 < n {
+                let i = k + 1;
+                let up = phi[volume_balance::upwind_cell(v, i)];
+                jac.set(row, layout.v(i), volume_balance::carried(up) * inv_dz);
+                let slope = v[i] * inv_dz;
+                if v[i] < 0.0 {
+                    jac.set(row, layout.phi(i), slope);
+                } else {
+                    diag += slope;
+                }
+            }
+            // - J_k/dz
+            if k >= 1 {
+                let i = k;
+                let up = phi[volume_balance::upwind_cell(v, i)];
+                jac.set(row, layout.v(i), -volume_balance::carried(up) * inv_dz);
+                let slope = v[i] * inv_dz;
+                if v[i] < 0.0 {
+                    diag -= slope;
+                } else {
+                    jac.set(row, layout.phi(i - 1), -slope);
+                }
+            }
+            jac.set(row, row, diag);
+        },
+    );
+}
+
+/// The frame of every transport's Jacobian: gathers phi and v of `y` into the scratch `phi`,
+/// `v`, lets `cell_row(jac, layout, k, phi, v, 1/dz)` write the row of cell k's volume balance,
+/// then writes the velocity rows ([`velocity_rows`]).
+pub(crate) fn with_cell_rows<J: BandSink>(
+    model: &Model,
+    grid: &Grid,
+    y: &[f64],
+    jac: &mut J,
+    phi: &mut [f64],
+    v: &mut [f64],
+    mut cell_row: impl FnMut(&mut J, DaeLayout, usize, &[f64], &[f64], f64),
+) {
+    let layout = DaeLayout::new(grid.cells);
     layout.gather_phi(y, phi);
     layout.gather_v(y, v);
     let inv_dz = 1.0 / grid.dz;
-    for k in 0..n {
-        let row = layout.phi(k);
-        let mut diag = cj;
-        // + J_{k+1}/dz
-        if k + 1 < n {
-            let i = k + 1;
-            let up = phi[volume_balance::upwind_cell(v, i)];
-            jac.set(row, layout.v(i), volume_balance::carried(up) * inv_dz);
-            let slope = v[i] * inv_dz;
-            if v[i] < 0.0 {
-                jac.set(row, layout.phi(i), slope);
-            } else {
-                diag += slope;
-            }
-        }
-        // - J_k/dz
-        if k >= 1 {
-            let i = k;
-            let up = phi[volume_balance::upwind_cell(v, i)];
-            jac.set(row, layout.v(i), -volume_balance::carried(up) * inv_dz);
-            let slope = v[i] * inv_dz;
-            if v[i] < 0.0 {
-                diag -= slope;
-            } else {
-                jac.set(row, layout.phi(i - 1), -slope);
-            }
-        }
-        jac.set(row, row, diag);
+    for k in 0..grid.cells {
+        cell_row(jac, layout, k, phi, v, inv_dz);
     }
     velocity_rows(model, grid, phi, v, jac);
 }

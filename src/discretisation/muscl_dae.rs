@@ -8,7 +8,7 @@
 //! than upwind in the interleaved order: half-bandwidths (4, 4) ([`BANDWIDTHS`]).
 
 use super::grid::Grid;
-use super::jacobian::{composed_residual, velocity_rows, BandSink, DaeLayout};
+use super::jacobian::{composed_residual, with_cell_rows, BandSink, DaeLayout};
 use super::transport::{face_value, limited_differences, Limiter};
 use super::volume_balance;
 use crate::physics::Model;
@@ -101,45 +101,48 @@ pub fn jacobian(
     phi: &mut [f64],
     v: &mut [f64],
 ) {
-    let layout = DaeLayout::new(grid.cells);
     let n = grid.cells;
-    layout.gather_phi(y, phi);
-    layout.gather_v(y, v);
-    let inv_dz = 1.0 / grid.dz;
-    for k in 0..n {
-        let row = layout.phi(k);
-        // d(row)/dphi_(k-2+m), m = 0..5.
-        let mut cells = [0.0f64; 5];
-        cells[2] = cj;
-        let mut add = |first: usize, d: [f64; 3], scale: f64| {
-            for (m, dm) in d.iter().enumerate() {
-                let j = first + m; // cell index
-                let slot = j as isize - k as isize + 2;
-                if *dm != 0.0 {
-                    cells[slot as usize] += scale * dm;
+    with_cell_rows(
+        model,
+        grid,
+        y,
+        jac,
+        phi,
+        v,
+        |jac, layout, k, phi, v, inv_dz| {
+            let row = layout.phi(k);
+            // d(row)/dphi_(k-2+m), m = 0..5.
+            let mut cells = [0.0f64; 5];
+            cells[2] = cj;
+            let mut add = |first: usize, d: [f64; 3], scale: f64| {
+                for (m, dm) in d.iter().enumerate() {
+                    let j = first + m; // cell index
+                    let slot = j as isize - k as isize + 2;
+                    if *dm != 0.0 {
+                        cells[slot as usize] += scale * dm;
+                    }
+                }
+            };
+            if k + 1 < n {
+                let i = k + 1;
+                let (f, first, d) = face_stencil(limiter, phi, v[i], i);
+                jac.set(row, layout.v(i), f * inv_dz);
+                add(first, d, v[i] * inv_dz);
+            }
+            if k >= 1 {
+                let i = k;
+                let (f, first, d) = face_stencil(limiter, phi, v[i], i);
+                jac.set(row, layout.v(i), -f * inv_dz);
+                add(first, d, -v[i] * inv_dz);
+            }
+            for (slot, &value) in cells.iter().enumerate() {
+                let j = k as isize + slot as isize - 2;
+                if j >= 0 && (j as usize) < n && (value != 0.0 || slot == 2) {
+                    jac.set(row, layout.phi(j as usize), value);
                 }
             }
-        };
-        if k + 1 < n {
-            let i = k + 1;
-            let (f, first, d) = face_stencil(limiter, phi, v[i], i);
-            jac.set(row, layout.v(i), f * inv_dz);
-            add(first, d, v[i] * inv_dz);
-        }
-        if k >= 1 {
-            let i = k;
-            let (f, first, d) = face_stencil(limiter, phi, v[i], i);
-            jac.set(row, layout.v(i), -f * inv_dz);
-            add(first, d, -v[i] * inv_dz);
-        }
-        for (slot, &value) in cells.iter().enumerate() {
-            let j = k as isize + slot as isize - 2;
-            if j >= 0 && (j as usize) < n && (value != 0.0 || slot == 2) {
-                jac.set(row, layout.phi(j as usize), value);
-            }
-        }
-    }
-    velocity_rows(model, grid, phi, v, jac);
+        },
+    );
 }
 
 #[cfg(test)]

@@ -601,13 +601,7 @@ mod tests {
     fn hessenberg_eigenvalues_match_nalgebra() {
         // Pseudo-random real Hessenberg matrices, with complex pairs and a near-imaginary pair.
         for (m, seed) in [(1usize, 1u64), (2, 2), (5, 3), (17, 4), (40, 5)] {
-            let mut x = seed;
-            let mut next = || {
-                x = x
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((x >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-            };
+            let mut next = crate::test_util::uniform(seed);
             let h: Vec<Vec<f64>> = (0..m)
                 .map(|i| {
                     (0..m)

@@ -251,9 +251,7 @@ mod tests {
                 (0.1, 0.33),
             ] {
                 let (_, da, db) = l.limit_with_derivatives(a, b);
-                let h = 1e-7;
-                let fa = (l.limit(a + h, b) - l.limit(a - h, b)) / (2.0 * h);
-                let fb = (l.limit(a, b + h) - l.limit(a, b - h)) / (2.0 * h);
+                let (fa, fb) = crate::test_util::partials(|a, b| l.limit(a, b), a, b, 1e-7);
                 assert!(
                     (da - fa).abs() < 1e-6,
                     "{l:?} d/da at {a},{b}: {da} vs {fa}"

@@ -335,6 +335,20 @@ mod tests {
     use super::*;
     use crate::physics::{exact::initial_velocity, DerivedScales, Params};
 
+    /// The default model and grid on `phi.len()` cells, and the velocities solved for `phi`
+    /// (from `start` at every face).
+    fn solved(phi: &[f64], start: f64) -> (Model, Grid, Vec<f64>) {
+        let cells = phi.len();
+        let model = Model::new(&Params {
+            cells,
+            ..Params::default()
+        });
+        let grid = Grid::new(cells);
+        let mut v = vec![start; cells + 1];
+        VelocitySolver::new(&grid).solve(&model, &grid, phi, &mut v);
+        (model, grid, v)
+    }
+
     fn max_error_over_vg(cells: usize) -> f64 {
         let p = Params {
             cells,
@@ -386,17 +400,10 @@ mod tests {
 
     #[test]
     fn fast_solve_uses_the_same_coefficients_as_face_coefficients() {
-        let p = Params {
-            cells: 32,
-            ..Params::default()
-        };
-        let model = Model::new(&p);
-        let grid = Grid::new(32);
         let phi: Vec<f64> = (0..32)
             .map(|k| [0.0, 0.05, 0.3, 0.69][k % 4] * (k as f64 / 31.0))
             .collect();
-        let mut v = vec![0.0; 33];
-        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let (model, grid, v) = solved(&phi, 0.0);
         let (face, residual) = worst_face_residual(&model, &grid, &phi, &v);
         assert!(residual < 1e-12, "face {face}: residual {residual}");
     }
@@ -414,17 +421,10 @@ mod tests {
         // Odd and even numbers of interior faces, the smallest grids, and continuants that must
         // be rescaled (strong coupling on a fine grid).
         for cells in [1, 2, 3, 4, 5, 6, 7, 64, 65, 3001] {
-            let p = Params {
-                cells,
-                ..Params::default()
-            };
-            let model = Model::new(&p);
-            let grid = Grid::new(cells);
             let phi: Vec<f64> = (0..cells)
                 .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
                 .collect();
-            let mut v = vec![1.0; cells + 1];
-            VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+            let (model, grid, v) = solved(&phi, 1.0);
             assert_eq!((v[0], v[cells]), (0.0, 0.0));
             let (face, residual) = worst_face_residual(&model, &grid, &phi, &v);
             assert!(residual < 1e-12, "N = {cells}, face {face}: {residual}");
@@ -433,30 +433,17 @@ mod tests {
 
     #[test]
     fn subnormal_cells_give_finite_velocities() {
-        let p = Params {
-            cells: 16,
-            ..Params::default()
-        };
-        let model = Model::new(&p);
-        let grid = Grid::new(16);
         let mut phi = vec![0.25; 16];
         phi[10] = 1e-310;
         phi[11] = 0.0;
         phi[12] = 5e-324;
         phi[13] = 5e-324;
-        let mut v = vec![0.0; 17];
-        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let (_, _, v) = solved(&phi, 0.0);
         assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
     }
 
     #[test]
     fn velocity_is_bounded_by_minus_stokes_speed_and_zero() {
-        let p = Params {
-            cells: 64,
-            ..Params::default()
-        };
-        let model = Model::new(&p);
-        let grid = Grid::new(64);
         // A rough state: empty supernatant on top, dense bed below, noise in between.
         let phi: Vec<f64> = (0..64)
             .map(|k| match k {
@@ -465,8 +452,7 @@ mod tests {
                 _ => 0.25 + 0.1 * ((k as f64) * 1.7).sin(),
             })
             .collect();
-        let mut v = vec![1.0; 65];
-        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let (_, _, v) = solved(&phi, 1.0);
         assert_eq!(v[0], 0.0);
         assert_eq!(v[64], 0.0);
         for (i, &vi) in v.iter().enumerate() {
@@ -503,13 +489,7 @@ mod tests {
     fn agrees_with_a_plain_thomas_sweep_on_a_collapsing_column_of_1e5_cells() {
         // Strong coupling ((zeta/dz)^2 ~ 3e6), a bed at the edge of packing, a gel, a front
         // whose cells drain geometrically into the subnormal range, and empty liquid on top.
-        let cells = 100_000;
-        let p = Params {
-            cells,
-            ..Params::default()
-        };
-        let model = Model::new(&p);
-        let grid = Grid::new(cells);
+        let cells: usize = 100_000;
         let phi: Vec<f64> = (0..cells)
             .map(|k| match k {
                 0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
@@ -518,8 +498,7 @@ mod tests {
                 _ => 0.0,
             })
             .collect();
-        let mut v = vec![0.0; cells + 1];
-        VelocitySolver::new(&grid).solve(&model, &grid, &phi, &mut v);
+        let (model, grid, v) = solved(&phi, 0.0);
         let reference = reference_thomas(&model, &grid, &phi);
         let worst = v
             .iter()

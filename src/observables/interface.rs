@@ -17,17 +17,37 @@ use crate::discretisation::Grid;
 /// explicit and the CVODE MUSCL runs; on 10% of the steps at N = 500).
 pub fn interface_height(grid: &Grid, phi: &[f64], phi0: f64) -> f64 {
     let level = 0.5 * phi0;
-    let n = grid.cells;
-    if phi[n - 1] > level {
-        return 1.0;
-    }
-    for k in (0..n - 1).rev() {
-        if phi[k] > level {
+    match crossing(phi, level) {
+        Crossing::Top => 1.0,
+        Crossing::Below(k) => {
             let (lo, hi) = (phi[k], phi[k + 1]); // hi <= level < lo
-            return grid.centre(k) + grid.dz * (lo - level) / (lo - hi);
+            grid.centre(k) + grid.dz * (lo - level) / (lo - hi)
         }
+        Crossing::Nowhere => 0.0,
     }
-    0.0
+}
+
+/// Where the cell profile first exceeds a level, searched from the top.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Crossing {
+    /// The top cell exceeds it.
+    Top,
+    /// Cell k is the highest that exceeds it (cell k + 1 does not).
+    Below(usize),
+    /// No cell exceeds it.
+    Nowhere,
+}
+
+/// Where `phi` first exceeds `level`, from the top cell down.
+pub fn crossing(phi: &[f64], level: f64) -> Crossing {
+    let n = phi.len();
+    if phi[n - 1] > level {
+        return Crossing::Top;
+    }
+    (0..n - 1)
+        .rev()
+        .find(|&k| phi[k] > level)
+        .map_or(Crossing::Nowhere, Crossing::Below)
 }
 
 /// The scaled height of Fig. 1, (h - h_inf)/(H - h_inf) [-].

@@ -257,9 +257,7 @@ mod tests {
             (0.69, 0.68),
         ] {
             let (_, da, db) = m.face_coupling_with_derivatives(pa, pb);
-            let h = 1e-7;
-            let fa = (m.face_coupling(pa + h, pb) - m.face_coupling(pa - h, pb)) / (2.0 * h);
-            let fb = (m.face_coupling(pa, pb + h) - m.face_coupling(pa, pb - h)) / (2.0 * h);
+            let (fa, fb) = crate::test_util::partials(|a, b| m.face_coupling(a, b), pa, pb, 1e-7);
             assert!(
                 (da - fa).abs() <= 1e-6 * fa.abs().max(1e-3),
                 "{pa} {pb}: {da} vs {fa}"

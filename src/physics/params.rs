@@ -246,24 +246,25 @@ mod tests {
     }
 
     #[test]
-    fn grids_too_large_for_memory_are_refused() {
-        let p = Params {
-            cells: 20_000_000,
-            ..Params::default()
-        };
-        assert_eq!(
-            p.validate().unwrap_err().0[0].to_string(),
-            "invalid `cells` = 20000000: must be <= 10000000"
-        );
-    }
-
-    #[test]
-    fn phi_m_must_lie_below_one() {
-        let p = Params {
-            phi_m: 1.0,
-            ..Params::default()
-        };
-        let errs = p.validate().unwrap_err().0;
-        assert_eq!(errs[0].name, "phi_m");
+    fn grids_too_large_for_memory_and_phi_m_at_one_are_refused() {
+        let cases = [
+            (
+                Params {
+                    cells: 20_000_000,
+                    ..Params::default()
+                },
+                "invalid `cells` = 20000000: must be <= 10000000",
+            ),
+            (
+                Params {
+                    phi_m: 1.0,
+                    ..Params::default()
+                },
+                "invalid `phi_m` = 1: must be finite, 0 < phi_m < 1",
+            ),
+        ];
+        for (p, message) in cases {
+            assert_eq!(p.validate().unwrap_err().0[0].to_string(), message);
+        }
     }
 }

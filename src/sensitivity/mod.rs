@@ -41,6 +41,7 @@ pub use identifiability::Identifiability;
 use crate::discretisation::{Column, Grid};
 use crate::integrators::cvode::{ColumnOde, CvodeLinear};
 use crate::integrators::CvodeSolver;
+use crate::observables::interface::{crossing, Crossing};
 use crate::observables::interface_height;
 use crate::physics::Model;
 use crate::sundials::{BandFactorisation, Counters};
@@ -145,20 +146,16 @@ pub fn parameter_array(model: &Model) -> [f64; 3] {
 /// locally: dh/dp = 0.
 pub fn interface_sensitivity(grid: &Grid, phi: &[f64], dphi: &[f64], phi0: f64, dphi0: f64) -> f64 {
     let level = 0.5 * phi0;
-    let n = grid.cells;
-    if phi[n - 1] > level {
-        return 0.0;
-    }
-    for k in (0..n - 1).rev() {
-        if phi[k] > level {
+    match crossing(phi, level) {
+        Crossing::Below(k) => {
             let (lo, hi) = (phi[k], phi[k + 1]);
             let theta = (lo - level) / (lo - hi);
             let d_interp = (1.0 - theta) * dphi[k] + theta * dphi[k + 1];
             let slope = (hi - lo) / grid.dz;
-            return -(d_interp - 0.5 * dphi0) / slope;
+            -(d_interp - 0.5 * dphi0) / slope
         }
+        Crossing::Top | Crossing::Nowhere => 0.0,
     }
-    0.0
 }
 
 /// The column as a [`ParametricOdeSystem`]: the CVODE backend's [`ColumnOde`] with the

@@ -177,13 +177,7 @@ mod tests {
         let ldim = smu + ml + 1;
         let mut data = vec![0.0; n * ldim];
         let mut dense = vec![0.0; n * n];
-        let mut s = seed;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 11) as f64 / (1u64 << 53) as f64) - 0.5
-        };
+        let mut rnd = crate::test_util::uniform(seed);
         for j in 0..n {
             for i in j.saturating_sub(mu)..(j + ml + 1).min(n) {
                 // Weak diagonal: pivoting is exercised.
