@@ -12,6 +12,7 @@ use std::path::Path;
 use std::process::{Command as Std, Stdio};
 
 mod common;
+use common::Ends;
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
@@ -161,19 +162,30 @@ fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     common::gelcollapse()
         .args(["resume", dir.path().join("missing.gck").to_str().unwrap()])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("cannot read checkpoint"));
+        .exits_saying(2, "cannot read checkpoint");
     // The original is still good.
     resume(&out);
 }
 
-/// Asks for a checkpoint every `every` steps and checks that each one reads back.
+/// Asks for a checkpoint every `every` steps, checks that each one reads back and keeps the
+/// state to resume from.
 struct Every {
     every: u64,
     seen: u64,
-    written: Vec<f64>,
+    starts: Vec<gelcollapse::simulation::Start>,
     /// Whether each checkpoint (read back) records auto's handover.
     handed_over: Vec<bool>,
+}
+
+impl Every {
+    fn new(every: u64) -> Self {
+        Self {
+            every,
+            seen: 0,
+            starts: Vec::new(),
+            handed_over: Vec::new(),
+        }
+    }
 }
 
 impl gelcollapse::simulation::Monitor for Every {
@@ -197,8 +209,13 @@ impl gelcollapse::simulation::Monitor for Every {
         let back = gelcollapse::checkpoint::Checkpoint::from_bytes(&ck.to_bytes()).unwrap();
         assert_eq!(back.phi, s.phi);
         assert_eq!(back.stats.steps, s.stats.steps);
-        self.written.push(s.t);
         self.handed_over.push(back.stats.handover.is_some());
+        self.starts.push(gelcollapse::simulation::Start {
+            t: s.t,
+            phi: s.phi.to_vec(),
+            trajectory: s.trajectory.clone(),
+            stats: s.stats.clone(),
+        });
     }
 }
 
@@ -232,14 +249,9 @@ fn checkpoints_do_not_restart_the_integrator_same_steps_same_result() {
     for kind in KINDS {
         let config = case(kind);
         let plain = run(&config);
-        let mut every = Every {
-            every: 37,
-            seen: 0,
-            written: Vec::new(),
-            handed_over: Vec::new(),
-        };
+        let mut every = Every::new(37);
         let ck = run_with(&config, None, &mut every);
-        assert!(every.written.len() > 5, "{kind:?}: {:?}", every.written);
+        assert!(every.starts.len() > 5, "{kind:?}: {}", every.starts.len());
         assert!(plain.failure.is_none() && ck.failure.is_none() && !ck.stopped);
         assert_eq!(plain.stats.steps, ck.stats.steps, "{kind:?}");
         let (a, b) = (plain.trajectory.h_last(), ck.trajectory.h_last());
@@ -286,30 +298,6 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
     assert!(sb["solver"].get("resumed_at").is_none());
 }
 
-/// Keeps every checkpoint's statistics and the state to resume from.
-struct Counting {
-    every: u64,
-    seen: u64,
-    starts: Vec<gelcollapse::simulation::Start>,
-}
-
-impl gelcollapse::simulation::Monitor for Counting {
-    fn on_step(&mut self, _t: f64, _phi: &[f64]) {
-        self.seen += 1;
-    }
-    fn checkpoint_due(&mut self) -> bool {
-        self.seen % self.every == 0
-    }
-    fn checkpoint(&mut self, s: &gelcollapse::simulation::RunState<'_>) {
-        self.starts.push(gelcollapse::simulation::Start {
-            t: s.t,
-            phi: s.phi.to_vec(),
-            trajectory: s.trajectory.clone(),
-            stats: s.stats.clone(),
-        });
-    }
-}
-
 /// Issue 14: a checkpoint holds the backend's counters at its own time (they were those of the
 /// start of the integration): every counter grows from one checkpoint to the next, the last is
 /// at most the run's total, and a run resumed from a checkpoint ends with the checkpoint's
@@ -322,11 +310,7 @@ fn checkpoints_hold_the_counters_at_their_time_and_a_resumed_run_adds_them_up() 
     for kind in KINDS {
         let config = case(kind);
         let plain = run(&config);
-        let mut m = Counting {
-            every: 97,
-            seen: 0,
-            starts: Vec::new(),
-        };
+        let mut m = Every::new(97);
         let ck = run_with(&config, None, &mut m);
         assert_eq!(plain.stats.rhs_evals, ck.stats.rhs_evals, "{kind:?}");
         assert!(

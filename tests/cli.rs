@@ -4,6 +4,7 @@ use predicates::prelude::*;
 use std::fs;
 
 mod common;
+use common::Ends;
 
 /// Small, fast case flags.
 const SMALL: &[&str] = &["--cells", "64", "--t-end", "0.5"];
@@ -133,8 +134,7 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
         common::gelcollapse()
             .args(*args)
             .assert()
-            .code(2)
-            .stderr(predicate::str::contains(*message).from_utf8());
+            .exits_saying(2, message);
     }
 }
 
@@ -143,12 +143,7 @@ fn every_violation_is_reported_at_once() {
     common::gelcollapse()
         .args(["run", "--phi0", "2", "--cells", "1", "--u", "-1"])
         .assert()
-        .code(2)
-        .stderr(
-            predicate::str::contains("`phi0`")
-                .and(predicate::str::contains("`cells`"))
-                .and(predicate::str::contains("`u`")),
-        );
+        .exits_saying_all(2, &["`phi0`", "`cells`", "`u`"]);
 }
 
 #[test]
@@ -168,15 +163,11 @@ fn config_file_keys_are_checked_and_flags_override_them() {
     common::gelcollapse()
         .args(["run", "--config", cfg.to_str().unwrap()])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("invalid type"));
+        .exits_saying(2, "invalid type");
     common::gelcollapse()
         .args(["run", "--config", "/nonexistent/case.toml"])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains(
-            "cannot read config /nonexistent/case.toml",
-        ));
+        .exits_saying(2, "cannot read config /nonexistent/case.toml");
     fs::write(
         &cfg,
         "phi0 = 0.3\ncells = 64\nt_end = 0.2\nsolver = \"explicit\"\ntimes = [0.0, 0.1]\n",
@@ -342,13 +333,8 @@ fn an_unwritable_output_folder_is_refused_before_the_run() {
     let dir = tempfile::tempdir().unwrap();
     let blocker = dir.path().join("file");
     fs::write(&blocker, "").unwrap();
-    common::gelcollapse()
-        .arg("run")
-        .args(SMALL)
-        .args(["--out", blocker.join("sub").to_str().unwrap()])
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains("is not writable"));
+    let run = [&["run"], SMALL].concat();
+    common::into(&blocker.join("sub"), &run).exits_saying(2, "is not writable");
 }
 
 #[test]

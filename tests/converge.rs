@@ -12,6 +12,7 @@ use predicates::prelude::*;
 use serde_json::Value;
 
 mod common;
+use common::Ends;
 
 /// The discrete t = 0 velocity at height `z` (a face) on `cells` cells, and the exact one.
 fn face_velocity(cells: usize, z: f64) -> (f64, f64) {
@@ -77,18 +78,8 @@ fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
         .args(["converge", "--cells", "100,200,400", "--t-end", "0.5"])
         .args(["--no-progress", "--out", out.to_str().unwrap()])
         .assert()
-        .success()
-        .stdout(predicate::str::contains("v_layer(0)"))
-        .stdout(predicate::str::contains("within the GCI"));
-    common::assert_files(
-        &out,
-        &[
-            "converge.csv",
-            "converge.json",
-            "converge.png",
-            "converge.svg",
-        ],
-    );
+        .succeeds_saying(&["v_layer(0)", "within the GCI"]);
+    common::assert_outputs(&out, "converge");
     let js: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
     assert_eq!(js["case"]["params"]["phi0"], 0.25);

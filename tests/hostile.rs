@@ -781,52 +781,53 @@ fn panics_hangs_and_wrong_answers_are_refused_with_exit_2_naming_the_culprit() {
 fn a_closed_or_full_stdout_never_panics() {
     let (_dir, out) = common::temp_out("o");
     // `| head -0`: the reading end closed before the program writes.
-    let mut child = bin()
-        .arg("run")
-        .args(SMALL)
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run: Vec<&str> = [&["run"], SMALL].concat();
+    let mut child = spawn_into(&out, &run, Stdio::piped());
     drop(child.stdout.take());
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(141), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    // `> /dev/full`: exit 1 with the reason on stderr.
-    let o = bin()
-        .arg("run")
-        .args(SMALL)
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(fs::File::create("/dev/full").unwrap())
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("cannot write to stdout"), "{err}");
-    // `2> /dev/full` with a bad flag: the message goes to stdout, no panic.
-    let o = bin()
-        .args(["run", "--phi0", "2"])
-        .stderr(fs::File::create("/dev/full").unwrap())
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{text}");
-    assert!(text.contains("cannot write to stderr"), "{text}");
-    // --help into a full stdout.
-    let o = bin()
-        .arg("--help")
-        .stdout(fs::File::create("/dev/full").unwrap())
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    // A full stream: exit 1 with the reason on the other stream, no panic. `> /dev/full`; `2>
+    // /dev/full` with a bad flag (the message goes to stdout); --help into a full stdout.
+    let run: Vec<&str> = [&["run"], SMALL, &["--out", out.to_str().unwrap()]].concat();
+    let cases: [(&[&str], bool, &str); 3] = [
+        (&run, true, "cannot write to stdout"),
+        (&["run", "--phi0", "2"], false, "cannot write to stderr"),
+        (&["--help"], true, ""),
+    ];
+    for (args, full_stdout, message) in cases {
+        let mut cmd = bin();
+        cmd.args(args);
+        let full = fs::File::create("/dev/full").unwrap();
+        if full_stdout {
+            cmd.stdout(full);
+        } else {
+            cmd.stderr(full);
+        }
+        let o = cmd.output().unwrap();
+        let other = String::from_utf8_lossy(if full_stdout { &o.stderr } else { &o.stdout });
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {other}");
+        assert!(other.contains(message), "{args:?}: {other}");
+        assert!(!other.contains("panicked"), "{args:?}: {other}");
+    }
+}
+
+/// Starts `gelcollapse ARGS --out OUT` with `stdout` and a piped stderr.
+fn spawn_into(out: &Path, args: &[&str], stdout: Stdio) -> std::process::Child {
+    bin()
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .stdout(stdout)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 /// Starts a run into `out` that takes a few seconds.
 fn slow_run(out: &Path, u: &str, force: bool) -> std::process::Child {
-    let mut c = bin();
-    c.args([
+    let mut args = vec![
         "run",
         "--cells",
         "1000",
@@ -835,15 +836,11 @@ fn slow_run(out: &Path, u: &str, force: bool) -> std::process::Child {
         "--u",
         u,
         "--no-progress",
-    ])
-    .args(["--out", out.to_str().unwrap()]);
+    ];
     if force {
-        c.arg("--force");
+        args.push("--force");
     }
-    c.stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    spawn_into(out, &args, Stdio::null())
 }
 
 #[test]
@@ -927,13 +924,7 @@ fn a_sweep_stopped_by_sigterm_says_so() {
         "--jobs",
         "2",
     ];
-    let child = bin()
-        .args(args)
-        .args(["--out", out.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_into(&out, &args, Stdio::null());
     let start = Instant::now();
     while !out.join("sweep.json").exists() {
         assert!(start.elapsed() < Duration::from_secs(60));

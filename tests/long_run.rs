@@ -54,12 +54,10 @@ fn ida_and_auto_reach_1e3_t_s_at_n_1000_and_agree() {
 #[test]
 fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
     let (_dir, out) = common::temp_out("o");
-    common::gelcollapse()
-        .args([
-            "run", "--solver", "auto", "--cells", "200", "--t-end", "200",
-        ])
-        .args(["--out", out.to_str().unwrap()])
-        .assert()
+    let args = [
+        "run", "--solver", "auto", "--cells", "200", "--t-end", "200",
+    ];
+    common::into(&out, &args)
         .success()
         .stdout(predicate::str::contains("handover to IDA at t ="))
         .stdout(predicate::str::contains("steps | dt =").not());
@@ -80,20 +78,18 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
     assert!(s["solver"]["handover"]["reason"].is_string());
     assert!(out.join("interface.svg").is_file(), "the log-axis plot");
     // --log-times false restores uniform times.
-    common::gelcollapse()
-        .args([
-            "run",
-            "--cells",
-            "100",
-            "--t-end",
-            "60",
-            "--log-times",
-            "false",
-            "--force", // a different run into the same folder, on purpose
-        ])
-        .args(["--out", out.to_str().unwrap()])
-        .assert()
-        .success();
+    // --force: a different run into the same folder, on purpose.
+    let args = [
+        "run",
+        "--cells",
+        "100",
+        "--t-end",
+        "60",
+        "--log-times",
+        "false",
+        "--force",
+    ];
+    common::into(&out, &args).success();
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["run"]["output_times"].as_array().unwrap().len(), 41);

@@ -8,6 +8,7 @@ use std::process::{Command as Std, Stdio};
 use std::time::Duration;
 
 mod common;
+use common::Ends;
 
 /// Every visible file in `dir` is complete: CSVs rectangular and numeric, JSON parseable, PNGs
 /// ending in their IEND chunk, SVGs closed.
@@ -71,11 +72,13 @@ fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time()
         ])
         .args(["--out", out.to_str().unwrap()])
         .assert()
-        .code(1)
-        .stderr(
-            predicate::str::contains("IDA_RES_FAIL")
-                .and(predicate::str::contains("injected fault at t = "))
-                .and(predicate::str::contains("run failed at t = 0.49")),
+        .exits_saying_all(
+            1,
+            &[
+                "IDA_RES_FAIL",
+                "injected fault at t = ",
+                "run failed at t = 0.49",
+            ],
         );
     assert_complete(&out);
     let s: serde_json::Value =

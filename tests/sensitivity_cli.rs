@@ -6,6 +6,9 @@ use std::fs;
 mod common;
 use common::{gelcollapse, temp_out};
 
+/// The case of both the sensitivity and the finite-difference runs.
+const CASE: [&str; 6] = ["--cells", "100", "--t-end", "1", "--times", "0.5,1"];
+
 /// h at `t` from a run's interface.csv (the output times are always kept there).
 fn h_from_run(dir: &std::path::Path, phi0: f64, t: f64) -> f64 {
     let out = dir.join(format!("run-{phi0}"));
@@ -13,15 +16,8 @@ fn h_from_run(dir: &std::path::Path, phi0: f64, t: f64) -> f64 {
         .args([
             "run", "--solver", "cvode", "--rtol", "1e-10", "--atol", "1e-13",
         ])
-        .args([
-            "--cells",
-            "100",
-            "--t-end",
-            "1",
-            "--times",
-            "0.5,1",
-            "--no-progress",
-        ])
+        .args(CASE)
+        .arg("--no-progress")
         .arg("--phi0")
         .arg(phi0.to_string())
         .arg("--out")
@@ -44,15 +40,8 @@ fn h_from_run(dir: &std::path::Path, phi0: f64, t: f64) -> f64 {
 fn the_phi0_sensitivity_matches_central_differences_of_two_runs() {
     let (dir, out) = temp_out("sens");
     gelcollapse()
-        .args([
-            "sensitivity",
-            "--cells",
-            "100",
-            "--t-end",
-            "1",
-            "--times",
-            "0.5,1",
-        ])
+        .arg("sensitivity")
+        .args(CASE)
         .args(["--rtol", "1e-8"])
         .arg("--out")
         .arg(&out)

@@ -5,6 +5,7 @@ use std::fs;
 use std::path::Path;
 
 mod common;
+use common::Ends;
 
 const GRID: &[&str] = &[
     "sweep",
@@ -84,10 +85,7 @@ fn rerun_skips_finished_cases_and_shards_merge_to_the_same_table() {
             dirs[1].to_str().unwrap(),
         ])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains(
-            "2 of 6 cases have no summary.json",
-        ));
+        .exits_saying(2, "2 of 6 cases have no summary.json");
 }
 
 #[test]
@@ -118,8 +116,7 @@ fn bad_grids_are_refused_before_anything_runs() {
     common::gelcollapse()
         .args(["sweep", "--phi0", "0.3,0.8", "--out", out.to_str().unwrap()])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("case 1: invalid `phi0` = 0.8"));
+        .exits_saying(2, "case 1: invalid `phi0` = 0.8");
     assert!(!out.join("sweep.json").exists());
     common::gelcollapse()
         .args(["sweep", "--u", "5:1:3"])
@@ -129,15 +126,13 @@ fn bad_grids_are_refused_before_anything_runs() {
     common::gelcollapse()
         .args(["sweep", "--shard", "2/2"])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("invalid `shard`"));
+        .exits_saying(2, "invalid `shard`");
     let cfg = dir.path().join("s.toml");
     fs::write(&cfg, "phi0 = [0.1, 0.2]\nu_value = 3\n").unwrap();
     common::gelcollapse()
         .args(["sweep", "--config", cfg.to_str().unwrap()])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("unknown field `u_value`"));
+        .exits_saying(2, "unknown field `u_value`");
     // A folder holding a different sweep is not mixed with this one.
     sweep_into(&out, &[]).success();
     common::gelcollapse()
@@ -153,8 +148,7 @@ fn bad_grids_are_refused_before_anything_runs() {
             out.to_str().unwrap(),
         ])
         .assert()
-        .code(2)
-        .stderr(predicate::str::contains("holds a different sweep"));
+        .exits_saying(2, "holds a different sweep");
 }
 
 #[test]

@@ -6,9 +6,9 @@
 
 use gelcollapse::simulation::{run, RunConfig};
 use gelcollapse::validation::{validate, ValidationConfig};
-use predicates::prelude::*;
 
 mod common;
+use common::Ends;
 
 fn default_case() -> ValidationConfig {
     ValidationConfig {
@@ -102,19 +102,12 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
         ])
         .args(["--dt", "1e-3,2e-3", "--out", out.to_str().unwrap()])
         .assert()
-        .success()
-        .stdout(predicate::str::contains("largest CFL within tol"))
-        .stdout(predicate::str::contains("observed order in time"))
-        .stdout(predicate::str::contains("spatial error"));
-    common::assert_files(
-        &out,
-        &[
-            "validation.csv",
-            "validation.json",
-            "validation.png",
-            "validation.svg",
-        ],
-    );
+        .succeeds_saying(&[
+            "largest CFL within tol",
+            "observed order in time",
+            "spatial error",
+        ]);
+    common::assert_outputs(&out, "validation");
     let csv = std::fs::read_to_string(out.join("validation.csv")).unwrap();
     // Four choices, the N vs 2N difference and the error against the extrapolation.
     assert_eq!(csv.lines().count(), 1 + 4 + 2, "{csv}");
@@ -127,12 +120,8 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
     assert_eq!(g["cells"], serde_json::json!([100, 200, 400]));
     assert!(g["max_h_error"].as_f64().unwrap() > 0.0, "{g}");
     assert!(g["asymptotic"].is_boolean());
-    common::gelcollapse()
-        .args(["validate", "--cells", "100", "--cfl", "1.5"])
-        .args(["--out", out.to_str().unwrap()])
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains("invalid `cfl` = 1.5"));
+    common::into(&out, &["validate", "--cells", "100", "--cfl", "1.5"])
+        .exits_saying(2, "invalid `cfl` = 1.5");
 }
 
 #[test]

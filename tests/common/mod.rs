@@ -83,6 +83,51 @@ pub fn assert_files(dir: &std::path::Path, files: &[&str]) {
     }
 }
 
+/// How a command of the program under test ends.
+pub trait Ends {
+    /// Asserts the exit `code` and that stderr contains `message`.
+    fn exits_saying(self, code: i32, message: &str);
+    /// Asserts the exit `code` and that stderr contains each of `messages`.
+    fn exits_saying_all(self, code: i32, messages: &[&str]);
+    /// Asserts success and that stdout contains each of `messages`.
+    fn succeeds_saying(self, messages: &[&str]);
+}
+
+impl Ends for assert_cmd::assert::Assert {
+    fn exits_saying(self, code: i32, message: &str) {
+        self.exits_saying_all(code, &[message]);
+    }
+    fn exits_saying_all(self, code: i32, messages: &[&str]) {
+        let stderr = String::from_utf8_lossy(&self.get_output().stderr).into_owned();
+        let assert = self.code(code);
+        for m in messages {
+            assert!(stderr.contains(m), "no {m:?} in stderr: {stderr}");
+        }
+        drop(assert);
+    }
+    fn succeeds_saying(self, messages: &[&str]) {
+        let stdout = String::from_utf8_lossy(&self.get_output().stdout).into_owned();
+        let assert = self.success();
+        for m in messages {
+            assert!(stdout.contains(m), "no {m:?} in stdout: {stdout}");
+        }
+        drop(assert);
+    }
+}
+
+/// `gelcollapse ARGS --out OUT`, run.
+pub fn into(out: &std::path::Path, args: &[&str]) -> assert_cmd::assert::Assert {
+    gelcollapse().args(args).arg("--out").arg(out).assert()
+}
+
+/// Asserts that a command wrote `<stem>.csv`, `.json`, `.png` and `.svg` into `dir`.
+pub fn assert_outputs(dir: &std::path::Path, stem: &str) {
+    for ext in ["csv", "json", "png", "svg"] {
+        let f = dir.join(format!("{stem}.{ext}"));
+        assert!(f.is_file(), "{}", f.display());
+    }
+}
+
 /// The program under test.
 pub fn gelcollapse() -> assert_cmd::Command {
     assert_cmd::Command::cargo_bin("gelcollapse").unwrap()
