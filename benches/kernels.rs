@@ -55,46 +55,49 @@ fn dae_state(model: Model, phi: &[f64], v: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (y, yp)
 }
 
-fn velocity_solve(c: &mut Criterion) {
-    let mut g = c.benchmark_group("velocity_solve");
+/// The benchmark group `name` over [`SIZES`]: `kernel(n)` sets up the case on n cells and
+/// returns the routine timed, with its throughput in cells.
+fn over_sizes<R: FnMut()>(c: &mut Criterion, name: &str, mut kernel: impl FnMut(usize) -> R) {
+    let mut g = c.benchmark_group(name);
     for &n in &SIZES {
+        let mut routine = kernel(n);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(&mut routine)
+        });
+    }
+    g.finish();
+}
+
+fn velocity_solve(c: &mut Criterion) {
+    over_sizes(c, "velocity_solve", |n| {
         let (model, phi, _) = case(n);
         let grid = gelcollapse::discretisation::Grid::new(n);
         let mut solver = VelocitySolver::new(&grid);
         let mut v = vec![0.0; n + 1];
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| {
-                solver.solve(&model, &grid, black_box(&phi), &mut v);
-                black_box(v[1]);
-            })
-        });
-    }
-    g.finish();
+        move || {
+            solver.solve(&model, &grid, black_box(&phi), &mut v);
+            black_box(v[1]);
+        }
+    });
 }
 
 fn residual(c: &mut Criterion) {
-    let mut g = c.benchmark_group("residual");
-    for &n in &SIZES {
+    over_sizes(c, "residual", |n| {
         let (model, phi, v) = case(n);
         let (y, yp) = dae_state(model, &phi, &v);
         let mut r = vec![0.0; y.len()];
         let mut dae = ColumnDae::new(model, gelcollapse::discretisation::Grid::new(n));
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| {
-                dae.residual(0.0, black_box(&y), black_box(&yp), &mut r)
-                    .expect("admissible");
-                black_box(r[0]);
-            })
-        });
-    }
-    g.finish();
+        move || {
+            dae.residual(0.0, black_box(&y), black_box(&yp), &mut r)
+                .expect("admissible");
+            black_box(r[0]);
+        }
+    });
 }
 
 fn jacobian(c: &mut Criterion) {
-    let mut g = c.benchmark_group("jacobian");
-    for &n in &SIZES {
+    over_sizes(c, "jacobian", |n| {
         let (model, phi, v) = case(n);
         let (y, yp) = dae_state(model, &phi, &v);
         let len = y.len();
@@ -104,19 +107,15 @@ fn jacobian(c: &mut Criterion) {
         let ldim = smu + ml + 1;
         let mut storage = vec![0.0; len * ldim];
         let mut dae = ColumnDae::new(model, gelcollapse::discretisation::Grid::new(n));
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| {
-                // As the trampoline does: zero the storage, then assemble.
-                let mut band = BandMut::from_storage(&mut storage, len, mu, ml, smu, ldim);
-                band.zero();
-                dae.jacobian(0.0, 1e3, black_box(&y), black_box(&yp), &mut band)
-                    .expect("admissible");
-                black_box(storage[smu]);
-            })
-        });
-    }
-    g.finish();
+        move || {
+            // As the trampoline does: zero the storage, then assemble.
+            let mut band = BandMut::from_storage(&mut storage, len, mu, ml, smu, ldim);
+            band.zero();
+            dae.jacobian(0.0, 1e3, black_box(&y), black_box(&yp), &mut band)
+                .expect("admissible");
+            black_box(storage[smu]);
+        }
+    });
 }
 
 /// One forward Euler step as `ExplicitEuler` takes it: the CFL step size from the largest
@@ -124,8 +123,7 @@ fn jacobian(c: &mut Criterion) {
 /// buffer swap, and the rate (velocity solve, fluxes with the carrying speed, upwind volume
 /// balance) at the new state.
 fn explicit_step(c: &mut Criterion) {
-    let mut g = c.benchmark_group("explicit_step");
-    for &n in &SIZES {
+    over_sizes(c, "explicit_step", |n| {
         let (model, phi0, _) = case(n);
         let mut column = Column::new(model, n);
         let mut rate = vec![0.0; n];
@@ -135,27 +133,23 @@ fn explicit_step(c: &mut Criterion) {
         let mut phi = phi0.clone();
         let mut next = vec![0.0; n];
         let cfl = 0.5;
-        g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| {
-                let dt = cfl * column.grid.dz / speed;
-                // A tiny step keeps the state (and so the work per step) the same throughout.
-                let pass = advance(
-                    &phi,
-                    &rate,
-                    &mut next,
-                    1e-9 * dt,
-                    model.phi_m,
-                    Some((cfl, dt)),
-                );
-                assert!(!pass.inadmissible);
-                std::mem::swap(&mut phi, &mut next);
-                speed = column.rate_of_admissible(&phi, &mut rate);
-                black_box(rate[0]);
-            })
-        });
-    }
-    g.finish();
+        move || {
+            let dt = cfl * column.grid.dz / speed;
+            // A tiny step keeps the state (and so the work per step) the same throughout.
+            let pass = advance(
+                &phi,
+                &rate,
+                &mut next,
+                1e-9 * dt,
+                model.phi_m,
+                Some((cfl, dt)),
+            );
+            assert!(!pass.inadmissible);
+            std::mem::swap(&mut phi, &mut next);
+            speed = column.rate_of_admissible(&phi, &mut rate);
+            black_box(rate[0]);
+        }
+    });
 }
 
 criterion_group! {

@@ -75,13 +75,7 @@ def run(binary, out, cells, transport, limiter, solver, rtol):
     wall = time.perf_counter() - t0
     if p.returncode != 0:
         return {"error": p.stderr.strip().splitlines()[-1:]}
-    summary = json.load(open(os.path.join(out, "summary.json")))
-    profiles = {}
-    with open(os.path.join(out, "profiles.csv")) as f:
-        r = csv.reader(f)
-        next(r)
-        for t, z, phi in r:
-            profiles.setdefault(float(t), []).append(float(phi))
+    summary, profiles = read_run(out)
     phi0 = summary["params"]["phi0"]
     res = summary["results"]
     rec = {"wall": wall, "T_d": res["T_d"], "steps": summary["solver"]["steps"],
@@ -94,6 +88,19 @@ def run(binary, out, cells, transport, limiter, solver, rtol):
     return rec
 
 
+def read_run(out):
+    """The summary.json of the run folder `out` and its profiles.csv as {t: [phi per cell]}."""
+    with open(os.path.join(out, "summary.json")) as f:
+        summary = json.load(f)
+    profiles = {}
+    with open(os.path.join(out, "profiles.csv")) as f:
+        r = csv.reader(f)
+        next(r)
+        for t, z, phi in r:
+            profiles.setdefault(float(t), []).append(float(phi))
+    return summary, profiles
+
+
 def table(dirs):
     """Markdown rows of every run folder NAME-N under `dirs` (from their summary and profiles)."""
     rows = []
@@ -103,14 +110,8 @@ def table(dirs):
             if not os.path.isfile(os.path.join(path, "summary.json")):
                 continue
             name, n = entry.rsplit("-", 1)
-            summary = json.load(open(os.path.join(path, "summary.json")))
+            summary, profiles = read_run(path)
             phi0 = summary["params"]["phi0"]
-            profiles = {}
-            with open(os.path.join(path, "profiles.csv")) as f:
-                r = csv.reader(f)
-                next(r)
-                for t, z, phi in r:
-                    profiles.setdefault(float(t), []).append(float(phi))
             s = summary["solver"]
             hs = []
             for t in TIMES:

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from model import MIN_POSITIVE, Model, Params, output_plan, parse_times, write_th  # noqa: E402
+from model import MIN_POSITIVE, Model, Params, output_plan, parse_times, report_th  # noqa: E402
 
 
 def integrate(model: Model, times, cfl: float = 0.5, dt_fixed: float | None = None,
@@ -89,13 +89,7 @@ def main(argv=None) -> int:
     model = Model(Params(cells=a.cells, phi0=a.phi0, u=a.u))
     times = output_plan(parse_times(a.times), a.t_end)
     rows, st = integrate(model, times, cfl=a.cfl, dt_fixed=a.dt)
-    if a.out:
-        write_th(a.out, rows)
-    for t, h in rows:
-        print(f"t = {t:.6g}  h = {h:.12f}")
-    if st["T_d"] is not None:
-        print(f"T_d = {st['T_d']:.12g} t_s (first time the top cell's phi falls to phi0/2, "
-              "linear interpolation inside the step)")
+    report_th(a.out, rows, st["T_d"], "linear interpolation inside the step")
     mass_err = abs(st["phi"].mean() - model.phi0)
     us = st["wall_s"] / max(st["steps"], 1) * 1e6
     print(f"N = {a.cells}: steps = {st['steps']}, wall = {st['wall_s']:.3f} s, "

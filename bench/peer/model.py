@@ -217,3 +217,14 @@ def write_th(path: str, rows) -> None:
         f.write("t,h\n")
         for t, h in rows:
             f.write(f"{t:.17g},{h:.17g}\n")
+
+
+def report_th(out, rows, t_d, located: str) -> None:
+    """Writes the (t, h) rows to the CSV file `out` (if given), prints them and T_d (if found),
+    saying how T_d was `located`."""
+    if out:
+        write_th(out, rows)
+    for t, h in rows:
+        print(f"t = {t:.6g}  h = {h:.12f}")
+    if t_d is not None:
+        print(f"T_d = {t_d:.12g} t_s (first time the top cell's phi falls to phi0/2, {located})")

@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 from scipy.sparse import diags
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from model import Model, Params, output_plan, parse_times, write_th  # noqa: E402
+from model import Model, Params, output_plan, parse_times, report_th  # noqa: E402
 
 
 # Half-bandwidths that were fastest at N = 1000, rtol 1e-8 (bench/peer/README.md). scipy's BDF
@@ -154,13 +154,7 @@ def main(argv=None) -> int:
     rows, info = run(model, times, a.method, a.jac, a.band, a.rtol, a.atol, a.time_limit,
                      a.progress, a.vectorized)
     if rows is not None:
-        if a.out:
-            write_th(a.out, rows)
-        for t, h in rows:
-            print(f"t = {t:.6g}  h = {h:.12f}")
-        if info["T_d"] is not None:
-            print(f"T_d = {info['T_d']:.12g} t_s (first time the top cell's phi falls to phi0/2, "
-                  "event root on the dense output)")
+        report_th(a.out, rows, info["T_d"], "event root on the dense output")
     print(f"N = {a.cells}, rtol {a.rtol:g}, atol {a.atol:g}: " + describe(a.method, a.jac, a.band, info,
                                                                     a.vectorized))
     return 0 if rows is not None and info["status"] == "ok" else 1
