@@ -9,7 +9,7 @@
 //! checks for signals every [`POLL`], so Ctrl-C stops a run between two solver steps.
 
 use gelcollapse::cli::args::{
-    FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs, ValidateArgs,
+    CaseArgs, FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs, ValidateArgs,
 };
 use gelcollapse::cli::compare::CompareArgs;
 use gelcollapse::cli::config::{check_output_size, resolve_params, resolve_run_with, ConfigFile};
@@ -102,6 +102,16 @@ fn times_spec(times: Option<Vec<f64>>) -> Option<String> {
     })
 }
 
+/// The case flags of a command: every physics flag set from `params`, and the end and output
+/// times.
+fn case_args(params: &Params, t_end: Option<f64>, times: Option<Vec<f64>>) -> CaseArgs {
+    CaseArgs {
+        physics: PhysicsArgs::from_params(params),
+        t_end,
+        times: times_spec(times),
+    }
+}
+
 /// Runs `job` on a worker thread with the GIL released, waking every [`POLL`] to check for
 /// signals: on one (KeyboardInterrupt) it sets the job's cancel flag, waits for the job to stop
 /// between two steps and raises. A panic in the job is a RuntimeError, never an abort.
@@ -180,9 +190,7 @@ fn run<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let params = params_from_toml(case)?;
     let args = RunArgs {
-        physics: PhysicsArgs::from_params(&params),
-        t_end,
-        times: times_spec(times),
+        case: case_args(&params, t_end, times),
         log_times,
         integrator: SolverArgs {
             solver: solver_kind(solver)?,
@@ -254,15 +262,13 @@ fn converge(
 ) -> PyResult<String> {
     let params = params_from_toml(case)?;
     let args = ConvergeArgs {
-        physics: PhysicsArgs::from_params(&params),
+        case: case_args(&params, t_end, times),
         grids: cells.map(|c| {
             c.iter()
                 .map(|n| n.to_string())
                 .collect::<Vec<_>>()
                 .join(",")
         }),
-        t_end,
-        times: times_spec(times),
         solver: solver_kind(solver)?,
         tolerances: ToleranceArgs {
             rtol,
@@ -302,9 +308,7 @@ fn validate(
 ) -> PyResult<String> {
     let params = params_from_toml(case)?;
     let args = ValidateArgs {
-        physics: PhysicsArgs::from_params(&params),
-        t_end,
-        times: times_spec(times),
+        case: case_args(&params, t_end, times),
         cfl: times_spec(cfl),
         dt: times_spec(dt),
         tolerances: ToleranceArgs {
