@@ -9,7 +9,7 @@
 //! [`integrators`] (one time loop: explicit, SSP-RK2,
 //! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] ->
 //! [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`], [`validation`], [`sweep`],
-//! [`figures`], [`reproduction`] -> [`cli`]. Unit tests may reach any layer.
+//! [`figures`], [`reproduction`], [`fitting`] (Levenberg-Marquardt fits of h(t)) -> [`cli`]. Unit tests may reach any layer.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!
@@ -39,6 +39,7 @@ pub mod cli;
 pub mod convergence;
 pub mod discretisation;
 pub mod figures;
+pub mod fitting;
 pub mod integrators;
 pub mod io;
 pub mod observables;

@@ -1,0 +1,341 @@
+//! A measured interface height h(t): loading and validating the CSV that `gelcollapse fit`
+//! reads.
+//!
+//! Format: a header line naming the columns `t` and `h` and optionally `sigma` (the standard
+//! deviation of each h), in any order and beside other columns (which are ignored), then one row
+//! per measurement. Blank lines and lines starting with `#` are skipped. Units: SI (t in s, h
+//! and sigma in m) by default, or natural (t in t_s, h and sigma in H; MODEL.md, "Units and the
+//! paper's numbers"); both are converted to natural units with the case's own scales
+//! H = `height` and t_s = H / v_s ([`crate::physics::Units`]).
+//!
+//! Every row is checked: finite numbers, 0 <= t strictly increasing, 0 < h <= H (h is a height
+//! inside the sample; h = H while the gel has not started to fall), sigma > 0. Every problem is
+//! reported with its line number ([`DataError`]).
+
+use crate::io::read::read_text_capped;
+use crate::physics::Units;
+use std::fmt;
+use std::path::Path;
+
+/// Most bytes of a data file (a million rows of three numbers fit easily).
+pub const DATA_CAP: u64 = 64 << 20;
+
+/// Units of a data file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DataUnits {
+    /// t in s, h and sigma in m.
+    #[default]
+    Si,
+    /// t in t_s, h and sigma in H.
+    Natural,
+}
+
+impl DataUnits {
+    /// Names of the units of (t, h) for messages.
+    pub fn names(self) -> (&'static str, &'static str) {
+        match self {
+            DataUnits::Si => ("s", "m"),
+            DataUnits::Natural => ("t_s", "H"),
+        }
+    }
+}
+
+/// Measured interface heights in natural units (t in t_s of the case's v_s, h in H).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measurements {
+    /// Times [t_s], >= 0, strictly increasing.
+    pub t: Vec<f64>,
+    /// Interface heights [H], in (0, 1].
+    pub h: Vec<f64>,
+    /// Standard deviation of each h [H], > 0, if the file gives it.
+    pub sigma: Option<Vec<f64>>,
+    /// The file's line number of each row (1-based).
+    pub lines: Vec<usize>,
+}
+
+impl Measurements {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+}
+
+/// One problem of a data file: the line (None for the file as a whole) and the reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DataProblem {
+    /// 1-based line number.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// Every problem found in a data file (never empty).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub struct DataError {
+    /// The file as named.
+    pub file: String,
+    /// The problems, in file order (at most [`DataError::MAX_LISTED`]).
+    pub problems: Vec<DataProblem>,
+    /// Problems found beyond those listed.
+    pub more: usize,
+}
+
+impl DataError {
+    /// Most problems listed in one message.
+    pub const MAX_LISTED: usize = 20;
+
+    fn whole(file: &str, reason: impl Into<String>) -> Self {
+        Self {
+            file: file.to_string(),
+            problems: vec![DataProblem {
+                line: None,
+                reason: reason.into(),
+            }],
+            more: 0,
+        }
+    }
+}
+
+impl fmt::Display for DataError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, p) in self.problems.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            match p.line {
+                Some(l) => write!(f, "invalid data {} line {l}: {}", self.file, p.reason)?,
+                None => write!(f, "invalid data {}: {}", self.file, p.reason)?,
+            }
+        }
+        if self.more > 0 {
+            write!(f, "\n... and {} more problems", self.more)?;
+        }
+        Ok(())
+    }
+}
+
+/// Reads and validates the data file `path` (units `units`, converted with the case's scales `case`).
+pub fn load(path: &Path, units: DataUnits, case: &Units) -> Result<Measurements, DataError> {
+    let name = path.display().to_string();
+    let text =
+        read_text_capped(path, DATA_CAP).map_err(|e| DataError::whole(&name, e.to_string()))?;
+    parse(&text, &name, units, case)
+}
+
+/// Parses and validates data `text` (see the module documentation); `file` names it in
+/// messages.
+pub fn parse(
+    text: &str,
+    file: &str,
+    units: DataUnits,
+    case: &Units,
+) -> Result<Measurements, DataError> {
+    let (t_unit, h_unit) = units.names();
+    let (t_scale, h_scale) = match units {
+        DataUnits::Si => (case.time_s, case.length_m),
+        DataUnits::Natural => (1.0, 1.0),
+    };
+    let mut rows = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let Some((header_line, header)) = rows.next() else {
+        return Err(DataError::whole(
+            file,
+            "empty file: expected a header line naming the columns t and h (and optionally sigma)",
+        ));
+    };
+    let names: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
+    let column = |want: &str| names.iter().position(|n| *n == want);
+    let mut problems = Vec::new();
+    for (i, n) in names.iter().enumerate() {
+        if names[..i].contains(n) && ["t", "h", "sigma"].contains(n) {
+            problems.push(DataProblem {
+                line: Some(header_line),
+                reason: format!("column `{n}` named twice in the header"),
+            });
+        }
+    }
+    let (ti, hi, si) = (column("t"), column("h"), column("sigma"));
+    for (want, at) in [("t", ti), ("h", hi)] {
+        if at.is_none() {
+            problems.push(DataProblem {
+                line: Some(header_line),
+                reason: format!(
+                    "the header has no column `{want}` (it names: {}); expected t and h, \
+                     optionally sigma",
+                    names.join(", ")
+                ),
+            });
+        }
+    }
+    let (Some(ti), Some(hi)) = (ti, hi) else {
+        return Err(DataError {
+            file: file.to_string(),
+            problems,
+            more: 0,
+        });
+    };
+    if !problems.is_empty() {
+        return Err(DataError {
+            file: file.to_string(),
+            problems,
+            more: 0,
+        });
+    }
+    let mut out = Measurements {
+        t: Vec::new(),
+        h: Vec::new(),
+        sigma: si.map(|_| Vec::new()),
+        lines: Vec::new(),
+    };
+    // The last accepted time and its line, for the monotonicity check.
+    let mut previous: Option<(f64, usize)> = None;
+    for (line, row) in rows {
+        let fields: Vec<&str> = row.split(',').map(|c| c.trim()).collect();
+        let mut bad = |reason: String| {
+            problems.push(DataProblem {
+                line: Some(line),
+                reason,
+            })
+        };
+        if fields.len() != names.len() {
+            bad(format!(
+                "{} fields, the header names {}",
+                fields.len(),
+                names.len()
+            ));
+            continue;
+        }
+        let number = |name: &str, at: usize| -> Result<f64, String> {
+            let s = fields[at];
+            match s.parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(x),
+                Ok(x) => Err(format!("{name} = {x} is not a finite number")),
+                Err(_) => Err(format!("{name} = '{s}' is not a number")),
+            }
+        };
+        let sigma = si.map(|at| number("sigma", at));
+        let mut ok = true;
+        // A valid time is checked (and counts for the next row's order) even when the row's
+        // h is bad: every problem of the file is named at once.
+        let t = match number("t", ti) {
+            Ok(t) if t < 0.0 => {
+                bad(format!("t = {t} {t_unit} is negative: times start at 0"));
+                None
+            }
+            Ok(t) => {
+                if let Some((tp, lp)) = previous.filter(|&(tp, _)| t <= tp) {
+                    bad(format!(
+                        "t = {t} {t_unit} is not after t = {tp} {t_unit} of line {lp}: times \
+                         must increase strictly"
+                    ));
+                    ok = false;
+                } else {
+                    previous = Some((t, line));
+                }
+                Some(t)
+            }
+            Err(e) => {
+                bad(e);
+                None
+            }
+        };
+        // h in (0, H]: compared in the file's units, so that h = H exactly is accepted.
+        let top = match units {
+            DataUnits::Si => case.length_m,
+            DataUnits::Natural => 1.0,
+        };
+        let h = match number("h", hi) {
+            Ok(h) if h > 0.0 && h <= top => Some(h),
+            Ok(h) => {
+                bad(format!(
+                    "h = {h} {h_unit} is outside (0, H], H = {top} {h_unit}: an interface lies \
+                     inside the sample"
+                ));
+                None
+            }
+            Err(e) => {
+                bad(e);
+                None
+            }
+        };
+        let sigma = match sigma {
+            None => None,
+            Some(Ok(s)) if s > 0.0 => Some(s),
+            Some(Ok(s)) => {
+                bad(format!("sigma = {s} {h_unit} must be > 0"));
+                ok = false;
+                None
+            }
+            Some(Err(e)) => {
+                bad(e);
+                ok = false;
+                None
+            }
+        };
+        let (Some(t), Some(h)) = (t, h) else {
+            continue;
+        };
+        if ok {
+            out.t.push(t / t_scale);
+            out.h.push(h / h_scale);
+            if let (Some(v), Some(s)) = (out.sigma.as_mut(), sigma) {
+                v.push(s / h_scale);
+            }
+            out.lines.push(line);
+        }
+    }
+    if problems.is_empty() && out.is_empty() {
+        problems.push(DataProblem {
+            line: None,
+            reason: "no data rows after the header".into(),
+        });
+    }
+    if problems.is_empty() {
+        Ok(out)
+    } else {
+        let more = problems.len().saturating_sub(DataError::MAX_LISTED);
+        problems.truncate(DataError::MAX_LISTED);
+        Err(DataError {
+            file: file.to_string(),
+            problems,
+            more,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn units() -> Units {
+        Units::new(0.05, 1e-5)
+    }
+
+    #[test]
+    fn si_rows_are_converted_to_natural_units() {
+        let text = "# a comment\nt,h,sigma\n0,0.05,5e-5\n\n5000,0.04,5e-5\n";
+        let m = parse(text, "d.csv", DataUnits::Si, &units()).unwrap();
+        assert_eq!(m.t, [0.0, 1.0]);
+        assert!((m.h[1] - 0.8).abs() < 1e-15 && m.h[0] == 1.0);
+        assert!((m.sigma.unwrap()[0] - 1e-3).abs() < 1e-15);
+        assert_eq!(m.lines, [3, 5]);
+    }
+
+    #[test]
+    fn columns_in_any_order_and_extra_columns_are_accepted() {
+        let text = "h,note,t\n0.9,x,0.5\n0.8,y,1\n";
+        let m = parse(text, "d.csv", DataUnits::Natural, &units()).unwrap();
+        assert_eq!(m.t, [0.5, 1.0]);
+        assert_eq!(m.h, [0.9, 0.8]);
+        assert!(m.sigma.is_none());
+    }
+}
