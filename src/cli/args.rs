@@ -42,6 +42,9 @@ pub enum Command {
     /// Forward sensitivities of h(t) to phi0, phi_m and ell (CVODES): p dh/dp into
     /// sensitivity.csv, and what an h(t) curve determines (sensitivity.json).
     Sensitivity(super::sensitivity::SensitivityArgs),
+    /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
+    /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
+    Fit(super::fit::FitArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole

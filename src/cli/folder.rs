@@ -293,6 +293,7 @@ pub const COMMANDS: &[(&str, &[&str])] = &[
         &["converge.csv", "converge.png", "converge.json"],
     ),
     ("figures", &[]),
+    ("fit", &["fit.json", "fit.csv", "fit.png", "fit.svg"]),
 ];
 
 /// The manifest of `command`'s outputs in a folder: its identity and the files it wrote.

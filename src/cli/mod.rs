@@ -9,6 +9,7 @@ pub mod config;
 pub mod console;
 pub mod converge;
 pub mod figures;
+pub mod fit;
 pub mod folder;
 pub mod progress;
 pub mod reproduce;
@@ -66,5 +67,6 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Resume(args) => resume::execute(&args),
         Command::Converge(args) => converge::execute(&args),
         Command::Sensitivity(args) => sensitivity::execute(&args),
+        Command::Fit(args) => fit::execute(&args),
     }
 }

@@ -1,0 +1,231 @@
+//! `gelcollapse fit` (issue 16): fits the model to a measured interface height h(t) by
+//! Levenberg-Marquardt with CVODES sensitivities (src/fitting/). This file only reads the
+//! flags, refuses bad input (exit 2) and prints the report.
+//!
+//! Freeing two parameters that enter h(t) only through the stress length ell (two of U, z_max,
+//! l_R, k0, or one of them with ell) is refused with exit 2 before any run, naming ell: no
+//! arbitrary split between them is ever printed.
+
+use super::args::{FolderArgs, PhysicsArgs};
+use super::config::resolve_params;
+use super::CliError;
+use crate::fitting::{self, output::DataSource, DataUnits, FitError, FitSettings};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Units of the data file (`--data-units`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum DataUnitsArg {
+    /// t in s, h and sigma in m.
+    #[default]
+    Si,
+    /// t in t_s = H / v_s, h and sigma in H (the case's own scales).
+    Natural,
+}
+
+/// Flags of `gelcollapse fit`.
+#[derive(Debug, Default, Clone, Args)]
+#[command(args_override_self = true)]
+#[command(mut_arg("out", |a| a.help("Output folder [default: results/fit_phi0-<phi0>_U-<U>_N-<cells>]")))]
+pub struct FitArgs {
+    /// Physical inputs: the fixed parameters' values and the free ones' starting values.
+    #[command(flatten)]
+    pub physics: PhysicsArgs,
+    /// CSV with a header naming the columns t and h, optionally sigma (other columns ignored).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Units of the data: `si` (t [s], h and sigma [m]) or `natural` (t [t_s], h [H])
+    /// [default: si].
+    #[arg(long, value_enum)]
+    pub data_units: Option<DataUnitsArg>,
+    /// Parameters to fit, comma-separated: phi0, phi_m, ell [H], v_s [m/s], or one of u,
+    /// z_max, l_r [m], k0 in place of ell (they enter h(t) only through ell).
+    #[arg(long)]
+    pub free: Option<String>,
+    /// Parameters held at given values, NAME=VALUE,... (units as in --free; e.g. ell=0.03).
+    #[arg(long)]
+    pub fixed: Option<String>,
+    /// CVODES relative tolerance of each model run [default: 1e-7].
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// Most model runs per (free parameter + 1) [default: 10].
+    #[arg(long)]
+    pub patience: Option<usize>,
+    /// Output folder, overwrite and configuration file.
+    #[command(flatten)]
+    pub folder: FolderArgs,
+}
+
+/// Runs the command.
+pub fn execute(args: &FitArgs) -> Result<(), CliError> {
+    let file = args.folder.config_file()?;
+    let mut params = resolve_params(&args.physics, &file);
+    let mut errors = Vec::new();
+    let free = match args.free.as_deref() {
+        None => {
+            errors.push(
+                "--free is required: the parameters to fit, e.g. --free phi0,phi_m,ell".into(),
+            );
+            Vec::new()
+        }
+        Some(list) => fitting::parse_free(list).unwrap_or_else(|e| {
+            errors.push(e.to_string());
+            Vec::new()
+        }),
+    };
+    let fixed = fitting::parse_fixed(args.fixed.as_deref().unwrap_or("")).unwrap_or_else(|e| {
+        errors.push(e.to_string());
+        Vec::new()
+    });
+    for (q, _) in &fixed {
+        if free.contains(q) {
+            errors.push(format!("`{q}` is both free and fixed"));
+        }
+    }
+    // ell is set last: it rescales l_R with the other inputs as fixed.
+    let mut ordered = fixed.clone();
+    ordered.sort_by_key(|(q, _)| *q == fitting::FitParameter::Ell);
+    for (q, v) in ordered {
+        q.set(&mut params, v);
+    }
+    if let Err(e) = params
+        .validate()
+        .and_then(|()| crate::physics::scales::check_scales(&params))
+    {
+        errors.push(e.to_string());
+    }
+    let rtol = args.rtol.unwrap_or(FitSettings::default().rtol);
+    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+        errors.push(format!(
+            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
+        ));
+    }
+    let patience = args.patience.unwrap_or(FitSettings::default().patience);
+    if patience == 0 {
+        errors.push("invalid `patience` = 0: must be >= 1".into());
+    }
+    let units = match args.data_units.unwrap_or_default() {
+        DataUnitsArg::Si => DataUnits::Si,
+        DataUnitsArg::Natural => DataUnits::Natural,
+    };
+    let Some(path) = &args.data else {
+        errors.push("--data is required: a CSV with columns t and h (optionally sigma)".into());
+        return Err(CliError::Input(errors.join("\n")));
+    };
+    if !errors.is_empty() {
+        return Err(CliError::Input(errors.join("\n")));
+    }
+    let case_units = crate::physics::Units::new(params.height, params.stokes_speed);
+    let data = fitting::data::load(path, units, &case_units)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    if data.len() <= free.len() {
+        return Err(CliError::Input(format!(
+            "invalid data {}: {} data points for {} free parameters: a fit needs more points \
+             than free parameters",
+            path.display(),
+            data.len(),
+            free.len()
+        )));
+    }
+    let settings = FitSettings {
+        rtol,
+        patience,
+        ..FitSettings::default()
+    };
+    let out = args.folder.out_or_default(file.out.clone(), "fit", &params);
+    let _lock = super::folder::lock(&out, "fit")?;
+    let data_text = crate::io::read::read_text_capped(path, fitting::data::DATA_CAP)
+        .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
+    let data_hash = crate::checkpoint::fnv1a(data_text.as_bytes());
+    let inputs = (&params, &free, units, &settings, data_hash);
+    let claim = super::folder::claim_command(&out, "fit", &inputs, args.folder.force)?;
+    if params.transport != crate::physics::scheme::TransportKind::Upwind {
+        crate::warn_line!(
+            "warning: sensitivities with --transport muscl are not verified (dh/d(ell) was off \
+             by up to 2% against finite differences): the Jacobian may be inexact"
+        );
+    }
+    let result = fitting::fit(&params, &free, &data, &settings).map_err(|e| match e {
+        FitError::Invalid(m) => CliError::Input(m),
+        FitError::Start(m) => CliError::Failed(format!("fit failed: {m}")),
+    })?;
+    let source = DataSource {
+        file: path.display().to_string(),
+        units,
+    };
+    let written = fitting::output::write(&result, &data, &source, &settings, &out)
+        .map_err(CliError::Failed)?;
+    claim.finish(&written)?;
+    report(&result);
+    crate::say!("results in {}", out.display());
+    Ok(())
+}
+
+/// The report on the terminal.
+fn report(r: &fitting::FitResult) {
+    crate::say!(
+        "fit of {} to {} points: {} iterations, {} model runs, {:.2} s ({})",
+        r.free
+            .iter()
+            .map(|q| q.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+        r.h_model.len(),
+        r.iterations,
+        r.evaluations,
+        r.wall.as_secs_f64(),
+        r.termination
+    );
+    for (j, q) in r.free.iter().enumerate() {
+        let v = r.values[j];
+        match r.standard_errors[j] {
+            Some(se) => crate::say!(
+                "  {:6} = {v:.6e} +- {se:.2e} {} ({:.2}%), start {:.6e}",
+                q.name(),
+                q.unit(),
+                100.0 * se / v.abs(),
+                r.start_values[j]
+            ),
+            None => crate::say!(
+                "  {:6} = {v:.6e} {}: not determined by h(t) at these times",
+                q.name(),
+                q.unit()
+            ),
+        }
+    }
+    if let (ell, Some(se)) = r.ell() {
+        if !r.free.contains(&fitting::FitParameter::Ell) {
+            crate::say!("  ell    = {ell:.6e} +- {se:.2e} H (derived)");
+        }
+    }
+    crate::say!(
+        "  chi^2 = {:.4e}, dof = {}, chi^2/dof = {:.4}{}",
+        r.chi2,
+        r.dof,
+        r.chi2_per_dof(),
+        if r.weighted {
+            ""
+        } else {
+            " [H^2: no sigma column, unit weights]"
+        }
+    );
+    if let Some(c) = &r.correlation {
+        if r.free.len() > 1 {
+            crate::say!("  correlation:");
+            for (q, row) in r.free.iter().zip(c) {
+                let row: Vec<String> = row.iter().map(|x| format!("{x:+.3}")).collect();
+                crate::say!("    {:6} {}", q.name(), row.join(" "));
+            }
+        }
+    }
+    if r.condition_number.is_finite() {
+        crate::say!(
+            "  condition number {:.3e}; weakest combination {}",
+            r.condition_number,
+            r.weakest_combination()
+        );
+    }
+    for w in &r.warnings {
+        crate::warn_line!("warning: {w}");
+    }
+}

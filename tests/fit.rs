@@ -1,0 +1,411 @@
+//! `gelcollapse fit` as a user meets it: synthetic h(t) written by `gelcollapse run` plus
+//! seeded Gaussian noise (sigma = 1e-3 H) is fitted back within two reported standard errors;
+//! freeing two parameters that enter only through ell is refused naming ell; bad data files
+//! exit 2 naming the line and the reason.
+
+use gelcollapse::fitting::synthetic::GaussianNoise;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+mod common;
+use common::{gelcollapse, temp_out};
+
+/// The grid of every run here: small, so that the whole file stays well under a minute, and
+/// just above the 228 cells that resolve the default case's screening length (zeta/dz >= 4;
+/// at N = 100 ell's error bars held the truth less often: docs/fitting.md).
+const CELLS: &str = "240";
+/// Noise of the synthetic data [H].
+const SIGMA: f64 = 1e-3;
+/// Sample height [m] and time scale t_s = H / v_s [s] of the default case.
+const H: f64 = 0.05;
+const T_S: f64 = 5000.0;
+
+/// h(t) of the default case (`extra` flags on top) at `count` times from `t0` to `t1` [t_s],
+/// from `gelcollapse run` (CVODE at rtol 1e-9): (t, h) in natural units.
+fn truth(dir: &Path, extra: &[&str], t0: f64, t1: f64, count: usize) -> Vec<(f64, f64)> {
+    let out = dir.join("truth");
+    gelcollapse()
+        .args([
+            "run", "--solver", "cvode", "--rtol", "1e-9", "--atol", "1e-12",
+        ])
+        .args(["--cells", CELLS, "--no-progress"])
+        .arg("--t-end")
+        .arg(t1.to_string())
+        .arg("--times")
+        .arg(format!("{t0}:{t1}:{count}"))
+        .args(extra)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let text = fs::read_to_string(out.join("interface.csv")).unwrap();
+    let rows: Vec<(f64, f64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let mut f = l.split(',').map(|x| x.parse::<f64>().unwrap());
+            (f.next().unwrap(), f.next().unwrap())
+        })
+        .collect();
+    let times: Vec<f64> = (0..count)
+        .map(|i| t0 + (t1 - t0) * i as f64 / (count - 1) as f64)
+        .collect();
+    times
+        .iter()
+        .map(|&t| {
+            *rows
+                .iter()
+                .find(|(ti, _)| (ti - t).abs() <= 1e-9 * t)
+                .unwrap_or_else(|| panic!("no row at output time {t}"))
+        })
+        .collect()
+}
+
+/// `truth` plus Gaussian noise of SIGMA [H] from `seed`, written in SI (s, m) with a sigma
+/// column into `dir/data.csv`.
+fn noisy_data(dir: &Path, truth: &[(f64, f64)], seed: u64) -> PathBuf {
+    let h: Vec<f64> = truth.iter().map(|p| p.1).collect();
+    let noisy = GaussianNoise::new(seed).add_to(&h, SIGMA);
+    let mut text = String::from("t,h,sigma\n");
+    for ((t, _), h) in truth.iter().zip(&noisy) {
+        assert!(*h < 1.0, "the noise pushed h above H: choose later times");
+        text += &format!("{},{},{}\n", t * T_S, h * H, SIGMA * H);
+    }
+    let path = dir.join("data.csv");
+    fs::write(&path, text).unwrap();
+    path
+}
+
+fn fit_json(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(out.join("fit.json")).unwrap()).unwrap()
+}
+
+/// (value, standard error) of parameter `name` in fit.json.
+fn fitted(json: &serde_json::Value, name: &str) -> (f64, f64) {
+    let p = json["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == name)
+        .unwrap_or_else(|| panic!("no parameter {name}"));
+    (
+        p["value"].as_f64().unwrap(),
+        p["standard_error"].as_f64().expect("a standard error"),
+    )
+}
+
+/// The fit of `name` is within `k` of its standard errors of `truth`, and the standard error
+/// is below `max_relative` of the truth (an error bar of the size the sensitivities predict,
+/// not a vacuous one).
+fn assert_within(json: &serde_json::Value, name: &str, truth: f64, k: f64, max_relative: f64) {
+    let (v, se) = fitted(json, name);
+    println!("{name}: truth {truth:.6e}, fit {v:.6e} +- {se:.2e}");
+    assert!(
+        (v - truth).abs() <= k * se,
+        "{name}: fit {v} +- {se} misses the truth {truth} by {:.2} standard errors",
+        (v - truth).abs() / se
+    );
+    assert!(se > 0.0 && se < max_relative * truth, "{name}: se {se}");
+}
+
+/// ell of the default case: sqrt(9 z_max U (1 - e^-U)) (l_R / H) / k0 (MODEL.md).
+fn default_ell() -> f64 {
+    let u: f64 = 30.0;
+    (9.0 * 12.0 * u * (1.0 - (-u).exp())).sqrt() * (1.3e-4 / H) / (3.0 * 2f64.sqrt())
+}
+
+#[test]
+fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
+    let (dir, out) = temp_out("fit");
+    let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
+    // Seed 2: one realisation; over seeds 1-20 the 2-se intervals held the truth in 18 of 20
+    // per parameter (examples/fit_coverage.rs, docs/fitting.md).
+    let data = noisy_data(dir.path(), &truth, 2);
+    // Start 8%, 3% and 15% off the truth.
+    gelcollapse()
+        .args(["fit", "--free", "phi0,phi_m,ell", "--cells", CELLS])
+        .args(["--phi0", "0.23", "--phi-m", "0.68", "--l-r", "1.1e-4"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("chi^2/dof"));
+    let json = fit_json(&out);
+    assert_within(&json, "phi0", 0.25, 2.0, 0.05);
+    assert_within(&json, "phi_m", 0.7, 2.0, 0.05);
+    assert_within(&json, "ell", default_ell(), 2.0, 0.1);
+    // 37 degrees of freedom: chi^2/dof = 1 +- 0.23 for noise of the stated sigma.
+    let c = json["chi2_per_dof"].as_f64().unwrap();
+    assert!((0.5..1.7).contains(&c), "chi2/dof {c}");
+    assert_eq!(json["dof"], 37);
+    let corr = json["correlation"].as_array().unwrap();
+    assert_eq!(corr.len(), 3);
+    for (i, row) in corr.iter().enumerate() {
+        let r = row.as_array().unwrap();
+        assert!((r[i].as_f64().unwrap() - 1.0).abs() < 1e-12);
+        assert!(r.iter().all(|x| x.as_f64().unwrap().abs() <= 1.0 + 1e-12));
+    }
+    assert!(json["optimiser"]["converged"].as_bool().unwrap());
+    assert!(json["version"].is_string() && json["params"]["cells"] == 240);
+    let csv = fs::read_to_string(out.join("fit.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "t,h,h_model,residual,sigma");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 40);
+    for (r, (t, h)) in rows.iter().zip(&truth) {
+        assert!((r[0] - t).abs() < 1e-9 && (r[3] - (r[1] - r[2])).abs() < 1e-9);
+        // The model at the best fit is close to the noise-free truth.
+        assert!(
+            (r[2] - h).abs() < 2e-3,
+            "t = {t}: model {} vs truth {h}",
+            r[2]
+        );
+        assert!((r[4] - SIGMA).abs() < 1e-15);
+    }
+    assert!(out.join("fit.png").is_file() && out.join("fit.svg").is_file());
+}
+
+#[test]
+fn one_parameter_that_enters_through_ell_is_fitted_by_the_chain_rule() {
+    // U alone (phi0, phi_m fixed at the truth) from U = 20: the fit goes through ell.
+    let (dir, out) = temp_out("fit-u");
+    let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
+    let data = noisy_data(dir.path(), &truth, 3);
+    gelcollapse()
+        .args(["fit", "--free", "u", "--u", "20", "--cells", CELLS])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let json = fit_json(&out);
+    // Within 3 se here and below: these check the chain rule and the time derivative (a wrong
+    // one moves the minimum or the error bar); the 2-se coverage is the first test's and
+    // examples/fit_coverage.rs's.
+    assert_within(&json, "u", 30.0, 3.0, 0.2);
+    let ell = json["derived"]["ell"].as_f64().unwrap();
+    let ell_se = json["derived"]["ell_standard_error"].as_f64().unwrap();
+    assert!(
+        (ell - default_ell()).abs() <= 2.0 * ell_se,
+        "ell {ell} +- {ell_se}"
+    );
+}
+
+#[test]
+fn the_time_scale_is_fitted_with_the_stress_length() {
+    // v_s from 1.2e-5 m/s (truth 1e-5): dh/dv_s from t dh/dt.
+    let (dir, out) = temp_out("fit-vs");
+    let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
+    let data = noisy_data(dir.path(), &truth, 4);
+    gelcollapse()
+        .args(["fit", "--free", "v_s,ell", "--stokes-speed", "1.2e-5"])
+        .args(["--cells", CELLS])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let json = fit_json(&out);
+    assert_within(&json, "v_s", 1e-5, 3.0, 0.01);
+    assert_within(&json, "ell", default_ell(), 3.0, 0.1);
+}
+
+/// A small valid data file (SI) for the tests that must fail before any fit.
+fn small_data(dir: &Path) -> PathBuf {
+    let path = dir.join("small.csv");
+    fs::write(
+        &path,
+        "t,h\n500,0.0495\n1000,0.049\n1500,0.0485\n2000,0.048\n",
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn two_parameters_that_enter_only_through_ell_are_not_identifiable() {
+    let (dir, out) = temp_out("degenerate");
+    let data = small_data(dir.path());
+    for free in ["u,k0", "z_max,l_r", "phi0,ell,k0"] {
+        let assert = gelcollapse()
+            .args(["fit", "--free", free, "--cells", CELLS])
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .code(2)
+            .stderr(predicates::str::contains("not identifiable"))
+            .stderr(predicates::str::contains(
+                "ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2",
+            ))
+            .stderr(predicates::str::contains("free `ell`"));
+        // No split printed, nothing written.
+        assert!(assert.get_output().stdout.is_empty(), "{free}");
+        assert!(!out.join("fit.json").exists());
+    }
+}
+
+#[test]
+fn bad_data_files_exit_2_naming_the_line_and_the_reason() {
+    let (dir, out) = temp_out("bad-data");
+    // (name, content, free, expected fragments of the message)
+    let cases: &[(&str, &str, &str, &[&str])] = &[
+        ("empty", "", "phi0", &["empty file"]),
+        ("comments only", "# nothing\n\n", "phi0", &["empty file"]),
+        (
+            "missing column h",
+            "t,height\n0,0.05\n",
+            "phi0",
+            &["line 1", "no column `h`", "t, height"],
+        ),
+        ("header only", "t,h\n", "phi0", &["no data rows"]),
+        (
+            "non-monotone times",
+            "t,h\n0,0.05\n100,0.049\n50,0.048\n200,0.047\n",
+            "phi0",
+            &[
+                "line 4",
+                "t = 50 s is not after t = 100 s of line 3",
+                "increase strictly",
+            ],
+        ),
+        (
+            "repeated time",
+            "t,h\n0,0.05\n100,0.049\n100,0.048\n",
+            "phi0",
+            &["line 4", "increase strictly"],
+        ),
+        (
+            "h above H",
+            "t,h\n0,0.05\n100,0.0501\n200,0.049\n",
+            "phi0",
+            &["line 3", "h = 0.0501 m is outside (0, H], H = 0.05 m"],
+        ),
+        (
+            "h zero",
+            "t,h\n0,0.05\n100,0\n200,0.049\n",
+            "phi0",
+            &["line 3", "outside (0, H]"],
+        ),
+        (
+            "NaN",
+            "t,h\n0,0.05\n100,NaN\n200,0.049\n",
+            "phi0",
+            &["line 3", "h = NaN is not a finite number"],
+        ),
+        (
+            "infinite time",
+            "t,h\n0,0.05\ninf,0.049\n",
+            "phi0",
+            &["line 3", "t = inf is not a finite number"],
+        ),
+        (
+            "not a number",
+            "t,h\n0,0.05\n100,abc\n",
+            "phi0",
+            &["line 3", "h = 'abc' is not a number"],
+        ),
+        (
+            "short row",
+            "t,h,sigma\n0,0.05,1e-4\n100,0.049\n",
+            "phi0",
+            &["line 3", "2 fields, the header names 3"],
+        ),
+        (
+            "negative time",
+            "t,h\n-1,0.05\n100,0.049\n",
+            "phi0",
+            &["line 2", "negative"],
+        ),
+        (
+            "zero sigma",
+            "t,h,sigma\n0,0.05,1e-4\n100,0.049,0\n200,0.048,1e-4\n",
+            "phi0",
+            &["line 3", "sigma = 0 m must be > 0"],
+        ),
+        (
+            "fewer points than free parameters",
+            "t,h\n100,0.049\n200,0.048\n",
+            "phi0,phi_m,ell",
+            &["2 data points for 3 free parameters"],
+        ),
+        (
+            "every problem listed",
+            "t,h\n0,0.05\n100,NaN\n50,0.049\n200,0.06\n",
+            "phi0",
+            &["line 3", "line 4", "line 5"],
+        ),
+    ];
+    for (i, (name, content, free, expected)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("case-{i}.csv"));
+        fs::write(&path, content).unwrap();
+        let output = gelcollapse()
+            .args(["fit", "--free", free, "--cells", CELLS])
+            .arg("--data")
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{name}: {stderr}");
+        for e in *expected {
+            assert!(stderr.contains(e), "{name}: expected '{e}' in:\n{stderr}");
+        }
+        assert!(!out.join("fit.json").exists(), "{name}");
+    }
+    // Natural units: H = 1, so h = 1.2 is outside and named in H.
+    let path = dir.path().join("natural.csv");
+    fs::write(&path, "t,h\n0,1\n0.5,1.2\n").unwrap();
+    gelcollapse()
+        .args(["fit", "--free", "phi0", "--data-units", "natural", "--data"])
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "line 3: h = 1.2 H is outside (0, H], H = 1 H",
+        ));
+}
+
+#[test]
+fn bad_fit_flags_exit_2_naming_each() {
+    let (dir, out) = temp_out("bad-flags");
+    let data = small_data(dir.path());
+    gelcollapse()
+        .args([
+            "fit", "--free", "phi0,a0,", "--fixed", "u=-3", "--rtol", "2",
+        ])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("`a0` enters only the delay-law"))
+        .stderr(predicates::str::contains("--fixed u = -3"))
+        .stderr(predicates::str::contains("`rtol` = 2"));
+    gelcollapse()
+        .args(["fit", "--free", "phi0", "--fixed", "phi0=0.2"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("`phi0` is both free and fixed"));
+    gelcollapse()
+        .args(["fit", "--free", "phi0"])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("--data is required"));
+}
