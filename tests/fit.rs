@@ -148,6 +148,12 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         assert!(r.iter().all(|x| x.as_f64().unwrap().abs() <= 1.0 + 1e-12));
     }
     assert!(json["optimiser"]["converged"].as_bool().unwrap());
+    // The compaction fixes h_inf = phi0/phi_m: the pair is named.
+    let warnings = json["warnings"].to_string();
+    assert!(
+        warnings.contains("phi0 and phi_m are correlated at +0.99"),
+        "{warnings}"
+    );
     assert!(json["version"].is_string() && json["params"]["cells"] == 240);
     let csv = fs::read_to_string(out.join("fit.csv")).unwrap();
     let mut lines = csv.lines();
@@ -214,6 +220,29 @@ fn the_time_scale_is_fitted_with_the_stress_length() {
     let json = fit_json(&out);
     assert_within(&json, "v_s", 1e-5, 3.0, 0.01);
     assert_within(&json, "ell", default_ell(), 3.0, 0.1);
+}
+
+#[test]
+fn data_from_the_delay_alone_determine_nothing_and_the_report_says_so() {
+    // h = H at every point (the default case's delay ends near 0.045 t_s): dh/dp = 0.
+    let (dir, out) = temp_out("fit-delay");
+    let data = dir.path().join("delay.csv");
+    fs::write(&data, "t,h\n0.005,1\n0.01,1\n0.02,1\n0.03,1\n").unwrap();
+    gelcollapse()
+        .args(["fit", "--free", "phi_m,ell", "--data-units", "natural"])
+        .args(["--cells", CELLS, "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("not determined by h(t)"))
+        .stderr(predicates::str::contains("warning: not determined"));
+    let json = fit_json(&out);
+    for p in json["parameters"].as_array().unwrap() {
+        assert!(p["standard_error"].is_null(), "{p}");
+    }
+    assert!(json["conditioning"]["condition_number"].is_null());
 }
 
 /// A small valid data file (SI) for the tests that must fail before any fit.

@@ -33,7 +33,10 @@
 //! (J^T W J)^-1 = diag(q) V diag(1/s_k^2) V^T diag(q). Its condition number s_max / s_min
 //! above [`CONDITION_WARNING`] is reported with the weakest combination, the right singular
 //! vector of s_min, sum_j V_j dq_j/q_j: the one h(t) can hardly see; where s_min = 0 (h(t)
-//! does not depend on a direction at these times) the standard errors are not defined.
+//! does not depend on a direction at these times) the standard errors are not defined. A pair
+//! correlated above [`CORRELATION_WARNING`] is named too: the condition number of the scaled
+//! matrix can stay moderate (about 230 on the default case) while phi0 and phi_m move together
+//! at a correlation of 0.9995 (h_inf = phi0/phi_m H is what the compaction fixes).
 
 pub mod data;
 pub mod output;
@@ -53,6 +56,10 @@ use std::time::{Duration, Instant};
 /// Condition number of the scaled Jacobian above which the fit warns (1e6 in J^T W J): the
 /// weakest combination is then determined a thousand times worse than the best one.
 pub const CONDITION_WARNING: f64 = 1e3;
+
+/// |correlation| above which the fit names the pair: the data then determine one combination
+/// of the two far better than either (phi0 and phi_m through h_inf = phi0/phi_m H, typically).
+pub const CORRELATION_WARNING: f64 = 0.99;
 
 /// Settings of a fit.
 #[derive(Clone, Debug, PartialEq)]
@@ -353,6 +360,20 @@ fn warnings(r: &FitResult) -> Vec<String> {
             r.singular_values[k - 1],
             r.singular_values[0]
         ));
+    }
+    if let Some(c) = &r.correlation {
+        for (a, row) in c.iter().enumerate() {
+            for (b, &rho) in row.iter().enumerate().skip(a + 1) {
+                if rho.abs() > CORRELATION_WARNING {
+                    w.push(format!(
+                        "{} and {} are correlated at {rho:+.4}: h(t) determines a combination of \
+                         the two far better than either (their standard errors are those of \
+                         the pair; fixing one shrinks the other's)",
+                        r.free[a], r.free[b]
+                    ));
+                }
+            }
+        }
     }
     if r.weighted && !(0.25..=4.0).contains(&r.chi2_per_dof()) {
         w.push(format!(

@@ -214,7 +214,7 @@ pub fn chart(result: &FitResult, data: &Measurements, curve: &[(f64, f64)]) -> C
             },
             Panel {
                 x_label: "t / t_s".into(),
-                y_label: "h - h_model / H".into(),
+                y_label: "(h - h_model) / H".into(),
                 series: vec![
                     Series {
                         label: String::new(),
