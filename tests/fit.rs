@@ -431,6 +431,17 @@ fn bad_fit_flags_exit_2_naming_each() {
         .code(2)
         .stderr(predicates::str::contains("`phi0` is both free and fixed"));
     gelcollapse()
+        .args(["fit", "--free", "k0", "--fixed", "ell=0.03"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "`ell` cannot be fixed while `k0` is free",
+        ));
+    gelcollapse()
         .args(["fit", "--free", "phi0"])
         .arg("--out")
         .arg(&out)

@@ -82,6 +82,15 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
             errors.push(format!("`{q}` is both free and fixed"));
         }
     }
+    // A free U, z_max, l_R or k0 moves ell: ell cannot be held fixed beside it.
+    if let Some(q) = free.iter().find(|q| q.through_ell()) {
+        if fixed.iter().any(|(p, _)| *p == fitting::FitParameter::Ell) {
+            errors.push(format!(
+                "`ell` cannot be fixed while `{q}` is free: {q} enters h(t) only through ell \
+                 (MODEL.md), so fitting it moves ell"
+            ));
+        }
+    }
     // ell is set last: it rescales l_R with the other inputs as fixed.
     let mut ordered = fixed.clone();
     ordered.sort_by_key(|(q, _)| *q == fitting::FitParameter::Ell);
