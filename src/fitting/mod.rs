@@ -36,7 +36,7 @@
 //! does not depend on a direction at these times) the standard errors are not defined. A pair
 //! correlated above [`CORRELATION_WARNING`] is named too: the condition number of the scaled
 //! matrix can stay moderate (about 230 on the default case) while phi0 and phi_m move together
-//! at a correlation of 0.9995 (h_inf = phi0/phi_m H is what the compaction fixes).
+//! at a correlation above 0.999 (h_inf = phi0/phi_m H is what the compaction fixes).
 
 pub mod data;
 pub mod output;
