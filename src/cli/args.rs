@@ -45,6 +45,9 @@ pub enum Command {
     /// Errors of a solution this program did not compute (h(t), optionally phi(z, t)) against
     /// the converged reference of the same case, with the reference's error bars.
     Compare(super::compare::CompareArgs),
+    /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
+    /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
+    Fit(super::fit::FitArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole

@@ -293,6 +293,20 @@ pub const COMMANDS: &[(&str, &[&str])] = &[
         &["converge.csv", "converge.png", "converge.json"],
     ),
     ("figures", &[]),
+    ("fit", &["fit.json", "fit.csv", "fit.png", "fit.svg"]),
+    (
+        "sensitivity",
+        &[
+            "sensitivity.csv",
+            "sensitivity.json",
+            "sensitivity.png",
+            "sensitivity.svg",
+        ],
+    ),
+    (
+        "compare",
+        &["compare.json", "compare.csv", "compare.png", "compare.svg"],
+    ),
 ];
 
 /// The manifest of `command`'s outputs in a folder: its identity and the files it wrote.

@@ -10,6 +10,7 @@ pub mod config;
 pub mod console;
 pub mod converge;
 pub mod figures;
+pub mod fit;
 pub mod folder;
 pub mod progress;
 pub mod reproduce;
@@ -68,5 +69,6 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Converge(args) => converge::execute(&args),
         Command::Sensitivity(args) => sensitivity::execute(&args),
         Command::Compare(args) => compare::execute(&args),
+        Command::Fit(args) => fit::execute(&args),
     }
 }
