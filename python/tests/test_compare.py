@@ -90,11 +90,11 @@ def test_the_cli_names_the_line_of_a_garbage_file(cli, tmp_path):
         capture_output=True, text=True,
     )
     assert p.returncode == 2, p.stderr
-    assert "line 4: column `h` = \"oops\" is not a finite number" in p.stderr
+    assert "line 4: h = 'oops' is not a number" in p.stderr
     missing = tmp_path / "missing.csv"
     missing.write_text("time,height\n0,1\n")
     p = subprocess.run(
         [str(cli), "compare", "--solution", str(missing), "--no-cache", "--out", str(tmp_path / "o")],
         capture_output=True, text=True,
     )
-    assert p.returncode == 2 and "no column `t` (the header names time, height)" in p.stderr
+    assert p.returncode == 2 and "no column `t` (it names: time, height)" in p.stderr

@@ -5,7 +5,8 @@ use super::args::{FolderArgs, PhysicsArgs};
 use super::config::resolve_params;
 use super::times::parse_values;
 use super::CliError;
-use crate::comparison::{self, cache, CompareConfig, Comparison, Solution, SolutionUnits};
+use crate::comparison::{self, cache, CompareConfig, Comparison, Solution};
+use crate::fitting::DataUnits;
 use crate::integrators::SolverKind;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, summary::version, tables};
@@ -36,7 +37,7 @@ pub struct CompareArgs {
     pub profiles: Option<PathBuf>,
     /// Units of the files: natural (t in t_s, z and h in H) or si (s, m) [default: natural].
     #[arg(long, value_enum)]
-    pub units: Option<SolutionUnits>,
+    pub units: Option<DataUnits>,
     /// T_d as the solution's solver found it (in the files' time unit) [default: the first row
     /// with h < H].
     #[arg(long, allow_hyphen_values = true)]
@@ -81,7 +82,7 @@ pub fn resolve(args: &CompareArgs) -> Result<(CompareConfig, Solution, PathBuf),
     let solution = Solution::read(
         &args.solution,
         args.profiles.as_deref(),
-        args.units.unwrap_or_default(),
+        args.units.unwrap_or(DataUnits::Natural),
         &scales,
         args.delay_time,
     )

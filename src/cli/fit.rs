@@ -10,18 +10,8 @@ use super::args::{FolderArgs, PhysicsArgs};
 use super::config::resolve_params;
 use super::CliError;
 use crate::fitting::{self, output::DataSource, DataUnits, FitError, FitSettings};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use std::path::PathBuf;
-
-/// Units of the data file (`--data-units`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
-pub enum DataUnitsArg {
-    /// t in s, h and sigma in m.
-    #[default]
-    Si,
-    /// t in t_s = H / v_s, h and sigma in H (the case's own scales).
-    Natural,
-}
 
 /// Flags of `gelcollapse fit`.
 #[derive(Debug, Default, Clone, Args)]
@@ -37,7 +27,7 @@ pub struct FitArgs {
     /// Units of the data: `si` (t [s], h and sigma [m]) or `natural` (t [t_s], h [H])
     /// [default: si].
     #[arg(long, value_enum)]
-    pub data_units: Option<DataUnitsArg>,
+    pub data_units: Option<DataUnits>,
     /// Parameters to fit, comma-separated: phi0, phi_m, ell [H], v_s [m/s], or one of u,
     /// z_max, l_r [m], k0 in place of ell (they enter h(t) only through ell).
     #[arg(long)]
@@ -113,10 +103,7 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     if patience == 0 {
         errors.push("invalid `patience` = 0: must be >= 1".into());
     }
-    let units = match args.data_units.unwrap_or_default() {
-        DataUnitsArg::Si => DataUnits::Si,
-        DataUnitsArg::Natural => DataUnits::Natural,
-    };
+    let units = args.data_units.unwrap_or_default();
     let Some(path) = &args.data else {
         errors.push("--data is required: a CSV with columns t and h (optionally sigma)".into());
         return Err(CliError::Input(errors.join("\n")));

@@ -26,7 +26,7 @@
 pub mod cache;
 pub mod solution;
 
-pub use solution::{Profiles, Solution, SolutionUnits};
+pub use solution::{Profiles, Solution};
 
 use crate::convergence::bar::Bar;
 use crate::convergence::observables::h_name;

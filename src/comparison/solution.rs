@@ -2,21 +2,10 @@
 //! read and checked: h(t), and optionally the profiles phi(z, t) on the solver's own uniform
 //! grid of cell averages.
 
+use crate::fitting::data::{load, DataUnits};
 use crate::io::read::NumericTable;
 use crate::physics::units::Units;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// The unit system of a solution file.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum SolutionUnits {
-    /// t in t_s = H / v_s, z and h in H (this program's own outputs).
-    #[default]
-    Natural,
-    /// t in s, z and h in m (converted with the case's H and v_s).
-    Si,
-}
 
 /// Profiles at output times: cell averages of phi on a uniform grid of N cells over [0, H].
 #[derive(Clone, Debug, PartialEq)]
@@ -137,30 +126,27 @@ impl Solution {
         })
     }
 
-    /// Reads `interface` (CSV with a header naming `t` and `h`; other columns are ignored, so
-    /// this program's interface.csv serves) and optionally `profiles` (CSV with columns `t`,
-    /// `z`, `phi`, one row per cell and time, as this program's profiles.csv), in `units`
-    /// (converted with `scales`).
+    /// Reads `interface` (CSV with a header naming `t` and `h`, read as `fit` reads measured
+    /// data, so other columns are ignored and this program's interface.csv serves) and
+    /// optionally `profiles` (CSV with columns `t`, `z`, `phi`, one row per cell and time, as
+    /// this program's profiles.csv), in `units` (converted with `scales`).
     pub fn read(
         interface: &Path,
         profiles: Option<&Path>,
-        units: SolutionUnits,
+        units: DataUnits,
         scales: &Units,
         delay_time: Option<f64>,
     ) -> Result<Self, String> {
         let origin = interface.display().to_string();
-        let table = NumericTable::read(interface)?;
-        let (it, ih) = (table.index("t", &origin)?, table.index("h", &origin)?);
+        let data = load(interface, units, scales).map_err(|e| e.to_string())?;
         let (ts, ls) = match units {
-            SolutionUnits::Natural => (1.0, 1.0),
-            SolutionUnits::Si => (scales.time_s, scales.length_m),
+            DataUnits::Natural => (1.0, 1.0),
+            DataUnits::Si => (scales.time_s, scales.length_m),
         };
-        let t: Vec<f64> = table.column(it).iter().map(|x| x / ts).collect();
-        let h: Vec<f64> = table.column(ih).iter().map(|x| x / ls).collect();
         let profiles = profiles.map(|p| read_profiles(p, ts, ls)).transpose()?;
         let delay_time = delay_time.map(|x| x / ts);
-        Self::new(t, h, profiles, delay_time, &|i| {
-            format!("{origin} line {}", table.lines[i])
+        Self::new(data.t, data.h, profiles, delay_time, &|i| {
+            format!("{origin} line {}", data.lines[i])
         })
     }
 

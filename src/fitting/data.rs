@@ -20,14 +20,24 @@ use std::path::Path;
 /// Most bytes of a data file (a million rows of three numbers fit easily).
 pub const DATA_CAP: u64 = 64 << 20;
 
-/// Units of a data file.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+/// Units of a data file (`fit --data-units`, `compare --units`).
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum DataUnits {
     /// t in s, h and sigma in m.
     #[default]
     Si,
-    /// t in t_s, h and sigma in H.
+    /// t in t_s = H / v_s, h and sigma in H (the case's own scales).
     Natural,
 }
 
