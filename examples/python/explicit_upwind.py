@@ -26,6 +26,7 @@ def solve(phi0, u, phi_m, z_max, k0, height, l_r, cells, times, cfl):
     lam = lambda p: p * b / ((np.sqrt(p) + 0.1 * (1 - p / phi_m) ** 1.5) ** 2 * (1 - p / phi_m))
 
     def velocity(phi):  # faces 1..N-1; v = 0 on the walls
+        phi = np.where(phi > 1e-300, phi, 0.0)  # emptied cells: no subnormal 2A/(phi + phi)
         tot = phi[:-1] + phi[1:]
         a = darcy(tot / 2)
         w = np.divide(2 * a, tot, out=np.zeros_like(tot), where=tot > 0)

@@ -415,6 +415,7 @@ def compare(
     times: Optional[Sequence[float]] = None,
     delay_time: Optional[float] = None,
     reference_cells: Optional[Sequence[int]] = None,
+    reference_transport: Optional[str] = None,
     solver: Optional[str] = None,
     rtol: Optional[float] = None,
     max_times: Optional[int] = None,
@@ -433,6 +434,8 @@ def compare(
     `not_judged`, the reference cannot tell them from zero; T_d likewise; and the L1 error of
     each profile. `comparison.same_grid` (with profiles) holds `validate`'s errors against IDA
     on the solution's own grid. reference_cells: the grids (default 500, 1000, 2000, 4000);
+    reference_transport: "muscl" (default: second order, bars narrow enough to judge by) or
+    "upwind" for the continuum reference (the same-grid one uses the case's transport);
     cache: True (the default folder), a folder, or False (no cache).
     """
     _with_scheme(case, None, None)
@@ -463,6 +466,7 @@ def compare(
         profile_times=ptimes,
         delay_time=None if delay_time is None else float(delay_time),
         reference_cells=None if reference_cells is None else [int(n) for n in reference_cells],
+        reference_transport=reference_transport,
         solver=solver,
         rtol=rtol,
         max_times=max_times,

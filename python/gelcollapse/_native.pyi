@@ -49,6 +49,7 @@ def compare(
     profile_times: Optional[List[float]] = ...,
     delay_time: Optional[float] = ...,
     reference_cells: Optional[List[int]] = ...,
+    reference_transport: Optional[str] = ...,
     solver: Optional[str] = ...,
     rtol: Optional[float] = ...,
     max_times: Optional[int] = ...,

@@ -19,7 +19,7 @@ use gelcollapse::comparison::{Profiles, Solution};
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::observables::{interface_height, scaled_height};
 use gelcollapse::physics::params::ParamErrors;
-use gelcollapse::physics::Params;
+use gelcollapse::physics::{Params, TransportKind};
 use gelcollapse::simulation::{run_with, Cancel, RunRecord};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -330,7 +330,7 @@ fn validate(
 /// The errors of a solution given as arrays against the references of its case, as
 /// `gelcollapse compare` with the same flags; returns compare.json's text.
 #[pyfunction]
-#[pyo3(signature = (case, t, h, profiles=None, profile_times=None, delay_time=None, reference_cells=None, solver=None, rtol=None, max_times=None, cache=None, jobs=None))]
+#[pyo3(signature = (case, t, h, profiles=None, profile_times=None, delay_time=None, reference_cells=None, reference_transport=None, solver=None, rtol=None, max_times=None, cache=None, jobs=None))]
 #[allow(clippy::too_many_arguments)]
 fn compare(
     py: Python<'_>,
@@ -341,6 +341,7 @@ fn compare(
     profile_times: Option<Vec<f64>>,
     delay_time: Option<f64>,
     reference_cells: Option<Vec<usize>>,
+    reference_transport: Option<&str>,
     solver: Option<&str>,
     rtol: Option<f64>,
     max_times: Option<usize>,
@@ -356,6 +357,15 @@ fn compare(
                 .collect::<Vec<_>>()
                 .join(",")
         }),
+        reference_transport: reference_transport
+            .map(|s| {
+                <TransportKind as clap::ValueEnum>::from_str(s, false).map_err(|_| {
+                    PyValueError::new_err(format!(
+                        "invalid `reference_transport` = {s:?}: must be upwind or muscl"
+                    ))
+                })
+            })
+            .transpose()?,
         solver: solver_kind(solver)?,
         rtol,
         max_times,

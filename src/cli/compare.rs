@@ -11,6 +11,7 @@ use crate::integrators::SolverKind;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, summary::version, tables};
 use crate::physics::units::Units;
+use crate::physics::TransportKind;
 use crate::simulation::{RunConfig, SolverSettings};
 use clap::Args;
 use plotters::style::RGBColor;
@@ -46,6 +47,11 @@ pub struct CompareArgs {
     /// [default: 500,1000,2000,4000].
     #[arg(long, value_name = "N1,N2,...")]
     pub reference_cells: Option<String>,
+    /// Transport of the continuum reference: muscl (second order; its bars are narrow enough to
+    /// judge by) or upwind (the paper's) [default: muscl]. The same-grid reference uses the
+    /// case's `--transport`, the solution's own discretisation.
+    #[arg(long, value_enum)]
+    pub reference_transport: Option<TransportKind>,
     /// Backend of the continuum reference: cvode or ida [default: cvode].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
@@ -185,6 +191,7 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
         },
         jobs: super::converge::default_jobs(args.jobs, cells.len()),
         reference_cells: cells,
+        reference_transport: args.reference_transport.unwrap_or(TransportKind::Muscl),
         max_times,
         cache,
     };
@@ -195,8 +202,9 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
 pub fn table(c: &Comparison) -> String {
     let k = &c.continuum;
     let mut s = format!(
-        "against the continuum (extrapolated from N = {:?}{}):\n",
+        "against the continuum (extrapolated from N = {:?}, {}{}):\n",
         k.reference_cells,
+        k.reference_transport.name(),
         if k.cached { ", cached" } else { "" }
     );
     s += &format!(
@@ -265,6 +273,8 @@ pub fn json_value(config: &CompareConfig, c: &Comparison) -> serde_json::Value {
         "params": &config.case.params,
         "reference": {
             "cells": &config.reference_cells,
+            "transport": config.reference_transport,
+            "limiter": config.case.params.limiter,
             "solver": config.case.solver.kind.name(),
             "rtol": config.case.solver.rtol,
             "atol": config.case.solver.atol,

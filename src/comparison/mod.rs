@@ -4,7 +4,8 @@
 //!
 //! Method, stated so that its numbers can be judged:
 //! - **Against the continuum.** The reference is `converge`'s study of the case on a grid
-//!   sequence (default [`DEFAULT_CELLS`], CVODE at rtol 1e-8), with the solution's times as
+//!   sequence (default [`DEFAULT_CELLS`], MUSCL transport, CVODE at rtol 1e-8), with the
+//!   solution's times as
 //!   output times. At each time the reference value is the Richardson-extrapolated h with
 //!   GCI_fine as its error bar ([`Bar`], as in the claims table); a difference smaller than the
 //!   bar is reported as not judged: the reference cannot tell it from zero. T_d likewise. The
@@ -33,6 +34,7 @@ use crate::convergence::observables::h_name;
 use crate::convergence::{analyse_records, run_grids, Settings, StudyConfig};
 use crate::discretisation::Grid;
 use crate::observables::{detect_linear_regime, interface_height};
+use crate::physics::TransportKind;
 use crate::simulation::{run_with, Cancel, RunConfig, RunRecord, LINEAR_REGIME_TOLERANCE};
 use crate::validation::{compare_samples, Errors, Samples, ValidationConfig};
 use serde::{Deserialize, Serialize};
@@ -53,6 +55,10 @@ pub struct CompareConfig {
     pub case: RunConfig,
     /// Grids of the continuum reference, increasing.
     pub reference_cells: Vec<usize>,
+    /// Transport of the continuum reference (the limiter is the case's): MUSCL by default,
+    /// whose h converges where upwind's barely does (docs/transport.md), so that its bars are
+    /// narrow enough to judge a solution by. The same-grid reference keeps the case's own.
+    pub reference_transport: TransportKind,
     /// Most rows of h compared.
     pub max_times: usize,
     /// Folder of the reference cache (None: no cache).
@@ -155,6 +161,8 @@ pub struct L1Point {
 pub struct ContinuumErrors {
     /// Grids of the reference.
     pub reference_cells: Vec<usize>,
+    /// Its transport.
+    pub reference_transport: TransportKind,
     /// Read from the cache.
     pub cached: bool,
     /// Every compared row.
@@ -280,6 +288,10 @@ fn continuum_reference(
 ) -> Result<ContinuumReference, String> {
     let study = StudyConfig {
         case: RunConfig {
+            params: crate::physics::Params {
+                transport: config.reference_transport,
+                ..config.case.params.clone()
+            },
             t_end: *times.last().expect("at least one time"),
             times: times.to_vec(),
             ..config.case.clone()
@@ -422,6 +434,7 @@ pub fn compare(
     };
     let continuum = ContinuumErrors {
         reference_cells: reference.cells.clone(),
+        reference_transport: config.reference_transport,
         cached,
         max_abs_h,
         rms_h,

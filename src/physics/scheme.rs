@@ -57,3 +57,13 @@ pub enum TransportKind {
     /// Limited second-order reconstruction (MUSCL).
     Muscl,
 }
+
+impl TransportKind {
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportKind::Upwind => "upwind",
+            TransportKind::Muscl => "muscl",
+        }
+    }
+}
