@@ -98,3 +98,17 @@ def test_the_cli_names_the_line_of_a_garbage_file(cli, tmp_path):
         capture_output=True, text=True,
     )
     assert p.returncode == 2 and "no column `t` (it names: time, height)" in p.stderr
+
+
+def test_the_reference_transport_is_part_of_the_cache_key(tmp_path):
+    case = gc.Case(**CASE)
+    t = np.linspace(0.2, 0.5, 4)
+    h = np.full(t.shape, 0.9)
+    kw = dict(reference_cells=REF, cache=tmp_path)
+    up = gc.compare(case, t=t, h=h, reference_transport="upwind", **kw)["comparison"]["continuum"]
+    mu = gc.compare(case, t=t, h=h, reference_transport="muscl", **kw)["comparison"]["continuum"]
+    assert not up["cached"] and not mu["cached"]
+    assert (up["reference_transport"], mu["reference_transport"]) == ("upwind", "muscl")
+    assert [p["h_ref"] for p in up["h"]] != [p["h_ref"] for p in mu["h"]]
+    again = gc.compare(case, t=t, h=h, reference_transport="upwind", **kw)["comparison"]["continuum"]
+    assert again["cached"] and again["h"] == up["h"]

@@ -279,14 +279,10 @@ fn failed(what: &str, r: &RunRecord) -> Option<String> {
     })
 }
 
-/// The continuum reference at `times`, with the profiles at `profile_times` (a subset).
-fn continuum_reference(
-    config: &CompareConfig,
-    times: &[f64],
-    profile_times: &[f64],
-    cancel: &AtomicBool,
-) -> Result<ContinuumReference, String> {
-    let study = StudyConfig {
+/// The study behind the continuum reference at `times`: the case with the reference's
+/// transport, on the reference grids.
+fn continuum_study(config: &CompareConfig, times: &[f64]) -> StudyConfig {
+    StudyConfig {
         case: RunConfig {
             params: crate::physics::Params {
                 transport: config.reference_transport,
@@ -298,12 +294,22 @@ fn continuum_reference(
         },
         cells: config.reference_cells.clone(),
         settings: Settings::default(),
-    };
-    let records = run_grids(&study, config.jobs, |_| Cancel(cancel))?;
+    }
+}
+
+/// The continuum reference of `study`, with the profiles at `profile_times` (output times).
+fn continuum_reference(
+    study: &StudyConfig,
+    jobs: usize,
+    profile_times: &[f64],
+    cancel: &AtomicBool,
+) -> Result<ContinuumReference, String> {
+    let times = &study.case.times;
+    let records = run_grids(study, jobs, |_| Cancel(cancel))?;
     if let Some(e) = records.iter().find_map(|r| failed("reference", r)) {
         return Err(e);
     }
-    let analysed = analyse_records(&study, &records);
+    let analysed = analyse_records(study, &records);
     let find = |name: &str| {
         analysed
             .observables
@@ -329,7 +335,7 @@ fn continuum_reference(
         times: times.to_vec(),
         h,
         delay: find("T_d"),
-        cells: config.reference_cells.clone(),
+        cells: study.cells.clone(),
         steps: records.iter().map(|r| r.stats.steps).collect(),
         finest: profiles_at(&records[k - 1], profile_times),
         next: profiles_at(&records[k - 2], profile_times),
@@ -365,14 +371,11 @@ pub fn compare(
         config.case.solver.rtol,
         times.len()
     ));
-    let key = (
-        &config.case,
-        &config.reference_cells,
-        &times,
-        &profile_times,
-    );
+    // Keyed by everything that decides the reference: the whole study and the profile times.
+    let study = continuum_study(config, &times);
+    let key = (&study, &profile_times);
     let (reference, cached) = cache::cached(config.cache.as_deref(), "continuum", &key, || {
-        continuum_reference(config, &times, &profile_times, cancel)
+        continuum_reference(&study, config.jobs, &profile_times, cancel)
     })?;
     if stopped() {
         return Err("stopped".into());
