@@ -59,7 +59,7 @@ def main():
     case = gc.Case(cells=200)
     p = case.to_dict()
     times = np.linspace(0.0, 2.0, 41)
-    reference_cells = [250, 500, 1000, 2000]
+    reference_cells = [500, 1000, 2000, 4000]  # compare's default, MUSCL: cached after one run
     rows = []
     for cfl in (0.9, 0.2):
         phi = solve(p["phi0"], p["u"], p["phi_m"], p["z_max"], p["k0"], p["height"], p["l_r"],
