@@ -231,10 +231,11 @@ pub fn table(c: &Comparison) -> String {
             }
         );
     }
-    for p in &k.phi_l1 {
+    if let Some(p) = k.phi_l1.iter().max_by(|a, b| a.l1.total_cmp(&b.l1)) {
         s += &format!(
-            "  phi at t = {}: L1 {:.3e} H (reference's own: {:.3e} H)\n",
-            p.t, p.l1, p.reference_l1
+            "  phi: largest L1 error {:.3e} H at t = {} (the reference's own there: {:.3e} H; \
+             every profile's in compare.json)\n",
+            p.l1, p.t, p.reference_l1
         );
     }
     if let Some(g) = &c.same_grid {
