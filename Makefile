@@ -19,7 +19,7 @@ test: deps
 	cargo test --all-targets
 	cargo test --doc
 	scripts/python-setup.sh
-	python/.venv/bin/python -m pytest -q python/tests
+	GELCOLLAPSE_BIN=target/debug/gelcollapse python/.venv/bin/python -m pytest -q python/tests
 
 ## python: the Python package (python/) built and installed into python/.venv; use it with
 ## python/.venv/bin/python, or `pip install ./python` into an environment of your own

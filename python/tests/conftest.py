@@ -11,7 +11,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="session")
 def cli() -> pathlib.Path:
-    """The gelcollapse binary of this tree: $GELCOLLAPSE_BIN, else `cargo build --release`."""
+    """The gelcollapse binary of this tree: $GELCOLLAPSE_BIN (`make test` passes the one
+    `cargo test` built, optimised as the test profile is), else `cargo build --release`."""
     given = os.environ.get("GELCOLLAPSE_BIN")
     if given:
         return pathlib.Path(given)
