@@ -13,12 +13,13 @@ build: deps
 run: build
 	./target/release/gelcollapse run --out $(OUT)
 
-## test: the whole test suite (what CI runs): the SUNDIALS wrapper under valgrind, then every test
+## test: the whole test suite (what CI runs): every Rust test, the SUNDIALS wrapper under valgrind,
+## then the Python package's tests; all on one build of the dependencies (the test profile)
 test: deps
-	scripts/valgrind-check.sh
 	cargo test --all-targets
 	cargo test --doc
-	scripts/python-setup.sh
+	PROFILE=test scripts/valgrind-check.sh
+	PROFILE=test scripts/python-setup.sh
 	GELCOLLAPSE_BIN=target/debug/gelcollapse python/.venv/bin/python -m pytest -q python/tests
 
 ## python: the Python package (python/) built and installed into python/.venv; use it with

@@ -10,27 +10,38 @@
 # measured at N = 100 to t = 0.5), so it is suppressed by scripts/valgrind-fonts.supp, which
 # states why; pass the same file to your own `valgrind --error-exitcode` runs of gelcollapse.
 #
-# Usage: scripts/valgrind-check.sh [--cli] [cells] [t_end]   (about 30 s incl. the build)
+# The build profile is $PROFILE (default release); `make test` passes PROFILE=test so that the
+# check reuses the dependencies `cargo test` has just built instead of building them a second
+# time (minutes of CI). Both profiles are optimised, so valgrind sees the same code paths.
+#
+# Usage: [PROFILE=release|test] scripts/valgrind-check.sh [--cli] [cells] [t_end]
+#        (about 30 s once the dependencies are built)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cli=0
 if [ "${1:-}" = "--cli" ]; then cli=1; shift; fi
 cells="${1:-100}"
 t_end="${2:-0.5}"
+profile="${PROFILE:-release}"
+case "$profile" in
+  release) dir=release ;;
+  test | dev) dir=debug ;;
+  *) echo "valgrind-check: PROFILE must be release or test, not $profile" >&2; exit 2 ;;
+esac
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 2; }
 log="$(mktemp)"
 out="$(mktemp -d)"
 trap 'rm -rf "$log" "$out"' EXIT
 set +e
 if [ "$cli" = 1 ]; then
-  cargo build --release --bin gelcollapse || exit 1
-  bin="${CARGO_TARGET_DIR:-target}/release/gelcollapse"
+  cargo build --profile "$profile" --bin gelcollapse || exit 1
+  bin="${CARGO_TARGET_DIR:-target}/$dir/gelcollapse"
   valgrind --leak-check=full --num-callers=40 --error-exitcode=99 \
     --suppressions=scripts/valgrind-fonts.supp \
     "$bin" run --cells "$cells" --t-end "$t_end" --no-progress --out "$out/run" >/dev/null 2>"$log"
 else
-  cargo build --release --example ida_default || exit 1
-  bin="${CARGO_TARGET_DIR:-target}/release/examples/ida_default"
+  cargo build --profile "$profile" --example ida_default || exit 1
+  bin="${CARGO_TARGET_DIR:-target}/$dir/examples/ida_default"
   valgrind --leak-check=full --show-leak-kinds=definite,indirect \
     --errors-for-leak-kinds=definite,indirect --error-exitcode=99 \
     "$bin" "$cells" "$t_end" 2>"$log"

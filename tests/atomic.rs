@@ -4,7 +4,7 @@ use gelcollapse::io::atomic::{write_atomic, write_atomic_with};
 use std::fs;
 use std::io;
 
-mod common;
+use crate::common;
 
 #[test]
 fn replaces_the_target_and_leaves_no_temporary() {

@@ -11,7 +11,7 @@ use predicates::prelude::*;
 use std::path::Path;
 use std::process::{Command as Std, Stdio};
 
-mod common;
+use crate::common;
 use common::Ends;
 
 fn summary(dir: &Path) -> serde_json::Value {

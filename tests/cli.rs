@@ -3,7 +3,7 @@
 use predicates::prelude::*;
 use std::fs;
 
-mod common;
+use crate::common;
 use common::Ends;
 
 /// Small, fast case flags.

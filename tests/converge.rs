@@ -11,7 +11,7 @@ use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
 use serde_json::Value;
 
-mod common;
+use crate::common;
 use common::Ends;
 
 /// The discrete t = 0 velocity at height `z` (a face) on `cells` cells, and the exact one.

@@ -1,7 +1,7 @@
 //! The paper's explicit scheme on the default case: conservation, bounds, the interface and the
 //! linear regime, and the size of its time error against the spatial error.
 
-mod common;
+use crate::common;
 use common::{completed, explicit_case, h_at};
 
 #[test]

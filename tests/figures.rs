@@ -10,7 +10,7 @@ use gelcollapse::physics::{DerivedScales, Model, Params};
 use std::fs;
 use std::path::Path;
 
-mod common;
+use crate::common;
 
 fn rows(path: &Path) -> Vec<Vec<String>> {
     let text = fs::read_to_string(path).unwrap();

@@ -7,7 +7,7 @@ use gelcollapse::fitting::synthetic::GaussianNoise;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-mod common;
+use crate::common;
 use common::{gelcollapse, temp_out};
 
 /// The grid of every run here: small, so that the whole file stays well under a minute, and

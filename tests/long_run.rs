@@ -6,7 +6,7 @@ use gelcollapse::integrators::SolverKind;
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
 use predicates::prelude::*;
 
-mod common;
+use crate::common;
 
 fn long(kind: SolverKind) -> RunConfig {
     RunConfig {

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command as Std, Stdio};
 use std::time::Duration;
 
-mod common;
+use crate::common;
 use common::Ends;
 
 /// Every visible file in `dir` is complete: CSVs rectangular and numeric, JSON parseable, PNGs

@@ -3,7 +3,7 @@
 
 use std::fs;
 
-mod common;
+use crate::common;
 use common::{gelcollapse, temp_out};
 
 /// The case of both the sensitivity and the finite-difference runs.

@@ -3,7 +3,7 @@
 //! instability detector, the linear collapse's first-order time error, and the step rule
 //! against dense eigenvalues.
 
-mod common;
+use crate::common;
 use common::{completed, explicit_case};
 use gelcollapse::discretisation::stability::{max_rate, StepBound};
 use gelcollapse::discretisation::Column;

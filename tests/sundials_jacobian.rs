@@ -4,7 +4,7 @@ use gelcollapse::discretisation::jacobian::{jacobian, residual, BandSink, DaeLay
 use gelcollapse::discretisation::{muscl_dae, Column, ConservativeBandDq, Grid, Limiter};
 use gelcollapse::physics::{Model, Params};
 
-mod common;
+use crate::common;
 use common::states::{rough_state, rough_state_without_kinks};
 
 /// The residual of (y, y') written into its third argument.

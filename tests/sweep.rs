@@ -4,7 +4,7 @@ use predicates::prelude::*;
 use std::fs;
 use std::path::Path;
 
-mod common;
+use crate::common;
 use common::Ends;
 
 const GRID: &[&str] = &[

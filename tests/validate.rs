@@ -7,7 +7,7 @@
 use gelcollapse::simulation::{run, RunConfig};
 use gelcollapse::validation::{validate, ValidationConfig};
 
-mod common;
+use crate::common;
 use common::Ends;
 
 fn default_case() -> ValidationConfig {

@@ -25,11 +25,15 @@ from . import _native
 __all__ = [
     "Case",
     "CaseError",
+    "Fit",
     "Result",
+    "Sensitivity",
     "SolverError",
     "compare",
     "converge",
+    "fit",
     "run",
+    "sensitivity",
     "validate",
     "__version__",
 ]
@@ -271,22 +275,45 @@ class Result:
         )
 
 
-def _times(times: Optional[Sequence[float]]) -> Optional[List[float]]:
-    if times is None:
-        return None
-    return [float(x) for x in np.asarray(times, dtype=np.float64).ravel()]
+# Keywords whose values are whole numbers (grids, counts): given as floats they must be integral.
+_WHOLE_NUMBER_KEYWORDS = frozenset({"cells", "reference_cells"})
 
 
-def _with_scheme(case: Case, transport: Optional[str], limiter: Optional[str]) -> Case:
+def _plain(name: str, value: Any) -> Any:
+    """A keyword's value as the native module takes it: numpy scalars and arrays become Python
+    floats, ints and lists; None (the CLI's default), bools and strings stay as they are."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    array = np.asarray(value, dtype=np.float64)
+    if name in _WHOLE_NUMBER_KEYWORDS:
+        if not np.all(array == np.round(array)):
+            raise CaseError(
+                f"invalid `{name}` = {value!r}: must be whole numbers",
+                [(name, repr(value), "whole numbers")],
+            )
+        return [int(x) for x in array.ravel()]
+    if array.ndim > 1:
+        return array.tolist()
+    return [float(x) for x in array.ravel()]
+
+
+def _forward(native: Any, case: Case, **keywords: Any) -> Any:
+    """Calls the native function `native` with the case's TOML and `keywords` made plain.
+
+    Each public function hands over its own arguments (`**locals()`, taken before it defines a
+    name of its own): the native function of the same name takes the same keywords, so that
+    they are declared once, in the public signature. A ValueError of the native module (the
+    CLI's exit 2) is a `CaseError`.
+    """
     if not isinstance(case, Case):
         raise TypeError(f"expected a gelcollapse.Case, got {type(case).__name__}")
-    changes = {k: v for k, v in dict(transport=transport, limiter=limiter).items() if v is not None}
-    return case.replace(**changes) if changes else case
-
-
-def _call(fn, *args, **kwargs):
+    plain = {k: _plain(k, v) for k, v in keywords.items()}
     try:
-        return fn(*args, **kwargs)
+        return native(case._config(), **plain)
     except ValueError as e:
         if isinstance(e, CaseError):
             raise
@@ -318,22 +345,12 @@ def run(
     between two steps (KeyboardInterrupt). Raises `CaseError` on bad inputs and `SolverError`,
     carrying the partial result, when the solver fails.
     """
-    case = _with_scheme(case, transport, limiter)
-    raw = _call(
-        _native.run,
-        case._config(),
-        solver=solver,
-        t_end=None if t_end is None else float(t_end),
-        times=_times(times),
-        log_times=log_times,
-        rtol=rtol,
-        atol=atol,
-        cfl=cfl,
-        dt=dt,
-        max_steps=max_steps,
-        allow_large_output=allow_large_output,
-    )
-    result = Result(raw)
+    keywords = dict(locals())
+    del keywords["case"], keywords["transport"], keywords["limiter"]
+    if not isinstance(case, Case):
+        raise TypeError(f"expected a gelcollapse.Case, got {type(case).__name__}")
+    scheme = {k: v for k, v in dict(transport=transport, limiter=limiter).items() if v is not None}
+    result = Result(_forward(_native.run, case.replace(**scheme) if scheme else case, **keywords))
     if result.failure is not None:
         raise SolverError(result.failure, result.t_reached, result)
     return result
@@ -357,20 +374,7 @@ def converge(
     cells: the grids, increasing, ratio >= 1.3 (default 500, 1000, 2000, 4000). The case's own
     `cells` is ignored. solver: "cvode" (default) or "ida", at rtol 1e-8 by default.
     """
-    _with_scheme(case, None, None)
-    text = _call(
-        _native.converge,
-        case._config(),
-        cells=None if cells is None else [int(n) for n in cells],
-        t_end=None if t_end is None else float(t_end),
-        times=_times(times),
-        solver=solver,
-        rtol=rtol,
-        atol=atol,
-        assumed_order=assumed_order,
-        jobs=jobs,
-    )
-    return json.loads(text)
+    return json.loads(_forward(_native.converge, **locals()))
 
 
 def validate(
@@ -391,20 +395,7 @@ def validate(
     max |h - h_ref| [H] that names the largest safe step (default 1e-3); spatial: also run the
     references on 2N and 4N cells for the spatial error.
     """
-    _with_scheme(case, None, None)
-    text = _call(
-        _native.validate,
-        case._config(),
-        cfl=_times(cfl),
-        dt=_times(dt),
-        t_end=None if t_end is None else float(t_end),
-        times=_times(times),
-        rtol=rtol,
-        atol=atol,
-        tol=tol,
-        spatial=spatial,
-    )
-    return json.loads(text)
+    return json.loads(_forward(_native.validate, **locals()))
 
 
 def compare(
@@ -438,39 +429,158 @@ def compare(
     "upwind" for the continuum reference (the same-grid one uses the case's transport);
     cache: True (the default folder), a folder, or False (no cache).
     """
-    _with_scheme(case, None, None)
-    t_arr = np.asarray(t, dtype=np.float64).ravel()
-    h_arr = np.asarray(h, dtype=np.float64).ravel()
-    prof = None
-    ptimes = None
-    if profiles is not None or times is not None:
-        if profiles is None or times is None:
-            raise CaseError("profiles and times go together: give both or neither")
-        p = np.asarray(profiles, dtype=np.float64)
-        if p.ndim != 2:
-            raise CaseError(f"profiles must be a 2-D array (times x cells), got shape {p.shape}")
-        prof = [list(map(float, row)) for row in p]
-        ptimes = _times(times)
+    keywords = dict(locals())
+    if (profiles is None) != (times is None):
+        raise CaseError("profiles and times go together: give both or neither")
+    if profiles is not None and np.ndim(profiles) != 2:
+        raise CaseError(f"profiles must be a 2-D array (times x cells), got shape {np.shape(profiles)}")
+    keywords["profile_times"] = keywords.pop("times")
     if cache is True:
-        cache_dir: Optional[str] = _native.default_cache()
-    elif cache is False or cache is None:
-        cache_dir = None
+        keywords["cache"] = _native.default_cache()
+    elif cache is False:
+        keywords["cache"] = None
     else:
-        cache_dir = str(cache)
-    text = _call(
-        _native.compare,
-        case._config(),
-        [float(x) for x in t_arr],
-        [float(x) for x in h_arr],
-        profiles=prof,
-        profile_times=ptimes,
-        delay_time=None if delay_time is None else float(delay_time),
-        reference_cells=None if reference_cells is None else [int(n) for n in reference_cells],
-        reference_transport=reference_transport,
-        solver=solver,
-        rtol=rtol,
-        max_times=max_times,
-        cache=cache_dir,
-        jobs=jobs,
-    )
-    return json.loads(text)
+        keywords["cache"] = None if cache is None else str(cache)
+    return json.loads(_forward(_native.compare, **keywords))
+
+
+class Sensitivity:
+    """Forward sensitivities of h(t) to phi0, phi_m and ell (CVODES), as `gelcollapse
+    sensitivity` writes them.
+
+    - `t` [t_s], `h` [H]: the output times and h there;
+    - `parameters`: the names, in the order of the columns;
+    - `scaled`: p dh/dp [H] (len(t) x parameters): the change of h for a relative change of p;
+    - `singular_values`, `vectors`: the identifiability summary of `scaled` (a vector with a
+      small singular value is a combination of relative changes that h(t) hardly sees);
+    - `relative_standard_errors`: per name, the relative standard error a fit to h(t) at these
+      times with noise `sigma` would have (None: not determined at all);
+    - `summary`: the dict that sensitivity.json holds.
+    """
+
+    __slots__ = ("t", "h", "scaled", "summary")
+
+    def __init__(self, raw: Dict[str, Any]):
+        self.summary: Dict[str, Any] = json.loads(raw["summary"])
+        for name in ("t", "h", "scaled"):
+            setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
+
+    @property
+    def parameters(self) -> List[str]:
+        return [p["name"] for p in self.summary["parameters"]]
+
+    @property
+    def singular_values(self) -> np.ndarray:
+        return np.asarray(self.summary["identifiability"]["singular_values"], dtype=np.float64)
+
+    @property
+    def vectors(self) -> np.ndarray:
+        return np.asarray(self.summary["identifiability"]["vectors"], dtype=np.float64)
+
+    @property
+    def relative_standard_errors(self) -> Dict[str, Optional[float]]:
+        return dict(self.summary["identifiability"]["relative_standard_errors"])
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{v:.3g}" for v in self.singular_values)
+        return f"<gelcollapse.Sensitivity of h to {', '.join(self.parameters)} at {len(self.t)} times: singular values {s}>"
+
+
+def sensitivity(
+    case: Case,
+    t_end: Optional[float] = None,
+    times: Optional[Sequence[float]] = None,
+    rtol: Optional[float] = None,
+    sigma: Optional[float] = None,
+) -> Sensitivity:
+    """The forward sensitivities of h(t) to phi0, phi_m and ell, as `gelcollapse sensitivity`
+    computes them (CVODES, error-controlled); returns a `Sensitivity`.
+
+    t_end [t_s] defaults to 4, times to 40 uniform times up to t_end (each > 0); rtol defaults to
+    1e-6; sigma [H] (default 1e-3) is the noise of one measured h for the standard errors.
+    Ctrl-C stops it at the next output time (KeyboardInterrupt).
+    """
+    return Sensitivity(_forward(_native.sensitivity, **locals()))
+
+
+class Fit:
+    """A fit of a case's free parameters to a measured h(t), as `gelcollapse fit` makes it.
+
+    - `values`, `standard_errors`: per free parameter (units as in `free`: phi0, phi_m [-],
+      ell [H], v_s [m/s], u, z_max, l_r [m], k0); a standard error is None when h(t) does not
+      determine the parameter;
+    - `correlation`: their correlation matrix (None when undetermined);
+    - `chi2_per_dof`, `warnings` (weakly determined combinations, strong correlations);
+    - `case`: the best-fit `Case`, to run again;
+    - `t` [t_s of the starting case], `h`, `h_model`, `residual` = h - h_model and `sigma` [H]:
+      fit.csv's columns (sigma: the data's, or the residual scatter when they give none);
+    - `summary`: the dict that fit.json holds.
+    """
+
+    __slots__ = ("t", "h", "h_model", "residual", "sigma", "summary")
+
+    def __init__(self, raw: Dict[str, Any]):
+        self.summary: Dict[str, Any] = json.loads(raw["summary"])
+        for name in ("t", "h", "h_model", "residual", "sigma"):
+            setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
+
+    @property
+    def values(self) -> Dict[str, float]:
+        return {p["name"]: p["value"] for p in self.summary["parameters"]}
+
+    @property
+    def standard_errors(self) -> Dict[str, Optional[float]]:
+        return {p["name"]: p["standard_error"] for p in self.summary["parameters"]}
+
+    @property
+    def correlation(self) -> Optional[np.ndarray]:
+        c = self.summary["correlation"]
+        return None if c is None else np.asarray(c, dtype=np.float64)
+
+    @property
+    def chi2_per_dof(self) -> float:
+        return self.summary["chi2_per_dof"]
+
+    @property
+    def warnings(self) -> List[str]:
+        return list(self.summary["warnings"])
+
+    @property
+    def case(self) -> Case:
+        return Case(**{k: v for k, v in self.summary["params"].items() if k in _CASE_FIELDS})
+
+    def __repr__(self) -> str:
+        inner = ", ".join(
+            f"{k}={v:.6g}" + ("" if e is None else f" +- {e:.2g}")
+            for (k, v), e in zip(self.values.items(), self.standard_errors.values())
+        )
+        return f"<gelcollapse.Fit {inner}; chi2/dof = {self.chi2_per_dof:.4g}>"
+
+
+def fit(
+    case: Case,
+    t: Sequence[float],
+    h: Sequence[float],
+    free: Any,
+    sigma: Optional[Sequence[float]] = None,
+    fixed: Optional[Dict[str, float]] = None,
+    units: Optional[str] = None,
+    rtol: Optional[float] = None,
+    patience: Optional[int] = None,
+) -> Fit:
+    """Fits the free parameters of `case` (their starting values; the others held) to a
+    measured interface height, as `gelcollapse fit --data FILE` does; returns a `Fit`.
+
+    t, h (and sigma, the noise of each h): the data, in SI units (s, m) by default or in t_s and
+    H with units="natural", every row checked as the command checks a file. free: names, e.g.
+    ["phi0", "phi_m", "ell"] (phi0, phi_m, ell, v_s, or one of u, z_max, l_r, k0 in place of
+    ell: they enter h(t) only through ell, so freeing two of them is a CaseError naming ell).
+    fixed: {name: value} held at given values. rtol: CVODES' tolerance (default 1e-7);
+    patience: model runs per (free parameter + 1) (default 10). Ctrl-C stops the fit
+    (KeyboardInterrupt).
+    """
+    keywords = dict(locals())
+    keywords["free"] = free if isinstance(free, str) else ",".join(str(q) for q in free)
+    if fixed is not None:
+        keywords["fixed"] = ",".join(f"{k}={float(v)!r}" for k, v in dict(fixed).items())
+    return Fit(_forward(_native.fit, **keywords))

@@ -91,11 +91,11 @@ fn solver_kind(name: Option<&str>) -> PyResult<Option<SolverKind>> {
     .transpose()
 }
 
-/// Output times as the CLI's `--times` list (Rust prints an f64 so that it parses back to the
-/// same number).
-fn times_spec(times: Option<Vec<f64>>) -> Option<String> {
-    times.map(|t| {
-        t.iter()
+/// A list as the CLI's comma-separated flags take it (`--times`, `--cells`, `--cfl`; Rust
+/// prints an f64 so that it parses back to the same number).
+fn list_spec<T: std::fmt::Display>(values: Option<Vec<T>>) -> Option<String> {
+    values.map(|v| {
+        v.iter()
             .map(|x| x.to_string())
             .collect::<Vec<_>>()
             .join(",")
@@ -108,7 +108,7 @@ fn case_args(params: &Params, t_end: Option<f64>, times: Option<Vec<f64>>) -> Ca
     CaseArgs {
         physics: PhysicsArgs::from_params(params),
         t_end,
-        times: times_spec(times),
+        times: list_spec(times),
     }
 }
 
@@ -263,12 +263,7 @@ fn converge(
     let params = params_from_toml(case)?;
     let args = ConvergeArgs {
         case: case_args(&params, t_end, times),
-        grids: cells.map(|c| {
-            c.iter()
-                .map(|n| n.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        }),
+        grids: list_spec(cells),
         solver: solver_kind(solver)?,
         tolerances: ToleranceArgs {
             rtol,
@@ -309,8 +304,8 @@ fn validate(
     let params = params_from_toml(case)?;
     let args = ValidateArgs {
         case: case_args(&params, t_end, times),
-        cfl: times_spec(cfl),
-        dt: times_spec(dt),
+        cfl: list_spec(cfl),
+        dt: list_spec(dt),
         tolerances: ToleranceArgs {
             rtol,
             atol,
@@ -351,12 +346,7 @@ fn compare(
     let params = params_from_toml(case)?;
     let args = CompareArgs {
         physics: PhysicsArgs::from_params(&params),
-        reference_cells: reference_cells.map(|c| {
-            c.iter()
-                .map(|n| n.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        }),
+        reference_cells: list_spec(reference_cells),
         reference_transport: reference_transport
             .map(|s| {
                 <TransportKind as clap::ValueEnum>::from_str(s, false).map_err(|_| {
@@ -394,6 +384,156 @@ fn compare(
     to_json(&gelcollapse::cli::compare::json_value(&config, &c))
 }
 
+/// The forward sensitivities of h(t) to phi0, phi_m and ell, as `gelcollapse sensitivity` with
+/// the same flags: a dict with `summary` (sensitivity.json's text), `t` and `h` at the output
+/// times and `scaled` (times x parameters: p dh/dp [H]).
+#[pyfunction]
+#[pyo3(signature = (case, t_end=None, times=None, rtol=None, sigma=None))]
+fn sensitivity<'py>(
+    py: Python<'py>,
+    case: &str,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    rtol: Option<f64>,
+    sigma: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use gelcollapse::cli::sensitivity::{compute, json_value, resolve, SensitivityArgs};
+    let params = params_from_toml(case)?;
+    let args = SensitivityArgs {
+        case: case_args(&params, t_end, times),
+        rtol,
+        sigma,
+        folder: FolderArgs::default(),
+    };
+    let study = resolve(&args, &ConfigFile::default()).map_err(input_error)?;
+    let report = interruptible(py, |cancel| compute(&study, Some(cancel)))?.map_err(failure)?;
+    let outputs = &report.run.outputs;
+    let scaled = report.scaled();
+    let d = PyDict::new(py);
+    d.set_item("summary", to_json(&json_value(&study, &report))?)?;
+    let t: Vec<f64> = outputs.iter().map(|o| o.t).collect();
+    let h: Vec<f64> = outputs.iter().map(|o| o.h).collect();
+    d.set_item("t", PyArray1::from_vec(py, t))?;
+    d.set_item("h", PyArray1::from_vec(py, h))?;
+    let matrix =
+        ndarray::Array2::from_shape_fn((outputs.len(), scaled.len()), |(i, j)| scaled[j][i]);
+    d.set_item("scaled", matrix.into_pyarray(py))?;
+    Ok(d)
+}
+
+/// A fit of the case's free parameters to a measured h(t), as `gelcollapse fit` with the same
+/// flags and a data file holding `t`, `h` (and `sigma`): a dict with `summary` (fit.json's
+/// text) and fit.csv's columns `t`, `h`, `h_model`, `residual`, `sigma` in natural units.
+#[pyfunction]
+#[pyo3(signature = (case, t, h, free, sigma=None, fixed=None, units=None, rtol=None, patience=None))]
+#[allow(clippy::too_many_arguments)]
+fn fit<'py>(
+    py: Python<'py>,
+    case: &str,
+    t: Vec<f64>,
+    h: Vec<f64>,
+    free: &str,
+    sigma: Option<Vec<f64>>,
+    fixed: Option<&str>,
+    units: Option<&str>,
+    rtol: Option<f64>,
+    patience: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use gelcollapse::cli::fit::{fit_error, resolve, FitArgs, FitRequest};
+    use gelcollapse::fitting::{self, output, DataUnits};
+    let params = params_from_toml(case)?;
+    let data_units = units
+        .map(|s| {
+            <DataUnits as clap::ValueEnum>::from_str(s, false).map_err(|_| {
+                PyValueError::new_err(format!("invalid `units` = {s:?}: must be si or natural"))
+            })
+        })
+        .transpose()?;
+    let args = FitArgs {
+        physics: PhysicsArgs::from_params(&params),
+        data_units,
+        free: Some(free.to_string()),
+        fixed: fixed.map(str::to_string),
+        rtol,
+        patience,
+        ..FitArgs::default()
+    };
+    let FitRequest {
+        params,
+        free,
+        settings,
+        units,
+    } = resolve(&args, &ConfigFile::default()).map_err(|e| PyValueError::new_err(e.join("\n")))?;
+    let measurements = measurements_csv(&t, &h, sigma.as_deref())?;
+    let label = "(the arrays given to fit(): line n holds element n - 2)";
+    let case_units = gelcollapse::physics::Units::new(params.height, params.stokes_speed);
+    let data = fitting::data::parse(&measurements, label, units, &case_units)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let result = interruptible(py, |cancel| {
+        fitting::fit_until(&params, &free, &data, &settings, Some(cancel))
+    })?
+    .map_err(|e| failure(fit_error(e)))?;
+    let source = output::DataSource {
+        file: "(arrays from Python)".into(),
+        units,
+    };
+    let d = PyDict::new(py);
+    d.set_item(
+        "summary",
+        to_json(&output::json(&result, &data, &source, &settings))?,
+    )?;
+    let residual: Vec<f64> = data
+        .h
+        .iter()
+        .zip(&result.h_model)
+        .map(|(d, m)| d - m)
+        .collect();
+    d.set_item(
+        "sigma",
+        PyArray1::from_vec(py, output::point_sigma(&result, &data)),
+    )?;
+    d.set_item("residual", PyArray1::from_vec(py, residual))?;
+    d.set_item("h_model", PyArray1::from_vec(py, result.h_model))?;
+    d.set_item("t", PyArray1::from_vec(py, data.t))?;
+    d.set_item("h", PyArray1::from_vec(py, data.h))?;
+    Ok(d)
+}
+
+/// The arrays of a measured h(t) as the text of a data file, so that they are checked exactly as
+/// `gelcollapse fit --data FILE` checks a file (Rust prints an f64 so that it parses back to the
+/// same number; nan and inf are refused there, naming the element's line).
+fn measurements_csv(t: &[f64], h: &[f64], sigma: Option<&[f64]>) -> PyResult<String> {
+    let lengths_differ = t.len() != h.len() || sigma.is_some_and(|s| s.len() != t.len());
+    if lengths_differ {
+        return Err(PyValueError::new_err(format!(
+            "t, h and sigma must have one length: got {}, {} and {}",
+            t.len(),
+            h.len(),
+            sigma.map_or("none".to_string(), |s| s.len().to_string())
+        )));
+    }
+    let mut text = String::from(if sigma.is_some() {
+        "t,h,sigma\n"
+    } else {
+        "t,h\n"
+    });
+    for i in 0..t.len() {
+        text += &match sigma {
+            Some(s) => format!("{},{},{}\n", t[i], h[i], s[i]),
+            None => format!("{},{}\n", t[i], h[i]),
+        };
+    }
+    Ok(text)
+}
+
+/// A failed run (exit 1 on the command line) as a RuntimeError; bad input stays a ValueError.
+fn failure(e: CliError) -> PyErr {
+    match e {
+        CliError::Input(m) => PyValueError::new_err(m),
+        other => PyRuntimeError::new_err(other.to_string()),
+    }
+}
+
 /// The default reference cache folder of `compare` (None without a home folder).
 #[pyfunction]
 fn default_cache() -> Option<std::path::PathBuf> {
@@ -409,6 +549,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(converge, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
+    m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(default_cache, m)?)?;
     Ok(())
 }

@@ -6,6 +6,7 @@ import os
 import subprocess
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -140,17 +141,9 @@ def test_two_threads_run_in_parallel_with_the_sequential_results():
     t0 = time.perf_counter()
     seq = [gc.run(case, **kw) for _ in range(2)]
     sequential = time.perf_counter() - t0
-    results = [None, None]
-
-    def work(i):
-        results[i] = gc.run(case, **kw)
-
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
     t0 = time.perf_counter()
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(lambda _: gc.run(case, **kw), range(2)))
     parallel = time.perf_counter() - t0
     for a, b in zip(seq, results):
         assert np.array_equal(a.h, b.h) and np.array_equal(a.profiles, b.profiles)

@@ -7,7 +7,7 @@
 //! arbitrary split between them is ever printed.
 
 use super::args::{FolderArgs, PhysicsArgs};
-use super::config::resolve_params;
+use super::config::{resolve_params, ConfigFile};
 use super::CliError;
 use crate::fitting::{self, output::DataSource, DataUnits, FitError, FitSettings};
 use clap::Args;
@@ -46,10 +46,24 @@ pub struct FitArgs {
     pub folder: FolderArgs,
 }
 
-/// Runs the command.
-pub fn execute(args: &FitArgs) -> Result<(), CliError> {
-    let file = args.folder.config_file()?;
-    let mut params = resolve_params(&args.physics, &file);
+/// A fit request with every flag checked (not yet its data): what [`execute`] runs, and the
+/// Python bindings' `fit()`.
+#[derive(Clone, Debug)]
+pub struct FitRequest {
+    /// The case: fixed values and the free parameters' starting values.
+    pub params: crate::physics::Params,
+    /// The parameters to fit.
+    pub free: Vec<fitting::FitParameter>,
+    /// Tolerances and patience.
+    pub settings: FitSettings,
+    /// The data's units.
+    pub units: DataUnits,
+}
+
+/// Checks every flag but `--data`, naming every problem at once; `file` is the `--config`
+/// file's content.
+pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<String>> {
+    let mut params = resolve_params(&args.physics, file);
     let mut errors = Vec::new();
     let free = match args.free.as_deref() {
         None => {
@@ -103,14 +117,45 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     if patience == 0 {
         errors.push("invalid `patience` = 0: must be >= 1".into());
     }
-    let units = args.data_units.unwrap_or_default();
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    Ok(FitRequest {
+        params,
+        free,
+        settings: FitSettings {
+            rtol,
+            patience,
+            ..FitSettings::default()
+        },
+        units: args.data_units.unwrap_or_default(),
+    })
+}
+
+/// The exit a failed fit ends with: bad input 2, anything else 1.
+pub fn fit_error(e: FitError) -> CliError {
+    match e {
+        FitError::Invalid(m) => CliError::Input(m),
+        FitError::Start(m) => CliError::Failed(format!("fit failed: {m}")),
+        FitError::Cancelled => CliError::Failed("fit cancelled".into()),
+    }
+}
+
+/// Runs the command.
+pub fn execute(args: &FitArgs) -> Result<(), CliError> {
+    let file = args.folder.config_file()?;
+    let request = resolve(args, &file);
     let Some(path) = &args.data else {
+        let mut errors = request.err().unwrap_or_default();
         errors.push("--data is required: a CSV with columns t and h (optionally sigma)".into());
         return Err(CliError::Input(errors.join("\n")));
     };
-    if !errors.is_empty() {
-        return Err(CliError::Input(errors.join("\n")));
-    }
+    let FitRequest {
+        params,
+        free,
+        settings,
+        units,
+    } = request.map_err(|e| CliError::Input(e.join("\n")))?;
     let case_units = crate::physics::Units::new(params.height, params.stokes_speed);
     let data = fitting::data::load(path, units, &case_units)
         .map_err(|e| CliError::Input(e.to_string()))?;
@@ -123,11 +168,6 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
             free.len()
         )));
     }
-    let settings = FitSettings {
-        rtol,
-        patience,
-        ..FitSettings::default()
-    };
     let out = args.folder.out_or_default(file.out.clone(), "fit", &params);
     let _lock = super::folder::lock(&out, "fit")?;
     let data_text = crate::io::read::read_text_capped(path, fitting::data::DATA_CAP)
@@ -141,10 +181,7 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
              by up to 2% against finite differences): the Jacobian may be inexact"
         );
     }
-    let result = fitting::fit(&params, &free, &data, &settings).map_err(|e| match e {
-        FitError::Invalid(m) => CliError::Input(m),
-        FitError::Start(m) => CliError::Failed(format!("fit failed: {m}")),
-    })?;
+    let result = fitting::fit(&params, &free, &data, &settings).map_err(fit_error)?;
     let source = DataSource {
         file: path.display().to_string(),
         units,

@@ -4,15 +4,16 @@
 //! matrix and the relative standard errors a fit to h(t) with noise sigma would have.
 
 use super::args::{CaseArgs, FolderArgs};
-use super::config::resolve_params;
+use super::config::{resolve_params, ConfigFile};
 use super::CliError;
 use crate::discretisation::Column;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, summary::version, tables};
 use crate::physics::Model;
-use crate::sensitivity::{Identifiability, Parameter, SensitivitySolver};
+use crate::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use clap::Args;
 use plotters::style::RGBColor;
+use std::sync::atomic::AtomicBool;
 
 /// Flags of `gelcollapse sensitivity`.
 #[derive(Debug, Default, Clone, Args)]
@@ -64,10 +65,51 @@ fn relative_standard_errors(id: &Identifiability, sigma: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Runs the command.
-pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
-    let file = args.folder.config_file()?;
-    let params = resolve_params(&args.case.physics, &file);
+/// A sensitivity study with every flag checked: what [`execute`] runs, and the Python bindings'
+/// `sensitivity()`.
+#[derive(Clone, Debug)]
+pub struct SensitivityStudy {
+    /// The case.
+    pub params: crate::physics::Params,
+    /// End time [t_s].
+    pub t_end: f64,
+    /// Output times [t_s], increasing, in (0, t_end].
+    pub times: Vec<f64>,
+    /// CVODES relative tolerance.
+    pub rtol: f64,
+    /// Noise of one measured h [H], for the standard errors.
+    pub sigma: f64,
+}
+
+/// A finished study: the run, its identifiability summary and the relative standard errors.
+#[derive(Clone, Debug)]
+pub struct SensitivityReport {
+    /// The CVODES run.
+    pub run: SensitivityRun,
+    /// Singular values and vectors of the scaled sensitivity matrix.
+    pub identifiability: Identifiability,
+    /// Relative standard error per parameter (infinite: not determined).
+    pub relative_standard_errors: Vec<f64>,
+}
+
+impl SensitivityReport {
+    /// p dh/dp [H], one column per parameter, one entry per output time.
+    pub fn scaled(&self) -> Vec<Vec<f64>> {
+        let run = &self.run;
+        (0..run.parameters.len())
+            .map(|j| {
+                run.outputs
+                    .iter()
+                    .map(|o| run.values[j] * o.dh[j])
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// Checks every flag, naming every problem at once; `file` is the `--config` file's content.
+pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityStudy, CliError> {
+    let params = resolve_params(&args.case.physics, file);
     let mut errors = Vec::new();
     if let Err(e) = params
         .validate()
@@ -112,11 +154,79 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     if !errors.is_empty() {
         return Err(CliError::Input(errors.join("\n")));
     }
+    Ok(SensitivityStudy {
+        params,
+        t_end,
+        times,
+        rtol,
+        sigma,
+    })
+}
+
+/// Runs the study; stops at the next output time once `cancel` is set.
+pub fn compute(
+    study: &SensitivityStudy,
+    cancel: Option<&AtomicBool>,
+) -> Result<SensitivityReport, CliError> {
+    let params = &study.params;
+    let model = Model::new(params);
+    let column = Column::with_transport(model, params.cells, params.transport_scheme());
+    let run = SensitivitySolver::new(study.rtol, ATOL)
+        .run_until(&column, &PARAMETERS, &study.times, cancel)
+        .map_err(|e| CliError::Failed(format!("sensitivity run failed: {e}")))?;
+    let identifiability = Identifiability::of(&run);
+    let relative_standard_errors = relative_standard_errors(&identifiability, study.sigma);
+    Ok(SensitivityReport {
+        run,
+        identifiability,
+        relative_standard_errors,
+    })
+}
+
+/// CVODES' absolute tolerance on phi [-].
+const ATOL: f64 = 1e-10;
+
+/// sensitivity.json's content.
+pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde_json::Value {
+    let (run, id) = (&report.run, &report.identifiability);
+    serde_json::json!({
+        "program": "gelcollapse",
+        "version": version(),
+        "params": study.params,
+        "settings": {"t_end": study.t_end, "times": study.times, "rtol": study.rtol, "atol": ATOL,
+                     "method": "CVODES forward sensitivities, simultaneous corrector, \
+                                SUNDIALS' centred difference quotients with pbar = |p|"},
+        "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
+            serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
+        "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",
+        "identifiability": {
+            "singular_values": id.singular_values,
+            "vectors": id.vectors,
+            "sigma": study.sigma,
+            // null: not determined at all (JSON has no infinity).
+            "relative_standard_errors": PARAMETERS.iter().zip(&report.relative_standard_errors)
+                .map(|(p, e)| (p.name().to_string(), serde_json::json!(e.is_finite().then_some(*e))))
+                .collect::<serde_json::Map<_, _>>(),
+        },
+        "wall_s": run.wall.as_secs_f64(),
+    })
+}
+
+/// Runs the command.
+pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
+    let file = args.folder.config_file()?;
+    let study = resolve(args, &file)?;
+    let SensitivityStudy {
+        ref params,
+        ref times,
+        sigma,
+        ..
+    } = study;
     let out = args
         .folder
-        .out_or_default(file.out.clone(), "sensitivity", &params);
+        .out_or_default(file.out.clone(), "sensitivity", params);
     let _lock = super::folder::lock(&out, "sensitivity")?;
-    let inputs = (&params, t_end, &times, rtol, sigma);
+    let inputs = (params, study.t_end, times, study.rtol, sigma);
     let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;
 
     if params.transport != crate::physics::scheme::TransportKind::Upwind {
@@ -127,26 +237,17 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
              by up to 2% against finite differences; phi0 and phi_m agreed to 5e-5"
         );
     }
-    let model = Model::new(&params);
-    let column = Column::with_transport(model, params.cells, params.transport_scheme());
-    let solver = SensitivitySolver::new(rtol, 1e-10);
-    let run = solver
-        .run(&column, &PARAMETERS, &times)
-        .map_err(|e| CliError::Failed(format!("sensitivity run failed: {e}")))?;
-    let id = Identifiability::of(&run);
-    let rse = relative_standard_errors(&id, sigma);
+    let report = compute(&study, None)?;
+    let (run, id, rse) = (
+        &report.run,
+        &report.identifiability,
+        &report.relative_standard_errors,
+    );
 
     // sensitivity.csv: t, h and p dh/dp per parameter [H].
     let t: Vec<f64> = run.outputs.iter().map(|o| o.t).collect();
     let h: Vec<f64> = run.outputs.iter().map(|o| o.h).collect();
-    let scaled: Vec<Vec<f64>> = (0..PARAMETERS.len())
-        .map(|j| {
-            run.outputs
-                .iter()
-                .map(|o| run.values[j] * o.dh[j])
-                .collect()
-        })
-        .collect();
+    let scaled = report.scaled();
     let names: Vec<String> = PARAMETERS
         .iter()
         .map(|p| format!("{0}_dh_d{0}", p.name()))
@@ -160,27 +261,7 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", csv.display())))?;
 
     let json = out.join("sensitivity.json");
-    let summary = serde_json::json!({
-        "program": "gelcollapse",
-        "version": version(),
-        "params": params,
-        "settings": {"t_end": t_end, "times": times, "rtol": rtol, "atol": 1e-10,
-                     "method": "CVODES forward sensitivities, simultaneous corrector, \
-                                SUNDIALS' centred difference quotients with pbar = |p|"},
-        "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
-            serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
-        "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",
-        "identifiability": {
-            "singular_values": id.singular_values,
-            "vectors": id.vectors,
-            "sigma": sigma,
-            // null: not determined at all (JSON has no infinity).
-            "relative_standard_errors": PARAMETERS.iter().zip(&rse).map(|(p, e)|
-                (p.name().to_string(), serde_json::json!(e.is_finite().then_some(*e))))
-                .collect::<serde_json::Map<_, _>>(),
-        },
-        "wall_s": run.wall.as_secs_f64(),
-    });
+    let summary = json_value(&study, &report);
     let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");
     write_atomic(&json, format!("{text}\n").as_bytes())
         .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", json.display())))?;
@@ -222,7 +303,7 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    for (p, e) in PARAMETERS.iter().zip(&rse) {
+    for (p, e) in PARAMETERS.iter().zip(rse) {
         if e.is_finite() {
             let verdict = if *e <= 0.01 {
                 ""

@@ -51,6 +51,7 @@ pub use problem::{Evaluation, Evaluator, FitProblem};
 use crate::physics::Params;
 use crate::sensitivity::identifiability::svd_values_vectors;
 use levenberg_marquardt::LevenbergMarquardt;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Condition number of the scaled Jacobian above which the fit warns (1e6 in J^T W J): the
@@ -91,6 +92,9 @@ pub enum FitError {
     /// The model could not be evaluated at the starting values (exit 1).
     #[error("the model cannot be evaluated at the starting values: {0}")]
     Start(String),
+    /// The cancel flag of [`fit_until`] was set.
+    #[error("the fit was cancelled")]
+    Cancelled,
 }
 
 /// A finished fit.
@@ -198,6 +202,19 @@ pub fn fit(
     data: &Measurements,
     settings: &FitSettings,
 ) -> Result<FitResult, FitError> {
+    fit_until(start, free, data, settings, None)
+}
+
+/// [`fit`] that stops with [`FitError::Cancelled`] once `cancel` is set (checked at every
+/// output time of every model run; the Python bindings set it on Ctrl-C).
+pub fn fit_until(
+    start: &Params,
+    free: &[FitParameter],
+    data: &Measurements,
+    settings: &FitSettings,
+    cancel: Option<&AtomicBool>,
+) -> Result<FitResult, FitError> {
+    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
     let begin = Instant::now();
     let (m, k) = (data.len(), free.len());
     if m <= k {
@@ -213,15 +230,25 @@ pub fn fit(
         rtol: settings.rtol,
         atol: settings.atol,
     };
-    let problem = FitProblem::new(&evaluator, &transform, data);
+    let mut problem = FitProblem::new(&evaluator, &transform, data);
+    problem.cancel = cancel;
     let x0 = transform.start_x();
-    problem.evaluation(&x0).map_err(FitError::Start)?;
+    let start_evaluation = problem.evaluation(&x0);
+    if cancelled() {
+        return Err(FitError::Cancelled);
+    }
+    start_evaluation.map_err(FitError::Start)?;
     let lm = LevenbergMarquardt::new()
         .with_ftol(1e-10)
         .with_xtol(1e-8)
         .with_gtol(1e-8)
         .with_patience(settings.patience.max(1));
     let (problem, report) = lm.minimize(problem);
+    // A cancelled model run reads as a failed trial to the minimiser: stop here, before the
+    // best point is evaluated again.
+    if cancelled() {
+        return Err(FitError::Cancelled);
+    }
     let x = problem
         .best
         .borrow()

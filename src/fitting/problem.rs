@@ -27,6 +27,7 @@ use crate::sensitivity::{interface_sensitivity, Parameter, SensitivitySolver};
 use levenberg_marquardt::LeastSquaresProblem;
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use std::cell::{Cell, RefCell};
+use std::sync::atomic::AtomicBool;
 
 /// The model's interface heights at the data times and their derivatives.
 #[derive(Clone, Debug, PartialEq)]
@@ -72,6 +73,16 @@ impl Evaluator {
 
     /// h_model and dh/dq at the data times `t` [t_s0] for the case `p`.
     pub fn evaluate(&self, p: &Params, t: &[f64]) -> Result<Evaluation, String> {
+        self.evaluate_until(p, t, None)
+    }
+
+    /// [`Self::evaluate`] that stops at an output time once `cancel` is set.
+    pub fn evaluate_until(
+        &self,
+        p: &Params,
+        t: &[f64],
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Evaluation, String> {
         p.validate()
             .and_then(|()| crate::physics::scales::check_scales(p))
             .map_err(|e| e.to_string())?;
@@ -89,7 +100,7 @@ impl Evaluator {
             return Ok(Evaluation { h, dh });
         }
         let run = SensitivitySolver::new(self.rtol, self.atol)
-            .run(&column, &sens, &tau[first..])
+            .run_until(&column, &sens, &tau[first..], cancel)
             .map_err(|e| e.to_string())?;
         let need_rate = self.free.contains(&FitParameter::StokesSpeed);
         let mut rate_column = column.clone();
@@ -158,6 +169,8 @@ pub struct FitProblem<'a> {
     pub failures: RefCell<Vec<String>>,
     /// The trial with the smallest chi^2 so far: (chi^2, x).
     pub best: RefCell<Option<(f64, Vec<f64>)>>,
+    /// Set from outside (Ctrl-C in Python) to stop the model run under way.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 impl<'a> FitProblem<'a> {
@@ -175,6 +188,7 @@ impl<'a> FitProblem<'a> {
             jacobians: Cell::new(0),
             failures: RefCell::new(Vec::new()),
             best: RefCell::new(None),
+            cancel: None,
         }
     }
 
@@ -187,7 +201,7 @@ impl<'a> FitProblem<'a> {
         }
         self.evaluations.set(self.evaluations.get() + 1);
         let p = self.transform.params(x);
-        let e = self.evaluator.evaluate(&p, &self.data.t);
+        let e = self.evaluator.evaluate_until(&p, &self.data.t, self.cancel);
         match &e {
             Ok(ev) => {
                 let chi2: f64 = self.residuals_of(ev).iter().map(|r| r * r).sum();

@@ -50,6 +50,7 @@ use crate::sundials::{
     SensConfig, SensCounters, SensMethod, SensTolerances, SundialsError,
 };
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// A model parameter in natural units that sensitivities can be taken with respect to.
@@ -323,6 +324,9 @@ pub enum SensitivityError {
     /// The request itself is invalid.
     #[error("{0}")]
     Invalid(String),
+    /// Its cancel flag was set (Ctrl-C in Python): stopped at an output time.
+    #[error("cancelled at t = {0} t_s")]
+    Cancelled(f64),
 }
 
 impl SensitivitySolver {
@@ -333,6 +337,18 @@ impl SensitivitySolver {
         column: &Column,
         parameters: &[Parameter],
         times: &[f64],
+    ) -> Result<SensitivityRun, SensitivityError> {
+        self.run_until(column, parameters, times, None)
+    }
+
+    /// [`Self::run`] that stops with [`SensitivityError::Cancelled`] at the first output time
+    /// after `cancel` is set (the Python bindings set it on Ctrl-C).
+    pub fn run_until(
+        &self,
+        column: &Column,
+        parameters: &[Parameter],
+        times: &[f64],
+        cancel: Option<&AtomicBool>,
     ) -> Result<SensitivityRun, SensitivityError> {
         if parameters.is_empty() {
             return Err(SensitivityError::Invalid("no parameters".into()));
@@ -394,6 +410,9 @@ impl SensitivitySolver {
         let mut cvodes = CvodesSens::new(system, 0.0, &phi0, &cfg, &sens)?;
         let mut outputs = Vec::with_capacity(times.len());
         for &t in times {
+            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(SensitivityError::Cancelled(cvodes.current_time()));
+            }
             cvodes.advance_to(t)?;
             let phi = cvodes.y().to_vec();
             let dphi: Vec<Vec<f64>> = (0..parameters.len())

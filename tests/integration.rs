@@ -1,0 +1,30 @@
+//! The integration tests: one module per file of this folder, all in one test binary, so that
+//! the library's test build is compiled and linked once rather than once per file (most of
+//! CI's build time when each file was its own binary). Run one file's tests with
+//! `cargo test --test integration checkpoint::`. `allocations.rs` stays a binary of its own:
+//! its counting global allocator would count every other test's allocations too.
+
+mod common;
+
+mod atomic;
+mod checkpoint;
+mod cli;
+mod converge;
+mod explicit_solver;
+mod figures;
+mod fit;
+mod hostile;
+mod long_run;
+mod properties;
+mod reliability;
+mod reproduction;
+mod sensitivity;
+mod sensitivity_cli;
+mod stability;
+mod sundials_accuracy;
+mod sundials_jacobian;
+mod sundials_safety;
+mod sweep;
+mod transport_convergence;
+mod transport_order;
+mod validate;
