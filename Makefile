@@ -19,7 +19,7 @@ test: deps
 	cargo test --all-targets
 	cargo test --doc
 	PROFILE=test scripts/valgrind-check.sh
-	PROFILE=test scripts/python-setup.sh
+	PROFILE=dev scripts/python-setup.sh
 	GELCOLLAPSE_BIN=target/debug/gelcollapse python/.venv/bin/python -m pytest -q python/tests
 
 ## python: the Python package (python/) built and installed into python/.venv; use it with

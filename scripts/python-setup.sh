@@ -3,9 +3,11 @@
 # environment with pinned numpy, pytest and maturin, then `pip install ./python`, which compiles
 # the extension in release mode (cargo reuses the workspace's target/). Idempotent: a second run
 # only rebuilds what changed. Needs what scripts/install-deps.sh installs, and python3 >= 3.9.
-# PROFILE=test builds the extension with the test profile instead (`make test` does, so that it
-# links the library and dependencies `cargo test` has just built rather than compiling them all
-# again in release mode); what `make python` installs for use is always a release build.
+# PROFILE=dev builds the extension with Cargo's dev profile instead: `make test` does, because
+# the dev profile's library and dependencies are the very ones `cargo test` has just built
+# (Cargo.toml: the library at opt-level 3, line tables only), so nothing is compiled again in
+# release mode but the bindings themselves. (Not PROFILE=test: Cargo builds a test harness
+# under that profile, not a loadable module.) `make python` installs a release build.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/python/.venv"

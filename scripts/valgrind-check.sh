@@ -25,7 +25,7 @@ t_end="${2:-0.5}"
 profile="${PROFILE:-release}"
 case "$profile" in
   release) dir=release ;;
-  test | dev) dir=debug ;;
+  test | dev) dir=debug ;;  # both write to target/debug
   *) echo "valgrind-check: PROFILE must be release or test, not $profile" >&2; exit 2 ;;
 esac
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 2; }

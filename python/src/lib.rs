@@ -465,7 +465,7 @@ fn fit<'py>(
         units,
     } = resolve(&args, &ConfigFile::default()).map_err(|e| PyValueError::new_err(e.join("\n")))?;
     let measurements = measurements_csv(&t, &h, sigma.as_deref())?;
-    let label = "(the arrays given to fit(): line n holds element n - 2)";
+    let label = "(the arrays given to fit(); line 2 holds element 0)";
     let case_units = gelcollapse::physics::Units::new(params.height, params.stokes_speed);
     let data = fitting::data::parse(&measurements, label, units, &case_units)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;

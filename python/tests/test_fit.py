@@ -79,11 +79,11 @@ def test_a_fit_from_arrays_equals_the_cli_fit_of_the_same_data_and_finds_the_tru
 )
 def test_bad_fit_requests_are_case_errors_naming_the_culprit(kwargs, culprit):
     with pytest.raises(gc.CaseError, match=culprit):
-        gc.fit(_start(), [0.5, 1.0, 1.5], [0.9, 0.8, 0.7], units="natural", **kwargs)
+        gc.fit(_start(), [0.5, 1.0, 1.5], [0.9, 0.8, 0.7], **{"units": "natural", **kwargs})
 
 
 def test_bad_data_arrays_name_the_element():
-    with pytest.raises(gc.CaseError, match=r"line 4: h = nan is not a finite number"):
+    with pytest.raises(gc.CaseError, match=r"line 4: h = NaN is not a finite number"):
         gc.fit(_start(), [0.5, 1.0, 1.5], [0.9, 0.8, float("nan")], free=["phi0"], units="natural")
     with pytest.raises(gc.CaseError, match="not after"):
         gc.fit(_start(), [0.5, 1.0, 0.7], [0.9, 0.8, 0.7], free=["phi0"], units="natural")
