@@ -8,7 +8,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{gelcollapse, temp_out};
+use common::{gelcollapse, into, temp_out, Ends};
 
 /// The grid of every run here: small, so that the whole file stays well under a minute, and
 /// just above the 228 cells that resolve the default case's screening length (zeta/dz >= 4;
@@ -76,6 +76,17 @@ fn noisy_data(dir: &Path, truth: &[(f64, f64)], seed: u64) -> PathBuf {
     path
 }
 
+/// `gelcollapse fit --free FREE --data DATA --out OUT`, to which a test adds its own flags.
+fn fit(free: &str, data: &Path, out: &Path) -> assert_cmd::Command {
+    let mut command = gelcollapse();
+    command
+        .args(["fit", "--free", free, "--data"])
+        .arg(data)
+        .arg("--out")
+        .arg(out);
+    command
+}
+
 fn fit_json(out: &Path) -> serde_json::Value {
     serde_json::from_str(&fs::read_to_string(out.join("fit.json")).unwrap()).unwrap()
 }
@@ -114,28 +125,59 @@ fn default_ell() -> f64 {
     (9.0 * 12.0 * u * (1.0 - (-u).exp())).sqrt() * (1.3e-4 / H) / (3.0 * 2f64.sqrt())
 }
 
-#[test]
-fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
+/// A fit of `free` (plus `flags`) on CELLS cells to the default case's h at 40 times from 0.1
+/// to 4 t_s plus noise from `seed`.
+struct SyntheticFit {
+    /// Keeps the folder of the data and the output alive.
+    _dir: tempfile::TempDir,
+    /// The noise-free h(t) (natural units).
+    truth: Vec<(f64, f64)>,
+    /// The fit's output folder.
+    out: PathBuf,
+    /// Its fit.json.
+    json: serde_json::Value,
+    /// What it printed.
+    stdout: String,
+}
+
+fn synthetic_fit(seed: u64, free: &str, flags: &[&str]) -> SyntheticFit {
     let (dir, out) = temp_out("fit");
     let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
-    // Seed 2: one realisation; over seeds 1-20 the 2-se intervals held the truth in 18 of 20
-    // per parameter (examples/fit_coverage.rs, docs/fitting.md).
-    let data = noisy_data(dir.path(), &truth, 2);
-    // Start 8%, 3% and 15% off the truth.
-    gelcollapse()
-        .args(["fit", "--free", "phi0,phi_m,ell", "--cells", CELLS])
-        .args(["--phi0", "0.23", "--phi-m", "0.68", "--l-r", "1.1e-4"])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
+    let data = noisy_data(dir.path(), &truth, seed);
+    let assert = fit(free, &data, &out)
+        .args(["--cells", CELLS])
+        .args(flags)
         .assert()
-        .success()
-        .stdout(predicates::str::contains("chi^2/dof"));
-    let json = fit_json(&out);
-    assert_within(&json, "phi0", 0.25, 2.0, 0.05);
-    assert_within(&json, "phi_m", 0.7, 2.0, 0.05);
-    assert_within(&json, "ell", default_ell(), 2.0, 0.1);
+        .success();
+    let stdout = String::from_utf8_lossy(&assert.get_output().stdout).into_owned();
+    SyntheticFit {
+        json: fit_json(&out),
+        _dir: dir,
+        truth,
+        out,
+        stdout,
+    }
+}
+
+#[test]
+fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
+    // Seed 2: one realisation; over seeds 1-20 the 2-se intervals held the truth in 18 of 20
+    // per parameter (examples/fit_coverage.rs, docs/fitting.md). Start 8%, 3% and 15% off the
+    // truth.
+    let synthetic = synthetic_fit(
+        2,
+        "phi0,phi_m,ell",
+        &["--phi0", "0.23", "--phi-m", "0.68", "--l-r", "1.1e-4"],
+    );
+    assert!(
+        synthetic.stdout.contains("chi^2/dof"),
+        "{}",
+        synthetic.stdout
+    );
+    let json = &synthetic.json;
+    assert_within(json, "phi0", 0.25, 2.0, 0.05);
+    assert_within(json, "phi_m", 0.7, 2.0, 0.05);
+    assert_within(json, "ell", default_ell(), 2.0, 0.1);
     // 37 degrees of freedom: chi^2/dof = 1 +- 0.23 for noise of the stated sigma.
     let c = json["chi2_per_dof"].as_f64().unwrap();
     assert!((0.5..1.7).contains(&c), "chi2/dof {c}");
@@ -155,14 +197,14 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         "{warnings}"
     );
     assert!(json["version"].is_string() && json["params"]["cells"] == 240);
-    let csv = fs::read_to_string(out.join("fit.csv")).unwrap();
+    let csv = fs::read_to_string(synthetic.out.join("fit.csv")).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next().unwrap(), "t,h,h_model,residual,sigma");
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 40);
-    for (r, (t, h)) in rows.iter().zip(&truth) {
+    for (r, (t, h)) in rows.iter().zip(&synthetic.truth) {
         assert!((r[0] - t).abs() < 1e-9 && (r[3] - (r[1] - r[2])).abs() < 1e-9);
         // The model at the best fit is close to the noise-free truth.
         assert!(
@@ -172,24 +214,13 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         );
         assert!((r[4] - SIGMA).abs() < 1e-15);
     }
-    assert!(out.join("fit.png").is_file() && out.join("fit.svg").is_file());
+    assert!(synthetic.out.join("fit.png").is_file() && synthetic.out.join("fit.svg").is_file());
 }
 
 #[test]
 fn one_parameter_that_enters_through_ell_is_fitted_by_the_chain_rule() {
     // U alone (phi0, phi_m fixed at the truth) from U = 20: the fit goes through ell.
-    let (dir, out) = temp_out("fit-u");
-    let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
-    let data = noisy_data(dir.path(), &truth, 3);
-    gelcollapse()
-        .args(["fit", "--free", "u", "--u", "20", "--cells", CELLS])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .success();
-    let json = fit_json(&out);
+    let json = synthetic_fit(3, "u", &["--u", "20"]).json;
     // Within 3 se here and below: these check the chain rule and the time derivative (a wrong
     // one moves the minimum or the error bar); the 2-se coverage is the first test's and
     // examples/fit_coverage.rs's.
@@ -205,19 +236,7 @@ fn one_parameter_that_enters_through_ell_is_fitted_by_the_chain_rule() {
 #[test]
 fn the_time_scale_is_fitted_with_the_stress_length() {
     // v_s from 1.2e-5 m/s (truth 1e-5): dh/dv_s from t dh/dt.
-    let (dir, out) = temp_out("fit-vs");
-    let truth = truth(dir.path(), &[], 0.1, 4.0, 40);
-    let data = noisy_data(dir.path(), &truth, 4);
-    gelcollapse()
-        .args(["fit", "--free", "v_s,ell", "--stokes-speed", "1.2e-5"])
-        .args(["--cells", CELLS])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .success();
-    let json = fit_json(&out);
+    let json = synthetic_fit(4, "v_s,ell", &["--stokes-speed", "1.2e-5"]).json;
     assert_within(&json, "v_s", 1e-5, 3.0, 0.01);
     assert_within(&json, "ell", default_ell(), 3.0, 0.1);
 }
@@ -228,12 +247,8 @@ fn data_from_the_delay_alone_determine_nothing_and_the_report_says_so() {
     let (dir, out) = temp_out("fit-delay");
     let data = dir.path().join("delay.csv");
     fs::write(&data, "t,h\n0.005,1\n0.01,1\n0.02,1\n0.03,1\n").unwrap();
-    gelcollapse()
-        .args(["fit", "--free", "phi_m,ell", "--data-units", "natural"])
-        .args(["--cells", CELLS, "--data"])
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
+    fit("phi_m,ell", &data, &out)
+        .args(["--data-units", "natural", "--cells", CELLS])
         .assert()
         .success()
         .stdout(predicates::str::contains("not determined by h(t)"))
@@ -261,12 +276,8 @@ fn two_parameters_that_enter_only_through_ell_are_not_identifiable() {
     let (dir, out) = temp_out("degenerate");
     let data = small_data(dir.path());
     for free in ["u,k0", "z_max,l_r", "phi0,ell,k0"] {
-        let assert = gelcollapse()
-            .args(["fit", "--free", free, "--cells", CELLS])
-            .arg("--data")
-            .arg(&data)
-            .arg("--out")
-            .arg(&out)
+        let assert = fit(free, &data, &out)
+            .args(["--cells", CELLS])
             .assert()
             .code(2)
             .stderr(predicates::str::contains("not identifiable"))
@@ -374,12 +385,8 @@ fn bad_data_files_exit_2_naming_the_line_and_the_reason() {
     for (i, (name, content, free, expected)) in cases.iter().enumerate() {
         let path = dir.path().join(format!("case-{i}.csv"));
         fs::write(&path, content).unwrap();
-        let output = gelcollapse()
-            .args(["fit", "--free", free, "--cells", CELLS])
-            .arg("--data")
-            .arg(&path)
-            .arg("--out")
-            .arg(&out)
+        let output = fit(free, &path, &out)
+            .args(["--cells", CELLS])
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
@@ -392,11 +399,8 @@ fn bad_data_files_exit_2_naming_the_line_and_the_reason() {
     // Natural units: H = 1, so h = 1.2 is outside and named in H.
     let path = dir.path().join("natural.csv");
     fs::write(&path, "t,h\n0,1\n0.5,1.2\n").unwrap();
-    gelcollapse()
-        .args(["fit", "--free", "phi0", "--data-units", "natural", "--data"])
-        .arg(&path)
-        .arg("--out")
-        .arg(&out)
+    fit("phi0", &path, &out)
+        .args(["--data-units", "natural"])
         .assert()
         .code(2)
         .stderr(predicates::str::contains(
@@ -408,44 +412,34 @@ fn bad_data_files_exit_2_naming_the_line_and_the_reason() {
 fn bad_fit_flags_exit_2_naming_each() {
     let (dir, out) = temp_out("bad-flags");
     let data = small_data(dir.path());
-    gelcollapse()
-        .args([
-            "fit", "--free", "phi0,a0,", "--fixed", "u=-3", "--rtol", "2",
-        ])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .code(2)
-        .stderr(predicates::str::contains("`a0` enters only the delay-law"))
-        .stderr(predicates::str::contains("--fixed u = -3"))
-        .stderr(predicates::str::contains("`rtol` = 2"));
-    gelcollapse()
-        .args(["fit", "--free", "phi0", "--fixed", "phi0=0.2"])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .code(2)
-        .stderr(predicates::str::contains("`phi0` is both free and fixed"));
-    gelcollapse()
-        .args(["fit", "--free", "k0", "--fixed", "ell=0.03"])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&out)
-        .assert()
-        .code(2)
-        .stderr(predicates::str::contains(
-            "`ell` cannot be fixed while `k0` is free",
-        ));
-    gelcollapse()
-        .args(["fit", "--free", "phi0"])
-        .arg("--out")
-        .arg(&out)
-        .assert()
+    let cases: [(&str, &[&str], &[&str]); 3] = [
+        (
+            "phi0,a0,",
+            &["--fixed", "u=-3", "--rtol", "2"],
+            &[
+                "`a0` enters only the delay-law",
+                "--fixed u = -3",
+                "`rtol` = 2",
+            ],
+        ),
+        (
+            "phi0",
+            &["--fixed", "phi0=0.2"],
+            &["`phi0` is both free and fixed"],
+        ),
+        (
+            "k0",
+            &["--fixed", "ell=0.03"],
+            &["`ell` cannot be fixed while `k0` is free"],
+        ),
+    ];
+    for (free, flags, messages) in cases {
+        fit(free, &data, &out)
+            .args(flags)
+            .assert()
+            .exits_saying_all(2, messages);
+    }
+    into(&out, &["fit", "--free", "phi0"])
         .code(2)
         .stderr(predicates::str::contains("--data is required"));
 }
