@@ -6,69 +6,28 @@
 //!
 //! Usage: cargo run --release --example fit_coverage [cells] [seeds]   (defaults 100, 20)
 
-use gelcollapse::fitting::synthetic::GaussianNoise;
-use gelcollapse::fitting::{self, FitParameter, FitSettings, Measurements};
-use gelcollapse::integrators::SolverKind;
-use gelcollapse::physics::Params;
-use gelcollapse::simulation::{run, RunConfig, SolverSettings};
+use gelcollapse::fitting::{self, FitSettings};
+
+mod common;
+use common::{Study, FREE};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cells: usize = args.get(1).map_or(100, |a| a.parse().expect("cells"));
     let seeds: u64 = args.get(2).map_or(20, |a| a.parse().expect("seeds"));
-    let sigma = 1e-3;
-    let truth = Params {
-        cells,
-        ..Params::default()
-    };
-    let times: Vec<f64> = (0..40).map(|i| 0.1 + 3.9 * i as f64 / 39.0).collect();
-    let record = run(&RunConfig {
-        params: truth.clone(),
-        t_end: 4.0,
-        times: times.clone(),
-        solver: SolverSettings {
-            kind: SolverKind::Cvode,
-            rtol: 1e-9,
-            atol: 1e-12,
-            ..SolverSettings::default()
-        },
-    });
-    assert!(record.failure.is_none());
-    let h: Vec<f64> = times
-        .iter()
-        .map(|&t| {
-            record
-                .trajectory
-                .interface
-                .iter()
-                .find(|p| p.0 == t)
-                .unwrap()
-                .1
-        })
-        .collect();
-    let free = [FitParameter::Phi0, FitParameter::PhiM, FitParameter::Ell];
-    let start = Params {
-        phi0: 0.23,
-        phi_m: 0.68,
-        l_r: 1.1e-4,
-        ..truth.clone()
-    };
+    let study = Study::new(cells);
+    let start = study.start();
     let mut covered = [0usize; 3];
     let mut all = 0usize;
     let mut wall = Vec::new();
     let mut iterations = Vec::new();
     for seed in 1..=seeds {
-        let data = Measurements {
-            lines: (2..42).collect(),
-            t: times.clone(),
-            h: GaussianNoise::new(seed).add_to(&h, sigma),
-            sigma: Some(vec![sigma; 40]),
-        };
-        let r = fitting::fit(&start, &free, &data, &FitSettings::default()).expect("fit");
-        let z: Vec<f64> = free
+        let data = study.measurements(seed);
+        let r = fitting::fit(&start, &FREE, &data, &FitSettings::default()).expect("fit");
+        let z: Vec<f64> = FREE
             .iter()
             .enumerate()
-            .map(|(j, q)| (r.values[j] - q.value(&truth)) / r.standard_errors[j].unwrap())
+            .map(|(j, q)| (r.values[j] - q.value(&study.truth)) / r.standard_errors[j].unwrap())
             .collect();
         for j in 0..3 {
             covered[j] += (z[j].abs() <= 2.0) as usize;

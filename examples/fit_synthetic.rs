@@ -8,73 +8,25 @@
 //! (defaults 200 cells, seed 1). The plot in docs/fitting.png is this example's fit.png.
 
 use gelcollapse::fitting::output::{self, DataSource};
-use gelcollapse::fitting::synthetic::GaussianNoise;
-use gelcollapse::fitting::{self, DataUnits, FitParameter, FitSettings, Measurements};
-use gelcollapse::integrators::SolverKind;
-use gelcollapse::physics::Params;
-use gelcollapse::simulation::{run, RunConfig, SolverSettings};
+use gelcollapse::fitting::{self, DataUnits, FitSettings};
 use std::path::PathBuf;
 
-/// h at the output times `times` of a plain CVODE run of `params` (rtol 1e-9, atol 1e-12).
-pub fn truth(params: &Params, times: &[f64]) -> Vec<f64> {
-    let config = RunConfig {
-        params: params.clone(),
-        t_end: *times.last().expect("times"),
-        times: times.to_vec(),
-        solver: SolverSettings {
-            kind: SolverKind::Cvode,
-            rtol: 1e-9,
-            atol: 1e-12,
-            ..SolverSettings::default()
-        },
-    };
-    let record = run(&config);
-    assert!(record.failure.is_none(), "{:?}", record.failure);
-    times
-        .iter()
-        .map(|&t| {
-            record
-                .trajectory
-                .interface
-                .iter()
-                .find(|p| p.0 == t)
-                .expect("a row at every output time")
-                .1
-        })
-        .collect()
-}
+mod common;
+use common::{Study, FREE, SIGMA};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let cells: usize = args.get(1).map_or(200, |a| a.parse().expect("cells"));
     let seed: u64 = args.get(2).map_or(1, |a| a.parse().expect("seed"));
     let out = PathBuf::from(args.get(3).map_or("results/fit-example", String::as_str));
-    let sigma = 1e-3;
-    let true_params = Params {
-        cells,
-        ..Params::default()
-    };
-    let times: Vec<f64> = (0..40).map(|i| 0.1 + 3.9 * i as f64 / 39.0).collect();
-    let h = truth(&true_params, &times);
-    let noisy = GaussianNoise::new(seed).add_to(&h, sigma);
-    let data = Measurements {
-        lines: (2..2 + times.len()).collect(),
-        t: times,
-        h: noisy,
-        sigma: Some(vec![sigma; h.len()]),
-    };
-    let free = [FitParameter::Phi0, FitParameter::PhiM, FitParameter::Ell];
-    let start = Params {
-        phi0: 0.23,
-        phi_m: 0.68,
-        l_r: 1.1e-4,
-        ..true_params.clone()
-    };
+    let study = Study::new(cells);
+    let data = study.measurements(seed);
+    let start = study.start();
     let settings = FitSettings::default();
-    let result = fitting::fit(&start, &free, &data, &settings).expect("fit");
+    let result = fitting::fit(&start, &FREE, &data, &settings).expect("fit");
     std::fs::create_dir_all(&out).expect("output folder");
     let source = DataSource {
-        file: format!("synthetic: default case, N = {cells}, sigma = {sigma} H, seed {seed}"),
+        file: format!("synthetic: default case, N = {cells}, sigma = {SIGMA} H, seed {seed}"),
         units: DataUnits::Natural,
     };
     output::write(&result, &data, &source, &settings, &out).expect("outputs");
@@ -86,8 +38,8 @@ fn main() {
         result.termination,
         result.chi2_per_dof()
     );
-    for (j, q) in free.iter().enumerate() {
-        let t = q.value(&true_params);
+    for (j, q) in FREE.iter().enumerate() {
+        let t = q.value(&study.truth);
         let se = result.standard_errors[j].expect("determined");
         println!(
             "  {:6} truth {t:.5e}  start {:.5e}  fit {:.5e} +- {se:.2e} ({:.2}%), off by {:+.2} se",
