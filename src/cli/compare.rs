@@ -346,50 +346,28 @@ pub fn execute(args: &CompareArgs) -> Result<(), CliError> {
             config.case.params.phi0, config.case.params.u
         ),
         panels: vec![
-            Panel {
-                x_label: "t / t_s".into(),
-                y_label: "h / H".into(),
-                series: vec![
-                    Series {
-                        label: "reference (extrapolated)".into(),
-                        points: pts(&href),
-                        color: blue,
-                        style: LineStyle::Solid,
-                    },
-                    Series {
-                        label: "solution".into(),
-                        points: pts(&hv),
-                        color: red,
-                        style: LineStyle::Dashed,
-                    },
+            Panel::new(
+                "t / t_s",
+                "h / H",
+                vec![
+                    Series::new(
+                        "reference (extrapolated)",
+                        pts(&href),
+                        blue,
+                        LineStyle::Solid,
+                    ),
+                    Series::new("solution", pts(&hv), red, LineStyle::Dashed),
                 ],
-                ..Panel::default()
-            },
-            Panel {
-                x_label: "t / t_s".into(),
-                y_label: "h - h_ref / H".into(),
-                series: vec![
-                    Series {
-                        label: "error".into(),
-                        points: pts(&err),
-                        color: red,
-                        style: LineStyle::SolidWithMarkers,
-                    },
-                    Series {
-                        label: "reference bar (GCI)".into(),
-                        points: pts(&bar),
-                        color: grey,
-                        style: LineStyle::Dashed,
-                    },
-                    Series {
-                        label: String::new(),
-                        points: pts(&neg),
-                        color: grey,
-                        style: LineStyle::Dashed,
-                    },
+            ),
+            Panel::new(
+                "t / t_s",
+                "h - h_ref / H",
+                vec![
+                    Series::new("error", pts(&err), red, LineStyle::SolidWithMarkers),
+                    Series::new("reference bar (GCI)", pts(&bar), grey, LineStyle::Dashed),
+                    Series::new("", pts(&neg), grey, LineStyle::Dashed),
                 ],
-                ..Panel::default()
-            },
+            ),
         ],
         rows: vec![1, 1],
         height: 800,

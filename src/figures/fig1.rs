@@ -69,12 +69,12 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
                 for &(t, hs) in &guide {
                     rows.push(format!("{p},{u},guide,{t:.6e},{hs:.8e}"));
                 }
-                series.push(Series {
-                    label: String::new(),
-                    points: guide,
-                    color: plotters::style::RGBColor(0, 0, 0),
-                    style: LineStyle::Dashed,
-                });
+                series.push(Series::new(
+                    "",
+                    guide,
+                    plotters::style::RGBColor(0, 0, 0),
+                    LineStyle::Dashed,
+                ));
             }
         }
     }

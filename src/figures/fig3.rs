@@ -181,18 +181,18 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
             .map(|p| (p.phi0, a0 * p.law / p.c_u))
             .collect()
     };
-    series.push(Series {
-        label: "theory, a0 = 5/2".into(),
-        points: line(settings_a0()),
-        color: plotters::style::RGBColor(0, 0, 0),
-        style: LineStyle::Dashed,
-    });
-    series.push(Series {
-        label: format!("best fit, a0 = {:.3} +- {:.3}", fit.a0, fit.scatter),
-        points: line(fit.a0),
-        color: plotters::style::RGBColor(200, 30, 30),
-        style: LineStyle::Solid,
-    });
+    series.push(Series::new(
+        "theory, a0 = 5/2",
+        line(settings_a0()),
+        plotters::style::RGBColor(0, 0, 0),
+        LineStyle::Dashed,
+    ));
+    series.push(Series::new(
+        format!("best fit, a0 = {:.3} +- {:.3}", fit.a0, fit.scatter),
+        line(fit.a0),
+        plotters::style::RGBColor(200, 30, 30),
+        LineStyle::Solid,
+    ));
     let panel = Panel {
         log_y: true,
         note: Some("T_d: top cell reaches phi0/2".into()),

@@ -190,24 +190,19 @@ pub fn chart(result: &FitResult, data: &Measurements, curve: &[(f64, f64)]) -> C
                 x_label: "t / t_s".into(),
                 y_label: "h / H".into(),
                 series: vec![
-                    Series {
-                        label: bar_label.into(),
-                        points: error_bars(&data.t, &data.h, &sigma),
-                        color: DATA,
-                        style: LineStyle::Solid,
-                    },
-                    Series {
-                        label: "data".into(),
-                        points: data.t.iter().copied().zip(data.h.iter().copied()).collect(),
-                        color: DATA,
-                        style: LineStyle::Markers,
-                    },
-                    Series {
-                        label: "model (best fit)".into(),
-                        points: curve.to_vec(),
-                        color: MODEL,
-                        style: LineStyle::Solid,
-                    },
+                    Series::new(
+                        bar_label,
+                        error_bars(&data.t, &data.h, &sigma),
+                        DATA,
+                        LineStyle::Solid,
+                    ),
+                    Series::new(
+                        "data",
+                        data.t.iter().copied().zip(data.h.iter().copied()).collect(),
+                        DATA,
+                        LineStyle::Markers,
+                    ),
+                    Series::new("model (best fit)", curve.to_vec(), MODEL, LineStyle::Solid),
                 ],
                 x_range: Some((0.0, t_end)),
                 ..Panel::default()
@@ -216,24 +211,19 @@ pub fn chart(result: &FitResult, data: &Measurements, curve: &[(f64, f64)]) -> C
                 x_label: "t / t_s".into(),
                 y_label: "(h - h_model) / H".into(),
                 series: vec![
-                    Series {
-                        label: String::new(),
-                        points: error_bars(&data.t, &residual, &sigma),
-                        color: DATA,
-                        style: LineStyle::Solid,
-                    },
-                    Series {
-                        label: "residual".into(),
-                        points: data.t.iter().copied().zip(residual).collect(),
-                        color: DATA,
-                        style: LineStyle::Markers,
-                    },
-                    Series {
-                        label: String::new(),
-                        points: vec![(0.0, 0.0), (t_end, 0.0)],
-                        color: MODEL,
-                        style: LineStyle::Dashed,
-                    },
+                    Series::new(
+                        "",
+                        error_bars(&data.t, &residual, &sigma),
+                        DATA,
+                        LineStyle::Solid,
+                    ),
+                    Series::new(
+                        "residual",
+                        data.t.iter().copied().zip(residual).collect(),
+                        DATA,
+                        LineStyle::Markers,
+                    ),
+                    Series::new("", vec![(0.0, 0.0), (t_end, 0.0)], MODEL, LineStyle::Dashed),
                 ],
                 x_range: Some((0.0, t_end)),
                 note: (!result.warnings.is_empty()).then(|| "warnings: see fit.json".to_string()),

@@ -47,6 +47,24 @@ pub struct Series {
     pub style: LineStyle,
 }
 
+impl Series {
+    /// A series labelled `label` (empty: none in the legend) of `points`, drawn in `color` and
+    /// `style`.
+    pub fn new(
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        color: RGBColor,
+        style: LineStyle,
+    ) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            color,
+            style,
+        }
+    }
+}
+
 /// One set of axes.
 #[derive(Clone, Debug, Default)]
 pub struct Panel {

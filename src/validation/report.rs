@@ -126,18 +126,18 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
     let h = pts(&|e| e.max_h);
     let l1 = pts(&|e| e.max_phi_l1);
     let mut series = vec![
-        Series {
-            label: "max |h - h_ref| [H]".into(),
-            points: h.clone(),
-            color: palette(0, 6),
-            style: LineStyle::SolidWithMarkers,
-        },
-        Series {
-            label: "max L1 phi error [H]".into(),
-            points: l1.clone(),
-            color: palette(1, 6),
-            style: LineStyle::SolidWithMarkers,
-        },
+        Series::new(
+            "max |h - h_ref| [H]",
+            h.clone(),
+            palette(0, 6),
+            LineStyle::SolidWithMarkers,
+        ),
+        Series::new(
+            "max L1 phi error [H]",
+            l1.clone(),
+            palette(1, 6),
+            LineStyle::SolidWithMarkers,
+        ),
     ];
     let xs: Vec<f64> = ok.iter().map(|c| c.mean_step).collect();
     let (x_lo, x_hi) = xs
@@ -148,27 +148,27 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
         .filter(|p| p.1 > 0.0)
         .min_by(|a, b| a.0.total_cmp(&b.0))
     {
-        series.push(Series {
-            label: "slope 1".into(),
-            points: vec![(x_lo, y0 * x_lo / x0), (x_hi, y0 * x_hi / x0)],
-            color: RGB_GREY,
-            style: LineStyle::Dashed,
-        });
+        series.push(Series::new(
+            "slope 1",
+            vec![(x_lo, y0 * x_lo / x0), (x_hi, y0 * x_hi / x0)],
+            RGB_GREY,
+            LineStyle::Dashed,
+        ));
     }
     if x_hi > 0.0 {
-        series.push(Series {
-            label: format!("tol = {}", v.config.tol),
-            points: vec![(x_lo, v.config.tol), (x_hi, v.config.tol)],
-            color: palette(3, 6),
-            style: LineStyle::Dashed,
-        });
+        series.push(Series::new(
+            format!("tol = {}", v.config.tol),
+            vec![(x_lo, v.config.tol), (x_hi, v.config.tol)],
+            palette(3, 6),
+            LineStyle::Dashed,
+        ));
         if let Some(s) = &v.spatial {
-            series.push(Series {
-                label: "|h_N - h_2N| (difference)".into(),
-                points: vec![(x_lo, s.max_h), (x_hi, s.max_h)],
-                color: palette(2, 6),
-                style: LineStyle::Dashed,
-            });
+            series.push(Series::new(
+                "|h_N - h_2N| (difference)",
+                vec![(x_lo, s.max_h), (x_hi, s.max_h)],
+                palette(2, 6),
+                LineStyle::Dashed,
+            ));
         }
         if let Some(g) = &v.spatial_gci {
             series.push(Series {

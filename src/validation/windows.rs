@@ -138,12 +138,12 @@ pub fn write_plot(
         })
         .collect();
     if let (Some(a), Some(b)) = (windows.first(), windows.last()) {
-        series.push(Series {
-            label: format!("tol = {tol}"),
-            points: vec![(a.t_end, tol), (b.t_end, tol)],
-            color: plotters::style::RGBColor(90, 90, 90),
-            style: LineStyle::Dashed,
-        });
+        series.push(Series::new(
+            format!("tol = {tol}"),
+            vec![(a.t_end, tol), (b.t_end, tol)],
+            plotters::style::RGBColor(90, 90, 90),
+            LineStyle::Dashed,
+        ));
     }
     let chart = Chart {
         title: "Explicit choices on windows [0, T]: max |h - h_ref|".into(),
