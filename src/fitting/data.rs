@@ -12,7 +12,7 @@
 //! inside the sample; h = H while the gel has not started to fall), sigma > 0. Every problem is
 //! reported with its line number ([`DataError`]).
 
-use crate::io::read::read_text_capped;
+use crate::io::read::{content_lines, read_text_capped};
 use crate::physics::Units;
 use std::fmt;
 use std::path::Path;
@@ -151,11 +151,7 @@ pub fn parse(
         DataUnits::Si => (case.time_s, case.length_m),
         DataUnits::Natural => (1.0, 1.0),
     };
-    let mut rows = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let mut rows = content_lines(text);
     let Some((header_line, header)) = rows.next() else {
         return Err(DataError::whole(
             file,

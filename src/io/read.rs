@@ -46,6 +46,15 @@ pub fn read_text_capped(path: &Path, cap: u64) -> io::Result<String> {
 /// Most bytes of a data file read as a table (a solution to compare, measured data).
 pub const TABLE_CAP: u64 = 256 << 20;
 
+/// The lines of a data file that hold something, with their 1-based line numbers: trimmed, and
+/// neither blank nor a `#` comment (the rule every CSV file the program reads follows).
+pub fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
 /// A CSV table of numbers under a header row, each row with the line it came from, so that an
 /// error can name it.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,11 +72,7 @@ impl NumericTable {
     /// every later such line must hold one finite number per header column. `origin` names the
     /// file in errors, which give the line and the reason.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+        let mut lines = content_lines(text);
         let Some((_, head)) = lines.next() else {
             return Err(format!(
                 "{origin}: empty: expected a header row naming the columns"
