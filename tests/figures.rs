@@ -291,11 +291,8 @@ fn odd_data_still_plots_on_log_axes_and_failures_name_the_file() {
     assert!(texts[0].ends_with(" (no data)"), "{texts:?}");
     write(&profiles_chart(&record), "empty2");
 
-    let series = |label: &str, points: Vec<(f64, f64)>, style| Series {
-        label: label.into(),
-        points,
-        color: gelcollapse::io::chart::palette(1, 3),
-        style,
+    let series = |label: &str, points: Vec<(f64, f64)>, style| {
+        Series::new(label, points, gelcollapse::io::chart::palette(1, 3), style)
     };
     let pts: Vec<(f64, f64)> = (0..20)
         .map(|i| (10f64.powf(i as f64 / 4.0), 0.3 + i as f64))

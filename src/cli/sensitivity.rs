@@ -197,11 +197,13 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
                 .iter()
                 .zip(&scaled)
                 .zip(COLOURS)
-                .map(|((p, s), color)| Series {
-                    label: format!("{0} dh/d{0}", p.name()),
-                    points: t.iter().copied().zip(s.iter().copied()).collect(),
-                    color,
-                    style: LineStyle::SolidWithMarkers,
+                .map(|((p, s), color)| {
+                    Series::new(
+                        format!("{0} dh/d{0}", p.name()),
+                        t.iter().copied().zip(s.iter().copied()).collect(),
+                        color,
+                        LineStyle::SolidWithMarkers,
+                    )
                 })
                 .collect(),
             ..Panel::default()

@@ -162,33 +162,33 @@ pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::chart::PlotErr
         let mark = if e.reliable { "" } else { " (flagged)" };
         let p = e.order_used.unwrap_or(1.0);
         let pts: Vec<(f64, f64)> = e.h.iter().zip(&e.values).map(|(&h, &v)| (h, v)).collect();
-        left.push(Series {
-            label: format!("{}{mark}", o.name),
-            points: pts.iter().map(|&(h, v)| (h, v / ext)).collect(),
+        left.push(Series::new(
+            format!("{}{mark}", o.name),
+            pts.iter().map(|&(h, v)| (h, v / ext)).collect(),
             color,
-            style: LineStyle::Markers,
-        });
+            LineStyle::Markers,
+        ));
         if let Some(&(h1, f1)) = pts.last() {
             let c = (f1 - ext) / h1.powf(p);
             let hmax = pts.first().map_or(h1, |q| q.0);
-            left.push(Series {
-                label: String::new(),
-                points: (0..=40)
+            left.push(Series::new(
+                "",
+                (0..=40)
                     .map(|k| {
                         let h = hmax * k as f64 / 40.0;
                         (h, (ext + c * h.powf(p)) / ext)
                     })
                     .collect(),
                 color,
-                style: LineStyle::Dashed,
-            });
+                LineStyle::Dashed,
+            ));
             let err: Vec<(f64, f64)> = pts
                 .iter()
                 .map(|&(h, v)| (h, ((v - ext) / ext).abs()))
                 .collect();
             let e1 = ((f1 - ext) / ext).abs();
-            right.push(Series {
-                label: if e.order == e.order_used {
+            right.push(Series::new(
+                if e.order == e.order_used {
                     format!("{} p = {}", o.name, short(e.order))
                 } else {
                     format!(
@@ -198,16 +198,16 @@ pub fn write_plot(s: &Study, png: &Path) -> Result<(), crate::io::chart::PlotErr
                         short(e.order_used)
                     )
                 },
-                points: err,
+                err,
                 color,
-                style: LineStyle::SolidWithMarkers,
-            });
-            right.push(Series {
-                label: String::new(),
-                points: vec![(h1, e1), (hmax, e1 * (hmax / h1).powf(p))],
+                LineStyle::SolidWithMarkers,
+            ));
+            right.push(Series::new(
+                "",
+                vec![(h1, e1), (hmax, e1 * (hmax / h1).powf(p))],
                 color,
-                style: LineStyle::Dashed,
-            });
+                LineStyle::Dashed,
+            ));
         }
     }
     let c = &s.config.case;

@@ -48,12 +48,12 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             1 => (LineStyle::SolidWithMarkers, 10),
             _ => (LineStyle::Markers, 10),
         };
-        series.push(Series {
-            label: format!("phi0 = {p}, U = {u}"),
-            points: points.iter().copied().step_by(stride).collect(),
-            color: palette(phi_index, phis.len()),
+        series.push(Series::new(
+            format!("phi0 = {p}, U = {u}"),
+            points.iter().copied().step_by(stride).collect(),
+            palette(phi_index, phis.len()),
             style,
-        });
+        ));
         // The guide: slope (1 - phi0/phi_m)^-1 V_g through the fitted linear regime.
         if u_index == us.len() / 2 {
             if let Some(l) = r.linear {

@@ -59,12 +59,12 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
         } else {
             String::new()
         };
-        series.push(Series {
+        series.push(Series::new(
             label,
-            points: pts,
-            color: palette(i, snaps.len()),
-            style: LineStyle::Solid,
-        });
+            pts,
+            palette(i, snaps.len()),
+            LineStyle::Solid,
+        ));
     }
     files.push(write_csv(
         &dir.join("fig2a.csv"),
@@ -150,18 +150,8 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             LineStyle::Solid
         };
         let color = palette(i, early.len());
-        flux_series.push(Series {
-            label: label.clone(),
-            points: flux,
-            color,
-            style,
-        });
-        phi_series.push(Series {
-            label,
-            points: dens,
-            color,
-            style,
-        });
+        flux_series.push(Series::new(label.clone(), flux, color, style));
+        phi_series.push(Series::new(label, dens, color, style));
     }
     files.push(write_csv(
         &dir.join("fig2b_flux.csv"),

@@ -161,15 +161,17 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
     let mut series: Vec<Series> = us
         .iter()
         .enumerate()
-        .map(|(i, &u)| Series {
-            label: format!("U = {u}"),
-            points: points
-                .iter()
-                .filter(|p| p.u == u)
-                .map(|p| (p.phi0, p.t_d / p.c_u))
-                .collect(),
-            color: palette(i, us.len()),
-            style: LineStyle::Markers,
+        .map(|(i, &u)| {
+            Series::new(
+                format!("U = {u}"),
+                points
+                    .iter()
+                    .filter(|p| p.u == u)
+                    .map(|p| (p.phi0, p.t_d / p.c_u))
+                    .collect(),
+                palette(i, us.len()),
+                LineStyle::Markers,
+            )
         })
         .collect();
     // The law is U-independent after scaling by c(U): tau_d / c(U) depends on phi0 only.

@@ -15,16 +15,6 @@ const HANDOVER: RGBColor = RGBColor(120, 60, 160);
 const NUMERIC: RGBColor = RGBColor(240, 120, 0);
 const EXACT: RGBColor = RGBColor(20, 20, 20);
 
-fn series(label: String, points: Vec<(f64, f64)>, color: RGBColor, style: LineStyle) -> Series {
-    let (label, points, color, style) = (label, points, color, style);
-    Series {
-        label,
-        points,
-        color,
-        style,
-    }
-}
-
 /// "phi0 = .., U = .., N = .., solver .." for titles.
 fn case(record: &RunRecord) -> String {
     let (n, solver) = (record.config.params.cells, &record.stats.name);
@@ -67,10 +57,10 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
     if d.h_inf.is_finite() {
         let label = format!("h_inf = phi0/phi_m = {}", num(d.h_inf));
         let line = vec![(t_lo, d.h_inf), (t_hi, d.h_inf)];
-        all.push(series(label, line, GREY, Dashed));
+        all.push(Series::new(label, line, GREY, Dashed));
     }
     let label = "h(t): top of phi > phi0/2".to_string();
-    all.push(series(label, trace.clone(), CURVE, Solid));
+    all.push(Series::new(label, trace.clone(), CURVE, Solid));
     // The fitted linear regime, h = c - speed t over [start, end]; c is refitted with the stored
     // slope over the trace points inside the stretch.
     if let Some(lin) = record.linear.filter(|l| l.speed.is_finite()) {
@@ -88,8 +78,8 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
             let ends = vec![fit[0], fit[40]];
             let (a, b, v) = (num(lin.start), num(lin.end), num(lin.speed));
             let label = format!("linear fit on [{a}, {b}] t_s: -dh/dt = {v} H/t_s");
-            all.push(series(label, fit, LINEAR, Dashed));
-            all.push(series(String::new(), ends, LINEAR, Markers));
+            all.push(Series::new(label, fit, LINEAR, Dashed));
+            all.push(Series::new("", ends, LINEAR, Markers));
         }
     }
     let handover = record.stats.handover.as_ref().map(|h| h.t);
@@ -106,7 +96,12 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
         // A vertical line, clipped away when off scale.
         let off = [" (off scale)", ""][(t_lo..=t_hi).contains(&t) as usize];
         let label = format!("{name} = {} t_s{off}", num(t));
-        all.push(series(label, vec![(t, y_lo), (t, y_hi)], colour, style));
+        all.push(Series::new(
+            label,
+            vec![(t, y_lo), (t, y_hi)],
+            colour,
+            style,
+        ));
     }
     Chart {
         title,
@@ -169,13 +164,13 @@ pub fn profiles_chart(record: &RunRecord) -> Chart {
             } else {
                 String::new()
             };
-            series(label, curve.clone(), shade(i, *t), Solid)
+            Series::new(label, curve.clone(), shade(i, *t), Solid)
         })
         .collect();
     if phi_m.is_finite() && phi_m <= y_hi {
         let label = format!("phi_m / phi0 = {}", num(phi_m));
         let line = vec![(0.0, phi_m), (1.0, phi_m)];
-        all.push(series(label, line, GREY, Dashed));
+        all.push(Series::new(label, line, GREY, Dashed));
     }
     let mut title = format!("Volume fraction profiles: {}", case(record));
     if snaps.is_empty() {
@@ -248,8 +243,8 @@ pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
             x_label: "z / H".into(),
             y_label: "v_c / v_s".into(),
             series: vec![
-                series(label("numerical"), num_pts.clone(), NUMERIC, style),
-                series(label("exact (eq. v_c_init)"), ex_pts.clone(), EXACT, Solid),
+                Series::new(label("numerical"), num_pts.clone(), NUMERIC, style),
+                Series::new(label("exact (eq. v_c_init)"), ex_pts.clone(), EXACT, Solid),
             ],
             x_range: Some((lo - x_pad, hi + x_pad)),
             y_range: Some((y_lo - pad, y_hi + if legend { 3.5 } else { 1.0 } * pad)),

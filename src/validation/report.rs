@@ -171,8 +171,8 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
             ));
         }
         if let Some(g) = &v.spatial_gci {
-            series.push(Series {
-                label: format!(
+            series.push(Series::new(
+                format!(
                     "spatial: |h_N - h_ext|{}",
                     if g.asymptotic {
                         ""
@@ -180,10 +180,10 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
                         " (not asymptotic)"
                     }
                 ),
-                points: vec![(x_lo, g.max_h_error), (x_hi, g.max_h_error)],
-                color: palette(4, 6),
-                style: LineStyle::Dashed,
-            });
+                vec![(x_lo, g.max_h_error), (x_hi, g.max_h_error)],
+                palette(4, 6),
+                LineStyle::Dashed,
+            ));
         }
     }
     let p = &v.config.case.params;

@@ -125,16 +125,16 @@ pub fn write_plot(
     let mut series: Vec<Series> = (0..count)
         .map(|i| {
             let c = windows[0].choices[i].choice;
-            Series {
-                label: format!("{} {}", c.kind(), c.value()),
-                points: windows
+            Series::new(
+                format!("{} {}", c.kind(), c.value()),
+                windows
                     .iter()
                     .filter(|w| w.choices[i].stable && w.choices[i].max_h_error > 0.0)
                     .map(|w| (w.t_end, w.choices[i].max_h_error))
                     .collect(),
-                color: palette(i, count.max(1)),
-                style: LineStyle::SolidWithMarkers,
-            }
+                palette(i, count.max(1)),
+                LineStyle::SolidWithMarkers,
+            )
         })
         .collect();
     if let (Some(a), Some(b)) = (windows.first(), windows.last()) {
