@@ -125,25 +125,25 @@ pub fn write_plot(
     let mut series: Vec<Series> = (0..count)
         .map(|i| {
             let c = windows[0].choices[i].choice;
-            Series {
-                label: format!("{} {}", c.kind(), c.value()),
-                points: windows
+            Series::new(
+                format!("{} {}", c.kind(), c.value()),
+                windows
                     .iter()
                     .filter(|w| w.choices[i].stable && w.choices[i].max_h_error > 0.0)
                     .map(|w| (w.t_end, w.choices[i].max_h_error))
                     .collect(),
-                color: palette(i, count.max(1)),
-                style: LineStyle::SolidWithMarkers,
-            }
+                palette(i, count.max(1)),
+                LineStyle::SolidWithMarkers,
+            )
         })
         .collect();
     if let (Some(a), Some(b)) = (windows.first(), windows.last()) {
-        series.push(Series {
-            label: format!("tol = {tol}"),
-            points: vec![(a.t_end, tol), (b.t_end, tol)],
-            color: plotters::style::RGBColor(90, 90, 90),
-            style: LineStyle::Dashed,
-        });
+        series.push(Series::new(
+            format!("tol = {tol}"),
+            vec![(a.t_end, tol), (b.t_end, tol)],
+            plotters::style::RGBColor(90, 90, 90),
+            LineStyle::Dashed,
+        ));
     }
     let chart = Chart {
         title: "Explicit choices on windows [0, T]: max |h - h_ref|".into(),
