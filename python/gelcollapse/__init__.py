@@ -580,7 +580,13 @@ def fit(
     (KeyboardInterrupt).
     """
     keywords = dict(locals())
+    for name in ("t", "h", "sigma"):
+        if keywords[name] is not None and np.ndim(keywords[name]) != 1:
+            raise CaseError(f"`{name}` must be a 1-D array, got shape {np.shape(keywords[name])}")
     keywords["free"] = free if isinstance(free, str) else ",".join(str(q) for q in free)
     if fixed is not None:
+        bad = [k for k, v in dict(fixed).items() if isinstance(v, bool) or not isinstance(v, (int, float, np.number))]
+        if bad:
+            raise CaseError(f"invalid fixed value of `{bad[0]}` = {fixed[bad[0]]!r}: must be a number", [(bad[0], repr(fixed[bad[0]]), "a number")])
         keywords["fixed"] = ",".join(f"{k}={float(v)!r}" for k, v in dict(fixed).items())
     return Fit(_forward(_native.fit, **keywords))

@@ -87,6 +87,10 @@ def test_bad_data_arrays_name_the_element():
         gc.fit(_start(), [0.5, 1.0, 1.5], [0.9, 0.8, float("nan")], free=["phi0"], units="natural")
     with pytest.raises(gc.CaseError, match="not after"):
         gc.fit(_start(), [0.5, 1.0, 0.7], [0.9, 0.8, 0.7], free=["phi0"], units="natural")
+    with pytest.raises(gc.CaseError, match="1-D"):
+        gc.fit(_start(), [[0.5, 1.0], [1.5, 2.0]], [0.9, 0.8, 0.7, 0.6], free=["phi0"], units="natural")
+    with pytest.raises(gc.CaseError, match="`ell`"):
+        gc.fit(_start(), [0.5, 1.0, 1.5], [0.9, 0.8, 0.7], free=["phi0"], fixed={"ell": "abc"}, units="natural")
     with pytest.raises(gc.CaseError, match="one length"):
         gc.fit(_start(), [0.5, 1.0], [0.9, 0.8, 0.7], free=["phi0"], units="natural")
 
