@@ -100,8 +100,12 @@ fn run(args: &[String]) {
             }
             Box::new(e)
         }
-        "ida" | "ida-reuse" | "ida-sundials-lu" => {
+        "ida" | "ida-reuse" | "ida-sundials-lu" | "ida-order2" | "ida-order3" | "ida-order4" => {
             let mut s = IdaSolver::new(rtol, atol);
+            // ida-orderQ: BDF order at most Q (IDASetMaxOrd; IDA's default is 5).
+            s.options.max_order = solver
+                .strip_prefix("ida-order")
+                .map(|q| q.parse().expect("order"));
             // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
             s.options.jacobian_every_step = solver != "ida-reuse";
             if solver == "ida-sundials-lu" {

@@ -52,6 +52,8 @@ pub struct IdaOptions {
     pub nonlin_conv_coef: Option<f64>,
     /// Relative change of cj that triggers a new Jacobian (IDASetDeltaCjLSetup; IDA: 0.25).
     pub delta_cj_lsetup: Option<f64>,
+    /// Highest BDF order (IDASetMaxOrd; IDA: 5).
+    pub max_order: Option<i32>,
     /// Evaluate the Jacobian (and factor the Newton matrix) at the start of every step instead
     /// of reusing it until cj changes by `delta_cj_lsetup` or a Newton iteration fails. IDA has
     /// no option for this: a Newton solver of our own ([`super::newton`], SUNDIALS' inside) is
@@ -169,6 +171,9 @@ impl<S: DaeSystem> Ida<S> {
             }
             if let Some(d) = cfg.options.delta_cj_lsetup {
                 checked!(ck, IdaLs, IDASetDeltaCjLSetup(raw, d))?;
+            }
+            if let Some(q) = cfg.options.max_order {
+                checked!(ck, Ida, IDASetMaxOrd(raw, q))?;
             }
             init_roots(
                 cfg.roots,
