@@ -246,6 +246,9 @@ pub struct SensitivitySolver {
     /// atol_i = this / |p_i| and the state's rtol); None: CVodeSensEEtolerances (atol / |p_i|
     /// with the state's per-cell atol).
     pub scaled_atol: Option<f64>,
+    /// Forward difference quotients for the sensitivity right-hand sides (one f per
+    /// sensitivity instead of two; see `examples/sensitivity_cost.rs` for the measurement).
+    pub forward_dq: bool,
 }
 
 impl SensitivitySolver {
@@ -273,6 +276,7 @@ impl SensitivitySolver {
             nonlin_conv_coef: Some(CvodeSolver::NEWTON_COEF),
             max_nonlin_iters: None,
             scaled_atol: Some(Self::SCALED_ATOL),
+            forward_dq: false,
         }
     }
 }
@@ -388,6 +392,7 @@ impl SensitivitySolver {
                 .collect(),
             error_control: self.error_control,
             max_nonlin_iters: self.max_nonlin_iters,
+            forward_dq: self.forward_dq,
             tolerances: match self.scaled_atol {
                 None => SensTolerances::Estimated,
                 Some(a) => SensTolerances::Scalar {

@@ -95,6 +95,9 @@ pub struct SensConfig {
     /// Largest number of corrector iterations of the sensitivities per step
     /// (CVodeSetSensMaxNonlinIters); None: SUNDIALS' default, 3.
     pub max_nonlin_iters: Option<usize>,
+    /// Forward instead of centred difference quotients (CVodeSetSensDQMethod, CV_FORWARD with
+    /// rhomax 0): one evaluation of f per sensitivity instead of two, first-order accurate.
+    pub forward_dq: bool,
 }
 
 /// The tolerances of the sensitivities.
@@ -296,6 +299,13 @@ impl<S: ParametricOdeSystem> CvodesSens<S> {
             }
             let f = ffi::CVodeSetSensErrCon(raw, c_int::from(sens.error_control));
             cvode.decode(f, Module::Cvode, "CVodeSetSensErrCon")?;
+            let dq = if sens.forward_dq {
+                ffi::CV_FORWARD
+            } else {
+                ffi::CV_CENTERED
+            };
+            let f = ffi::CVodeSetSensDQMethod(raw, dq, 0.0);
+            cvode.decode(f, Module::Cvode, "CVodeSetSensDQMethod")?;
             if let Some(m) = sens.max_nonlin_iters {
                 let f = ffi::CVodeSetSensMaxNonlinIters(raw, m as c_int);
                 cvode.decode(f, Module::Cvode, "CVodeSetSensMaxNonlinIters")?;
