@@ -32,6 +32,7 @@ __all__ = [
     "compare",
     "converge",
     "fit",
+    "rate",
     "run",
     "sensitivity",
     "validate",
@@ -590,3 +591,19 @@ def fit(
             raise CaseError(f"invalid fixed value of `{bad[0]}` = {fixed[bad[0]]!r}: must be a number", [(bad[0], repr(fixed[bad[0]]), "a number")])
         keywords["fixed"] = ",".join(f"{k}={float(v)!r}" for k, v in dict(fixed).items())
     return Fit(_forward(_native.fit, **keywords))
+
+
+def rate(case: Case, phi: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
+    """The model at one instant, for a profile of your own: returns (v, dphi_dt).
+
+    phi: the volume fraction of each of the case's cells (cell averages on the uniform grid,
+    bottom first), each in [0, phi_m). v [v_s]: the colloid velocity on the N + 1 faces from the
+    stress balance (zero on the walls); dphi_dt [1/t_s]: d(phi)/dt of the semi-discrete volume
+    balance with the case's transport, which sums to zero (mass is conserved). These are what
+    every solver here integrates (MODEL.md, "The semi-discrete system"): check a solver of your
+    own against them. Raises `CaseError` naming the first inadmissible cell.
+    """
+    if np.ndim(phi) != 1:
+        raise CaseError(f"`phi` must be a 1-D array, got shape {np.shape(phi)}")
+    v, dphi_dt = _forward(_native.rate, case, phi=phi)
+    return np.ascontiguousarray(v), np.ascontiguousarray(dphi_dt)

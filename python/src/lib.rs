@@ -534,6 +534,41 @@ fn failure(e: CliError) -> PyErr {
     }
 }
 
+/// Two numpy vectors.
+type ArrayPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// The model at one instant: for a profile `phi` of the case's cells (bottom first), the face
+/// velocities v [v_s] of the stress balance (N + 1, zero on the walls) and d(phi)/dt [1/t_s]
+/// of the semi-discrete volume balance with the case's transport: what every solver of this
+/// program integrates (MODEL.md, "The semi-discrete system").
+#[pyfunction]
+fn rate<'py>(py: Python<'py>, case: &str, phi: Vec<f64>) -> PyResult<ArrayPair<'py>> {
+    let params = params_from_toml(case)?;
+    params
+        .validate()
+        .and_then(|()| gelcollapse::physics::scales::check_scales(&params))
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    if phi.len() != params.cells {
+        return Err(PyValueError::new_err(format!(
+            "phi has {} cells, the case {}",
+            phi.len(),
+            params.cells
+        )));
+    }
+    let model = gelcollapse::physics::Model::new(&params);
+    let mut column = gelcollapse::discretisation::Column::with_transport(
+        model,
+        params.cells,
+        params.transport_scheme(),
+    );
+    let mut dphidt = vec![0.0; params.cells];
+    column
+        .rate(&phi, &mut dphidt)
+        .map_err(|e| PyValueError::new_err(format!("invalid `phi`: {e}")))?;
+    let v = column.last_velocity().to_vec();
+    Ok((PyArray1::from_vec(py, v), PyArray1::from_vec(py, dphidt)))
+}
+
 /// The default reference cache folder of `compare` (None without a home folder).
 #[pyfunction]
 fn default_cache() -> Option<std::path::PathBuf> {
@@ -551,6 +586,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(rate, m)?)?;
     m.add_function(wrap_pyfunction!(default_cache, m)?)?;
     Ok(())
 }

@@ -136,3 +136,32 @@ def test_a_keyboard_interrupt_stops_a_fit_and_the_next_call_works(synthetic):
     assert elapsed < 0.5 + 3.0, elapsed
     s = gc.sensitivity(gc.Case(cells=50), t_end=0.5, times=[0.25, 0.5])
     assert s.scaled.shape == (2, 3)
+
+
+def test_rate_is_the_velocity_and_the_time_derivative_the_solvers_integrate(cli, tmp_path):
+    out = tmp_path / "v"
+    subprocess.run([str(cli), "velocity", "--cells", "200", "--out", str(out)], check=True, capture_output=True)
+    with open(out / "velocity_t0.csv") as f:
+        rows = list(csv.DictReader(f))
+    case = gc.Case(cells=200)
+    v, dphi = gc.rate(case, np.full(200, case.phi0))
+    assert v.shape == (201,) and dphi.shape == (200,)
+    # (velocity_t0.csv holds 11 significant digits)
+    np.testing.assert_allclose(v, [float(r["v_c"]) for r in rows], rtol=1e-10, atol=1e-15)
+    # Against the exact t = 0 velocity (paper eq. v_c_init): the discretisation error only.
+    v_exact = np.array([float(r["v_exact"]) for r in rows])
+    assert np.max(np.abs(v - v_exact)) < 1e-2 * np.max(np.abs(v_exact))
+    # Mid-collapse: the velocity a run recorded, and d(phi)/dt against central differences of
+    # its profiles 2e-3 t_s apart; the column's colloid volume is conserved to round-off.
+    case = gc.Case(cells=100, transport="muscl")
+    dt = 1e-3
+    r = gc.run(case, solver="cvode", rtol=1e-11, atol=1e-14, t_end=0.5 + dt, times=[0.5 - dt, 0.5, 0.5 + dt])
+    v, dphi = gc.rate(case, r.profiles[1])
+    np.testing.assert_allclose(v, r.velocity[1], rtol=1e-9, atol=1e-12)
+    fd = (r.profiles[2] - r.profiles[0]) / (2 * dt)
+    assert np.max(np.abs(dphi - fd)) < 1e-3 * np.max(np.abs(dphi)), np.max(np.abs(dphi - fd))
+    assert abs(dphi.sum()) <= 1e-13 * np.abs(dphi).sum()
+    with pytest.raises(gc.CaseError, match="cell 3"):
+        gc.rate(case, np.where(np.arange(100) == 3, 0.75, 0.25))
+    with pytest.raises(gc.CaseError, match="cells"):
+        gc.rate(case, np.full(99, 0.25))
