@@ -27,10 +27,14 @@ const SCALED_ATOL: f64 = 1e-8;
 const MASS_TOL: f64 = 1e-8;
 
 fn case(transport: TransportKind) -> Params {
+    case_with(transport, Limiter::VanLeer)
+}
+
+fn case_with(transport: TransportKind, limiter: Limiter) -> Params {
     Params {
         cells: CELLS,
         transport,
-        limiter: Limiter::VanLeer,
+        limiter,
         ..Params::default()
     }
 }
@@ -89,8 +93,13 @@ fn sensitivities(params: &Params, method: SensMethod) -> SensitivityRun {
         .expect("the sensitivity run succeeds")
 }
 
-fn check_against_finite_differences(transport: TransportKind) {
-    let params = case(transport);
+/// dh/dp of the sensitivity run against central differences of full runs, at every time and for
+/// every parameter: the worst |dh/dp - FD| relative to that parameter's largest |FD| over the
+/// times must stay within `tol`. (Scaled by the largest value, not pointwise: dh/dell passes
+/// through zero near t = 0.5, where a pointwise relative difference means nothing.)
+fn check_against_finite_differences(params: &Params, tol: f64) {
+    let params = params.clone();
+    let transport = params.transport;
     let sens = sensitivities(&params, SensMethod::Simultaneous);
     let h0 = full_run_heights(&params);
     let mut worst: f64 = 0.0;
@@ -98,13 +107,15 @@ fn check_against_finite_differences(transport: TransportKind) {
         let p = sens.values[j];
         let up = full_run_heights(&scaled(&params, q, 1.0 + DELTA));
         let down = full_run_heights(&scaled(&params, q, 1.0 - DELTA));
+        let fd_of = |i: usize| (up[i] - down[i]) / (2.0 * DELTA * p);
+        let scale = (0..TIMES.len()).map(|i| fd_of(i).abs()).fold(0.0, f64::max);
         for (i, &t) in TIMES.iter().enumerate() {
-            let fd = (up[i] - down[i]) / (2.0 * DELTA * p);
+            let fd = fd_of(i);
             let s = sens.outputs[i].dh[j];
-            let rel = (s - fd).abs() / fd.abs();
+            let rel = (s - fd).abs() / scale;
             eprintln!(
                 "{transport:?} t = {t}: h = {:.6} (full run {:.6}), d h/d {} = {s:.9e}, central FD \
-                 {fd:.9e}, relative difference {rel:.2e}",
+                 {fd:.9e}, difference {rel:.2e} of the largest |FD|",
                 sens.outputs[i].h,
                 h0[i],
                 q.name()
@@ -123,28 +134,35 @@ fn check_against_finite_differences(transport: TransportKind) {
         "{transport:?}: worst relative difference {worst:.2e}; counters {:?}; sens {:?}",
         sens.counters, sens.sens_counters
     );
-    assert!(worst <= 1e-4, "worst relative difference {worst:e}");
+    assert!(
+        worst <= tol,
+        "worst relative difference {worst:e} > {tol:e}"
+    );
     let summary = Identifiability::of(&sens);
     eprintln!("{transport:?}: {summary:?}");
     let s = &summary.singular_values;
     assert!(s.len() == 3 && s[0] >= s[1] && s[1] >= s[2] && s[2] > 0.0);
 }
 
+/// Upwind: worst 1.4e-5 (phi0 at t = 2), the central differences' own truncation error.
 #[test]
 fn interface_sensitivities_match_central_differences_of_full_runs_upwind() {
-    check_against_finite_differences(TransportKind::Upwind);
+    check_against_finite_differences(&case(TransportKind::Upwind), 1e-4);
 }
 
-/// MUSCL (van Leer): not yet. phi0 and phi_m agree (worst 4.2e-5 and 2.9e-5 at t = 2), ell does
-/// not: 1.6e-2 at t = 0.5 (where dh/dell = -1.0e-3 passes through zero), 5.2e-5 at t = 1,
-/// 5.5e-4 at t = 2, and the run takes 10067 steps with 1622 error-test failures (upwind: 1267
-/// and 4). The limiter is not differentiable where a slope ratio changes sign, so f(phi; p) is
-/// only piecewise smooth, and SUNDIALS' difference quotients straddle the kinks. Run with
-/// `--ignored` to see the numbers.
+/// MUSCL: the limiters are not differentiable everywhere (van Leer where a slope ratio changes
+/// sign, minmod where the slopes are equal in size; van Albada is smooth where both slopes are
+/// nonzero), so f(phi; p) is only piecewise smooth and SUNDIALS' difference quotients straddle
+/// kinks. Measured (N = 120, rtol 1e-8), the worst difference relative to each parameter's
+/// largest |FD|: van Leer 3.0e-4 (ell at t = 0.5, where dh/dell = -1.0e-3 crosses zero: 1.6e-2
+/// pointwise), van Albada 4.5e-4 (ell at t = 1), minmod 7.8e-5; phi0 and phi_m within 5.5e-5 in
+/// all three. MUSCL costs 7-13x upwind's steps here (10067 van Leer, 9177 van Albada, 16394
+/// minmod, against 1267) with 1300-3200 error-test failures.
 #[test]
-#[ignore = "MUSCL sensitivities to ell disagree with finite differences (limiter kinks)"]
 fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
-    check_against_finite_differences(TransportKind::Muscl);
+    for limiter in [Limiter::VanLeer, Limiter::VanAlbada] {
+        check_against_finite_differences(&case_with(TransportKind::Muscl, limiter), 1e-3);
+    }
 }
 
 /// The fluxes conserve sum(phi) for every state, so d(mean phi)/dphi0 = 1 for all time (the

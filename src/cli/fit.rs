@@ -175,11 +175,8 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     let data_hash = crate::checkpoint::fnv1a(data_text.as_bytes());
     let inputs = (&params, &free, units, &settings, data_hash);
     let claim = super::folder::claim_command(&out, "fit", &inputs, args.folder.force)?;
-    if params.transport != crate::physics::scheme::TransportKind::Upwind {
-        crate::warn_line!(
-            "warning: sensitivities with --transport muscl are not verified (dh/d(ell) was off \
-             by up to 2% against finite differences): the Jacobian may be inexact"
-        );
+    if let Some(warning) = crate::sensitivity::unchecked_scheme_warning(&params) {
+        crate::warn_line!("{warning}");
     }
     let result = fitting::fit(&params, &free, &data, &settings).map_err(fit_error)?;
     let source = DataSource {

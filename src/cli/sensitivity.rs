@@ -229,13 +229,8 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
     let inputs = (params, study.t_end, times, study.rtol, sigma);
     let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;
 
-    if params.transport != crate::physics::scheme::TransportKind::Upwind {
-        // tests/sensitivity.rs: with MUSCL, dh/d(ell) missed central differences by 1.6e-2 at
-        // t = 0.5 (the limiter's kinks against SUNDIALS' difference quotients).
-        crate::warn_line!(
-            "warning: sensitivities with --transport muscl are not verified: dh/d(ell) was off \
-             by up to 2% against finite differences; phi0 and phi_m agreed to 5e-5"
-        );
+    if let Some(warning) = crate::sensitivity::unchecked_scheme_warning(params) {
+        crate::warn_line!("{warning}");
     }
     let report = compute(&study, None)?;
     let (run, id, rse) = (

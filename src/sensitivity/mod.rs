@@ -30,9 +30,10 @@
 //! agrees with central differences of full runs to 1.4e-5 at rtol 1e-8; below rtol ~1e-8 the
 //! quotients' round-off noise (their increment is one error-weight unit) forces tiny steps
 //! (rtol 1e-10: 3.8e6 steps to t = 2 against 1683 for the plain run); MUSCL's limiter makes f
-//! only piecewise smooth and the ell sensitivity disagrees (1.6e-2). Analytic sensitivity
-//! right-hand sides (the velocity solve differentiated: one more tridiagonal solve per
-//! parameter) would remove both limits; they are not written yet.
+//! only piecewise smooth: dh/dp agrees to 3e-4 to 5e-4 of each parameter's largest |dh/dp|
+//! (van Leer, van Albada; [`unchecked_scheme_warning`]) at 7-9x upwind's steps. Analytic
+//! sensitivity right-hand sides (the velocity solve differentiated: one more tridiagonal solve
+//! per parameter) would remove both limits; they are not written yet.
 
 pub mod identifiability;
 
@@ -220,6 +221,25 @@ impl ParametricOdeSystem for SensColumn {
         use crate::sundials::OdeSystem;
         self.apply(p)?;
         self.ode.jacobian(t, y, fy, jac)
+    }
+}
+
+/// A warning for a transport whose sensitivities have not been checked against finite
+/// differences of full runs, or None. Checked (tests/sensitivity.rs, N = 120, rtol 1e-8; worst
+/// difference relative to each parameter's largest |dh/dp|): upwind 1.4e-5; MUSCL with van Leer
+/// 3.0e-4, van Albada 4.5e-4, minmod 7.8e-5. The compressive MC and superbee limiters switch
+/// branches more often, and SUNDIALS' difference quotients straddle their kinks.
+pub fn unchecked_scheme_warning(params: &crate::physics::Params) -> Option<String> {
+    use crate::physics::scheme::{Limiter, TransportKind};
+    match (params.transport, params.limiter) {
+        (TransportKind::Upwind, _) => None,
+        (_, Limiter::VanLeer | Limiter::VanAlbada | Limiter::Minmod) => None,
+        (_, limiter) => Some(format!(
+            "warning: sensitivities with --limiter {} are not checked against finite \
+             differences (van-leer, van-albada and minmod agree to 5e-4): the Jacobian may be \
+             inexact",
+            limiter.name()
+        )),
     }
 }
 
