@@ -29,7 +29,7 @@ fn main() {
         file: format!("synthetic: default case, N = {cells}, sigma = {SIGMA} H, seed {seed}"),
         units: DataUnits::Natural,
     };
-    output::write(&result, &data, &source, &settings, &out).expect("outputs");
+    output::write(&result, &data, &source, &settings, None, &out).expect("outputs");
     println!(
         "N = {cells}, seed {seed}: {} iterations, {} model runs, {:.2} s, {}; chi2/dof = {:.3}",
         result.iterations,

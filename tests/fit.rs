@@ -138,6 +138,8 @@ struct SyntheticFit {
     json: serde_json::Value,
     /// What it printed.
     stdout: String,
+    /// Its warnings.
+    stderr: String,
 }
 
 fn synthetic_fit(seed: u64, free: &str, flags: &[&str]) -> SyntheticFit {
@@ -150,7 +152,9 @@ fn synthetic_fit(seed: u64, free: &str, flags: &[&str]) -> SyntheticFit {
         .assert()
         .success();
     let stdout = String::from_utf8_lossy(&assert.get_output().stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).into_owned();
     SyntheticFit {
+        stderr,
         json: fit_json(&out),
         _dir: dir,
         truth,
@@ -215,6 +219,30 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         assert!((r[4] - SIGMA).abs() < 1e-15);
     }
     assert!(synthetic.out.join("fit.png").is_file() && synthetic.out.join("fit.svg").is_file());
+    // The model's own grid error: the best fit on 120, 170 and 240 cells. Upwind's h converges
+    // slowly (docs/transport.md), so at 240 cells its GCI (1.5e-2 H measured) is far above the
+    // noise and the fit says so: the recovery above holds only because the data come from the
+    // same grid.
+    let grid = &json["grid_error"];
+    assert_eq!(grid["cells"], serde_json::json!([120, 170, 240]));
+    let bar = grid["max_gci_h"].as_f64().unwrap();
+    assert!((2e-3..0.1).contains(&bar), "{grid}");
+    assert!((grid["ratio_to_sigma"].as_f64().unwrap() - bar / SIGMA).abs() < 1e-9 * bar / SIGMA);
+    let at = grid["at_t"].as_f64().unwrap();
+    assert!(
+        synthetic.truth.iter().any(|(t, _)| (t - at).abs() < 1e-12),
+        "{at}"
+    );
+    assert!(
+        synthetic.stdout.contains("grid error of the model"),
+        "{}",
+        synthetic.stdout
+    );
+    assert!(
+        synthetic.stderr.contains("carry a grid bias"),
+        "{}",
+        synthetic.stderr
+    );
 }
 
 #[test]

@@ -547,6 +547,14 @@ class Fit:
         return list(self.summary["warnings"])
 
     @property
+    def grid_error(self) -> Optional[Dict[str, Any]]:
+        """The model's discretisation error at the data's times: the best fit on N/2, N/sqrt(2)
+        and N cells, `max_gci_h` the largest GCI bar of h [H] (at `at_t`), `ratio_to_sigma` its ratio
+        to the data's median sigma (above 0.5 the fitted values carry a grid bias of the noise's
+        order: fit on more cells or with transport="muscl"); None below 64 cells."""
+        return self.summary["grid_error"]
+
+    @property
     def case(self) -> Case:
         return Case(**{k: v for k, v in self.summary["params"].items() if k in _CASE_FIELDS})
 

@@ -473,6 +473,10 @@ fn fit<'py>(
         fitting::fit_until(&params, &free, &data, &settings, Some(cancel))
     })?
     .map_err(|e| failure(fit_error(e)))?;
+    let grid = interruptible(py, |cancel| {
+        fitting::grid_error::grid_error(&result, &data, &settings, cancel)
+    })?
+    .map_err(PyRuntimeError::new_err)?;
     let source = output::DataSource {
         file: "(arrays from Python)".into(),
         units,
@@ -480,7 +484,13 @@ fn fit<'py>(
     let d = PyDict::new(py);
     d.set_item(
         "summary",
-        to_json(&output::json(&result, &data, &source, &settings))?,
+        to_json(&output::json(
+            &result,
+            &data,
+            &source,
+            &settings,
+            grid.as_ref(),
+        ))?,
     )?;
     let residual: Vec<f64> = data
         .h

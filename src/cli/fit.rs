@@ -183,10 +183,27 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
         file: path.display().to_string(),
         units,
     };
-    let written = fitting::output::write(&result, &data, &source, &settings, &out)
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let grid = fitting::grid_error::grid_error(&result, &data, &settings, &never).map_err(|e| {
+        CliError::Failed(format!("the grid-error study of the best fit failed: {e}"))
+    })?;
+    let written = fitting::output::write(&result, &data, &source, &settings, grid.as_ref(), &out)
         .map_err(CliError::Failed)?;
     claim.finish(&written)?;
     report(&result);
+    if let Some(g) = &grid {
+        crate::say!(
+            "  grid error of the model: GCI of h up to {:.2e} H (t = {:.4} t_s; N = {:?}), {:.2} \
+             of the median sigma",
+            g.max_bar,
+            g.at_t,
+            g.cells,
+            g.ratio
+        );
+        if let Some(w) = g.warning() {
+            crate::warn_line!("{w}");
+        }
+    }
     crate::say!("results in {}", out.display());
     Ok(())
 }

@@ -39,6 +39,7 @@
 //! at a correlation above 0.999 (h_inf = phi0/phi_m H is what the compaction fixes).
 
 pub mod data;
+pub mod grid_error;
 pub mod output;
 pub mod parameters;
 pub mod problem;

@@ -4,6 +4,7 @@
 //! starting case's v_s, the data's own time axis, h in H) and `fit.png`/`.svg` (data with
 //! error bars and the model above, residuals with error bars below).
 
+use super::grid_error::GridError;
 use super::{data::DataUnits, Evaluator, FitResult, FitSettings, Measurements};
 use crate::io::atomic::write_atomic;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
@@ -38,6 +39,7 @@ pub fn json(
     data: &Measurements,
     source: &DataSource,
     s: &FitSettings,
+    grid: Option<&GridError>,
 ) -> Value {
     let best_units = Units::new(result.best.height, result.best.stokes_speed);
     let start_units = Units::new(result.start.height, result.start.stokes_speed);
@@ -103,6 +105,16 @@ pub fn json(
             "weakest_combination": result.weakest_combination(),
         },
         "warnings": result.warnings,
+        // null: the grid is too coarse for three levels (fewer than 64 cells).
+        "grid_error": grid.map(|g| json!({
+            "cells": g.cells,
+            "max_gci_h": g.max_bar,
+            "at_t": g.at_t,
+            "median_sigma": g.median_sigma,
+            "ratio_to_sigma": g.ratio,
+            "method": "the best fit on N/2, N/sqrt(2) and N cells (CVODE at the fit's tolerances): \
+                       GCI_fine of h at each data time (Celik et al. 2008), as `converge`",
+        })),
         "optimiser": {
             "method": "Levenberg-Marquardt (crate levenberg-marquardt 0.14, MINPACK lmder \
                        trust region) on logit/log-transformed parameters, Jacobian from CVODES \
@@ -242,6 +254,7 @@ pub fn write(
     data: &Measurements,
     source: &DataSource,
     settings: &FitSettings,
+    grid: Option<&GridError>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let csv = dir.join("fit.csv");
@@ -264,7 +277,7 @@ pub fn write(
     let png = dir.join("fit.png");
     chart::render(&chart(result, data, &curve), &png).map_err(|e| e.to_string())?;
     let path = dir.join("fit.json");
-    let text = serde_json::to_string_pretty(&json(result, data, source, settings))
+    let text = serde_json::to_string_pretty(&json(result, data, source, settings, grid))
         .expect("a JSON value serialises");
     write_atomic(&path, format!("{text}\n").as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
