@@ -29,7 +29,15 @@ fn main() {
         file: format!("synthetic: default case, N = {cells}, sigma = {SIGMA} H, seed {seed}"),
         units: DataUnits::Natural,
     };
-    output::write(&result, &data, &source, &settings, None, &out).expect("outputs");
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let grid = fitting::grid_error::grid_error(&result, &data, &settings, &never).expect("grid");
+    output::write(&result, &data, &source, &settings, grid.as_ref(), &out).expect("outputs");
+    if let Some(g) = &grid {
+        println!(
+            "grid error of the model: GCI of h up to {:.2e} H on {:?} cells, {:.2} sigma",
+            g.max_bar, g.cells, g.ratio
+        );
+    }
     println!(
         "N = {cells}, seed {seed}: {} iterations, {} model runs, {:.2} s, {}; chi2/dof = {:.3}",
         result.iterations,

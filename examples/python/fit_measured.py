@@ -48,6 +48,10 @@ def main() -> None:
         v, e = f.values[name], f.standard_errors[name]
         print(f"  {name:6} {want:10.5f} {v:10.5f} {e:9.2e} {(v - want) / e:17.2f}")
     print(f"  correlation(phi0, phi_m) = {f.correlation[0, 1]:+.4f}")
+    g = f.grid_error
+    print(f"  grid error of the model: GCI of h up to {g['max_gci_h']:.2e} H on {g['cells']} cells"
+          f" = {g['ratio_to_sigma']:.1f} sigma (the data here come from the same grid; real data"
+          " would see this bias)")
     for w in f.warnings:
         print("  warning:", w)
 
