@@ -8,7 +8,7 @@ use super::config::{resolve_params, ConfigFile};
 use super::CliError;
 use crate::discretisation::Column;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
-use crate::io::{atomic::write_atomic, summary::version, tables};
+use crate::io::{atomic::write_atomic, tables};
 use crate::physics::Model;
 use crate::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use clap::Args;
@@ -186,12 +186,11 @@ pub fn compute(
 /// CVODES' absolute tolerance on phi [-].
 const ATOL: f64 = 1e-10;
 
-/// sensitivity.json's content.
+/// sensitivity.json's content, with the provenance of every JSON output (version, commit,
+/// SUNDIALS version, units).
 pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde_json::Value {
     let (run, id) = (&report.run, &report.identifiability);
-    serde_json::json!({
-        "program": "gelcollapse",
-        "version": version(),
+    let fields = serde_json::json!({
         "params": study.params,
         "settings": {"t_end": study.t_end, "times": study.times, "rtol": study.rtol, "atol": ATOL,
                      "method": "CVODES forward sensitivities, simultaneous corrector, \
@@ -209,7 +208,8 @@ pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde
                 .collect::<serde_json::Map<_, _>>(),
         },
         "wall_s": run.wall.as_secs_f64(),
-    })
+    });
+    crate::io::summary::with_provenance(&study.params, fields)
 }
 
 /// Runs the command.
