@@ -29,8 +29,7 @@ fn main() {
         file: format!("synthetic: default case, N = {cells}, sigma = {SIGMA} H, seed {seed}"),
         units: DataUnits::Natural,
     };
-    let never = std::sync::atomic::AtomicBool::new(false);
-    let grid = fitting::grid_error::grid_error(&result, &data, &settings, &never).expect("grid");
+    let grid = fitting::grid_error::grid_error(&result, &data, &settings, None).expect("grid");
     output::write(&result, &data, &source, &settings, grid.as_ref(), &out).expect("outputs");
     if let Some(g) = &grid {
         println!(

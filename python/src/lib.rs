@@ -49,15 +49,10 @@ type Violation = (String, String, String);
 #[pyfunction]
 fn check_case(case: &str) -> PyResult<(String, Vec<Violation>)> {
     let params = params_from_toml(case)?;
-    let mut errors = match params.validate() {
+    let errors = match params.check() {
         Ok(()) => Vec::new(),
         Err(ParamErrors(e)) => e,
     };
-    if errors.is_empty() {
-        if let Err(ParamErrors(e)) = gelcollapse::physics::scales::check_scales(&params) {
-            errors = e;
-        }
-    }
     let triples = errors
         .into_iter()
         .map(|e| (e.name.to_string(), e.value, e.allowed))
@@ -474,7 +469,7 @@ fn fit<'py>(
     })?
     .map_err(|e| failure(fit_error(e)))?;
     let grid = interruptible(py, |cancel| {
-        fitting::grid_error::grid_error(&result, &data, &settings, cancel)
+        fitting::grid_error::grid_error(&result, &data, &settings, Some(cancel))
     })?
     .map_err(PyRuntimeError::new_err)?;
     let source = output::DataSource {
@@ -555,8 +550,7 @@ type ArrayPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 fn rate<'py>(py: Python<'py>, case: &str, phi: Vec<f64>) -> PyResult<ArrayPair<'py>> {
     let params = params_from_toml(case)?;
     params
-        .validate()
-        .and_then(|()| gelcollapse::physics::scales::check_scales(&params))
+        .check()
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     if phi.len() != params.cells {
         return Err(PyValueError::new_err(format!(

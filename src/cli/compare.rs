@@ -106,10 +106,7 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
     let file = args.folder.config_file().map_err(|e| vec![e.to_string()])?;
     let params = resolve_params(&args.physics, &file);
     let mut errors = Vec::new();
-    if let Err(e) = params
-        .validate()
-        .and_then(|()| crate::physics::scales::check_scales(&params))
-    {
+    if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
     let spec = args

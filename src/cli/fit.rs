@@ -101,10 +101,7 @@ pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<Stri
     for (q, v) in ordered {
         q.set(&mut params, v);
     }
-    if let Err(e) = params
-        .validate()
-        .and_then(|()| crate::physics::scales::check_scales(&params))
-    {
+    if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
     let rtol = args.rtol.unwrap_or(FitSettings::default().rtol);
@@ -183,8 +180,7 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
         file: path.display().to_string(),
         units,
     };
-    let never = std::sync::atomic::AtomicBool::new(false);
-    let grid = fitting::grid_error::grid_error(&result, &data, &settings, &never).map_err(|e| {
+    let grid = fitting::grid_error::grid_error(&result, &data, &settings, None).map_err(|e| {
         CliError::Failed(format!("the grid-error study of the best fit failed: {e}"))
     })?;
     let written = fitting::output::write(&result, &data, &source, &settings, grid.as_ref(), &out)

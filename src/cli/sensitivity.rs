@@ -111,10 +111,7 @@ impl SensitivityReport {
 pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityStudy, CliError> {
     let params = resolve_params(&args.case.physics, file);
     let mut errors = Vec::new();
-    if let Err(e) = params
-        .validate()
-        .and_then(|()| crate::physics::scales::check_scales(&params))
-    {
+    if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);

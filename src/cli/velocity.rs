@@ -12,10 +12,7 @@ use crate::physics::{exact::initial_velocity, DerivedScales, Model};
 pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
     let file = args.folder.config_file()?;
     let params = resolve_params(&args.physics, &file);
-    params
-        .validate()
-        .and_then(|()| crate::physics::scales::check_scales(&params))
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    params.check().map_err(|e| CliError::Input(e.to_string()))?;
     let out = args
         .folder
         .out_or_default(file.out.clone(), "velocity", &params);

@@ -54,13 +54,15 @@ impl GridError {
 }
 
 /// The grid error of `result`'s best fit at the times of `data`; None on grids too coarse for
-/// three levels (fewer than 64 cells). Stops once `cancel` is set.
+/// three levels (fewer than 64 cells). Stops once `cancel` is set, as [`super::fit_until`].
 pub fn grid_error(
     result: &FitResult,
     data: &Measurements,
     settings: &FitSettings,
-    cancel: &AtomicBool,
+    cancel: Option<&AtomicBool>,
 ) -> Result<Option<GridError>, String> {
+    let never = AtomicBool::new(false);
+    let cancel = cancel.unwrap_or(&never);
     let n = result.best.cells;
     if n < 64 {
         return Ok(None);

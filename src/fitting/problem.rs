@@ -83,9 +83,7 @@ impl Evaluator {
         t: &[f64],
         cancel: Option<&AtomicBool>,
     ) -> Result<Evaluation, String> {
-        p.validate()
-            .and_then(|()| crate::physics::scales::check_scales(p))
-            .map_err(|e| e.to_string())?;
+        p.check().map_err(|e| e.to_string())?;
         let model = crate::physics::Model::new(p);
         let column = Column::with_transport(model, p.cells, p.transport_scheme());
         let factor = p.stokes_speed / self.v_s0;

@@ -162,6 +162,14 @@ pub(crate) fn check_positive(
 }
 
 impl Params {
+    /// Everything a case must pass before it runs: every input ([`Self::validate`], all
+    /// violations at once), then, when those hold, the derived scales
+    /// ([`super::scales::check_scales`], naming the parameter behind a non-finite one).
+    pub fn check(&self) -> Result<(), ParamErrors> {
+        self.validate()
+            .and_then(|()| super::scales::check_scales(self))
+    }
+
     /// Checks every input; returns all violations at once.
     pub fn validate(&self) -> Result<(), ParamErrors> {
         let mut errors = Vec::new();
