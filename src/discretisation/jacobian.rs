@@ -183,6 +183,66 @@ fn velocity_residual_rows(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], r:
     }
 }
 
+/// A coefficient of the model that the velocity rows depend on, for the parameter part of
+/// forward sensitivities ([`velocity_rows_derivative`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Coefficient {
+    /// Maximum packing phi_m [-].
+    PhiM,
+    /// Stress prefactor B [H^2] ([`Model::stress_prefactor`]).
+    StressPrefactor,
+}
+
+/// d r_v_i / dq at fixed (phi, v) for the interior faces i, into `out[i]` (`out` has N+1
+/// entries; the walls get 0). The flux rows do not depend on q.
+///
+/// - B: both couplings are proportional to B (C = 2 A r Lam/phi with Lam = B phi^2/W), so
+///   d r_v_i/dB = -[C+ (v_(i+1) - v_i) - C- (v_i - v_(i-1))]/(B dz^2).
+/// - phi_m: d r_v_i/dphi_m = -[dC+ (v_(i+1) - v_i) - dC- (v_i - v_(i-1))]/dz^2 + dG/dphi_m,
+///   from [`Model::face_coupling_phi_m_derivative`] and
+///   [`Model::settling_speed_phi_m_derivative`].
+///
+/// The cells are seen as [`residual`] sees them (`volume_balance::present`).
+pub fn velocity_rows_derivative(
+    model: &Model,
+    grid: &Grid,
+    phi: &[f64],
+    v: &[f64],
+    q: Coefficient,
+    out: &mut [f64],
+) {
+    let n = grid.cells;
+    let inv_dz2 = 1.0 / (grid.dz * grid.dz);
+    out[0] = 0.0;
+    out[n] = 0.0;
+    for i in 1..n {
+        let (below, above) = (phi[i - 1], phi[i]);
+        let (pb, pa) = (
+            volume_balance::present(below),
+            volume_balance::present(above),
+        );
+        let (dv_up, dv_lo) = (v[i + 1] - v[i], v[i] - v[i - 1]);
+        out[i] = match q {
+            Coefficient::StressPrefactor => {
+                let (c_up, c_lo) = model.face_couplings(
+                    pa,
+                    pb,
+                    model.lam_over_phi(pa),
+                    model.lam_over_phi(pb),
+                );
+                -(c_up * dv_up - c_lo * dv_lo) * inv_dz2 / model.stress_prefactor
+            }
+            Coefficient::PhiM => {
+                let dc_up = model.face_coupling_phi_m_derivative(pa, pb);
+                let dc_lo = model.face_coupling_phi_m_derivative(pb, pa);
+                let pf = (0.5 * (below + above)).max(0.0);
+                -(dc_up * dv_up - dc_lo * dv_lo) * inv_dz2
+                    + model.settling_speed_phi_m_derivative(pf)
+            }
+        };
+    }
+}
+
 /// `Model::face_coupling_with_derivatives` with the upward one-sided derivative in `phi_b` at an
 /// empty cell `phi_b = 0` next to a non-empty `phi_a`.
 ///

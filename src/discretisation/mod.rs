@@ -8,6 +8,7 @@ pub mod jacobian;
 pub mod muscl_dae;
 pub mod stability;
 pub mod state;
+pub mod tangent;
 pub mod transport;
 pub mod velocity;
 pub mod volume_balance;

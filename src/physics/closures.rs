@@ -182,6 +182,41 @@ impl Model {
         let dc_db = 2.0 * (0.5 * da * r * l - a * r * r * lp);
         (c, dc_da * ma, dc_db * mb)
     }
+
+    /// dG/dphi_m at fixed phi [v_s]: G = (1 - phi) s^3 with ds/dphi_m = phi/phi_m^2.
+    #[inline]
+    pub fn settling_speed_phi_m_derivative(&self, phi: f64) -> f64 {
+        let s = self.s(phi);
+        3.0 * (1.0 - phi) * s * s * phi / (self.phi_m * self.phi_m)
+    }
+
+    /// d(Lam/phi)/dphi_m at fixed phi [H^2]: Lam/phi = B phi / W with
+    /// W = phi s + s^(5/2) sqrt(phi)/5 + s^4/100 ([`Self::lam_denominator`] expanded), so
+    /// dW/ds = phi + s^(3/2) sqrt(phi)/2 + s^3/25 and ds/dphi_m = phi/phi_m^2.
+    #[inline]
+    fn lam_over_phi_phi_m_derivative(&self, phi: f64) -> f64 {
+        let s = self.s(phi);
+        let w = self.lam_denominator(phi, s);
+        let dw_ds = phi + 0.5 * s * (phi * s).sqrt() + 0.04 * s * s * s;
+        -self.stress_prefactor * phi * dw_ds * (phi / (self.phi_m * self.phi_m)) / (w * w)
+    }
+
+    /// d[`Self::face_coupling`]/dphi_m at fixed phi_a, phi_b [H^2]: C = 2 A(phi_f) r Lam(phi_a)/
+    /// phi_a with dA/dphi_m = [`Self::settling_speed_phi_m_derivative`]/k0^2 (the forward
+    /// sensitivity of phi_m, `crate::sensitivity`). Negative values count as 0, as in the
+    /// coupling.
+    pub fn face_coupling_phi_m_derivative(&self, phi_a: f64, phi_b: f64) -> f64 {
+        let (pa, pb) = (phi_a.max(0.0), phi_b.max(0.0));
+        let sum = pa + pb;
+        if sum == 0.0 {
+            return 0.0;
+        }
+        let pf = 0.5 * sum;
+        let r = pa / sum;
+        let a = self.face_darcy_numerator(pf);
+        let da = self.settling_speed_phi_m_derivative(pf) / (self.k0 * self.k0);
+        2.0 * r * (da * self.lam_over_phi(pa) + a * self.lam_over_phi_phi_m_derivative(pa))
+    }
 }
 
 /// The bond factor U (1 - e^-U) [-] that scales lambda (paper eq. lambda).
@@ -298,6 +333,28 @@ mod tests {
             let fd = (m.settling_speed(phi + h) - m.settling_speed(phi - h)) / (2.0 * h);
             assert!((m.settling_speed_derivative(phi) - fd).abs() < 1e-8);
         }
+    }
+
+    #[test]
+    fn phi_m_derivatives_match_central_differences() {
+        let m = model();
+        let h = 1e-6;
+        let at = |dm: f64| Model {
+            phi_m: m.phi_m + dm,
+            ..m
+        };
+        let fd = |f: &dyn Fn(&Model) -> f64| (f(&at(h)) - f(&at(-h))) / (2.0 * h);
+        for &phi in &[0.0, 1e-4, 0.2, 0.5, 0.69] {
+            let d = m.settling_speed_phi_m_derivative(phi);
+            let f = fd(&|x: &Model| x.settling_speed(phi));
+            assert!((d - f).abs() < 1e-7 * f.abs().max(1.0), "G at {phi}: {d} vs {f}");
+        }
+        for &(pa, pb) in &[(0.25, 0.25), (0.1, 0.6), (0.6, 0.1), (1e-3, 0.3), (0.69, 0.68)] {
+            let d = m.face_coupling_phi_m_derivative(pa, pb);
+            let f = fd(&|x: &Model| x.face_coupling(pa, pb));
+            assert!((d - f).abs() < 1e-6 * f.abs(), "C({pa}, {pb}): {d} vs {f}");
+        }
+        assert_eq!(m.face_coupling_phi_m_derivative(0.0, 0.3), 0.0);
     }
 
     #[test]

@@ -1,0 +1,279 @@
+//! The tangent of the reduced ODE's rate d(phi)/dt = f(phi; q): the exact directional
+//! derivative (df/dphi) s + df/dq, from the DAE's analytic Jacobian (the forward-sensitivity
+//! right-hand side of [`crate::sensitivity`]).
+//!
+//! The CVODE column solves the velocity problem inside f: with the DAE residual of
+//! [`super::jacobian`], r_phi = phi' + R(phi, v) and r_v = V(phi, v; q), f(phi; q) = -R(phi, v)
+//! where V(phi, v; q) = 0. Differentiating V = 0 along (s, dq):
+//!
+//! ```text
+//!     dv = -(dV/dv)^-1 [(dV/dphi) s + (dV/dq) dq],      (dV/dv tridiagonal, diagonally dominant)
+//!     df = -[(dR/dphi) s + (dR/dv) dv],
+//! ```
+//!
+//! so one tangent costs one band product with the velocity rows, one tridiagonal solve and one
+//! band product with the flux rows. The dense df/dphi (the velocity at one face depends on phi
+//! everywhere) is never formed, and nothing is differenced: no increment to choose, no round-off
+//! noise of a quotient. R does not depend on the model's coefficients.
+
+use super::grid::Grid;
+use super::jacobian::{self, BandSink, Coefficient, DaeLayout};
+use super::muscl_dae;
+use super::transport::Transport;
+use crate::physics::Model;
+
+/// A (2N-1)-square band matrix with equal half-bandwidths, stored row by row.
+#[derive(Clone, Debug)]
+struct RowBand {
+    half: usize,
+    data: Vec<f64>,
+}
+
+impl RowBand {
+    fn width(&self) -> usize {
+        2 * self.half + 1
+    }
+
+    /// Row `row`'s entry of column `col` (|row - col| <= half).
+    #[inline]
+    fn at(&self, row: usize, col: usize) -> f64 {
+        self.data[row * self.width() + col + self.half - row]
+    }
+
+    /// Row `row` times `x`.
+    #[inline]
+    fn row_times(&self, row: usize, x: &[f64]) -> f64 {
+        let first = row.saturating_sub(self.half);
+        let last = (row + self.half).min(x.len() - 1);
+        let base = row * self.width() + self.half - row;
+        (first..=last).map(|c| self.data[base + c] * x[c]).sum()
+    }
+}
+
+impl BandSink for RowBand {
+    fn set(&mut self, row: usize, col: usize, value: f64) {
+        let w = self.width();
+        self.data[row * w + col + self.half - row] = value;
+    }
+}
+
+/// The linearisation of the rate at one state, applied to any number of directions.
+#[derive(Clone, Debug)]
+pub struct RateTangent {
+    grid: Grid,
+    transport: Transport,
+    band: RowBand,
+    /// d r_v/dq at the linearisation point, per [`Coefficient`] (N+1 faces each).
+    dv_dq: [Vec<f64>; 2],
+    /// Interleaved DAE state [phi, v] of the linearisation point, then the interleaved
+    /// direction [s, dv].
+    y: Vec<f64>,
+    x: Vec<f64>,
+    /// Scratch: gathered phi (N) and v (N+1); Thomas' eliminated rows (N+1).
+    phi: Vec<f64>,
+    v: Vec<f64>,
+    ratio: Vec<f64>,
+    reduced: Vec<f64>,
+}
+
+impl RateTangent {
+    /// Workspace for `transport` on `grid`.
+    pub fn new(grid: &Grid, transport: Transport) -> Self {
+        let layout = DaeLayout::new(grid.cells);
+        let (mu, ml) = match transport {
+            Transport::Upwind => jacobian::BANDWIDTHS,
+            Transport::Muscl(_) => muscl_dae::BANDWIDTHS,
+        };
+        let half = mu.max(ml);
+        let faces = vec![0.0; grid.faces()];
+        Self {
+            grid: *grid,
+            transport,
+            band: RowBand {
+                half,
+                data: vec![0.0; layout.len() * (2 * half + 1)],
+            },
+            dv_dq: [faces.clone(), faces.clone()],
+            y: vec![0.0; layout.len()],
+            x: vec![0.0; layout.len()],
+            phi: vec![0.0; grid.cells],
+            v: faces.clone(),
+            ratio: faces.clone(),
+            reduced: faces,
+        }
+    }
+
+    /// Linearises the rate of `model` at the state `phi` (N cells) with its face velocities `v`
+    /// (N+1, from the velocity solve at `phi`).
+    pub fn linearise(&mut self, model: &Model, phi: &[f64], v: &[f64]) {
+        let layout = DaeLayout::new(self.grid.cells);
+        layout.scatter(phi, v, &mut self.y);
+        self.band.data.fill(0.0);
+        match self.transport {
+            Transport::Upwind => jacobian::jacobian(
+                model,
+                &self.grid,
+                &self.y,
+                0.0,
+                &mut self.band,
+                &mut self.phi,
+                &mut self.v,
+            ),
+            Transport::Muscl(limiter) => muscl_dae::jacobian(
+                model,
+                &self.grid,
+                limiter,
+                &self.y,
+                0.0,
+                &mut self.band,
+                &mut self.phi,
+                &mut self.v,
+            ),
+        }
+        for (q, out) in [Coefficient::PhiM, Coefficient::StressPrefactor]
+            .into_iter()
+            .zip(self.dv_dq.iter_mut())
+        {
+            jacobian::velocity_rows_derivative(model, &self.grid, phi, v, q, out);
+        }
+    }
+
+    /// Writes (df/dphi) s + df/dq into `out` [1/t_s per unit of the direction] at the last
+    /// linearisation point; `q` None gives (df/dphi) s alone.
+    pub fn apply(&mut self, s: &[f64], q: Option<Coefficient>, out: &mut [f64]) {
+        let n = self.grid.cells;
+        let layout = DaeLayout::new(n);
+        self.x.fill(0.0);
+        for (k, &sk) in s.iter().enumerate() {
+            self.x[layout.phi(k)] = sk;
+        }
+        let forcing = q.map(|q| match q {
+            Coefficient::PhiM => &self.dv_dq[0],
+            Coefficient::StressPrefactor => &self.dv_dq[1],
+        });
+        // Thomas' elimination of (dV/dv) dv = -[(dV/dphi) s + dV/dq], upwards from face 1:
+        // dv_i = reduced_i - ratio_i dv_(i+1).
+        let (mut ratio_below, mut reduced_below) = (0.0, 0.0);
+        for i in 1..n {
+            let row = layout.v(i);
+            let rhs = -(self.band.row_times(row, &self.x) + forcing.map_or(0.0, |f| f[i]));
+            let lower = if i > 1 {
+                self.band.at(row, layout.v(i - 1))
+            } else {
+                0.0
+            };
+            let upper = if i + 1 < n {
+                self.band.at(row, layout.v(i + 1))
+            } else {
+                0.0
+            };
+            let pivot = self.band.at(row, row) - lower * ratio_below;
+            self.ratio[i] = upper / pivot;
+            self.reduced[i] = (rhs - lower * reduced_below) / pivot;
+            ratio_below = self.ratio[i];
+            reduced_below = self.reduced[i];
+        }
+        let mut above = 0.0;
+        for i in (1..n).rev() {
+            let dv = self.reduced[i] - self.ratio[i] * above;
+            self.x[layout.v(i)] = dv;
+            above = dv;
+        }
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = -self.band.row_times(layout.phi(k), &self.x);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::discretisation::{Column, Limiter};
+    use crate::physics::Params;
+
+    /// A rough state with a bed, a front, a debris bump and empty cells at the top.
+    fn rough(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                let z = (k as f64 + 0.5) / n as f64;
+                if z > 0.8 {
+                    0.0
+                } else {
+                    0.25 + 0.3 * (-(z / 0.15).powi(2)).exp() + 0.05 * (9.0 * z).sin().powi(2)
+                }
+            })
+            .collect()
+    }
+
+    fn rate(column: &mut Column, phi: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; phi.len()];
+        column.rate(phi, &mut out).unwrap();
+        out
+    }
+
+    #[test]
+    fn the_tangent_is_the_derivative_of_the_rate() {
+        let n = 40;
+        let model = Model::new(&Params::default());
+        let phi = rough(n);
+        let dir: Vec<f64> = (0..n)
+            .map(|k| if phi[k] > 0.0 { (0.7 * k as f64).cos() * 1e-2 } else { 0.0 })
+            .collect();
+        for transport in [Transport::Upwind, Transport::Muscl(Limiter::VanAlbada)] {
+            let mut column = Column::with_transport(model, n, transport);
+            let v = column.velocity(&phi).unwrap().to_vec();
+            let mut tangent = RateTangent::new(&column.grid, transport);
+            tangent.linearise(&model, &phi, &v);
+            let mut js = vec![0.0; n];
+            tangent.apply(&dir, None, &mut js);
+            let e = 1e-6;
+            let plus: Vec<f64> = phi.iter().zip(&dir).map(|(p, d)| p + e * d).collect();
+            let minus: Vec<f64> = phi.iter().zip(&dir).map(|(p, d)| p - e * d).collect();
+            let (fp, fm) = (rate(&mut column, &plus), rate(&mut column, &minus));
+            let scale = js.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for k in 0..n {
+                let fd = (fp[k] - fm[k]) / (2.0 * e);
+                assert!(
+                    (js[k] - fd).abs() < 1e-6 * scale,
+                    "{transport:?} cell {k}: {} vs {fd}",
+                    js[k]
+                );
+            }
+            for q in [Coefficient::PhiM, Coefficient::StressPrefactor] {
+                let zero = vec![0.0; n];
+                let mut dq = vec![0.0; n];
+                tangent.apply(&zero, Some(q), &mut dq);
+                let shifted = |d: f64| match q {
+                    Coefficient::PhiM => Model {
+                        phi_m: model.phi_m + d,
+                        ..model
+                    },
+                    Coefficient::StressPrefactor => Model {
+                        stress_prefactor: model.stress_prefactor + d,
+                        ..model
+                    },
+                };
+                let h = 1e-6
+                    * match q {
+                        Coefficient::PhiM => model.phi_m,
+                        Coefficient::StressPrefactor => model.stress_prefactor,
+                    };
+                column.model = shifted(h);
+                let fp = rate(&mut column, &phi);
+                column.model = shifted(-h);
+                let fm = rate(&mut column, &phi);
+                column.model = model;
+                let scale = dq.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                assert!(scale > 0.0);
+                for k in 0..n {
+                    let fd = (fp[k] - fm[k]) / (2.0 * h);
+                    assert!(
+                        (dq[k] - fd).abs() < 1e-6 * scale,
+                        "{transport:?} {q:?} cell {k}: {} vs {fd}",
+                        dq[k]
+                    );
+                }
+            }
+        }
+    }
+}
