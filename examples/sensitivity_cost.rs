@@ -4,27 +4,37 @@
 //! Usage: cargo run --release --example sensitivity_cost [cells] [t_end] [rtol]
 //! (defaults 200 cells, t = 4 t_s, rtol 1e-8; atol 1e-10, upwind, the default case otherwise).
 //!
-//! Measured (2-core shared machine, Ns = 3: phi0, phi_m, ell; target 2.5), wall-time ratio with
-//! the ratio of f evaluations (SUNDIALS' difference quotients included) in brackets:
-//! - N = 200:  simultaneous 6.52 (9.30), staggered 6.99 (10.42); steps 2513 / 2553 against 1467.
-//! - N = 1000: simultaneous 23.4 (34.0), staggered 18.0 (29.5); steps 16204 / 15740 against 3519.
+//! Measured 2026-12-17 (2-core shared machine, Ns = 3: phi0, phi_m, ell; target 2.5), wall-time
+//! ratio with the ratio of f evaluations (SUNDIALS' difference quotients included) in brackets
+//! and the CVODES steps against the plain run's:
 //!
-//! - Forward quotients (CV_FORWARD, 2026-12-17, N = 200, test profile): one f per sensitivity
-//!   instead of two, but their first-order error adds steps: simultaneous 8.50 (7.63), 3697
-//!   steps; staggered 8.69 (10.22), 4240 steps; against centred 6.31 and 5.82 in the same run.
-//!   dh/dp moved by at most 5e-6 relative. Centred stays the default.
+//! | N | corrector | difference quotients | analytic |
+//! |---|---|---|---|
+//! | 200 | simultaneous | 6.59 (9.30), 2513 steps | 5.11 (1.06), 1657 steps |
+//! | 200 | staggered | 6.34 (10.42), 2553 steps | 5.47 (1.68), 1616 steps |
+//! | 1000 | simultaneous | 19.4 (34.0), 16204 steps | 8.36 (1.26), 4376 steps |
+//! | 1000 | staggered | 17.7 (29.5), 15740 steps | 7.44 (1.47), 4252 steps |
 //!
-//! Centred quotients cost 2 Ns evaluations of f per corrector iteration, so they cannot reach
-//! the target (1 + 2 Ns = 7 at equal steps), and their round-off noise (eps |J|/dz over an
-//! increment of one error-weight unit, growing with N) adds steps. Analytic sensitivity
-//! right-hand sides (one more tridiagonal solve per parameter) are the way to the target.
+//! (plain run: 1467 steps at N = 200, 3519 at N = 1000). dh/dp of the two agree to 2.7e-6
+//! relative. The quotients' round-off noise (eps |J|/dz over an increment of one error-weight
+//! unit, growing with N) drove their extra steps; the analytic right-hand sides take 1.1-1.2x
+//! the plain run's steps and about one linearisation per corrector iteration. What remains is
+//! CVODES' own work on 1 + Ns vectors per step: perf at N = 1000 puts 56% of the time in the
+//! serial N_Vector operations (N_VLinearSum, the WRMS norms of the sensitivities), 9% in the
+//! band back-solves (one per vector and iteration) and 28% in the right-hand sides of the
+//! sensitivities, so the ratio cannot reach 1 + 0.5 Ns while f is this cheap relative to the
+//! integrator's own vector arithmetic. Fused vector operations on the sensitivity vectors
+//! (N_VEnableFusedOps_Serial) changed nothing (7.71/8.02/7.99 s against 7.38/8.09/7.92 s).
+//!
+//! Earlier: forward quotients (CV_FORWARD, N = 200) took more steps for their first-order
+//! error: simultaneous 8.50, staggered 8.69, against centred 6.31 and 5.82 in the same run.
 
 use gelcollapse::discretisation::Column;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::{Model, Params};
 use gelcollapse::sensitivity::{Parameter, SensitivitySolver};
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
-use gelcollapse::sundials::SensMethod;
+use gelcollapse::sundials::{SensMethod, SensRhs};
 use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -59,20 +69,20 @@ fn main() {
     let ns = Parameter::ALL.len();
     // dh/dp of the first variant (centred quotients), against which the others are compared.
     let mut reference: Option<Vec<Vec<f64>>> = None;
-    for (method, forward_dq) in [
-        (SensMethod::Simultaneous, false),
-        (SensMethod::Simultaneous, true),
-        (SensMethod::Staggered, false),
-        (SensMethod::Staggered, true),
+    for (method, rhs) in [
+        (SensMethod::Simultaneous, SensRhs::DifferenceQuotients),
+        (SensMethod::Simultaneous, SensRhs::Analytic),
+        (SensMethod::Staggered, SensRhs::DifferenceQuotients),
+        (SensMethod::Staggered, SensRhs::Analytic),
     ] {
         let solver = SensitivitySolver {
             method,
-            forward_dq,
+            rhs,
             ..SensitivitySolver::new(rtol, atol)
         };
         let mut dh = Vec::new();
         let (mut plain, mut sens) = (Vec::new(), Vec::new());
-        let (mut plain_rhs, mut sens_rhs, mut steps) = (0, 0, (0, 0));
+        let (mut plain_rhs, mut sens_rhs, mut steps, mut fs) = (0, 0, (0, 0), 0);
         for _ in 0..5 {
             let t0 = Instant::now();
             let record = run(&config);
@@ -86,6 +96,7 @@ fn main() {
             sens.push(r.wall.as_secs_f64());
             dh = r.outputs.iter().map(|o| o.dh.clone()).collect();
             sens_rhs = r.counters.fn_evals + r.sens_counters.rhs_evals_for_sens;
+            fs = r.sens_counters.sens_rhs_evals;
             steps.1 = r.counters.steps;
         }
         let (p, s) = (median(plain), median(sens));
@@ -104,11 +115,10 @@ fn main() {
             })
             .collect();
         println!(
-            "{method:?}, {} quotients, N = {cells}, t = {t_end}, rtol {rtol}: plain {p:.4} s ({} \
+            "{method:?}, {rhs:?}, N = {cells}, t = {t_end}, rtol {rtol}: plain {p:.4} s ({} \
              steps, {plain_rhs} f), sensitivities {s:.4} s ({} steps, {sens_rhs} f incl. \
-             quotients); ratio {:.2} (f evaluations {:.2}); target 1 + 0.5 Ns = {:.1}; dh/dp \
-             against the first line: {}",
-            if forward_dq { "forward" } else { "centred" },
+             quotients, {fs} sensitivity rhs); ratio {:.2} (f evaluations {:.2}); target 1 + \
+             0.5 Ns = {:.1}; dh/dp against the first line: {}",
             steps.0,
             steps.1,
             s / p,

@@ -7,7 +7,7 @@ use gelcollapse::observables::interface_height;
 use gelcollapse::physics::{Model, Params};
 use gelcollapse::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use gelcollapse::simulation::{run, RunConfig, SolverSettings};
-use gelcollapse::sundials::SensMethod;
+use gelcollapse::sundials::{SensMethod, SensRhs};
 
 const CELLS: usize = 120;
 const TIMES: [f64; 3] = [0.5, 1.0, 2.0];
@@ -80,11 +80,12 @@ fn scaled(params: &Params, q: Parameter, factor: f64) -> Params {
     p
 }
 
-fn sensitivities(params: &Params, method: SensMethod) -> SensitivityRun {
+fn sensitivities(params: &Params, method: SensMethod, rhs: SensRhs) -> SensitivityRun {
     let model = Model::new(params);
     let column = Column::with_transport(model, params.cells, params.transport_scheme());
     let solver = SensitivitySolver {
         method,
+        rhs,
         scaled_atol: Some(SCALED_ATOL),
         ..SensitivitySolver::new(SENS_RTOL, ATOL)
     };
@@ -97,10 +98,10 @@ fn sensitivities(params: &Params, method: SensMethod) -> SensitivityRun {
 /// every parameter: the worst |dh/dp - FD| relative to that parameter's largest |FD| over the
 /// times must stay within `tol`. (Scaled by the largest value, not pointwise: dh/dell passes
 /// through zero near t = 0.5, where a pointwise relative difference means nothing.)
-fn check_against_finite_differences(params: &Params, tol: f64) {
+fn check_against_finite_differences(params: &Params, rhs: SensRhs, tol: f64) {
     let params = params.clone();
-    let transport = params.transport;
-    let sens = sensitivities(&params, SensMethod::Simultaneous);
+    let transport = (params.transport, params.limiter, rhs);
+    let sens = sensitivities(&params, SensMethod::Simultaneous, rhs);
     let h0 = full_run_heights(&params);
     let mut worst: f64 = 0.0;
     for (j, &q) in Parameter::ALL.iter().enumerate() {
@@ -144,10 +145,13 @@ fn check_against_finite_differences(params: &Params, tol: f64) {
     assert!(s.len() == 3 && s[0] >= s[1] && s[1] >= s[2] && s[2] > 0.0);
 }
 
-/// Upwind: worst 1.4e-5 (phi0 at t = 2), the central differences' own truncation error.
+/// Upwind, analytic right-hand sides (the default) and SUNDIALS' difference quotients: worst
+/// 1.4e-5 (phi0 at t = 2), the central differences' own truncation error.
 #[test]
 fn interface_sensitivities_match_central_differences_of_full_runs_upwind() {
-    check_against_finite_differences(&case(TransportKind::Upwind), 1e-4);
+    for rhs in [SensRhs::Analytic, SensRhs::DifferenceQuotients] {
+        check_against_finite_differences(&case(TransportKind::Upwind), rhs, 1e-4);
+    }
 }
 
 /// MUSCL: the limiters are not differentiable everywhere (van Leer where a slope ratio changes
@@ -156,12 +160,15 @@ fn interface_sensitivities_match_central_differences_of_full_runs_upwind() {
 /// kinks. Measured (N = 120, rtol 1e-8), the worst difference relative to each parameter's
 /// largest |FD|: van Leer 3.0e-4 (ell at t = 0.5, where dh/dell = -1.0e-3 crosses zero: 1.6e-2
 /// pointwise), van Albada 4.5e-4 (ell at t = 1), minmod 7.8e-5; phi0 and phi_m within 5.5e-5 in
-/// all three. MUSCL costs 7-13x upwind's steps here (10067 van Leer, 9177 van Albada, 16394
+/// all three. The analytic right-hand sides give the same (3.06e-4 van Leer, 4.49e-4 van
+/// Albada), so this is the full runs' non-smoothness in p, not the quotients' error. MUSCL costs 7-13x upwind's steps here (10067 van Leer, 9177 van Albada, 16394
 /// minmod, against 1267) with 1300-3200 error-test failures.
 #[test]
 fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
     for limiter in [Limiter::VanLeer, Limiter::VanAlbada] {
-        check_against_finite_differences(&case_with(TransportKind::Muscl, limiter), 1e-3);
+        let case = case_with(TransportKind::Muscl, limiter);
+        check_against_finite_differences(&case, SensRhs::DifferenceQuotients, 1e-3);
+        check_against_finite_differences(&case, SensRhs::Analytic, 1e-3);
     }
 }
 
@@ -175,7 +182,11 @@ fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
 #[test]
 fn the_phi0_sensitivity_of_the_mass_stays_one() {
     for method in [SensMethod::Simultaneous, SensMethod::Staggered] {
-        let run = sensitivities(&case(TransportKind::Upwind), method);
+        let run = sensitivities(
+            &case(TransportKind::Upwind),
+            method,
+            SensRhs::DifferenceQuotients,
+        );
         for out in &run.outputs {
             eprintln!(
                 "{method:?} t = {}: mean dphi/dphi0 - 1 = {:.3e}, mean dphi/dphi_m = {:.3e}, mean \
@@ -196,12 +207,30 @@ fn the_phi0_sensitivity_of_the_mass_stays_one() {
     }
 }
 
+/// With the analytic right-hand sides each sensitivity's rate is a difference of face-flux
+/// tangents (the flux rows of the DAE Jacobian), so its cells sum to zero up to the rounding of
+/// one band product, not of a quotient divided by its increment: the mean stays at 1 (phi0) and
+/// 0 (phi_m, ell) far below the difference quotients' 1e-10 drift.
+#[test]
+fn the_phi0_sensitivity_of_the_mass_stays_one_with_analytic_right_hand_sides() {
+    let run = sensitivities(
+        &case(TransportKind::Upwind),
+        SensMethod::Simultaneous,
+        SensRhs::Analytic,
+    );
+    for out in &run.outputs {
+        let drift = [out.mean_dphi[0] - 1.0, out.mean_dphi[1], out.mean_dphi[2]];
+        eprintln!("t = {}: mass drift of the sensitivities {drift:?}", out.t);
+        assert!(drift.iter().all(|d| d.abs() < 1e-13), "{drift:?}");
+    }
+}
+
 /// The staggered and the simultaneous corrector agree to the tolerances.
 #[test]
 fn staggered_and_simultaneous_correctors_agree() {
     let params = case(TransportKind::Upwind);
-    let a = sensitivities(&params, SensMethod::Simultaneous);
-    let b = sensitivities(&params, SensMethod::Staggered);
+    let a = sensitivities(&params, SensMethod::Simultaneous, SensRhs::Analytic);
+    let b = sensitivities(&params, SensMethod::Staggered, SensRhs::Analytic);
     for (x, y) in a.outputs.iter().zip(&b.outputs) {
         for (p, q) in x.dh.iter().zip(&y.dh) {
             assert!((p - q).abs() <= 1e-6 * p.abs().max(q.abs()), "{p} vs {q}");
@@ -221,6 +250,7 @@ fn links_cvodes_and_idas_never_cvode_or_ida() {
             ..case(TransportKind::Upwind)
         },
         SensMethod::Simultaneous,
+        SensRhs::Analytic,
     );
     let maps = std::fs::read_to_string("/proc/self/maps").expect("/proc/self/maps");
     let libs: std::collections::BTreeSet<&str> = maps

@@ -190,8 +190,7 @@ pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde
     let fields = serde_json::json!({
         "params": study.params,
         "settings": {"t_end": study.t_end, "times": study.times, "rtol": study.rtol, "atol": ATOL,
-                     "method": "CVODES forward sensitivities, simultaneous corrector, \
-                                SUNDIALS' centred difference quotients with pbar = |p|"},
+                     "method": SensitivitySolver::new(study.rtol, ATOL).describe()},
         "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
             serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
         "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",

@@ -224,12 +224,8 @@ pub fn velocity_rows_derivative(
         let (dv_up, dv_lo) = (v[i + 1] - v[i], v[i] - v[i - 1]);
         out[i] = match q {
             Coefficient::StressPrefactor => {
-                let (c_up, c_lo) = model.face_couplings(
-                    pa,
-                    pb,
-                    model.lam_over_phi(pa),
-                    model.lam_over_phi(pb),
-                );
+                let (c_up, c_lo) =
+                    model.face_couplings(pa, pb, model.lam_over_phi(pa), model.lam_over_phi(pb));
                 -(c_up * dv_up - c_lo * dv_lo) * inv_dz2 / model.stress_prefactor
             }
             Coefficient::PhiM => {

@@ -22,7 +22,8 @@ use super::muscl_dae;
 use super::transport::Transport;
 use crate::physics::Model;
 
-/// A (2N-1)-square band matrix with equal half-bandwidths, stored row by row.
+/// A (2N-1)-square band matrix with equal half-bandwidths `half`, stored row by row, each row
+/// as its 2 half + 1 diagonals (entries outside the matrix stay 0).
 #[derive(Clone, Debug)]
 struct RowBand {
     half: usize,
@@ -40,13 +41,14 @@ impl RowBand {
         self.data[row * self.width() + col + self.half - row]
     }
 
-    /// Row `row` times `x`.
+    /// Row `row` times the vector whose entry c is `padded[c + half]` (`half` zeros each side),
+    /// so that every row is the same fixed-width dot product.
     #[inline]
-    fn row_times(&self, row: usize, x: &[f64]) -> f64 {
-        let first = row.saturating_sub(self.half);
-        let last = (row + self.half).min(x.len() - 1);
-        let base = row * self.width() + self.half - row;
-        (first..=last).map(|c| self.data[base + c] * x[c]).sum()
+    fn row_times(&self, row: usize, padded: &[f64]) -> f64 {
+        let w = self.width();
+        let coefficients = &self.data[row * w..(row + 1) * w];
+        let x = &padded[row..row + w];
+        coefficients.iter().zip(x).map(|(a, b)| a * b).sum()
     }
 }
 
@@ -65,14 +67,19 @@ pub struct RateTangent {
     band: RowBand,
     /// d r_v/dq at the linearisation point, per [`Coefficient`] (N+1 faces each).
     dv_dq: [Vec<f64>; 2],
-    /// Interleaved DAE state [phi, v] of the linearisation point, then the interleaved
-    /// direction [s, dv].
+    /// Interleaved DAE state [phi, v] of the linearisation point.
     y: Vec<f64>,
+    /// The interleaved direction [s, dv], with `half` zeros on each side ([`RowBand::row_times`]).
     x: Vec<f64>,
-    /// Scratch: gathered phi (N) and v (N+1); Thomas' eliminated rows (N+1).
+    /// Thomas' factors of dV/dv per face: the coupling to the face below, the eliminated
+    /// coupling to the face above, and the inverse pivot (the matrix is the same for every
+    /// direction, so it is factored once per linearisation).
+    lower: Vec<f64>,
+    ratio: Vec<f64>,
+    inv_pivot: Vec<f64>,
+    /// Scratch: gathered phi (N), v (N+1), the eliminated right-hand side (N+1).
     phi: Vec<f64>,
     v: Vec<f64>,
-    ratio: Vec<f64>,
     reduced: Vec<f64>,
 }
 
@@ -95,10 +102,12 @@ impl RateTangent {
             },
             dv_dq: [faces.clone(), faces.clone()],
             y: vec![0.0; layout.len()],
-            x: vec![0.0; layout.len()],
+            x: vec![0.0; layout.len() + 2 * half],
+            lower: faces.clone(),
+            ratio: faces.clone(),
+            inv_pivot: faces.clone(),
             phi: vec![0.0; grid.cells],
             v: faces.clone(),
-            ratio: faces.clone(),
             reduced: faces,
         }
     }
@@ -106,7 +115,8 @@ impl RateTangent {
     /// Linearises the rate of `model` at the state `phi` (N cells) with its face velocities `v`
     /// (N+1, from the velocity solve at `phi`).
     pub fn linearise(&mut self, model: &Model, phi: &[f64], v: &[f64]) {
-        let layout = DaeLayout::new(self.grid.cells);
+        let n = self.grid.cells;
+        let layout = DaeLayout::new(n);
         layout.scatter(phi, v, &mut self.y);
         self.band.data.fill(0.0);
         match self.transport {
@@ -136,27 +146,11 @@ impl RateTangent {
         {
             jacobian::velocity_rows_derivative(model, &self.grid, phi, v, q, out);
         }
-    }
-
-    /// Writes (df/dphi) s + df/dq into `out` [1/t_s per unit of the direction] at the last
-    /// linearisation point; `q` None gives (df/dphi) s alone.
-    pub fn apply(&mut self, s: &[f64], q: Option<Coefficient>, out: &mut [f64]) {
-        let n = self.grid.cells;
-        let layout = DaeLayout::new(n);
-        self.x.fill(0.0);
-        for (k, &sk) in s.iter().enumerate() {
-            self.x[layout.phi(k)] = sk;
-        }
-        let forcing = q.map(|q| match q {
-            Coefficient::PhiM => &self.dv_dq[0],
-            Coefficient::StressPrefactor => &self.dv_dq[1],
-        });
-        // Thomas' elimination of (dV/dv) dv = -[(dV/dphi) s + dV/dq], upwards from face 1:
-        // dv_i = reduced_i - ratio_i dv_(i+1).
-        let (mut ratio_below, mut reduced_below) = (0.0, 0.0);
+        // Thomas' factors of the tridiagonal dV/dv (rows and columns v_1..v_(N-1)), eliminated
+        // upwards from face 1: dv_i = reduced_i - ratio_i dv_(i+1).
+        let mut ratio_below = 0.0;
         for i in 1..n {
             let row = layout.v(i);
-            let rhs = -(self.band.row_times(row, &self.x) + forcing.map_or(0.0, |f| f[i]));
             let lower = if i > 1 {
                 self.band.at(row, layout.v(i - 1))
             } else {
@@ -167,17 +161,43 @@ impl RateTangent {
             } else {
                 0.0
             };
-            let pivot = self.band.at(row, row) - lower * ratio_below;
-            self.ratio[i] = upper / pivot;
-            self.reduced[i] = (rhs - lower * reduced_below) / pivot;
+            let inv_pivot = 1.0 / (self.band.at(row, row) - lower * ratio_below);
+            self.lower[i] = lower;
+            self.inv_pivot[i] = inv_pivot;
+            self.ratio[i] = upper * inv_pivot;
             ratio_below = self.ratio[i];
-            reduced_below = self.reduced[i];
+        }
+    }
+
+    /// Writes (df/dphi) s + w df/dq into `out` [1/t_s per unit of the direction] at the last
+    /// linearisation point, for `forcing` = Some((q, w)); None gives (df/dphi) s alone.
+    pub fn apply(&mut self, s: &[f64], forcing: Option<(Coefficient, f64)>, out: &mut [f64]) {
+        let n = self.grid.cells;
+        let h = self.band.half;
+        let layout = DaeLayout::new(n);
+        // x = [s, 0] (the padding stays 0).
+        for (k, &sk) in s.iter().enumerate() {
+            self.x[h + layout.phi(k)] = sk;
+        }
+        for i in 1..n {
+            self.x[h + layout.v(i)] = 0.0;
+        }
+        let (forcing, weight) = match forcing {
+            Some((Coefficient::PhiM, w)) => (&self.dv_dq[0], w),
+            Some((Coefficient::StressPrefactor, w)) => (&self.dv_dq[1], w),
+            None => (&self.dv_dq[0], 0.0),
+        };
+        // (dV/dv) dv = -[(dV/dphi) s + w dV/dq], by the factors of `linearise`.
+        let mut reduced_below = 0.0;
+        for (i, &dq) in forcing.iter().enumerate().take(n).skip(1) {
+            let rhs = -(self.band.row_times(layout.v(i), &self.x) + weight * dq);
+            reduced_below = (rhs - self.lower[i] * reduced_below) * self.inv_pivot[i];
+            self.reduced[i] = reduced_below;
         }
         let mut above = 0.0;
         for i in (1..n).rev() {
-            let dv = self.reduced[i] - self.ratio[i] * above;
-            self.x[layout.v(i)] = dv;
-            above = dv;
+            above = self.reduced[i] - self.ratio[i] * above;
+            self.x[h + layout.v(i)] = above;
         }
         for (k, o) in out.iter_mut().enumerate() {
             *o = -self.band.row_times(layout.phi(k), &self.x);
@@ -217,7 +237,13 @@ mod tests {
         let model = Model::new(&Params::default());
         let phi = rough(n);
         let dir: Vec<f64> = (0..n)
-            .map(|k| if phi[k] > 0.0 { (0.7 * k as f64).cos() * 1e-2 } else { 0.0 })
+            .map(|k| {
+                if phi[k] > 0.0 {
+                    (0.7 * k as f64).cos() * 1e-2
+                } else {
+                    0.0
+                }
+            })
             .collect();
         for transport in [Transport::Upwind, Transport::Muscl(Limiter::VanAlbada)] {
             let mut column = Column::with_transport(model, n, transport);
@@ -242,7 +268,7 @@ mod tests {
             for q in [Coefficient::PhiM, Coefficient::StressPrefactor] {
                 let zero = vec![0.0; n];
                 let mut dq = vec![0.0; n];
-                tangent.apply(&zero, Some(q), &mut dq);
+                tangent.apply(&zero, Some((q, 1.0)), &mut dq);
                 let shifted = |d: f64| match q {
                     Coefficient::PhiM => Model {
                         phi_m: model.phi_m + d,

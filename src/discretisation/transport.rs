@@ -52,12 +52,16 @@ impl Limiter {
             }
             Limiter::VanLeer => {
                 // 2ab/(a + b): d/da = 2b^2/(a + b)^2, d/db = 2a^2/(a + b)^2 (sign-symmetric).
+                // (a + b)^2 underflows for |a|, |b| < 1e-154, which the nearly empty cells
+                // above the front reach: there the derivatives are squares of ratios instead.
                 let s = a + b;
-                (
-                    2.0 * a * b / s,
-                    2.0 * b * b / (s * s),
-                    2.0 * a * a / (s * s),
-                )
+                let s2 = s * s;
+                if s2 >= f64::MIN_POSITIVE {
+                    (2.0 * a * b / s, 2.0 * b * b / s2, 2.0 * a * a / s2)
+                } else {
+                    let (rb, ra) = (b / s, a / s);
+                    (2.0 * a * b / s, 2.0 * rb * rb, 2.0 * ra * ra)
+                }
             }
             Limiter::Mc => {
                 let c = 0.5 * (x + y);
@@ -85,11 +89,25 @@ impl Limiter {
                 (sign * v, d.0, d.1)
             }
             Limiter::VanAlbada => {
-                // ab(a + b)/(a^2 + b^2).
+                // ab(a + b)/(a^2 + b^2). q^2 underflows for |a|, |b| < 1e-77 (NaN derivatives);
+                // L is homogeneous of degree 1, so its derivatives are of degree 0 and are then
+                // taken at (a, b)/max(|a|, |b|).
                 let q = a * a + b * b;
                 let num = a * b * (a + b);
-                let da = (b * (2.0 * a + b) * q - num * 2.0 * a) / (q * q);
-                let db = (a * (a + 2.0 * b) * q - num * 2.0 * b) / (q * q);
+                let derivatives = |a: f64, b: f64| {
+                    let q = a * a + b * b;
+                    let num = a * b * (a + b);
+                    (
+                        (b * (2.0 * a + b) * q - num * 2.0 * a) / (q * q),
+                        (a * (a + 2.0 * b) * q - num * 2.0 * b) / (q * q),
+                    )
+                };
+                let (da, db) = if q * q >= f64::MIN_POSITIVE {
+                    derivatives(a, b)
+                } else {
+                    let m = x.max(y);
+                    derivatives(a / m, b / m)
+                };
                 (num / q, da, db)
             }
         }
@@ -260,6 +278,16 @@ mod tests {
                     (db - fb).abs() < 1e-6,
                     "{l:?} d/db at {a},{b}: {db} vs {fb}"
                 );
+                // Derivatives of degree 0 down to the nearly empty cells' differences, where
+                // squares underflow (below |a b| ~ 1e-308 the limiter is 0, flat).
+                for scale in [1e-80, 1e-120, 1e-150] {
+                    let (sv, sa, sb) = l.limit_with_derivatives(a * scale, b * scale);
+                    assert!(
+                        (sa - da).abs() < 1e-12 && (sb - db).abs() < 1e-12,
+                        "{l:?} at ({a}, {b}) x {scale}: ({sa}, {sb}) vs ({da}, {db})"
+                    );
+                    assert!(sv.is_finite(), "{l:?} x {scale}: {sv}");
+                }
             }
         }
     }

@@ -347,9 +347,18 @@ mod tests {
         for &phi in &[0.0, 1e-4, 0.2, 0.5, 0.69] {
             let d = m.settling_speed_phi_m_derivative(phi);
             let f = fd(&|x: &Model| x.settling_speed(phi));
-            assert!((d - f).abs() < 1e-7 * f.abs().max(1.0), "G at {phi}: {d} vs {f}");
+            assert!(
+                (d - f).abs() < 1e-7 * f.abs().max(1.0),
+                "G at {phi}: {d} vs {f}"
+            );
         }
-        for &(pa, pb) in &[(0.25, 0.25), (0.1, 0.6), (0.6, 0.1), (1e-3, 0.3), (0.69, 0.68)] {
+        for &(pa, pb) in &[
+            (0.25, 0.25),
+            (0.1, 0.6),
+            (0.6, 0.1),
+            (1e-3, 0.3),
+            (0.69, 0.68),
+        ] {
             let d = m.face_coupling_phi_m_derivative(pa, pb);
             let f = fd(&|x: &Model| x.face_coupling(pa, pb));
             assert!((d - f).abs() < 1e-6 * f.abs(), "C({pa}, {pb}): {d} vs {f}");

@@ -17,28 +17,38 @@
 //!   case's own k0, which reproduces every coefficient of the velocity solve.
 //!
 //! # Method
-//! CVODES' difference quotients of f with respect to y and p together (CVodeSetSensParams with
-//! pbar = |p|, centred, CVODES' default: 2 evaluations of f per sensitivity per corrector
-//! iteration), sensitivities in the local error test (CVodeSetSensErrCon), their absolute
-//! tolerance on the scaled sensitivity p dphi/dp ([`SensitivitySolver::SCALED_ATOL`], not
+//! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]): ds/dt =
+//! (df/dphi) s + df/dp from [`RateTangent`], i.e. the DAE's analytic Jacobian (the one IDA
+//! uses) with the velocity eliminated by one tridiagonal solve per parameter, and the velocity
+//! rows' derivatives in phi_m and B = (ell k0)^2 (exact: the couplings are proportional to B).
+//! SUNDIALS' centred difference quotients (CVodeSetSensParams with pbar = |p|: 2 evaluations of
+//! f per sensitivity per corrector iteration) stay available ([`SensitivitySolver::rhs`]).
+//! Sensitivities are in the local error test (CVodeSetSensErrCon), with their absolute tolerance
+//! on the scaled sensitivity p dphi/dp ([`SensitivitySolver::SCALED_ATOL`], not
 //! CVodeSensEEtolerances: measured there). The right-hand side reads the parameter array CVODES
-//! perturbs ([`crate::sundials::ParametricOdeSystem`]) and applies it to the column before each
+//! holds ([`crate::sundials::ParametricOdeSystem`]) and applies it to the column before each
 //! evaluation. Newton matrix, state tolerances, the per-cell atol and the Newton coefficient are
 //! the CVODE backend's ([`CvodeSolver`]).
 //!
-//! Measured limits of the difference quotients (tests/sensitivity.rs, N = 120): upwind dh/dp
-//! agrees with central differences of full runs to 1.4e-5 at rtol 1e-8; below rtol ~1e-8 the
-//! quotients' round-off noise (their increment is one error-weight unit) forces tiny steps
-//! (rtol 1e-10: 3.8e6 steps to t = 2 against 1683 for the plain run); MUSCL's limiter makes f
-//! only piecewise smooth: dh/dp agrees to 3e-4 to 5e-4 of each parameter's largest |dh/dp|
-//! (van Leer, van Albada; [`unchecked_scheme_warning`]) at 7-9x upwind's steps. Analytic
-//! sensitivity right-hand sides (the velocity solve differentiated: one more tridiagonal solve
-//! per parameter) would remove both limits; they are not written yet.
+//! Measured (tests/sensitivity.rs, N = 120; examples/sensitivity_cost.rs, default case to
+//! t = 4, rtol 1e-8):
+//! - Both agree with central differences of full runs: upwind to 1.4e-5 of each parameter's
+//!   largest |dh/dp| (the differences' own truncation error); MUSCL's limiter makes f only
+//!   piecewise smooth, and both agree to 3e-4 to 5e-4 (van Leer, van Albada;
+//!   [`unchecked_scheme_warning`]): that is the full runs' non-smoothness, not the quotients'.
+//! - Mass: the analytic rates are differences of face-flux tangents, so mean(dphi/dphi0) stays 1
+//!   to 6e-16; the quotients drift by 2e-10 by t = 2 (their round-off eps |J|/dz is divided by
+//!   an increment of one error-weight unit).
+//! - Cost: that round-off noise also drives the error test: the quotients take 1.7x (N = 200)
+//!   to 4.6x (N = 1000) the plain run's steps, the analytic form 1.1-1.2x; see
+//!   `examples/sensitivity_cost.rs` for the wall-time ratios.
 
 pub mod identifiability;
 
 pub use identifiability::Identifiability;
 
+use crate::discretisation::jacobian::Coefficient;
+use crate::discretisation::tangent::RateTangent;
 use crate::discretisation::{Column, Grid};
 use crate::integrators::cvode::{ColumnOde, CvodeLinear};
 use crate::integrators::CvodeSolver;
@@ -48,7 +58,7 @@ use crate::physics::Model;
 use crate::sundials::{BandFactorisation, Counters};
 use crate::sundials::{
     BandMut, CallbackError, CallbackResult, CvodeConfig, CvodesSens, ParametricOdeSystem,
-    SensConfig, SensCounters, SensMethod, SensTolerances, SundialsError,
+    SensConfig, SensCounters, SensMethod, SensRhs, SensTolerances, SundialsError,
 };
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -166,14 +176,17 @@ pub fn interface_sensitivity(grid: &Grid, phi: &[f64], dphi: &[f64], phi0: f64, 
 pub struct SensColumn {
     ode: ColumnOde,
     applied: [f64; 3],
+    tangent: RateTangent,
 }
 
 impl SensColumn {
     fn new(column: Column, linear: CvodeLinear) -> Self {
         let applied = parameter_array(&column.model);
+        let tangent = RateTangent::new(&column.grid, column.transport());
         Self {
             ode: ColumnOde::for_sensitivities(column, linear),
             applied,
+            tangent,
         }
     }
 
@@ -222,6 +235,41 @@ impl ParametricOdeSystem for SensColumn {
         self.apply(p)?;
         self.ode.jacobian(t, y, fy, jac)
     }
+
+    /// Linearises the rate at y: one velocity solve, the DAE's analytic Jacobian at cj = 0 and
+    /// the velocity rows' derivatives in phi_m and B ([`RateTangent`]).
+    fn linearise_for_sensitivities(
+        &mut self,
+        _t: f64,
+        y: &[f64],
+        p: &[f64],
+        _ydot: &[f64],
+    ) -> CallbackResult {
+        self.apply(p)?;
+        let column = self.ode.column_mut();
+        let model = column.model;
+        let v = column
+            .velocity(y)
+            .map_err(crate::integrators::ida::recoverable)?;
+        self.tangent.linearise(&model, y, v);
+        Ok(())
+    }
+
+    /// ds/dt = (df/dphi) s + df/dp: phi0 does not enter f (no forcing), phi_m directly, ell
+    /// through B = (ell k0)^2, dB/dell = 2 B/ell.
+    fn sensitivity_rhs(&mut self, parameter: usize, s: &[f64], sdot: &mut [f64]) -> CallbackResult {
+        let model = self.ode.column_mut().model;
+        match Parameter::ALL[parameter] {
+            Parameter::Phi0 => self.tangent.apply(s, None, sdot),
+            Parameter::PhiM => self.tangent.apply(s, Some((Coefficient::PhiM, 1.0)), sdot),
+            Parameter::Ell => {
+                let db_dell = 2.0 * model.stress_prefactor / ell(&model);
+                self.tangent
+                    .apply(s, Some((Coefficient::StressPrefactor, db_dell)), sdot)
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A warning for a transport whose sensitivities have not been checked against finite
@@ -266,9 +314,9 @@ pub struct SensitivitySolver {
     /// atol_i = this / |p_i| and the state's rtol); None: CVodeSensEEtolerances (atol / |p_i|
     /// with the state's per-cell atol).
     pub scaled_atol: Option<f64>,
-    /// Forward difference quotients for the sensitivity right-hand sides (one f per
-    /// sensitivity instead of two; see `examples/sensitivity_cost.rs` for the measurement).
-    pub forward_dq: bool,
+    /// Where the sensitivity right-hand sides come from (see `examples/sensitivity_cost.rs` for
+    /// the measurements behind the default, [`SensRhs::Analytic`]).
+    pub rhs: SensRhs,
 }
 
 impl SensitivitySolver {
@@ -296,8 +344,32 @@ impl SensitivitySolver {
             nonlin_conv_coef: Some(CvodeSolver::NEWTON_COEF),
             max_nonlin_iters: None,
             scaled_atol: Some(Self::SCALED_ATOL),
-            forward_dq: false,
+            rhs: SensRhs::Analytic,
         }
+    }
+}
+
+impl SensitivitySolver {
+    /// One line saying how the sensitivities are computed, for the JSON outputs.
+    pub fn describe(&self) -> String {
+        let corrector = match self.method {
+            SensMethod::Simultaneous => "simultaneous",
+            SensMethod::Staggered => "staggered",
+        };
+        let rhs = match self.rhs {
+            SensRhs::Analytic => {
+                "analytic right-hand sides (the DAE's Jacobian and one tridiagonal solve per \
+                 parameter)"
+            }
+            SensRhs::DifferenceQuotients => "SUNDIALS' centred difference quotients, pbar = |p|",
+            SensRhs::ForwardDifferenceQuotients => {
+                "SUNDIALS' forward difference quotients, pbar = |p|"
+            }
+        };
+        format!(
+            "CVODES forward sensitivities, {corrector} corrector, {rhs}, error control {}",
+            if self.error_control { "on" } else { "off" }
+        )
     }
 }
 
@@ -412,7 +484,7 @@ impl SensitivitySolver {
                 .collect(),
             error_control: self.error_control,
             max_nonlin_iters: self.max_nonlin_iters,
-            forward_dq: self.forward_dq,
+            rhs: self.rhs,
             tolerances: match self.scaled_atol {
                 None => SensTolerances::Estimated,
                 Some(a) => SensTolerances::Scalar {

@@ -73,6 +73,26 @@ pub trait OdeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// Prepares the sensitivity right-hand sides at (t, y), f(t, y) = `ydot`: called once per
+    /// CVODES evaluation of all of them, before [`Self::sensitivity_rhs`] for each; only with
+    /// an analytic sensitivity right-hand side ([`super::SensRhs::Analytic`]).
+    fn linearise_for_sensitivities(
+        &mut self,
+        _t: f64,
+        _y: &[f64],
+        _ydot: &[f64],
+    ) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no sensitivity right-hand side".into(),
+        ))
+    }
+    /// Writes ds_i/dt = (df/dy) s_i + df/dp_(plist_i) at the point of the last
+    /// [`Self::linearise_for_sensitivities`] into `sdot`.
+    fn sensitivity_rhs(&mut self, _i: usize, _s: &[f64], _sdot: &mut [f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no sensitivity right-hand side".into(),
+        ))
+    }
 }
 
 /// What C holds a pointer to: the user problem and what its callbacks reported.
@@ -272,6 +292,30 @@ pub(super) unsafe extern "C" fn cvode_roots<S: OdeSystem>(
     guarded::<S>(user, |s, roots| {
         let n = len_of(y);
         s.roots(t, slice_of(y, n), root_values(g, roots))
+    })
+}
+
+/// CVODES' sensitivity right-hand side (CVSensRhsFn): all Ns of them at (t, y).
+#[allow(clippy::too_many_arguments)]
+pub(super) unsafe extern "C" fn cvodes_sens_rhs<S: OdeSystem>(
+    ns: c_int,
+    t: ffi::realtype,
+    y: ffi::N_Vector,
+    ydot: ffi::N_Vector,
+    ys: *mut ffi::N_Vector,
+    ysdot: *mut ffi::N_Vector,
+    user: *mut c_void,
+    _tmp1: ffi::N_Vector,
+    _tmp2: ffi::N_Vector,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        let n = len_of(y);
+        s.linearise_for_sensitivities(t, slice_of(y, n), slice_of(ydot, n))?;
+        for i in 0..ns.max(0) as usize {
+            // CVODES passes arrays of Ns distinct live vectors of y's length.
+            s.sensitivity_rhs(i, slice_of(*ys.add(i), n), slice_of_mut(*ysdot.add(i), n))?;
+        }
+        Ok(())
     })
 }
 

@@ -1,8 +1,10 @@
 //! CVODES forward sensitivities on top of [`Cvode`]: ds_i/dt = (df/dy) s_i + df/dp_(plist_i),
 //! s_i(t0) given, for Ns parameters of an ODE y' = f(t, y; p).
 //!
-//! The sensitivity right-hand sides come from SUNDIALS' own difference quotients (CVodeSensInit
-//! with fS = NULL, CVodeSetSensParams with p, pbar and plist): CVODES perturbs `p[plist_i]` in
+//! The sensitivity right-hand sides come from the problem ([`SensRhs::Analytic`]: CVodeSensInit
+//! with fS, which calls [`ParametricOdeSystem::linearise_for_sensitivities`] once and then
+//! [`ParametricOdeSystem::sensitivity_rhs`] per sensitivity), or from SUNDIALS' own difference
+//! quotients (fS = NULL, CVodeSetSensParams with p, pbar and plist): CVODES perturbs `p[plist_i]` in
 //! an array of reals it holds a pointer to, calls f, and restores it. So the parameters must live
 //! where f reads them. Here they live in a [`ParamArray`] owned by [`CvodesSens`] (freed after
 //! the integrator memory, so CVODES' pointer never dangles), and every callback of the user
@@ -18,7 +20,7 @@
 //! Tolerances of the sensitivities: CVodeSensEEtolerances (rtol of the state, atol_i =
 //! atol / |pbar_i|), and optionally their inclusion in the local error test (CVodeSetSensErrCon).
 
-use super::callbacks::{CallbackError, CallbackResult, OdeSystem};
+use super::callbacks::{cvodes_sens_rhs, CallbackError, CallbackResult, OdeSystem};
 use super::cvode::{Cvode, CvodeConfig};
 use super::error::{Module, SundialsError};
 use super::ffi;
@@ -53,6 +55,45 @@ pub trait ParametricOdeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _p: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// With [`SensRhs::Analytic`]: prepares the sensitivity right-hand sides at (t, y; p),
+    /// f = `ydot` (once per CVODES evaluation of all of them).
+    fn linearise_for_sensitivities(
+        &mut self,
+        _t: f64,
+        _y: &[f64],
+        _p: &[f64],
+        _ydot: &[f64],
+    ) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no sensitivity right-hand side".into(),
+        ))
+    }
+    /// With [`SensRhs::Analytic`]: writes (df/dy) s + df/dp_j, j = `parameter` (an index into
+    /// p), at the last linearisation point into `sdot`.
+    fn sensitivity_rhs(
+        &mut self,
+        _parameter: usize,
+        _s: &[f64],
+        _sdot: &mut [f64],
+    ) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no sensitivity right-hand side".into(),
+        ))
+    }
+}
+
+/// Where CVODES' sensitivity right-hand sides come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SensRhs {
+    /// SUNDIALS' centred difference quotients of f in y and p together (fS = NULL; 2 f per
+    /// sensitivity).
+    #[default]
+    DifferenceQuotients,
+    /// Forward difference quotients (CVodeSetSensDQMethod, CV_FORWARD with rhomax 0): one f per
+    /// sensitivity instead of two, first-order accurate.
+    ForwardDifferenceQuotients,
+    /// The system's own [`ParametricOdeSystem::sensitivity_rhs`] (CVodeSensInit with fS).
+    Analytic,
 }
 
 /// How CVODES corrects the sensitivities (CVodeSensInit's `ism`).
@@ -95,9 +136,8 @@ pub struct SensConfig {
     /// Largest number of corrector iterations of the sensitivities per step
     /// (CVodeSetSensMaxNonlinIters); None: SUNDIALS' default, 3.
     pub max_nonlin_iters: Option<usize>,
-    /// Forward instead of centred difference quotients (CVodeSetSensDQMethod, CV_FORWARD with
-    /// rhomax 0): one evaluation of f per sensitivity instead of two, first-order accurate.
-    pub forward_dq: bool,
+    /// Where the sensitivity right-hand sides come from.
+    pub rhs: SensRhs,
 }
 
 /// The tolerances of the sensitivities.
@@ -170,6 +210,8 @@ struct Parametric<S> {
     p: *mut f64,
     /// The nominal values, to restore the array after a failed difference quotient.
     nominal: Vec<f64>,
+    /// Index into p of each sensitivity (CVodeSetSensParams' plist).
+    plist: Vec<usize>,
 }
 
 impl<S> Parametric<S> {
@@ -210,6 +252,16 @@ impl<S: ParametricOdeSystem> OdeSystem for Parametric<S> {
         // SAFETY: as in `rhs`.
         let p = unsafe { std::slice::from_raw_parts(self.p, self.nominal.len()) };
         self.system.roots(t, y, p, g)
+    }
+
+    fn linearise_for_sensitivities(&mut self, t: f64, y: &[f64], ydot: &[f64]) -> CallbackResult {
+        // SAFETY: as in `rhs`.
+        let p = unsafe { std::slice::from_raw_parts(self.p, self.nominal.len()) };
+        self.system.linearise_for_sensitivities(t, y, p, ydot)
+    }
+
+    fn sensitivity_rhs(&mut self, i: usize, s: &[f64], sdot: &mut [f64]) -> CallbackResult {
+        self.system.sensitivity_rhs(self.plist[i], s, sdot)
     }
 }
 
@@ -260,6 +312,7 @@ impl<S: ParametricOdeSystem> CvodesSens<S> {
             system,
             p: params.ptr,
             nominal: sens.p.clone(),
+            plist: sens.plist.clone(),
         };
         let mut cvode = Cvode::new(adapter, t0, y0, cfg)?;
         let ctx = cvode.context().clone();
@@ -280,7 +333,10 @@ impl<S: ParametricOdeSystem> CvodesSens<S> {
                 raw,
                 ns as c_int,
                 sens.method.raw(),
-                None,
+                match sens.rhs {
+                    SensRhs::Analytic => Some(cvodes_sens_rhs::<Parametric<S>>),
+                    _ => None,
+                },
                 sens_raw.as_mut_ptr(),
             );
             cvode.decode(f, Module::Cvode, "CVodeSensInit")?;
@@ -299,7 +355,7 @@ impl<S: ParametricOdeSystem> CvodesSens<S> {
             }
             let f = ffi::CVodeSetSensErrCon(raw, c_int::from(sens.error_control));
             cvode.decode(f, Module::Cvode, "CVodeSetSensErrCon")?;
-            let dq = if sens.forward_dq {
+            let dq = if sens.rhs == SensRhs::ForwardDifferenceQuotients {
                 ffi::CV_FORWARD
             } else {
                 ffi::CV_CENTERED

@@ -41,7 +41,7 @@ pub mod version;
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
 pub use cvode::{Cvode, CvodeConfig, CvodeLinearSolver};
 pub use cvodes_sens::{
-    CvodesSens, ParametricOdeSystem, SensConfig, SensCounters, SensMethod, SensTolerances,
+    CvodesSens, ParametricOdeSystem, SensConfig, SensCounters, SensMethod, SensRhs, SensTolerances,
 };
 pub use error::SundialsError;
 pub use ida::{Ida, IdaConfig, IdaOptions};
