@@ -231,6 +231,25 @@ mod tests {
         out
     }
 
+    /// `analytic` against (plus - minus)/(2 step) to 1e-6 of its largest entry (nonzero).
+    fn assert_central_difference(
+        analytic: &[f64],
+        plus: &[f64],
+        minus: &[f64],
+        step: f64,
+        what: &str,
+    ) {
+        let scale = analytic.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(scale > 0.0, "{what}: zero");
+        for (k, a) in analytic.iter().enumerate() {
+            let fd = (plus[k] - minus[k]) / (2.0 * step);
+            assert!(
+                (a - fd).abs() < 1e-6 * scale,
+                "{what}, cell {k}: {a} vs {fd}"
+            );
+        }
+    }
+
     #[test]
     fn the_tangent_is_the_derivative_of_the_rate() {
         let n = 40;
@@ -256,15 +275,7 @@ mod tests {
             let plus: Vec<f64> = phi.iter().zip(&dir).map(|(p, d)| p + e * d).collect();
             let minus: Vec<f64> = phi.iter().zip(&dir).map(|(p, d)| p - e * d).collect();
             let (fp, fm) = (rate(&mut column, &plus), rate(&mut column, &minus));
-            let scale = js.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            for k in 0..n {
-                let fd = (fp[k] - fm[k]) / (2.0 * e);
-                assert!(
-                    (js[k] - fd).abs() < 1e-6 * scale,
-                    "{transport:?} cell {k}: {} vs {fd}",
-                    js[k]
-                );
-            }
+            assert_central_difference(&js, &fp, &fm, e, &format!("{transport:?} J s"));
             for q in [Coefficient::PhiM, Coefficient::StressPrefactor] {
                 let zero = vec![0.0; n];
                 let mut dq = vec![0.0; n];
@@ -289,16 +300,7 @@ mod tests {
                 column.model = shifted(-h);
                 let fm = rate(&mut column, &phi);
                 column.model = model;
-                let scale = dq.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                assert!(scale > 0.0);
-                for k in 0..n {
-                    let fd = (fp[k] - fm[k]) / (2.0 * h);
-                    assert!(
-                        (dq[k] - fd).abs() < 1e-6 * scale,
-                        "{transport:?} {q:?} cell {k}: {} vs {fd}",
-                        dq[k]
-                    );
-                }
+                assert_central_difference(&dq, &fp, &fm, h, &format!("{transport:?} {q:?}"));
             }
         }
     }
