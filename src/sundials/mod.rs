@@ -36,6 +36,7 @@ mod newton;
 mod newton_trace;
 pub mod nvector;
 mod solver_memory;
+pub mod vector_ops;
 pub mod version;
 
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};

@@ -3,7 +3,20 @@
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
+use super::vector_ops;
 use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Whether new vectors use Debian's serial operations instead of [`vector_ops`]'s compiled
+/// Rust ones (same results bit for bit; for benchmarks, `benches/solvers.rs`).
+static DEBIAN_KERNELS: AtomicBool = AtomicBool::new(false);
+
+/// Makes every vector created from now on use the serial operations of Debian's
+/// libsundials-nvecserial (`true`) or this crate's ([`vector_ops`], the default, `false`).
+/// Vectors that exist keep theirs, and so do the integrators' clones of them.
+pub fn use_debian_vector_kernels(yes: bool) {
+    DEBIAN_KERNELS.store(yes, Ordering::Relaxed);
+}
 
 /// Owns one serial `N_Vector`.
 #[derive(Debug)]
@@ -17,8 +30,13 @@ impl NVector {
     /// A serial vector holding a copy of `values`.
     pub fn from_slice(ctx: &Rc<Context>, values: &[f64]) -> Result<Self, SundialsError> {
         let len = values.len();
-        // SAFETY: creates a vector of `len` reals owned by the returned struct.
-        let raw = unsafe { ffi::N_VNew_Serial(len as ffi::sunindextype, ctx.raw()) };
+        let raw = if DEBIAN_KERNELS.load(Ordering::Relaxed) {
+            // SAFETY: creates a vector of `len` reals owned by the returned struct.
+            unsafe { ffi::N_VNew_Serial(len as ffi::sunindextype, ctx.raw()) }
+        } else {
+            // SAFETY: as above, with this crate's operations ([`vector_ops`]).
+            unsafe { vector_ops::new_vector(len, ctx.raw()) }
+        };
         if raw.is_null() {
             return Err(null_error("N_VNew_Serial"));
         }
@@ -50,7 +68,8 @@ impl NVector {
 
 impl Drop for NVector {
     fn drop(&mut self) {
-        // SAFETY: `raw` came from N_VNew_Serial and is freed once, here.
+        // SAFETY: `raw` came from N_VNew_Serial or vector_ops::new_vector and is freed once,
+        // here, by its own destroy operation.
         unsafe { ffi::N_VDestroy(self.raw) }
     }
 }

@@ -1,0 +1,565 @@
+//! A serial N_Vector whose operations are compiled Rust, built through SUNDIALS' public API for
+//! user-supplied vector implementations (N_VNewEmpty, then this module's operations table).
+//!
+//! Why: Debian's libsundials-nvecserial 6.4.1 is compiled without optimisation (every loop
+//! variable lives on the stack: `objdump -d` of N_VWSqrSumLocal_Serial shows each element
+//! loaded, multiplied and stored through `-0x..(%rbp)`), so its loops cost about 20 instructions
+//! per element (callgrind: N_VLinearSum's kernel 20 334 instructions per call on 1000 reals).
+//! Those operations were 61% of a CVODE run and 56% of a CVODES sensitivity run
+//! (docs/performance.md, "SUNDIALS' vector operations").
+//!
+//! The content is laid out exactly as SUNDIALS' serial content (`_N_VectorContent_Serial`:
+//! length, own_data, data) and the vector reports the serial ID, so every SUNDIALS module that
+//! reads a serial vector (band matrices, linear solvers, NV_DATA_S) reads this one correctly.
+//! Each operation performs the same floating-point operations in the same order as the serial
+//! implementation (including N_VLinearSum's special cases), so results are bit for bit those of
+//! the Debian library (tested below against it). Fused and vector-array operations stay NULL,
+//! as they are in a Debian serial vector by default: SUNDIALS then composes them from these.
+
+use super::ffi;
+
+type Content = ffi::_N_VectorContent_Serial;
+
+/// The serial content of `v`.
+///
+/// # Safety
+/// `v` is a live vector made by [`new_vector`] or cloned from one.
+#[inline]
+unsafe fn content<'a>(v: ffi::N_Vector) -> &'a mut Content {
+    &mut *((*v).content as *mut Content)
+}
+
+#[inline]
+unsafe fn data(v: ffi::N_Vector) -> *mut f64 {
+    content(v).data
+}
+
+#[inline]
+unsafe fn len(v: ffi::N_Vector) -> usize {
+    content(v).length.max(0) as usize
+}
+
+/// A new vector of `length` reals (zeroed) on `ctx`, or null if SUNDIALS cannot allocate one.
+///
+/// # Safety
+/// `ctx` is a live SUNContext.
+pub(super) unsafe fn new_vector(length: usize, ctx: ffi::SUNContext) -> ffi::N_Vector {
+    let v = ffi::N_VNewEmpty(ctx);
+    if v.is_null() {
+        return v;
+    }
+    attach_ops(v);
+    attach_content(v, length);
+    v
+}
+
+/// Fills the operations table of the empty vector `v`.
+unsafe fn attach_ops(v: ffi::N_Vector) {
+    let ops = &mut *(*v).ops;
+    ops.nvgetvectorid = Some(vector_id);
+    ops.nvclone = Some(clone);
+    ops.nvcloneempty = Some(clone_empty);
+    ops.nvdestroy = Some(destroy);
+    ops.nvspace = Some(space);
+    ops.nvgetarraypointer = Some(array_pointer);
+    ops.nvsetarraypointer = Some(set_array_pointer);
+    ops.nvgetlength = Some(length);
+    ops.nvlinearsum = Some(linear_sum);
+    ops.nvconst = Some(constant);
+    ops.nvprod = Some(prod);
+    ops.nvdiv = Some(div);
+    ops.nvscale = Some(scale);
+    ops.nvabs = Some(abs);
+    ops.nvinv = Some(inv);
+    ops.nvaddconst = Some(add_const);
+    ops.nvdotprod = Some(dot_prod);
+    ops.nvmaxnorm = Some(max_norm);
+    ops.nvwrmsnorm = Some(wrms_norm);
+    ops.nvwrmsnormmask = Some(wrms_norm_mask);
+    ops.nvmin = Some(min);
+    ops.nvwl2norm = Some(wl2_norm);
+    ops.nvl1norm = Some(l1_norm);
+    ops.nvcompare = Some(compare);
+    ops.nvinvtest = Some(inv_test);
+    ops.nvconstrmask = Some(constr_mask);
+    ops.nvminquotient = Some(min_quotient);
+    ops.nvdotprodlocal = Some(dot_prod);
+    ops.nvmaxnormlocal = Some(max_norm);
+    ops.nvminlocal = Some(min);
+    ops.nvl1normlocal = Some(l1_norm);
+    ops.nvinvtestlocal = Some(inv_test);
+    ops.nvconstrmasklocal = Some(constr_mask);
+    ops.nvminquotientlocal = Some(min_quotient);
+    ops.nvwsqrsumlocal = Some(wsqr_sum);
+    ops.nvwsqrsummasklocal = Some(wsqr_sum_mask);
+}
+
+/// Gives `v` (with no content) its own zeroed data of `length` reals.
+unsafe fn attach_content(v: ffi::N_Vector, length: usize) {
+    let values: Box<[f64]> = vec![0.0; length].into_boxed_slice();
+    let data = Box::into_raw(values) as *mut f64;
+    let content = Box::new(Content {
+        length: length as ffi::sunindextype,
+        own_data: 1,
+        data,
+    });
+    (*v).content = Box::into_raw(content).cast();
+}
+
+unsafe extern "C" fn vector_id(_v: ffi::N_Vector) -> ffi::N_Vector_ID {
+    ffi::N_Vector_ID_SUNDIALS_NVEC_SERIAL
+}
+
+unsafe extern "C" fn clone_empty(w: ffi::N_Vector) -> ffi::N_Vector {
+    let v = ffi::N_VNewEmpty((*w).sunctx);
+    if v.is_null() {
+        return v;
+    }
+    if ffi::N_VCopyOps(w, v) != 0 {
+        ffi::N_VFreeEmpty(v);
+        return std::ptr::null_mut();
+    }
+    let content = Box::new(Content {
+        length: content(w).length,
+        own_data: 0,
+        data: std::ptr::null_mut(),
+    });
+    (*v).content = Box::into_raw(content).cast();
+    v
+}
+
+unsafe extern "C" fn clone(w: ffi::N_Vector) -> ffi::N_Vector {
+    let v = ffi::N_VNewEmpty((*w).sunctx);
+    if v.is_null() {
+        return v;
+    }
+    if ffi::N_VCopyOps(w, v) != 0 {
+        ffi::N_VFreeEmpty(v);
+        return std::ptr::null_mut();
+    }
+    attach_content(v, len(w));
+    v
+}
+
+unsafe extern "C" fn destroy(v: ffi::N_Vector) {
+    if v.is_null() {
+        return;
+    }
+    if !(*v).content.is_null() {
+        let c = Box::from_raw((*v).content as *mut Content);
+        if c.own_data != 0 && !c.data.is_null() {
+            let n = c.length.max(0) as usize;
+            drop(Box::from_raw(std::ptr::slice_from_raw_parts_mut(c.data, n)));
+        }
+        (*v).content = std::ptr::null_mut();
+    }
+    ffi::N_VFreeEmpty(v);
+}
+
+unsafe extern "C" fn space(
+    v: ffi::N_Vector,
+    lrw: *mut ffi::sunindextype,
+    liw: *mut ffi::sunindextype,
+) {
+    *lrw = content(v).length;
+    *liw = 1;
+}
+
+unsafe extern "C" fn array_pointer(v: ffi::N_Vector) -> *mut f64 {
+    data(v)
+}
+
+unsafe extern "C" fn set_array_pointer(values: *mut f64, v: ffi::N_Vector) {
+    if content(v).length > 0 {
+        content(v).data = values;
+    }
+}
+
+unsafe extern "C" fn length(v: ffi::N_Vector) -> ffi::sunindextype {
+    content(v).length
+}
+
+/// z = a x + b y, with the serial implementation's special cases (each a different rounding):
+/// axpy when z is y (b = 1) or x (a = 1), x + y, a difference, c v1 + v2, c v1 - v2, c (x + y)
+/// and c (x - y). z may be x or y, so the loops go through raw pointers element by element.
+unsafe extern "C" fn linear_sum(
+    a: f64,
+    x: ffi::N_Vector,
+    b: f64,
+    y: ffi::N_Vector,
+    z: ffi::N_Vector,
+) {
+    if b == 1.0 && z == y {
+        return axpy(a, x, y);
+    }
+    if a == 1.0 && z == x {
+        return axpy(b, y, x);
+    }
+    if a == 1.0 && b == 1.0 {
+        return binary(x, y, z, |p, q| p + q);
+    }
+    if (a == 1.0 && b == -1.0) || (a == -1.0 && b == 1.0) {
+        // v2 - v1 with v1 the vector of coefficient -1.
+        let (v1, v2) = if a == 1.0 { (y, x) } else { (x, y) };
+        return binary(v2, v1, z, |p, q| p - q);
+    }
+    if a == 1.0 || b == 1.0 {
+        let (c, v1, v2) = if a == 1.0 { (b, y, x) } else { (a, x, y) };
+        return binary(v1, v2, z, |p, q| c * p + q);
+    }
+    if a == -1.0 || b == -1.0 {
+        let (c, v1, v2) = if a == -1.0 { (b, y, x) } else { (a, x, y) };
+        return binary(v1, v2, z, |p, q| c * p - q);
+    }
+    if a == b {
+        return binary(x, y, z, |p, q| a * (p + q));
+    }
+    if a == -b {
+        return binary(x, y, z, |p, q| a * (p - q));
+    }
+    binary(x, y, z, |p, q| a * p + b * q)
+}
+
+/// y <- a x + y (a = 1: y + x, a = -1: y - x).
+unsafe fn axpy(a: f64, x: ffi::N_Vector, y: ffi::N_Vector) {
+    let (n, xd, yd) = (len(x), data(x), data(y));
+    if a == 1.0 {
+        for i in 0..n {
+            *yd.add(i) += *xd.add(i);
+        }
+    } else if a == -1.0 {
+        for i in 0..n {
+            *yd.add(i) -= *xd.add(i);
+        }
+    } else {
+        for i in 0..n {
+            *yd.add(i) += a * *xd.add(i);
+        }
+    }
+}
+
+/// z_i = f(x_i) elementwise (z may be x).
+#[inline]
+unsafe fn unary(x: ffi::N_Vector, z: ffi::N_Vector, f: impl Fn(f64) -> f64) {
+    let (n, xd, zd) = (len(x), data(x), data(z));
+    for i in 0..n {
+        *zd.add(i) = f(*xd.add(i));
+    }
+}
+
+/// z_i = f(x_i, y_i) elementwise (z may be x or y).
+#[inline]
+unsafe fn binary(
+    x: ffi::N_Vector,
+    y: ffi::N_Vector,
+    z: ffi::N_Vector,
+    f: impl Fn(f64, f64) -> f64,
+) {
+    let (n, xd, yd, zd) = (len(x), data(x), data(y), data(z));
+    for i in 0..n {
+        *zd.add(i) = f(*xd.add(i), *yd.add(i));
+    }
+}
+
+unsafe extern "C" fn constant(c: f64, z: ffi::N_Vector) {
+    let (n, zd) = (len(z), data(z));
+    for i in 0..n {
+        *zd.add(i) = c;
+    }
+}
+
+unsafe extern "C" fn prod(x: ffi::N_Vector, y: ffi::N_Vector, z: ffi::N_Vector) {
+    binary(x, y, z, |a, b| a * b)
+}
+
+unsafe extern "C" fn div(x: ffi::N_Vector, y: ffi::N_Vector, z: ffi::N_Vector) {
+    binary(x, y, z, |a, b| a / b)
+}
+
+/// z = c x (c = 1 and c = -1, the serial special cases, round the same as c x).
+unsafe extern "C" fn scale(c: f64, x: ffi::N_Vector, z: ffi::N_Vector) {
+    unary(x, z, |a| c * a)
+}
+
+unsafe extern "C" fn abs(x: ffi::N_Vector, z: ffi::N_Vector) {
+    unary(x, z, f64::abs)
+}
+
+unsafe extern "C" fn inv(x: ffi::N_Vector, z: ffi::N_Vector) {
+    unary(x, z, |a| 1.0 / a)
+}
+
+unsafe extern "C" fn add_const(x: ffi::N_Vector, b: f64, z: ffi::N_Vector) {
+    unary(x, z, |a| a + b)
+}
+
+/// The elements of `x` as a slice.
+#[inline]
+unsafe fn values<'a>(x: ffi::N_Vector) -> &'a [f64] {
+    let n = len(x);
+    if n == 0 {
+        return &[];
+    }
+    std::slice::from_raw_parts(data(x), n)
+}
+
+/// Sum of f(x_i, y_i) in index order (the serial order: no reassociation).
+#[inline]
+unsafe fn sum_of(x: ffi::N_Vector, y: ffi::N_Vector, f: impl Fn(f64, f64) -> f64) -> f64 {
+    values(x)
+        .iter()
+        .zip(values(y))
+        .fold(0.0, |s, (&a, &b)| s + f(a, b))
+}
+
+unsafe extern "C" fn dot_prod(x: ffi::N_Vector, y: ffi::N_Vector) -> f64 {
+    sum_of(x, y, |a, b| a * b)
+}
+
+unsafe extern "C" fn wsqr_sum(x: ffi::N_Vector, w: ffi::N_Vector) -> f64 {
+    sum_of(x, w, |a, b| {
+        let p = a * b;
+        p * p
+    })
+}
+
+unsafe extern "C" fn wsqr_sum_mask(x: ffi::N_Vector, w: ffi::N_Vector, id: ffi::N_Vector) -> f64 {
+    let mut sum = 0.0;
+    for ((&a, &b), &m) in values(x).iter().zip(values(w)).zip(values(id)) {
+        if m > 0.0 {
+            let p = a * b;
+            sum += p * p;
+        }
+    }
+    sum
+}
+
+unsafe extern "C" fn wrms_norm(x: ffi::N_Vector, w: ffi::N_Vector) -> f64 {
+    (wsqr_sum(x, w) / content(x).length as f64).sqrt()
+}
+
+unsafe extern "C" fn wrms_norm_mask(x: ffi::N_Vector, w: ffi::N_Vector, id: ffi::N_Vector) -> f64 {
+    (wsqr_sum_mask(x, w, id) / content(x).length as f64).sqrt()
+}
+
+unsafe extern "C" fn wl2_norm(x: ffi::N_Vector, w: ffi::N_Vector) -> f64 {
+    wsqr_sum(x, w).sqrt()
+}
+
+unsafe extern "C" fn max_norm(x: ffi::N_Vector) -> f64 {
+    values(x)
+        .iter()
+        .fold(0.0, |m, &a| if a.abs() > m { a.abs() } else { m })
+}
+
+unsafe extern "C" fn min(x: ffi::N_Vector) -> f64 {
+    let v = values(x);
+    match v.first() {
+        None => f64::MAX,
+        Some(&first) => v[1..].iter().fold(first, |m, &a| if a < m { a } else { m }),
+    }
+}
+
+unsafe extern "C" fn l1_norm(x: ffi::N_Vector) -> f64 {
+    values(x).iter().fold(0.0, |s, &a| s + a.abs())
+}
+
+unsafe extern "C" fn compare(c: f64, x: ffi::N_Vector, z: ffi::N_Vector) {
+    unary(x, z, |a| if a.abs() >= c { 1.0 } else { 0.0 })
+}
+
+/// z = 1/x where x != 0; false if some x_i is 0 (those z_i are left as they were).
+unsafe extern "C" fn inv_test(x: ffi::N_Vector, z: ffi::N_Vector) -> std::os::raw::c_int {
+    let (n, xd, zd) = (len(x), data(x), data(z));
+    let mut no_zero = 1;
+    for i in 0..n {
+        let a = *xd.add(i);
+        if a == 0.0 {
+            no_zero = 0;
+        } else {
+            *zd.add(i) = 1.0 / a;
+        }
+    }
+    no_zero
+}
+
+/// m_i = 1 where x_i violates the constraint c_i (2: > 0, 1: >= 0, -1: <= 0, -2: < 0), else 0;
+/// true when none does.
+unsafe extern "C" fn constr_mask(
+    c: ffi::N_Vector,
+    x: ffi::N_Vector,
+    m: ffi::N_Vector,
+) -> std::os::raw::c_int {
+    let (n, cd, xd, md) = (len(x), data(c), data(x), data(m));
+    let mut all = 1;
+    for i in 0..n {
+        *md.add(i) = 0.0;
+        let ci = *cd.add(i);
+        if ci == 0.0 {
+            continue;
+        }
+        let product = *xd.add(i) * ci;
+        let violated = (ci.abs() > 1.5 && product <= 0.0) || (ci.abs() > 0.5 && product < 0.0);
+        if violated {
+            all = 0;
+            *md.add(i) = 1.0;
+        }
+    }
+    all
+}
+
+/// min over denom_i != 0 of num_i/denom_i; f64::MAX (SUNDIALS' BIG_REAL) if there is none.
+unsafe extern "C" fn min_quotient(num: ffi::N_Vector, denom: ffi::N_Vector) -> f64 {
+    let mut min: Option<f64> = None;
+    for (&a, &b) in values(num).iter().zip(values(denom)) {
+        if b == 0.0 {
+            continue;
+        }
+        let q = a / b;
+        min = Some(match min {
+            None => q,
+            // SUNMIN(min, q)
+            Some(m) => {
+                if m < q {
+                    m
+                } else {
+                    q
+                }
+            }
+        });
+    }
+    min.unwrap_or(f64::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sundials::context::Context;
+
+    /// A vector of `values` made by `make` (this module's or Debian's serial constructor).
+    unsafe fn filled(
+        make: unsafe fn(usize, ffi::SUNContext) -> ffi::N_Vector,
+        ctx: &Context,
+        values: &[f64],
+    ) -> ffi::N_Vector {
+        let v = make(values.len(), ctx.raw());
+        assert!(!v.is_null());
+        std::slice::from_raw_parts_mut(ffi::N_VGetArrayPointer(v), values.len())
+            .copy_from_slice(values);
+        v
+    }
+
+    unsafe fn debian(n: usize, ctx: ffi::SUNContext) -> ffi::N_Vector {
+        ffi::N_VNew_Serial(n as ffi::sunindextype, ctx)
+    }
+
+    unsafe fn read(v: ffi::N_Vector, n: usize) -> Vec<u64> {
+        std::slice::from_raw_parts(ffi::N_VGetArrayPointer(v), n)
+            .iter()
+            .map(|x| x.to_bits())
+            .collect()
+    }
+
+    /// Every operation, on both implementations, from the same inputs: outputs and returned
+    /// values equal bit for bit (N_VLinearSum in each of its special cases and with z aliasing
+    /// x or y).
+    #[test]
+    fn every_operation_matches_debians_serial_vector_bit_for_bit() {
+        let ctx = Context::new().unwrap();
+        let n = 37;
+        let x: Vec<f64> = (0..n)
+            .map(|i| ((i as f64) * 0.731).sin() * 10f64.powi(i as i32 % 7 - 3))
+            .collect();
+        let mut y: Vec<f64> = (0..n).map(|i| ((i as f64) * 1.37).cos() + 0.1).collect();
+        y[5] = 0.0;
+        let c: Vec<f64> = (0..n).map(|i| [0.0, 1.0, 2.0, -1.0, -2.0][i % 5]).collect();
+        let coefficients = [1.0, -1.0, 0.5, -0.5, 2.0, 0.0, 3.25];
+        unsafe {
+            type Make = unsafe fn(usize, ffi::SUNContext) -> ffi::N_Vector;
+            let run = |make: Make| -> Vec<Vec<u64>> {
+                let mut out = Vec::new();
+                let (vx, vy, vz) = (
+                    filled(make, &ctx, &x),
+                    filled(make, &ctx, &y),
+                    filled(make, &ctx, &y),
+                );
+                let vc = filled(make, &ctx, &c);
+                for &a in &coefficients {
+                    for &b in &coefficients {
+                        ffi::N_VLinearSum(a, vx, b, vy, vz);
+                        out.push(read(vz, n));
+                        // z = y and z = x (the axpy cases).
+                        let (ax, ay) = (filled(make, &ctx, &x), filled(make, &ctx, &y));
+                        ffi::N_VLinearSum(a, ax, b, ay, ay);
+                        out.push(read(ay, n));
+                        ffi::N_VLinearSum(a, ax, b, ay, ax);
+                        out.push(read(ax, n));
+                        ffi::N_VDestroy(ax);
+                        ffi::N_VDestroy(ay);
+                    }
+                }
+                let scalars = |v: &[f64]| vec![v.iter().map(|s| s.to_bits()).collect::<Vec<_>>()];
+                ffi::N_VConst(0.3, vz);
+                out.push(read(vz, n));
+                for op in [ffi::N_VProd, ffi::N_VDiv] {
+                    op(vx, vy, vz);
+                    out.push(read(vz, n));
+                }
+                for s in [1.0, -1.0, 0.7] {
+                    ffi::N_VScale(s, vx, vz);
+                    out.push(read(vz, n));
+                }
+                for op in [ffi::N_VAbs, ffi::N_VInv] {
+                    op(vx, vz);
+                    out.push(read(vz, n));
+                }
+                ffi::N_VAddConst(vx, -0.25, vz);
+                out.push(read(vz, n));
+                ffi::N_VCompare(0.4, vx, vz);
+                out.push(read(vz, n));
+                ffi::N_VConst(9.0, vz);
+                let ok = ffi::N_VInvTest(vy, vz);
+                out.push(read(vz, n));
+                let ok2 = ffi::N_VConstrMask(vc, vx, vz);
+                out.push(read(vz, n));
+                out.extend(scalars(&[
+                    ffi::N_VDotProd(vx, vy),
+                    ffi::N_VMaxNorm(vx),
+                    ffi::N_VWrmsNorm(vx, vy),
+                    ffi::N_VWrmsNormMask(vx, vy, vc),
+                    ffi::N_VMin(vx),
+                    ffi::N_VWL2Norm(vx, vy),
+                    ffi::N_VL1Norm(vx),
+                    ffi::N_VMinQuotient(vx, vy),
+                    ffi::N_VWSqrSumLocal(vx, vy),
+                    ffi::N_VWSqrSumMaskLocal(vx, vy, vc),
+                    f64::from(ok),
+                    f64::from(ok2),
+                ]));
+                let clone = ffi::N_VClone(vx);
+                let (mut lrw, mut liw) = (0, 0);
+                ffi::N_VSpace(clone, &mut lrw, &mut liw);
+                out.push(vec![
+                    ffi::N_VGetLength(clone) as u64,
+                    ffi::N_VGetVectorID(clone) as u64,
+                    lrw as u64,
+                    liw as u64,
+                ]);
+                ffi::N_VDestroy(clone);
+                let empty = ffi::N_VCloneEmpty(vx);
+                out.push(vec![ffi::N_VGetLength(empty) as u64]);
+                ffi::N_VDestroy(empty);
+                for v in [vx, vy, vz, vc] {
+                    ffi::N_VDestroy(v);
+                }
+                out
+            };
+            let ours = run(new_vector);
+            let theirs = run(debian);
+            assert_eq!(ours.len(), theirs.len());
+            for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+                assert_eq!(a, b, "result {k} differs from Debian's serial vector");
+            }
+        }
+    }
+}
