@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu> <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu>[+debian-nvec] <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -68,7 +68,15 @@ fn json_f(x: f64) -> String {
 }
 
 fn run(args: &[String]) {
-    let solver = args[0].as_str();
+    // SOLVER+debian-nvec: the same run on Debian's serial vector operations (the unoptimised
+    // libsundials-nvecserial) instead of the crate's compiled ones (sundials::vector_ops).
+    let solver = match args[0].strip_suffix("+debian-nvec") {
+        Some(s) => {
+            gelcollapse::sundials::nvector::use_debian_vector_kernels(true);
+            s
+        }
+        None => args[0].as_str(),
+    };
     let cells: usize = args[1].parse().expect("cells");
     let t_end: f64 = args[2].parse().expect("t_end");
     let times: Vec<f64> = args[3]
