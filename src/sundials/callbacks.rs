@@ -188,14 +188,17 @@ unsafe fn root_values<'a>(g: *mut ffi::realtype, roots: usize) -> &'a mut [f64] 
     }
 }
 
-/// The band matrix `jac` that SUNDIALS passes a Jacobian callback, zeroed.
+/// The band matrix `jac` that SUNDIALS passes a Jacobian callback.
+///
+/// Already zero: IDA's and CVODE's linear-solver interfaces call SUNMatZero on the matrix
+/// before every call of the user's Jacobian (idaLsSetup, cvLsSetup; a callgrind count of the
+/// default case gives 439 SUNMatZero_Band calls for 439 Jacobians), so it is not zeroed again
+/// here (that second pass was 5% of an IDA run).
 ///
 /// # Safety
 /// `jac` is a live band SUNMatrix that nothing else touches while the view lives.
 unsafe fn zeroed<'a>(jac: ffi::SUNMatrix) -> BandMut<'a> {
-    let mut band = BandMut::of(jac);
-    band.zero();
-    band
+    BandMut::of(jac)
 }
 
 pub(super) unsafe extern "C" fn ida_residual<S: DaeSystem>(
