@@ -184,7 +184,7 @@ fn velocity_residual_rows(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], r:
 }
 
 /// A coefficient of the model that the velocity rows depend on, for the parameter part of
-/// forward sensitivities ([`velocity_rows_derivative`]).
+/// forward sensitivities ([`velocity_rows_derivatives`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Coefficient {
     /// Maximum packing phi_m [-].
@@ -193,49 +193,65 @@ pub enum Coefficient {
     StressPrefactor,
 }
 
-/// d r_v_i / dq at fixed (phi, v) for the interior faces i, into `out[i]` (`out` has N+1
-/// entries; the walls get 0). The flux rows do not depend on q.
+/// d r_v_i / dphi_m into `d_phi_m[i]` and d r_v_i / dB into `d_b[i]` at fixed (phi, v), for the
+/// interior faces i (both have N+1 entries; the walls get 0). The flux rows depend on neither.
 ///
-/// - B: both couplings are proportional to B (C = 2 A r Lam/phi with Lam = B phi^2/W), so
+/// With C = 2 A(phi_f) r L(phi_a), A = G/k0^2, r = phi_a/(phi_a + phi_b), L = Lam/phi:
+/// - B: both couplings are proportional to B (L = B phi/W), so
 ///   d r_v_i/dB = -[C+ (v_(i+1) - v_i) - C- (v_i - v_(i-1))]/(B dz^2).
-/// - phi_m: d r_v_i/dphi_m = -[dC+ (v_(i+1) - v_i) - dC- (v_i - v_(i-1))]/dz^2 + dG/dphi_m,
-///   from [`Model::face_coupling_phi_m_derivative`] and
-///   [`Model::settling_speed_phi_m_derivative`].
+/// - phi_m: dC/dphi_m = 2 r (A' L + A L') with A' = [`Model::settling_speed_phi_m_derivative`]
+///   /k0^2 and L' = [`Model::lam_over_phi_phi_m_derivative`], so d r_v_i/dphi_m =
+///   -[dC+ (v_(i+1) - v_i) - dC- (v_i - v_(i-1))]/dz^2 + dG/dphi_m(phi_f).
 ///
+/// One pass over the faces, each cell's L and L' evaluated once (carried from the face below).
 /// The cells are seen as [`residual`] sees them (`volume_balance::present`).
-pub fn velocity_rows_derivative(
+pub fn velocity_rows_derivatives(
     model: &Model,
     grid: &Grid,
     phi: &[f64],
     v: &[f64],
-    q: Coefficient,
-    out: &mut [f64],
+    d_phi_m: &mut [f64],
+    d_b: &mut [f64],
 ) {
     let n = grid.cells;
     let inv_dz2 = 1.0 / (grid.dz * grid.dz);
-    out[0] = 0.0;
-    out[n] = 0.0;
+    let inv_k2 = 1.0 / (model.k0 * model.k0);
+    let inv_b = 1.0 / model.stress_prefactor;
+    let cell = |p: f64| {
+        (
+            model.lam_over_phi(p),
+            model.lam_over_phi_phi_m_derivative(p),
+        )
+    };
+    for out in [&mut *d_phi_m, &mut *d_b] {
+        out[0] = 0.0;
+        out[n] = 0.0;
+    }
+    let mut pb = volume_balance::present(phi[0]);
+    let (mut lb, mut dlb) = cell(pb);
     for i in 1..n {
-        let (below, above) = (phi[i - 1], phi[i]);
-        let (pb, pa) = (
-            volume_balance::present(below),
-            volume_balance::present(above),
-        );
+        let pa = volume_balance::present(phi[i]);
+        let (la, dla) = cell(pa);
         let (dv_up, dv_lo) = (v[i + 1] - v[i], v[i] - v[i - 1]);
-        out[i] = match q {
-            Coefficient::StressPrefactor => {
-                let (c_up, c_lo) =
-                    model.face_couplings(pa, pb, model.lam_over_phi(pa), model.lam_over_phi(pb));
-                -(c_up * dv_up - c_lo * dv_lo) * inv_dz2 / model.stress_prefactor
-            }
-            Coefficient::PhiM => {
-                let dc_up = model.face_coupling_phi_m_derivative(pa, pb);
-                let dc_lo = model.face_coupling_phi_m_derivative(pb, pa);
-                let pf = (0.5 * (below + above)).max(0.0);
-                -(dc_up * dv_up - dc_lo * dv_lo) * inv_dz2
-                    + model.settling_speed_phi_m_derivative(pf)
-            }
+        let sum = pa + pb;
+        let (stress, d_stress) = if sum == 0.0 {
+            (0.0, 0.0)
+        } else {
+            let pf = 0.5 * sum;
+            let a = model.settling_speed(pf) * inv_k2;
+            let da = model.settling_speed_phi_m_derivative(pf) * inv_k2;
+            let (ra, rb) = (pa / sum, pb / sum);
+            let (c_up, c_lo) = (2.0 * a * ra * la, 2.0 * a * rb * lb);
+            let (dc_up, dc_lo) = (
+                2.0 * ra * (da * la + a * dla),
+                2.0 * rb * (da * lb + a * dlb),
+            );
+            (c_up * dv_up - c_lo * dv_lo, dc_up * dv_up - dc_lo * dv_lo)
         };
+        let pf_gravity = (0.5 * (phi[i - 1] + phi[i])).max(0.0);
+        d_b[i] = -stress * inv_dz2 * inv_b;
+        d_phi_m[i] = -d_stress * inv_dz2 + model.settling_speed_phi_m_derivative(pf_gravity);
+        (pb, lb, dlb) = (pa, la, dla);
     }
 }
 

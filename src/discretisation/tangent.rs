@@ -42,13 +42,19 @@ impl RowBand {
     }
 
     /// Row `row` times the vector whose entry c is `padded[c + half]` (`half` zeros each side),
-    /// so that every row is the same fixed-width dot product.
+    /// so that every row is the same dot product of width W = 2 half + 1 (a constant, so that
+    /// it unrolls).
     #[inline]
-    fn row_times(&self, row: usize, padded: &[f64]) -> f64 {
-        let w = self.width();
-        let coefficients = &self.data[row * w..(row + 1) * w];
-        let x = &padded[row..row + w];
-        coefficients.iter().zip(x).map(|(a, b)| a * b).sum()
+    fn row_times<const W: usize>(&self, row: usize, padded: &[f64]) -> f64 {
+        let coefficients: &[f64; W] = self.data[row * W..(row + 1) * W]
+            .try_into()
+            .expect("W is the band's width");
+        let x: &[f64; W] = padded[row..row + W].try_into().expect("padded");
+        let mut sum = 0.0;
+        for j in 0..W {
+            sum += coefficients[j] * x[j];
+        }
+        sum
     }
 }
 
@@ -140,12 +146,8 @@ impl RateTangent {
                 &mut self.v,
             ),
         }
-        for (q, out) in [Coefficient::PhiM, Coefficient::StressPrefactor]
-            .into_iter()
-            .zip(self.dv_dq.iter_mut())
-        {
-            jacobian::velocity_rows_derivative(model, &self.grid, phi, v, q, out);
-        }
+        let [d_phi_m, d_b] = &mut self.dv_dq;
+        jacobian::velocity_rows_derivatives(model, &self.grid, phi, v, d_phi_m, d_b);
         // Thomas' factors of the tridiagonal dV/dv (rows and columns v_1..v_(N-1)), eliminated
         // upwards from face 1: dv_i = reduced_i - ratio_i dv_(i+1).
         let mut ratio_below = 0.0;
@@ -172,6 +174,19 @@ impl RateTangent {
     /// Writes (df/dphi) s + w df/dq into `out` [1/t_s per unit of the direction] at the last
     /// linearisation point, for `forcing` = Some((q, w)); None gives (df/dphi) s alone.
     pub fn apply(&mut self, s: &[f64], forcing: Option<(Coefficient, f64)>, out: &mut [f64]) {
+        match self.band.width() {
+            5 => self.apply_width::<5>(s, forcing, out),
+            9 => self.apply_width::<9>(s, forcing, out),
+            w => unreachable!("band width {w}: upwind is 5, MUSCL 9"),
+        }
+    }
+
+    fn apply_width<const W: usize>(
+        &mut self,
+        s: &[f64],
+        forcing: Option<(Coefficient, f64)>,
+        out: &mut [f64],
+    ) {
         let n = self.grid.cells;
         let h = self.band.half;
         let layout = DaeLayout::new(n);
@@ -190,7 +205,7 @@ impl RateTangent {
         // (dV/dv) dv = -[(dV/dphi) s + w dV/dq], by the factors of `linearise`.
         let mut reduced_below = 0.0;
         for (i, &dq) in forcing.iter().enumerate().take(n).skip(1) {
-            let rhs = -(self.band.row_times(layout.v(i), &self.x) + weight * dq);
+            let rhs = -(self.band.row_times::<W>(layout.v(i), &self.x) + weight * dq);
             reduced_below = (rhs - self.lower[i] * reduced_below) * self.inv_pivot[i];
             self.reduced[i] = reduced_below;
         }
@@ -200,7 +215,7 @@ impl RateTangent {
             self.x[h + layout.v(i)] = above;
         }
         for (k, o) in out.iter_mut().enumerate() {
-            *o = -self.band.row_times(layout.phi(k), &self.x);
+            *o = -self.band.row_times::<W>(layout.phi(k), &self.x);
         }
     }
 }

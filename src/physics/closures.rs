@@ -194,7 +194,7 @@ impl Model {
     /// W = phi s + s^(5/2) sqrt(phi)/5 + s^4/100 ([`Self::lam_denominator`] expanded), so
     /// dW/ds = phi + s^(3/2) sqrt(phi)/2 + s^3/25 and ds/dphi_m = phi/phi_m^2.
     #[inline]
-    fn lam_over_phi_phi_m_derivative(&self, phi: f64) -> f64 {
+    pub fn lam_over_phi_phi_m_derivative(&self, phi: f64) -> f64 {
         let s = self.s(phi);
         let w = self.lam_denominator(phi, s);
         let dw_ds = phi + 0.5 * s * (phi * s).sqrt() + 0.04 * s * s * s;
