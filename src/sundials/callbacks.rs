@@ -198,125 +198,96 @@ unsafe fn zeroed<'a>(jac: ffi::SUNMatrix) -> BandMut<'a> {
     band
 }
 
-pub(super) unsafe extern "C" fn ida_residual<S: DaeSystem>(
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    yp: ffi::N_Vector,
-    r: ffi::N_Vector,
-    user: *mut c_void,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
-        s.residual(t, slice_of(y, n), slice_of(yp, n), slice_of_mut(r, n))
-    })
+/// Defines a trampoline: `extern "C"` with the C signature given, the user-data pointer at the
+/// place marked `@user`, its body run under [`guarded`] with `$s` the user problem, `$roots`
+/// the number of root functions and `$n` the length of the state `$y`. One definition of the
+/// pattern, so no trampoline can forget the guard.
+///
+/// # Safety
+/// A generated function may only be called by SUNDIALS with the vectors its signature names
+/// live and of the state's length, and `user` the `UserData<S>` of [`guarded`].
+macro_rules! trampoline {
+    ($(#[$attr:meta])*
+     fn $name:ident<S: $bound:ident>($($arg:ident: $ty:ty,)* @$user:ident $(, $tail:ident: $tty:ty)*)
+     |$s:ident, $roots:tt, $n:ident = len_of($y:ident)| $body:expr) => {
+        $(#[$attr])*
+        pub(super) unsafe extern "C" fn $name<S: $bound>(
+            $($arg: $ty,)* $user: *mut c_void $(, $tail: $tty)*
+        ) -> c_int {
+            guarded::<S>($user, |$s, $roots| {
+                let $n = len_of($y);
+                $body
+            })
+        }
+    };
 }
 
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe extern "C" fn ida_jacobian<S: DaeSystem>(
-    t: ffi::realtype,
-    cj: ffi::realtype,
-    y: ffi::N_Vector,
-    yp: ffi::N_Vector,
-    _r: ffi::N_Vector,
-    jac: ffi::SUNMatrix,
-    user: *mut c_void,
-    _tmp1: ffi::N_Vector,
-    _tmp2: ffi::N_Vector,
-    _tmp3: ffi::N_Vector,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
-        s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut zeroed(jac))
-    })
+trampoline! {
+    fn ida_residual<S: DaeSystem>(
+        t: ffi::realtype, y: ffi::N_Vector, yp: ffi::N_Vector, r: ffi::N_Vector, @user
+    )
+    |s, _, n = len_of(y)| s.residual(t, slice_of(y, n), slice_of(yp, n), slice_of_mut(r, n))
 }
 
-pub(super) unsafe extern "C" fn ida_roots<S: DaeSystem>(
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    yp: ffi::N_Vector,
-    g: *mut ffi::realtype,
-    user: *mut c_void,
-) -> c_int {
-    guarded::<S>(user, |s, roots| {
-        let n = len_of(y);
-        s.roots(t, slice_of(y, n), slice_of(yp, n), root_values(g, roots))
-    })
+trampoline! {
+    #[allow(clippy::too_many_arguments)]
+    fn ida_jacobian<S: DaeSystem>(
+        t: ffi::realtype, cj: ffi::realtype, y: ffi::N_Vector, yp: ffi::N_Vector,
+        _r: ffi::N_Vector, jac: ffi::SUNMatrix, @user,
+        _tmp1: ffi::N_Vector, _tmp2: ffi::N_Vector, _tmp3: ffi::N_Vector
+    )
+    |s, _, n = len_of(y)| s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut zeroed(jac))
 }
 
-pub(super) unsafe extern "C" fn ida_error_weights<S: DaeSystem>(
-    y: ffi::N_Vector,
-    ewt: ffi::N_Vector,
-    user: *mut c_void,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
-        s.error_weights(slice_of(y, n), slice_of_mut(ewt, n))
-    })
+trampoline! {
+    fn ida_roots<S: DaeSystem>(
+        t: ffi::realtype, y: ffi::N_Vector, yp: ffi::N_Vector, g: *mut ffi::realtype, @user
+    )
+    |s, roots, n = len_of(y)| s.roots(t, slice_of(y, n), slice_of(yp, n), root_values(g, roots))
 }
 
-pub(super) unsafe extern "C" fn cvode_rhs<S: OdeSystem>(
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    ydot: ffi::N_Vector,
-    user: *mut c_void,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
-        s.rhs(t, slice_of(y, n), slice_of_mut(ydot, n))
-    })
+trampoline! {
+    fn ida_error_weights<S: DaeSystem>(y: ffi::N_Vector, ewt: ffi::N_Vector, @user)
+    |s, _, n = len_of(y)| s.error_weights(slice_of(y, n), slice_of_mut(ewt, n))
 }
 
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe extern "C" fn cvode_jacobian<S: OdeSystem>(
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    fy: ffi::N_Vector,
-    jac: ffi::SUNMatrix,
-    user: *mut c_void,
-    _tmp1: ffi::N_Vector,
-    _tmp2: ffi::N_Vector,
-    _tmp3: ffi::N_Vector,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
-        s.jacobian(t, slice_of(y, n), slice_of(fy, n), &mut zeroed(jac))
-    })
+trampoline! {
+    fn cvode_rhs<S: OdeSystem>(t: ffi::realtype, y: ffi::N_Vector, ydot: ffi::N_Vector, @user)
+    |s, _, n = len_of(y)| s.rhs(t, slice_of(y, n), slice_of_mut(ydot, n))
 }
 
-pub(super) unsafe extern "C" fn cvode_roots<S: OdeSystem>(
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    g: *mut ffi::realtype,
-    user: *mut c_void,
-) -> c_int {
-    guarded::<S>(user, |s, roots| {
-        let n = len_of(y);
-        s.roots(t, slice_of(y, n), root_values(g, roots))
-    })
+trampoline! {
+    #[allow(clippy::too_many_arguments)]
+    fn cvode_jacobian<S: OdeSystem>(
+        t: ffi::realtype, y: ffi::N_Vector, fy: ffi::N_Vector, jac: ffi::SUNMatrix, @user,
+        _tmp1: ffi::N_Vector, _tmp2: ffi::N_Vector, _tmp3: ffi::N_Vector
+    )
+    |s, _, n = len_of(y)| s.jacobian(t, slice_of(y, n), slice_of(fy, n), &mut zeroed(jac))
 }
 
-/// CVODES' sensitivity right-hand side (CVSensRhsFn): all Ns of them at (t, y).
-#[allow(clippy::too_many_arguments)]
-pub(super) unsafe extern "C" fn cvodes_sens_rhs<S: OdeSystem>(
-    ns: c_int,
-    t: ffi::realtype,
-    y: ffi::N_Vector,
-    ydot: ffi::N_Vector,
-    ys: *mut ffi::N_Vector,
-    ysdot: *mut ffi::N_Vector,
-    user: *mut c_void,
-    _tmp1: ffi::N_Vector,
-    _tmp2: ffi::N_Vector,
-) -> c_int {
-    guarded::<S>(user, |s, _| {
-        let n = len_of(y);
+trampoline! {
+    fn cvode_roots<S: OdeSystem>(
+        t: ffi::realtype, y: ffi::N_Vector, g: *mut ffi::realtype, @user
+    )
+    |s, roots, n = len_of(y)| s.roots(t, slice_of(y, n), root_values(g, roots))
+}
+
+trampoline! {
+    /// CVODES' sensitivity right-hand side (CVSensRhsFn): all Ns of them at (t, y).
+    #[allow(clippy::too_many_arguments)]
+    fn cvodes_sens_rhs<S: OdeSystem>(
+        ns: c_int, t: ffi::realtype, y: ffi::N_Vector, ydot: ffi::N_Vector,
+        ys: *mut ffi::N_Vector, ysdot: *mut ffi::N_Vector, @user,
+        _tmp1: ffi::N_Vector, _tmp2: ffi::N_Vector
+    )
+    |s, _, n = len_of(y)| {
         s.linearise_for_sensitivities(t, slice_of(y, n), slice_of(ydot, n))?;
         for i in 0..ns.max(0) as usize {
             // CVODES passes arrays of Ns distinct live vectors of y's length.
             s.sensitivity_rhs(i, slice_of(*ys.add(i), n), slice_of_mut(*ysdot.add(i), n))?;
         }
         Ok(())
-    })
+    }
 }
 
 /// SUNDIALS' error handler: keeps the last message (instead of printing it to stderr) so that
