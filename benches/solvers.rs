@@ -67,22 +67,52 @@ fn json_f(x: f64) -> String {
     }
 }
 
-fn run(args: &[String]) {
-    let solver = args[0].as_str();
-    let cells: usize = args[1].parse().expect("cells");
-    let t_end: f64 = args[2].parse().expect("t_end");
-    let times: Vec<f64> = args[3]
-        .split(',')
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().expect("time"))
-        .collect();
-    let rtol: f64 = args.get(4).map_or(1e-6, |s| s.parse().expect("rtol"));
-    let atol: f64 = args.get(5).map_or(1e-10, |s| s.parse().expect("atol"));
-    let max_steps: Option<u64> = args.get(6).map(|s| s.parse().expect("max_steps"));
-    let model = Model::new(&Params {
+/// The default case on `cells` cells.
+fn default_model(cells: usize) -> Model {
+    Model::new(&Params {
         cells,
         ..Params::default()
-    });
+    })
+}
+
+/// What `run` and `ida-weighted` read after their solver: `<cells> <t_end> <times,...> [rtol]
+/// [atol]`.
+struct Case {
+    cells: usize,
+    t_end: f64,
+    times: Vec<f64>,
+    rtol: f64,
+    atol: f64,
+    model: Model,
+}
+
+fn case_of(args: &[String]) -> Case {
+    let cells: usize = args[0].parse().expect("cells");
+    Case {
+        cells,
+        t_end: args[1].parse().expect("t_end"),
+        times: args[2]
+            .split(',')
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse().expect("time"))
+            .collect(),
+        rtol: args.get(3).map_or(1e-6, |s| s.parse().expect("rtol")),
+        atol: args.get(4).map_or(1e-10, |s| s.parse().expect("atol")),
+        model: default_model(cells),
+    }
+}
+
+fn run(args: &[String]) {
+    let solver = args[0].as_str();
+    let Case {
+        cells,
+        t_end,
+        times,
+        rtol,
+        atol,
+        model,
+    } = case_of(&args[1..]);
+    let max_steps: Option<u64> = args.get(6).map(|s| s.parse().expect("max_steps"));
     let mut column = Column::new(model, cells);
     let mut phi = column.initial_state();
     let plan = OutputPlan::new(times, t_end);
@@ -232,22 +262,17 @@ impl DaeSystem for WeightedDae {
 /// IDA with [`WeightedDae`], set up as `IdaSolver::initialise` does, driven to the outputs.
 fn run_weighted(args: &[String]) {
     use gelcollapse::sundials::{Ida, IdaConfig, IdaOptions, StepOutcome};
-    let cells: usize = args[0].parse().expect("cells");
-    let t_end: f64 = args[1].parse().expect("t_end");
-    let mut times: Vec<f64> = args[2]
-        .split(',')
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().expect("time"))
-        .collect();
-    let rtol: f64 = args.get(3).map_or(1e-6, |s| s.parse().expect("rtol"));
-    let atol: f64 = args.get(4).map_or(1e-10, |s| s.parse().expect("atol"));
+    let Case {
+        cells,
+        t_end,
+        mut times,
+        rtol,
+        atol,
+        model,
+    } = case_of(args);
     if times.last() != Some(&t_end) {
         times.push(t_end);
     }
-    let model = Model::new(&Params {
-        cells,
-        ..Params::default()
-    });
     let grid = Grid::new(cells);
     let layout = DaeLayout::new(cells);
     let start = Instant::now();
@@ -335,10 +360,7 @@ use states::mid_collapse as profile;
 fn kernels(args: &[String]) {
     let cells: usize = args[0].parse().expect("cells");
     let reps: usize = args.get(1).map_or(5, |s| s.parse().expect("reps"));
-    let model = Model::new(&Params {
-        cells,
-        ..Params::default()
-    });
+    let model = default_model(cells);
     let grid = Grid::new(cells);
     let phi: Vec<f64> = (0..cells)
         .map(|k| profile((k as f64 + 0.5) / cells as f64))
