@@ -15,7 +15,7 @@ use crate::common;
 use common::Ends;
 
 fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    common::read_json(&dir.join("summary.json"))
 }
 
 fn final_profile(dir: &Path) -> Vec<f64> {

@@ -77,15 +77,13 @@ fn bad_inputs_exit_2_and_name_the_field_the_value_and_the_range() {
         (&["--bogus", "1"], "unexpected argument '--bogus'"),
     ];
     for (args, message) in cases {
-        let assert = common::gelcollapse()
+        common::gelcollapse()
             .arg("run")
             .args(SMALL)
             .args(*args)
             .args(["--out", out])
-            .assert();
-        assert
-            .code(2)
-            .stderr(predicate::str::contains(*message).from_utf8());
+            .assert()
+            .exits_saying(2, message);
     }
     assert!(
         !dir.path().join("o").join("summary.json").exists(),
@@ -186,8 +184,7 @@ fn config_file_keys_are_checked_and_flags_override_them() {
         ])
         .assert()
         .success();
-    let summary: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = common::read_json(&out.join("summary.json"));
     assert_eq!(summary["params"]["phi0"], 0.2);
     assert_eq!(summary["params"]["cells"], 64);
     assert_eq!(
@@ -229,8 +226,7 @@ fn a_run_writes_loadable_tables_and_a_summary_that_says_what_produced_it() {
             assert!(x.parse::<f64>().unwrap().is_finite(), "{line}");
         }
     }
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(s["results"]["status"], "completed");
     assert!(s["unit_system"].as_str().unwrap().contains("t_s = H / v_s"));
@@ -253,8 +249,7 @@ fn a_failed_run_exits_1_with_the_reason_and_keeps_outputs_up_to_the_failure() {
             predicate::str::contains("run failed at t = ")
                 .and(predicate::str::contains("is negative")),
         );
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["results"]["status"], "failed");
     assert!(s["results"]["error"].as_str().unwrap().contains("cell"));
     assert!(

@@ -9,7 +9,6 @@ use gelcollapse::physics::{DerivedScales, Model, Params};
 use gelcollapse::simulation::RunConfig;
 use gelcollapse::validation::{validate, ValidationConfig};
 use predicates::prelude::*;
-use serde_json::Value;
 
 use crate::common;
 use common::Ends;
@@ -80,8 +79,7 @@ fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
         .assert()
         .succeeds_saying(&["v_layer(0)", "within the GCI"]);
     common::assert_outputs(&out, "converge");
-    let js: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("converge.json")).unwrap()).unwrap();
+    let js = common::read_json(&out.join("converge.json"));
     assert_eq!(js["case"]["params"]["phi0"], 0.25);
     assert!(js["version"].is_string() && js.get("git_commit").is_some());
     assert!(js["backend"]

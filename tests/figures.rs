@@ -194,8 +194,7 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
             .collect();
         assert!(td.windows(2).all(|w| w[1] > w[0]), "U = {u}: {td:?}");
     }
-    let fit: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(d.join("fig3_fit.json")).unwrap()).unwrap();
+    let fit = common::read_json(&d.join("fig3_fit.json"));
     assert_eq!(fit["cases"], 6);
 }
 

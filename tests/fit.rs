@@ -88,7 +88,7 @@ fn fit(free: &str, data: &Path, out: &Path) -> assert_cmd::Command {
 }
 
 fn fit_json(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&fs::read_to_string(out.join("fit.json")).unwrap()).unwrap()
+    common::read_json(&out.join("fit.json"))
 }
 
 /// (value, standard error) of parameter `name` in fit.json.

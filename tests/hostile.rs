@@ -457,12 +457,9 @@ fn force_replaces_the_old_run_entirely_and_keeps_other_files() {
     assert!(svg.contains("U = 10"), "stale file of the old run");
     assert!(!d.join("a/.interface.csv.999999999.tmp").exists());
     assert_eq!(fs::read_to_string(d.join("a/notes.txt")).unwrap(), "mine");
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(d.join("a/summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&d.join("a/summary.json"));
     assert_eq!(s["params"]["u"], 10.0);
-    let m: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(d.join("a/.gelcollapse-run.json")).unwrap())
-            .unwrap();
+    let m = common::read_json(&d.join("a/.gelcollapse-run.json"));
     assert_eq!(m["run_id"], s["run"]["id"]);
 }
 
@@ -862,13 +859,10 @@ fn two_runs_into_one_folder_at_once_one_runs_the_other_exits_2() {
         "{err}"
     );
     // One run's files: the summary, the manifest and the profiles agree.
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     let u = if codes[0] == Some(0) { 30.0 } else { 20.0 };
     assert_eq!(s["params"]["u"], u);
-    let m: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join(".gelcollapse-run.json")).unwrap())
-            .unwrap();
+    let m = common::read_json(&out.join(".gelcollapse-run.json"));
     assert_eq!(m["run_id"], s["run"]["id"]);
     let temporaries: Vec<_> = fs::read_dir(&out)
         .unwrap()

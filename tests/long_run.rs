@@ -61,8 +61,7 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
         .success()
         .stdout(predicate::str::contains("handover to IDA at t ="))
         .stdout(predicate::str::contains("steps | dt =").not());
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     let times: Vec<f64> = s["run"]["output_times"]
         .as_array()
         .unwrap()
@@ -90,7 +89,6 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
         "--force",
     ];
     common::into(&out, &args).success();
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["run"]["output_times"].as_array().unwrap().len(), 41);
 }

@@ -81,8 +81,7 @@ fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time()
             ],
         );
     assert_complete(&out);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["results"]["status"], "failed");
     let reached = s["results"]["t_reached"].as_f64().unwrap();
     assert!(reached > 0.45 && reached <= 0.5, "{reached}");
@@ -136,8 +135,7 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
         .assert()
         .success();
     assert_complete(&out);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["results"]["status"], "completed");
     assert!((s["results"]["t_reached"].as_f64().unwrap() - 10000.0).abs() < 1e-9);
 }
@@ -160,8 +158,7 @@ fn an_injected_fault_stops_every_solver_at_its_time() {
                 predicate::str::contains(reason)
                     .and(predicate::str::contains("--inject-fault-at 0.3")),
             );
-        let s: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let s = common::read_json(&out.join("summary.json"));
         assert_eq!(s["results"]["status"], "failed", "{solver}");
         let reached = s["results"]["t_reached"].as_f64().unwrap();
         assert!(

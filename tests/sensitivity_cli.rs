@@ -69,8 +69,7 @@ fn the_phi0_sensitivity_matches_central_differences_of_two_runs() {
             row[2]
         );
     }
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("sensitivity.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("sensitivity.json"));
     let sv = s["identifiability"]["singular_values"].as_array().unwrap();
     assert_eq!(sv.len(), 3);
     assert!(sv.windows(2).all(|w| w[0].as_f64() >= w[1].as_f64()));
@@ -120,7 +119,6 @@ fn during_the_delay_no_parameter_is_determined_and_the_summary_says_so() {
         .stdout(predicates::str::contains(
             "phi_m  not determined: h(t) does not depend on it",
         ));
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("sensitivity.json")).unwrap()).unwrap();
+    let s = common::read_json(&out.join("sensitivity.json"));
     assert!(s["identifiability"]["relative_standard_errors"]["phi_m"].is_null());
 }

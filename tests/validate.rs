@@ -112,9 +112,7 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
     // Four choices, the N vs 2N difference and the error against the extrapolation.
     assert_eq!(csv.lines().count(), 1 + 4 + 2, "{csv}");
     assert!(csv.contains("\nspatial_extrapolated,400,"), "{csv}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("validation.json")).unwrap())
-            .unwrap();
+    let json = common::read_json(&out.join("validation.json"));
     assert_eq!(json["validation"]["choices"].as_array().unwrap().len(), 4);
     let g = &json["validation"]["spatial_gci"];
     assert_eq!(g["cells"], serde_json::json!([100, 200, 400]));

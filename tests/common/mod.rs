@@ -139,3 +139,8 @@ pub fn temp_out(name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let out = dir.path().join(name);
     (dir, out)
 }
+
+/// The JSON file at `path` (a summary, manifest or report the program under test wrote).
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
