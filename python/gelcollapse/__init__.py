@@ -114,24 +114,8 @@ class Case:
         transport: Optional[str] = None,
         limiter: Optional[str] = None,
     ):
-        given = {
-            k: v
-            for k, v in dict(
-                phi0=phi0,
-                u=u,
-                phi_m=phi_m,
-                z_max=z_max,
-                k0=k0,
-                height=height,
-                stokes_speed=stokes_speed,
-                l_r=l_r,
-                a0=a0,
-                cells=cells,
-                transport=transport,
-                limiter=limiter,
-            ).items()
-            if v is not None
-        }
+        arguments = dict(locals())
+        given = {k: arguments[k] for k in _CASE_FIELDS if arguments[k] is not None}
         for k, v in given.items():
             if k == "cells":
                 if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
