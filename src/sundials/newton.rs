@@ -130,16 +130,26 @@ unsafe extern "C" fn gettype(s: ffi::SUNNonlinearSolver) -> ffi::SUNNonlinearSol
     ffi::SUNNonlinSolGetType(content(s).inner)
 }
 
-unsafe extern "C" fn initialize(s: ffi::SUNNonlinearSolver) -> c_int {
-    ffi::SUNNonlinSolInitialize(content(s).inner)
+/// Defines ops that hand the call to the inner Newton solver unchanged: `name(args) =>
+/// SUNNonlinSol function`.
+macro_rules! forward {
+    ($($name:ident($($arg:ident: $ty:ty),*) => $inner:ident;)*) => {$(
+        unsafe extern "C" fn $name(s: ffi::SUNNonlinearSolver $(, $arg: $ty)*) -> c_int {
+            ffi::$inner(content(s).inner $(, $arg)*)
+        }
+    )*};
 }
 
-unsafe extern "C" fn setup(
-    s: ffi::SUNNonlinearSolver,
-    y: ffi::N_Vector,
-    mem: *mut c_void,
-) -> c_int {
-    ffi::SUNNonlinSolSetup(content(s).inner, y, mem)
+forward! {
+    initialize() => SUNNonlinSolInitialize;
+    setup(y: ffi::N_Vector, mem: *mut c_void) => SUNNonlinSolSetup;
+    setsysfn(f: ffi::SUNNonlinSolSysFn) => SUNNonlinSolSetSysFn;
+    setlsetupfn(f: ffi::SUNNonlinSolLSetupFn) => SUNNonlinSolSetLSetupFn;
+    setlsolvefn(f: ffi::SUNNonlinSolLSolveFn) => SUNNonlinSolSetLSolveFn;
+    setmaxiters(m: c_int) => SUNNonlinSolSetMaxIters;
+    getnumiters(n: *mut c_long) => SUNNonlinSolGetNumIters;
+    getcuriter(m: *mut c_int) => SUNNonlinSolGetCurIter;
+    getnumconvfails(n: *mut c_long) => SUNNonlinSolGetNumConvFails;
 }
 
 /// SUNDIALS' Newton solve, with `callLSetup` forced on when asked: the integrator evaluates
@@ -175,24 +185,6 @@ unsafe extern "C" fn free_wrapper(s: ffi::SUNNonlinearSolver) -> c_int {
     0
 }
 
-unsafe extern "C" fn setsysfn(s: ffi::SUNNonlinearSolver, f: ffi::SUNNonlinSolSysFn) -> c_int {
-    ffi::SUNNonlinSolSetSysFn(content(s).inner, f)
-}
-
-unsafe extern "C" fn setlsetupfn(
-    s: ffi::SUNNonlinearSolver,
-    f: ffi::SUNNonlinSolLSetupFn,
-) -> c_int {
-    ffi::SUNNonlinSolSetLSetupFn(content(s).inner, f)
-}
-
-unsafe extern "C" fn setlsolvefn(
-    s: ffi::SUNNonlinearSolver,
-    f: ffi::SUNNonlinSolLSolveFn,
-) -> c_int {
-    ffi::SUNNonlinSolSetLSolveFn(content(s).inner, f)
-}
-
 /// The integrator's convergence test goes to the inner solver unchanged, or, when tracing,
 /// through the trace (which keeps the integrator's test and data and calls it).
 unsafe extern "C" fn setctestfn(
@@ -212,20 +204,4 @@ unsafe extern "C" fn setctestfn(
         );
     }
     ffi::SUNNonlinSolSetConvTestFn(c.inner, f, data)
-}
-
-unsafe extern "C" fn setmaxiters(s: ffi::SUNNonlinearSolver, m: c_int) -> c_int {
-    ffi::SUNNonlinSolSetMaxIters(content(s).inner, m)
-}
-
-unsafe extern "C" fn getnumiters(s: ffi::SUNNonlinearSolver, n: *mut c_long) -> c_int {
-    ffi::SUNNonlinSolGetNumIters(content(s).inner, n)
-}
-
-unsafe extern "C" fn getcuriter(s: ffi::SUNNonlinearSolver, m: *mut c_int) -> c_int {
-    ffi::SUNNonlinSolGetCurIter(content(s).inner, m)
-}
-
-unsafe extern "C" fn getnumconvfails(s: ffi::SUNNonlinearSolver, n: *mut c_long) -> c_int {
-    ffi::SUNNonlinSolGetNumConvFails(content(s).inner, n)
 }
