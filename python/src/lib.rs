@@ -487,17 +487,14 @@ fn fit<'py>(
             grid.as_ref(),
         ))?,
     )?;
-    let residual: Vec<f64> = data
-        .h
-        .iter()
-        .zip(&result.h_model)
-        .map(|(d, m)| d - m)
-        .collect();
     d.set_item(
         "sigma",
         PyArray1::from_vec(py, output::point_sigma(&result, &data)),
     )?;
-    d.set_item("residual", PyArray1::from_vec(py, residual))?;
+    d.set_item(
+        "residual",
+        PyArray1::from_vec(py, output::residual(&result, &data)),
+    )?;
     d.set_item("h_model", PyArray1::from_vec(py, result.h_model))?;
     d.set_item("t", PyArray1::from_vec(py, data.t))?;
     d.set_item("h", PyArray1::from_vec(py, data.h))?;

@@ -33,6 +33,15 @@ pub fn point_sigma(result: &FitResult, data: &Measurements) -> Vec<f64> {
     }
 }
 
+/// h - h_model at each point [H] (fit.csv's `residual`).
+pub fn residual(result: &FitResult, data: &Measurements) -> Vec<f64> {
+    data.h
+        .iter()
+        .zip(&result.h_model)
+        .map(|(d, m)| d - m)
+        .collect()
+}
+
 /// fit.json's content.
 pub fn json(
     result: &FitResult,
@@ -169,12 +178,7 @@ fn error_bars(t: &[f64], y: &[f64], e: &[f64]) -> Vec<(f64, f64)> {
 /// The chart: data with error bars and the model curve, residuals below.
 pub fn chart(result: &FitResult, data: &Measurements, curve: &[(f64, f64)]) -> Chart {
     let sigma = point_sigma(result, data);
-    let residual: Vec<f64> = data
-        .h
-        .iter()
-        .zip(&result.h_model)
-        .map(|(d, m)| d - m)
-        .collect();
+    let residual = residual(result, data);
     let fitted = result
         .free
         .iter()
@@ -258,12 +262,7 @@ pub fn write(
     dir: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let csv = dir.join("fit.csv");
-    let residual: Vec<f64> = data
-        .h
-        .iter()
-        .zip(&result.h_model)
-        .map(|(d, m)| d - m)
-        .collect();
+    let residual = residual(result, data);
     let sigma = point_sigma(result, data);
     tables::write_columns(
         &csv,
