@@ -2,9 +2,9 @@
 //! with dashed linear guides of slope (1 - phi0/phi_m)^-1 V_g (the linear-regime speed in the
 //! scaled coordinate, MODEL.md "Observables").
 
-use super::{h_at, render, write_csv, FigureError, FigureSettings};
+use super::{render, write_csv, FigureError, FigureSettings};
 use crate::io::chart::{palette, Chart, LineStyle, Panel, Series};
-use crate::observables::scaled_height;
+use crate::observables::{h_at, scaled_height};
 use std::path::{Path, PathBuf};
 
 /// The (phi0, U) cases of Fig. 1 and its end time [t_s].

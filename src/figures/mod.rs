@@ -117,19 +117,6 @@ pub fn render(
     Ok(vec![png, svg])
 }
 
-/// h [H] at time t by linear interpolation of an interface trace.
-pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
-    let i = trace
-        .partition_point(|&(ti, _)| ti < t)
-        .clamp(1, trace.len() - 1);
-    let ((t0, h0), (t1, h1)) = (trace[i - 1], trace[i]);
-    if t1 > t0 {
-        h0 + (h1 - h0) * (t - t0) / (t1 - t0)
-    } else {
-        h1
-    }
-}
-
 /// Makes all three figures into `dir`; returns the files written.
 pub fn make_figures(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, FigureError> {
     std::fs::create_dir_all(dir)

@@ -3,6 +3,7 @@
 //! the late stage, by least squares in log space on a uniform resampling in time, and the law with
 //! the smaller residual is reported, with both fits kept so the choice can be judged.
 
+use super::interface::h_at;
 use serde::Serialize;
 
 /// One fitted law for y = h - h_inf [H].
@@ -60,16 +61,7 @@ pub fn fit_compaction(trace: &[(f64, f64)], h_inf: f64, start: f64) -> Option<Co
     let (mut ts, mut logs) = (Vec::with_capacity(m), Vec::with_capacity(m));
     for j in 0..=m {
         let t = start + (t_last - start) * j as f64 / m as f64;
-        let i = trace
-            .partition_point(|&(ti, _)| ti < t)
-            .clamp(1, trace.len() - 1);
-        let ((t0, h0), (t1, h1)) = (trace[i - 1], trace[i]);
-        let h = if t1 > t0 {
-            h0 + (h1 - h0) * (t - t0) / (t1 - t0)
-        } else {
-            h1
-        };
-        let y = h - h_inf;
+        let y = h_at(trace, t) - h_inf;
         if y > 0.0 {
             ts.push(t);
             logs.push(y.ln());

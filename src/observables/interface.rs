@@ -2,6 +2,19 @@
 
 use crate::discretisation::Grid;
 
+/// h [H] at time t by linear interpolation of an interface trace.
+pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
+    let i = trace
+        .partition_point(|&(ti, _)| ti < t)
+        .clamp(1, trace.len() - 1);
+    let ((t0, h0), (t1, h1)) = (trace[i - 1], trace[i]);
+    if t1 > t0 {
+        h0 + (h1 - h0) * (t - t0) / (t1 - t0)
+    } else {
+        h1
+    }
+}
+
 /// Interface height h [H]: the tallest z where phi > phi0/2.
 ///
 /// Convention: h = H (= 1) while the top cell is above phi0/2 (the gel still reaches the top

@@ -6,6 +6,6 @@ pub mod regimes;
 pub mod trajectory;
 
 pub use compaction::{fit_compaction, CompactionFit};
-pub use interface::{interface_height, scaled_height};
+pub use interface::{h_at, interface_height, scaled_height};
 pub use regimes::{detect_linear_regime, LinearRegime};
 pub use trajectory::{Snapshot, Trajectory};

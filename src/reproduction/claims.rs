@@ -4,7 +4,8 @@
 
 use crate::discretisation::{Limiter, TransportKind};
 use crate::figures::fig3::{fit_a0, measure};
-use crate::figures::{h_at, FigureError, FigureSettings};
+use crate::figures::{FigureError, FigureSettings};
+use crate::observables::h_at;
 use crate::simulation::{RunRecord, SolverSettings};
 use std::collections::BTreeMap;
 
