@@ -24,7 +24,7 @@ const SIZES: [usize; 3] = [1_000, 10_000, 100_000];
 
 #[path = "../tests/common/states.rs"]
 mod states;
-use states::mid_collapse as profile;
+use states::mid_collapse_cells;
 
 /// The case and its state on `cells` cells: model, cell values, face velocities.
 fn case(cells: usize) -> (Model, Vec<f64>, Vec<f64>) {
@@ -32,9 +32,7 @@ fn case(cells: usize) -> (Model, Vec<f64>, Vec<f64>) {
         cells,
         ..Params::default()
     });
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| profile((k as f64 + 0.5) / cells as f64))
-        .collect();
+    let phi = mid_collapse_cells(cells);
     let mut column = Column::new(model, cells);
     let v = column.velocity(&phi).expect("admissible").to_vec();
     (model, phi, v)

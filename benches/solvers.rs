@@ -353,7 +353,7 @@ fn run_weighted(args: &[String]) {
 
 #[path = "../tests/common/states.rs"]
 mod states;
-use states::mid_collapse as profile;
+use states::mid_collapse_cells;
 
 /// Median-of-`reps` ns per cell of one residual, one Jacobian assembly and one rhs (velocity
 /// solve + fluxes), each timed over enough calls to last about 20 ms.
@@ -362,9 +362,7 @@ fn kernels(args: &[String]) {
     let reps: usize = args.get(1).map_or(5, |s| s.parse().expect("reps"));
     let model = default_model(cells);
     let grid = Grid::new(cells);
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| profile((k as f64 + 0.5) / cells as f64))
-        .collect();
+    let phi = mid_collapse_cells(cells);
     let mut column = Column::new(model, cells);
     let mut rate = vec![0.0; cells];
     column.rate(&phi, &mut rate).expect("admissible");
