@@ -6,7 +6,7 @@ use super::callbacks::panic_message;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
-use super::matrix::BandMatrix;
+use super::matrix::{BandMatrix, BandMut};
 use super::nvector::NVector;
 use std::os::raw::{c_int, c_long};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -206,11 +206,11 @@ unsafe extern "C" fn custom_initialize(s: ffi::SUNLinearSolver) -> c_int {
 unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) -> c_int {
     let c = content(s);
     let flag = catch_unwind(AssertUnwindSafe(|| {
-        let n = ffi::SUNBandMatrix_Columns(a) as usize;
-        let mu = ffi::SUNBandMatrix_UpperBandwidth(a) as usize;
-        let ml = ffi::SUNBandMatrix_LowerBandwidth(a) as usize;
-        let smu = ffi::SUNBandMatrix_StoredUpperBandwidth(a) as usize;
-        let ldim = ffi::SUNBandMatrix_LDim(a) as usize;
+        // SAFETY: `a` is the live band matrix SUNDIALS hands setup, which nothing else touches
+        // while it runs; the view only reads it.
+        let band = BandMut::of(a);
+        let n = band.order();
+        let (mu, ml) = band.bandwidths();
         let order = match &c.lu {
             FixedBand::Penta(lu) => lu.order(),
             FixedBand::Tri(lu) => lu.order(),
@@ -219,7 +219,7 @@ unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) ->
         if n != order || mu != c.mu || ml != c.ml {
             return ffi::SUNLS_ILL_INPUT;
         }
-        let data = std::slice::from_raw_parts(ffi::SUNBandMatrix_Data(a), n * ldim);
+        let (data, smu, ldim) = band.storage();
         let result = match &mut c.lu {
             FixedBand::Penta(lu) => lu.factor(data, smu, ldim),
             FixedBand::Tri(lu) => lu.factor(data, smu, ldim),

@@ -104,6 +104,12 @@ impl<'a> BandMut<'a> {
         (self.mu, self.ml)
     }
 
+    /// The stored elements with the stored upper bandwidth `smu` and column length `ldim`, for
+    /// the custom band solver's factorisation.
+    pub(super) fn storage(&self) -> (&[f64], usize, usize) {
+        (self.data, self.smu, self.ldim)
+    }
+
     /// Sets every stored element to zero.
     pub fn zero(&mut self) {
         self.data.fill(0.0);
