@@ -21,8 +21,13 @@ pub fn mid_collapse(z: f64) -> f64 {
 
 /// [`mid_collapse`] at the centres of `cells` cells.
 pub fn mid_collapse_cells(cells: usize) -> Vec<f64> {
+    at_centres(cells, mid_collapse)
+}
+
+/// `profile(z)` at the centres z = (k + 1/2)/cells of `cells` cells.
+pub fn at_centres(cells: usize, profile: impl Fn(f64) -> f64) -> Vec<f64> {
     (0..cells)
-        .map(|k| mid_collapse((k as f64 + 0.5) / cells as f64))
+        .map(|k| profile((k as f64 + 0.5) / cells as f64))
         .collect()
 }
 
@@ -37,22 +42,19 @@ pub fn with_velocities(model: &Model, phi: Vec<f64>) -> (Vec<f64>, Vec<f64>) {
 /// A rough state: a dense bed near phi_m at the bottom, a bulk with a debris peak, a sharp
 /// front and colloid-free supernatant at the top; consistent face velocities.
 pub fn rough_state(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| {
-            let z = (k as f64 + 0.5) / cells as f64;
-            if z < 0.1 {
-                model.phi_m - 1e-4 * (1.0 + 10.0 * z) // near maximum packing
-            } else if z < 0.6 {
-                0.25 + 0.1 * (17.0 * z).sin()
-            } else if z < 0.65 {
-                0.45 // debris peak
-            } else if z < 0.7 {
-                1e-3 * (0.7 - z) / 0.05 // thinning front
-            } else {
-                0.0 // colloid-free supernatant
-            }
-        })
-        .collect();
+    let phi = at_centres(cells, |z| {
+        if z < 0.1 {
+            model.phi_m - 1e-4 * (1.0 + 10.0 * z) // near maximum packing
+        } else if z < 0.6 {
+            0.25 + 0.1 * (17.0 * z).sin()
+        } else if z < 0.65 {
+            0.45 // debris peak
+        } else if z < 0.7 {
+            1e-3 * (0.7 - z) / 0.05 // thinning front
+        } else {
+            0.0 // colloid-free supernatant
+        }
+    });
     with_velocities(model, phi)
 }
 
@@ -60,22 +62,19 @@ pub fn rough_state(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
 /// a kink of its limiter (where the analytic derivative is one-sided): a curved bed near phi_m,
 /// a bulk with a debris peak, a steep front and a thin, decaying supernatant.
 pub fn rough_state_without_kinks(cells: usize, model: &Model) -> (Vec<f64>, Vec<f64>) {
-    let phi: Vec<f64> = (0..cells)
-        .map(|k| {
-            let z = (k as f64 + 0.5) / cells as f64;
-            if z < 0.1 {
-                model.phi_m - 1e-4 * (1.0 + 10.0 * z + 37.0 * z * z)
-            } else if z < 0.6 {
-                0.25 + 0.1 * (17.0 * z).sin()
-            } else if z < 0.65 {
-                0.45 - 0.3 * (z - 0.625) * (z - 0.625) // debris peak
-            } else if z < 0.7 {
-                1e-3 * (0.7 - z) / 0.05 + 1e-5 * (0.7 - z)
-            } else {
-                1e-4 * (-5.0 * (z - 0.7)).exp() // thin supernatant
-            }
-        })
-        .collect();
+    let phi = at_centres(cells, |z| {
+        if z < 0.1 {
+            model.phi_m - 1e-4 * (1.0 + 10.0 * z + 37.0 * z * z)
+        } else if z < 0.6 {
+            0.25 + 0.1 * (17.0 * z).sin()
+        } else if z < 0.65 {
+            0.45 - 0.3 * (z - 0.625) * (z - 0.625) // debris peak
+        } else if z < 0.7 {
+            1e-3 * (0.7 - z) / 0.05 + 1e-5 * (0.7 - z)
+        } else {
+            1e-4 * (-5.0 * (z - 0.7)).exp() // thin supernatant
+        }
+    });
     with_velocities(model, phi)
 }
 
