@@ -10,7 +10,7 @@ use crate::integrators::{
 use crate::observables::{
     detect_linear_regime, fit_compaction, CompactionFit, LinearRegime, Trajectory,
 };
-use crate::physics::params::{check_positive, ParamError, ParamErrors};
+use crate::physics::params::{check_positive, relative_tolerance, ParamError, ParamErrors};
 use crate::physics::{DerivedScales, Model, Params};
 use serde::{Deserialize, Serialize};
 
@@ -102,9 +102,7 @@ impl RunConfig {
         if let Some(dt) = s.dt {
             check_positive(&mut errors, "dt", dt, "[t_s]");
         }
-        if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol < 1.0) {
-            errors.push(ParamError::new("rtol", s.rtol, "finite, 0 < rtol < 1"));
-        }
+        errors.extend(relative_tolerance(s.rtol));
         check_positive(&mut errors, "atol", s.atol, "");
         if s.max_steps == 0 {
             errors.push(ParamError::new("max_steps", s.max_steps, ">= 1"));

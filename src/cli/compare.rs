@@ -10,6 +10,7 @@ use crate::fitting::DataUnits;
 use crate::integrators::SolverKind;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, summary::version, tables};
+use crate::physics::params::relative_tolerance;
 use crate::physics::units::Units;
 use crate::physics::TransportKind;
 use crate::simulation::{RunConfig, SolverSettings};
@@ -150,11 +151,7 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
         .rtol
         .or(file.rtol)
         .unwrap_or(crate::convergence::DEFAULT_RTOL);
-    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
-        ));
-    }
+    errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     let max_times = args.max_times.unwrap_or(comparison::DEFAULT_MAX_TIMES);
     if max_times < 2 {
         errors.push(format!("invalid `max_times` = {max_times}: must be >= 2"));

@@ -8,6 +8,7 @@ use super::times::parse_values;
 use super::CliError;
 use crate::convergence::{self, report, Settings, StudyConfig};
 use crate::integrators::SolverKind;
+use crate::physics::params::positive;
 use crate::simulation::Monitor;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -138,10 +139,8 @@ pub fn resolve(args: &ConvergeArgs) -> Result<(StudyConfig, PathBuf), CliError> 
         case.times.sort_by(f64::total_cmp);
     }
     if let Some(p) = args.assumed_order {
-        if !(p.is_finite() && p > 0.0) {
-            return Err(CliError::Input(format!(
-                "invalid `assumed_order` = {p}: must be finite and > 0"
-            )));
+        if let Some(e) = positive("assumed_order", p, "") {
+            return Err(CliError::Input(e.to_string()));
         }
     }
     let settings = Settings {

@@ -3,6 +3,7 @@
 use super::CliError;
 use crate::figures::{make_figures, FigureSettings};
 use crate::integrators::SolverKind;
+use crate::physics::params::relative_tolerance;
 use crate::simulation::SolverSettings;
 use clap::Args;
 use std::path::PathBuf;
@@ -80,11 +81,7 @@ pub(super) fn check_rtol_and_jobs(
     rtol: f64,
     jobs: Option<usize>,
 ) -> Result<(), CliError> {
-    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
-        ));
-    }
+    errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     if let Some(j) = jobs {
         if !(1..=super::sweep::MAX_JOBS).contains(&j) {
             errors.push(format!(

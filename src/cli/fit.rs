@@ -10,6 +10,7 @@ use super::args::{FolderArgs, PhysicsArgs};
 use super::config::{resolve_params, ConfigFile};
 use super::CliError;
 use crate::fitting::{self, output::DataSource, DataUnits, FitError, FitSettings};
+use crate::physics::params::relative_tolerance;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -105,11 +106,7 @@ pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<Stri
         errors.push(e.to_string());
     }
     let rtol = args.rtol.unwrap_or(FitSettings::default().rtol);
-    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
-        ));
-    }
+    errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     let patience = args.patience.unwrap_or(FitSettings::default().patience);
     if patience == 0 {
         errors.push("invalid `patience` = 0: must be >= 1".into());

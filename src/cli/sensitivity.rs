@@ -9,6 +9,7 @@ use super::CliError;
 use crate::discretisation::Column;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, tables};
+use crate::physics::params::{positive, relative_tolerance};
 use crate::physics::Model;
 use crate::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use clap::Args;
@@ -115,11 +116,7 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
         errors.push(e.to_string());
     }
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
-    if !(t_end.is_finite() && t_end > 0.0) {
-        errors.push(format!(
-            "invalid `t_end` = {t_end}: must be finite and > 0 [t_s]"
-        ));
-    }
+    errors.extend(positive("t_end", t_end, "[t_s]").map(|e| e.to_string()));
     let times = match &args.case.times {
         Some(spec) => super::times::parse_times(spec).and_then(|t| {
             if t.iter().all(|&x| x > 0.0 && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
@@ -137,17 +134,9 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
         Vec::new()
     });
     let rtol = args.rtol.unwrap_or(1e-6);
-    if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
-        errors.push(format!(
-            "invalid `rtol` = {rtol}: must be finite, 0 < rtol < 1"
-        ));
-    }
+    errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     let sigma = args.sigma.unwrap_or(1e-3);
-    if !(sigma.is_finite() && sigma > 0.0) {
-        errors.push(format!(
-            "invalid `sigma` = {sigma}: must be finite and > 0 [H]"
-        ));
-    }
+    errors.extend(positive("sigma", sigma, "[H]").map(|e| e.to_string()));
     if !errors.is_empty() {
         return Err(CliError::Input(errors.join("\n")));
     }

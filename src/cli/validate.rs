@@ -5,6 +5,7 @@ use super::args::{RunArgs, SolverArgs, ToleranceArgs, ValidateArgs};
 use super::config::{default_folder, resolve_run};
 use super::times::parse_values;
 use super::CliError;
+use crate::physics::params::{positive, relative_tolerance};
 use crate::validation::{report, validate, ValidationConfig};
 
 /// The validated inputs and output folder of a `validate` command line.
@@ -55,26 +56,20 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         (None, None) => {}
     }
     if let Some(r) = args.tolerances.rtol {
-        if !(r.is_finite() && r > 0.0 && r < 1.0) {
-            return Err(CliError::Input(format!(
-                "invalid `rtol` = {r}: must be finite, 0 < rtol < 1"
-            )));
+        if let Some(e) = relative_tolerance(r) {
+            return Err(CliError::Input(e.to_string()));
         }
         cfg.ref_rtol = r;
     }
     if let Some(a) = args.tolerances.atol {
-        if !(a.is_finite() && a > 0.0) {
-            return Err(CliError::Input(format!(
-                "invalid `atol` = {a}: must be finite and > 0"
-            )));
+        if let Some(e) = positive("atol", a, "") {
+            return Err(CliError::Input(e.to_string()));
         }
         cfg.ref_atol = a;
     }
     if let Some(t) = args.tol {
-        if !(t.is_finite() && t > 0.0) {
-            return Err(CliError::Input(format!(
-                "invalid `tol` = {t}: must be finite and > 0 [H]"
-            )));
+        if let Some(e) = positive("tol", t, "[H]") {
+            return Err(CliError::Input(e.to_string()));
         }
         cfg.tol = t;
     }

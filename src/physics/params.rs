@@ -152,13 +152,24 @@ pub(crate) fn check_positive(
     value: f64,
     unit: &str,
 ) {
-    if !(value.is_finite() && value > 0.0) {
-        errors.push(ParamError::new(
+    errors.extend(positive(name, value, unit));
+}
+
+/// The violation, if `value` is not finite and strictly positive (`unit` after the range).
+pub(crate) fn positive(name: &'static str, value: f64, unit: &str) -> Option<ParamError> {
+    (!(value.is_finite() && value > 0.0)).then(|| {
+        ParamError::new(
             name,
             value,
             format!("finite and > 0 {unit}").trim_end().to_string(),
-        ));
-    }
+        )
+    })
+}
+
+/// The violation, if the relative tolerance `rtol` is not finite with 0 < rtol < 1.
+pub(crate) fn relative_tolerance(rtol: f64) -> Option<ParamError> {
+    (!(rtol.is_finite() && rtol > 0.0 && rtol < 1.0))
+        .then(|| ParamError::new("rtol", rtol, "finite, 0 < rtol < 1"))
 }
 
 impl Params {
