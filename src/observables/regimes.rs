@@ -169,6 +169,14 @@ fn least_squares(pts: &[(f64, f64)]) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    /// (t, h(t)) at t = i / 1000, i = 0..=last.
+    fn sampled(last: usize, h: impl Fn(f64) -> f64) -> Vec<(f64, f64)> {
+        (0..=last)
+            .map(|i| i as f64 * 1e-3)
+            .map(|t| (t, h(t)))
+            .collect()
+    }
+
     #[test]
     fn finds_the_straight_stretch_of_a_delay_line_then_decay_curve() {
         // h = 1 until 0.2, then 1 - 0.2 (t - 0.2) until 2.2, then exponential approach to 0.5.
@@ -181,10 +189,7 @@ mod tests {
                 0.5 + 0.1 * (-(t - 2.2) * 0.2 / 0.1).exp()
             }
         };
-        let trace: Vec<(f64, f64)> = (0..=4000)
-            .map(|i| i as f64 * 1e-3)
-            .map(|t| (t, h(t)))
-            .collect();
+        let trace = sampled(4000, h);
         let r = detect_linear_regime(&trace, 0.05).unwrap();
         assert!((r.speed / 0.2 - 1.0).abs() < 1e-5, "{r:?}");
         assert!((r.start - 0.22).abs() < 0.03, "{r:?}");
@@ -201,10 +206,7 @@ mod tests {
                 base
             }
         };
-        let trace: Vec<(f64, f64)> = (0..=2000)
-            .map(|i| i as f64 * 1e-3)
-            .map(|t| (t, h(t)))
-            .collect();
+        let trace = sampled(2000, h);
         let r = detect_linear_regime(&trace, 0.05).unwrap();
         assert!(r.start < 0.3 && r.end > 1.9, "{r:?}");
     }
@@ -220,10 +222,7 @@ mod tests {
         // One trace, h = 1 - 0.2 t with a small wiggle (an interface crossing cells), sampled
         // by two step sequences: uniform, and crowded into the first half of the stretch.
         let h = |t: f64| 1.0 - 0.2 * t + 1e-4 * (40.0 * t).sin();
-        let uniform: Vec<(f64, f64)> = (0..=4000)
-            .map(|i| i as f64 * 1e-3)
-            .map(|t| (t, h(t)))
-            .collect();
+        let uniform = sampled(4000, h);
         let crowded: Vec<(f64, f64)> = (0..=8000)
             .map(|i| {
                 let x = i as f64 / 8000.0;
