@@ -20,11 +20,7 @@ fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
         "{:?}",
         explicit.stats.instability
     );
-    let mut config = explicit_case(1000, 300.0, 0.5, times.clone());
-    config.solver.kind = SolverKind::Ida;
-    config.solver.rtol = 1e-8;
-    config.solver.atol = 1e-12;
-    let ida = completed(&config);
+    let ida = ida_run(1000, 300.0, times.clone(), 1e-8, 1e-12);
     let e = gelcollapse::validation::compare(&explicit, &ida);
     assert!(e.complete);
     // From the compaction on (t >= 10 t_s) 2e-5. During the linear collapse (t = 1, 3) the step
@@ -70,11 +66,7 @@ fn the_linear_collapse_error_is_first_order_in_the_cfl_number() {
     // Issue 12's 2e-5 at t = 1, 3 t_s: the error of CFL 0.5 there is forward Euler's time
     // error, not the output landing or the step rule: it halves when the CFL number halves.
     let times = vec![1.0, 3.0];
-    let mut config = explicit_case(1000, 3.0, 0.5, times.clone());
-    config.solver.kind = SolverKind::Ida;
-    config.solver.rtol = 1e-9;
-    config.solver.atol = 1e-13;
-    let ida = completed(&config);
+    let ida = ida_run(1000, 3.0, times.clone(), 1e-9, 1e-13);
     let err = |cfl| {
         gelcollapse::validation::compare(
             &completed(&explicit_case(1000, 3.0, cfl, times.clone())),
@@ -93,6 +85,21 @@ fn the_linear_collapse_error_is_first_order_in_the_cfl_number() {
     eprintln!("|h - h_IDA| at t = 1, 3: CFL 0.5 {e1:?}, CFL 0.25 {e2:?}");
 }
 
+/// The default case on `cells` cells with IDA at (rtol, atol), run to completion.
+fn ida_run(
+    cells: usize,
+    t_end: f64,
+    times: Vec<f64>,
+    rtol: f64,
+    atol: f64,
+) -> gelcollapse::simulation::RunRecord {
+    let mut config = explicit_case(cells, t_end, 0.5, times);
+    config.solver.kind = SolverKind::Ida;
+    config.solver.rtol = rtol;
+    config.solver.atol = atol;
+    completed(&config)
+}
+
 /// The dense Jacobian of the reduced ODE over the occupied cells (central differences of
 /// `Column::rate`): empty cells stay empty, their rows hold only the diagonal.
 fn occupied_jacobian(column: &mut Column, phi: &[f64]) -> nalgebra::DMatrix<f64> {
@@ -108,11 +115,7 @@ fn ida_states(
     times: Vec<f64>,
 ) -> (gelcollapse::simulation::RunRecord, Vec<(f64, Vec<f64>)>) {
     let t_end = *times.last().unwrap();
-    let mut config = explicit_case(cells, t_end, 0.5, times);
-    config.solver.kind = SolverKind::Ida;
-    config.solver.rtol = 1e-8;
-    config.solver.atol = 1e-12;
-    let r = completed(&config);
+    let r = ida_run(cells, t_end, times, 1e-8, 1e-12);
     let states = r
         .trajectory
         .snapshots
