@@ -6,7 +6,9 @@
 //!
 //! Measured 2026-12-17 (2-core shared machine, Ns = 3: phi0, phi_m, ell; target 2.5), wall-time
 //! ratio with the ratio of f evaluations (SUNDIALS' difference quotients included) in brackets
-//! and the CVODES steps against the plain run's:
+//! and the CVODES steps (plain run: 1467 steps at N = 200, 3519 at N = 1000).
+//!
+//! On Debian's serial vector operations (before `sundials::vector_ops`):
 //!
 //! | N | corrector | difference quotients | analytic |
 //! |---|---|---|---|
@@ -15,16 +17,29 @@
 //! | 1000 | simultaneous | 19.4 (34.0), 16204 steps | 8.36 (1.26), 4376 steps |
 //! | 1000 | staggered | 17.7 (29.5), 15740 steps | 7.44 (1.47), 4252 steps |
 //!
-//! (plain run: 1467 steps at N = 200, 3519 at N = 1000). dh/dp of the two agree to 2.7e-6
-//! relative. The quotients' round-off noise (eps |J|/dz over an increment of one error-weight
-//! unit, growing with N) drove their extra steps; the analytic right-hand sides take 1.1-1.2x
-//! the plain run's steps and about one linearisation per corrector iteration. What remains is
-//! CVODES' own work on 1 + Ns vectors per step: perf at N = 1000 puts 56% of the time in the
-//! serial N_Vector operations (N_VLinearSum, the WRMS norms of the sensitivities), 9% in the
-//! band back-solves (one per vector and iteration) and 28% in the right-hand sides of the
-//! sensitivities, so the ratio cannot reach 1 + 0.5 Ns while f is this cheap relative to the
-//! integrator's own vector arithmetic. Fused vector operations on the sensitivity vectors
-//! (N_VEnableFusedOps_Serial) changed nothing (7.71/8.02/7.99 s against 7.38/8.09/7.92 s).
+//! On the crate's vector operations, which made the plain run 2.5x faster (N = 1000: 0.27 s
+//! against 0.72-0.86 s) and the sensitivity runs 1.6-2x faster (analytic: 3.1-3.8 s against
+//! 5.8-6.0 s), so that the ratios to the now faster plain run grew:
+//!
+//! | N | corrector | difference quotients | analytic |
+//! |---|---|---|---|
+//! | 200 | simultaneous | 6.06 (9.30) | 6.46 (1.04), 1686 steps |
+//! | 200 | staggered | 6.22 (10.42) | 7.09 (1.76), 1720 steps |
+//! | 1000 | simultaneous | 23.6 (34.0), 6.46 s | 14.1 (1.31), 3.84 s, 4346 steps |
+//! | 1000 | staggered | 19.6 (29.5), 5.13 s | 11.5 (1.56), 3.11 s, 4471 steps |
+//!
+//! dh/dp of the two agree to 2.6e-6 relative. The quotients' round-off noise (eps |J|/dz over an
+//! increment of one error-weight unit, growing with N) drives their extra steps; the analytic
+//! right-hand sides take 1.2-1.3x the plain run's steps. What bounds the ratio: CVODES does its
+//! vector arithmetic and one band back-solve per iteration on 1 + Ns vectors, and each analytic
+//! right-hand side (one linearisation: a velocity solve, the DAE's band Jacobian and the
+//! parameter rows; then one band product, tridiagonal solve and band product per parameter)
+//! costs several evaluations of f, which is one tridiagonal solve. perf on the N = 1000 run
+//! (crate vector ops): the tangent's products 20%, the band back-solves 20%, the vector
+//! operations 29%, the Jacobian and parameter rows 17%. So the ratio cannot reach 1 + 0.5 Ns
+//! while f is this cheap relative to the integrator's per-vector work; it is measured, not met.
+//! Fused vector operations on Debian's sensitivity vectors (N_VEnableFusedOps_Serial) changed
+//! nothing (7.71/8.02/7.99 s against 7.38/8.09/7.92 s).
 //!
 //! Earlier: forward quotients (CV_FORWARD, N = 200) took more steps for their first-order
 //! error: simultaneous 8.50, staggered 8.69, against centred 6.31 and 5.82 in the same run.

@@ -40,8 +40,8 @@
 //!   to 6e-16; the quotients drift by 2e-10 by t = 2 (their round-off eps |J|/dz is divided by
 //!   an increment of one error-weight unit).
 //! - Cost: that round-off noise also drives the error test: the quotients take 1.7x (N = 200)
-//!   to 4.6x (N = 1000) the plain run's steps, the analytic form 1.1-1.2x; see
-//!   `examples/sensitivity_cost.rs` for the wall-time ratios.
+//!   to 4.6x (N = 1000) the plain run's steps, the analytic form 1.1-1.3x (N = 1000: 3.1-3.8 s
+//!   against 5.1-6.5 s); see `examples/sensitivity_cost.rs` for the wall-time ratios.
 
 pub mod identifiability;
 
