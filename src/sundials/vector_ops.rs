@@ -13,8 +13,10 @@
 //! reads a serial vector (band matrices, linear solvers, NV_DATA_S) reads this one correctly.
 //! Each operation performs the same floating-point operations in the same order as the serial
 //! implementation (including N_VLinearSum's special cases), so results are bit for bit those of
-//! the Debian library (tested below against it). Fused and vector-array operations stay NULL,
-//! as they are in a Debian serial vector by default: SUNDIALS then composes them from these.
+//! the Debian library (tested below against it). The table has exactly the entries of a Debian
+//! serial vector (tested): the fused and vector-array operations stay NULL, as they are there
+//! by default, so SUNDIALS composes them from these; the buffer, printing and multi-dot-product
+//! entries are SUNDIALS' own serial functions, which read the same content.
 
 use super::ffi;
 
@@ -92,6 +94,15 @@ unsafe fn attach_ops(v: ffi::N_Vector) {
     ops.nvminquotientlocal = Some(min_quotient);
     ops.nvwsqrsumlocal = Some(wsqr_sum);
     ops.nvwsqrsummasklocal = Some(wsqr_sum_mask);
+    ops.nvgetlocallength = Some(length);
+    // Not on any hot path (reductions across processes, message buffers, printing): SUNDIALS'
+    // serial functions, which read the same content layout.
+    ops.nvdotprodmultilocal = Some(ffi::N_VDotProdMulti_Serial);
+    ops.nvbufsize = Some(ffi::N_VBufSize_Serial);
+    ops.nvbufpack = Some(ffi::N_VBufPack_Serial);
+    ops.nvbufunpack = Some(ffi::N_VBufUnpack_Serial);
+    ops.nvprint = Some(ffi::N_VPrint_Serial);
+    ops.nvprintfile = Some(ffi::N_VPrintFile_Serial);
 }
 
 /// Gives `v` (with no content) its own zeroed data of `length` reals.
@@ -560,6 +571,98 @@ mod tests {
             for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
                 assert_eq!(a, b, "result {k} differs from Debian's serial vector");
             }
+        }
+    }
+
+    /// The operations table has an entry wherever Debian's serial vector has one (and no
+    /// other), so no SUNDIALS module finds an operation missing that it would find there.
+    #[test]
+    fn the_operations_table_matches_the_serial_one() {
+        let ctx = Context::new().unwrap();
+        unsafe {
+            let ours = new_vector(4, ctx.raw());
+            let theirs = debian(4, ctx.raw());
+            let (a, b) = (&*(*ours).ops, &*(*theirs).ops);
+            let presence = |a: &ffi::_generic_N_Vector_Ops| {
+                [
+                    ("nvgetvectorid", a.nvgetvectorid.is_some()),
+                    ("nvclone", a.nvclone.is_some()),
+                    ("nvcloneempty", a.nvcloneempty.is_some()),
+                    ("nvdestroy", a.nvdestroy.is_some()),
+                    ("nvspace", a.nvspace.is_some()),
+                    ("nvgetarraypointer", a.nvgetarraypointer.is_some()),
+                    (
+                        "nvgetdevicearraypointer",
+                        a.nvgetdevicearraypointer.is_some(),
+                    ),
+                    ("nvsetarraypointer", a.nvsetarraypointer.is_some()),
+                    ("nvgetcommunicator", a.nvgetcommunicator.is_some()),
+                    ("nvgetlength", a.nvgetlength.is_some()),
+                    ("nvlinearsum", a.nvlinearsum.is_some()),
+                    ("nvconst", a.nvconst.is_some()),
+                    ("nvprod", a.nvprod.is_some()),
+                    ("nvdiv", a.nvdiv.is_some()),
+                    ("nvscale", a.nvscale.is_some()),
+                    ("nvabs", a.nvabs.is_some()),
+                    ("nvinv", a.nvinv.is_some()),
+                    ("nvaddconst", a.nvaddconst.is_some()),
+                    ("nvdotprod", a.nvdotprod.is_some()),
+                    ("nvmaxnorm", a.nvmaxnorm.is_some()),
+                    ("nvwrmsnorm", a.nvwrmsnorm.is_some()),
+                    ("nvwrmsnormmask", a.nvwrmsnormmask.is_some()),
+                    ("nvmin", a.nvmin.is_some()),
+                    ("nvwl2norm", a.nvwl2norm.is_some()),
+                    ("nvl1norm", a.nvl1norm.is_some()),
+                    ("nvcompare", a.nvcompare.is_some()),
+                    ("nvinvtest", a.nvinvtest.is_some()),
+                    ("nvconstrmask", a.nvconstrmask.is_some()),
+                    ("nvminquotient", a.nvminquotient.is_some()),
+                    ("nvlinearcombination", a.nvlinearcombination.is_some()),
+                    ("nvscaleaddmulti", a.nvscaleaddmulti.is_some()),
+                    ("nvdotprodmulti", a.nvdotprodmulti.is_some()),
+                    ("nvlinearsumvectorarray", a.nvlinearsumvectorarray.is_some()),
+                    ("nvscalevectorarray", a.nvscalevectorarray.is_some()),
+                    ("nvconstvectorarray", a.nvconstvectorarray.is_some()),
+                    ("nvwrmsnormvectorarray", a.nvwrmsnormvectorarray.is_some()),
+                    (
+                        "nvwrmsnormmaskvectorarray",
+                        a.nvwrmsnormmaskvectorarray.is_some(),
+                    ),
+                    (
+                        "nvscaleaddmultivectorarray",
+                        a.nvscaleaddmultivectorarray.is_some(),
+                    ),
+                    (
+                        "nvlinearcombinationvectorarray",
+                        a.nvlinearcombinationvectorarray.is_some(),
+                    ),
+                    ("nvdotprodlocal", a.nvdotprodlocal.is_some()),
+                    ("nvmaxnormlocal", a.nvmaxnormlocal.is_some()),
+                    ("nvminlocal", a.nvminlocal.is_some()),
+                    ("nvl1normlocal", a.nvl1normlocal.is_some()),
+                    ("nvinvtestlocal", a.nvinvtestlocal.is_some()),
+                    ("nvconstrmasklocal", a.nvconstrmasklocal.is_some()),
+                    ("nvminquotientlocal", a.nvminquotientlocal.is_some()),
+                    ("nvwsqrsumlocal", a.nvwsqrsumlocal.is_some()),
+                    ("nvwsqrsummasklocal", a.nvwsqrsummasklocal.is_some()),
+                    ("nvdotprodmultilocal", a.nvdotprodmultilocal.is_some()),
+                    (
+                        "nvdotprodmultiallreduce",
+                        a.nvdotprodmultiallreduce.is_some(),
+                    ),
+                    ("nvbufsize", a.nvbufsize.is_some()),
+                    ("nvbufpack", a.nvbufpack.is_some()),
+                    ("nvbufunpack", a.nvbufunpack.is_some()),
+                    ("nvprint", a.nvprint.is_some()),
+                    ("nvprintfile", a.nvprintfile.is_some()),
+                    ("nvgetlocallength", a.nvgetlocallength.is_some()),
+                ]
+            };
+            for ((name, x), (_, y)) in presence(a).iter().zip(presence(b).iter()) {
+                assert_eq!(x, y, "{name}: ours {x}, Debian's {y}");
+            }
+            ffi::N_VDestroy(ours);
+            ffi::N_VDestroy(theirs);
         }
     }
 }
