@@ -275,8 +275,9 @@ impl ParametricOdeSystem for SensColumn {
 /// A warning for a transport whose sensitivities have not been checked against finite
 /// differences of full runs, or None. Checked (tests/sensitivity.rs, N = 120, rtol 1e-8; worst
 /// difference relative to each parameter's largest |dh/dp|): upwind 1.4e-5; MUSCL with van Leer
-/// 3.0e-4, van Albada 4.5e-4, minmod 7.8e-5. The compressive MC and superbee limiters switch
-/// branches more often, and SUNDIALS' difference quotients straddle their kinks.
+/// 3.0e-4, van Albada 4.5e-4, minmod 7.8e-5 (analytic right-hand sides and difference
+/// quotients alike). The compressive MC and superbee limiters switch branches more often, so
+/// their piecewise derivatives (and any quotient across a kink) are less trustworthy.
 pub fn unchecked_scheme_warning(params: &crate::physics::Params) -> Option<String> {
     use crate::physics::scheme::{Limiter, TransportKind};
     match (params.transport, params.limiter) {
@@ -347,9 +348,7 @@ impl SensitivitySolver {
             rhs: SensRhs::Analytic,
         }
     }
-}
 
-impl SensitivitySolver {
     /// One line saying how the sensitivities are computed, for the JSON outputs.
     pub fn describe(&self) -> String {
         let corrector = match self.method {

@@ -121,34 +121,34 @@ unsafe extern "C" fn vector_id(_v: ffi::N_Vector) -> ffi::N_Vector_ID {
     ffi::N_Vector_ID_SUNDIALS_NVEC_SERIAL
 }
 
-unsafe extern "C" fn clone_empty(w: ffi::N_Vector) -> ffi::N_Vector {
+/// A vector with `w`'s operations and no content yet, or null if SUNDIALS cannot make one.
+unsafe fn with_ops_of(w: ffi::N_Vector) -> ffi::N_Vector {
     let v = ffi::N_VNewEmpty((*w).sunctx);
-    if v.is_null() {
-        return v;
-    }
-    if ffi::N_VCopyOps(w, v) != 0 {
+    if !v.is_null() && ffi::N_VCopyOps(w, v) != 0 {
         ffi::N_VFreeEmpty(v);
         return std::ptr::null_mut();
     }
-    let content = Box::new(Content {
-        length: content(w).length,
-        own_data: 0,
-        data: std::ptr::null_mut(),
-    });
-    (*v).content = Box::into_raw(content).cast();
+    v
+}
+
+unsafe extern "C" fn clone_empty(w: ffi::N_Vector) -> ffi::N_Vector {
+    let v = with_ops_of(w);
+    if !v.is_null() {
+        let content = Box::new(Content {
+            length: content(w).length,
+            own_data: 0,
+            data: std::ptr::null_mut(),
+        });
+        (*v).content = Box::into_raw(content).cast();
+    }
     v
 }
 
 unsafe extern "C" fn clone(w: ffi::N_Vector) -> ffi::N_Vector {
-    let v = ffi::N_VNewEmpty((*w).sunctx);
-    if v.is_null() {
-        return v;
+    let v = with_ops_of(w);
+    if !v.is_null() {
+        attach_content(v, len(w));
     }
-    if ffi::N_VCopyOps(w, v) != 0 {
-        ffi::N_VFreeEmpty(v);
-        return std::ptr::null_mut();
-    }
-    attach_content(v, len(w));
     v
 }
 
@@ -583,81 +583,70 @@ mod tests {
             let ours = new_vector(4, ctx.raw());
             let theirs = debian(4, ctx.raw());
             let (a, b) = (&*(*ours).ops, &*(*theirs).ops);
-            let presence = |a: &ffi::_generic_N_Vector_Ops| {
-                [
-                    ("nvgetvectorid", a.nvgetvectorid.is_some()),
-                    ("nvclone", a.nvclone.is_some()),
-                    ("nvcloneempty", a.nvcloneempty.is_some()),
-                    ("nvdestroy", a.nvdestroy.is_some()),
-                    ("nvspace", a.nvspace.is_some()),
-                    ("nvgetarraypointer", a.nvgetarraypointer.is_some()),
-                    (
-                        "nvgetdevicearraypointer",
-                        a.nvgetdevicearraypointer.is_some(),
-                    ),
-                    ("nvsetarraypointer", a.nvsetarraypointer.is_some()),
-                    ("nvgetcommunicator", a.nvgetcommunicator.is_some()),
-                    ("nvgetlength", a.nvgetlength.is_some()),
-                    ("nvlinearsum", a.nvlinearsum.is_some()),
-                    ("nvconst", a.nvconst.is_some()),
-                    ("nvprod", a.nvprod.is_some()),
-                    ("nvdiv", a.nvdiv.is_some()),
-                    ("nvscale", a.nvscale.is_some()),
-                    ("nvabs", a.nvabs.is_some()),
-                    ("nvinv", a.nvinv.is_some()),
-                    ("nvaddconst", a.nvaddconst.is_some()),
-                    ("nvdotprod", a.nvdotprod.is_some()),
-                    ("nvmaxnorm", a.nvmaxnorm.is_some()),
-                    ("nvwrmsnorm", a.nvwrmsnorm.is_some()),
-                    ("nvwrmsnormmask", a.nvwrmsnormmask.is_some()),
-                    ("nvmin", a.nvmin.is_some()),
-                    ("nvwl2norm", a.nvwl2norm.is_some()),
-                    ("nvl1norm", a.nvl1norm.is_some()),
-                    ("nvcompare", a.nvcompare.is_some()),
-                    ("nvinvtest", a.nvinvtest.is_some()),
-                    ("nvconstrmask", a.nvconstrmask.is_some()),
-                    ("nvminquotient", a.nvminquotient.is_some()),
-                    ("nvlinearcombination", a.nvlinearcombination.is_some()),
-                    ("nvscaleaddmulti", a.nvscaleaddmulti.is_some()),
-                    ("nvdotprodmulti", a.nvdotprodmulti.is_some()),
-                    ("nvlinearsumvectorarray", a.nvlinearsumvectorarray.is_some()),
-                    ("nvscalevectorarray", a.nvscalevectorarray.is_some()),
-                    ("nvconstvectorarray", a.nvconstvectorarray.is_some()),
-                    ("nvwrmsnormvectorarray", a.nvwrmsnormvectorarray.is_some()),
-                    (
-                        "nvwrmsnormmaskvectorarray",
-                        a.nvwrmsnormmaskvectorarray.is_some(),
-                    ),
-                    (
-                        "nvscaleaddmultivectorarray",
-                        a.nvscaleaddmultivectorarray.is_some(),
-                    ),
-                    (
-                        "nvlinearcombinationvectorarray",
-                        a.nvlinearcombinationvectorarray.is_some(),
-                    ),
-                    ("nvdotprodlocal", a.nvdotprodlocal.is_some()),
-                    ("nvmaxnormlocal", a.nvmaxnormlocal.is_some()),
-                    ("nvminlocal", a.nvminlocal.is_some()),
-                    ("nvl1normlocal", a.nvl1normlocal.is_some()),
-                    ("nvinvtestlocal", a.nvinvtestlocal.is_some()),
-                    ("nvconstrmasklocal", a.nvconstrmasklocal.is_some()),
-                    ("nvminquotientlocal", a.nvminquotientlocal.is_some()),
-                    ("nvwsqrsumlocal", a.nvwsqrsumlocal.is_some()),
-                    ("nvwsqrsummasklocal", a.nvwsqrsummasklocal.is_some()),
-                    ("nvdotprodmultilocal", a.nvdotprodmultilocal.is_some()),
-                    (
-                        "nvdotprodmultiallreduce",
-                        a.nvdotprodmultiallreduce.is_some(),
-                    ),
-                    ("nvbufsize", a.nvbufsize.is_some()),
-                    ("nvbufpack", a.nvbufpack.is_some()),
-                    ("nvbufunpack", a.nvbufunpack.is_some()),
-                    ("nvprint", a.nvprint.is_some()),
-                    ("nvprintfile", a.nvprintfile.is_some()),
-                    ("nvgetlocallength", a.nvgetlocallength.is_some()),
-                ]
-            };
+            // Every entry of SUNDIALS 6.4's _generic_N_Vector_Ops, as (name, set?).
+            macro_rules! presence {
+                ($($op:ident),* $(,)?) => {
+                    |a: &ffi::_generic_N_Vector_Ops| [$((stringify!($op), a.$op.is_some())),*]
+                };
+            }
+            let presence = presence!(
+                nvgetvectorid,
+                nvclone,
+                nvcloneempty,
+                nvdestroy,
+                nvspace,
+                nvgetarraypointer,
+                nvgetdevicearraypointer,
+                nvsetarraypointer,
+                nvgetcommunicator,
+                nvgetlength,
+                nvlinearsum,
+                nvconst,
+                nvprod,
+                nvdiv,
+                nvscale,
+                nvabs,
+                nvinv,
+                nvaddconst,
+                nvdotprod,
+                nvmaxnorm,
+                nvwrmsnorm,
+                nvwrmsnormmask,
+                nvmin,
+                nvwl2norm,
+                nvl1norm,
+                nvcompare,
+                nvinvtest,
+                nvconstrmask,
+                nvminquotient,
+                nvlinearcombination,
+                nvscaleaddmulti,
+                nvdotprodmulti,
+                nvlinearsumvectorarray,
+                nvscalevectorarray,
+                nvconstvectorarray,
+                nvwrmsnormvectorarray,
+                nvwrmsnormmaskvectorarray,
+                nvscaleaddmultivectorarray,
+                nvlinearcombinationvectorarray,
+                nvdotprodlocal,
+                nvmaxnormlocal,
+                nvminlocal,
+                nvl1normlocal,
+                nvinvtestlocal,
+                nvconstrmasklocal,
+                nvminquotientlocal,
+                nvwsqrsumlocal,
+                nvwsqrsummasklocal,
+                nvdotprodmultilocal,
+                nvdotprodmultiallreduce,
+                nvbufsize,
+                nvbufpack,
+                nvbufunpack,
+                nvprint,
+                nvprintfile,
+                nvgetlocallength
+            );
             for ((name, x), (_, y)) in presence(a).iter().zip(presence(b).iter()) {
                 assert_eq!(x, y, "{name}: ours {x}, Debian's {y}");
             }
