@@ -104,14 +104,21 @@ fn case_of(args: &[String]) -> Case {
 
 fn run(args: &[String]) {
     // SOLVER+debian-nvec: the same run on Debian's serial vector operations (the unoptimised
-    // libsundials-nvecserial) instead of the crate's compiled ones (sundials::vector_ops).
-    let solver = match args[0].strip_suffix("+debian-nvec") {
-        Some(s) => {
+    // libsundials-nvecserial) instead of the crate's compiled ones (sundials::vector_ops);
+    // SOLVER+debian-sunmat: on Debian's band-matrix operations (sundials::band_matrix_ops).
+    // Both suffixes may be given.
+    let mut solver = args[0].as_str();
+    loop {
+        if let Some(s) = solver.strip_suffix("+debian-nvec") {
             gelcollapse::sundials::nvector::use_debian_vector_kernels(true);
-            s
+            solver = s;
+        } else if let Some(s) = solver.strip_suffix("+debian-sunmat") {
+            gelcollapse::sundials::matrix::use_debian_matrix_kernels(true);
+            solver = s;
+        } else {
+            break;
         }
-        None => args[0].as_str(),
-    };
+    }
     let Case {
         cells,
         t_end,

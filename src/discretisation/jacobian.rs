@@ -19,6 +19,7 @@
 use super::grid::Grid;
 use super::velocity::face_coefficients;
 use super::volume_balance;
+use crate::physics::closures::CellStress;
 use crate::physics::Model;
 
 /// Half-bandwidths (upper, lower) of the interleaved Jacobian.
@@ -276,6 +277,28 @@ fn coupling(model: &Model, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
     }
 }
 
+/// Both couplings of the face between cells `above` (value `pa`) and `below` (`pb`), with their
+/// derivatives, as [`coupling`] gives them (`(C+, dC+/dpa, dC+/dpb)`, `(C-, dC-/dpb, dC-/dpa)`),
+/// from the cells' stress terms evaluated once per cell. A face next to an exactly empty cell
+/// takes [`coupling`]'s one-sided path.
+#[inline]
+fn face_couplings(
+    model: &Model,
+    above: &CellStress,
+    below: &CellStress,
+    pa: f64,
+    pb: f64,
+) -> ((f64, f64, f64), (f64, f64, f64)) {
+    if (pb == 0.0 && pa > 0.0) || (pa == 0.0 && pb > 0.0) {
+        return (coupling(model, pa, pb), coupling(model, pb, pa));
+    }
+    let face = model.face_darcy(above, below);
+    (
+        model.coupling_with_derivatives(above, below, &face),
+        model.coupling_with_derivatives(below, above, &face),
+    )
+}
+
 /// Writes dF/dy + cj dF/dy' of [`residual`] into `jac`; `phi` and `v` are scratch.
 ///
 /// Derivatives: the upwind flux is differentiated on the side of the switch where v_i lies
@@ -370,6 +393,8 @@ pub(crate) fn velocity_rows(
     let n = grid.cells;
     let inv_dz = 1.0 / grid.dz;
     let inv_dz2 = inv_dz * inv_dz;
+    // Each cell's stress terms serve both its faces: carried from one face to the next.
+    let mut cell_below = model.cell_stress(volume_balance::present(phi[0]));
     for i in 1..n {
         let row = layout.v(i);
         let (below, above) = (phi[i - 1], phi[i]);
@@ -378,8 +403,10 @@ pub(crate) fn velocity_rows(
             volume_balance::present(below),
             volume_balance::present(above),
         );
-        let (c_up, dup_above, dup_below) = coupling(model, pa, pb);
-        let (c_lo, dlo_below, dlo_above) = coupling(model, pb, pa);
+        let cell_above = model.cell_stress(pa);
+        let ((c_up, dup_above, dup_below), (c_lo, dlo_below, dlo_above)) =
+            face_couplings(model, &cell_above, &cell_below, pa, pb);
+        cell_below = cell_above;
         let dv_up = v[i + 1] - v[i];
         let dv_lo = v[i] - v[i - 1];
         let pf = 0.5 * (below + above);

@@ -157,29 +157,64 @@ impl Model {
     /// Where both cells are empty the coupling is only one-sidedly differentiable; we return the
     /// derivatives along the admissible directions (phi_a up with phi_b = 0, and 0 for phi_b).
     pub fn face_coupling_with_derivatives(&self, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
-        let (pa, pb) = (phi_a.max(0.0), phi_b.max(0.0));
-        let (ma, mb) = (
-            if phi_a > 0.0 { 1.0 } else { 0.0 },
-            if phi_b > 0.0 { 1.0 } else { 0.0 },
-        );
-        let k2 = self.k0 * self.k0;
-        let pf = 0.5 * (pa + pb);
-        let a = self.face_darcy_numerator(pf);
-        let sum = pa + pb;
-        if sum == 0.0 {
-            let d_a = 2.0 * a * self.lam_over_phi_sq(0.0);
-            return (0.0, d_a * if phi_a >= 0.0 { 1.0 } else { 0.0 }, 0.0);
+        let (a, b) = (self.cell_stress(phi_a), self.cell_stress(phi_b));
+        self.coupling_with_derivatives(&a, &b, &self.face_darcy(&a, &b))
+    }
+
+    /// The terms of a cell's stress that the couplings of both its faces use, evaluated once
+    /// per cell by a pass over the faces (IDA's Jacobian, `discretisation::jacobian`).
+    #[inline]
+    pub fn cell_stress(&self, phi: f64) -> CellStress {
+        let p = phi.max(0.0);
+        CellStress {
+            phi,
+            p,
+            lam_over_phi: self.lam_over_phi(p),
+            lam_over_phi_sq: self.lam_over_phi_sq(p),
+            lam_over_phi_derivative: self.lam_over_phi_derivative(p),
         }
-        let da = self.settling_speed_derivative(pf) / k2; // dA/dphi_f
+    }
+
+    /// The Darcy numerator of the face between two cells and its derivative, the same for both
+    /// couplings of the face (pa + pb = pb + pa exactly).
+    #[inline]
+    pub fn face_darcy(&self, a: &CellStress, b: &CellStress) -> FaceDarcy {
+        let sum = a.p + b.p;
+        let pf = 0.5 * sum;
+        FaceDarcy {
+            sum,
+            a: self.face_darcy_numerator(pf),
+            da: self.settling_speed_derivative(pf) / (self.k0 * self.k0),
+        }
+    }
+
+    /// The coupling `C = 2 A(phi_f) r Lam(phi_a)/phi_a` of cell `a` across its face with `b`,
+    /// and its partial derivatives in phi_a and phi_b ([`Self::face_coupling_with_derivatives`]).
+    #[inline]
+    pub fn coupling_with_derivatives(
+        &self,
+        a: &CellStress,
+        b: &CellStress,
+        face: &FaceDarcy,
+    ) -> (f64, f64, f64) {
+        let (pa, sum, fa) = (a.p, face.sum, face.a);
+        if sum == 0.0 {
+            let d_a = 2.0 * fa * a.lam_over_phi_sq;
+            return (0.0, d_a * if a.phi >= 0.0 { 1.0 } else { 0.0 }, 0.0);
+        }
+        let (ma, mb) = (
+            if a.phi > 0.0 { 1.0 } else { 0.0 },
+            if b.phi > 0.0 { 1.0 } else { 0.0 },
+        );
         let r = pa / sum;
-        let l = self.lam_over_phi(pa);
-        let lp = self.lam_over_phi_sq(pa);
-        let c = self.face_couplings(pa, pb, l, 0.0).0;
+        let (l, lp) = (a.lam_over_phi, a.lam_over_phi_sq);
+        // [`Self::face_couplings`]' C+ with this face's A.
+        let c = 2.0 * fa * r * l;
         let dc_da = 2.0
-            * (0.5 * da * r * l
-                + a * r * (1.0 - r) * lp
-                + a * r * self.lam_over_phi_derivative(pa));
-        let dc_db = 2.0 * (0.5 * da * r * l - a * r * r * lp);
+            * (0.5 * face.da * r * l
+                + fa * r * (1.0 - r) * lp
+                + fa * r * a.lam_over_phi_derivative);
+        let dc_db = 2.0 * (0.5 * face.da * r * l - fa * r * r * lp);
         (c, dc_da * ma, dc_db * mb)
     }
 
@@ -222,6 +257,26 @@ impl Model {
 /// The bond factor U (1 - e^-U) [-] that scales lambda (paper eq. lambda).
 pub fn bond_factor(u: f64) -> f64 {
     -u * (-u).exp_m1()
+}
+
+/// One cell's stress terms for the couplings of its faces ([`Model::cell_stress`]).
+#[derive(Clone, Copy, Debug)]
+pub struct CellStress {
+    /// The cell's value as given (its sign decides the one-sided derivatives).
+    phi: f64,
+    /// Clamped to phi >= 0.
+    p: f64,
+    lam_over_phi: f64,
+    lam_over_phi_sq: f64,
+    lam_over_phi_derivative: f64,
+}
+
+/// A face's Darcy numerator A(phi_f) [-] and dA/dphi_f, with pa + pb ([`Model::face_darcy`]).
+#[derive(Clone, Copy, Debug)]
+pub struct FaceDarcy {
+    sum: f64,
+    a: f64,
+    da: f64,
 }
 
 #[cfg(test)]

@@ -1,9 +1,21 @@
 //! SUNDIALS band matrices and a bounds-checked Rust view of their storage.
 
+use super::band_matrix_ops;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
 use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Whether new band matrices use Debian's operations instead of [`band_matrix_ops`]'s compiled
+/// ones (same results bit for bit; for benchmarks, `benches/solvers.rs`).
+static DEBIAN_KERNELS: AtomicBool = AtomicBool::new(false);
+
+/// Makes every band matrix created from now on use Debian's libsundials-sunmatrixband
+/// operations (`true`) or this crate's ([`band_matrix_ops`], the default, `false`).
+pub fn use_debian_matrix_kernels(yes: bool) {
+    DEBIAN_KERNELS.store(yes, Ordering::Relaxed);
+}
 
 /// Owns one `SUNBandMatrix` of order n with half-bandwidths mu (upper) and ml (lower).
 #[derive(Debug)]
@@ -15,14 +27,18 @@ pub struct BandMatrix {
 impl BandMatrix {
     /// An n x n band matrix (SUNDIALS also stores mu + ml extra upper diagonals for its LU).
     pub fn new(ctx: &Rc<Context>, n: usize, mu: usize, ml: usize) -> Result<Self, SundialsError> {
-        // SAFETY: plain constructor; the result is owned by the returned struct.
-        let raw = unsafe {
-            ffi::SUNBandMatrix(
-                n as ffi::sunindextype,
-                mu as ffi::sunindextype,
-                ml as ffi::sunindextype,
-                ctx.raw(),
-            )
+        let (n, mu, ml) = (
+            n as ffi::sunindextype,
+            mu as ffi::sunindextype,
+            ml as ffi::sunindextype,
+        );
+        let raw = if DEBIAN_KERNELS.load(Ordering::Relaxed) {
+            // SAFETY: plain constructor; the result is owned by the returned struct.
+            unsafe { ffi::SUNBandMatrix(n, mu, ml, ctx.raw()) }
+        } else {
+            // SAFETY: as above, with this crate's operations ([`band_matrix_ops`]); the stored
+            // upper bandwidth is SUNBandMatrix's, min(n - 1, mu + ml).
+            unsafe { band_matrix_ops::new_band_matrix(n, mu, ml, (mu + ml).min(n - 1), ctx.raw()) }
         };
         if raw.is_null() {
             return Err(null_error("SUNBandMatrix"));

@@ -23,6 +23,7 @@
 //!   `SUNLinearSolver` (safe Rust on SUNDIALS' band storage).
 
 pub mod band_lu;
+mod band_matrix_ops;
 pub mod callbacks;
 pub mod context;
 pub mod cvode;
