@@ -28,7 +28,17 @@
 //! | 1000 | simultaneous | 23.6 (34.0), 6.46 s | 14.1 (1.31), 3.84 s, 4346 steps |
 //! | 1000 | staggered | 19.6 (29.5), 5.13 s | 11.5 (1.56), 3.11 s, 4471 steps |
 //!
-//! dh/dp of the two agree to 2.6e-6 relative. The quotients' round-off noise (eps |J|/dz over an
+//! With the linearisation reused while the state is unchanged (the staggered corrector's
+//! sensitivity iterations all see the converged state; `SensColumn::linearised_at`) and the
+//! compiled band-matrix operations, same day, side by side, analytic right-hand sides:
+//!
+//! | N | simultaneous | staggered (now the default) |
+//! |---|---|---|
+//! | 200 | 6.38 (1.04), 1686 steps | 5.85 (1.76), 1720 steps |
+//! | 1000 | 13.46 (1.31), 4.72 s, 4346 steps | 9.72 (1.56), 3.51 s, 4471 steps |
+//!
+//! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). dh/dp of the two
+//! correctors agree to 2.6e-6 relative. The quotients' round-off noise (eps |J|/dz over an
 //! increment of one error-weight unit, growing with N) drives their extra steps; the analytic
 //! right-hand sides take 1.2-1.3x the plain run's steps. What bounds the ratio: CVODES does its
 //! vector arithmetic and one band back-solve per iteration on 1 + Ns vectors, and each analytic

@@ -177,6 +177,10 @@ pub struct SensColumn {
     ode: ColumnOde,
     applied: [f64; 3],
     tangent: RateTangent,
+    /// The state and parameters of the tangent's linearisation (empty: none yet). CVODES's
+    /// staggered corrector calls fS at one converged state once per sensitivity iteration, so
+    /// the linearisation is reused while both are unchanged bit for bit.
+    linearised_at: (Vec<f64>, [f64; 3]),
 }
 
 impl SensColumn {
@@ -187,6 +191,7 @@ impl SensColumn {
             ode: ColumnOde::for_sensitivities(column, linear),
             applied,
             tangent,
+            linearised_at: (Vec::new(), [f64::NAN; 3]),
         }
     }
 
@@ -246,12 +251,22 @@ impl ParametricOdeSystem for SensColumn {
         _ydot: &[f64],
     ) -> CallbackResult {
         self.apply(p)?;
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        let (at, at_p) = &self.linearised_at;
+        if same(at, y) && same(at_p, &self.applied) {
+            return Ok(());
+        }
+        self.linearised_at.0.clear();
         let column = self.ode.column_mut();
         let model = column.model;
         let v = column
             .velocity(y)
             .map_err(crate::integrators::ida::recoverable)?;
         self.tangent.linearise(&model, y, v);
+        self.linearised_at.0.extend_from_slice(y);
+        self.linearised_at.1 = self.applied;
         Ok(())
     }
 
@@ -334,12 +349,18 @@ impl SensitivitySolver {
     /// the same to 2e-7 relative in all of them.
     pub const SCALED_ATOL: f64 = 1e-8;
 
-    /// The defaults with tolerances `rtol`, `atol`: simultaneous corrector, error control on.
+    /// The defaults with tolerances `rtol`, `atol`: staggered corrector, error control on.
+    ///
+    /// Staggered: its sensitivity iterations all see one converged state, so the analytic
+    /// right-hand sides linearise once per step (`linearised_at`). Measured side by side
+    /// (`examples/sensitivity_cost.rs`, rtol 1e-8, to t = 4 t_s; cost over a plain CVODE run):
+    /// N = 200 5.85x staggered against 6.38x simultaneous, N = 1000 9.72x against 13.46x; dh/dp
+    /// of the two agree to 1e-6 relative.
     pub fn new(rtol: f64, atol: f64) -> Self {
         Self {
             rtol,
             atol,
-            method: SensMethod::Simultaneous,
+            method: SensMethod::Staggered,
             error_control: true,
             linear: CvodeSolver::DEFAULT_LINEAR,
             nonlin_conv_coef: Some(CvodeSolver::NEWTON_COEF),
@@ -575,6 +596,41 @@ mod tests {
             assert!((d - fd).abs() < 1e-7 * d.abs().max(1.0), "{d} vs {fd}");
         }
         assert_eq!(interface_sensitivity(&g, &[0.3; 8], &dphi, 0.25, 1.0), 0.0);
+    }
+
+    /// The linearisation is reused only at the same state and parameters: a new state gives a
+    /// new tangent, and returning to the first gives the first's tangent bit for bit.
+    #[test]
+    fn the_linearisation_follows_the_state() {
+        use crate::sundials::ParametricOdeSystem;
+        let cells = 40;
+        let column = Column::new(
+            Model::new(&crate::physics::Params {
+                cells,
+                ..Default::default()
+            }),
+            cells,
+        );
+        let p = parameter_array(&column.model);
+        let y1 = column.initial_state();
+        let y2: Vec<f64> = y1
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v * (1.0 + 0.3 * (k as f64 * 0.7).sin()))
+            .collect();
+        let mut sys = SensColumn::new(column, CvodeSolver::DEFAULT_LINEAR);
+        let s: Vec<f64> = (0..cells).map(|k| (k as f64 * 0.37).cos()).collect();
+        let mut tangent_at = |y: &[f64]| {
+            sys.linearise_for_sensitivities(0.0, y, &p, &vec![0.0; cells])
+                .expect("linearise");
+            let mut out = vec![0.0; cells];
+            sys.sensitivity_rhs(Parameter::PhiM.index(), &s, &mut out)
+                .expect("rhs");
+            out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        let (a, b, a_again) = (tangent_at(&y1), tangent_at(&y2), tangent_at(&y1));
+        assert_ne!(a, b);
+        assert_eq!(a, a_again);
     }
 
     #[test]
