@@ -281,6 +281,11 @@ def main() -> int:
             "continuum_error": max_error(r["h"], cont) if ok else None,
             "failure": r.get("failed", ""),
         })
+    # Rows of grids not run this time stay (`--cells 1000` refreshes N = 1000 only).
+    if (HERE / "wpd.csv").exists():
+        with open(HERE / "wpd.csv", newline="") as f:
+            kept = [r for r in csv.DictReader(f) if int(r["cells"]) not in cells_list]
+        rows = kept + rows
     with open(HERE / "wpd.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
         w.writeheader()
