@@ -38,7 +38,9 @@
 //! | 1000 | 13.46 (1.31), 4.72 s, 4346 steps | 9.72 (1.56), 3.51 s, 4471 steps |
 //!
 //! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). dh/dp of the two
-//! correctors agree to 2.6e-6 relative. The quotients' round-off noise (eps |J|/dz over an
+//! correctors agree to 2.6e-6 relative. Tried and not kept: applying the three directions'
+//! tangents in one interleaved pass (one load of each band row, three independent Thomas
+//! chains; bit for bit the same): N = 1000, 5 interleaved pairs, median 3.36 s either way. The quotients' round-off noise (eps |J|/dz over an
 //! increment of one error-weight unit, growing with N) drives their extra steps; the analytic
 //! right-hand sides take 1.2-1.3x the plain run's steps. What bounds the ratio: CVODES does its
 //! vector arithmetic and one band back-solve per iteration on 1 + Ns vectors, and each analytic
