@@ -281,13 +281,15 @@ def main() -> int:
             "continuum_error": max_error(r["h"], cont) if ok else None,
             "failure": r.get("failed", ""),
         })
-    # Rows of grids not run this time stay (`--cells 1000` refreshes N = 1000 only).
+    # Rows of grids not run this time stay (`--cells 1000` refreshes N = 1000 only), in grid
+    # order; columns are this version's (a column the old file lacks is left empty).
+    fields = list(rows[0].keys())
     if (HERE / "wpd.csv").exists():
         with open(HERE / "wpd.csv", newline="") as f:
             kept = [r for r in csv.DictReader(f) if int(r["cells"]) not in cells_list]
-        rows = kept + rows
+        rows = sorted(kept + rows, key=lambda r: int(r["cells"]))
     with open(HERE / "wpd.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w = csv.DictWriter(f, fieldnames=fields, restval="", extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     files = [HERE / "wpd.csv"]

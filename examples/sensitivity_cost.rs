@@ -37,8 +37,8 @@
 //! | 200 | 6.38 (1.04), 1686 steps | 5.85 (1.76), 1720 steps |
 //! | 1000 | 13.46 (1.31), 4.72 s, 4346 steps | 9.72 (1.56), 3.51 s, 4471 steps |
 //!
-//! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). dh/dp of the two
-//! correctors agree to 2.6e-6 relative. Tried and not kept: applying the three directions'
+//! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). dh/dp of both
+//! within 1.2e-6 (simultaneous) and 1.1e-6 (staggered) relative of the first line's. Tried and not kept: applying the three directions'
 //! tangents in one interleaved pass (one load of each band row, three independent Thomas
 //! chains; bit for bit the same): N = 1000, 5 interleaved pairs, median 3.36 s either way. The quotients' round-off noise (eps |J|/dz over an
 //! increment of one error-weight unit, growing with N) drives their extra steps; the analytic

@@ -182,6 +182,27 @@ fn run_cvode(fault: Fault, after: usize, linear: CvodeLinearSolver) -> Result<f6
     Ok(to_one(Cvode::new(sys, 0.0, &[1.0], &cfg)?)?.y()[0])
 }
 
+/// Band half-widths beyond the order (n = 1 with mu = ml = 1 or 2) are legal SUNDIALS input:
+/// the band matrix stores mu + ml upper diagonals, as SUNBandMatrix does, on the crate's
+/// matrix operations as on Debian's (a review found the crate's storing fewer, and a heap
+/// overrun in SUNDIALS' own copy).
+#[test]
+fn band_widths_beyond_the_order_are_solved() {
+    for w in [1, 2] {
+        for debian in [false, true] {
+            gelcollapse::sundials::matrix::use_debian_matrix_kernels(debian);
+            let linear = CvodeLinearSolver::BandDq { mu: w, ml: w };
+            let y = run_cvode(Fault::Panic, usize::MAX, linear);
+            gelcollapse::sundials::matrix::use_debian_matrix_kernels(false);
+            let y = y.unwrap();
+            assert!(
+                (y - (-1.0f64).exp()).abs() < 1e-6,
+                "{linear:?}, Debian's {debian}: {y}"
+            );
+        }
+    }
+}
+
 #[test]
 fn cvode_callbacks_fail_safely_with_every_linear_solver() {
     for linear in [

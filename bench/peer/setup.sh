@@ -8,4 +8,4 @@ python="${PYTHON:-python3}"
 "$python" -m venv "$here/.venv"
 "$here/.venv/bin/python" -m pip install --quiet --upgrade pip
 "$here/.venv/bin/python" -m pip install --quiet numpy==2.1.3 scipy==1.14.1 matplotlib==3.11.2
-"$here/.venv/bin/python" -c 'import numpy, scipy, sys; print("python", sys.version.split()[0], "numpy", numpy.__version__, "scipy", scipy.__version__)'
+"$here/.venv/bin/python" -c 'import numpy, scipy, matplotlib, sys; print("python", sys.version.split()[0], "numpy", numpy.__version__, "scipy", scipy.__version__, "matplotlib", matplotlib.__version__)'

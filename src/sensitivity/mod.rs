@@ -355,7 +355,7 @@ impl SensitivitySolver {
     /// right-hand sides linearise once per step (`linearised_at`). Measured side by side
     /// (`examples/sensitivity_cost.rs`, rtol 1e-8, to t = 4 t_s; cost over a plain CVODE run):
     /// N = 200 5.85x staggered against 6.38x simultaneous, N = 1000 9.72x against 13.46x; dh/dp
-    /// of the two agree to 1e-6 relative.
+    /// of both within 1.2e-6 relative of the simultaneous difference-quotient run.
     pub fn new(rtol: f64, atol: f64) -> Self {
         Self {
             rtol,

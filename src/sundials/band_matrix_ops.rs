@@ -24,8 +24,8 @@ type Content = ffi::_SUNMatrixContent_Band;
 /// # Safety
 /// `a` is a live band matrix (made by SUNDIALS or by [`new_band_matrix`]).
 #[inline]
-unsafe fn content<'a>(a: ffi::SUNMatrix) -> &'a mut Content {
-    &mut *((*a).content as *mut Content)
+unsafe fn content<'a>(a: ffi::SUNMatrix) -> &'a Content {
+    &*((*a).content as *const Content)
 }
 
 /// A new zeroed n x n band matrix with half-bandwidths `mu`, `ml` and stored upper bandwidth
@@ -86,23 +86,41 @@ unsafe extern "C" fn zero(a: ffi::SUNMatrix) -> std::os::raw::c_int {
 }
 
 /// B = A, as `SUNMatCopy_Band`: B zeroed, then A's band (rows -mu_A..=ml_A of each column)
-/// copied. Where A's bandwidths exceed B's (B must grow), SUNDIALS' own function does it.
+/// copied. Where A's bandwidths exceed B's (B must grow), where the storage has no room for the
+/// band (smu < mu), or where B is not a band matrix, SUNDIALS' own function decides.
 unsafe extern "C" fn copy(a: ffi::SUNMatrix, b: ffi::SUNMatrix) -> std::os::raw::c_int {
-    let (ca, cb) = (content(a), content(b));
-    if ca.M != cb.M || ca.N != cb.N {
-        return ffi::SUNMAT_ILL_INPUT;
-    }
-    if ca.mu > cb.mu || ca.ml > cb.ml || ca.s_mu < ca.mu || cb.s_mu < ca.mu {
+    if a == b || ffi::SUNMatGetID(b) != ffi::SUNMatrix_ID_SUNMATRIX_BAND {
         return ffi::SUNMatCopy_Band(a, b);
     }
-    let (mu, ml) = (ca.mu as usize, ca.ml as usize);
-    let (lda, ldb) = (ca.ldim as usize, cb.ldim as usize);
-    let (sa, sb) = (ca.s_mu as usize, cb.s_mu as usize);
-    let src = &*storage(a);
+    // The fields as values: no reference into either content outlives this block.
+    let (m_a, n_a, mu, ml, lda, sa, data_a) = {
+        let c = &*((*a).content as *const Content);
+        (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu, c.data)
+    };
+    let (m_b, n_b, mu_b, ml_b, ldb, sb) = {
+        let c = &*((*b).content as *const Content);
+        (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu)
+    };
+    if m_a != m_b || n_a != n_b {
+        return ffi::SUNMAT_ILL_INPUT;
+    }
+    if mu > mu_b || ml > ml_b || sa < mu || sb < mu {
+        return ffi::SUNMatCopy_Band(a, b);
+    }
+    let (mu, ml, lda, ldb, sa, sb) = (
+        mu as usize,
+        ml as usize,
+        lda as usize,
+        ldb as usize,
+        sa as usize,
+        sb as usize,
+    );
+    let n = n_b as usize;
     let dst = storage(b);
     dst.fill(0.0);
-    for j in 0..cb.N as usize {
-        let from = &src[j * lda + sa - mu..=j * lda + sa + ml];
+    for j in 0..n {
+        // A and B are distinct matrices with distinct storage (a == b went to SUNDIALS).
+        let from = std::slice::from_raw_parts(data_a.add(j * lda + sa - mu), mu + ml + 1);
         dst[j * ldb + sb - mu..=j * ldb + sb + ml].copy_from_slice(from);
     }
     ffi::SUNMAT_SUCCESS as std::os::raw::c_int
@@ -146,9 +164,9 @@ mod tests {
         ml: i64,
         seed: u64,
     ) -> (ffi::SUNMatrix, ffi::SUNMatrix) {
-        let smu = (mu + ml).min(n - 1);
-        let d = ffi::SUNBandMatrixStorage(n, mu, ml, smu, ctx.raw());
-        let r = new_band_matrix(n, mu, ml, smu, ctx.raw());
+        // Stored upper bandwidth mu + ml, as SUNBandMatrix (and `BandMatrix::new`) give it.
+        let d = ffi::SUNBandMatrix(n, mu, ml, ctx.raw());
+        let r = new_band_matrix(n, mu, ml, mu + ml, ctx.raw());
         assert!(!d.is_null() && !r.is_null());
         let mut rnd = crate::test_util::uniform(seed);
         for (x, y) in storage(d).iter_mut().zip(storage(r).iter_mut()) {
@@ -180,7 +198,17 @@ mod tests {
     #[test]
     fn operations_match_sundials_bit_for_bit() {
         let ctx = Context::new().expect("context");
-        for (n, mu, ml) in [(1, 0, 0), (7, 2, 2), (40, 4, 4), (9, 1, 3), (5, 3, 0)] {
+        // Bandwidths beyond the order too (n = 1 with mu = ml = 1, n = 2 with mu = 2).
+        for (n, mu, ml) in [
+            (1, 0, 0),
+            (1, 1, 1),
+            (2, 2, 1),
+            (3, 3, 0),
+            (7, 2, 2),
+            (40, 4, 4),
+            (9, 1, 3),
+            (5, 3, 0),
+        ] {
             // SAFETY: matrices made here and destroyed at the end of each case.
             unsafe {
                 let (d, r) = pair(&ctx, n, mu, ml, n as u64);
@@ -190,9 +218,6 @@ mod tests {
                 assert!(same_bits(d, r), "I + cA, n = {n}, ({mu}, {ml})");
                 // Copies into matrices of equal and of wider bandwidths, and the zero.
                 for (wmu, wml) in [(mu, ml), (mu + 1, ml + 2)] {
-                    if wmu.max(wml) > n - 1 {
-                        continue;
-                    }
                     let (dd, rr) = pair(&ctx, n, wmu, wml, 99);
                     assert_eq!(ffi::SUNMatCopy(d, dd), 0);
                     assert_eq!(ffi::SUNMatCopy(r, rr), 0);
@@ -209,7 +234,15 @@ mod tests {
                     ffi::SUNMatDestroy(dd);
                     ffi::SUNMatDestroy(rr);
                 }
+                // A copy onto itself (SUNDIALS zeroes it: the target is zeroed first).
                 let (dc, rc) = (ffi::SUNMatClone(d), ffi::SUNMatClone(r));
+                assert_eq!(ffi::SUNMatCopy(d, dc), 0);
+                assert_eq!(ffi::SUNMatCopy(r, rc), 0);
+                assert_eq!(ffi::SUNMatCopy(dc, dc), 0);
+                assert_eq!(ffi::SUNMatCopy(rc, rc), 0);
+                assert!(same_bits(dc, rc), "self copy, n = {n}");
+                assert_eq!(ffi::SUNMatCopy(d, dc), 0);
+                assert_eq!(ffi::SUNMatCopy(r, rc), 0);
                 assert!(same_bits(dc, rc), "clone, n = {n}");
                 assert_eq!(addr((*(*rc).ops).zero), Some(zero as *const () as usize));
                 assert_eq!(ffi::SUNMatZero(r), 0);

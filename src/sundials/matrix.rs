@@ -37,8 +37,8 @@ impl BandMatrix {
             unsafe { ffi::SUNBandMatrix(n, mu, ml, ctx.raw()) }
         } else {
             // SAFETY: as above, with this crate's operations ([`band_matrix_ops`]); the stored
-            // upper bandwidth is SUNBandMatrix's, min(n - 1, mu + ml).
-            unsafe { band_matrix_ops::new_band_matrix(n, mu, ml, (mu + ml).min(n - 1), ctx.raw()) }
+            // upper bandwidth is SUNBandMatrix's, mu + ml (room for the LU's fill).
+            unsafe { band_matrix_ops::new_band_matrix(n, mu, ml, mu + ml, ctx.raw()) }
         };
         if raw.is_null() {
             return Err(null_error("SUNBandMatrix"));
@@ -56,7 +56,8 @@ impl BandMatrix {
 
 impl Drop for BandMatrix {
     fn drop(&mut self) {
-        // SAFETY: `raw` came from SUNBandMatrix and is freed once, here.
+        // SAFETY: `raw` came from SUNBandMatrix or `new_band_matrix` (whose destroy is
+        // SUNDIALS' band destroy) and is freed once, here.
         unsafe { ffi::SUNMatDestroy(self.raw) }
     }
 }
