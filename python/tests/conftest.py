@@ -20,3 +20,18 @@ def cli() -> pathlib.Path:
         ["cargo", "build", "--release", "--quiet", "--bin", "gelcollapse"], cwd=ROOT, check=True
     )
     return ROOT / "target" / "release" / "gelcollapse"
+
+
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test (restored after).
+
+    The Ctrl-C tests deliver KeyboardInterrupt with `_thread.interrupt_main`, which does nothing
+    when SIGINT is ignored, and a process started in the background by a non-interactive shell
+    (`cmd &`, as CI runners and nohup jobs do) inherits SIGINT ignored, so Python never
+    installs its handler there (found when such a CI run failed both tests)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

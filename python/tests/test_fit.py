@@ -126,7 +126,7 @@ def test_sensitivities_equal_the_cli_csv_and_central_differences(cli, tmp_path):
     np.testing.assert_allclose(s.scaled[1:, 0], fd[1:], rtol=2e-3)
 
 
-def test_a_keyboard_interrupt_stops_a_fit_and_the_next_call_works(synthetic):
+def test_a_keyboard_interrupt_stops_a_fit_and_the_next_call_works(synthetic, python_sigint):
     t, h = synthetic
     timer = threading.Timer(0.5, _thread.interrupt_main)
     t0 = time.perf_counter()

@@ -155,7 +155,7 @@ def test_two_threads_run_in_parallel_with_the_sequential_results():
     assert parallel < 0.75 * sequential, (parallel, sequential)
 
 
-def test_a_keyboard_interrupt_stops_a_long_run_and_the_next_run_works():
+def test_a_keyboard_interrupt_stops_a_long_run_and_the_next_run_works(python_sigint):
     timer = threading.Timer(0.5, _thread.interrupt_main)
     t0 = time.perf_counter()
     timer.start()
