@@ -282,7 +282,7 @@ fn coupling(model: &Model, phi_a: f64, phi_b: f64) -> (f64, f64, f64) {
 /// from the cells' stress terms evaluated once per cell. A face next to an exactly empty cell
 /// takes [`coupling`]'s one-sided path.
 #[inline]
-fn face_couplings(
+fn face_couplings_with_derivatives(
     model: &Model,
     above: &CellStress,
     below: &CellStress,
@@ -405,7 +405,7 @@ pub(crate) fn velocity_rows(
         );
         let cell_above = model.cell_stress(pa);
         let ((c_up, dup_above, dup_below), (c_lo, dlo_below, dlo_above)) =
-            face_couplings(model, &cell_above, &cell_below, pa, pb);
+            face_couplings_with_derivatives(model, &cell_above, &cell_below, pa, pb);
         cell_below = cell_above;
         let dv_up = v[i + 1] - v[i];
         let dv_lo = v[i] - v[i - 1];

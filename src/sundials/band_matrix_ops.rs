@@ -94,11 +94,11 @@ unsafe extern "C" fn copy(a: ffi::SUNMatrix, b: ffi::SUNMatrix) -> std::os::raw:
     }
     // The fields as values: no reference into either content outlives this block.
     let (m_a, n_a, mu, ml, lda, sa, data_a) = {
-        let c = &*((*a).content as *const Content);
+        let c = content(a);
         (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu, c.data)
     };
     let (m_b, n_b, mu_b, ml_b, ldb, sb) = {
-        let c = &*((*b).content as *const Content);
+        let c = content(b);
         (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu)
     };
     if m_a != m_b || n_a != n_b {
