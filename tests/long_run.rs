@@ -92,3 +92,58 @@ fn long_runs_default_to_log_times_a_log_axis_and_a_quiet_bar_on_a_pipe() {
     let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["run"]["output_times"].as_array().unwrap().len(), 41);
 }
+
+/// IDA restarted from states of the compaction (as `resume` and `--solver auto` restart it)
+/// reaches t = 1e4 t_s at rtol 1e-6. The two restart times are measured failures of the build
+/// before src/integrators/packing_gap.rs (N = 1000): from 1100 t_s IDACalcIC ended in
+/// IDA_LINESEARCH_FAIL when it started from zero velocities; from 1898.7 t_s IDA's weights let
+/// the top cell of the bed step over phi_m near 6500 t_s (IDA_REP_RES_ERR). h(1e4) agrees with
+/// the restart at rtol 1e-8 within the time error of rtol 1e-6.
+#[test]
+fn ida_restarted_in_the_compaction_reaches_1e4_t_s_beside_the_packing_limit() {
+    use gelcollapse::discretisation::Column;
+    use gelcollapse::integrators::{IdaSolver, Integrator, OutputPlan};
+    use gelcollapse::observables::Trajectory;
+    use gelcollapse::physics::{Model, Params};
+    let cells = 1000;
+    let model = Model::new(&Params {
+        cells,
+        ..Params::default()
+    });
+    let mut column = Column::new(model, cells);
+    for t1 in [1100.0, 1898.7] {
+        let mut phi = column.initial_state();
+        let mut before = Trajectory::new(column.grid, model.phi0);
+        IdaSolver::new(1e-6, 1e-10)
+            .integrate(
+                &mut column,
+                &mut phi,
+                &OutputPlan::new(vec![t1], t1),
+                &mut before,
+            )
+            .unwrap_or_else(|f| panic!("to {t1}: {f}"));
+        let mut h_end = Vec::new();
+        for rtol in [1e-6, 1e-8] {
+            let mut state = phi.clone();
+            let mut after = Trajectory::new(column.grid, model.phi0);
+            let stats = IdaSolver::new(rtol, 1e-10)
+                .integrate_from(
+                    &mut column,
+                    &mut state,
+                    t1,
+                    &OutputPlan::new(vec![1e4], 1e4),
+                    &mut after,
+                )
+                .unwrap_or_else(|f| panic!("restarted at {t1} t_s, rtol {rtol}: {f}"));
+            assert_eq!(after.t_last(), 1e4);
+            assert!(state.iter().all(|&p| p < model.phi_m));
+            println!(
+                "restart at {t1} t_s, rtol {rtol}: {} steps, h(1e4) = {:.10}",
+                stats.steps,
+                after.h_last()
+            );
+            h_end.push(after.h_last());
+        }
+        assert!((h_end[0] - h_end[1]).abs() < 1e-7, "{h_end:?}");
+    }
+}

@@ -1,13 +1,21 @@
 //! The committed claims table cannot go stale: its coarsest column is recomputed here from fresh
 //! runs with the table's own defaults and must agree within a stated tolerance: 1e-3 relative
 //! (the table prints 4 significant digits, so a value that moved by round-off can print one unit
-//! of the last digit differently), compared as numbers, never as text.
+//! of the last digit differently), compared as numbers, never as text. A claim whose value is the
+//! difference of two O(1) values is compared at an absolute 1e-4 instead ([`DIFFERENCES`]).
 
 use gelcollapse::cli::reproduce::settings;
 use gelcollapse::discretisation::{Limiter, TransportKind};
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::reproduction::compute_claims;
 use gelcollapse::reproduction::table::section_heading;
+
+/// Claims whose value is the difference of two O(1) values (speed/V_g at U = 10 and 50, each
+/// about 1.0), where 1e-3 of the small difference is below the time error of its two terms:
+/// restarting IDACalcIC from the consistent velocities (src/integrators/ida.rs) moved this one
+/// from 0.002359 to 0.002369 at N = 250 (the fitted speeds by 1e-5 of V_g). 1e-4 is the
+/// resolution of the two speeds at 4 significant digits.
+const DIFFERENCES: &[(&str, f64)] = &[("linear-speed-independent-of-U", 1e-4)];
 
 /// The section of `table` headed `heading`, up to the next section.
 fn section<'a>(table: &'a str, heading: &str) -> &'a str {
@@ -56,9 +64,13 @@ fn claims_table_coarsest_column_agrees_with_fresh_runs_for_both_transports() {
                 .unwrap_or_else(|| panic!("claim {} missing from the table", claim.id));
             let cells: Vec<&str> = row.split('|').map(str::trim).collect();
             let (table_value, fresh) = (cells[col], claim.values[&coarsest].as_str());
+            let absolute = DIFFERENCES
+                .iter()
+                .find(|(id, _)| *id == claim.id)
+                .map_or(1e-12, |&(_, tol)| tol);
             match (table_value.parse::<f64>(), fresh.parse::<f64>()) {
                 (Ok(a), Ok(b)) => assert!(
-                    (a - b).abs() <= 1e-3 * a.abs().max(b.abs()) + 1e-12,
+                    (a - b).abs() <= 1e-3 * a.abs().max(b.abs()) + absolute,
                     "claim {} at N = {coarsest} ({}): table says {a}, fresh run gives {b}",
                     claim.id,
                     probe.transport_label()

@@ -9,6 +9,7 @@
 //! phi_top - phi0/2 (decreasing), locates the delay time T_d.
 
 use super::driver::{self, Progress, Stepper};
+use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
 use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
@@ -35,6 +36,11 @@ pub struct IdaSolver {
     pub max_steps: u64,
     /// Impose phi >= 0 through IDASetConstraints.
     pub constraints: bool,
+    /// Cap each cell's local-error tolerance at this fraction of its gap to maximum packing,
+    /// phi_m - phi_k, through error weights of our own (IDAWFtolerances,
+    /// [`super::packing_gap`]); `None` leaves IDA's `1/(rtol |y| + atol)`. Far from packing the
+    /// two are the same bit for bit.
+    pub packing_gap_fraction: Option<f64>,
     /// IDA's options. Here `suppress_alg` is on: the velocities are slaved to phi, and
     /// controlling them too only shortens the steps (3x fewer steps on a prototype of this
     /// model, h(t) unchanged); and so is `jacobian_every_step`, instead of IDA's reuse until cj
@@ -53,6 +59,7 @@ impl IdaSolver {
             velocity_atol: atol,
             max_steps: 10_000_000,
             constraints: false,
+            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
             options: IdaOptions {
                 suppress_alg: true,
                 jacobian_every_step: true,
@@ -80,6 +87,8 @@ pub struct ColumnDae {
     rejected: u64,
     /// Fault injection ([`Column::fault_at`]).
     fault_at: Option<f64>,
+    /// The error weights, where IDA's own are replaced ([`IdaSolver::packing_gap_fraction`]).
+    weights: Option<GapWeights>,
 }
 
 impl ColumnDae {
@@ -99,6 +108,7 @@ impl ColumnDae {
             delta: vec![0.0; grid.cells],
             rejected: 0,
             fault_at: None,
+            weights: None,
         }
     }
 
@@ -191,6 +201,14 @@ impl DaeSystem for ColumnDae {
         g[0] = delay_indicator(self.transport, &top, self.model.phi0);
         Ok(())
     }
+
+    fn error_weights(&mut self, y: &[f64], ewt: &mut [f64]) -> CallbackResult {
+        let weights = self.weights.ok_or_else(|| {
+            CallbackError::Fatal("IDA asked for error weights the column was not given".into())
+        })?;
+        weights.fill(y, ewt);
+        Ok(())
+    }
 }
 
 impl BandSink for BandMut<'_> {
@@ -267,11 +285,26 @@ pub(crate) fn sundials_advance(
     })
 }
 
-/// The initial unknowns of the DAE: phi(0), zero velocities (IDACalcIC computes them).
-fn initial_unknowns(layout: &DaeLayout, phi: &[f64]) -> Vec<f64> {
-    let mut y = vec![0.0; layout.len()];
-    layout.scatter(phi, &vec![0.0; layout.cells + 1], &mut y);
-    y
+/// IDACalcIC's starting point from `phi`: the face velocities of the velocity problem and the
+/// reduced ODE's d(phi)/dt (MODEL.md, "The DAE handed to SUNDIALS"), so that IDACalcIC starts
+/// at the consistent values and only confirms them. From zero velocities its Newton iteration
+/// can fail: restarting IDA on the default case (N = 1000) from its state at t = 1100 t_s, as
+/// `resume` does, ended in IDA_LINESEARCH_FAIL (tests/long_run.rs). A state the velocity
+/// problem rejects starts from zero velocities and IDACalcIC reports it.
+fn initial_guess(column: &Column, layout: &DaeLayout, phi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let cells = layout.cells;
+    let mut reduced = Column::with_transport(column.model, cells, column.transport());
+    reduced.tolerate_negative = true;
+    let mut rate = vec![0.0; cells];
+    let (mut y, mut yp) = (vec![0.0; layout.len()], vec![0.0; layout.len()]);
+    match reduced.rate(phi, &mut rate) {
+        Ok(()) => {
+            layout.scatter(phi, reduced.last_velocity(), &mut y);
+            layout.scatter(&rate, &vec![0.0; cells + 1], &mut yp);
+        }
+        Err(_) => layout.scatter(phi, &vec![0.0; cells + 1], &mut y),
+    }
+    (y, yp)
 }
 
 /// IDA or CVODE on the column, as [`SundialsStepper`] drives it.
@@ -400,8 +433,7 @@ impl IdaSolver {
         t_first: f64,
     ) -> Result<Ida<ColumnDae>, SundialsError> {
         let layout = DaeLayout::new(column.grid.cells);
-        let y0 = initial_unknowns(&layout, phi);
-        let yp0 = vec![0.0; layout.len()];
+        let (y0, yp0) = initial_guess(column, &layout, phi);
         let atol = (0..layout.len())
             .map(|j| {
                 if j % 2 == 0 {
@@ -424,7 +456,18 @@ impl IdaSolver {
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
         system.fault_at = column.fault_at;
+        system.weights = self.packing_gap_fraction.map(|fraction| GapWeights {
+            rtol: self.rtol,
+            atol: self.atol,
+            velocity_atol: self.velocity_atol,
+            fraction,
+            phi_m: column.model.phi_m,
+        });
+        let own_weights = system.weights.is_some();
         let mut ida = Ida::new(system, t0, &y0, &yp0, &cfg)?;
+        if own_weights {
+            ida.use_error_weights()?;
+        }
         ida.calc_ic(t_first)?;
         Ok(ida)
     }

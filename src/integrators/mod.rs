@@ -9,6 +9,7 @@ pub mod ida;
 pub mod instability;
 pub mod observer;
 pub mod outcome;
+pub mod packing_gap;
 pub mod plan;
 pub mod ssp_rk2;
 pub mod stats;

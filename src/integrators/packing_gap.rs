@@ -1,0 +1,110 @@
+//! Error weights that respect the gap to maximum packing.
+//!
+//! In a compacting bed phi_k approaches phi_m, where the dilatational viscosity diverges and the
+//! permeability vanishes (MODEL.md, closures: Lam -> infinity, K ~ s^3 with s = 1 - phi/phi_m), so
+//! the quantity the physics sees is the gap g_k = phi_m - phi_k, not phi_k itself. SUNDIALS'
+//! weights W_k = 1/(rtol |phi_k| + atol) allow an error of about rtol phi_m in a cell whatever
+//! its gap. On the default case (N = 1000) the top cell of the bed comes within 4.7e-6 of phi_m
+//! near t = 6500 t_s (its neighbour above drains) and recedes; IDA accepts its last Newton
+//! iterate without evaluating the residual there, so an accepted state can lie beyond phi_m, and
+//! every retry then fails (IDA_REP_RES_ERR). Measured, restarting IDA from states of a run at
+//! 20 times in [500, 3060] t_s: 3 of 20 restarts failed at rtol 1e-6, and one of 14 at each of
+//! rtol 1e-5 and 1e-7 (t in [400, 7280] t_s); `gelcollapse resume` failed the same way. Capping
+//! each cell's tolerance at a fraction f of its gap,
+//!
+//! ```text
+//!     W_k = 1 / (min(rtol |phi_k|, f (phi_m - phi_k)) + atol),                      [1/-]
+//! ```
+//!
+//! makes the error test and the Newton convergence test hold the cell to a fraction of its
+//! distance from the pole, and leaves every other weight as SUNDIALS computes it, bit for bit
+//! (the same two operations, rtol |phi_k| + atol and its reciprocal, as IDA's `idaEwtSetSV`).
+//! Both tests use a weighted RMS norm, in which one component may reach sqrt(2N - 1) (45 at
+//! N = 1000) times its tolerance, so f must lie well below 1/45: with f = 0.01 one restart of 21
+//! still failed, with f = 3e-3, 1e-3 and 3e-4 none of the 20 (nor of the 28 at rtol 1e-5 and
+//! 1e-7 with f = 1e-3), with the same number of steps (+-3%) and h(1e4) as uncapped. The face
+//! velocities keep W = 1/(rtol |v_i| + atol_v) [1/v_s].
+
+/// The gap fraction f of [`IdaSolver::packing_gap_fraction`](super::IdaSolver) by default.
+/// The cap is active where g_k < rtol phi_k / f (7e-4 at rtol 1e-6): in the default case in the
+/// bed from the compaction on.
+pub const DEFAULT_GAP_FRACTION: f64 = 1e-3;
+
+/// The tolerances the weights are made of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GapWeights {
+    /// Relative tolerance [-].
+    pub rtol: f64,
+    /// Absolute tolerance on phi [-].
+    pub atol: f64,
+    /// Absolute tolerance on the face velocities [v_s].
+    pub velocity_atol: f64,
+    /// f: the largest tolerance of a cell as a fraction of its gap phi_m - phi_k [-].
+    pub fraction: f64,
+    /// Maximum packing phi_m [-].
+    pub phi_m: f64,
+}
+
+impl GapWeights {
+    /// Writes the weights of the interleaved DAE unknowns `y` into `ewt` (phi_k at 2k, v_i at
+    /// 2i - 1: [`crate::discretisation::jacobian::DaeLayout`]).
+    pub fn fill(&self, y: &[f64], ewt: &mut [f64]) {
+        debug_assert_eq!(y.len(), ewt.len());
+        for (j, (&yj, w)) in y.iter().zip(ewt.iter_mut()).enumerate() {
+            let tol = if j % 2 == 0 {
+                let gap = (self.phi_m - yj).max(0.0);
+                (self.rtol * yj.abs()).min(self.fraction * gap) + self.atol
+            } else {
+                self.rtol * yj.abs() + self.velocity_atol
+            };
+            *w = 1.0 / tol;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn weights() -> GapWeights {
+        GapWeights {
+            rtol: 1e-6,
+            atol: 1e-10,
+            velocity_atol: 1e-9,
+            fraction: 0.1,
+            phi_m: 0.7,
+        }
+    }
+
+    #[test]
+    fn far_from_packing_the_weights_are_sundials_own_bit_for_bit() {
+        let w = weights();
+        // phi, v interleaved: cells at 0, 1e-300, 0.25, 0.69 and faces between.
+        let y = [0.0, -0.3, 1e-300, -1.0, 0.25, 2e-7, 0.69];
+        let mut ewt = [0.0; 7];
+        w.fill(&y, &mut ewt);
+        for (j, (&yj, &e)) in y.iter().zip(&ewt).enumerate() {
+            let atol = if j % 2 == 0 { w.atol } else { w.velocity_atol };
+            assert_eq!(
+                e.to_bits(),
+                (1.0 / (w.rtol * yj.abs() + atol)).to_bits(),
+                "j = {j}"
+            );
+        }
+    }
+
+    #[test]
+    fn near_packing_a_cell_may_err_by_a_fraction_of_its_gap() {
+        let w = weights();
+        // gaps 1e-6, 1e-9 and 0 (at phi_m, and beyond it: a rejected Newton iterate).
+        let y = [0.7 - 1e-6, 0.0, 0.7 - 1e-9, 0.0, 0.7, 0.0, 0.71];
+        let mut ewt = [0.0; 7];
+        w.fill(&y, &mut ewt);
+        let tol = |e: f64| 1.0 / e - w.atol;
+        assert!((tol(ewt[0]) / 1e-7 - 1.0).abs() < 1e-8, "{}", tol(ewt[0]));
+        assert!((tol(ewt[2]) / 1e-10 - 1.0).abs() < 1e-6, "{}", tol(ewt[2]));
+        assert_eq!(ewt[4], 1.0 / w.atol);
+        assert_eq!(ewt[6], 1.0 / w.atol);
+        assert!(ewt.iter().all(|e| e.is_finite() && *e > 0.0));
+    }
+}
