@@ -199,7 +199,7 @@ def section_long(exe, reps, quick, explicit_us):
     for rep in range(reps):
         for n in cells:
             log(f"long compaction rep {rep + 1}/{reps} IDA N = {n}")
-            r = rust(exe, "run", "ida", n, t_end, times, 1e-8, 1e-10)
+            r = rust(exe, "run", "ida", n, t_end, times, 1e-6, 1e-10)
             out[n]["ida"].append(r["wall_s"])
             out[n]["ida_run"] = r
     # The explicit solver with a step budget of about `budget_s` seconds; projected from there.
@@ -326,8 +326,8 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
       "flux difference quotients (CVODE, 2 rhs each). Target: IDA >= 100x faster than scipy BDF "
       "at equal or better accuracy.\n")
 
-    a("## 3. Long compaction: to t = 1e4 t_s (IDA rtol 1e-8, atol 1e-10: what `gelcollapse run` "
-      "uses past t_end = 1e3 t_s)\n")
+    a("## 3. Long compaction: to t = 1e4 t_s (IDA rtol 1e-6, atol 1e-10: what `gelcollapse run` "
+      "uses, its weights holding each cell to 1e-3 of its gap to phi_m)\n")
     a("| N | IDA wall [s] | IDA steps | IDA h(1e4) | explicit: steps run, t reached | explicit steps/s | explicit projected steps | explicit projected wall | explicit / IDA |")
     a("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for n, d in long_.items():

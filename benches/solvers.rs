@@ -145,7 +145,13 @@ fn run(args: &[String]) {
             }
             Box::new(e)
         }
-        "ida" | "ida-reuse" | "ida-sundials-lu" | "ida-order2" | "ida-order3" | "ida-order4" => {
+        "ida"
+        | "ida-reuse"
+        | "ida-sundials-lu"
+        | "ida-sundials-weights"
+        | "ida-order2"
+        | "ida-order3"
+        | "ida-order4" => {
             let mut s = IdaSolver::new(rtol, atol);
             // ida-orderQ: BDF order at most Q (IDASetMaxOrd; IDA's default is 5).
             s.options.max_order = solver
@@ -155,6 +161,10 @@ fn run(args: &[String]) {
             s.options.jacobian_every_step = solver != "ida-reuse";
             if solver == "ida-sundials-lu" {
                 s.options.band_lu = BandFactorisation::Sundials;
+            }
+            // ida-sundials-weights: IDA's own error weights, no cap at the gap to phi_m.
+            if solver == "ida-sundials-weights" {
+                s.packing_gap_fraction = None;
             }
             if let Some(m) = max_steps {
                 s.max_steps = m;

@@ -3,7 +3,7 @@
 //!
 //! The interrupted runs write a periodic checkpoint (--checkpoint-every 1 s, the shortest allowed) so that the test
 //! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 2e3 t_s
-//! at N = 1000, rtol 1e-8 by the long-run default, a few seconds) that the signal lands mid-run.
+//! at N = 1000, rtol 1e-8, a few seconds) that the signal lands mid-run.
 
 use assert_cmd::cargo::CommandCargoExt;
 use gelcollapse::integrators::SolverKind;
@@ -76,7 +76,7 @@ fn resume(out: &Path) {
 #[test]
 fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let flags = ["--solver", "ida", "--t-end", "2e3"];
+    let flags = ["--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8"];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
     assert_eq!(
@@ -135,7 +135,10 @@ fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one(
 #[test]
 fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     let (dir, out) = common::temp_out("a");
-    let code = interrupt(&["--solver", "ida", "--t-end", "2e3"], &out);
+    let code = interrupt(
+        &["--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8"],
+        &out,
+    );
     assert_eq!(code, 143);
     let ck = out.join("checkpoint.gck");
     let bytes = std::fs::read(&ck).unwrap();
@@ -272,7 +275,15 @@ fn checkpoints_do_not_restart_the_integrator_same_steps_same_result() {
 #[test]
 fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
     let dir = tempfile::tempdir().unwrap();
-    let flags = ["--solver", "ida", "--t-end", "2e3", "--no-progress"];
+    let flags = [
+        "--solver",
+        "ida",
+        "--t-end",
+        "2e3",
+        "--rtol",
+        "1e-8",
+        "--no-progress",
+    ];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
     let out = common::gelcollapse()

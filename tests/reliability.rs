@@ -106,6 +106,9 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
             "1000",
             "--t-end",
             "10000",
+            // Slow enough (several seconds) to be killed mid-run.
+            "--rtol",
+            "1e-8",
             "--checkpoint-every",
             "1",
             "--no-progress",

@@ -121,16 +121,6 @@ pub const LOG_TIMES_FIRST: f64 = 0.1;
 /// Logarithmic output times per decade.
 pub const LOG_TIMES_PER_DECADE: usize = 10;
 
-/// Beyond this end time [t_s] the default SUNDIALS rtol is [`LONG_RUN_RTOL`]: the bed's gap to
-/// maximum packing, phi_m - phi (measured 7e-7 at t = 1e4 t_s on the default case), falls below
-/// the local error tolerance rtol phi_m of the default rtol 1e-6 near t = 6e3 t_s, IDA's Newton
-/// iterates then cross phi_m and a run can fail with IDA_REP_RES_ERR (measured: auto at 6488
-/// t_s, a resumed IDA run at 6508 t_s, and a run resumed after an early checkpoint at 2729 t_s);
-/// at 1e-8 they reach 1e4 t_s.
-pub const LONG_RUN_TIGHT: f64 = 1e3;
-/// The default SUNDIALS rtol of runs longer than [`LONG_RUN_TIGHT`].
-pub const LONG_RUN_RTOL: f64 = 1e-8;
-
 /// Whether a run to `t_end` [t_s] is long ([`LONG_RUN`]).
 pub fn is_long(t_end: f64) -> bool {
     t_end > LONG_RUN
@@ -156,11 +146,9 @@ pub fn resolve_run_with(
         kind: s.solver.or(file.solver).unwrap_or(d.kind),
         cfl: s.cfl.or(file.cfl).unwrap_or(d.cfl),
         dt: s.dt.or(file.dt).or(d.dt),
-        rtol: tol.rtol.or(file.rtol).unwrap_or(if t_end > LONG_RUN_TIGHT {
-            LONG_RUN_RTOL
-        } else {
-            d.rtol
-        }),
+        // Long runs too: IDA's weights keep each cell's error a fraction of its gap to phi_m
+        // (src/integrators/packing_gap.rs), which used to need rtol 1e-8 past 1e3 t_s.
+        rtol: tol.rtol.or(file.rtol).unwrap_or(d.rtol),
         atol: tol.atol.or(file.atol).unwrap_or(d.atol),
         max_steps: tol.max_steps.or(file.max_steps).unwrap_or(d.max_steps),
         transport_only: false,
