@@ -28,6 +28,7 @@ fn transport() -> impl Strategy<Value = (TransportKind, Limiter)> {
     prop_oneof![
         Just((TransportKind::Upwind, Limiter::default())),
         proptest::sample::select(Limiter::ALL.to_vec()).prop_map(|l| (TransportKind::Muscl, l)),
+        Just((TransportKind::Weno5, Limiter::default())),
     ]
 }
 
@@ -43,6 +44,12 @@ proptest! {
         kind in solver(),
         (transport, limiter) in transport(),
     ) {
+        // IDA has no WENO5 Jacobian (validate refuses the pair): CVODE runs those cases.
+        let kind = if transport == TransportKind::Weno5 && kind == SolverKind::Ida {
+            SolverKind::Cvode
+        } else {
+            kind
+        };
         let config = RunConfig {
             params: Params { phi0, u, cells, transport, limiter, ..Params::default() },
             t_end,

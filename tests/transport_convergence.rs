@@ -66,12 +66,13 @@ fn muscl_interface_converges_monotonically_where_upwind_stalls() {
     assert!((target - muscl[0][0]) * 2.0 < target - upwind[0][0]);
 }
 
-/// One MUSCL run of the default case on 400 cells to t = 1 with `solver`.
-fn muscl_run(solver: SolverSettings) -> gelcollapse::simulation::RunRecord {
+/// One run of the default case on 400 cells to t = 1 with `transport` (van Leer for MUSCL) and
+/// `solver`.
+fn run_400(transport: TransportKind, solver: SolverSettings) -> gelcollapse::simulation::RunRecord {
     run(&RunConfig {
         params: Params {
             cells: 400,
-            transport: TransportKind::Muscl,
+            transport,
             limiter: Limiter::VanLeer,
             ..Params::default()
         },
@@ -83,16 +84,41 @@ fn muscl_run(solver: SolverSettings) -> gelcollapse::simulation::RunRecord {
 
 #[test]
 fn explicit_ssp_rk2_agrees_with_cvode_and_a_fixed_step_too_large_fails() {
-    let cvode = muscl_run(SolverSettings {
-        kind: SolverKind::Cvode,
-        rtol: 1e-9,
-        ..SolverSettings::default()
-    });
-    let explicit = muscl_run(SolverSettings {
-        kind: SolverKind::Explicit,
-        cfl: 0.5,
-        ..SolverSettings::default()
-    });
+    for transport in [TransportKind::Muscl, TransportKind::Weno5] {
+        explicit_agrees_with_cvode(transport);
+    }
+    // A fixed step well above the CFL step is the user's choice: it fails, not shortened.
+    let fixed = run_400(
+        TransportKind::Muscl,
+        SolverSettings {
+            kind: SolverKind::Explicit,
+            dt: Some(1e-2),
+            ..SolverSettings::default()
+        },
+    );
+    let f = fixed
+        .failure
+        .expect("a 1e-2 t_s step on 400 cells leaves [0, phi_m)");
+    assert!(f.to_string().contains("dt = 0.01"), "{f}");
+}
+
+fn explicit_agrees_with_cvode(transport: TransportKind) {
+    let cvode = run_400(
+        transport,
+        SolverSettings {
+            kind: SolverKind::Cvode,
+            rtol: 1e-9,
+            ..SolverSettings::default()
+        },
+    );
+    let explicit = run_400(
+        transport,
+        SolverSettings {
+            kind: SolverKind::Explicit,
+            cfl: 0.5,
+            ..SolverSettings::default()
+        },
+    );
     assert!(cvode.failure.is_none() && explicit.failure.is_none());
     // Same semi-discrete system: the difference is the explicit scheme's time error.
     for (a, b) in cvode
@@ -108,25 +134,49 @@ fn explicit_ssp_rk2_agrees_with_cvode_and_a_fixed_step_too_large_fails() {
             .map(|(x, y)| (x - y).abs())
             .sum::<f64>()
             / 400.0;
-        assert!(l1 < 2e-5, "t = {}: L1 {l1:e}", a.t);
+        eprintln!("{transport:?} t = {}: L1 {l1:e}", a.t);
+        assert!(l1 < 2e-5, "{transport:?} t = {}: L1 {l1:e}", a.t);
     }
     let dh = (cvode.trajectory.h_last() - explicit.trajectory.h_last()).abs();
-    assert!(dh < 1e-5, "h(1): {dh:e}"); // measured 2.8e-6
+    eprintln!("{transport:?}: |dh(1)| {dh:e}");
+    assert!(dh < 1e-5, "{transport:?} h(1): {dh:e}"); // measured 2.8e-6 (MUSCL)
     let (td_c, td_e) = (
         cvode.trajectory.delay_time.unwrap(),
         explicit.trajectory.delay_time.unwrap(),
     );
-    assert!((td_c - td_e).abs() < 1e-4, "T_d {td_c} vs {td_e}"); // measured 5.2e-5
+    eprintln!("{transport:?}: T_d {td_c} vs {td_e}");
+    assert!((td_c - td_e).abs() < 1e-4, "T_d {td_c} vs {td_e}"); // measured 5.2e-5 (MUSCL)
     assert!(explicit.trajectory.phi_range.0 >= 0.0, "explicit phi < 0");
-    assert!(explicit.mass_error < 1e-13);
-    // A fixed step well above the CFL step is the user's choice: it fails, not shortened.
-    let fixed = muscl_run(SolverSettings {
-        kind: SolverKind::Explicit,
-        dt: Some(1e-2),
-        ..SolverSettings::default()
-    });
-    let f = fixed
-        .failure
-        .expect("a 1e-2 t_s step on 400 cells leaves [0, phi_m)");
-    assert!(f.to_string().contains("dt = 0.01"), "{f}");
+    assert!(explicit.mass_error < 1e-13 && cvode.mass_error < 1e-13);
+}
+
+#[test]
+fn weno5_at_n_1000_is_closer_to_the_continuum_than_muscl_and_ida_refuses_it() {
+    // The five-grid Richardson extrapolation of docs/transport.md (van Leer, N = 1000-16000).
+    let continuum = [0.801874, 0.603792];
+    let (weno, muscl) = (
+        heights(1000, TransportKind::Weno5),
+        heights(1000, TransportKind::Muscl),
+    );
+    for j in 0..2 {
+        let (ew, em) = (
+            (weno[j] - continuum[j]).abs(),
+            (muscl[j] - continuum[j]).abs(),
+        );
+        eprintln!("h({}): weno5 error {ew:.2e}, muscl {em:.2e}", j + 1);
+        // Measured: 4.2e-4 against 9.8e-4 at t = 1, 9.7e-4 against 1.62e-3 at t = 2.
+        assert!(ew * 1.4 < em, "h({}): weno5 {ew:e}, muscl {em:e}", j + 1);
+    }
+    let ida = run_400(
+        TransportKind::Weno5,
+        SolverSettings {
+            kind: SolverKind::Ida,
+            ..SolverSettings::default()
+        },
+    );
+    let f = ida.failure.expect("IDA has no WENO5 Jacobian");
+    assert!(
+        f.to_string().contains("ida cannot run the weno5 transport"),
+        "{f}"
+    );
 }

@@ -104,3 +104,60 @@ fn muscl_is_second_order_and_upwind_first_order_on_a_smooth_bump() {
         assert!(e[3] < 0.05 * upwind[3], "{limiter:?}");
     }
 }
+
+/// L1 error [H] at T_END of WENO5 on `cells` cells, with SSP-RK3 (Shu & Osher) at CFL 0.05 so
+/// that the time error stays below WENO's space error on these grids.
+fn weno5_l1_error(cells: usize) -> f64 {
+    use gelcollapse::discretisation::transport::weno5_fluxes;
+    let dz = 1.0 / cells as f64;
+    let mut v = vec![-SPEED; cells + 1];
+    v[0] = 0.0;
+    v[cells] = 0.0;
+    let mut phi = averages(cells, 0.0);
+    let mut flux = vec![0.0; cells + 1];
+    let mut rate = |phi: &[f64], out: &mut [f64]| {
+        weno5_fluxes(phi, &v, &mut flux);
+        for k in 0..cells {
+            out[k] = (flux[k] - flux[k + 1]) / dz;
+        }
+    };
+    let steps = (T_END / (0.05 * dz / SPEED)).ceil() as usize;
+    let dt = T_END / steps as f64;
+    let (mut r, mut s1, mut s2) = (vec![0.0; cells], vec![0.0; cells], vec![0.0; cells]);
+    for _ in 0..steps {
+        rate(&phi, &mut r);
+        for k in 0..cells {
+            s1[k] = phi[k] + dt * r[k];
+        }
+        rate(&s1, &mut r);
+        for k in 0..cells {
+            s2[k] = 0.75 * phi[k] + 0.25 * (s1[k] + dt * r[k]);
+        }
+        rate(&s2, &mut r);
+        for k in 0..cells {
+            phi[k] = (phi[k] + 2.0 * (s2[k] + dt * r[k])) / 3.0;
+        }
+    }
+    let exact = averages(cells, SPEED * T_END);
+    phi.iter()
+        .zip(&exact)
+        .map(|(a, b)| (a - b).abs() * dz)
+        .sum()
+}
+
+#[test]
+fn weno5_is_at_least_third_order_on_a_smooth_bump() {
+    // WENO5-JS is fifth order where the weights are ideal; at the bump's top (a critical point)
+    // and at its C^3 edges it drops towards third order, so the measured order lies between.
+    let cells = [100, 200, 400];
+    let e: Vec<f64> = cells.iter().map(|&n| weno5_l1_error(n)).collect();
+    let p = order(&cells, &e);
+    let muscl = l1_error(400, Some(Limiter::VanLeer));
+    eprintln!("weno5: errors {e:?}, order {p:.3}; van Leer at N = 400: {muscl:.3e}");
+    assert!(p >= 3.0, "weno5 L1 order {p}");
+    assert!(
+        e[2] < 0.1 * muscl,
+        "weno5 {} against van Leer {muscl}",
+        e[2]
+    );
+}

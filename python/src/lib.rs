@@ -346,7 +346,7 @@ fn compare(
             .map(|s| {
                 <TransportKind as clap::ValueEnum>::from_str(s, false).map_err(|_| {
                     PyValueError::new_err(format!(
-                        "invalid `reference_transport` = {s:?}: must be upwind or muscl"
+                        "invalid `reference_transport` = {s:?}: must be upwind, muscl or weno5"
                     ))
                 })
             })

@@ -115,6 +115,9 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
     if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
+    errors.extend(crate::sensitivity::unsupported_scheme(
+        params.transport_scheme(),
+    ));
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
     errors.extend(positive("t_end", t_end, "[t_s]").map(|e| e.to_string()));
     let times = match &args.case.times {

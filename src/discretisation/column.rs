@@ -166,6 +166,7 @@ impl Column {
                 &mut self.delta,
                 &mut self.flux,
             ),
+            Transport::Weno5 => transport::weno5_fluxes(phi, &self.velocity, &mut self.flux),
         }
     }
 
@@ -197,7 +198,7 @@ impl Column {
 ///
 /// Conventions (MODEL.md, "Observables"; docs/transport.md): with upwind transport the wall
 /// value is the top cell's average, the paper's reading ("the top cell's phi equals phi0/2"),
-/// which makes T_d first order in dz whatever the scheme; with MUSCL it is the linear
+/// which makes T_d first order in dz whatever the scheme; with MUSCL and WENO5 it is the linear
 /// extrapolation of the two top cell averages to the wall, phi_top + (phi_top - phi_below)/2,
 /// second order where the profile is smooth.
 #[inline]
@@ -206,7 +207,7 @@ pub fn delay_indicator(transport: Transport, phi: &[f64], phi0: f64) -> f64 {
     let top = phi[n - 1];
     let wall = match transport {
         Transport::Upwind => top,
-        Transport::Muscl(_) => top + 0.5 * (top - phi[n - 2]),
+        Transport::Muscl(_) | Transport::Weno5 => top + 0.5 * (top - phi[n - 2]),
     };
     wall - 0.5 * phi0
 }

@@ -91,11 +91,20 @@ pub struct RateTangent {
 
 impl RateTangent {
     /// Workspace for `transport` on `grid`.
+    ///
+    /// # Panics
+    /// For a transport without an analytic Jacobian (WENO5).
     pub fn new(grid: &Grid, transport: Transport) -> Self {
+        assert!(
+            transport.has_analytic_jacobian(),
+            "no analytic tangent for {}",
+            transport.label()
+        );
         let layout = DaeLayout::new(grid.cells);
         let (mu, ml) = match transport {
             Transport::Upwind => jacobian::BANDWIDTHS,
-            Transport::Muscl(_) => muscl_dae::BANDWIDTHS,
+            // WENO5 is refused before a tangent is made (sensitivity::unsupported_scheme).
+            Transport::Muscl(_) | Transport::Weno5 => muscl_dae::BANDWIDTHS,
         };
         let half = mu.max(ml);
         let faces = vec![0.0; grid.faces()];
@@ -145,6 +154,7 @@ impl RateTangent {
                 &mut self.phi,
                 &mut self.v,
             ),
+            Transport::Weno5 => unreachable!("SensitivitySolver refuses WENO5"),
         }
         let [d_phi_m, d_b] = &mut self.dv_dq;
         jacobian::velocity_rows_derivatives(model, &self.grid, phi, v, d_phi_m, d_b);

@@ -127,6 +127,7 @@ impl TransportKind {
         match self {
             TransportKind::Upwind => Transport::Upwind,
             TransportKind::Muscl => Transport::Muscl(limiter),
+            TransportKind::Weno5 => Transport::Weno5,
         }
     }
 }
@@ -141,6 +142,8 @@ pub enum Transport {
     /// The limited linear reconstruction of the upwind cell at the face: second order in smooth
     /// regions, TVD.
     Muscl(Limiter),
+    /// The WENO5 reconstruction of the upwind cell at the face ([`weno5_face`]).
+    Weno5,
 }
 
 impl Transport {
@@ -149,15 +152,23 @@ impl Transport {
         match self {
             Transport::Upwind => "upwind".into(),
             Transport::Muscl(l) => format!("muscl/{}", l.name()),
+            Transport::Weno5 => "weno5".into(),
         }
     }
 
-    /// How many cells on each side of its upwind cell a face value depends on (0 or 1).
+    /// How many cells on each side of its upwind cell a face value depends on (0, 1 or 2).
     pub fn stencil_halfwidth(self) -> usize {
         match self {
             Transport::Upwind => 0,
             Transport::Muscl(_) => 1,
+            Transport::Weno5 => 2,
         }
+    }
+
+    /// Whether IDA's analytic Jacobian (and so IDA, `auto` and the analytic sensitivity
+    /// tangent) covers this transport: upwind and MUSCL, not WENO5.
+    pub fn has_analytic_jacobian(self) -> bool {
+        !matches!(self, Transport::Weno5)
     }
 }
 
@@ -210,6 +221,13 @@ pub fn muscl_fluxes(
     for i in 1..n {
         flux[i] = v[i] * face_value(phi, delta, v[i], i);
     }
+    outflow_speed(phi, v, flux)
+}
+
+/// The largest outflow speed max_k (outflow of cell k)/phi_k over non-empty cells [v_s] of the
+/// fluxes `flux` at velocities `v` (0 when nothing flows out); see [`muscl_fluxes`].
+fn outflow_speed(phi: &[f64], v: &[f64], flux: &[f64]) -> f64 {
+    let n = phi.len();
     let mut speed = 0.0f64;
     for k in 0..n {
         // Outflow of cell k: down through face k when v_k < 0, up through face k+1 when > 0.
@@ -225,6 +243,66 @@ pub fn muscl_fluxes(
         }
     }
     speed
+}
+
+/// WENO5-JS's small constant in its nonlinear weights [-]: far below the smoothness indicators
+/// of any resolved feature (the front's are ~1e-2), so the weights are the ideal ones only where
+/// the profile is smooth to round-off.
+const WENO_EPSILON: f64 = 1e-12;
+
+/// The fifth-order WENO value (Jiang & Shu, J. Comput. Phys. 126 (1996) 202, eqs. 2.8-2.10 and
+/// 3.1-3.4) at the downstream face of cell `c` from the cell averages `p` = [c - 2, c - 1, c,
+/// c + 1, c + 2] counted in the direction of the flow: three third-order candidates, weighted by
+/// how smooth each sub-stencil is (ideal weights 1/10, 6/10, 3/10).
+#[inline]
+pub fn weno5_face(p: [f64; 5]) -> f64 {
+    let [a, b, c, d, e] = p;
+    let q0 = (2.0 * a - 7.0 * b + 11.0 * c) / 6.0;
+    let q1 = (-b + 5.0 * c + 2.0 * d) / 6.0;
+    let q2 = (2.0 * c + 5.0 * d - e) / 6.0;
+    let sq = |x: f64| x * x;
+    let b0 = 13.0 / 12.0 * sq(a - 2.0 * b + c) + 0.25 * sq(a - 4.0 * b + 3.0 * c);
+    let b1 = 13.0 / 12.0 * sq(b - 2.0 * c + d) + 0.25 * sq(b - d);
+    let b2 = 13.0 / 12.0 * sq(c - 2.0 * d + e) + 0.25 * sq(3.0 * c - 4.0 * d + e);
+    let w0 = 0.1 / sq(WENO_EPSILON + b0);
+    let w1 = 0.6 / sq(WENO_EPSILON + b1);
+    let w2 = 0.3 / sq(WENO_EPSILON + b2);
+    (w0 * q0 + w1 * q1 + w2 * q2) / (w0 + w1 + w2)
+}
+
+/// The face value carried through interior face i for velocity `vi` under WENO5: the upwind
+/// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell, which the zero wall fluxes
+/// never see), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
+/// positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
+/// the floor carries nothing (volume_balance::PHI_CARRIED).
+#[inline]
+pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
+    let n = phi.len() as isize;
+    let (c, dir) = if vi < 0.0 {
+        (i as isize, -1)
+    } else {
+        (i as isize - 1, 1)
+    };
+    let at = |k: isize| phi[(c + dir * k).clamp(0, n - 1) as usize];
+    let up = at(0);
+    if !volume_balance::carries(up) {
+        return 0.0;
+    }
+    weno5_face([at(-2), at(-1), up, at(1), at(2)])
+        .max(0.0)
+        .min(2.0 * up.max(0.0))
+}
+
+/// Writes the WENO5 fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) [v_s] and
+/// returns the outflow speed of [`muscl_fluxes`].
+pub fn weno5_fluxes(phi: &[f64], v: &[f64], flux: &mut [f64]) -> f64 {
+    let n = phi.len();
+    flux[0] = 0.0;
+    flux[n] = 0.0;
+    for i in 1..n {
+        flux[i] = v[i] * weno5_face_value(phi, v[i], i);
+    }
+    outflow_speed(phi, v, flux)
 }
 
 #[cfg(test)]

@@ -179,8 +179,9 @@ impl Integrator for ExplicitEuler {
         column: &mut Column,
         mut span: Span<'_>,
     ) -> Result<SolverStats, Box<Failure>> {
-        if let Transport::Muscl(_) = column.transport() {
-            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
+        if column.transport() != Transport::Upwind {
+            // Forward Euler is not TVD with a second-order reconstruction, nor stable with
+            // WENO5's: SSP-RK2 stages.
             span.stats.rejected_trials = Some(0);
             let stepper = Explicit::new(self, column, span.phi, super::ssp_rk2::Heun::new);
             return from_state(stepper, span, self.max_steps);

@@ -116,7 +116,8 @@ impl ColumnDae {
     pub fn bandwidths(transport: Transport) -> (usize, usize) {
         match transport {
             Transport::Upwind => jacobian::BANDWIDTHS,
-            Transport::Muscl(_) => muscl_dae::BANDWIDTHS,
+            // WENO5 never reaches IDA (`IdaSolver::run` refuses it).
+            Transport::Muscl(_) | Transport::Weno5 => muscl_dae::BANDWIDTHS,
         }
     }
 
@@ -130,6 +131,10 @@ impl ColumnDae {
         })
     }
 }
+
+/// Why IDA (and `auto`, and the analytic sensitivity tangent) refuse WENO5.
+pub(crate) const NO_WENO5_JACOBIAN: &str = "IDA's analytic Jacobian covers the upwind and MUSCL \
+     fluxes only; run WENO5 with --solver cvode or explicit";
 
 /// A state the closures cannot evaluate, as a recoverable callback failure.
 pub(crate) fn recoverable(e: StateError) -> CallbackError {
@@ -157,6 +162,7 @@ impl DaeSystem for ColumnDae {
                 &mut self.v,
                 &mut self.delta,
             ),
+            Transport::Weno5 => return Err(CallbackError::Fatal(NO_WENO5_JACOBIAN.into())),
         }
         Ok(())
     }
@@ -190,6 +196,7 @@ impl DaeSystem for ColumnDae {
                 &mut self.phi,
                 &mut self.v,
             ),
+            Transport::Weno5 => return Err(CallbackError::Fatal(NO_WENO5_JACOBIAN.into())),
         }
         Ok(())
     }
@@ -479,6 +486,13 @@ impl Integrator for IdaSolver {
     }
 
     fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
+        if !column.transport().has_analytic_jacobian() {
+            return Err(span.failed_at_start(SolveError::Unsupported {
+                solver: "ida",
+                transport: column.transport().label(),
+                reason: NO_WENO5_JACOBIAN,
+            }));
+        }
         let ida = self
             .initialise_at(column, span.phi, span.t0, span.plan.first_after(span.t0))
             .map_err(|e| span.failed_at_start(solve_error(e)))?;

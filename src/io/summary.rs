@@ -20,7 +20,7 @@ pub const DELAY_CONVENTION_WALL: &str = "T_d: first time the wall value of phi, 
 pub fn delay_convention(transport: Transport) -> &'static str {
     match transport {
         Transport::Upwind => DELAY_CONVENTION,
-        Transport::Muscl(_) => DELAY_CONVENTION_WALL,
+        Transport::Muscl(_) | Transport::Weno5 => DELAY_CONVENTION_WALL,
     }
 }
 

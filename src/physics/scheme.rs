@@ -56,6 +56,9 @@ pub enum TransportKind {
     Upwind,
     /// Limited second-order reconstruction (MUSCL).
     Muscl,
+    /// Fifth-order weighted essentially non-oscillatory reconstruction (WENO5-JS), kept in
+    /// [0, 2 phi_upwind]; explicit and CVODE only.
+    Weno5,
 }
 
 impl TransportKind {
@@ -64,6 +67,7 @@ impl TransportKind {
         match self {
             TransportKind::Upwind => "upwind",
             TransportKind::Muscl => "muscl",
+            TransportKind::Weno5 => "weno5",
         }
     }
 }

@@ -287,6 +287,18 @@ impl ParametricOdeSystem for SensColumn {
     }
 }
 
+/// Why sensitivities (and so fits) of `transport` cannot be computed, or None: their right-hand
+/// sides come from IDA's analytic Jacobian, which covers upwind and MUSCL, not WENO5.
+pub fn unsupported_scheme(transport: crate::discretisation::Transport) -> Option<String> {
+    (!transport.has_analytic_jacobian()).then(|| {
+        format!(
+            "sensitivities (and fits) use the analytic Jacobian, which covers the upwind and \
+             MUSCL fluxes only, not {}",
+            transport.label()
+        )
+    })
+}
+
 /// A warning for a transport whose sensitivities have not been checked against finite
 /// differences of full runs, or None. Checked (tests/sensitivity.rs, N = 120, rtol 1e-8; worst
 /// difference relative to each parameter's largest |dh/dp|): upwind 1.4e-5; MUSCL with van Leer
@@ -468,6 +480,9 @@ impl SensitivitySolver {
     ) -> Result<SensitivityRun, SensitivityError> {
         if parameters.is_empty() {
             return Err(SensitivityError::Invalid("no parameters".into()));
+        }
+        if let Some(why) = unsupported_scheme(column.transport()) {
+            return Err(SensitivityError::Invalid(why));
         }
         for (i, p) in parameters.iter().enumerate() {
             if parameters[..i].contains(p) {
