@@ -337,6 +337,29 @@ mod tests {
     }
 
     #[test]
+    fn weno5_is_exact_on_quadratics_and_bounded_at_a_jump() {
+        // Cell averages of q(z) = 1 + 2z - 3z^2 on unit cells [k, k+1]: every candidate
+        // reproduces q at the face z = 3, so the weights do not matter.
+        let avg = |k: f64| 1.0 + (2.0 * k + 1.0) - (3.0 * k * k + 3.0 * k + 1.0);
+        let face = weno5_face([avg(0.0), avg(1.0), avg(2.0), avg(3.0), avg(4.0)]);
+        let exact = 1.0 + 2.0 * 3.0 - 3.0 * 9.0;
+        assert!((face - exact).abs() < 1e-12, "{face} vs {exact}");
+        // A jump right after the upwind cell: the smooth upwind sub-stencil wins.
+        let f = weno5_face([0.25, 0.25, 0.25, 0.0, 0.0]);
+        assert!((f - 0.25).abs() < 1e-6, "{f}");
+        // Face values through a wall, a draining cell and an empty one stay in [0, 2 phi_up].
+        let phi = [0.6, 0.6, 0.3, 1e-3, 0.0, 0.0];
+        for i in 1..phi.len() {
+            for vi in [-1.0, 1.0] {
+                let up = if vi < 0.0 { phi[i] } else { phi[i - 1] };
+                let f = weno5_face_value(&phi, vi, i);
+                assert!((0.0..=2.0 * up).contains(&f), "face {i}, v {vi}: {f}");
+            }
+        }
+        assert_eq!(weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1), 0.0);
+    }
+
+    #[test]
     fn limiter_derivatives_match_difference_quotients() {
         for l in Limiter::ALL {
             for (a, b) in [
