@@ -51,11 +51,14 @@ pub enum CvodeLinear {
 impl CvodeLinear {
     /// This solver with its flux band wide enough for `transport`'s stencil: a MUSCL face value
     /// depends on the cells beside its upwind cell, so the conservative band needs flux
-    /// half-width >= 1 (df/dphi pentadiagonal) to hold the local part of the Jacobian.
+    /// half-width >= 1 (df/dphi pentadiagonal) to hold the local part of the Jacobian. WENO5's
+    /// stencil reaches two cells, but half-width 1 is enough for the Newton iteration: default
+    /// case, N = 2000 to t = 4 t_s, rtol 1e-8: 36523 steps in 6.7 s against 36450 in 10.6 s with
+    /// half-width 2 (half-width 0: 37989 steps, 6.6 s); single runs, h(4) alike to 1e-8.
     pub fn widened_for(self, transport: Transport) -> Self {
         match self {
             CvodeLinear::ConservativeBand { flux_halfwidth } => CvodeLinear::ConservativeBand {
-                flux_halfwidth: flux_halfwidth.max(transport.stencil_halfwidth()),
+                flux_halfwidth: flux_halfwidth.max(transport.stencil_halfwidth().min(1)),
             },
             other => other,
         }
