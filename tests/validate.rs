@@ -1,4 +1,4 @@
-//! `gelcollapse validate` (issue 5): the explicit solver's timestep against an IDA reference.
+//! `gelcollapse validate` (issue 5): the explicit solver's timestep against a SUNDIALS reference.
 //!
 //! Each test keeps to well under 30 s in the test profile (opt-level 3): the default case
 //! (phi0 = 0.25, U = 30, N = 1000) to its default t_end = 4 t_s, without the 2N spatial
@@ -169,4 +169,23 @@ fn a_window_through_300_t_s_rejects_the_transport_only_rule_that_passes_the_shor
         );
     }
     assert_eq!(v.largest_cfl, Some(0.5));
+}
+
+#[test]
+fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk2_steps_are_second_order() {
+    // IDA has no WENO5 Jacobian, so the reference is CVODE's; N = 200 to t = 1 t_s: orders
+    // 2.001 (L1 phi) and 1.958 (h) when measured.
+    let (_dir, out) = common::temp_out("v");
+    common::gelcollapse()
+        .args(["validate", "--transport", "weno5", "--cells", "200", "--t-end", "1"])
+        .args(["--cfl", "0.1,0.2,0.4", "--out", out.to_str().unwrap()])
+        .assert()
+        .succeeds_saying(&["reference: CVODE rtol 1e-9", "(SSP-RK2: 2)"]);
+    let json = common::read_json(&out.join("validation.json"));
+    let v = &json["validation"];
+    assert_eq!(v["reference"]["solver"], "cvode", "{}", v["reference"]);
+    for key in ["phi_l1", "h"] {
+        let p = v["order"][key].as_f64().unwrap();
+        assert!((p - 2.0).abs() <= 0.15, "order in time {key} = {p}");
+    }
 }

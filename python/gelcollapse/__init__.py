@@ -373,8 +373,8 @@ def validate(
     tol: Optional[float] = None,
     spatial: bool = True,
 ) -> Dict[str, Any]:
-    """Judges the explicit solver's timestep choices against an IDA reference on the same grid,
-    as `gelcollapse validate`; returns what validation.json holds.
+    """Judges the explicit solver's timestep choices against an IDA reference (CVODE for WENO5)
+    on the same grid, as `gelcollapse validate`; returns what validation.json holds.
 
     cfl: CFL numbers (default 0.1, 0.2, 0.5, 0.9); dt: fixed steps [t_s]; tol: the tolerance on
     max |h - h_ref| [H] that names the largest safe step (default 1e-3); spatial: also run the

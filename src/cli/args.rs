@@ -31,7 +31,7 @@ pub enum Command {
     Figures(super::figures::FiguresArgs),
     /// Measure every claim of the paper and write the claims table (docs/reproduction.md).
     Reproduce(super::reproduce::ReproduceArgs),
-    /// Judge explicit timestep choices against an IDA reference, and the grid's spatial error
+    /// Judge explicit timestep choices against a SUNDIALS reference (IDA; CVODE for WENO5), and the grid's spatial error
     /// against the extrapolation of N, 2N, 4N: validation.csv/.json/.png.
     Validate(ValidateArgs),
     /// Continue a run from its checkpoint, into the same outputs.
@@ -232,8 +232,8 @@ pub struct ResumeArgs {
 /// Flags of `gelcollapse validate` (the case flags are those of `run`).
 #[derive(Debug, Default, Clone, Args)]
 #[command(args_override_self = true)]
-#[command(mut_arg("rtol", |a| a.help("Relative tolerance of the IDA reference [default: 1e-9]")))]
-#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi of the IDA reference [default: 1e-12]")))]
+#[command(mut_arg("rtol", |a| a.help("Relative tolerance of the SUNDIALS reference [default: 1e-9]")))]
+#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi of the SUNDIALS reference [default: 1e-12]")))]
 #[command(mut_arg("max_steps", |a| a.help("Step budget per run [default: 1e8]")))]
 #[command(mut_arg("out", |a| a.help("Output folder [default: results/validate_phi0-<phi0>_U-<U>_N-<cells>]")))]
 #[command(mut_arg("times", |a| a.help("Output times [t_s] at which the runs are compared: \"START:STOP:COUNT\" or \"T1,T2,...\" [default: 41 times from 0 to t_end]")))]
@@ -252,7 +252,7 @@ pub struct ValidateArgs {
     /// compaction) to judge beside the others, "C1,C2,...".
     #[arg(long, allow_hyphen_values = true)]
     pub cfl_transport: Option<String>,
-    /// Tolerances of the IDA reference and the step budget per run.
+    /// Tolerances of the SUNDIALS reference and the step budget per run.
     #[command(flatten)]
     pub tolerances: ToleranceArgs,
     /// Tolerance on max |h - h_ref| [H] that names the largest acceptable timestep

@@ -1,10 +1,11 @@
-//! `gelcollapse validate`: the explicit solver's timestep choices against an IDA reference
-//! ([`crate::validation`]).
+//! `gelcollapse validate`: the explicit solver's timestep choices against a SUNDIALS reference
+//! (IDA, or CVODE for WENO5; [`crate::validation`]).
 
 use super::args::{RunArgs, SolverArgs, ToleranceArgs, ValidateArgs};
 use super::config::{default_folder, resolve_run};
 use super::times::parse_values;
 use super::CliError;
+use crate::integrators::SolverKind;
 use crate::physics::params::{positive, relative_tolerance};
 use crate::validation::{report, validate, ValidationConfig};
 
@@ -17,6 +18,10 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
                 max_steps: args.tolerances.max_steps,
                 ..ToleranceArgs::default()
             },
+            // The case's solver is not run (the reference and the explicit runs set their own);
+            // CVODE, which runs every transport, keeps the check of a WENO5 case from asking
+            // for a solver that `validate` has no flag for.
+            solver: Some(SolverKind::Cvode),
             ..SolverArgs::default()
         },
         out: args.folder.out.clone(),
@@ -135,7 +140,8 @@ pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
     crate::say!("results in {} ({} files)", out.display(), written.len());
     if v.reference.failure.is_some() {
         return Err(CliError::Failed(format!(
-            "the IDA reference failed: {}",
+            "the {} reference failed: {}",
+            v.reference.solver.to_uppercase(),
             v.reference.failure.as_deref().unwrap_or("")
         )));
     }

@@ -2,8 +2,8 @@
 //! reference (issue 5).
 //!
 //! Method, stated so that its numbers can be judged:
-//! - The reference is IDA at a tight tolerance (default rtol 1e-9) on the *same grid* as the
-//!   explicit runs, so explicit minus reference is the time-discretisation error alone (both
+//! - The reference is IDA (CVODE for a transport IDA does not run, WENO5) at a tight tolerance
+//!   (default rtol 1e-9) on the *same grid* as the explicit runs, so explicit minus reference is the time-discretisation error alone (both
 //!   solve the same semi-discrete system, MODEL.md "The DAE handed to SUNDIALS").
 //! - The spatial error (issue 11) is that of grid N against the Richardson extrapolation of the
 //!   references on N, 2N and 4N cells, with the GCI of Celik et al., J. Fluids Eng. 130 (2008)
@@ -47,9 +47,9 @@ pub struct ValidationConfig {
     pub dts: Vec<f64>,
     /// CFL numbers of the transport-only rule (before issue 12), for comparison.
     pub transport_cfls: Vec<f64>,
-    /// Relative tolerance of the IDA reference.
+    /// Relative tolerance of the SUNDIALS reference.
     pub ref_rtol: f64,
-    /// Absolute tolerance on phi of the IDA reference.
+    /// Absolute tolerance on phi of the SUNDIALS reference.
     pub ref_atol: f64,
     /// Tolerance on max |h - h_ref| [H] that defines the largest acceptable timestep.
     pub tol: f64,
@@ -80,6 +80,16 @@ impl ValidationConfig {
         }
     }
 
+    /// The reference's backend: IDA, or CVODE where the transport has no analytic IDA
+    /// Jacobian (WENO5): both solve the explicit solver's semi-discrete system.
+    pub fn reference_solver(&self) -> SolverKind {
+        if self.case.params.transport_scheme().has_analytic_jacobian() {
+            SolverKind::Ida
+        } else {
+            SolverKind::Cvode
+        }
+    }
+
     /// The reference configuration on `cells` cells.
     pub fn reference_config(&self, cells: usize) -> RunConfig {
         RunConfig {
@@ -88,7 +98,7 @@ impl ValidationConfig {
                 ..self.case.params.clone()
             },
             solver: SolverSettings {
-                kind: SolverKind::Ida,
+                kind: self.reference_solver(),
                 rtol: self.ref_rtol,
                 atol: self.ref_atol,
                 ..self.case.solver.clone()
@@ -218,6 +228,8 @@ pub struct ChoiceResult {
 /// Summary of a reference run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ReferenceSummary {
+    /// The SUNDIALS backend ("ida" or "cvode").
+    pub solver: &'static str,
     /// Cells.
     pub cells: usize,
     /// Relative tolerance.
@@ -239,6 +251,7 @@ pub struct ReferenceSummary {
 impl ReferenceSummary {
     fn new(r: &RunRecord) -> Self {
         Self {
+            solver: r.config.solver.kind.name(),
             cells: r.config.params.cells,
             rtol: r.config.solver.rtol,
             steps: r.stats.steps,
@@ -424,8 +437,9 @@ pub fn validate_until(
     let run = |c: &RunConfig| run_with(c, None, &mut Cancel(cancel));
     let n = config.case.params.cells;
     let reference = run(&config.reference_config(n));
+    let backend = config.reference_solver().name().to_uppercase();
     progress(&format!(
-        "reference IDA rtol {:e}, N = {n}: {} steps, {:.2} s",
+        "reference {backend} rtol {:e}, N = {n}: {} steps, {:.2} s",
         config.ref_rtol, reference.stats.steps, reference.stats.wall_s
     ));
     let (reference_2n, spatial, reference_4n, spatial_gci) = if config.spatial {
@@ -435,7 +449,7 @@ pub fn validate_until(
         );
         for r in [&fine, &finest] {
             progress(&format!(
-                "reference IDA rtol {:e}, N = {}: {} steps, {:.2} s",
+                "reference {backend} rtol {:e}, N = {}: {} steps, {:.2} s",
                 config.ref_rtol, r.config.params.cells, r.stats.steps, r.stats.wall_s
             ));
         }

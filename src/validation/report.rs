@@ -2,6 +2,7 @@
 //! and the terminal table.
 
 use super::{Errors, Validation};
+use crate::discretisation::transport::Transport;
 use crate::io::atomic::{write_atomic, write_atomic_with};
 use crate::io::chart::{palette, render, Chart, LineStyle, Panel, Series};
 use crate::io::summary::version;
@@ -105,8 +106,9 @@ pub fn json_value(v: &Validation) -> serde_json::Value {
     json!({
         "program": "gelcollapse",
         "version": version(),
-        "method": "time error: explicit vs IDA on the same grid; spatial error: IDA on N \
-                   against the Richardson extrapolation of IDA on N, 2N, 4N with the GCI (Celik \
+        "method": "time error: explicit vs the SUNDIALS reference (reference.solver: IDA, or \
+                   CVODE for WENO5) on the same grid; spatial error: the reference on N \
+                   against the Richardson extrapolation of it on N, 2N, 4N with the GCI (Celik \
                    et al. 2008; spatial_gci, flagged where not asymptotic), and the N vs 2N \
                    difference (2N restricted to N by pair averages; spatial); largest step: largest choice that, with \
                    every smaller choice of its kind, has max|h - h_ref| <= tol and stayed in \
@@ -189,8 +191,13 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
     let p = &v.config.case.params;
     let chart = Chart {
         title: format!(
-            "Explicit solver vs IDA (rtol {:e}), phi0 = {}, U = {}, N = {}, t_end = {}",
-            v.config.ref_rtol, p.phi0, p.u, p.cells, v.config.case.t_end
+            "Explicit solver vs {} (rtol {:e}), phi0 = {}, U = {}, N = {}, t_end = {}",
+            v.reference.solver.to_uppercase(),
+            v.config.ref_rtol,
+            p.phi0,
+            p.u,
+            p.cells,
+            v.config.case.t_end
         ),
         panels: vec![Panel {
             x_label: "mean step t_end / steps [t_s]".into(),
@@ -222,7 +229,8 @@ pub fn table(v: &Validation) -> String {
     let r = &v.reference;
     let _ = writeln!(
         s,
-        "reference: IDA rtol {:e} on N = {}: {} steps, {:.2} s, T_d = {}, h(t_end) = {:.6}",
+        "reference: {} rtol {:e} on N = {}: {} steps, {:.2} s, T_d = {}, h(t_end) = {:.6}",
+        r.solver.to_uppercase(),
         r.rtol,
         r.cells,
         r.steps,
@@ -336,9 +344,16 @@ pub fn table(v: &Validation) -> String {
         ))
     );
     s.push_str(&super::windows::table(&v.windows));
+    // The explicit solver steps upwind with forward Euler, other transports with SSP-RK2
+    // (integrators::explicit).
+    let formal = if v.config.case.params.transport_scheme() == Transport::Upwind {
+        "forward Euler: 1"
+    } else {
+        "SSP-RK2: 2"
+    };
     let _ = writeln!(
         s,
-        "observed order in time ({} runs): {} in the L1 phi error, {} in h (forward Euler: 1)",
+        "observed order in time ({} runs): {} in the L1 phi error, {} in h ({formal})",
         v.order.runs,
         opt_short(v.order.phi_l1),
         opt_short(v.order.h)

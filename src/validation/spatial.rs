@@ -1,5 +1,5 @@
-//! The spatial error of `validate` (issue 11, item 6): the IDA reference on N, 2N and 4N cells
-//! through the grid-convergence machinery of [`crate::convergence`], so that grid N is judged
+//! The spatial error of `validate` (issue 11, item 6): the SUNDIALS reference on N, 2N and 4N
+//! cells through the grid-convergence machinery of [`crate::convergence`], so that grid N is judged
 //! against the Richardson-extrapolated value with a GCI, not against 2N alone (the N vs 2N
 //! difference understates the error several times over when the observed order is low: at
 //! order p and ratio 2 the error of N is the difference times 1/(1 - 2^-p), e.g. 7.7 at
