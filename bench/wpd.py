@@ -5,22 +5,28 @@ Run from the repository root with the peers' venv (bench/peer/setup.sh makes it;
 runs this after bench/run.py):
 
     bench/peer/.venv/bin/python bench/wpd.py [--reps 3] [--cells 1000,4000] [--quick]
+    bench/peer/.venv/bin/python bench/wpd.py --across 1000,2000,4000,8000 [--reps 3]
 
 Default case (phi0 = 0.25, U = 30), t = 4 t_s, h at t = 0.5, 1, ..., 4. Two error measures,
 each its own plot per grid:
 - time error: max |h - h_ref| against a tight run on the same grid and transport (CVODE at
   rtol 1e-11, atol 1e-13): what the time integrator controls;
 - continuum error: max |h - h_ext| against the Richardson-extrapolated value of
-  `gelcollapse converge` (MUSCL/van Leer, CVODE rtol 1e-8, N = 2000 to 16000): what a user cares
-  about. Its GCI is drawn as a band: an error inside it is not resolved by the reference.
+  `gelcollapse converge` (WENO5, CVODE rtol 1e-8, atol 1e-12, N = 4000, 8000, 16000; the finest
+  grid's value where the sequence oscillates, see continuum_from): what a user cares about. Its GCI is drawn as a band: an error inside it is not resolved by the reference.
 
-Series, for both transports: the explicit solver (CFL sweep; forward Euler for upwind, SSP-RK2 for
-MUSCL), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; and the Python peers (upwind only):
-the numpy explicit scheme (CFL sweep) and scipy's BDF (rtol sweep, band Jacobian).
+Series, for upwind and MUSCL: the explicit solver (CFL sweep; forward Euler for upwind, SSP-RK2 for
+MUSCL), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; for WENO5 (which IDA does not run):
+the explicit solver and CVODE; and the Python peers (upwind only): the numpy explicit scheme (CFL
+sweep) and scipy's BDF (rtol sweep, band Jacobian). `--only cvode,explicit` keeps the series whose
+name contains one of the words (a grid where IDA's MUSCL runs would take too long).
 Wall time is the solver's own (summary.json `solver.wall_s`, outputs not included; the peers time
 their loop alone). Every point is the median of --reps repetitions, interleaved (rep 1 of every
 point, then rep 2, ...). Writes bench/wpd.csv, bench/wpd-{time,continuum}-N{cells}.png/.svg and
-caches the references in bench/wpd-reference.json (delete it to recompute).
+caches the references in bench/wpd-reference.json (delete it to recompute). `--across GRIDS`
+instead runs each solver and transport at one tolerance (rtol 1e-6, CFL 0.5) on a sequence of
+grids and plots wall time against the continuum error (bench/wpd-grids.csv/.png/.svg): the cost
+of a given accuracy of the model's answer, which at one grid is fixed by the grid.
 """
 
 from __future__ import annotations
@@ -44,7 +50,9 @@ sys.path.insert(0, str(HERE / "peer"))
 
 TIMES = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
 T_END = 4.0
-TRANSPORTS = ["upwind", "muscl"]
+TRANSPORTS = ["upwind", "muscl", "weno5"]
+# Transports IDA (and so auto) runs: WENO5 has no analytic Jacobian (docs/transport.md).
+IDA_TRANSPORTS = ["upwind", "muscl"]
 
 
 def log(msg: str) -> None:
@@ -82,7 +90,31 @@ def gc_run(cells: int, transport: str, solver: str, tmp: Path, rtol=None, atol=N
     return {"wall": s["solver"]["wall_s"], "steps": s["solver"]["steps"], "h": h}
 
 
-def references(cells_list, tmp: Path) -> dict:
+def continuum_from(converge: dict) -> dict:
+    """The continuum value of h at TIMES from a `converge.json`, with its bar.
+
+    The Richardson-extrapolated value where the grid sequence converges monotonically; where it
+    oscillates or diverges (the compaction, at differences of a few 1e-5 H) the finest grid's
+    value, with the last difference between grids as its bar, because an extrapolation through
+    an oscillation is not an estimate of anything.
+    """
+    obs = converge["observables"]
+    cont = {}
+    for t in TIMES:
+        name = next(k for k in obs if k.startswith("h(") and k[2:-1] != "t_end"
+                    and abs(float(k[2:-1]) - t) < 1e-9)
+        o = obs[name]
+        erratic = {"non-monotone", "oscillatory", "divergent"} & set(o["flags"])
+        if erratic:
+            value, bar = o["values"][-1], abs(o["values"][-1] - o["values"][-2])
+        else:
+            value, bar = o["extrapolated"], o["gci_abs"]
+        cont[str(t)] = {"value": value, "gci_abs": bar, "flags": o["flags"],
+                        "finest": o["values"][-1], "cells": o["cells"]}
+    return cont
+
+
+def references(cells_list, tmp: Path, continuum_file: Path | None = None) -> dict:
     """Same-grid references per (N, transport) and the continuum value; cached."""
     path = HERE / "wpd-reference.json"
     ref = json.loads(path.read_text()) if path.exists() else {}
@@ -98,21 +130,18 @@ def references(cells_list, tmp: Path) -> dict:
                 raise RuntimeError(f"reference {key}: {r['failed']}")
             ref.setdefault("same_grid", {})[key] = {str(t): h for t, h in r["h"].items()}
             changed = True
+    if continuum_file is not None:
+        ref["continuum"] = continuum_from(json.loads(continuum_file.read_text()))
+        changed = True
     if "continuum" not in ref:
-        log("continuum reference: converge MUSCL/van Leer, N = 2000..16000 (several minutes)")
+        log("continuum reference: converge WENO5, N = 4000, 8000, 16000 (about 15 minutes)")
         out = tmp / "converge"
-        subprocess.run([str(EXE), "converge", "--transport", "muscl", "--cells",
-                        "2000,4000,8000,16000", "--t-end", str(T_END), "--times", times_arg(),
-                        "--solver", "cvode", "--no-progress", "--out", str(out), "--force"],
+        subprocess.run([str(EXE), "converge", "--transport", "weno5", "--cells",
+                        "4000,8000,16000", "--t-end", str(T_END), "--times", times_arg(),
+                        "--solver", "cvode", "--rtol", "1e-8", "--atol", "1e-12",
+                        "--no-progress", "--out", str(out), "--force"],
                        check=True, capture_output=True)
-        obs = json.loads((out / "converge.json").read_text())["observables"]
-        cont = {}
-        for t in TIMES:
-            name = next(k for k in obs if k.startswith("h(") and abs(float(k[2:-1]) - t) < 1e-9)
-            o = obs[name]
-            cont[str(t)] = {"value": o["extrapolated"], "gci_abs": o["gci_abs"],
-                            "flags": o["flags"], "finest": o["values"][-1]}
-        ref["continuum"] = cont
+        ref["continuum"] = continuum_from(json.loads((out / "converge.json").read_text()))
         changed = True
     if changed:
         path.write_text(json.dumps(ref, indent=1) + "\n")
@@ -129,10 +158,13 @@ def points(cells: int, quick: bool):
         rtols = [r for r in rtols if r >= 1e-9]
     out = []
     for tr in TRANSPORTS:
-        out += [(f"ida {tr}", tr, "ida", "rtol", r) for r in rtols]
+        if tr in IDA_TRANSPORTS:
+            out += [(f"ida {tr}", tr, "ida", "rtol", r) for r in rtols]
         out += [(f"cvode {tr}", tr, "cvode", "rtol", r) for r in rtols]
         out += [(f"explicit {tr}", tr, "explicit", "cfl", c) for c in cfls]
-        out += [(f"auto {tr}", tr, "auto", "rtol", r) for r in ([1e-6, 1e-8] if not quick else [1e-6])]
+        if tr in IDA_TRANSPORTS:
+            out += [(f"auto {tr}", tr, "auto", "rtol", r)
+                    for r in ([1e-6, 1e-8] if not quick else [1e-6])]
     out += [("numpy explicit upwind", "upwind", "numpy", "cfl", c) for c in cfls]
     if cells <= 1000:
         out += [("scipy BDF upwind", "upwind", "scipy-bdf", "rtol", r)
@@ -177,14 +209,14 @@ def plot(rows, cells: int, measure: str, ref: dict) -> list[Path]:
                      if r["cells"] == cells and r["series"] == s and r["wall_median"] is not None)
         if not pts:
             continue
-        ls = "--" if "upwind" in s else "-"
+        ls = {"upwind": "--", "muscl": "-", "weno5": ":"}[s.split()[-1]]
         ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
                   color=colours[s.split()[0]], label=s)
     if measure == "continuum":
         # Errors below the reference's own bar are not resolved by it.
         gci = max(ref["continuum"][str(t)]["gci_abs"] for t in TIMES)
         lo = min(ax.get_xlim()[0], gci / 3)
-        ax.axvspan(lo, gci, color="0.85", zorder=0, label=f"reference GCI ({gci:.1e} H)")
+        ax.axvspan(lo, gci, color="0.85", zorder=0, label=f"reference bar ({gci:.1e} H)")
         ax.set_xlim(lo, ax.get_xlim()[1])
     ax.set_xlabel(f"max |h - h_ref| over t = 0.5..4 t_s [H] ({measure} error)")
     ax.set_ylabel("solver wall time [s] (median)")
@@ -202,11 +234,103 @@ def plot(rows, cells: int, measure: str, ref: dict) -> list[Path]:
     return files
 
 
+# The across-grids diagram: each series at one tolerance (time error far below the grid's) on a
+# sequence of grids, so that its curve is the cost of accuracy against the continuum.
+ACROSS_RTOL = 1e-6
+ACROSS_SERIES = [  # (series, transport, solver, knob name, knob, largest N run)
+    ("cvode weno5", "weno5", "cvode", "rtol", ACROSS_RTOL, 8000),
+    ("cvode muscl", "muscl", "cvode", "rtol", ACROSS_RTOL, 8000),
+    ("cvode upwind", "upwind", "cvode", "rtol", ACROSS_RTOL, 8000),
+    ("ida upwind", "upwind", "ida", "rtol", ACROSS_RTOL, 8000),
+    ("ida muscl", "muscl", "ida", "rtol", ACROSS_RTOL, 4000),
+    ("explicit weno5", "weno5", "explicit", "cfl", 0.5, 8000),
+    ("explicit upwind", "upwind", "explicit", "cfl", 0.5, 8000),
+    ("numpy explicit upwind", "upwind", "numpy", "cfl", 0.5, 4000),
+]
+
+
+def across(grids, reps: int, ref: dict, tmp: Path) -> list[Path]:
+    """Runs ACROSS_SERIES on `grids` (reps interleaved) and writes bench/wpd-grids.*."""
+    cont = {float(t): v["value"] for t, v in ref["continuum"].items()}
+    plan = [(n, *p[:5]) for n in grids for p in ACROSS_SERIES if n <= p[5]]
+    walls = {i: [] for i in range(len(plan))}
+    result = {}
+    for rep in range(reps):
+        for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
+            log(f"across rep {rep + 1}/{reps} N = {n} {series} {knob_name} {knob:g}")
+            if solver == "numpy":
+                r = peer_run(n, solver, knob)
+            else:
+                kw = {"cfl": knob} if knob_name == "cfl" else {"rtol": knob, "atol": knob / 100}
+                r = gc_run(n, tr, solver, tmp, **kw)
+            result[i] = r
+            if "failed" in r:
+                log(f"  failed: {r['failed']}")
+            else:
+                walls[i].append(r["wall"])
+    rows = []
+    for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
+        r = result[i]
+        ok = "failed" not in r and walls[i]
+        rows.append({"cells": n, "series": series, "transport": tr, "solver": solver,
+                     "knob": knob_name, "value": knob,
+                     "wall_median": statistics.median(walls[i]) if ok else None,
+                     "wall_min": min(walls[i]) if ok else None,
+                     "wall_max": max(walls[i]) if ok else None, "reps": len(walls[i]),
+                     "steps": r.get("steps") if ok else None,
+                     "continuum_error": max_error(r["h"], cont) if ok else None,
+                     "failure": r.get("failed", "")})
+    with open(HERE / "wpd-grids.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 6))
+    colours = {"ida": "C0", "cvode": "C1", "explicit": "C2", "numpy": "C4"}
+    for series, tr, *_ in ACROSS_SERIES:
+        pts = sorted((r["continuum_error"], r["wall_median"], r["cells"]) for r in rows
+                     if r["series"] == series and r["wall_median"] is not None
+                     and r["continuum_error"] is not None)
+        if not pts:
+            continue
+        ls = {"upwind": "--", "muscl": "-", "weno5": ":"}[tr]
+        ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
+                  color=colours[series.split()[0]], label=series)
+        for e, wall, n in pts:
+            ax.annotate(f"{n}", (e, wall), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    bar = max(v["gci_abs"] for v in ref["continuum"].values())
+    lo = min(ax.get_xlim()[0], bar / 3)
+    ax.axvspan(lo, bar, color="0.85", zorder=0, label=f"reference bar ({bar:.1e} H)")
+    ax.set_xlim(lo, ax.get_xlim()[1])
+    for level in (1e-4, 3e-4):
+        ax.axvline(level, color="0.5", lw=0.8, ls="-.")
+    ax.set_xlabel("max |h - h_continuum| over t = 0.5..4 t_s [H] (labels: N)")
+    ax.set_ylabel("solver wall time [s] (median)")
+    ax.set_title(f"default case to t = 4 t_s across grids (rtol {ACROSS_RTOL:g}, CFL 0.5)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    files = [HERE / "wpd-grids.csv"]
+    for ext in ("png", "svg"):
+        p = HERE / f"wpd-grids.{ext}"
+        fig.savefig(p, dpi=120)
+        files.append(p)
+    plt.close(fig)
+    return files
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--cells", default="1000,4000")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--continuum", type=Path, default=None,
+                    help="take the continuum value from this converge.json (replaces the cached one)")
+    ap.add_argument("--only", default="",
+                    help="comma-separated words: keep the series whose name contains one")
+    ap.add_argument("--across", default="",
+                    help="only the across-grids diagram, on these grids (e.g. 1000,2000,4000,8000)")
     ap.add_argument("--from-raw", action="store_true",
                     help="no runs: rebuild the CSV and plots from bench/wpd-raw.jsonl")
     a = ap.parse_args()
@@ -219,10 +343,16 @@ def main() -> int:
         tmp = Path(tmpdir)
         EXE = tmp / "gelcollapse"
         shutil.copy2(BUILT, EXE)
-        ref = references(cells_list, tmp)
+        ref = references(cells_list, tmp, a.continuum)
+        if a.across:
+            files = across([int(x) for x in a.across.split(",")], a.reps, ref, tmp)
+            log("wrote " + ", ".join(str(p.relative_to(REPO)) for p in files))
+            return 0
         if not a.from_raw:
             (HERE / "wpd-raw.jsonl").unlink(missing_ok=True)
-        plan = [(n, *p) for n in cells_list for p in points(n, a.quick)]
+        only = [w for w in a.only.split(",") if w]
+        plan = [(n, *p) for n in cells_list for p in points(n, a.quick)
+                if not only or any(w in p[0] for w in only)]
         walls = {i: [] for i in range(len(plan))}
         result = {}
         if a.from_raw:
