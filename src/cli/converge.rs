@@ -28,7 +28,7 @@ pub const DEFAULT_TIMES: &str = "0.5,1,2,4";
 #[command(mut_arg("cells", |a| a.long("single-cells").hide(true)))]
 #[command(mut_arg("out", |a| a.help("Output folder [default: results/converge_phi0-<phi0>_U-<U>_N-<finest>]")))]
 #[command(mut_arg("rtol", |a| a.help("Relative tolerance; tight, so that the time error stays far below the space error [default: 1e-8]")))]
-#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi [default: 1e-12]")))]
+#[command(mut_arg("atol", |a| a.help("Absolute tolerance on phi [default: 1e-10]")))]
 #[command(mut_arg("max_steps", |a| a.help("Step budget per grid [default: 1e8]")))]
 #[command(mut_arg("times", |a| a.help("Output times [t_s] whose h is followed: \"T1,T2,...\" or \"START:STOP:COUNT\" [default: 0.5,1,2,4 up to t_end, and t_end]")))]
 pub struct ConvergeArgs {
@@ -275,7 +275,7 @@ mod tests {
         let (cfg, out) = resolve(&ConvergeArgs::default()).unwrap();
         assert_eq!(cfg.cells, vec![500, 1000, 2000, 4000]);
         assert_eq!(cfg.case.solver.kind, SolverKind::Cvode);
-        assert_eq!((cfg.case.solver.rtol, cfg.case.solver.atol), (1e-8, 1e-12));
+        assert_eq!((cfg.case.solver.rtol, cfg.case.solver.atol), (1e-8, 1e-10));
         assert_eq!(cfg.case.plan().times(), &[0.5, 1.0, 2.0, 4.0]);
         assert!(out.ends_with("converge_phi0-0.25_U-30_N-4000"), "{out:?}");
         // A file's t_end below the default output times clips them (and adds the debris time).

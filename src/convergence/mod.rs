@@ -6,7 +6,7 @@
 //! - Every grid runs the same [`RunConfig`] with only `params.cells` changed, so any transport
 //!   or closure choice of the template is the one studied.
 //! - The time integrator is a SUNDIALS backend at a tight tolerance (default CVODE, rtol 1e-8,
-//!   atol 1e-12): its error is then far below the spatial one (issue 11 measured differences
+//!   atol 1e-10): its error is then far below the spatial one (issue 11 measured differences
 //!   of 1e-4 to 1e-3 H between grids), and differences between grids at or below
 //!   [`NOISE_FACTOR`] rtol |value| are flagged as noise rather than read as an order.
 //! - The observables are those of [`observables::measure`]; each one's grid sequence goes
@@ -32,8 +32,10 @@ pub const DEFAULT_SOLVER: SolverKind = SolverKind::Cvode;
 /// Default relative tolerance: 1e-8 keeps the time error some 1e4 times below the grid
 /// differences of the default case (issue 11).
 pub const DEFAULT_RTOL: f64 = 1e-8;
-/// Default absolute tolerance on phi.
-pub const DEFAULT_ATOL: f64 = 1e-12;
+/// Default absolute tolerance on phi: `run`'s 1e-10. 1e-12 (the default before) changed h by at
+/// most 2.3e-9 H (CVODE, N = 4000, rtol 1e-8, t <= 4 t_s, T_d identical) and cost 1.7x (upwind),
+/// 1.1x (MUSCL) and 3.3x (WENO5) the wall, spent on the emptied cells above the interface.
+pub const DEFAULT_ATOL: f64 = 1e-10;
 /// Differences at or below NOISE_FACTOR * rtol * |value| are within the time integrator's global
 /// error (a BDF's global error is typically 1 to 100 times its local tolerance).
 pub const NOISE_FACTOR: f64 = 100.0;
