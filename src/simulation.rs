@@ -115,8 +115,8 @@ impl RunConfig {
                 "transport",
                 transport.label(),
                 format!(
-                    "upwind or muscl with --solver {}: IDA's analytic Jacobian covers those \
-                     only (run weno5 with --solver cvode or explicit)",
+                    "upwind or muscl with solver {}: IDA's analytic Jacobian covers those \
+                     only (run weno5 with solver cvode or explicit)",
                     s.kind.name()
                 ),
             ));

@@ -130,11 +130,11 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
         // WENO5 has no analytic Jacobian: not on IDA (nor auto), not for sensitivities or fits.
         (
             &["run", "--transport", "weno5"],
-            "invalid `transport` = weno5: must be upwind or muscl with --solver ida",
+            "invalid `transport` = weno5: must be upwind or muscl with solver ida",
         ),
         (
             &["sweep", "--transport", "weno5", "--solver", "auto"],
-            "must be upwind or muscl with --solver auto",
+            "must be upwind or muscl with solver auto",
         ),
         (
             &["sensitivity", "--transport", "weno5"],

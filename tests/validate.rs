@@ -177,7 +177,15 @@ fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk2_steps_are_second_order()
     // 2.001 (L1 phi) and 1.958 (h) when measured.
     let (_dir, out) = common::temp_out("v");
     common::gelcollapse()
-        .args(["validate", "--transport", "weno5", "--cells", "200", "--t-end", "1"])
+        .args([
+            "validate",
+            "--transport",
+            "weno5",
+            "--cells",
+            "200",
+            "--t-end",
+            "1",
+        ])
         .args(["--cfl", "0.1,0.2,0.4", "--out", out.to_str().unwrap()])
         .assert()
         .succeeds_saying(&["reference: CVODE rtol 1e-9", "(SSP-RK2: 2)"]);
