@@ -127,7 +127,8 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
             &["reproduce", "--cells", ""],
             "invalid `cells` = \"\": empty",
         ),
-        // WENO5 has no analytic Jacobian: not on IDA (nor auto), not for sensitivities or fits.
+        // WENO5 has no analytic Jacobian: not on IDA (nor auto). (Sensitivities and fits take
+        // SUNDIALS' difference quotients for it: tests/sensitivity.rs.)
         (
             &["run", "--transport", "weno5"],
             "invalid `transport` = weno5: must be upwind or muscl with solver ida",
@@ -135,22 +136,6 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
         (
             &["sweep", "--transport", "weno5", "--solver", "auto"],
             "must be upwind or muscl with solver auto",
-        ),
-        (
-            &["sensitivity", "--transport", "weno5"],
-            "covers the upwind and MUSCL fluxes only, not weno5",
-        ),
-        (
-            &[
-                "fit",
-                "--transport",
-                "weno5",
-                "--free",
-                "phi0",
-                "--data",
-                "x.csv",
-            ],
-            "covers the upwind and MUSCL fluxes only, not weno5",
         ),
     ];
     for (args, message) in cases {

@@ -122,3 +122,28 @@ fn during_the_delay_no_parameter_is_determined_and_the_summary_says_so() {
     let s = common::read_json(&out.join("sensitivity.json"));
     assert!(s["identifiability"]["relative_standard_errors"]["phi_m"].is_null());
 }
+
+#[test]
+fn a_weno5_study_runs_on_difference_quotients_and_says_so() {
+    // WENO5 has no analytic tangent: the command takes SUNDIALS' difference quotients instead
+    // of refusing (it did, exit 2, before), and sensitivity.json names the method.
+    let (_dir, out) = temp_out("sens");
+    gelcollapse()
+        .args([
+            "sensitivity",
+            "--transport",
+            "weno5",
+            "--cells",
+            "100",
+            "--t-end",
+            "1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let s = common::read_json(&out.join("sensitivity.json"));
+    let method = s["settings"]["method"].as_str().unwrap();
+    assert!(method.contains("difference quotients"), "{method}");
+    assert_eq!(s["params"]["transport"], "weno5", "{}", s["params"]);
+}

@@ -65,9 +65,7 @@ pub struct FitRequest {
 /// file's content.
 pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<String>> {
     let mut params = resolve_params(&args.physics, file);
-    let mut errors: Vec<String> = crate::sensitivity::unsupported_scheme(params.transport_scheme())
-        .into_iter()
-        .collect();
+    let mut errors: Vec<String> = Vec::new();
     let free = match args.free.as_deref() {
         None => {
             errors.push(

@@ -115,9 +115,6 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
     if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
-    errors.extend(crate::sensitivity::unsupported_scheme(
-        params.transport_scheme(),
-    ));
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
     errors.extend(positive("t_end", t_end, "[t_s]").map(|e| e.to_string()));
     let times = match &args.case.times {
@@ -161,6 +158,7 @@ pub fn compute(
     let model = Model::new(params);
     let column = Column::with_transport(model, params.cells, params.transport_scheme());
     let run = SensitivitySolver::new(study.rtol, ATOL)
+        .for_transport(column.transport())
         .run_until(&column, &PARAMETERS, &study.times, cancel)
         .map_err(|e| CliError::Failed(format!("sensitivity run failed: {e}")))?;
     let identifiability = Identifiability::of(&run);
@@ -182,7 +180,8 @@ pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde
     let fields = serde_json::json!({
         "params": study.params,
         "settings": {"t_end": study.t_end, "times": study.times, "rtol": study.rtol, "atol": ATOL,
-                     "method": SensitivitySolver::new(study.rtol, ATOL).describe()},
+                     "method": SensitivitySolver::new(study.rtol, ATOL)
+                         .for_transport(study.params.transport_scheme()).describe()},
         "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
             serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
         "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",

@@ -98,6 +98,7 @@ impl Evaluator {
             return Ok(Evaluation { h, dh });
         }
         let run = SensitivitySolver::new(self.rtol, self.atol)
+            .for_transport(column.transport())
             .run_until(&column, &sens, &tau[first..], cancel)
             .map_err(|e| e.to_string())?;
         let need_rate = self.free.contains(&FitParameter::StokesSpeed);

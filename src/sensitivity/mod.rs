@@ -17,7 +17,8 @@
 //!   case's own k0, which reproduces every coefficient of the velocity solve.
 //!
 //! # Method
-//! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]): ds/dt =
+//! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]; WENO5, which has no
+//! analytic tangent, takes the difference quotients: [`SensitivitySolver::for_transport`]): ds/dt =
 //! (df/dphi) s + df/dp from [`RateTangent`], i.e. the DAE's analytic Jacobian (the one IDA
 //! uses) with the velocity eliminated by one tridiagonal solve per parameter, and the velocity
 //! rows' derivatives in phi_m and B = (ell k0)^2 (exact: the couplings are proportional to B).
@@ -176,7 +177,9 @@ pub fn interface_sensitivity(grid: &Grid, phi: &[f64], dphi: &[f64], phi0: f64, 
 pub struct SensColumn {
     ode: ColumnOde,
     applied: [f64; 3],
-    tangent: RateTangent,
+    /// The analytic tangent, for the transports that have one (not WENO5, whose sensitivities
+    /// come from SUNDIALS' difference quotients: [`SensitivitySolver::for_transport`]).
+    tangent: Option<RateTangent>,
     /// The state and parameters of the tangent's linearisation (empty: none yet). CVODES's
     /// staggered corrector calls fS at one converged state once per sensitivity iteration, so
     /// the linearisation is reused while both are unchanged bit for bit.
@@ -186,7 +189,10 @@ pub struct SensColumn {
 impl SensColumn {
     fn new(column: Column, linear: CvodeLinear) -> Self {
         let applied = parameter_array(&column.model);
-        let tangent = RateTangent::new(&column.grid, column.transport());
+        let transport = column.transport();
+        let tangent = transport
+            .has_analytic_jacobian()
+            .then(|| RateTangent::new(&column.grid, transport));
         Self {
             ode: ColumnOde::for_sensitivities(column, linear),
             applied,
@@ -251,6 +257,9 @@ impl ParametricOdeSystem for SensColumn {
         _ydot: &[f64],
     ) -> CallbackResult {
         self.apply(p)?;
+        let Some(tangent) = self.tangent.as_mut() else {
+            return Err(CallbackError::Fatal(NO_TANGENT.into()));
+        };
         let same = |a: &[f64], b: &[f64]| {
             a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
         };
@@ -264,7 +273,7 @@ impl ParametricOdeSystem for SensColumn {
         let v = column
             .velocity(y)
             .map_err(crate::integrators::ida::recoverable)?;
-        self.tangent.linearise(&model, y, v);
+        tangent.linearise(&model, y, v);
         self.linearised_at.0.extend_from_slice(y);
         self.linearised_at.1 = self.applied;
         Ok(())
@@ -274,26 +283,36 @@ impl ParametricOdeSystem for SensColumn {
     /// through B = (ell k0)^2, dB/dell = 2 B/ell.
     fn sensitivity_rhs(&mut self, parameter: usize, s: &[f64], sdot: &mut [f64]) -> CallbackResult {
         let model = self.ode.column_mut().model;
+        let Some(tangent) = self.tangent.as_mut() else {
+            return Err(CallbackError::Fatal(NO_TANGENT.into()));
+        };
         match Parameter::ALL[parameter] {
-            Parameter::Phi0 => self.tangent.apply(s, None, sdot),
-            Parameter::PhiM => self.tangent.apply(s, Some((Coefficient::PhiM, 1.0)), sdot),
+            Parameter::Phi0 => tangent.apply(s, None, sdot),
+            Parameter::PhiM => tangent.apply(s, Some((Coefficient::PhiM, 1.0)), sdot),
             Parameter::Ell => {
                 let db_dell = 2.0 * model.stress_prefactor / ell(&model);
-                self.tangent
-                    .apply(s, Some((Coefficient::StressPrefactor, db_dell)), sdot)
+                tangent.apply(s, Some((Coefficient::StressPrefactor, db_dell)), sdot)
             }
         }
         Ok(())
     }
 }
 
-/// Why sensitivities (and so fits) of `transport` cannot be computed, or None: their right-hand
-/// sides come from IDA's analytic Jacobian, which covers upwind and MUSCL, not WENO5.
-pub fn unsupported_scheme(transport: crate::discretisation::Transport) -> Option<String> {
-    (!transport.has_analytic_jacobian()).then(|| {
+/// What an analytic sensitivity callback says if CVODES calls it without a tangent (never, by
+/// [`unsupported_scheme`]).
+const NO_TANGENT: &str = "no analytic sensitivity tangent for this transport";
+
+/// Why sensitivities of `transport` cannot be computed with right-hand sides `rhs`, or None: the
+/// analytic ones come from IDA's analytic Jacobian, which covers upwind and MUSCL, not WENO5
+/// ([`SensitivitySolver::for_transport`] picks the difference quotients there).
+pub fn unsupported_scheme(
+    transport: crate::discretisation::Transport,
+    rhs: SensRhs,
+) -> Option<String> {
+    (rhs == SensRhs::Analytic && !transport.has_analytic_jacobian()).then(|| {
         format!(
-            "sensitivities (and fits) use the analytic Jacobian, which covers the upwind and \
-             MUSCL fluxes only, not {}",
+            "analytic sensitivity right-hand sides use the analytic Jacobian, which covers the \
+             upwind and MUSCL fluxes only, not {} (use SUNDIALS' difference quotients)",
             transport.label()
         )
     })
@@ -303,12 +322,13 @@ pub fn unsupported_scheme(transport: crate::discretisation::Transport) -> Option
 /// differences of full runs, or None. Checked (tests/sensitivity.rs, N = 120, rtol 1e-8; worst
 /// difference relative to each parameter's largest |dh/dp|): upwind 1.4e-5; MUSCL with van Leer
 /// 3.0e-4, van Albada 4.5e-4, minmod 7.8e-5 (analytic right-hand sides and difference
-/// quotients alike). The compressive MC and superbee limiters switch branches more often, so
-/// their piecewise derivatives (and any quotient across a kink) are less trustworthy.
+/// quotients alike); WENO5 (difference quotients, [`SensitivitySolver::for_transport`]) 6.8e-5.
+/// The compressive MC and superbee limiters switch branches more often, so their piecewise
+/// derivatives (and any quotient across a kink) are less trustworthy.
 pub fn unchecked_scheme_warning(params: &crate::physics::Params) -> Option<String> {
     use crate::physics::scheme::{Limiter, TransportKind};
     match (params.transport, params.limiter) {
-        (TransportKind::Upwind, _) => None,
+        (TransportKind::Upwind | TransportKind::Weno5, _) => None,
         (_, Limiter::VanLeer | Limiter::VanAlbada | Limiter::Minmod) => None,
         (_, limiter) => Some(format!(
             "warning: sensitivities with --limiter {} are not checked against finite \
@@ -380,6 +400,15 @@ impl SensitivitySolver {
             scaled_atol: Some(Self::SCALED_ATOL),
             rhs: SensRhs::Analytic,
         }
+    }
+
+    /// These settings for `transport`: the analytic right-hand sides where it has an analytic
+    /// tangent, SUNDIALS' centred difference quotients (pbar = |p|) for WENO5, which has none.
+    pub fn for_transport(mut self, transport: crate::discretisation::Transport) -> Self {
+        if self.rhs == SensRhs::Analytic && !transport.has_analytic_jacobian() {
+            self.rhs = SensRhs::DifferenceQuotients;
+        }
+        self
     }
 
     /// One line saying how the sensitivities are computed, for the JSON outputs.
@@ -481,7 +510,7 @@ impl SensitivitySolver {
         if parameters.is_empty() {
             return Err(SensitivityError::Invalid("no parameters".into()));
         }
-        if let Some(why) = unsupported_scheme(column.transport()) {
+        if let Some(why) = unsupported_scheme(column.transport(), self.rhs) {
             return Err(SensitivityError::Invalid(why));
         }
         for (i, p) in parameters.iter().enumerate() {
