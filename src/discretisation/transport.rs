@@ -274,7 +274,11 @@ pub fn weno5_face(p: [f64; 5]) -> f64 {
 /// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell, which the zero wall fluxes
 /// never see), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
 /// positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
-/// the floor carries nothing (volume_balance::PHI_CARRIED).
+/// the floor carries nothing (volume_balance::PHI_CARRIED), and a negative one (an implicit
+/// solver's undershoot) carries its own value, as upwind does, so that it relaxes back towards
+/// zero (clamping it to 0 froze undershoots; CVODE, default case, N = 1000, rtol 1e-8, to
+/// t = 50: phi_min -3.3e-9 fixed from t = 6 on in 539 cells and 3906 Newton failures, against
+/// -2.7e-11 still relaxing and 3124 when carried).
 #[inline]
 pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
     let n = phi.len() as isize;
@@ -288,9 +292,12 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
     if !volume_balance::carries(up) {
         return 0.0;
     }
+    if up < 0.0 {
+        return up;
+    }
     weno5_face([at(-2), at(-1), up, at(1), at(2)])
         .max(0.0)
-        .min(2.0 * up.max(0.0))
+        .min(2.0 * up)
 }
 
 /// Writes the WENO5 fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) [v_s] and
@@ -356,7 +363,7 @@ mod tests {
                 assert!((0.0..=2.0 * up).contains(&f), "face {i}, v {vi}: {f}");
             }
         }
-        assert_eq!(weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1), 0.0);
+        assert_eq!(weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1), -1e-9);
     }
 
     #[test]
