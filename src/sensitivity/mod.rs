@@ -484,7 +484,30 @@ pub enum SensitivityError {
     /// Its cancel flag was set (Ctrl-C in Python): stopped at an output time.
     #[error("cancelled at t = {0} t_s")]
     Cancelled(f64),
+    /// The sensitivities broke the mass invariant (d mean(phi)/d phi0 = 1, 0 for the others)
+    /// by more than [`MASS_DRIFT_LIMIT`]: they are not to be trusted, and nothing is written.
+    #[error(
+        "the sensitivities are unstable: at t = {t} t_s d mean(phi)/d {parameter} is off its \
+         exact value ({exact}) by {drift:.1e}, beyond {MASS_DRIFT_LIMIT:e} (a tighter --rtol, \
+         another transport or grid may help)"
+    )]
+    Unstable {
+        /// Output time [t_s].
+        t: f64,
+        /// The parameter whose sensitivity drifted.
+        parameter: &'static str,
+        /// Its exact d mean(phi)/dp.
+        exact: f64,
+        /// |computed - exact|.
+        drift: f64,
+    },
 }
+
+/// Largest |d mean(phi)/dp - exact| accepted at an output time. Healthy runs drift by about
+/// 1e-10 per t_s (difference quotients) or 1e-16 (analytic, tests/sensitivity.rs); a MUSCL
+/// study at N = 1000, rtol 1e-6 (`gelcollapse sensitivity --transport muscl`) returned
+/// scaled sensitivities of 1e54 without any CVODES error, which this catches.
+pub const MASS_DRIFT_LIMIT: f64 = 1e-6;
 
 impl SensitivitySolver {
     /// Integrates `column` from its initial state (uniform phi0) and returns h, dh/dp and the
@@ -579,7 +602,20 @@ impl SensitivitySolver {
             let dphi: Vec<Vec<f64>> = (0..parameters.len())
                 .map(|i| cvodes.sensitivity(i).to_vec())
                 .collect();
-            outputs.push(output_at(&grid, model.phi0, parameters, t, phi, dphi));
+            let output = output_at(&grid, model.phi0, parameters, t, phi, dphi);
+            for (&q, &m) in parameters.iter().zip(&output.mean_dphi) {
+                let exact = if q == Parameter::Phi0 { 1.0 } else { 0.0 };
+                let drift = (m - exact).abs();
+                if !(drift <= MASS_DRIFT_LIMIT) {
+                    return Err(SensitivityError::Unstable {
+                        t,
+                        parameter: q.name(),
+                        exact,
+                        drift,
+                    });
+                }
+            }
+            outputs.push(output);
         }
         Ok(SensitivityRun {
             parameters: parameters.to_vec(),
