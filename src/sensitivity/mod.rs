@@ -606,7 +606,7 @@ impl SensitivitySolver {
             for (&q, &m) in parameters.iter().zip(&output.mean_dphi) {
                 let exact = if q == Parameter::Phi0 { 1.0 } else { 0.0 };
                 let drift = (m - exact).abs();
-                if !(drift <= MASS_DRIFT_LIMIT) {
+                if drift.is_nan() || drift > MASS_DRIFT_LIMIT {
                     return Err(SensitivityError::Unstable {
                         t,
                         parameter: q.name(),
