@@ -12,7 +12,7 @@ each its own plot per grid:
 - time error: max |h - h_ref| against a tight run on the same grid and transport (CVODE at
   rtol 1e-11, atol 1e-13): what the time integrator controls;
 - continuum error: max |h - h_ext| against the Richardson-extrapolated value of
-  `gelcollapse converge` (WENO5, CVODE rtol 1e-8, atol 1e-12, N = 4000, 8000, 16000; the finest
+  `gelcollapse converge` (WENO5, CVODE rtol 1e-8, atol 1e-12, N = 2000 to 16000; the finest
   grid's value where the sequence oscillates, see continuum_from): what a user cares about. Its GCI is drawn as a band: an error inside it is not resolved by the reference.
 
 Series, for upwind and MUSCL: the explicit solver (CFL sweep; forward Euler for upwind, SSP-RK2 for
@@ -90,6 +90,10 @@ def gc_run(cells: int, transport: str, solver: str, tmp: Path, rtol=None, atol=N
     return {"wall": s["solver"]["wall_s"], "steps": s["solver"]["steps"], "h": h}
 
 
+# What the continuum value is computed from (kept in bench/wpd-reference.json).
+CONTINUUM_SOURCE = "converge --transport weno5 --solver cvode --rtol 1e-8 --atol 1e-12"
+
+
 def continuum_from(converge: dict) -> dict:
     """The continuum value of h at TIMES from a `converge.json`, with its bar.
 
@@ -131,17 +135,28 @@ def references(cells_list, tmp: Path, continuum_file: Path | None = None) -> dic
             ref.setdefault("same_grid", {})[key] = {str(t): h for t, h in r["h"].items()}
             changed = True
     if continuum_file is not None:
-        ref["continuum"] = continuum_from(json.loads(continuum_file.read_text()))
-        changed = True
+        given = json.loads(continuum_file.read_text())
+        ref["continuum"] = continuum_from(given)
+        transport = given["case"]["params"]["transport"]
+        ref["continuum_source"] = (CONTINUUM_SOURCE if transport == "weno5"
+                                   else f"{continuum_file} ({transport})")
+        path.write_text(json.dumps(ref, indent=1) + "\n")
+    # A cached reference of another scheme (the van Leer one before) is recomputed.
+    if ref.get("continuum_source") not in (None, CONTINUUM_SOURCE) and continuum_file is None:
+        log(f"cached continuum reference from {ref['continuum_source']}: recomputed")
+        ref.pop("continuum", None)
+    if ref.get("continuum_source") is None:
+        ref.pop("continuum", None)
     if "continuum" not in ref:
-        log("continuum reference: converge WENO5, N = 4000, 8000, 16000 (about 15 minutes)")
+        log("continuum reference: converge WENO5, N = 2000 to 16000 (about 10 minutes)")
         out = tmp / "converge"
         subprocess.run([str(EXE), "converge", "--transport", "weno5", "--cells",
-                        "4000,8000,16000", "--t-end", str(T_END), "--times", times_arg(),
+                        "2000,4000,8000,16000", "--t-end", str(T_END), "--times", times_arg(),
                         "--solver", "cvode", "--rtol", "1e-8", "--atol", "1e-12",
                         "--no-progress", "--out", str(out), "--force"],
                        check=True, capture_output=True)
         ref["continuum"] = continuum_from(json.loads((out / "converge.json").read_text()))
+        ref["continuum_source"] = CONTINUUM_SOURCE
         changed = True
     if changed:
         path.write_text(json.dumps(ref, indent=1) + "\n")
@@ -253,6 +268,8 @@ def across(grids, reps: int, ref: dict, tmp: Path) -> list[Path]:
     """Runs ACROSS_SERIES on `grids` (reps interleaved) and writes bench/wpd-grids.*."""
     cont = {float(t): v["value"] for t, v in ref["continuum"].items()}
     plan = [(n, *p[:5]) for n in grids for p in ACROSS_SERIES if n <= p[5]]
+    if not plan:
+        raise SystemExit(f"--across {grids}: no series runs on these grids")
     walls = {i: [] for i in range(len(plan))}
     result = {}
     for rep in range(reps):

@@ -235,8 +235,9 @@ pub fn table(c: &Comparison) -> String {
     if let Some(g) = &c.same_grid {
         let e = &g.errors;
         s += &format!(
-            "against IDA (rtol {:e}) on the same {} cells: max |h - h_ref| = {:.3e} H, max L1 \
+            "against {} (rtol {:e}) on the same {} cells: max |h - h_ref| = {:.3e} H, max L1 \
              phi {:.3e} H, max |phi - phi_ref| = {:.3e}{}\n",
+            g.solver.to_uppercase(),
             g.rtol,
             g.cells,
             e.max_h,
@@ -276,7 +277,7 @@ pub fn json_value(config: &CompareConfig, c: &Comparison) -> serde_json::Value {
             "method": "h and T_d: Richardson extrapolation of the reference grids with GCI_fine \
                        (Celik et al. 2008) as the bar; a difference within the bar is not \
                        judged. phi: L1 against the finest grid mapped onto the solution's grid. \
-                       same_grid: validate's IDA reference on the solution's grid",
+                       same_grid: validate's IDA (CVODE for WENO5) reference on the solution's grid",
         },
         "comparison": c,
     })

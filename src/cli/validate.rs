@@ -30,6 +30,8 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
     };
     let (case, _) = resolve_run(&run_args)?;
     let mut cfg = ValidationConfig::new(case);
+    // validation.json records the case: name the backend its reference runs on.
+    cfg.case.solver.kind = cfg.reference_solver();
     let list = |name: &str, spec: &Option<String>, lo_excl: f64, hi: f64, unit: &str| {
         spec.as_ref()
             .map(|s| {

@@ -12,7 +12,8 @@
 //!   profiles are compared in L1 (dz sum |phi - phi_ref| [H]) with the finest grid's profile
 //!   mapped onto the solution's grid ([`remap`], exact cell averages), and the L1 distance
 //!   between the two finest grids' profiles beside it as the reference's own uncertainty.
-//! - **On the same grid** (when profiles are given): `validate`'s reference (IDA, rtol 1e-9,
+//! - **On the same grid** (when profiles are given): `validate`'s reference (IDA, or CVODE for
+//!   WENO5; rtol 1e-9,
 //!   atol 1e-12) on the solution's grid at the profile times, and `validate`'s errors
 //!   ([`crate::validation::compare_samples`]): the time error of a solver that discretises
 //!   this model as this program does. For this program's own explicit output they are the
@@ -186,6 +187,8 @@ pub struct ContinuumErrors {
 /// The errors against the same-grid reference.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SameGridErrors {
+    /// The reference's SUNDIALS backend ("ida"; "cvode" for WENO5).
+    pub solver: &'static str,
     /// The grid.
     pub cells: usize,
     /// The reference's tolerances.
@@ -507,7 +510,8 @@ fn same_grid(
     };
     let reference = ValidationConfig::new(case).reference_config(cells);
     progress(&format!(
-        "same-grid reference: IDA rtol {:e} on {cells} cells at {} profile times",
+        "same-grid reference: {} rtol {:e} on {cells} cells at {} profile times",
+        reference.solver.kind.name().to_uppercase(),
         reference.solver.rtol,
         p.times.len()
     ));
@@ -539,6 +543,7 @@ fn same_grid(
         complete: true,
     };
     Ok(SameGridErrors {
+        solver: reference.solver.kind.name(),
         cells,
         rtol: reference.solver.rtol,
         atol: reference.solver.atol,

@@ -245,9 +245,11 @@ fn outflow_speed(phi: &[f64], v: &[f64], flux: &[f64]) -> f64 {
     speed
 }
 
-/// WENO5-JS's small constant in its nonlinear weights [-]: far below the smoothness indicators
-/// of any resolved feature (the front's are ~1e-2), so the weights are the ideal ones only where
-/// the profile is smooth to round-off.
+/// WENO5-JS's small constant in its nonlinear weights [-], absolute: far below the smoothness
+/// indicators of any resolved feature (the front's are ~1e-2), so the weights are the ideal
+/// (linear) ones where the profile is smooth, and also in the near-empty supernatant, where
+/// every indicator is below it (phi ~ 1e-9 and less): there the face values may oscillate, and
+/// the clamp of [`weno5_face_value`] bounds them.
 const WENO_EPSILON: f64 = 1e-12;
 
 /// The fifth-order WENO value (Jiang & Shu, J. Comput. Phys. 126 (1996) 202, eqs. 2.8-2.10 and
@@ -271,8 +273,8 @@ pub fn weno5_face(p: [f64; 5]) -> f64 {
 }
 
 /// The face value carried through interior face i for velocity `vi` under WENO5: the upwind
-/// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell, which the zero wall fluxes
-/// never see), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
+/// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell: faces 1, 2, N - 2 and N - 1
+/// use them; the wall faces themselves carry nothing), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
 /// positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
 /// the floor carries nothing (volume_balance::PHI_CARRIED), and a negative one (an implicit
 /// solver's undershoot) carries its own value, as upwind does, so that it relaxes back towards
