@@ -17,8 +17,9 @@
 //!   case's own k0, which reproduces every coefficient of the velocity solve.
 //!
 //! # Method
-//! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]; WENO5, which has no
-//! analytic tangent, takes the difference quotients: [`SensitivitySolver::for_transport`]): ds/dt =
+//! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]; MUSCL, whose analytic
+//! ones go unstable under the staggered corrector, and WENO5, which has no analytic tangent,
+//! take the difference quotients: [`SensitivitySolver::for_transport`]): ds/dt =
 //! (df/dphi) s + df/dp from [`RateTangent`], i.e. the DAE's analytic Jacobian (the one IDA
 //! uses) with the velocity eliminated by one tridiagonal solve per parameter, and the velocity
 //! rows' derivatives in phi_m and B = (ell k0)^2 (exact: the couplings are proportional to B).
@@ -402,10 +403,19 @@ impl SensitivitySolver {
         }
     }
 
-    /// These settings for `transport`: the analytic right-hand sides where it has an analytic
-    /// tangent, SUNDIALS' centred difference quotients (pbar = |p|) for WENO5, which has none.
+    /// These settings for `transport`: the analytic right-hand sides for upwind; SUNDIALS'
+    /// centred difference quotients (pbar = |p|) for WENO5, which has no analytic tangent, and
+    /// for MUSCL, whose analytic right-hand sides go unstable under the staggered corrector.
+    ///
+    /// Measured (MUSCL/van Leer, default case, N = 1000, to t = 4 t_s, rtol 1e-6): staggered
+    /// with analytic right-hand sides broke the mass invariant at t = 3.4 t_s (2.2 t_s at rtol
+    /// 1e-8; p dh/dp reached 1e54 before [`MASS_DRIFT_LIMIT`] was checked); simultaneous with
+    /// them 96454 steps in 83 s, staggered with the quotients 96517 steps in 55 s, dh/dp of the
+    /// two within 2e-6 relative (single runs). Upwind's staggered analytic runs are sound
+    /// (tests/sensitivity.rs).
     pub fn for_transport(mut self, transport: crate::discretisation::Transport) -> Self {
-        if self.rhs == SensRhs::Analytic && !transport.has_analytic_jacobian() {
+        use crate::discretisation::Transport;
+        if self.rhs == SensRhs::Analytic && transport != Transport::Upwind {
             self.rhs = SensRhs::DifferenceQuotients;
         }
         self
@@ -659,6 +669,27 @@ fn output_at(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_upwind_keeps_the_analytic_right_hand_sides() {
+        use crate::discretisation::{Limiter, Transport};
+        let pick = |t| SensitivitySolver::new(1e-6, 1e-10).for_transport(t).rhs;
+        assert_eq!(pick(Transport::Upwind), SensRhs::Analytic);
+        assert_eq!(
+            pick(Transport::Muscl(Limiter::VanLeer)),
+            SensRhs::DifferenceQuotients
+        );
+        assert_eq!(pick(Transport::Weno5), SensRhs::DifferenceQuotients);
+        // A caller's explicit choice of quotients is kept.
+        let forward = SensitivitySolver {
+            rhs: SensRhs::ForwardDifferenceQuotients,
+            ..SensitivitySolver::new(1e-6, 1e-10)
+        };
+        assert_eq!(
+            forward.for_transport(Transport::Upwind).rhs,
+            SensRhs::ForwardDifferenceQuotients
+        );
+    }
 
     #[test]
     fn the_interface_sensitivity_is_the_derivative_of_the_interface_height() {
