@@ -172,9 +172,9 @@ fn a_window_through_300_t_s_rejects_the_transport_only_rule_that_passes_the_shor
 }
 
 #[test]
-fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk2_steps_are_second_order() {
-    // IDA has no WENO5 Jacobian, so the reference is CVODE's; N = 200 to t = 1 t_s: orders
-    // 2.001 (L1 phi) and 1.958 (h) when measured.
+fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk3_steps_are_third_order() {
+    // IDA has no WENO5 Jacobian, so the reference is CVODE's; N = 400 to t = 1 t_s, CFL 0.2,
+    // 0.4, 0.8: orders 2.991 (L1 phi) and 3.002 (h) when measured (SSP-RK2 gave 2.00).
     let (_dir, out) = common::temp_out("v");
     common::gelcollapse()
         .args([
@@ -182,18 +182,18 @@ fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk2_steps_are_second_order()
             "--transport",
             "weno5",
             "--cells",
-            "200",
+            "400",
             "--t-end",
             "1",
         ])
-        .args(["--cfl", "0.1,0.2,0.4", "--out", out.to_str().unwrap()])
+        .args(["--cfl", "0.2,0.4,0.8", "--out", out.to_str().unwrap()])
         .assert()
-        .succeeds_saying(&["reference: CVODE rtol 1e-9", "(SSP-RK2: 2)"]);
+        .succeeds_saying(&["reference: CVODE rtol 1e-9", "(SSP-RK3: 3)"]);
     let json = common::read_json(&out.join("validation.json"));
     let v = &json["validation"];
     assert_eq!(v["reference"]["solver"], "cvode", "{}", v["reference"]);
     for key in ["phi_l1", "h"] {
         let p = v["order"][key].as_f64().unwrap();
-        assert!((p - 2.0).abs() <= 0.15, "order in time {key} = {p}");
+        assert!((p - 3.0).abs() <= 0.2, "order in time {key} = {p}");
     }
 }

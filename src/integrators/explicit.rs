@@ -1,6 +1,6 @@
 //! The paper's explicit scheme (appendix, corrected): forward Euler on the upwind finite-volume
 //! rates, `phi(t + dt) = phi(t) + dt d(phi)/dt`, with the velocity solved at every step. With
-//! MUSCL transport the same step rule drives SSP-RK2 stages instead ([`super::ssp_rk2`]).
+//! MUSCL transport the same step rule drives SSP-RK2 stages instead, WENO5 SSP-RK3 ([`super::ssp_rk`]).
 //!
 //! Forward Euler is linear inside a step, so the delay event (top cell crossing phi0/2) is
 //! located exactly, for this scheme, by linear interpolation within the step where it occurs.
@@ -180,17 +180,15 @@ impl Integrator for ExplicitEuler {
         mut span: Span<'_>,
     ) -> Result<SolverStats, Box<Failure>> {
         if column.transport() != Transport::Upwind {
-            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages.
-            // For WENO5 that is not the stable choice either: linearised WENO5 is unstable
-            // under forward Euler and RK2 at any CFL (Wang & Spiteri, SIAM J. Numer. Anal. 45
-            // (2007) 1871; the Fourier symbol of the ideal weights under RK2 grows by 1e-6,
-            // 1.2e-3 and 0.29 per step at Courant numbers 0.25, 0.5 and 1), stable under SSP-RK3.
-            // The model's own dissipation damps it here (default case, N = 1000, CFL 0.5: h
-            // within 3.4e-8 H of CVODE's at rtol 1e-9 at t = 5, 10, 20; and
-            // tests/transport_convergence.rs), so SSP-RK2 stays; SSP-RK3 would be the
-            // principled stepper.
+            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages for
+            // MUSCL; WENO5 needs SSP-RK3 (linearised WENO5 is unstable under RK2, super::ssp_rk).
             span.stats.rejected_trials = Some(0);
-            let stepper = Explicit::new(self, column, span.phi, super::ssp_rk2::Heun::new);
+            let stages = if column.transport() == Transport::Weno5 {
+                super::ssp_rk::SspRk::three
+            } else {
+                super::ssp_rk::SspRk::two
+            };
+            let stepper = Explicit::new(self, column, span.phi, stages);
             return from_state(stepper, span, self.max_steps);
         }
         let stepper = Explicit::new(self, column, span.phi, Euler::new);

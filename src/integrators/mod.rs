@@ -11,7 +11,7 @@ pub mod observer;
 pub mod outcome;
 pub mod packing_gap;
 pub mod plan;
-pub mod ssp_rk2;
+pub mod ssp_rk;
 pub mod stats;
 
 use crate::discretisation::Column;

@@ -344,12 +344,12 @@ pub fn table(v: &Validation) -> String {
         ))
     );
     s.push_str(&super::windows::table(&v.windows));
-    // The explicit solver steps upwind with forward Euler, other transports with SSP-RK2
-    // (integrators::explicit).
-    let formal = if v.config.case.params.transport_scheme() == Transport::Upwind {
-        "forward Euler: 1"
-    } else {
-        "SSP-RK2: 2"
+    // The explicit solver steps upwind with forward Euler, MUSCL with SSP-RK2, WENO5 with
+    // SSP-RK3 (integrators::explicit).
+    let formal = match v.config.case.params.transport_scheme() {
+        Transport::Upwind => "forward Euler: 1",
+        Transport::Muscl(_) => "SSP-RK2: 2",
+        Transport::Weno5 => "SSP-RK3: 3",
     };
     let _ = writeln!(
         s,

@@ -1,10 +1,18 @@
-//! The explicit scheme for MUSCL transport: the two-stage strong-stability-preserving
-//! Runge-Kutta method (Heun; Shu & Osher, J. Comput. Phys. 77 (1988) 439, eq. 2.15; Gottlieb,
-//! Shu & Tadmor, SIAM Rev. 43 (2001) 89):
+//! The explicit schemes for the high-resolution transports: strong-stability-preserving
+//! Runge-Kutta methods (Shu & Osher, J. Comput. Phys. 77 (1988) 439, eqs. 2.15 and 2.18;
+//! Gottlieb, Shu & Tadmor, SIAM Rev. 43 (2001) 89). For MUSCL the two-stage one (Heun),
 //!
-//!   phi1 = phi + dt f(phi),   phi(t + dt) = (phi + phi1 + dt f(phi1)) / 2,
+//!   phi1 = phi + dt f(phi),   phi(t + dt) = (phi + phi1 + dt f(phi1)) / 2;
 //!
-//! a convex combination of forward-Euler stages. Why not forward Euler: with a second-order
+//! for WENO5 the three-stage one,
+//!
+//!   phi1 = phi + dt f(phi),   phi2 = (3 phi + phi1 + dt f(phi1)) / 4,
+//!   phi(t + dt) = (phi + 2 phi2 + 2 dt f(phi2)) / 3,
+//!
+//! because linearised WENO5 is unstable under RK2 at any step (Wang & Spiteri, SIAM J. Numer.
+//! Anal. 45 (2007) 1871; the Fourier symbol of its ideal weights grows by 1e-6, 1.2e-3 and 0.29
+//! per step at Courant numbers 0.25, 0.5 and 1) and stable under RK3. Each is a convex
+//! combination of forward-Euler stages with SSP coefficient 1. Why not forward Euler: with a second-order
 //! reconstruction forward Euler is not TVD under any CFL number (the limited slopes feed the
 //! unstable half of its stability region); each Heun stage is a forward-Euler step, so
 //! positivity and the TVD property of a stage carry over to the step at the same dt.
@@ -30,19 +38,34 @@ use crate::discretisation::{check_state, stability, Column, StateError};
 /// Halvings of one step before the run fails.
 const MAX_HALVINGS: u32 = 40;
 
-/// SSP-RK2's own state under the time loop ([`super::explicit::Explicit`], with the explicit
-/// step rule on a column whose transport is MUSCL): the workspace of the stages.
-pub(crate) struct Heun {
+/// An SSP Runge-Kutta method's own state under the time loop ([`super::explicit::Explicit`],
+/// with the explicit step rule on a column whose transport is MUSCL or WENO5): its stage count
+/// and the workspace of the stages.
+pub(crate) struct SspRk {
+    stages: usize,
     rate1: Vec<f64>,
     stage: Vec<f64>,
+    stage2: Vec<f64>,
 }
 
-impl Heun {
-    pub(crate) fn new(b: &mut Base<'_>) -> Self {
+impl SspRk {
+    /// SSP-RK2 (Heun), for MUSCL.
+    pub(crate) fn two(b: &mut Base<'_>) -> Self {
+        Self::with_stages(b, 2)
+    }
+
+    /// SSP-RK3 (Shu & Osher), for WENO5.
+    pub(crate) fn three(b: &mut Base<'_>) -> Self {
+        Self::with_stages(b, 3)
+    }
+
+    fn with_stages(b: &mut Base<'_>, stages: usize) -> Self {
         let n = b.phi.len();
         Self {
+            stages,
             rate1: vec![0.0; n],
             stage: vec![0.0; n],
+            stage2: vec![0.0; n],
         }
     }
 
@@ -78,7 +101,7 @@ impl Heun {
     }
 }
 
-impl Method for Heun {
+impl Method for SspRk {
     fn step(&mut self, b: &mut Base<'_>, t: f64, t_out: f64, stats: &mut SolverStats) -> Taken {
         let mut dt = Self::rule_step(b, t_out - t);
         let mut halvings = 0;
@@ -86,11 +109,12 @@ impl Method for Heun {
             // Land exactly on the output time (and do not leave a sliver before it).
             let landing = t + dt * (1.0 + 1e-9) >= t_out;
             let h = if landing { t_out - t } else { dt };
-            let stepped = heun_step(
+            let stepped = ssp_step(
+                self.stages,
                 b.column,
                 &b.phi,
                 &b.rate,
-                &mut self.stage,
+                [&mut self.stage, &mut self.stage2],
                 &mut self.rate1,
                 &mut b.next,
                 h,
@@ -98,7 +122,7 @@ impl Method for Heun {
             match stepped {
                 Ok(()) => break (h, landing),
                 Err(source) => {
-                    stats.rhs_evals += 1;
+                    stats.rhs_evals += self.stages as u64 - 1;
                     halvings += 1;
                     *stats.rejected_trials.get_or_insert(0) += 1;
                     // A fixed step is the user's: it fails as forward Euler's does, never
@@ -116,31 +140,60 @@ impl Method for Heun {
                 }
             }
         };
-        stats.rhs_evals += 1;
+        stats.rhs_evals += self.stages as u64 - 1;
         Ok((dt, landed))
     }
 }
 
-/// One Heun step of size `dt` from `phi` with its rate `rate` into `next` (`stage`, `rate1`:
-/// workspace). Fails, leaving `phi` untouched, when the stage or the result leaves
-/// 0 <= phi < phi_m. Subnormal results are flushed to zero as in the forward-Euler pass.
-fn heun_step(
+/// One SSP-RK step (`stages` 2 or 3) of size `dt` from `phi` with its rate `rate` into `next`
+/// (`stage`, `rate1`: workspace). Fails, leaving `phi` untouched, when a stage or the result
+/// leaves 0 <= phi < phi_m. Subnormal results are flushed to zero as in the forward-Euler pass.
+#[allow(clippy::too_many_arguments)]
+fn ssp_step(
+    stages: usize,
     column: &mut Column,
     phi: &[f64],
     rate: &[f64],
-    stage: &mut [f64],
+    stage: [&mut [f64]; 2],
     rate1: &mut [f64],
     next: &mut [f64],
     dt: f64,
 ) -> Result<(), StateError> {
     let phi_m = column.model.phi_m;
-    for ((s, &p), &r) in stage.iter_mut().zip(phi).zip(rate) {
+    let [stage1, stage2] = stage;
+    for ((s, &p), &r) in stage1.iter_mut().zip(phi).zip(rate) {
         *s = flush(p + dt * r);
     }
-    check_state(stage, phi_m, false)?;
-    column.rate_and_carrying_speed(stage, rate1)?;
-    for (((x, &p), &s), &r) in next.iter_mut().zip(phi).zip(stage.iter()).zip(rate1.iter()) {
-        *x = flush(0.5 * (p + s + dt * r));
+    check_state(stage1, phi_m, false)?;
+    column.rate_and_carrying_speed(stage1, rate1)?;
+    if stages == 2 {
+        for (((x, &p), &s), &r) in next
+            .iter_mut()
+            .zip(phi)
+            .zip(stage1.iter())
+            .zip(rate1.iter())
+        {
+            *x = flush(0.5 * (p + s + dt * r));
+        }
+        return check_state(next, phi_m, false);
+    }
+    for (((x, &p), &s), &r) in stage2
+        .iter_mut()
+        .zip(phi)
+        .zip(stage1.iter())
+        .zip(rate1.iter())
+    {
+        *x = flush(0.25 * (3.0 * p + s + dt * r));
+    }
+    check_state(stage2, phi_m, false)?;
+    column.rate_and_carrying_speed(stage2, rate1)?;
+    for (((x, &p), &s), &r) in next
+        .iter_mut()
+        .zip(phi)
+        .zip(stage2.iter())
+        .zip(rate1.iter())
+    {
+        *x = flush((p + 2.0 * s + 2.0 * dt * r) / 3.0);
     }
     check_state(next, phi_m, false)
 }
