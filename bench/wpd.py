@@ -224,25 +224,40 @@ def plot(rows, cells: int, measure: str, ref: dict) -> list[Path]:
                      if r["cells"] == cells and r["series"] == s and r["wall_median"] is not None)
         if not pts:
             continue
-        ls = {"upwind": "--", "muscl": "-", "weno5": ":"}[s.split()[-1]]
+        ls = LINE_STYLES[s.split()[-1]]
         ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
                   color=colours[s.split()[0]], label=s)
     if measure == "continuum":
         # Errors below the reference's own bar are not resolved by it.
-        gci = max(ref["continuum"][str(t)]["gci_abs"] for t in TIMES)
-        lo = min(ax.get_xlim()[0], gci / 3)
-        ax.axvspan(lo, gci, color="0.85", zorder=0, label=f"reference bar ({gci:.1e} H)")
-        ax.set_xlim(lo, ax.get_xlim()[1])
+        reference_band(ax, ref)
     ax.set_xlabel(f"max |h - h_ref| over t = 0.5..4 t_s [H] ({measure} error)")
     ax.set_ylabel("solver wall time [s] (median)")
     ax.set_title(f"default case, N = {cells}, t = 4 t_s: "
                  + ("time error (same-grid reference)" if measure == "time"
                     else "error against the continuum value"))
+    return finish(fig, ax, f"wpd-{measure}-N{cells}")
+
+
+# Line style per transport, in every diagram.
+LINE_STYLES = {"upwind": "--", "muscl": "-", "weno5": ":"}
+
+
+def reference_band(ax, ref: dict) -> None:
+    """Shades the errors below the continuum reference's own bar: not resolved by it."""
+    bar = max(v["gci_abs"] for v in ref["continuum"].values())
+    lo = min(ax.get_xlim()[0], bar / 3)
+    ax.axvspan(lo, bar, color="0.85", zorder=0, label=f"reference bar ({bar:.1e} H)")
+    ax.set_xlim(lo, ax.get_xlim()[1])
+
+
+def finish(fig, ax, stem: str) -> list[Path]:
+    """Grid and legend, then bench/STEM.png and .svg; returns their paths."""
+    import matplotlib.pyplot as plt
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
     files = []
     for ext in ("png", "svg"):
-        p = HERE / f"wpd-{measure}-N{cells}.{ext}"
+        p = HERE / f"{stem}.{ext}"
         fig.savefig(p, dpi=120)
         files.append(p)
     plt.close(fig)
@@ -312,29 +327,18 @@ def across(grids, reps: int, ref: dict, tmp: Path) -> list[Path]:
                      and r["continuum_error"] is not None)
         if not pts:
             continue
-        ls = {"upwind": "--", "muscl": "-", "weno5": ":"}[tr]
+        ls = LINE_STYLES[tr]
         ax.loglog([p[0] for p in pts], [p[1] for p in pts], ls, marker="o", ms=4,
                   color=colours[series.split()[0]], label=series)
         for e, wall, n in pts:
             ax.annotate(f"{n}", (e, wall), fontsize=6, xytext=(3, 3), textcoords="offset points")
-    bar = max(v["gci_abs"] for v in ref["continuum"].values())
-    lo = min(ax.get_xlim()[0], bar / 3)
-    ax.axvspan(lo, bar, color="0.85", zorder=0, label=f"reference bar ({bar:.1e} H)")
-    ax.set_xlim(lo, ax.get_xlim()[1])
+    reference_band(ax, ref)
     for level in (1e-4, 3e-4):
         ax.axvline(level, color="0.5", lw=0.8, ls="-.")
     ax.set_xlabel("max |h - h_continuum| over t = 0.5..4 t_s [H] (labels: N)")
     ax.set_ylabel("solver wall time [s] (median)")
     ax.set_title(f"default case to t = 4 t_s across grids (rtol {ACROSS_RTOL:g}, CFL 0.5)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
-    files = [HERE / "wpd-grids.csv"]
-    for ext in ("png", "svg"):
-        p = HERE / f"wpd-grids.{ext}"
-        fig.savefig(p, dpi=120)
-        files.append(p)
-    plt.close(fig)
-    return files
+    return [HERE / "wpd-grids.csv"] + finish(fig, ax, "wpd-grids")
 
 
 def main() -> int:
