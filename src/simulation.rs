@@ -107,20 +107,6 @@ impl RunConfig {
         if s.max_steps == 0 {
             errors.push(ParamError::new("max_steps", s.max_steps, ">= 1"));
         }
-        let transport = self.params.transport_scheme();
-        if matches!(s.kind, SolverKind::Ida | SolverKind::Auto)
-            && !transport.has_analytic_jacobian()
-        {
-            errors.push(ParamError::new(
-                "transport",
-                transport.label(),
-                format!(
-                    "upwind or muscl with solver {}: IDA's analytic Jacobian covers those \
-                     only (run weno5 with solver cvode or explicit)",
-                    s.kind.name()
-                ),
-            ));
-        }
         if errors.is_empty() {
             if let Err(ParamErrors(e)) = crate::physics::scales::check_scales(&self.params) {
                 errors = e;

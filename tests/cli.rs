@@ -127,16 +127,6 @@ fn bad_inputs_to_the_other_commands_exit_2_with_the_named_message() {
             &["reproduce", "--cells", ""],
             "invalid `cells` = \"\": empty",
         ),
-        // WENO5 has no analytic Jacobian: not on IDA (nor auto). (Sensitivities and fits take
-        // SUNDIALS' difference quotients for it: tests/sensitivity.rs.)
-        (
-            &["run", "--transport", "weno5"],
-            "invalid `transport` = weno5: must be upwind or muscl with solver ida",
-        ),
-        (
-            &["sweep", "--transport", "weno5", "--solver", "auto"],
-            "must be upwind or muscl with solver auto",
-        ),
     ];
     for (args, message) in cases {
         common::gelcollapse()

@@ -44,12 +44,6 @@ proptest! {
         kind in solver(),
         (transport, limiter) in transport(),
     ) {
-        // IDA has no WENO5 Jacobian (validate refuses the pair): CVODE runs those cases.
-        let kind = if transport == TransportKind::Weno5 && kind == SolverKind::Ida {
-            SolverKind::Cvode
-        } else {
-            kind
-        };
         let config = RunConfig {
             params: Params { phi0, u, cells, transport, limiter, ..Params::default() },
             t_end,

@@ -172,27 +172,20 @@ fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
     }
 }
 
-/// WENO5 has no analytic tangent, so `for_transport` picks SUNDIALS' centred difference
-/// quotients; its nonlinear weights are smooth, but the face values are clipped to
-/// [0, 2 phi_upwind] and a cell below the carrying floor passes nothing, so f is piecewise
-/// smooth as for MUSCL. Measured (N = 120, rtol 1e-8): worst 6.8e-5 relative to each
-/// parameter's largest |FD|, within the 1e-4 (5015 steps, 72 error-test failures).
+/// WENO5's nonlinear weights are smooth, but the face values are clipped to [0, 2 phi_upwind]
+/// and a cell below the carrying floor passes nothing, so f is piecewise smooth as for MUSCL.
+/// Both right-hand sides are checked: the analytic tangent (the default) and SUNDIALS' centred
+/// difference quotients. Measured (N = 120, rtol 1e-8): worst 6.8e-5 relative to each
+/// parameter's largest |FD| for the quotients (5015 steps, 72 error-test failures), within the
+/// issue's 1e-4.
 #[test]
 fn interface_sensitivities_match_central_differences_of_full_runs_weno5() {
     let case = case(TransportKind::Weno5);
     let column = Column::with_transport(Model::new(&case), case.cells, case.transport_scheme());
     let chosen = SensitivitySolver::new(SENS_RTOL, ATOL).for_transport(column.transport());
-    assert_eq!(chosen.rhs, SensRhs::DifferenceQuotients);
-    check_against_finite_differences(&case, chosen.rhs, 1e-4);
-    // Forcing the analytic right-hand sides is refused with the reason, before CVODES starts.
-    let forced = SensitivitySolver {
-        rhs: SensRhs::Analytic,
-        ..chosen
-    };
-    let err = forced
-        .run(&column, &Parameter::ALL, &TIMES)
-        .expect_err("no analytic WENO5 tangent");
-    assert!(err.to_string().contains("not weno5"), "{err}");
+    assert_eq!(chosen.rhs, SensRhs::Analytic);
+    check_against_finite_differences(&case, SensRhs::Analytic, 1e-4);
+    check_against_finite_differences(&case, SensRhs::DifferenceQuotients, 1e-4);
 }
 
 /// The fluxes conserve sum(phi) for every state, so d(mean phi)/dphi0 = 1 for all time (the

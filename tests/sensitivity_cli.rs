@@ -124,9 +124,9 @@ fn during_the_delay_no_parameter_is_determined_and_the_summary_says_so() {
 }
 
 #[test]
-fn a_weno5_study_runs_on_difference_quotients_and_says_so() {
-    // WENO5 has no analytic tangent: the command takes SUNDIALS' difference quotients instead
-    // of refusing (it did, exit 2, before), and sensitivity.json names the method.
+fn a_weno5_study_runs_on_the_analytic_tangent_and_says_so() {
+    // WENO5's analytic Jacobian gives its tangent (the command took SUNDIALS' difference
+    // quotients before, and refused before that), and sensitivity.json names the method.
     let (_dir, out) = temp_out("sens");
     gelcollapse()
         .args([
@@ -144,6 +144,6 @@ fn a_weno5_study_runs_on_difference_quotients_and_says_so() {
         .success();
     let s = common::read_json(&out.join("sensitivity.json"));
     let method = s["settings"]["method"].as_str().unwrap();
-    assert!(method.contains("difference quotients"), "{method}");
+    assert!(method.contains("analytic right-hand sides"), "{method}");
     assert_eq!(s["params"]["transport"], "weno5", "{}", s["params"]);
 }

@@ -1,7 +1,9 @@
 //! The analytic Jacobian of the interleaved DAE (discretisation/jacobian.rs) against finite
 //! differences of its residual, and the conservative CVODE Jacobian's zero column sums.
 use gelcollapse::discretisation::jacobian::{jacobian, residual, BandSink, DaeLayout, BANDWIDTHS};
-use gelcollapse::discretisation::{muscl_dae, Column, ConservativeBandDq, Grid, Limiter};
+use gelcollapse::discretisation::{
+    reconstructed_dae, Column, ConservativeBandDq, Grid, Limiter, Transport,
+};
 use gelcollapse::physics::{Model, Params};
 
 use crate::common;
@@ -59,7 +61,7 @@ fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
 }
 
 #[test]
-fn muscl_dae_jacobian_equals_finite_differences_of_the_residual() {
+fn reconstructed_dae_jacobian_equals_finite_differences_of_the_residual() {
     let cells = 60;
     let model = Model::new(&Params::default());
     let grid = Grid::new(cells);
@@ -68,20 +70,26 @@ fn muscl_dae_jacobian_equals_finite_differences_of_the_residual() {
     for i in [20usize, 21, 40] {
         v[i] = 0.05;
     }
-    for limiter in Limiter::ALL {
+    let transports = Limiter::ALL
+        .into_iter()
+        .map(Transport::Muscl)
+        .chain([Transport::Weno5]);
+    for transport in transports {
         let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
         let (mut rp, mut rv, mut rd) = (vec![0.0; cells], vec![0.0; cells + 1], vec![0.0; cells]);
-        eprintln!("limiter {limiter:?}");
+        eprintln!("transport {}", transport.label());
         check_against_differences(
             &model,
             &phi,
             &v,
-            muscl_dae::BANDWIDTHS,
+            reconstructed_dae::bandwidths(transport),
             &mut |y, cj, jac| {
-                muscl_dae::jacobian(&model, &grid, limiter, y, cj, jac, &mut sp, &mut sv)
+                reconstructed_dae::jacobian(&model, &grid, transport, y, cj, jac, &mut sp, &mut sv)
             },
             &mut |y, yp, r| {
-                muscl_dae::residual(&model, &grid, limiter, y, yp, r, &mut rp, &mut rv, &mut rd)
+                reconstructed_dae::residual(
+                    &model, &grid, transport, y, yp, r, &mut rp, &mut rv, &mut rd,
+                )
             },
         );
     }

@@ -151,7 +151,7 @@ fn explicit_agrees_with_cvode(transport: TransportKind) {
 }
 
 #[test]
-fn weno5_at_n_1000_is_closer_to_the_continuum_than_muscl_and_ida_refuses_it() {
+fn weno5_at_n_1000_is_closer_to_the_continuum_than_muscl() {
     // The five-grid Richardson extrapolation of docs/transport.md (van Leer, N = 1000-16000).
     let continuum = [0.801874, 0.603792];
     let (weno, muscl) = (
@@ -167,16 +167,39 @@ fn weno5_at_n_1000_is_closer_to_the_continuum_than_muscl_and_ida_refuses_it() {
         // Measured: 4.2e-4 against 9.8e-4 at t = 1, 9.7e-4 against 1.62e-3 at t = 2.
         assert!(ew * 1.4 < em, "h({}): weno5 {ew:e}, muscl {em:e}", j + 1);
     }
-    let ida = run_400(
-        TransportKind::Weno5,
-        SolverSettings {
-            kind: SolverKind::Ida,
-            ..SolverSettings::default()
-        },
-    );
-    let f = ida.failure.expect("IDA has no WENO5 Jacobian");
-    assert!(
-        f.to_string().contains("ida cannot run the weno5 transport"),
-        "{f}"
-    );
+}
+
+/// IDA (the interleaved DAE with the analytic WENO5 Jacobian) and CVODE (the reduced ODE with
+/// difference quotients) integrate the same semi-discrete WENO5 system: at tight tolerances their
+/// profiles and interfaces agree to the time error. Measured (N = 400, rtol 1e-9, atol 1e-12):
+/// at t = 1 phi within 5.3e-9 and h within 3.3e-11 (3.1e-8 in phi over every output to t = 4).
+#[test]
+fn ida_and_cvode_agree_on_weno5_at_tight_tolerance() {
+    let tight = |kind| SolverSettings {
+        kind,
+        rtol: 1e-9,
+        atol: 1e-12,
+        ..SolverSettings::default()
+    };
+    let ida = run_400(TransportKind::Weno5, tight(SolverKind::Ida));
+    let cvode = run_400(TransportKind::Weno5, tight(SolverKind::Cvode));
+    assert!(ida.failure.is_none() && cvode.failure.is_none());
+    let worst = ida
+        .final_phi
+        .iter()
+        .zip(&cvode.final_phi)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let h = |r: &gelcollapse::simulation::RunRecord, t: f64| {
+        r.trajectory
+            .interface
+            .iter()
+            .find(|p| p.0 == t)
+            .expect("output time")
+            .1
+    };
+    let dh = (h(&ida, 1.0) - h(&cvode, 1.0)).abs();
+    eprintln!("WENO5 IDA against CVODE at t = 1: phi {worst:.2e}, h {dh:.2e}");
+    assert!(worst < 1e-6 && dh < 1e-6, "phi {worst:e}, h {dh:e}");
+    assert!(ida.mass_error < 1e-13, "IDA mass error {}", ida.mass_error);
 }

@@ -18,9 +18,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
                 max_steps: args.tolerances.max_steps,
                 ..ToleranceArgs::default()
             },
-            // The case's solver is not run (the reference and the explicit runs set their own);
-            // CVODE, which runs every transport, keeps the check of a WENO5 case from asking
-            // for a solver that `validate` has no flag for.
+            // The case's solver is not run (the reference and the explicit runs set their own).
             solver: Some(SolverKind::Cvode),
             ..SolverArgs::default()
         },

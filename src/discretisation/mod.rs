@@ -5,7 +5,7 @@ pub mod column;
 pub mod conservative_dq;
 pub mod grid;
 pub mod jacobian;
-pub mod muscl_dae;
+pub mod reconstructed_dae;
 pub mod stability;
 pub mod state;
 pub mod tangent;

@@ -18,7 +18,7 @@
 
 use super::grid::Grid;
 use super::jacobian::{self, BandSink, Coefficient, DaeLayout};
-use super::muscl_dae;
+use super::reconstructed_dae;
 use super::transport::Transport;
 use crate::physics::Model;
 
@@ -52,6 +52,27 @@ impl RowBand {
         let x: &[f64; W] = padded[row..row + W].try_into().expect("padded");
         let mut sum = 0.0;
         for j in 0..W {
+            sum += coefficients[j] * x[j];
+        }
+        sum
+    }
+
+    /// [`Self::row_times`] for a velocity row, whose entries all lie within the upwind band
+    /// (v_(i-1), v_i, v_(i+1) and the two cells beside face i: [`jacobian::BANDWIDTHS`], the
+    /// same for every transport): only those five diagonals are multiplied.
+    #[inline]
+    fn velocity_row_times<const W: usize>(&self, row: usize, padded: &[f64]) -> f64 {
+        const V: usize = 2 * jacobian::BANDWIDTHS.0 + 1;
+        let skip = (W - V) / 2;
+        let start = row * W + skip;
+        let coefficients: &[f64; V] = self.data[start..start + V]
+            .try_into()
+            .expect("the band is at least the upwind band");
+        let x: &[f64; V] = padded[row + skip..row + skip + V]
+            .try_into()
+            .expect("padded");
+        let mut sum = 0.0;
+        for j in 0..V {
             sum += coefficients[j] * x[j];
         }
         sum
@@ -91,21 +112,9 @@ pub struct RateTangent {
 
 impl RateTangent {
     /// Workspace for `transport` on `grid`.
-    ///
-    /// # Panics
-    /// For a transport without an analytic Jacobian (WENO5).
     pub fn new(grid: &Grid, transport: Transport) -> Self {
-        assert!(
-            transport.has_analytic_jacobian(),
-            "no analytic tangent for {}",
-            transport.label()
-        );
         let layout = DaeLayout::new(grid.cells);
-        let (mu, ml) = match transport {
-            Transport::Upwind => jacobian::BANDWIDTHS,
-            // WENO5 is refused before a tangent is made (sensitivity::unsupported_scheme).
-            Transport::Muscl(_) | Transport::Weno5 => muscl_dae::BANDWIDTHS,
-        };
+        let (mu, ml) = reconstructed_dae::bandwidths(transport);
         let half = mu.max(ml);
         let faces = vec![0.0; grid.faces()];
         Self {
@@ -134,28 +143,16 @@ impl RateTangent {
         let layout = DaeLayout::new(n);
         layout.scatter(phi, v, &mut self.y);
         self.band.data.fill(0.0);
-        match self.transport {
-            Transport::Upwind => jacobian::jacobian(
-                model,
-                &self.grid,
-                &self.y,
-                0.0,
-                &mut self.band,
-                &mut self.phi,
-                &mut self.v,
-            ),
-            Transport::Muscl(limiter) => muscl_dae::jacobian(
-                model,
-                &self.grid,
-                limiter,
-                &self.y,
-                0.0,
-                &mut self.band,
-                &mut self.phi,
-                &mut self.v,
-            ),
-            Transport::Weno5 => unreachable!("SensitivitySolver refuses WENO5"),
-        }
+        reconstructed_dae::jacobian(
+            model,
+            &self.grid,
+            self.transport,
+            &self.y,
+            0.0,
+            &mut self.band,
+            &mut self.phi,
+            &mut self.v,
+        );
         let [d_phi_m, d_b] = &mut self.dv_dq;
         jacobian::velocity_rows_derivatives(model, &self.grid, phi, v, d_phi_m, d_b);
         // Thomas' factors of the tridiagonal dV/dv (rows and columns v_1..v_(N-1)), eliminated
@@ -187,7 +184,8 @@ impl RateTangent {
         match self.band.width() {
             5 => self.apply_width::<5>(s, forcing, out),
             9 => self.apply_width::<9>(s, forcing, out),
-            w => unreachable!("band width {w}: upwind is 5, MUSCL 9"),
+            13 => self.apply_width::<13>(s, forcing, out),
+            w => unreachable!("band width {w}: upwind is 5, MUSCL 9, WENO5 13"),
         }
     }
 
@@ -215,7 +213,7 @@ impl RateTangent {
         // (dV/dv) dv = -[(dV/dphi) s + w dV/dq], by the factors of `linearise`.
         let mut reduced_below = 0.0;
         for (i, &dq) in forcing.iter().enumerate().take(n).skip(1) {
-            let rhs = -(self.band.row_times::<W>(layout.v(i), &self.x) + weight * dq);
+            let rhs = -(self.band.velocity_row_times::<W>(layout.v(i), &self.x) + weight * dq);
             reduced_below = (rhs - self.lower[i] * reduced_below) * self.inv_pivot[i];
             self.reduced[i] = reduced_below;
         }
@@ -289,7 +287,11 @@ mod tests {
                 }
             })
             .collect();
-        for transport in [Transport::Upwind, Transport::Muscl(Limiter::VanAlbada)] {
+        for transport in [
+            Transport::Upwind,
+            Transport::Muscl(Limiter::VanAlbada),
+            Transport::Weno5,
+        ] {
             let mut column = Column::with_transport(model, n, transport);
             let v = column.velocity(&phi).unwrap().to_vec();
             let mut tangent = RateTangent::new(&column.grid, transport);

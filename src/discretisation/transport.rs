@@ -164,12 +164,6 @@ impl Transport {
             Transport::Weno5 => 2,
         }
     }
-
-    /// Whether IDA's analytic Jacobian (and so IDA, `auto` and the analytic sensitivity
-    /// tangent) covers this transport: upwind and MUSCL, not WENO5.
-    pub fn has_analytic_jacobian(self) -> bool {
-        !matches!(self, Transport::Weno5)
-    }
 }
 
 /// Writes the limited differences delta_k of the N cells (0 in the two wall cells).
@@ -270,6 +264,77 @@ pub fn weno5_face(p: [f64; 5]) -> f64 {
     let w1 = 0.6 / sq(WENO_EPSILON + b1);
     let w2 = 0.3 / sq(WENO_EPSILON + b2);
     (w0 * q0 + w1 * q1 + w2 * q2) / (w0 + w1 + w2)
+}
+
+/// [`weno5_face`] and its derivatives with respect to the five averages `p`: the value by the
+/// same operations (bit for bit), and with the normalised weights w_k = alpha_k / sum(alpha),
+/// alpha_k = g_k / (eps + beta_k)^2,
+/// d f = sum_k w_k d q_k + sum_k w_k (q_k - f) (-2 / (eps + beta_k)) d beta_k
+/// (the quotient rule on f = sum alpha_k q_k / sum alpha_k with d alpha_k = -2 alpha_k
+/// d beta_k / (eps + beta_k)). The weights are smooth in p (eps > 0), so this is the exact
+/// derivative everywhere: the analytic Jacobian of IDA and the sensitivity tangent use it.
+#[inline]
+pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
+    let [a, b, c, d, e] = p;
+    let q = [
+        (2.0 * a - 7.0 * b + 11.0 * c) / 6.0,
+        (-b + 5.0 * c + 2.0 * d) / 6.0,
+        (2.0 * c + 5.0 * d - e) / 6.0,
+    ];
+    let dq = [
+        [2.0 / 6.0, -7.0 / 6.0, 11.0 / 6.0, 0.0, 0.0],
+        [0.0, -1.0 / 6.0, 5.0 / 6.0, 2.0 / 6.0, 0.0],
+        [0.0, 0.0, 2.0 / 6.0, 5.0 / 6.0, -1.0 / 6.0],
+    ];
+    let sq = |x: f64| x * x;
+    // beta_k = 13/12 s_k^2 + 1/4 t_k^2 with the second and first differences s_k, t_k.
+    let (s0, t0) = (a - 2.0 * b + c, a - 4.0 * b + 3.0 * c);
+    let (s1, t1) = (b - 2.0 * c + d, b - d);
+    let (s2, t2) = (c - 2.0 * d + e, 3.0 * c - 4.0 * d + e);
+    let beta = [
+        13.0 / 12.0 * sq(s0) + 0.25 * sq(t0),
+        13.0 / 12.0 * sq(s1) + 0.25 * sq(t1),
+        13.0 / 12.0 * sq(s2) + 0.25 * sq(t2),
+    ];
+    let dbeta = [
+        [
+            13.0 / 6.0 * s0 + 0.5 * t0,
+            13.0 / 6.0 * -2.0 * s0 + 0.5 * -4.0 * t0,
+            13.0 / 6.0 * s0 + 0.5 * 3.0 * t0,
+            0.0,
+            0.0,
+        ],
+        [
+            0.0,
+            13.0 / 6.0 * s1 + 0.5 * t1,
+            13.0 / 6.0 * -2.0 * s1,
+            13.0 / 6.0 * s1 - 0.5 * t1,
+            0.0,
+        ],
+        [
+            0.0,
+            0.0,
+            13.0 / 6.0 * s2 + 0.5 * 3.0 * t2,
+            13.0 / 6.0 * -2.0 * s2 + 0.5 * -4.0 * t2,
+            13.0 / 6.0 * s2 + 0.5 * t2,
+        ],
+    ];
+    let alpha = [
+        0.1 / sq(WENO_EPSILON + beta[0]),
+        0.6 / sq(WENO_EPSILON + beta[1]),
+        0.3 / sq(WENO_EPSILON + beta[2]),
+    ];
+    let total = alpha[0] + alpha[1] + alpha[2];
+    let f = (alpha[0] * q[0] + alpha[1] * q[1] + alpha[2] * q[2]) / total;
+    let mut df = [0.0; 5];
+    for k in 0..3 {
+        let w = alpha[k] / total;
+        let pull = w * (q[k] - f) * (-2.0 / (WENO_EPSILON + beta[k]));
+        for m in 0..5 {
+            df[m] += w * dq[k][m] + pull * dbeta[k][m];
+        }
+    }
+    (f, df)
 }
 
 /// The face value carried through interior face i for velocity `vi` under WENO5: the upwind

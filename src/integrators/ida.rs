@@ -12,8 +12,8 @@ use super::driver::{self, Progress, Stepper};
 use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
-use crate::discretisation::jacobian::{self, BandSink, DaeLayout};
-use crate::discretisation::{check_state, muscl_dae, Column, Grid, StateError, Transport};
+use crate::discretisation::jacobian::{BandSink, DaeLayout};
+use crate::discretisation::{check_state, reconstructed_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
 use crate::sundials::{
     BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig, IdaOptions,
@@ -114,11 +114,7 @@ impl ColumnDae {
 
     /// Half-bandwidths (upper, lower) of the Jacobian for `transport`.
     pub fn bandwidths(transport: Transport) -> (usize, usize) {
-        match transport {
-            Transport::Upwind => jacobian::BANDWIDTHS,
-            // WENO5 never reaches IDA (`IdaSolver::run` refuses it).
-            Transport::Muscl(_) | Transport::Weno5 => muscl_dae::BANDWIDTHS,
-        }
+        reconstructed_dae::bandwidths(transport)
     }
 
     /// Rejects trial states at or above phi_m (and NaN) as recoverable, so that IDA retries with
@@ -131,10 +127,6 @@ impl ColumnDae {
         })
     }
 }
-
-/// Why IDA (and `auto`, and the analytic sensitivity tangent) refuse WENO5.
-pub(crate) const NO_WENO5_JACOBIAN: &str = "IDA's analytic Jacobian covers the upwind and MUSCL \
-     fluxes only; run WENO5 with --solver cvode or explicit";
 
 /// A state the closures cannot evaluate, as a recoverable callback failure.
 pub(crate) fn recoverable(e: StateError) -> CallbackError {
@@ -149,21 +141,17 @@ impl DaeSystem for ColumnDae {
             )));
         }
         self.admit(y)?;
-        match self.transport {
-            Transport::Upwind => jacobian::residual(&self.model, &self.grid, y, yp, r),
-            Transport::Muscl(limiter) => muscl_dae::residual(
-                &self.model,
-                &self.grid,
-                limiter,
-                y,
-                yp,
-                r,
-                &mut self.phi,
-                &mut self.v,
-                &mut self.delta,
-            ),
-            Transport::Weno5 => return Err(CallbackError::Fatal(NO_WENO5_JACOBIAN.into())),
-        }
+        reconstructed_dae::residual(
+            &self.model,
+            &self.grid,
+            self.transport,
+            y,
+            yp,
+            r,
+            &mut self.phi,
+            &mut self.v,
+            &mut self.delta,
+        );
         Ok(())
     }
 
@@ -176,28 +164,16 @@ impl DaeSystem for ColumnDae {
         jac: &mut BandMut<'_>,
     ) -> CallbackResult {
         self.admit(y)?;
-        match self.transport {
-            Transport::Upwind => jacobian::jacobian(
-                &self.model,
-                &self.grid,
-                y,
-                cj,
-                jac,
-                &mut self.phi,
-                &mut self.v,
-            ),
-            Transport::Muscl(limiter) => muscl_dae::jacobian(
-                &self.model,
-                &self.grid,
-                limiter,
-                y,
-                cj,
-                jac,
-                &mut self.phi,
-                &mut self.v,
-            ),
-            Transport::Weno5 => return Err(CallbackError::Fatal(NO_WENO5_JACOBIAN.into())),
-        }
+        reconstructed_dae::jacobian(
+            &self.model,
+            &self.grid,
+            self.transport,
+            y,
+            cj,
+            jac,
+            &mut self.phi,
+            &mut self.v,
+        );
         Ok(())
     }
 
@@ -486,13 +462,6 @@ impl Integrator for IdaSolver {
     }
 
     fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
-        if !column.transport().has_analytic_jacobian() {
-            return Err(span.failed_at_start(SolveError::Unsupported {
-                solver: "ida",
-                transport: column.transport().label(),
-                reason: NO_WENO5_JACOBIAN,
-            }));
-        }
         let ida = self
             .initialise_at(column, span.phi, span.t0, span.plan.first_after(span.t0))
             .map_err(|e| span.failed_at_start(solve_error(e)))?;

@@ -51,16 +51,6 @@ pub enum SolveError {
         /// Time reached [t_s].
         t: f64,
     },
-    /// The solver cannot integrate the column's transport scheme.
-    #[error("{solver} cannot run the {transport} transport: {reason}")]
-    Unsupported {
-        /// The solver.
-        solver: &'static str,
-        /// The transport's label.
-        transport: String,
-        /// Why, and what to use instead.
-        reason: &'static str,
-    },
     /// A callback panicked; the panic was caught at the C boundary.
     #[error("a solver callback panicked at t = {t} t_s: {message}")]
     CallbackPanic {

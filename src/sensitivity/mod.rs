@@ -18,8 +18,8 @@
 //!
 //! # Method
 //! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]; MUSCL, whose analytic
-//! ones go unstable under the staggered corrector, and WENO5, which has no analytic tangent,
-//! take the difference quotients: [`SensitivitySolver::for_transport`]): ds/dt =
+//! ones go unstable under the staggered corrector, takes the difference quotients:
+//! [`SensitivitySolver::for_transport`]): ds/dt =
 //! (df/dphi) s + df/dp from [`RateTangent`], i.e. the DAE's analytic Jacobian (the one IDA
 //! uses) with the velocity eliminated by one tridiagonal solve per parameter, and the velocity
 //! rows' derivatives in phi_m and B = (ell k0)^2 (exact: the couplings are proportional to B).
@@ -178,9 +178,8 @@ pub fn interface_sensitivity(grid: &Grid, phi: &[f64], dphi: &[f64], phi0: f64, 
 pub struct SensColumn {
     ode: ColumnOde,
     applied: [f64; 3],
-    /// The analytic tangent, for the transports that have one (not WENO5, whose sensitivities
-    /// come from SUNDIALS' difference quotients: [`SensitivitySolver::for_transport`]).
-    tangent: Option<RateTangent>,
+    /// The analytic tangent (used with [`SensRhs::Analytic`]).
+    tangent: RateTangent,
     /// The state and parameters of the tangent's linearisation (empty: none yet). CVODES's
     /// staggered corrector calls fS at one converged state once per sensitivity iteration, so
     /// the linearisation is reused while both are unchanged bit for bit.
@@ -190,10 +189,7 @@ pub struct SensColumn {
 impl SensColumn {
     fn new(column: Column, linear: CvodeLinear) -> Self {
         let applied = parameter_array(&column.model);
-        let transport = column.transport();
-        let tangent = transport
-            .has_analytic_jacobian()
-            .then(|| RateTangent::new(&column.grid, transport));
+        let tangent = RateTangent::new(&column.grid, column.transport());
         Self {
             ode: ColumnOde::for_sensitivities(column, linear),
             applied,
@@ -258,9 +254,6 @@ impl ParametricOdeSystem for SensColumn {
         _ydot: &[f64],
     ) -> CallbackResult {
         self.apply(p)?;
-        let Some(tangent) = self.tangent.as_mut() else {
-            return Err(CallbackError::Fatal(NO_TANGENT.into()));
-        };
         let same = |a: &[f64], b: &[f64]| {
             a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
         };
@@ -274,7 +267,7 @@ impl ParametricOdeSystem for SensColumn {
         let v = column
             .velocity(y)
             .map_err(crate::integrators::ida::recoverable)?;
-        tangent.linearise(&model, y, v);
+        self.tangent.linearise(&model, y, v);
         self.linearised_at.0.extend_from_slice(y);
         self.linearised_at.1 = self.applied;
         Ok(())
@@ -284,9 +277,7 @@ impl ParametricOdeSystem for SensColumn {
     /// through B = (ell k0)^2, dB/dell = 2 B/ell.
     fn sensitivity_rhs(&mut self, parameter: usize, s: &[f64], sdot: &mut [f64]) -> CallbackResult {
         let model = self.ode.column_mut().model;
-        let Some(tangent) = self.tangent.as_mut() else {
-            return Err(CallbackError::Fatal(NO_TANGENT.into()));
-        };
+        let tangent = &mut self.tangent;
         match Parameter::ALL[parameter] {
             Parameter::Phi0 => tangent.apply(s, None, sdot),
             Parameter::PhiM => tangent.apply(s, Some((Coefficient::PhiM, 1.0)), sdot),
@@ -299,31 +290,11 @@ impl ParametricOdeSystem for SensColumn {
     }
 }
 
-/// What an analytic sensitivity callback says if CVODES calls it without a tangent (never, by
-/// [`unsupported_scheme`]).
-const NO_TANGENT: &str = "no analytic sensitivity tangent for this transport";
-
-/// Why sensitivities of `transport` cannot be computed with right-hand sides `rhs`, or None: the
-/// analytic ones come from IDA's analytic Jacobian, which covers upwind and MUSCL, not WENO5
-/// ([`SensitivitySolver::for_transport`] picks the difference quotients there).
-pub fn unsupported_scheme(
-    transport: crate::discretisation::Transport,
-    rhs: SensRhs,
-) -> Option<String> {
-    (rhs == SensRhs::Analytic && !transport.has_analytic_jacobian()).then(|| {
-        format!(
-            "analytic sensitivity right-hand sides use the analytic Jacobian, which covers the \
-             upwind and MUSCL fluxes only, not {} (use SUNDIALS' difference quotients)",
-            transport.label()
-        )
-    })
-}
-
 /// A warning for a transport whose sensitivities have not been checked against finite
 /// differences of full runs, or None. Checked (tests/sensitivity.rs, N = 120, rtol 1e-8; worst
 /// difference relative to each parameter's largest |dh/dp|): upwind 1.4e-5; MUSCL with van Leer
 /// 3.0e-4, van Albada 4.5e-4, minmod 7.8e-5 (analytic right-hand sides and difference
-/// quotients alike); WENO5 (difference quotients, [`SensitivitySolver::for_transport`]) 6.8e-5.
+/// quotients alike); WENO5 6.8e-5 (both alike).
 /// The compressive MC and superbee limiters switch branches more often, so their piecewise
 /// derivatives (and any quotient across a kink) are less trustworthy.
 pub fn unchecked_scheme_warning(params: &crate::physics::Params) -> Option<String> {
@@ -403,9 +374,14 @@ impl SensitivitySolver {
         }
     }
 
-    /// These settings for `transport`: the analytic right-hand sides for upwind; SUNDIALS'
-    /// centred difference quotients (pbar = |p|) for WENO5, which has no analytic tangent, and
-    /// for MUSCL, whose analytic right-hand sides go unstable under the staggered corrector.
+    /// These settings for `transport`: the analytic right-hand sides for upwind and WENO5;
+    /// SUNDIALS' centred difference quotients (pbar = |p|) for MUSCL, whose analytic right-hand
+    /// sides go unstable under the staggered corrector.
+    ///
+    /// WENO5 (default case, N = 1000, to t = 4 t_s, rtol 1e-6, staggered): analytic 18314 steps
+    /// in 7.90 s, the quotients 18745 in 8.37 s (medians of three interleaved pairs, 1.06x), dh/dp
+    /// within 3e-5 of each parameter's largest |dh/dp| of each other. The analytic ones also
+    /// keep the mass invariant exact and need no increment.
     ///
     /// Measured (MUSCL/van Leer, default case, N = 1000, to t = 4 t_s, rtol 1e-6): staggered
     /// with analytic right-hand sides broke the mass invariant at t = 3.4 t_s (2.2 t_s at rtol
@@ -415,7 +391,7 @@ impl SensitivitySolver {
     /// (tests/sensitivity.rs).
     pub fn for_transport(mut self, transport: crate::discretisation::Transport) -> Self {
         use crate::discretisation::Transport;
-        if self.rhs == SensRhs::Analytic && transport != Transport::Upwind {
+        if self.rhs == SensRhs::Analytic && matches!(transport, Transport::Muscl(_)) {
             self.rhs = SensRhs::DifferenceQuotients;
         }
         self
@@ -543,9 +519,6 @@ impl SensitivitySolver {
         if parameters.is_empty() {
             return Err(SensitivityError::Invalid("no parameters".into()));
         }
-        if let Some(why) = unsupported_scheme(column.transport(), self.rhs) {
-            return Err(SensitivityError::Invalid(why));
-        }
         for (i, p) in parameters.iter().enumerate() {
             if parameters[..i].contains(p) {
                 return Err(SensitivityError::Invalid(format!(
@@ -671,7 +644,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_upwind_keeps_the_analytic_right_hand_sides() {
+    fn only_muscl_takes_the_difference_quotients() {
         use crate::discretisation::{Limiter, Transport};
         let pick = |t| SensitivitySolver::new(1e-6, 1e-10).for_transport(t).rhs;
         assert_eq!(pick(Transport::Upwind), SensRhs::Analytic);
@@ -679,7 +652,7 @@ mod tests {
             pick(Transport::Muscl(Limiter::VanLeer)),
             SensRhs::DifferenceQuotients
         );
-        assert_eq!(pick(Transport::Weno5), SensRhs::DifferenceQuotients);
+        assert_eq!(pick(Transport::Weno5), SensRhs::Analytic);
         // A caller's explicit choice of quotients is kept.
         let forward = SensitivitySolver {
             rhs: SensRhs::ForwardDifferenceQuotients,

@@ -226,6 +226,7 @@ mod tests {
                 check::<1, 3>(n, 1, seed);
                 check::<1, 2>(n, 0, seed);
                 check::<3, 5>(n, 1, seed);
+                check::<6, 13>(n, 6, seed);
             }
         }
     }

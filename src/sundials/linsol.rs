@@ -42,8 +42,8 @@ impl LinearSolver {
     }
 
     /// A band LU for `matrix`: with [`BandFactorisation::FixedBandwidth`] the fixed-bandwidth
-    /// [`BandLu`] as a custom SUNLinearSolver where it covers the bandwidths ((2, 2) and (4, 4),
-    /// the interleaved DAE with upwind and MUSCL fluxes, and (1, 1)), otherwise SUNDIALS' own
+    /// [`BandLu`] as a custom SUNLinearSolver where it covers the bandwidths ((2, 2), (4, 4) and
+    /// (6, 6), the interleaved DAE with upwind, MUSCL and WENO5 fluxes, and (1, 1)), otherwise SUNDIALS' own
     /// [`Self::band`].
     pub fn band_with(
         ctx: &Rc<Context>,
@@ -59,6 +59,7 @@ impl LinearSolver {
             (2, 2) => Some(FixedBand::Penta(BandLu::new(n))),
             (1, 1) => Some(FixedBand::Tri(BandLu::new(n))),
             (4, 4) => Some(FixedBand::Nona(BandLu::new(n))),
+            (6, 6) => Some(FixedBand::Trideca(BandLu::new(n))),
             _ => None,
         };
         match lu {
@@ -170,6 +171,8 @@ enum FixedBand {
     Tri(BandLu<1, 3>),
     /// mu = ml = 4 (the interleaved DAE Jacobian with MUSCL fluxes).
     Nona(BandLu<4, 9>),
+    /// mu = ml = 6 (the interleaved DAE Jacobian with WENO5 fluxes).
+    Trideca(BandLu<6, 13>),
 }
 
 /// Content of the custom band solver.
@@ -215,6 +218,7 @@ unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) ->
             FixedBand::Penta(lu) => lu.order(),
             FixedBand::Tri(lu) => lu.order(),
             FixedBand::Nona(lu) => lu.order(),
+            FixedBand::Trideca(lu) => lu.order(),
         };
         if n != order || mu != c.mu || ml != c.ml {
             return ffi::SUNLS_ILL_INPUT;
@@ -224,6 +228,7 @@ unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) ->
             FixedBand::Penta(lu) => lu.factor(data, smu, ldim),
             FixedBand::Tri(lu) => lu.factor(data, smu, ldim),
             FixedBand::Nona(lu) => lu.factor(data, smu, ldim),
+            FixedBand::Trideca(lu) => lu.factor(data, smu, ldim),
         };
         match result {
             Ok(()) => 0,
@@ -267,6 +272,7 @@ unsafe extern "C" fn custom_solve(
             FixedBand::Penta(lu) => lu.solve(xs),
             FixedBand::Tri(lu) => lu.solve(xs),
             FixedBand::Nona(lu) => lu.solve(xs),
+            FixedBand::Trideca(lu) => lu.solve(xs),
         }
         0
     }))
@@ -291,6 +297,7 @@ unsafe extern "C" fn custom_space(
         FixedBand::Penta(lu) => (lu.order(), 2 + 5),
         FixedBand::Tri(lu) => (lu.order(), 1 + 3),
         FixedBand::Nona(lu) => (lu.order(), 4 + 9),
+        FixedBand::Trideca(lu) => (lu.order(), 6 + 13),
     };
     *lenrw = (n * w) as c_long;
     *leniw = n.div_ceil(8) as c_long;

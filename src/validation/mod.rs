@@ -28,7 +28,7 @@ pub mod report;
 pub mod spatial;
 pub mod windows;
 
-use crate::discretisation::Grid;
+use crate::discretisation::{Grid, Transport};
 use crate::integrators::SolverKind;
 use crate::observables::interface_height;
 use crate::physics::Params;
@@ -80,13 +80,14 @@ impl ValidationConfig {
         }
     }
 
-    /// The reference's backend: IDA, or CVODE where the transport has no analytic IDA
-    /// Jacobian (WENO5): both solve the explicit solver's semi-discrete system.
+    /// The reference's backend: IDA, or CVODE for WENO5, whose (6, 6) interleaved band makes
+    /// IDA about 5x slower than CVODE (docs/transport.md); both solve the explicit solver's
+    /// semi-discrete system and agree to the time error (tests/transport_convergence.rs).
     pub fn reference_solver(&self) -> SolverKind {
-        if self.case.params.transport_scheme().has_analytic_jacobian() {
-            SolverKind::Ida
-        } else {
+        if self.case.params.transport_scheme() == Transport::Weno5 {
             SolverKind::Cvode
+        } else {
+            SolverKind::Ida
         }
     }
 
