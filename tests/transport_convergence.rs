@@ -203,3 +203,37 @@ fn ida_and_cvode_agree_on_weno5_at_tight_tolerance() {
     assert!(worst < 1e-6 && dh < 1e-6, "phi {worst:e}, h {dh:e}");
     assert!(ida.mass_error < 1e-13, "IDA mass error {}", ida.mass_error);
 }
+
+/// WENO5 in a long compaction on a coarse grid: before bed maxima carried their own value
+/// (`transport::is_bed_maximum`), the top cell of the bed was driven to phi_m - 3.9e-6 and IDA
+/// and CVODE stalled at t = 78.3 t_s (1.2 million steps). Measured with the rule: CVODE 8146
+/// and IDA 8592 steps to t = 100 t_s, max phi 0.69682; the step budget makes a relapse fail in
+/// seconds, not hang.
+#[test]
+fn weno5_compacts_a_coarse_bed_to_100_t_s_without_reaching_phi_m() {
+    for kind in [SolverKind::Cvode, SolverKind::Ida] {
+        let r = run(&RunConfig {
+            params: Params {
+                cells: 400,
+                transport: TransportKind::Weno5,
+                ..Params::default()
+            },
+            t_end: 100.0,
+            times: vec![50.0, 100.0],
+            solver: SolverSettings {
+                kind,
+                max_steps: 60_000,
+                ..SolverSettings::default()
+            },
+        });
+        assert!(r.failure.is_none(), "{kind:?}: {:?}", r.failure);
+        let top = r.final_phi.iter().fold(0.0f64, |m, &p| m.max(p));
+        eprintln!("{kind:?}: {} steps, max phi {top}", r.stats.steps);
+        assert!(top < r.model.phi_m, "{kind:?}: max phi {top}");
+        assert!(
+            r.mass_error < 1e-13,
+            "{kind:?}: mass error {}",
+            r.mass_error
+        );
+    }
+}

@@ -116,7 +116,8 @@ fn weno5_l1_error(cells: usize) -> f64 {
     let mut phi = averages(cells, 0.0);
     let mut flux = vec![0.0; cells + 1];
     let mut rate = |phi: &[f64], out: &mut [f64]| {
-        weno5_fluxes(phi, &v, &mut flux);
+        // Pure transport: no bed, so no maximum carries itself.
+        weno5_fluxes(phi, &v, &mut flux, f64::INFINITY);
         for k in 0..cells {
             out[k] = (flux[k] - flux[k + 1]) / dz;
         }

@@ -166,7 +166,12 @@ impl Column {
                 &mut self.delta,
                 &mut self.flux,
             ),
-            Transport::Weno5 => transport::weno5_fluxes(phi, &self.velocity, &mut self.flux),
+            Transport::Weno5 => transport::weno5_fluxes(
+                phi,
+                &self.velocity,
+                &mut self.flux,
+                transport::WENO5_BED_FRACTION * self.model.phi_m,
+            ),
         }
     }
 

@@ -14,8 +14,8 @@
 use super::grid::Grid;
 use super::jacobian::{self, composed_residual, with_cell_rows, BandSink, DaeLayout};
 use super::transport::{
-    face_value, limited_differences, weno5_face_value, weno5_face_with_derivatives, Limiter,
-    Transport,
+    face_value, is_bed_maximum, limited_differences, weno5_face_value, weno5_face_with_derivatives,
+    Limiter, Transport, WENO5_BED_FRACTION,
 };
 use super::volume_balance;
 use crate::physics::Model;
@@ -88,7 +88,7 @@ fn stencil_of_wall_cell(c: usize) -> [f64; 3] {
 /// are its derivatives; below the floor the derivatives are those of the value it would carry,
 /// as in the upwind and MUSCL Jacobians; a negative upwind cell carries itself.
 #[inline]
-pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize) -> (f64, [(usize, f64); 5]) {
+pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize, bed: f64) -> (f64, [(usize, f64); 5]) {
     let n = phi.len() as isize;
     let (c, dir) = if vi < 0.0 {
         (i as isize, -1)
@@ -102,7 +102,9 @@ pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize) -> (f64, [(usize, f64)
     for (m, slot) in stencil.iter_mut().enumerate() {
         slot.0 = cell(m);
     }
-    if up < 0.0 && volume_balance::carries(up) {
+    if (up < 0.0 || is_bed_maximum(up, phi[cell(1)], phi[cell(3)], bed))
+        && volume_balance::carries(up)
+    {
         stencil[2].1 = 1.0;
         return (up, stencil);
     }
@@ -152,10 +154,11 @@ pub fn residual(
             });
         }
         Transport::Weno5 => {
+            let bed = WENO5_BED_FRACTION * model.phi_m;
             layout.gather_phi(y, phi);
             layout.gather_v(y, v);
             composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
-                v[i] * weno5_face_value(phi, v[i], i)
+                v[i] * weno5_face_value(phi, v[i], i, bed)
             });
         }
     }
@@ -183,7 +186,10 @@ pub fn jacobian(
             })
         }
         Transport::Weno5 => {
-            stencil_jacobian::<5, 7>(model, grid, y, cj, jac, phi, v, weno5_face_stencil)
+            let bed = WENO5_BED_FRACTION * model.phi_m;
+            stencil_jacobian::<5, 7>(model, grid, y, cj, jac, phi, v, |phi, vi, i| {
+                weno5_face_stencil(phi, vi, i, bed)
+            })
         }
     }
 }
@@ -259,24 +265,26 @@ mod tests {
 
     #[test]
     fn weno5_face_stencil_matches_the_face_value_and_its_difference_quotients() {
-        // A bed, a front, a draining cell, a nearly empty one and a negative undershoot: the
-        // clamp binds at some faces (its derivatives are then those of 0 or 2 phi_up).
+        // A bed with two local maxima above `bed` (they carry themselves), a front, a draining
+        // cell, a nearly empty one and a negative undershoot: the clamp binds at some faces
+        // (its derivatives are then those of 0 or 2 phi_up).
+        let bed = 0.56;
         let phi = [
-            0.69, 0.66, 0.61, 0.55, 0.4, 0.38, 0.1, 0.02, 0.011, 0.003, 1e-7, -1e-9, 2e-8,
+            0.66, 0.69, 0.61, 0.63, 0.55, 0.4, 0.38, 0.1, 0.02, 0.011, 0.003, 1e-7, -1e-9, 2e-8,
         ];
         let n = phi.len();
         for i in 1..n {
             for vi in [-0.4, 0.3] {
-                let (f, stencil) = weno5_face_stencil(&phi, vi, i);
-                assert_eq!(f, weno5_face_value(&phi, vi, i), "face {i} v {vi}");
+                let (f, stencil) = weno5_face_stencil(&phi, vi, i, bed);
+                assert_eq!(f, weno5_face_value(&phi, vi, i, bed), "face {i} v {vi}");
                 for j in 0..n {
                     let dm: f64 = stencil.iter().filter(|s| s.0 == j).map(|s| s.1).sum();
                     let h = 1e-9 * phi[j].abs().max(1e-3);
                     let mut p = phi;
                     p[j] += h;
-                    let fp = weno5_face_value(&p, vi, i);
+                    let fp = weno5_face_value(&p, vi, i, bed);
                     p[j] -= 2.0 * h;
-                    let fm = weno5_face_value(&p, vi, i);
+                    let fm = weno5_face_value(&p, vi, i, bed);
                     let fd = (fp - fm) / (2.0 * h);
                     assert!(
                         (fd - dm).abs() < 1e-5 * (1.0 + dm.abs()),

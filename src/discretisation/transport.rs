@@ -346,8 +346,20 @@ pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
 /// zero (clamping it to 0 froze undershoots; CVODE, default case, N = 1000, rtol 1e-8, to
 /// t = 50: phi_min -3.3e-9 fixed from t = 6 on in 539 cells and 3906 Newton failures, against
 /// -2.7e-11 still relaxing and 3124 when carried).
+///
+/// In the bed, a local maximum of `bed` or more (the upwind cell at least as full as both its
+/// neighbours; `bed` = [`WENO5_BED_FRACTION`] phi_m) carries its own value, as upwind does
+/// and as a TVD limiter makes MUSCL do at every extremum. Why: the velocity solve sees the
+/// face mean of two cells (G(phi_f)), not a checkerboard, so at the top of a compacting bed only
+/// the transport can drain a cell that is fuller than its neighbours, and WENO5's interpolated
+/// face value drains it less than it fills: measured (default case, before this rule), a cell
+/// driven to phi_m - 3.9e-6 at N = 400 (IDA and CVODE stalled at t = 78.3 t_s, 1.2 million
+/// steps) and past phi_m at N = 1000 (`auto` failed at t = 2842.7 t_s, cell 358); with it, N = 400
+/// runs to 100 t_s in 8146 CVODE steps and N = 1000 to 1e4 t_s (docs/transport.md). The rule
+/// never acts during the collapse of the default case: its profiles to t = 4 t_s are bit for bit
+/// those without it at N = 1000, 2000 and 4000.
 #[inline]
-pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
+pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
     let n = phi.len() as isize;
     let (c, dir) = if vi < 0.0 {
         (i as isize, -1)
@@ -359,7 +371,7 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
     if !volume_balance::carries(up) {
         return 0.0;
     }
-    if up < 0.0 {
+    if up < 0.0 || is_bed_maximum(up, at(-1), at(1), bed) {
         return up;
     }
     weno5_face([at(-2), at(-1), up, at(1), at(2)])
@@ -367,14 +379,28 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize) -> f64 {
         .min(2.0 * up)
 }
 
+/// The fraction of phi_m above which a local maximum carries its own value under WENO5
+/// ([`weno5_face_value`]) [-]: the bed, where the packing constraint acts (the debris and the
+/// gel above the bed stay below it during the collapse of the default case: 0.25-0.45).
+pub const WENO5_BED_FRACTION: f64 = 0.8;
+
+/// Whether an upwind cell of value `up` with neighbours `a`, `b` is a local maximum in the bed
+/// (`up` >= `bed`), where WENO5 carries `up` itself ([`weno5_face_value`]). Maxima only: with
+/// minima too (up - a)(b - up) <= 0, `auto` to 1e4 t_s (N = 1000) failed at t = 9777 t_s (cell
+/// 357 past phi_m), where with maxima only it passed (65274 steps).
+#[inline]
+pub fn is_bed_maximum(up: f64, a: f64, b: f64, bed: f64) -> bool {
+    up >= bed && up >= a && up >= b
+}
+
 /// Writes the WENO5 fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) [v_s] and
-/// returns the outflow speed of [`muscl_fluxes`].
-pub fn weno5_fluxes(phi: &[f64], v: &[f64], flux: &mut [f64]) -> f64 {
+/// returns the outflow speed of [`muscl_fluxes`]; `bed` as in [`weno5_face_value`].
+pub fn weno5_fluxes(phi: &[f64], v: &[f64], flux: &mut [f64], bed: f64) -> f64 {
     let n = phi.len();
     flux[0] = 0.0;
     flux[n] = 0.0;
     for i in 1..n {
-        flux[i] = v[i] * weno5_face_value(phi, v[i], i);
+        flux[i] = v[i] * weno5_face_value(phi, v[i], i, bed);
     }
     outflow_speed(phi, v, flux)
 }
@@ -426,11 +452,18 @@ mod tests {
         for i in 1..phi.len() {
             for vi in [-1.0, 1.0] {
                 let up = if vi < 0.0 { phi[i] } else { phi[i - 1] };
-                let f = weno5_face_value(&phi, vi, i);
+                let f = weno5_face_value(&phi, vi, i, f64::INFINITY);
                 assert!((0.0..=2.0 * up).contains(&f), "face {i}, v {vi}: {f}");
             }
         }
-        assert_eq!(weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1), -1e-9);
+        assert_eq!(
+            weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1, f64::INFINITY),
+            -1e-9
+        );
+        // A bed maximum carries itself; below the bed fraction WENO5 interpolates.
+        let peak = [0.5, 0.6, 0.69, 0.62, 0.6];
+        assert_eq!(weno5_face_value(&peak, -1.0, 2, 0.56), 0.69);
+        assert!(weno5_face_value(&peak, -1.0, 2, 0.7) < 0.69);
     }
 
     #[test]
