@@ -535,7 +535,7 @@ class Fit:
         """The model's discretisation error at the data's times: the best fit on N/2, N/sqrt(2)
         and N cells, `max_gci_h` the largest GCI bar of h [H] (at `at_t`), `ratio_to_sigma` its ratio
         to the data's median sigma (above 0.5 the fitted values carry a grid bias of the noise's
-        order: fit on more cells or with transport="muscl"); None below 64 cells."""
+        order: fit on more cells, best with transport="weno5"); None below 64 cells."""
         return self.summary["grid_error"]
 
     @property

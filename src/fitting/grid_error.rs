@@ -38,7 +38,8 @@ impl GridError {
             format!(
                 "warning: the model's grid error (GCI of h up to {:.2e} H at t = {:.4} t_s, from \
                  N = {}) is {:.2} of the data's noise (median sigma {:.2e} H): the fitted values \
-                 carry a grid bias of that order; fit on more cells or with --transport muscl",
+                 carry a grid bias of that order; fit on more cells (WENO5, --transport weno5, \
+                 converges fastest: docs/transport.md)",
                 self.max_bar,
                 self.at_t,
                 self.cells
