@@ -37,7 +37,10 @@
 //! | 200 | 6.38 (1.04), 1686 steps | 5.85 (1.76), 1720 steps |
 //! | 1000 | 13.46 (1.31), 4.72 s, 4346 steps | 9.72 (1.56), 3.51 s, 4471 steps |
 //!
-//! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). dh/dp of both
+//! (plain run 0.026 s at N = 200, 0.36 s at N = 1000 in this session's runs). Re-measured
+//! 2026-12-18 (eighth session, same build for upwind), staggered analytic against the plain run:
+//! N = 200 6.19x (0.112 s against 0.018 s), N = 1000 6.84x (1.99 s against 0.29 s, 4471 steps
+//! against 3519); the ratio moves with the machine's state more than with the code. dh/dp of both
 //! within 1.2e-6 (simultaneous) and 1.1e-6 (staggered) relative of the first line's. Tried and not kept: applying the three directions'
 //! tangents in one interleaved pass (one load of each band row, three independent Thomas
 //! chains; bit for bit the same): N = 1000, 5 interleaved pairs, median 3.36 s either way. The quotients' round-off noise (eps |J|/dz over an

@@ -358,8 +358,9 @@ impl SensitivitySolver {
     /// Staggered: its sensitivity iterations all see one converged state, so the analytic
     /// right-hand sides linearise once per step (`linearised_at`). Measured side by side
     /// (`examples/sensitivity_cost.rs`, rtol 1e-8, to t = 4 t_s; cost over a plain CVODE run):
-    /// N = 200 5.85x staggered against 6.38x simultaneous, N = 1000 9.72x against 13.46x; dh/dp
-    /// of both within 1.2e-6 relative of the simultaneous difference-quotient run.
+    /// N = 200 5.85x staggered against 6.38x simultaneous, N = 1000 9.72x against 13.46x (again
+    /// on 2026-12-18: 6.19x against 6.43x, 6.84x against 9.71x); dh/dp of both within 1.2e-6
+    /// relative of the simultaneous difference-quotient run.
     pub fn new(rtol: f64, atol: f64) -> Self {
         Self {
             rtol,
