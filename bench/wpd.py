@@ -15,10 +15,10 @@ each its own plot per grid:
   `gelcollapse converge` (WENO5, CVODE rtol 1e-8, atol 1e-12, N = 2000 to 16000; the finest
   grid's value where the sequence oscillates, see continuum_from): what a user cares about. Its GCI is drawn as a band: an error inside it is not resolved by the reference.
 
-Series, for upwind and MUSCL: the explicit solver (CFL sweep; forward Euler for upwind, SSP-RK2 for
-MUSCL), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; for WENO5 (which IDA does not run):
-the explicit solver and CVODE; and the Python peers (upwind only): the numpy explicit scheme (CFL
-sweep) and scipy's BDF (rtol sweep, band Jacobian). `--only cvode,explicit` keeps the series whose
+Series, for upwind, MUSCL and WENO5: the explicit solver (CFL sweep; forward Euler for upwind,
+SSP-RK2 for MUSCL, SSP-RK3 for WENO5), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; and
+the Python peers (upwind only): the numpy explicit scheme (CFL sweep) and scipy's BDF (rtol
+sweep, band Jacobian). `--only cvode,explicit` keeps the series whose
 name contains one of the words (a grid where IDA's MUSCL runs would take too long).
 Wall time is the solver's own (summary.json `solver.wall_s`, outputs not included; the peers time
 their loop alone). Every point is the median of --reps repetitions, interleaved (rep 1 of every
@@ -51,8 +51,6 @@ sys.path.insert(0, str(HERE / "peer"))
 TIMES = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
 T_END = 4.0
 TRANSPORTS = ["upwind", "muscl", "weno5"]
-# Transports IDA (and so auto) runs: WENO5 has no analytic Jacobian (docs/transport.md).
-IDA_TRANSPORTS = ["upwind", "muscl"]
 
 
 def log(msg: str) -> None:
@@ -173,13 +171,11 @@ def points(cells: int, quick: bool):
         rtols = [r for r in rtols if r >= 1e-9]
     out = []
     for tr in TRANSPORTS:
-        if tr in IDA_TRANSPORTS:
-            out += [(f"ida {tr}", tr, "ida", "rtol", r) for r in rtols]
+        out += [(f"ida {tr}", tr, "ida", "rtol", r) for r in rtols]
         out += [(f"cvode {tr}", tr, "cvode", "rtol", r) for r in rtols]
         out += [(f"explicit {tr}", tr, "explicit", "cfl", c) for c in cfls]
-        if tr in IDA_TRANSPORTS:
-            out += [(f"auto {tr}", tr, "auto", "rtol", r)
-                    for r in ([1e-6, 1e-8] if not quick else [1e-6])]
+        out += [(f"auto {tr}", tr, "auto", "rtol", r)
+                for r in ([1e-6, 1e-8] if not quick else [1e-6])]
     out += [("numpy explicit upwind", "upwind", "numpy", "cfl", c) for c in cfls]
     if cells <= 1000:
         out += [("scipy BDF upwind", "upwind", "scipy-bdf", "rtol", r)
