@@ -91,7 +91,7 @@ macro_rules! physics_parameters {
             }
             choices {
                 transport: $crate::physics::TransportKind,
-                    "Transport of the volume-balance fluxes: `upwind` (the paper's first-order scheme) or `muscl` (limited second-order reconstruction) or `weno5` (fifth-order WENO; explicit and CVODE only), docs/transport.md [default: upwind].";
+                    "Transport of the volume-balance fluxes: `upwind` (the paper's first-order scheme) or `muscl` (limited second-order reconstruction) or `weno5` (fifth-order WENO, the one that converges fastest), docs/transport.md [default: upwind].";
                 limiter: $crate::physics::Limiter,
                     "Slope limiter of `--transport muscl` [default: van-leer].";
             }

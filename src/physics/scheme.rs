@@ -57,7 +57,7 @@ pub enum TransportKind {
     /// Limited second-order reconstruction (MUSCL).
     Muscl,
     /// Fifth-order weighted essentially non-oscillatory reconstruction (WENO5-JS), kept in
-    /// [0, 2 phi_upwind]; explicit and CVODE only.
+    /// [0, 2 phi_upwind]; in the bed a local maximum carries its own value.
     Weno5,
 }
 
