@@ -62,10 +62,20 @@ pub fn face_stencil(limiter: Limiter, phi: &[f64], vi: f64, i: usize) -> (f64, u
             stencil_of_wall_cell(c),
         );
     }
+    // Below the floor the limited slope would be noise: the derivatives are upwind's (1 in the
+    // cell itself), not the limiter's, whose one-sided derivatives at a = 0 (an empty cell
+    // beside another, e.g. 2 for van Leer) couple the empty supernatant against the flow. Those
+    // made the staggered analytic MUSCL sensitivities blow up (default case, N = 1000, rtol 1e-6:
+    // mass check off by 2.0e-3 at t = 3.4 t_s); with upwind's, the run completes (96147 steps)
+    // and agrees with the difference quotients to 8e-6 relative. IDA's Newton does not notice
+    // (5611 steps to t = 4 against 5605).
+    if !volume_balance::carries(phi[c]) {
+        return (0.0, c - 1, [0.0, 1.0, 0.0]);
+    }
     let (a, b) = (phi[c] - phi[c - 1], phi[c + 1] - phi[c]);
     let (l, la, lb) = limiter.limit_with_derivatives(a, b);
     (
-        carried(phi[c] + sign * l),
+        phi[c] + sign * l,
         c - 1,
         [-sign * la, 1.0 + sign * (la - lb), sign * lb],
     )
@@ -262,6 +272,20 @@ fn stencil_jacobian<const W: usize, const S: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_upwind_cell_has_upwinds_derivatives_under_every_limiter() {
+        // Two empty cells beside a full one: a = 0 at cell 2, where the limiters' one-sided
+        // derivatives are large; the face carries nothing and its derivative is upwind's.
+        let phi = [0.3, 0.2, 0.0, 0.0, 0.1, 0.2];
+        for limiter in Limiter::ALL {
+            for (vi, i) in [(-0.4, 2), (0.3, 3)] {
+                let (f, first, d) = face_stencil(limiter, &phi, vi, i);
+                assert_eq!(f, 0.0, "{limiter:?} face {i}");
+                assert_eq!((first, d), (1, [0.0, 1.0, 0.0]), "{limiter:?} face {i}");
+            }
+        }
+    }
 
     #[test]
     fn weno5_face_stencil_matches_the_face_value_and_its_difference_quotients() {

@@ -18,7 +18,7 @@
 //!
 //! # Method
 //! Analytic sensitivity right-hand sides by default ([`SensRhs::Analytic`]; MUSCL, whose analytic
-//! ones go unstable under the staggered corrector, takes the difference quotients:
+//! ones are no faster, takes the difference quotients:
 //! [`SensitivitySolver::for_transport`]): ds/dt =
 //! (df/dphi) s + df/dp from [`RateTangent`], i.e. the DAE's analytic Jacobian (the one IDA
 //! uses) with the velocity eliminated by one tridiagonal solve per parameter, and the velocity
@@ -377,7 +377,7 @@ impl SensitivitySolver {
 
     /// These settings for `transport`: the analytic right-hand sides for upwind and WENO5;
     /// SUNDIALS' centred difference quotients (pbar = |p|) for MUSCL, whose analytic right-hand
-    /// sides go unstable under the staggered corrector.
+    /// sides are no faster.
     ///
     /// WENO5 (default case, N = 1000, to t = 4 t_s, rtol 1e-6, staggered): analytic 18314 steps
     /// in 7.90 s, the quotients 18745 in 8.37 s (medians of three interleaved pairs, 1.06x), dh/dp
@@ -388,8 +388,11 @@ impl SensitivitySolver {
     /// with analytic right-hand sides broke the mass invariant at t = 3.4 t_s (2.2 t_s at rtol
     /// 1e-8; p dh/dp reached 1e54 before [`MASS_DRIFT_LIMIT`] was checked); simultaneous with
     /// them 96454 steps in 83 s, staggered with the quotients 96517 steps in 55 s, dh/dp of the
-    /// two within 2e-6 relative (single runs). Upwind's staggered analytic runs are sound
-    /// (tests/sensitivity.rs).
+    /// two within 2e-6 relative (single runs). The cause (eighth session): below the carrying
+    /// floor the MUSCL stencil took the limiter's one-sided derivatives, which coupled the empty
+    /// supernatant against the flow; with upwind's there (`reconstructed_dae::face_stencil`)
+    /// staggered analytic completes, 96147 steps in 53.3 s against the quotients' 96517 in 45.7
+    /// s, dh/dp within 8e-6 relative (single runs), so the quotients stay.
     pub fn for_transport(mut self, transport: crate::discretisation::Transport) -> Self {
         use crate::discretisation::Transport;
         if self.rhs == SensRhs::Analytic && matches!(transport, Transport::Muscl(_)) {
