@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu>[+debian-nvec] <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-band|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu>[+debian-nvec] <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -146,19 +146,28 @@ fn run(args: &[String]) {
             Box::new(e)
         }
         "ida"
+        | "ida-band"
         | "ida-reuse"
         | "ida-sundials-lu"
         | "ida-sundials-weights"
         | "ida-order2"
         | "ida-order3"
         | "ida-order4" => {
-            let mut s = IdaSolver::new(rtol, atol);
+            // ida: the default, the velocities eliminated from the Newton solve; every other
+            // variant is of the band LU of the analytic Jacobian (ida-band: at every step).
+            let mut s = if solver == "ida" {
+                IdaSolver::new(rtol, atol)
+            } else {
+                IdaSolver::with_band_jacobian(rtol, atol)
+            };
             // ida-orderQ: BDF order at most Q (IDASetMaxOrd; IDA's default is 5).
             s.options.max_order = solver
                 .strip_prefix("ida-order")
                 .map(|q| q.parse().expect("order"));
             // ida-reuse: IDA's own Jacobian reuse (the default before jacobian_every_step).
-            s.options.jacobian_every_step = solver != "ida-reuse";
+            if solver == "ida-reuse" {
+                s.options.jacobian_every_step = false;
+            }
             if solver == "ida-sundials-lu" {
                 s.options.band_lu = BandFactorisation::Sundials;
             }
@@ -460,7 +469,7 @@ fn main() {
         Some("kernels") => kernels(&args[1..]),
         Some("ida-weighted") => run_weighted(&args[1..]),
         _ => eprintln!(
-            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|ida-reuse|cvode> <cells> \
+            "solvers: a helper of bench/run.py; usage: solvers run <explicit|ida|ida-band|ida-reuse|cvode> <cells> \
              <t_end> <times> [rtol] [atol] [max_steps] | solvers kernels <cells> [reps]"
         ),
     }

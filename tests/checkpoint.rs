@@ -347,10 +347,16 @@ fn checkpoints_hold_the_counters_at_their_time_and_a_resumed_run_adds_them_up() 
         // Resume from the middle checkpoint: its counters plus those of the resumed part alone.
         let mid = m.starts[m.starts.len() / 2].clone();
         let resumed = run_with(&config, Some(mid.clone()), &mut ());
+        // The resumed part alone: no counters, but `auto`'s handover kept, as the checkpoint
+        // has it (without it `auto` starts its explicit part, which evaluates the rate once
+        // before it finds the handover already due).
         let alone = run_with(
             &config,
             Some(Start {
-                stats: SolverStats::named(&mid.stats.name),
+                stats: SolverStats {
+                    handover: mid.stats.handover.clone(),
+                    ..SolverStats::named(&mid.stats.name)
+                },
                 ..mid.clone()
             }),
             &mut (),

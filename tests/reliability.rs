@@ -102,11 +102,12 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
     let mut child = Std::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
         .args([
             "run",
+            // Slow enough (about 6 s, debug build) to be killed mid-run: at N = 1000 the run
+            // takes 1.8 s since IDA eliminates the velocities from its Newton solve.
             "--cells",
-            "1000",
+            "2000",
             "--t-end",
             "10000",
-            // Slow enough (several seconds) to be killed mid-run.
             "--rtol",
             "1e-8",
             "--checkpoint-every",

@@ -205,3 +205,39 @@ fn tightening_rtol_by_100_reduces_the_error_at_least_tenfold() {
         assert!(loose >= 10.0 * tight, "{name}: {loose} vs {tight}");
     }
 }
+
+/// IDA's default Newton solve, the velocities eliminated (discretisation::velocity_elimination),
+/// against the band LU of the analytic Jacobian at every step that it replaced: the same cell
+/// profiles within the time error of rtol 1e-8, colloid volume to round-off, and the reason for
+/// it, a setup every several steps instead of one per step (measured at N = 1000 to t = 4 t_s:
+/// 248 setups in 3013 steps, against 3263 in 3258).
+#[test]
+fn ida_with_the_velocities_eliminated_agrees_with_the_band_jacobian_and_reuses_its_setups() {
+    let cells = 400;
+    let t_end = 2.0;
+    let eliminated = integrate(&mut IdaSolver::new(1e-8, 1e-10), cells, t_end);
+    let band = integrate(
+        &mut IdaSolver::with_band_jacobian(1e-8, 1e-10),
+        cells,
+        t_end,
+    );
+    for &t in TIMES.iter().filter(|&&t| t <= t_end) {
+        let off = eliminated
+            .phi_at(t)
+            .iter()
+            .zip(band.phi_at(t))
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 2e-7, "t = {t}: profiles differ by {off}");
+        let dh = (eliminated.h_at(t) - band.h_at(t)).abs();
+        assert!(dh < 1e-8, "t = {t}: h differs by {dh}");
+    }
+    assert!(eliminated.mass_error < 1e-13, "{}", eliminated.mass_error);
+    let (setups, steps) = (eliminated.stats.jac_evals.unwrap(), eliminated.stats.steps);
+    eprintln!(
+        "eliminated: {steps} steps, {setups} setups; band: {} steps, {:?} Jacobians",
+        band.stats.steps, band.stats.jac_evals
+    );
+    assert!(5 * setups < steps, "{setups} setups in {steps} steps");
+    assert!(band.stats.jac_evals.unwrap() >= band.stats.steps);
+}

@@ -270,3 +270,92 @@ fn conservative_cvode_jacobian_equals_difference_quotients_of_the_rate_inside_it
         assert!(worst > 0.0, "a difference quotient is not exact");
     }
 }
+
+/// The eliminated Newton solve (discretisation::velocity_elimination), set up and linearised at
+/// the state where the analytic Newton matrix M is formed: its solution satisfies M's velocity
+/// rows to round-off (E and C are M's own blocks), conserves the cells' correction as M does
+/// (cj sum p = sum b_p: M's cell columns sum to cj), and its cells come close to those of
+/// M^-1 b, the closer the larger cj: S = cj I - df/dphi is approximated by CVODE's band of flux
+/// difference quotients, whose error relative to S falls like 1/cj. Measured at N = 120: the
+/// cells off by 9.4e-2 (upwind), 1.2e-1 (MUSCL) of the largest at cj = 1/dz, 8.5e-3 (upwind)
+/// at cj = 10/dz.
+#[test]
+fn the_eliminated_newton_solve_satisfies_the_velocity_rows_and_conserves_volume() {
+    use gelcollapse::discretisation::velocity_elimination::VelocityElimination;
+    let cells = 120;
+    let model = Model::new(&Params {
+        cells,
+        ..Params::default()
+    });
+    let grid = Grid::new(cells);
+    let layout = DaeLayout::new(cells);
+    let n = layout.len();
+    let (phi, v) = rough_state(cells, &model);
+    let mut y = vec![0.0; n];
+    layout.scatter(&phi, &v, &mut y);
+    let (mut sp, mut sv, mut sd) = (vec![0.0; cells], vec![0.0; cells + 1], vec![0.0; cells]);
+    let b: Vec<f64> = (0..n).map(|j| (j as f64 * 0.37).sin()).collect();
+    let transports = [
+        Transport::Upwind,
+        Transport::Muscl(Limiter::VanLeer),
+        Transport::Weno5,
+    ];
+    for (transport, steps_per_cell) in transports.into_iter().flat_map(|t| [(t, 1.0), (t, 10.0)]) {
+        let cj = steps_per_cell / grid.dz;
+        let mut m = Dense::new(n, reconstructed_dae::bandwidths(transport));
+        reconstructed_dae::jacobian(&model, &grid, transport, &y, cj, &mut m, &mut sp, &mut sv);
+        let mut elimination = VelocityElimination::new(model, grid, transport);
+        elimination.setup(&y, cj).expect("an admissible state");
+        let mut r = vec![0.0; n];
+        reconstructed_dae::residual_recorded(
+            &model,
+            &grid,
+            transport,
+            &y,
+            &vec![0.0; n],
+            &mut r,
+            (&mut sp, &mut sv, &mut sd),
+            elimination.linearisation(),
+        );
+        let mut x = b.clone();
+        elimination.solve(cj, &mut x);
+        let mx: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| m.get(i, j) * x[j]).sum())
+            .collect();
+        for i in 1..cells {
+            let row = layout.v(i);
+            let scale: f64 =
+                (0..n).map(|j| (m.get(row, j) * x[j]).abs()).sum::<f64>() + b[row].abs();
+            assert!(
+                (mx[row] - b[row]).abs() <= 1e-13 * scale,
+                "{transport:?}, velocity row {i}: {} against {}",
+                mx[row],
+                b[row]
+            );
+        }
+        let cells_of = |z: &[f64]| (0..cells).map(|k| z[layout.phi(k)]).collect::<Vec<_>>();
+        let (p, bp) = (cells_of(&x), cells_of(&b));
+        let (sum_p, sum_b): (f64, f64) = (p.iter().sum(), bp.iter().sum());
+        let size: f64 = bp.iter().map(|x| x.abs()).sum();
+        assert!(
+            (cj * sum_p - sum_b).abs() <= 1e-13 * size,
+            "{transport:?}: cj sum p = {} against sum b_p = {sum_b}",
+            cj * sum_p
+        );
+        let dense = nalgebra::DMatrix::from_fn(n, n, |i, j| m.get(i, j));
+        let exact = dense
+            .lu()
+            .solve(&nalgebra::DVector::from_column_slice(&b))
+            .expect("M is regular");
+        let p_exact = cells_of(exact.as_slice());
+        let largest = p_exact.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let off = p
+            .iter()
+            .zip(&p_exact)
+            .fold(0.0f64, |a, (x, e)| a.max((x - e).abs()));
+        assert!(
+            off <= 0.2 / steps_per_cell * largest,
+            "{transport:?}, cj = {steps_per_cell}/dz: the cells off by {off} against {largest}"
+        );
+    }
+}

@@ -25,6 +25,21 @@ use crate::physics::Model;
 /// Half-bandwidths (upper, lower) of the interleaved Jacobian.
 pub const BANDWIDTHS: (usize, usize) = (2, 2);
 
+/// Receives, face by face, the terms of the Newton matrix that a residual evaluation computes
+/// anyway: the couplings C+_i, C-_i [H^2] of the velocity row of interior face i and its face
+/// value f_i = dJ_i/dv_i (the residual's, bit for bit). The velocity elimination
+/// ([`super::velocity_elimination`]) solves with them at the latest residual's state.
+pub trait FaceRecord {
+    /// Face i's couplings (C+_i, C-_i) and face value f_i.
+    fn face(&mut self, i: usize, couplings: (f64, f64), value: f64);
+}
+
+/// Records nothing: the residual alone.
+impl FaceRecord for () {
+    #[inline(always)]
+    fn face(&mut self, _i: usize, _couplings: (f64, f64), _value: f64) {}
+}
+
 /// Receives the entries of a banded matrix.
 pub trait BandSink {
     /// Sets element (row, column).
@@ -112,6 +127,18 @@ impl DaeLayout {
 /// (a unit test checks it bit for bit against the old, composed form). Measured side by side at
 /// N = 1e4: 9.4 ns per cell against 27.9 for the composed form.
 pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]) {
+    residual_recorded(model, grid, y, yp, r, &mut ());
+}
+
+/// [`residual`], with each interior face's couplings and face value given to `record`.
+pub fn residual_recorded(
+    model: &Model,
+    grid: &Grid,
+    y: &[f64],
+    yp: &[f64],
+    r: &mut [f64],
+    record: &mut impl FaceRecord,
+) {
     let n = grid.cells;
     let len = DaeLayout::new(n).len();
     let (y, yp, r) = (&y[..len], &yp[..len], &mut r[..len]);
@@ -130,10 +157,12 @@ pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]
         let l_above = model.lam_over_phi(pa);
         let v_up = if i + 1 < n { y[2 * i + 1] } else { 0.0 };
         // Upwind flux through face i, and the volume balance of cell i-1.
-        let j_i = v_i * volume_balance::carried(if v_i < 0.0 { above } else { below });
+        let face = volume_balance::carried(if v_i < 0.0 { above } else { below });
+        let j_i = v_i * face;
         r[2 * i - 2] = yp[2 * i - 2] + (j_i - j_lo) * inv_dz;
         // The velocity equation at face i.
         let (c_up, c_lo) = model.face_couplings(pa, pb, l_above, l_below);
+        record.face(i, (c_up, c_lo), face);
         let gravity = model.settling_speed((0.5 * (below + above)).max(0.0));
         let stress = c_up * (v_up - v_i) - c_lo * (v_i - v_lo);
         r[2 * i - 1] = v_i - stress * inv_dz2 + gravity;
@@ -148,8 +177,10 @@ pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]
     r[2 * n - 2] = yp[2 * n - 2] + (0.0 - j_lo) * inv_dz;
 }
 
-/// The residual from the gathered state `phi` (N) and `v` (N+1), with the flux J_i of interior
-/// face i from `flux(phi, v, i)` (the transport's), J = 0 on the walls.
+/// The residual from the gathered state `phi` (N) and `v` (N+1), with the flux J_i = v_i f_i of
+/// interior face i from the face value `f_i = face(phi, v, i)` (the transport's), J = 0 on the
+/// walls; each face's couplings and value go to `record`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn composed_residual(
     model: &Model,
     grid: &Grid,
@@ -157,30 +188,29 @@ pub(crate) fn composed_residual(
     v: &[f64],
     yp: &[f64],
     r: &mut [f64],
-    flux: impl Fn(&[f64], &[f64], usize) -> f64,
+    face: impl Fn(&[f64], &[f64], usize) -> f64,
+    record: &mut impl FaceRecord,
 ) {
     let layout = DaeLayout::new(grid.cells);
     let n = grid.cells;
     let inv_dz = 1.0 / grid.dz;
+    let inv_dz2 = inv_dz * inv_dz;
     let mut below = 0.0; // J_0
     for k in 0..n {
-        let above = if k + 1 < n { flux(phi, v, k + 1) } else { 0.0 };
+        let above = if k + 1 < n {
+            let i = k + 1;
+            let f_i = face(phi, v, i);
+            // The velocity row of face i (the same for every transport).
+            let f = face_coefficients(model, phi, i);
+            let stress = f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1]);
+            r[layout.v(i)] = v[i] - stress * inv_dz2 + f.gravity;
+            record.face(i, (f.upper, f.lower), f_i);
+            v[i] * f_i
+        } else {
+            0.0
+        };
         r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
         below = above;
-    }
-    velocity_residual_rows(model, grid, phi, v, r);
-}
-
-/// The velocity rows r_v_i of the residual (the same for every transport) from the gathered
-/// state `phi` (N) and `v` (N+1).
-fn velocity_residual_rows(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], r: &mut [f64]) {
-    let layout = DaeLayout::new(grid.cells);
-    let inv_dz = 1.0 / grid.dz;
-    let inv_dz2 = inv_dz * inv_dz;
-    for i in 1..grid.cells {
-        let f = face_coefficients(model, phi, i);
-        let stress = f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1]);
-        r[layout.v(i)] = v[i] - stress * inv_dz2 + f.gravity;
     }
 }
 
@@ -454,9 +484,16 @@ mod tests {
         let layout = DaeLayout::new(grid.cells);
         layout.gather_phi(y, phi);
         layout.gather_v(y, v);
-        composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
-            volume_balance::face_flux(phi, v, i)
-        });
+        composed_residual(
+            model,
+            grid,
+            phi,
+            v,
+            yp,
+            r,
+            |phi, v, i| volume_balance::carried(phi[volume_balance::upwind_cell(v, i)]),
+            &mut (),
+        );
     }
     use crate::physics::Params;
 

@@ -11,6 +11,7 @@ pub mod state;
 pub mod tangent;
 pub mod transport;
 pub mod velocity;
+pub mod velocity_elimination;
 pub mod volume_balance;
 
 pub use column::Column;

@@ -12,7 +12,7 @@
 //! reaches phi_(k-3)..phi_(k+3): half-bandwidths (6, 6) ([`WENO5_BANDWIDTHS`]).
 
 use super::grid::Grid;
-use super::jacobian::{self, composed_residual, with_cell_rows, BandSink, DaeLayout};
+use super::jacobian::{self, composed_residual, with_cell_rows, BandSink, DaeLayout, FaceRecord};
 use super::transport::{
     face_value, is_bed_maximum, limited_differences, weno5_face_value, weno5_face_with_derivatives,
     Limiter, Transport, WENO5_BED_FRACTION,
@@ -151,25 +151,55 @@ pub fn residual(
     v: &mut [f64],
     delta: &mut [f64],
 ) {
+    residual_recorded(model, grid, transport, y, yp, r, (phi, v, delta), &mut ());
+}
+
+/// [`residual`], with each interior face's couplings and face value given to `record`;
+/// `scratch` = (phi, v, delta) as there.
+#[allow(clippy::too_many_arguments)]
+pub fn residual_recorded(
+    model: &Model,
+    grid: &Grid,
+    transport: Transport,
+    y: &[f64],
+    yp: &[f64],
+    r: &mut [f64],
+    (phi, v, delta): (&mut [f64], &mut [f64], &mut [f64]),
+    record: &mut impl FaceRecord,
+) {
     let layout = DaeLayout::new(grid.cells);
     match transport {
-        Transport::Upwind => jacobian::residual(model, grid, y, yp, r),
+        Transport::Upwind => jacobian::residual_recorded(model, grid, y, yp, r, record),
         Transport::Muscl(limiter) => {
             layout.gather_phi(y, phi);
             layout.gather_v(y, v);
             limited_differences(limiter, phi, delta);
             let delta = &*delta;
-            composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
-                v[i] * face_value(phi, delta, v[i], i)
-            });
+            composed_residual(
+                model,
+                grid,
+                phi,
+                v,
+                yp,
+                r,
+                |phi, v, i| face_value(phi, delta, v[i], i),
+                record,
+            );
         }
         Transport::Weno5 => {
             let bed = WENO5_BED_FRACTION * model.phi_m;
             layout.gather_phi(y, phi);
             layout.gather_v(y, v);
-            composed_residual(model, grid, phi, v, yp, r, |phi, v, i| {
-                v[i] * weno5_face_value(phi, v[i], i, bed)
-            });
+            composed_residual(
+                model,
+                grid,
+                phi,
+                v,
+                yp,
+                r,
+                |phi, v, i| weno5_face_value(phi, v[i], i, bed),
+                record,
+            );
         }
     }
 }

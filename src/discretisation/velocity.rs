@@ -57,7 +57,7 @@ const HUGE: f64 = 4.149515568880993e180;
 const TINY: f64 = 2.409919865102884e-181;
 
 /// The smallest coupling C/dz^2 kept (2^-500): a product of two kept couplings is a normal number.
-const FLOOR: f64 = 3.054936363499605e-151;
+pub(crate) const FLOOR: f64 = 3.054936363499605e-151;
 
 /// Workspace for the tridiagonal velocity solve of one grid.
 #[derive(Clone, Debug)]
@@ -119,13 +119,31 @@ impl VelocitySolver {
             &mut self.upper,
             &mut self.rhs,
         );
-        let meet = eliminate(
+        solve_coupled_faces(
             (&self.lower, &self.upper, &self.rhs),
-            &mut self.ratio,
-            &mut self.reduced,
+            (&mut self.ratio, &mut self.reduced),
+            v,
         );
-        substitute(&self.ratio, &self.reduced, meet, v);
     }
+}
+
+/// Solves `-lo_i x_(i-1) + (1 + lo_i + up_i) x_i - up_i x_(i+1) = rhs_i` over the interior
+/// faces 1..N-1 (x_0 = x_N = 0; every slice has N + 1 entries, the couplings of the wall slots
+/// unused) into `x`, by the solve of [`VelocitySolver::solve`]: the couplings must be >= 0 and
+/// either 0 or >= [`FLOOR`]. `ratio` and `reduced` are scratch of N + 1 entries.
+pub(crate) fn solve_coupled_faces(
+    (lower, upper, rhs): (&[f64], &[f64], &[f64]),
+    (ratio, reduced): (&mut [f64], &mut [f64]),
+    x: &mut [f64],
+) {
+    let n = x.len() - 1;
+    x[0] = 0.0;
+    x[n] = 0.0;
+    if n < 2 {
+        return;
+    }
+    let meet = eliminate((lower, upper, rhs), ratio, reduced);
+    substitute(ratio, reduced, meet, x);
 }
 
 /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell ([`Model::lam_denominator`]): one square root

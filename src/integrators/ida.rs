@@ -13,11 +13,12 @@ use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
 use crate::discretisation::jacobian::{BandSink, DaeLayout};
+use crate::discretisation::velocity_elimination::VelocityElimination;
 use crate::discretisation::{check_state, reconstructed_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
 use crate::sundials::{
-    BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig, IdaOptions,
-    OneStep, StepOutcome, SundialsError,
+    BandMut, CallbackError, CallbackResult, Counters, DaeSystem, Ida, IdaConfig, IdaNewtonSolve,
+    IdaOptions, OneStep, StepOutcome, SundialsError,
 };
 
 /// IDA with the analytic band Jacobian. Its defaults (algebraic variables out of the error
@@ -50,9 +51,44 @@ pub struct IdaSolver {
     pub options: IdaOptions,
 }
 
+/// The velocities' absolute tolerance [v_s] with the velocities eliminated from the Newton
+/// solve, where the run's `atol` is smaller: it only enters IDA's Newton convergence test (the
+/// velocities are out of the error test), and each eliminated correction makes the velocities
+/// those of the corrected cells to first order, so a strict one only asks for iterations the
+/// cells do not need. Default case, N = 1000, to t = 4 t_s, against CVODE at rtol 1e-11
+/// (single runs; setups / Newton failures / max |h - h_ref|):
+///
+/// | velocity atol | rtol 1e-6 | rtol 1e-8 | rtol 1e-10 (atol 1e-12) |
+/// |---|---|---|---|
+/// | 1e-10 (= atol) | 269 / 226 / 2.7e-8 | 584 / 545 / 1.1e-9 | 224 / 185 / 3.0e-11 |
+/// | 1e-8 | 282 / 237 / 2.7e-8 | 462 / 424 / 6.6e-10 | 103 / 55 / 1.2e-11 |
+/// | 1e-6 | 240 / 181 / 2.6e-8 | 248 / 201 / 8.5e-10 | 192 / 20 / 8.3e-12 |
+/// | 1e-5 | 141 / 75 / 2.0e-8 (5023 steps) | 183 / 91 / 2.5e-9 (5076 steps) | 53 / 7 / 1.4e-11 |
+///
+/// Looser still, the unconverged velocities make the cells' error test fail: 1e-5 takes 5023
+/// steps against 3115 at rtol 1e-6.
+pub const ELIMINATED_VELOCITY_ATOL: f64 = 1e-6;
+
 impl IdaSolver {
-    /// The defaults of a run with tolerances `rtol`, `atol`.
+    /// The defaults of a run with tolerances `rtol`, `atol`: the Newton systems solved with the
+    /// velocities eliminated ([`IdaNewtonSolve::System`],
+    /// [`crate::discretisation::velocity_elimination`]), IDA's reuse of its setups, and the
+    /// velocities' tolerance [`ELIMINATED_VELOCITY_ATOL`] (or `atol`, if larger).
     pub fn new(rtol: f64, atol: f64) -> Self {
+        Self {
+            velocity_atol: atol.max(ELIMINATED_VELOCITY_ATOL),
+            options: IdaOptions {
+                suppress_alg: true,
+                newton_solve: IdaNewtonSolve::System,
+                ..IdaOptions::default()
+            },
+            ..Self::with_band_jacobian(rtol, atol)
+        }
+    }
+
+    /// The band LU of the analytic Jacobian at every step, velocity tolerance `atol`: the
+    /// default before the elimination (docs/performance.md), for comparisons.
+    pub fn with_band_jacobian(rtol: f64, atol: f64) -> Self {
         Self {
             rtol,
             atol,
@@ -89,6 +125,12 @@ pub struct ColumnDae {
     fault_at: Option<f64>,
     /// The error weights, where IDA's own are replaced ([`IdaSolver::packing_gap_fraction`]).
     weights: Option<GapWeights>,
+    /// The Newton solve with the velocities eliminated, where IDA hands the Newton systems to
+    /// the column ([`IdaNewtonSolve::System`]).
+    elimination: Option<VelocityElimination>,
+    /// A residual has been recorded for the elimination (IDA evaluates one at the Newton
+    /// iterate before every linear solve).
+    linearised: bool,
 }
 
 impl ColumnDae {
@@ -109,6 +151,8 @@ impl ColumnDae {
             rejected: 0,
             fault_at: None,
             weights: None,
+            elimination: None,
+            linearised: false,
         }
     }
 
@@ -128,6 +172,10 @@ impl ColumnDae {
     }
 }
 
+fn no_elimination() -> CallbackError {
+    CallbackError::Fatal("IDA asked the column for a Newton solve it was not set up for".into())
+}
+
 /// A state the closures cannot evaluate, as a recoverable callback failure.
 pub(crate) fn recoverable(e: StateError) -> CallbackError {
     CallbackError::Recoverable(e.to_string())
@@ -141,17 +189,33 @@ impl DaeSystem for ColumnDae {
             )));
         }
         self.admit(y)?;
-        reconstructed_dae::residual(
-            &self.model,
-            &self.grid,
-            self.transport,
-            y,
-            yp,
-            r,
-            &mut self.phi,
-            &mut self.v,
-            &mut self.delta,
-        );
+        let scratch = (&mut self.phi[..], &mut self.v[..], &mut self.delta[..]);
+        let (model, grid, transport) = (&self.model, &self.grid, self.transport);
+        match &mut self.elimination {
+            Some(e) => {
+                reconstructed_dae::residual_recorded(
+                    model,
+                    grid,
+                    transport,
+                    y,
+                    yp,
+                    r,
+                    scratch,
+                    e.linearisation(),
+                );
+                self.linearised = true;
+            }
+            None => reconstructed_dae::residual_recorded(
+                model,
+                grid,
+                transport,
+                y,
+                yp,
+                r,
+                scratch,
+                &mut (),
+            ),
+        }
         Ok(())
     }
 
@@ -174,6 +238,26 @@ impl DaeSystem for ColumnDae {
             &mut self.phi,
             &mut self.v,
         );
+        Ok(())
+    }
+
+    fn setup_newton(&mut self, _t: f64, cj: f64, y: &[f64], _yp: &[f64]) -> CallbackResult {
+        self.admit(y)?;
+        let elimination = self.elimination.as_mut().ok_or_else(no_elimination)?;
+        elimination.setup(y, cj).map_err(|e| {
+            self.rejected += 1;
+            CallbackError::Recoverable(e.to_string())
+        })
+    }
+
+    fn solve_newton(&mut self, cj: f64, b: &mut [f64]) -> CallbackResult {
+        let elimination = self.elimination.as_mut().ok_or_else(no_elimination)?;
+        if !self.linearised {
+            return Err(CallbackError::Fatal(
+                "IDA asked for a Newton solve before any residual".into(),
+            ));
+        }
+        elimination.solve(cj, b);
         Ok(())
     }
 
@@ -439,6 +523,13 @@ impl IdaSolver {
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
         system.fault_at = column.fault_at;
+        if self.options.newton_solve == IdaNewtonSolve::System {
+            system.elimination = Some(VelocityElimination::new(
+                column.model,
+                column.grid,
+                column.transport(),
+            ));
+        }
         system.weights = self.packing_gap_fraction.map(|fraction| GapWeights {
             rtol: self.rtol,
             atol: self.atol,

@@ -33,6 +33,8 @@ pub struct BandLu<const ML: usize, const W: usize> {
     lower: Vec<[f64; ML]>,
     /// Upper factor row k: u_{k,k} .. u_{k,k+W-1}.
     upper: Vec<[f64; W]>,
+    /// 1/u_{k,k}, where [`Self::keep_reciprocal_pivots`] asked for them.
+    reciprocal_pivots: Vec<f64>,
 }
 
 impl<const ML: usize, const W: usize> BandLu<ML, W> {
@@ -45,6 +47,60 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
             pivots: vec![0; n],
             lower: vec![[0.0; ML]; n],
             upper: vec![[0.0; W]; n],
+            reciprocal_pivots: Vec::new(),
+        }
+    }
+
+    /// Stores 1/u_kk of the last [`Self::factor`] for [`Self::solve_by_reciprocals`].
+    pub fn keep_reciprocal_pivots(&mut self) {
+        self.reciprocal_pivots.clear();
+        self.reciprocal_pivots
+            .extend(self.upper.iter().map(|row| 1.0 / row[0]));
+    }
+
+    /// [`Self::solve`] with each division by a pivot replaced by a multiplication by its stored
+    /// reciprocal ([`Self::keep_reciprocal_pivots`], after the factorisation): the back
+    /// substitution's critical path loses its divisions, the result its bit-compatibility
+    /// with SUNDIALS' band LU (a few ulps). For solvers of our own, whose results SUNDIALS'
+    /// never had to match.
+    pub fn solve_by_reciprocals(&self, b: &mut [f64]) {
+        let n = self.n;
+        assert_eq!(b.len(), n);
+        assert_eq!(self.reciprocal_pivots.len(), n, "no reciprocal pivots kept");
+        if n == 0 {
+            return;
+        }
+        self.forward(b);
+        let mut x = [0.0f64; W];
+        for k in (0..n).rev() {
+            let u = &self.upper[k];
+            let mut acc = b[k];
+            for j in (1..W).rev() {
+                acc += -x[j - 1] * u[j];
+            }
+            let xk = acc * self.reciprocal_pivots[k];
+            b[k] = xk;
+            for j in (1..W - 1).rev() {
+                x[j] = x[j - 1];
+            }
+            x[0] = xk;
+        }
+    }
+
+    /// L y = P b in place.
+    fn forward(&self, b: &mut [f64]) {
+        let n = self.n;
+        for k in 0..n - 1 {
+            let p = self.pivots[k] as usize;
+            if p != 0 {
+                b.swap(k, k + p);
+            }
+            let m = b[k];
+            let rows = ML.min(n - 1 - k);
+            let l = &self.lower[k];
+            for i in 1..=rows {
+                b[k + i] += m * l[i - 1];
+            }
         }
     }
 
@@ -134,19 +190,7 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
         if n == 0 {
             return;
         }
-        // L y = P b.
-        for k in 0..n - 1 {
-            let p = self.pivots[k] as usize;
-            if p != 0 {
-                b.swap(k, k + p);
-            }
-            let m = b[k];
-            let rows = ML.min(n - 1 - k);
-            let l = &self.lower[k];
-            for i in 1..=rows {
-                b[k + i] += m * l[i - 1];
-            }
-        }
+        self.forward(b);
         // U x = y, farthest contributions first (SUNDIALS' order); the last W - 1 unknowns
         // ride along in `x` (x[j - 1] = x_{k+j}), zero beyond the matrix.
         let mut x = [0.0f64; W];

@@ -44,6 +44,25 @@ pub trait DaeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _yp: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// Prepares [`Self::solve_newton`] at the iterate (t, y, y') for `cj`. Only with
+    /// [`super::IdaNewtonSolve::System`], where IDA calls it in place of [`Self::jacobian`]: when
+    /// cj has changed by more than IDA's threshold, or a Newton iteration failed with an older
+    /// setup.
+    fn setup_newton(&mut self, _t: f64, _cj: f64, _y: &[f64], _yp: &[f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no Newton solve of its own".into(),
+        ))
+    }
+    /// Solves (dF/dy + cj dF/dy') x = b in place (`b` becomes x) for IDA's current `cj`, with
+    /// the setup of the last [`Self::setup_newton`] and, where the system chooses, terms of the
+    /// state of its latest [`Self::residual`]: IDA evaluates the residual at the Newton iterate
+    /// before every linear solve, in IDACalcIC as in the steps. Only with
+    /// [`super::IdaNewtonSolve::System`].
+    fn solve_newton(&mut self, _cj: f64, _b: &mut [f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no Newton solve of its own".into(),
+        ))
+    }
     /// The error weights W_j (W_j >= 0, the inverse of component j's tolerance) for the state
     /// `y`, in place of IDA's `1/(rtol |y_j| + atol_j)`; only called after
     /// [`super::Ida::use_error_weights`] (IDAWFtolerances).
@@ -240,6 +259,35 @@ trampoline! {
         _tmp1: ffi::N_Vector, _tmp2: ffi::N_Vector, _tmp3: ffi::N_Vector
     )
     |s, _, n = len_of(y)| s.jacobian(t, cj, slice_of(y, n), slice_of(yp, n), &mut zeroed(jac))
+}
+
+trampoline! {
+    /// IDA's Jacobian callback with [`super::IdaNewtonSolve::System`]: the system's own setup;
+    /// `jac` is the stand-in matrix that IDA's direct-solver interface requires, left alone.
+    #[allow(clippy::too_many_arguments)]
+    fn ida_newton_setup<S: DaeSystem>(
+        t: ffi::realtype, cj: ffi::realtype, y: ffi::N_Vector, yp: ffi::N_Vector,
+        _r: ffi::N_Vector, _jac: ffi::SUNMatrix, @user,
+        _tmp1: ffi::N_Vector, _tmp2: ffi::N_Vector, _tmp3: ffi::N_Vector
+    )
+    |s, _, n = len_of(y)| s.setup_newton(t, cj, slice_of(y, n), slice_of(yp, n))
+}
+
+/// The system's Newton solve of `b` (length `n`, in place) for `cj`, under [`guarded`]: called
+/// by the system-solve linear solver ([`super::linsol::LinearSolver::system`]).
+///
+/// # Safety
+/// `user` is the `UserData<S>` of [`guarded`]; `b` points at `n` reals that nothing else
+/// touches during the call.
+pub(super) unsafe fn ida_newton_solve<S: DaeSystem>(
+    user: *mut c_void,
+    cj: f64,
+    b: *mut f64,
+    n: usize,
+) -> c_int {
+    guarded::<S>(user, |s, _| {
+        s.solve_newton(cj, std::slice::from_raw_parts_mut(b, n))
+    })
 }
 
 trampoline! {

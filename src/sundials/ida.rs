@@ -2,7 +2,8 @@
 //! user-supplied analytic band Jacobian.
 
 use super::callbacks::{
-    error_handler, ida_error_weights, ida_jacobian, ida_residual, ida_roots, DaeSystem,
+    error_handler, ida_error_weights, ida_jacobian, ida_newton_setup, ida_newton_solve,
+    ida_residual, ida_roots, DaeSystem,
 };
 use super::context::Context;
 use super::error::{check, Module, SundialsError};
@@ -61,9 +62,24 @@ pub struct IdaOptions {
     pub jacobian_every_step: bool,
     /// Which band LU factors the Newton matrix.
     pub band_lu: BandFactorisation,
+    /// Who solves the Newton systems: a band LU of the analytic Jacobian, or the system itself.
+    pub newton_solve: IdaNewtonSolve,
     /// Write a trace of every Newton iteration to this file (see [`super::newton_trace`]).
     #[cfg(feature = "newton-trace")]
     pub newton_trace: Option<std::path::PathBuf>,
+}
+
+/// Who solves IDA's Newton systems (dF/dy + cj dF/dy') x = b.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum IdaNewtonSolve {
+    /// A band LU of the analytic Jacobian of [`DaeSystem::jacobian`].
+    #[default]
+    Band,
+    /// The system's own setup and solve ([`DaeSystem::setup_newton`],
+    /// [`DaeSystem::solve_newton`]), through a custom direct SUNLinearSolver
+    /// ([`LinearSolver::system`]); IDA decides when to set up, and its scaling of the solution
+    /// for a changed cj is left to the system (IDASetLinearSolutionScaling off).
+    System,
 }
 
 /// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear
@@ -95,8 +111,18 @@ impl<S: DaeSystem> Ida<S> {
         let yp = NVector::from_slice(&ctx, yp0)?;
         let user = UserBox::new(system, cfg.roots);
         let (mu, ml) = cfg.bandwidths;
-        let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
-        let linsol = LinearSolver::band_with(&ctx, &y, &matrix, n, mu, ml, cfg.options.band_lu)?;
+        let own_solve = cfg.options.newton_solve == IdaNewtonSolve::System;
+        let (matrix, mut linsol) = if own_solve {
+            // The stand-in that IDA's direct-solver interface zeroes before every setup.
+            let stand_in = BandMatrix::new(&ctx, 1, 0, 0)?;
+            let solver = LinearSolver::system(&ctx, user.ptr(), ida_newton_solve::<S>)?;
+            (stand_in, solver)
+        } else {
+            let matrix = BandMatrix::new(&ctx, n, mu, ml)?;
+            let solver =
+                LinearSolver::band_with(&ctx, &y, &matrix, n, mu, ml, cfg.options.band_lu)?;
+            (matrix, solver)
+        };
         let atol = NVector::from_slice(&ctx, &cfg.atol)?;
         let id = NVector::from_slice(&ctx, &cfg.id)?;
         let constraints = match &cfg.constraints {
@@ -152,7 +178,13 @@ impl<S: DaeSystem> Ida<S> {
                 IdaLs,
                 IDASetLinearSolver(raw, linsol.raw(), matrix.raw())
             )?;
-            checked!(ck, IdaLs, IDASetJacFn(raw, Some(ida_jacobian::<S>)))?;
+            if own_solve {
+                linsol.attach(raw);
+                checked!(ck, IdaLs, IDASetJacFn(raw, Some(ida_newton_setup::<S>)))?;
+                checked!(ck, IdaLs, IDASetLinearSolutionScaling(raw, 0))?;
+            } else {
+                checked!(ck, IdaLs, IDASetJacFn(raw, Some(ida_jacobian::<S>)))?;
+            }
             checked!(
                 ck,
                 Ida,

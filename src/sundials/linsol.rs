@@ -8,7 +8,7 @@ use super::error::{null_error, SundialsError};
 use super::ffi;
 use super::matrix::{BandMatrix, BandMut};
 use super::nvector::NVector;
-use std::os::raw::{c_int, c_long};
+use std::os::raw::{c_int, c_long, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::rc::Rc;
 
@@ -26,8 +26,25 @@ pub enum BandFactorisation {
 #[derive(Debug)]
 pub struct LinearSolver {
     raw: ffi::SUNLinearSolver,
+    /// Whose content it holds.
+    kind: Kind,
     _ctx: Rc<Context>,
 }
+
+/// Which implementation a [`LinearSolver`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// One of SUNDIALS' own.
+    Sundials,
+    /// [`CustomBand`] content (which records panics of its own).
+    CustomBand,
+    /// [`SystemSolve`] content.
+    System,
+}
+
+/// The system's Newton solve behind a [`LinearSolver::system`]: (user data, cj, b, length) ->
+/// 0, a positive (recoverable) or a negative flag.
+pub(super) type SystemSolveFn = unsafe fn(*mut c_void, f64, *mut f64, usize) -> c_int;
 
 impl LinearSolver {
     /// The band LU solver for `matrix` (template vector `y`).
@@ -98,7 +115,55 @@ impl LinearSolver {
                 panic: None,
             });
             (*raw).content = Box::into_raw(content).cast();
-            Self::wrap(raw, ctx, "SUNLinSolNewEmpty")
+            let mut solver = Self::wrap(raw, ctx, "SUNLinSolNewEmpty")?;
+            solver.kind = Kind::CustomBand;
+            Ok(solver)
+        }
+    }
+
+    /// A direct solver that hands each solve to the user problem (`solve` on the user data
+    /// `user`), which keeps its own factors: IDA's Jacobian callback is then the problem's setup
+    /// ([`super::callbacks::ida_newton_setup`]), and the matrix IDA's direct-solver interface
+    /// requires is a stand-in. Call [`Self::attach`] with the integrator before the first solve:
+    /// the solve reads IDA's current cj (IDAGetCurrentCj).
+    pub fn system(
+        ctx: &Rc<Context>,
+        user: *mut c_void,
+        solve: SystemSolveFn,
+    ) -> Result<Self, SundialsError> {
+        // SAFETY: as in `custom_band`; the content is freed by `system_free`.
+        unsafe {
+            let raw = ffi::SUNLinSolNewEmpty(ctx.raw());
+            if raw.is_null() {
+                return Err(null_error("SUNLinSolNewEmpty"));
+            }
+            let ops = &mut *(*raw).ops;
+            ops.gettype = Some(custom_gettype);
+            ops.getid = Some(custom_getid);
+            ops.setup = Some(system_setup);
+            ops.solve = Some(system_solve);
+            ops.lastflag = Some(system_lastflag);
+            ops.free = Some(system_free);
+            let content = Box::new(SystemSolve {
+                user,
+                integrator: std::ptr::null_mut(),
+                solve,
+                last_flag: 0,
+            });
+            (*raw).content = Box::into_raw(content).cast();
+            let mut solver = Self::wrap(raw, ctx, "SUNLinSolNewEmpty")?;
+            solver.kind = Kind::System;
+            Ok(solver)
+        }
+    }
+
+    /// Tells a [`Self::system`] solver the IDA memory it serves (for IDAGetCurrentCj).
+    ///
+    /// # Safety
+    /// `ida_mem` is a live IDA memory that outlives every solve of this solver.
+    pub(super) unsafe fn attach(&mut self, ida_mem: *mut c_void) {
+        if self.kind == Kind::System {
+            (*(*self.raw).content.cast::<SystemSolve>()).integrator = ida_mem;
         }
     }
 
@@ -126,6 +191,7 @@ impl LinearSolver {
         }
         Ok(Self {
             raw,
+            kind: Kind::Sundials,
             _ctx: Rc::clone(ctx),
         })
     }
@@ -138,8 +204,7 @@ impl LinearSolver {
     pub(super) fn sound(&self, t: f64) -> Result<(), SundialsError> {
         // SAFETY: a custom solver's content is our CustomBand (identified by its ID); it is only
         // touched by C during solver calls, none of which is running while `&self` is held.
-        let id = unsafe { ffi::SUNLinSolGetID(self.raw) };
-        if id != ffi::SUNLinearSolver_ID_SUNLINEARSOLVER_CUSTOM {
+        if self.kind != Kind::CustomBand {
             return Ok(());
         }
         match unsafe { &content(self.raw).panic } {
@@ -311,6 +376,77 @@ unsafe extern "C" fn custom_free(s: ffi::SUNLinearSolver) -> c_int {
     }
     if !(*s).content.is_null() {
         drop(Box::from_raw((*s).content.cast::<CustomBand>()));
+        (*s).content = std::ptr::null_mut();
+    }
+    ffi::SUNLinSolFreeEmpty(s);
+    0
+}
+
+/// Content of the system-solve solver.
+#[derive(Debug)]
+struct SystemSolve {
+    /// The user data the solve is called on.
+    user: *mut c_void,
+    /// The IDA memory, for its current cj.
+    integrator: *mut c_void,
+    solve: SystemSolveFn,
+    last_flag: i64,
+}
+
+/// # Safety
+/// `s` must be a solver made by `LinearSolver::system`.
+unsafe fn system_content<'a>(s: ffi::SUNLinearSolver) -> &'a mut SystemSolve {
+    &mut *(*s).content.cast::<SystemSolve>()
+}
+
+/// Nothing to do: the problem set itself up in IDA's Jacobian callback, just before.
+unsafe extern "C" fn system_setup(_s: ffi::SUNLinearSolver, _a: ffi::SUNMatrix) -> c_int {
+    0
+}
+
+/// Solves the Newton system with the problem's own solve for IDA's current cj (x and b may be
+/// the same vector). No Rust code runs here outside the problem's guarded solve.
+unsafe extern "C" fn system_solve(
+    s: ffi::SUNLinearSolver,
+    _a: ffi::SUNMatrix,
+    x: ffi::N_Vector,
+    b: ffi::N_Vector,
+    _tol: ffi::realtype,
+) -> c_int {
+    let c = system_content(s);
+    let n = ffi::N_VGetLength(x) as usize;
+    let xp = ffi::N_VGetArrayPointer(x);
+    let bp = ffi::N_VGetArrayPointer(b);
+    let mut cj: ffi::realtype = 0.0;
+    let flag = if xp.is_null() || bp.is_null() || c.integrator.is_null() {
+        ffi::SUNLS_MEM_NULL as c_int
+    } else if ffi::IDAGetCurrentCj(c.integrator, &mut cj) != 0 {
+        ffi::SUNLS_PACKAGE_FAIL_UNREC
+    } else {
+        if xp != bp {
+            std::ptr::copy_nonoverlapping(bp, xp, n);
+        }
+        match (c.solve)(c.user, cj, xp, n) {
+            0 => 0,
+            f if f > 0 => ffi::SUNLS_PACKAGE_FAIL_REC as c_int,
+            _ => ffi::SUNLS_PACKAGE_FAIL_UNREC,
+        }
+    };
+    c.last_flag = flag as i64;
+    flag
+}
+
+unsafe extern "C" fn system_lastflag(s: ffi::SUNLinearSolver) -> ffi::sunindextype {
+    system_content(s).last_flag
+}
+
+/// Frees the content and the solver (SUNLinSolFree calls this).
+unsafe extern "C" fn system_free(s: ffi::SUNLinearSolver) -> c_int {
+    if s.is_null() {
+        return 0;
+    }
+    if !(*s).content.is_null() {
+        drop(Box::from_raw((*s).content.cast::<SystemSolve>()));
         (*s).content = std::ptr::null_mut();
     }
     ffi::SUNLinSolFreeEmpty(s);

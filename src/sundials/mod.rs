@@ -46,7 +46,7 @@ pub use cvodes_sens::{
     CvodesSens, ParametricOdeSystem, SensConfig, SensCounters, SensMethod, SensRhs, SensTolerances,
 };
 pub use error::SundialsError;
-pub use ida::{Ida, IdaConfig, IdaOptions};
+pub use ida::{Ida, IdaConfig, IdaNewtonSolve, IdaOptions};
 pub use linsol::BandFactorisation;
 pub use matrix::BandMut;
 pub use newton::NewtonOptions;
