@@ -12,7 +12,7 @@
 //! `cargo bench --bench solvers` (which passes `--bench`) prints a short usage line.
 
 use gelcollapse::discretisation::jacobian::{DaeLayout, BANDWIDTHS};
-use gelcollapse::discretisation::{Column, Grid};
+use gelcollapse::discretisation::{reconstructed_dae, Column, Grid, Transport};
 use gelcollapse::integrators::ida::ColumnDae;
 use gelcollapse::integrators::{
     CvodeSolver, ExplicitEuler, IdaSolver, Integrator, Observer, OutputPlan, SolveError, StepRule,
@@ -430,13 +430,16 @@ fn kernels(args: &[String]) {
             .expect("admissible");
         black_box(r[0]);
     });
+    let mut scratch = reconstructed_dae::ResidualScratch::new(&grid);
     let residual_kernel = time(&mut || {
-        gelcollapse::discretisation::jacobian::residual(
+        reconstructed_dae::residual(
             &model,
             &grid,
+            Transport::Upwind,
             black_box(&y),
             black_box(&yp),
             &mut r,
+            &mut scratch,
         );
         black_box(r[0]);
     });

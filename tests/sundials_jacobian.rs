@@ -1,6 +1,6 @@
 //! The analytic Jacobian of the interleaved DAE (discretisation/jacobian.rs) against finite
 //! differences of its residual, and the conservative CVODE Jacobian's zero column sums.
-use gelcollapse::discretisation::jacobian::{jacobian, residual, BandSink, DaeLayout, BANDWIDTHS};
+use gelcollapse::discretisation::jacobian::{jacobian, BandSink, DaeLayout, BANDWIDTHS};
 use gelcollapse::discretisation::{
     reconstructed_dae, Column, ConservativeBandDq, Grid, Limiter, Transport,
 };
@@ -50,13 +50,16 @@ fn analytic_dae_jacobian_equals_finite_differences_of_the_residual() {
     let grid = Grid::new(cells);
     let (phi, v) = rough_state(cells, &model);
     let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
+    let mut scratch = reconstructed_dae::ResidualScratch::new(&grid);
     check_against_differences(
         &model,
         &phi,
         &v,
         BANDWIDTHS,
         &mut |y, cj, jac| jacobian(&model, &grid, y, cj, jac, &mut sp, &mut sv),
-        &mut |y, yp, r| residual(&model, &grid, y, yp, r),
+        &mut |y, yp, r| {
+            reconstructed_dae::residual(&model, &grid, Transport::Upwind, y, yp, r, &mut scratch)
+        },
     );
 }
 
@@ -76,7 +79,7 @@ fn reconstructed_dae_jacobian_equals_finite_differences_of_the_residual() {
         .chain([Transport::Weno5]);
     for transport in transports {
         let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
-        let (mut rp, mut rv, mut rd) = (vec![0.0; cells], vec![0.0; cells + 1], vec![0.0; cells]);
+        let mut scratch = reconstructed_dae::ResidualScratch::new(&grid);
         eprintln!("transport {}", transport.label());
         check_against_differences(
             &model,
@@ -87,9 +90,7 @@ fn reconstructed_dae_jacobian_equals_finite_differences_of_the_residual() {
                 reconstructed_dae::jacobian(&model, &grid, transport, y, cj, jac, &mut sp, &mut sv)
             },
             &mut |y, yp, r| {
-                reconstructed_dae::residual(
-                    &model, &grid, transport, y, yp, r, &mut rp, &mut rv, &mut rd,
-                )
+                reconstructed_dae::residual(&model, &grid, transport, y, yp, r, &mut scratch)
             },
         );
     }
@@ -293,7 +294,8 @@ fn the_eliminated_newton_solve_satisfies_the_velocity_rows_and_conserves_volume(
     let (phi, v) = rough_state(cells, &model);
     let mut y = vec![0.0; n];
     layout.scatter(&phi, &v, &mut y);
-    let (mut sp, mut sv, mut sd) = (vec![0.0; cells], vec![0.0; cells + 1], vec![0.0; cells]);
+    let (mut sp, mut sv) = (vec![0.0; cells], vec![0.0; cells + 1]);
+    let mut scratch = reconstructed_dae::ResidualScratch::new(&grid);
     let b: Vec<f64> = (0..n).map(|j| (j as f64 * 0.37).sin()).collect();
     let transports = [
         Transport::Upwind,
@@ -314,7 +316,7 @@ fn the_eliminated_newton_solve_satisfies_the_velocity_rows_and_conserves_volume(
             &y,
             &vec![0.0; n],
             &mut r,
-            (&mut sp, &mut sv, &mut sd),
+            &mut scratch,
             elimination.linearisation(),
         );
         let mut x = b.clone();

@@ -17,7 +17,7 @@
 //!   Newton corrections of a direct band solve, and v ~ phi ~ O(1) share one absolute tolerance.
 
 use super::grid::Grid;
-use super::velocity::face_coefficients;
+use super::velocity::VelocityCoefficients;
 use super::volume_balance;
 use crate::physics::closures::CellStress;
 use crate::physics::Model;
@@ -26,11 +26,11 @@ use crate::physics::Model;
 pub const BANDWIDTHS: (usize, usize) = (2, 2);
 
 /// Receives, face by face, the terms of the Newton matrix that a residual evaluation computes
-/// anyway: the couplings C+_i, C-_i [H^2] of the velocity row of interior face i and its face
-/// value f_i = dJ_i/dv_i (the residual's, bit for bit). The velocity elimination
+/// anyway: the couplings C+_i/dz^2, C-_i/dz^2 [-] of the velocity row of interior face i and its
+/// face value f_i = dJ_i/dv_i (the residual's, bit for bit). The velocity elimination
 /// ([`super::velocity_elimination`]) solves with them at the latest residual's state.
 pub trait FaceRecord {
-    /// Face i's couplings (C+_i, C-_i) and face value f_i.
+    /// Face i's couplings (C+_i/dz^2, C-_i/dz^2) and face value f_i.
     fn face(&mut self, i: usize, couplings: (f64, f64), value: f64);
 }
 
@@ -118,70 +118,13 @@ impl DaeLayout {
     }
 }
 
-/// Writes the DAE residual, reading y in place.
-///
-/// One pass over the faces with the values of the cell below carried over (phi, its clamped
-/// value, Lam/phi, v and J of the previous face), so each cell's Lam/phi (two square roots and
-/// a division) is evaluated once instead of twice, and no derivative is computed. The
-/// arithmetic is exactly that of [`face_coefficients`] and [`volume_balance::face_flux`]
-/// (a unit test checks it bit for bit against the old, composed form). Measured side by side at
-/// N = 1e4: 9.4 ns per cell against 27.9 for the composed form.
-pub fn residual(model: &Model, grid: &Grid, y: &[f64], yp: &[f64], r: &mut [f64]) {
-    residual_recorded(model, grid, y, yp, r, &mut ());
-}
-
-/// [`residual`], with each interior face's couplings and face value given to `record`.
-pub fn residual_recorded(
-    model: &Model,
-    grid: &Grid,
-    y: &[f64],
-    yp: &[f64],
-    r: &mut [f64],
-    record: &mut impl FaceRecord,
-) {
-    let n = grid.cells;
-    let len = DaeLayout::new(n).len();
-    let (y, yp, r) = (&y[..len], &yp[..len], &mut r[..len]);
-    let inv_dz = 1.0 / grid.dz;
-    let inv_dz2 = inv_dz * inv_dz;
-    // Carried from face i-1 to face i: the cell below (i-1), v_{i-1}, J_{i-1}, and v_i.
-    let mut below = y[0];
-    let mut pb = volume_balance::present(below);
-    let mut l_below = model.lam_over_phi(pb);
-    let mut v_lo = 0.0; // v_0 = 0 (wall)
-    let mut j_lo = 0.0; // J_0 = 0
-    let mut v_i = y[1];
-    for i in 1..n {
-        let above = y[2 * i];
-        let pa = volume_balance::present(above);
-        let l_above = model.lam_over_phi(pa);
-        let v_up = if i + 1 < n { y[2 * i + 1] } else { 0.0 };
-        // Upwind flux through face i, and the volume balance of cell i-1.
-        let face = volume_balance::carried(if v_i < 0.0 { above } else { below });
-        let j_i = v_i * face;
-        r[2 * i - 2] = yp[2 * i - 2] + (j_i - j_lo) * inv_dz;
-        // The velocity equation at face i.
-        let (c_up, c_lo) = model.face_couplings(pa, pb, l_above, l_below);
-        record.face(i, (c_up, c_lo), face);
-        let gravity = model.settling_speed((0.5 * (below + above)).max(0.0));
-        let stress = c_up * (v_up - v_i) - c_lo * (v_i - v_lo);
-        r[2 * i - 1] = v_i - stress * inv_dz2 + gravity;
-        below = above;
-        pb = pa;
-        l_below = l_above;
-        v_lo = v_i;
-        v_i = v_up;
-        j_lo = j_i;
-    }
-    // The top cell: J_N = 0.
-    r[2 * n - 2] = yp[2 * n - 2] + (0.0 - j_lo) * inv_dz;
-}
-
 /// The residual from the gathered state `phi` (N) and `v` (N+1), with the flux J_i = v_i f_i of
 /// interior face i from the face value `f_i = face(phi, v, i)` (the transport's), J = 0 on the
-/// walls; each face's couplings and value go to `record`.
+/// walls; each face's couplings and value go to `record`. The velocity rows take the velocity
+/// solve's coefficients (`coefficients`, assembled here), in passes that vectorise:
+/// `r_v_i = v_i - [C+/dz^2 (v_(i+1) - v_i) - C-/dz^2 (v_i - v_(i-1))] - (-G)`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn composed_residual(
+pub fn composed_residual(
     model: &Model,
     grid: &Grid,
     phi: &[f64],
@@ -189,22 +132,27 @@ pub(crate) fn composed_residual(
     yp: &[f64],
     r: &mut [f64],
     face: impl Fn(&[f64], &[f64], usize) -> f64,
+    coefficients: &mut VelocityCoefficients,
     record: &mut impl FaceRecord,
 ) {
     let layout = DaeLayout::new(grid.cells);
     let n = grid.cells;
     let inv_dz = 1.0 / grid.dz;
-    let inv_dz2 = inv_dz * inv_dz;
+    coefficients.assemble(model, grid, phi);
+    let (lower, upper, rhs) = (
+        coefficients.lower(),
+        coefficients.upper(),
+        coefficients.rhs(),
+    );
     let mut below = 0.0; // J_0
     for k in 0..n {
         let above = if k + 1 < n {
             let i = k + 1;
             let f_i = face(phi, v, i);
             // The velocity row of face i (the same for every transport).
-            let f = face_coefficients(model, phi, i);
-            let stress = f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1]);
-            r[layout.v(i)] = v[i] - stress * inv_dz2 + f.gravity;
-            record.face(i, (f.upper, f.lower), f_i);
+            let stress = upper[i] * (v[i + 1] - v[i]) - lower[i] * (v[i] - v[i - 1]);
+            r[layout.v(i)] = v[i] - stress - rhs[i];
+            record.face(i, (upper[i], lower[i]), f_i);
             v[i] * f_i
         } else {
             0.0
@@ -468,39 +416,47 @@ pub(crate) fn velocity_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::discretisation::velocity::face_coefficients;
+    use crate::physics::Params;
 
-    /// The residual as first written (gather, then [`volume_balance::face_flux`] and
-    /// [`face_coefficients`] per face): the reference the fused [`residual`] must equal bit for
-    /// bit.
+    /// The residual as first written, face by face with the model's own couplings
+    /// ([`face_coefficients`]) and [`volume_balance::face_flux`].
     fn residual_reference(
         model: &Model,
         grid: &Grid,
-        y: &[f64],
+        phi: &[f64],
+        v: &[f64],
         yp: &[f64],
-        r: &mut [f64],
-        phi: &mut [f64],
-        v: &mut [f64],
-    ) {
+    ) -> Vec<f64> {
         let layout = DaeLayout::new(grid.cells);
-        layout.gather_phi(y, phi);
-        layout.gather_v(y, v);
-        composed_residual(
-            model,
-            grid,
-            phi,
-            v,
-            yp,
-            r,
-            |phi, v, i| volume_balance::carried(phi[volume_balance::upwind_cell(v, i)]),
-            &mut (),
-        );
+        let (inv_dz, inv_dz2) = (1.0 / grid.dz, 1.0 / (grid.dz * grid.dz));
+        let mut r = vec![0.0; layout.len()];
+        for k in 0..grid.cells {
+            let above = if k + 1 < grid.cells {
+                volume_balance::face_flux(phi, v, k + 1)
+            } else {
+                0.0
+            };
+            let below = if k > 0 {
+                volume_balance::face_flux(phi, v, k)
+            } else {
+                0.0
+            };
+            r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
+        }
+        for i in 1..grid.cells {
+            let f = face_coefficients(model, phi, i);
+            let stress = f.upper * (v[i + 1] - v[i]) - f.lower * (v[i] - v[i - 1]);
+            r[layout.v(i)] = v[i] - stress * inv_dz2 + f.gravity;
+        }
+        r
     }
-    use crate::physics::Params;
 
-    /// The fused residual is the reference residual, bit for bit, on states with empty cells,
-    /// small negative Newton iterates, both signs of v and a dense bed.
+    /// The residual on the velocity solve's vectorised coefficients is the model's, to
+    /// round-off, on states with empty cells, small negative Newton iterates, both signs of v
+    /// and a dense bed; the flux rows are the same bit for bit.
     #[test]
-    fn fused_residual_equals_the_reference_bit_for_bit() {
+    fn the_residual_is_the_models_to_round_off() {
         for cells in [2usize, 3, 7, 64, 501] {
             let model = Model::new(&Params {
                 cells,
@@ -524,13 +480,32 @@ mod tests {
                 })
                 .collect();
             let yp: Vec<f64> = (0..layout.len()).map(|j| (j as f64).cos()).collect();
-            let mut r1 = vec![f64::NAN; layout.len()];
-            let mut r2 = vec![f64::NAN; layout.len()];
-            let (mut p, mut v) = (vec![0.0; cells], vec![0.0; cells + 1]);
-            residual(&model, &grid, &y, &yp, &mut r1);
-            residual_reference(&model, &grid, &y, &yp, &mut r2, &mut p, &mut v);
-            for (j, (a, b)) in r1.iter().zip(&r2).enumerate() {
-                assert_eq!(a.to_bits(), b.to_bits(), "N = {cells}, row {j}: {a} vs {b}");
+            let (mut phi, mut v) = (vec![0.0; cells], vec![0.0; cells + 1]);
+            layout.gather_phi(&y, &mut phi);
+            layout.gather_v(&y, &mut v);
+            let mut r = vec![f64::NAN; layout.len()];
+            let mut coefficients = VelocityCoefficients::new(&grid);
+            composed_residual(
+                &model,
+                &grid,
+                &phi,
+                &v,
+                &yp,
+                &mut r,
+                |phi, v, i| volume_balance::carried(phi[volume_balance::upwind_cell(v, i)]),
+                &mut coefficients,
+                &mut (),
+            );
+            let reference = residual_reference(&model, &grid, &phi, &v, &yp);
+            for (j, (a, b)) in r.iter().zip(&reference).enumerate() {
+                if j % 2 == 0 {
+                    assert_eq!(a.to_bits(), b.to_bits(), "N = {cells}, row {j}: {a} vs {b}");
+                } else {
+                    assert!(
+                        (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                        "N = {cells}, row {j}: {a} vs {b}"
+                    );
+                }
             }
         }
     }

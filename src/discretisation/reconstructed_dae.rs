@@ -17,6 +17,7 @@ use super::transport::{
     face_value, is_bed_maximum, limited_differences, weno5_face_value, weno5_face_with_derivatives,
     Limiter, Transport, WENO5_BED_FRACTION,
 };
+use super::velocity::VelocityCoefficients;
 use super::volume_balance;
 use crate::physics::Model;
 
@@ -137,9 +138,29 @@ pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize, bed: f64) -> (f64, [(u
     (value, stencil)
 }
 
-/// Writes the DAE residual with `transport`'s fluxes; `phi`, `v`, `delta` (N, N+1, N) are
-/// scratch.
-#[allow(clippy::too_many_arguments)]
+/// The workspace of [`residual`] on one grid: the gathered cells and face velocities, MUSCL's
+/// limited differences and the velocity equation's coefficients.
+#[derive(Clone, Debug)]
+pub struct ResidualScratch {
+    phi: Vec<f64>,
+    v: Vec<f64>,
+    delta: Vec<f64>,
+    coefficients: VelocityCoefficients,
+}
+
+impl ResidualScratch {
+    /// Workspace for `grid`.
+    pub fn new(grid: &Grid) -> Self {
+        Self {
+            phi: vec![0.0; grid.cells],
+            v: vec![0.0; grid.faces()],
+            delta: vec![0.0; grid.cells],
+            coefficients: VelocityCoefficients::new(grid),
+        }
+    }
+}
+
+/// Writes the DAE residual with `transport`'s fluxes.
 pub fn residual(
     model: &Model,
     grid: &Grid,
@@ -147,15 +168,12 @@ pub fn residual(
     y: &[f64],
     yp: &[f64],
     r: &mut [f64],
-    phi: &mut [f64],
-    v: &mut [f64],
-    delta: &mut [f64],
+    scratch: &mut ResidualScratch,
 ) {
-    residual_recorded(model, grid, transport, y, yp, r, (phi, v, delta), &mut ());
+    residual_recorded(model, grid, transport, y, yp, r, scratch, &mut ());
 }
 
-/// [`residual`], with each interior face's couplings and face value given to `record`;
-/// `scratch` = (phi, v, delta) as there.
+/// [`residual`], with each interior face's couplings and face value given to `record`.
 #[allow(clippy::too_many_arguments)]
 pub fn residual_recorded(
     model: &Model,
@@ -164,15 +182,31 @@ pub fn residual_recorded(
     y: &[f64],
     yp: &[f64],
     r: &mut [f64],
-    (phi, v, delta): (&mut [f64], &mut [f64], &mut [f64]),
+    scratch: &mut ResidualScratch,
     record: &mut impl FaceRecord,
 ) {
     let layout = DaeLayout::new(grid.cells);
+    let ResidualScratch {
+        phi,
+        v,
+        delta,
+        coefficients,
+    } = scratch;
+    layout.gather_phi(y, phi);
+    layout.gather_v(y, v);
     match transport {
-        Transport::Upwind => jacobian::residual_recorded(model, grid, y, yp, r, record),
+        Transport::Upwind => composed_residual(
+            model,
+            grid,
+            phi,
+            v,
+            yp,
+            r,
+            |phi, v, i| volume_balance::carried(phi[volume_balance::upwind_cell(v, i)]),
+            coefficients,
+            record,
+        ),
         Transport::Muscl(limiter) => {
-            layout.gather_phi(y, phi);
-            layout.gather_v(y, v);
             limited_differences(limiter, phi, delta);
             let delta = &*delta;
             composed_residual(
@@ -183,13 +217,12 @@ pub fn residual_recorded(
                 yp,
                 r,
                 |phi, v, i| face_value(phi, delta, v[i], i),
+                coefficients,
                 record,
             );
         }
         Transport::Weno5 => {
             let bed = WENO5_BED_FRACTION * model.phi_m;
-            layout.gather_phi(y, phi);
-            layout.gather_v(y, v);
             composed_residual(
                 model,
                 grid,
@@ -198,6 +231,7 @@ pub fn residual_recorded(
                 yp,
                 r,
                 |phi, v, i| weno5_face_value(phi, v[i], i, bed),
+                coefficients,
                 record,
             );
         }

@@ -59,10 +59,18 @@ const TINY: f64 = 2.409919865102884e-181;
 /// The smallest coupling C/dz^2 kept (2^-500): a product of two kept couplings is a normal number.
 pub(crate) const FLOOR: f64 = 3.054936363499605e-151;
 
-/// Workspace for the tridiagonal velocity solve of one grid.
+/// The coefficients of the velocity equation on every interior face of one grid, arranged for
+/// speed in passes that vectorise: what [`VelocitySolver::solve`] solves with, and what the
+/// DAE residual ([`super::jacobian::composed_residual`]) evaluates its velocity rows with.
+///
+/// Same coefficients as [`face_coefficients`] (a unit test holds them to it): with
+/// `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `Lam = B phi^2 / W` per cell
+/// ([`Model::lam_denominator`]), `C+ = 2 B A(phi_f) phi_i^2 / ((phi_(i-1) + phi_i) W_i)` (and
+/// C- likewise), `G = k0^2 A(phi_f)`; negative trial values count as 0, cells below 2^-300 as
+/// empty and couplings below [`FLOOR`] as none.
 #[derive(Clone, Debug)]
-pub struct VelocitySolver {
-    /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell (Lam = B phi^2 / W), once per solve.
+pub struct VelocityCoefficients {
+    /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell (Lam = B phi^2 / W).
     lam_denominator: Vec<f64>,
     /// C-_i / dz^2 per face [1]: the coupling to the face below.
     lower: Vec<f64>,
@@ -70,14 +78,9 @@ pub struct VelocitySolver {
     upper: Vec<f64>,
     /// -G(phi_f) per face [v_s]: the right-hand side.
     rhs: Vec<f64>,
-    /// The eliminated coupling per face: `v_i = reduced_i + ratio_i v_(i+1)` below the meeting
-    /// face, `v_i = reduced_i + ratio_i v_(i-1)` above it.
-    ratio: Vec<f64>,
-    /// The eliminated right-hand side per face (see `ratio`) [v_s].
-    reduced: Vec<f64>,
 }
 
-impl VelocitySolver {
+impl VelocityCoefficients {
     /// Workspace for `grid`.
     pub fn new(grid: &Grid) -> Self {
         let faces = vec![0.0; grid.faces()];
@@ -85,28 +88,12 @@ impl VelocitySolver {
             lam_denominator: vec![0.0; grid.cells],
             lower: faces.clone(),
             upper: faces.clone(),
-            rhs: faces.clone(),
-            ratio: faces.clone(),
-            reduced: faces,
+            rhs: faces,
         }
     }
 
-    /// Solves for the face velocities `v` (length N+1, walls set to zero) given cell values `phi`
-    /// (length N, each in [0, phi_m); negative trial values are treated as 0 in the coefficients).
-    ///
-    /// Same coefficients as [`face_coefficients`], arranged for speed in passes that vectorise:
-    /// with `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `Lam = B phi^2 / W` per cell
-    /// ([`Model::lam_denominator`]), `C+ = 2 B A(phi_f) phi_i^2 / ((phi_(i-1) + phi_i) W_i)` (and
-    /// C- likewise), `G = k0^2 A(phi_f)`; then one elimination from each wall at once.
-    pub fn solve(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &mut [f64]) {
-        let n = grid.cells;
-        assert_eq!(phi.len(), n);
-        assert_eq!(v.len(), n + 1);
-        v[0] = 0.0;
-        v[n] = 0.0;
-        if n < 2 {
-            return;
-        }
+    /// The coefficients of the state `phi` (N cells; N >= 2).
+    pub fn assemble(&mut self, model: &Model, grid: &Grid, phi: &[f64]) {
         let inv_phi_m = 1.0 / model.phi_m;
         cell_denominators(model, inv_phi_m, phi, &mut self.lam_denominator);
         // 2 B / (k0^2 dz^2): C / dz^2 = coef G(phi_f) phi_a^2 / ((phi_a + phi_b) W_a).
@@ -119,8 +106,62 @@ impl VelocitySolver {
             &mut self.upper,
             &mut self.rhs,
         );
+    }
+
+    /// C-_i / dz^2 per face (N + 1 slots, the walls 0).
+    pub fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+
+    /// C+_i / dz^2 per face (N + 1 slots, the walls 0).
+    pub fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+
+    /// -G(phi_f) per face [v_s] (N + 1 slots, the walls 0).
+    pub fn rhs(&self) -> &[f64] {
+        &self.rhs
+    }
+}
+
+/// Workspace for the tridiagonal velocity solve of one grid.
+#[derive(Clone, Debug)]
+pub struct VelocitySolver {
+    coefficients: VelocityCoefficients,
+    /// The eliminated coupling per face: `v_i = reduced_i + ratio_i v_(i+1)` below the meeting
+    /// face, `v_i = reduced_i + ratio_i v_(i-1)` above it.
+    ratio: Vec<f64>,
+    /// The eliminated right-hand side per face (see `ratio`) [v_s].
+    reduced: Vec<f64>,
+}
+
+impl VelocitySolver {
+    /// Workspace for `grid`.
+    pub fn new(grid: &Grid) -> Self {
+        let faces = vec![0.0; grid.faces()];
+        Self {
+            coefficients: VelocityCoefficients::new(grid),
+            ratio: faces.clone(),
+            reduced: faces,
+        }
+    }
+
+    /// Solves for the face velocities `v` (length N+1, walls set to zero) given cell values `phi`
+    /// (length N, each in [0, phi_m); negative trial values are treated as 0 in the
+    /// coefficients): the [`VelocityCoefficients`], then one elimination from each wall at once.
+    pub fn solve(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &mut [f64]) {
+        let n = grid.cells;
+        assert_eq!(phi.len(), n);
+        assert_eq!(v.len(), n + 1);
+        v[0] = 0.0;
+        v[n] = 0.0;
+        if n < 2 {
+            return;
+        }
+        self.coefficients.assemble(model, grid, phi);
+        let c = &self.coefficients;
         solve_coupled_faces(
-            (&self.lower, &self.upper, &self.rhs),
+            (&c.lower, &c.upper, &c.rhs),
             (&mut self.ratio, &mut self.reduced),
             v,
         );

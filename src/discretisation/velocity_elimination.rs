@@ -33,7 +33,7 @@ use super::grid::Grid;
 use super::jacobian::{velocity_rows, BandSink, DaeLayout, FaceRecord};
 use super::state::StateError;
 use super::transport::Transport;
-use super::velocity::{solve_coupled_faces, FLOOR};
+use super::velocity::solve_coupled_faces;
 use crate::physics::Model;
 use crate::sundials::band_lu::BandLu;
 
@@ -113,9 +113,8 @@ impl BandSink for CellCouplings<'_> {
 /// entries, walls unused).
 #[derive(Clone, Debug)]
 pub struct FaceLinearisation {
-    /// 1/dz^2.
-    inv_dz2: f64,
-    /// C+/dz^2 and C-/dz^2 [-].
+    /// C+/dz^2 and C-/dz^2 [-], as the velocity solve keeps them
+    /// ([`super::velocity::VelocityCoefficients`]).
     upper: Vec<f64>,
     lower: Vec<f64>,
     values: Vec<f64>,
@@ -124,17 +123,8 @@ pub struct FaceLinearisation {
 impl FaceRecord for FaceLinearisation {
     #[inline]
     fn face(&mut self, i: usize, (upper, lower): (f64, f64), value: f64) {
-        // As the velocity solve keeps them: C/dz^2, the tiny ones dropped (velocity::FLOOR).
-        let kept = |c: f64| {
-            let c = c * self.inv_dz2;
-            if c < FLOOR {
-                0.0
-            } else {
-                c
-            }
-        };
-        self.upper[i] = kept(upper);
-        self.lower[i] = kept(lower);
+        self.upper[i] = upper;
+        self.lower[i] = lower;
         self.values[i] = value;
     }
 }
@@ -195,7 +185,6 @@ impl VelocityElimination {
             ratio: faces.clone(),
             reduced: faces.clone(),
             face: FaceLinearisation {
-                inv_dz2: 1.0 / (grid.dz * grid.dz),
                 upper: faces.clone(),
                 lower: faces.clone(),
                 values: faces.clone(),

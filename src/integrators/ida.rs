@@ -13,6 +13,7 @@ use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
 use crate::discretisation::jacobian::{BandSink, DaeLayout};
+use crate::discretisation::reconstructed_dae::ResidualScratch;
 use crate::discretisation::velocity_elimination::VelocityElimination;
 use crate::discretisation::{check_state, reconstructed_dae, Column, Grid, StateError, Transport};
 use crate::physics::Model;
@@ -119,7 +120,7 @@ pub struct ColumnDae {
     transport: Transport,
     phi: Vec<f64>,
     v: Vec<f64>,
-    delta: Vec<f64>,
+    scratch: ResidualScratch,
     rejected: u64,
     /// Fault injection ([`Column::fault_at`]).
     fault_at: Option<f64>,
@@ -147,7 +148,7 @@ impl ColumnDae {
             transport,
             phi: vec![0.0; grid.cells],
             v: vec![0.0; grid.faces()],
-            delta: vec![0.0; grid.cells],
+            scratch: ResidualScratch::new(&grid),
             rejected: 0,
             fault_at: None,
             weights: None,
@@ -189,7 +190,7 @@ impl DaeSystem for ColumnDae {
             )));
         }
         self.admit(y)?;
-        let scratch = (&mut self.phi[..], &mut self.v[..], &mut self.delta[..]);
+        let scratch = &mut self.scratch;
         let (model, grid, transport) = (&self.model, &self.grid, self.transport);
         match &mut self.elimination {
             Some(e) => {
