@@ -147,16 +147,16 @@ def section_reference(exe, reps, quick):
     ref_cv = rust(exe, "run", "cvode", n, 8.0, times, 1e-11, 1e-13)
     ref = {t: h for t, h in ref_ida["h"]}
     ref_gap = h_error(ref_cv["h"], ref)
-    variants = ["ida", "ida-reuse", "ida-sundials-lu", "ida-weighted", "cvode", "cvode-sundials-lu",
-                "lsoda", "bdf"]
+    variants = ["ida", "ida-band", "ida-reuse", "ida-sundials-lu", "ida-weighted", "cvode",
+                "cvode-sundials-lu", "lsoda", "bdf"]
     if quick:
         variants = [v for v in variants if v != "bdf"]
     res = {v: {"wall": [], "steps": None, "jac": None, "err": None, "extra": ""} for v in variants}
     for rep in range(reps):
         for v in variants:
             log(f"reference rep {rep + 1}/{reps} {v}")
-            if v in ("ida", "ida-reuse", "cvode", "ida-sundials-lu", "cvode-sundials-lu",
-                     "ida-weighted"):
+            if v in ("ida", "ida-band", "ida-reuse", "cvode", "ida-sundials-lu",
+                     "cvode-sundials-lu", "ida-weighted"):
                 if v == "ida-weighted":
                     r = rust(exe, "ida-weighted", n, 8.0, times, 1e-8, 1e-10)
                 else:
@@ -301,10 +301,11 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
     a("| solver | wall [s] | steps | Jacobian evals | h error | scipy BDF / solver | details |")
     a("| --- | --- | --- | --- | --- | --- | --- |")
     bdf = res.get("bdf", {}).get("wall", [])
-    for v, label in [("ida", "gelcollapse IDA (a Jacobian every step)"),
-                     ("ida-reuse", "IDA reusing its Jacobian (IDA's default; before)"),
-                     ("ida-sundials-lu", "IDA with SUNDIALS' band LU (before)"),
-                     ("ida-weighted", "IDA, flux-weighted v (IDAWFtolerances; measured, not adopted)"),
+    for v, label in [("ida", "gelcollapse IDA (velocities eliminated, setups reused)"),
+                     ("ida-band", "IDA, band Jacobian at every step (before)"),
+                     ("ida-reuse", "IDA, band Jacobian reused as IDA decides (before that)"),
+                     ("ida-sundials-lu", "IDA, band Jacobian every step, SUNDIALS' band LU"),
+                     ("ida-weighted", "IDA, band, flux-weighted v (IDAWFtolerances; not adopted)"),
                      ("cvode", "gelcollapse CVODE"),
                      ("cvode-sundials-lu", "CVODE with SUNDIALS' band LU (before)"),
                      ("lsoda", "scipy LSODA (band 40)"), ("bdf", "scipy BDF (band 100)")]:
@@ -314,7 +315,7 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
         ratio = "-"
         if bdf and all(b is not None for b in bdf) and v != "bdf":
             ratio = fmt([b / w for b, w in zip(bdf, d["wall"]) if w], "x")
-        if v.endswith("sundials-lu") or v in ("ida-weighted", "ida-reuse"):
+        if v.endswith("sundials-lu") or v in ("ida-weighted", "ida-reuse", "ida-band"):
             base = res[v.split("-")[0]]["wall"]
             d = dict(d, extra=d["extra"] + "; wall / default run in the same repetition: "
                      + fmt([w / b for w, b in zip(d["wall"], base)], "x"))

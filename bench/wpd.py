@@ -18,8 +18,8 @@ each its own plot per grid:
 Series, for upwind, MUSCL and WENO5: the explicit solver (CFL sweep; forward Euler for upwind,
 SSP-RK2 for MUSCL, SSP-RK3 for WENO5), IDA and CVODE (rtol sweep, atol = rtol / 100), auto; and
 the Python peers (upwind only): the numpy explicit scheme (CFL sweep) and scipy's BDF (rtol
-sweep, band Jacobian). `--only cvode,explicit` keeps the series whose
-name contains one of the words (a grid where IDA's MUSCL runs would take too long).
+sweep, band Jacobian). `--only ida,auto` re-runs only the series whose
+name contains one of the words and keeps every other point's runs from bench/wpd-raw.jsonl.
 Wall time is the solver's own (summary.json `solver.wall_s`, outputs not included; the peers time
 their loop alone). Every point is the median of --reps repetitions, interleaved (rep 1 of every
 point, then rep 2, ...). Writes bench/wpd.csv, bench/wpd-{time,continuum}-N{cells}.png/.svg and
@@ -337,6 +337,20 @@ def across(grids, reps: int, ref: dict, tmp: Path) -> list[Path]:
     return [HERE / "wpd-grids.csv"] + finish(fig, ax, "wpd-grids")
 
 
+def typed_row(old: dict) -> dict:
+    """A row read back from bench/wpd.csv with the types of a fresh one."""
+    def num(x, kind=float):
+        return kind(x) if x not in ("", None) else None
+    row = dict(old)
+    row["cells"] = int(old["cells"])
+    row["value"] = float(old["value"])
+    for k in ("wall_median", "wall_min", "wall_max", "time_error", "continuum_error"):
+        row[k] = num(old[k])
+    row["reps"] = num(old["reps"], int) or 0
+    row["steps"] = num(old["steps"], int)
+    return row
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=3)
@@ -365,26 +379,36 @@ def main() -> int:
             files = across([int(x) for x in a.across.split(",")], a.reps, ref, tmp)
             log("wrote " + ", ".join(str(p.relative_to(REPO)) for p in files))
             return 0
-        if not a.from_raw:
-            (HERE / "wpd-raw.jsonl").unlink(missing_ok=True)
         only = [w for w in a.only.split(",") if w]
-        plan = [(n, *p) for n in cells_list for p in points(n, a.quick)
-                if not only or any(w in p[0] for w in only)]
+        raw_path = HERE / "wpd-raw.jsonl"
+        kept_raw = []
+        if a.from_raw:
+            kept_raw = raw_path.read_text().splitlines()
+        elif only and raw_path.exists():
+            # --only re-runs the series it names; every other point keeps its earlier runs.
+            kept_raw = [line for line in raw_path.read_text().splitlines()
+                        if not any(w in json.loads(line)["series"] for w in only)]
+        raw_path.write_text("".join(line + "\n" for line in kept_raw))
+        plan = [(n, *p) for n in cells_list for p in points(n, a.quick)]
+        to_run = [i for i, p in enumerate(plan)
+                  if not a.from_raw and (not only or any(w in p[1] for w in only))]
         walls = {i: [] for i in range(len(plan))}
         result = {}
-        if a.from_raw:
-            index = {(n, series, knob): i for i, (n, series, _, _, _, knob) in enumerate(plan)}
-            for line in (HERE / "wpd-raw.jsonl").read_text().splitlines():
-                d = json.loads(line)
-                i = index.get((d["cells"], d["series"], d["knob"]))
-                if i is not None:
-                    walls[i].append(d["wall"])
-                    result[i] = {"wall": d["wall"], "steps": d.get("steps"),
-                                 "h": {float(t): h for t, h in d["h"].items()}}
-            for i in range(len(plan)):
+        index = {(n, series, knob): i for i, (n, series, _, _, _, knob) in enumerate(plan)}
+        for line in kept_raw:
+            d = json.loads(line)
+            i = index.get((d["cells"], d["series"], d["knob"]))
+            if i is not None:
+                walls[i].append(d["wall"])
+                result[i] = {"wall": d["wall"], "steps": d.get("steps"),
+                             "h": {float(t): h for t, h in d["h"].items()}}
+        for i in range(len(plan)):
+            if i not in to_run:
                 result.setdefault(i, {"failed": "not in bench/wpd-raw.jsonl"})
-        for rep in range(0 if a.from_raw else a.reps):
+        for rep in range(a.reps if to_run else 0):
             for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
+                if i not in to_run:
+                    continue
                 log(f"rep {rep + 1}/{a.reps} N = {n} {series} {knob_name} {knob:g}")
                 if solver in ("numpy", "scipy-bdf"):
                     try:
@@ -405,9 +429,20 @@ def main() -> int:
                     raw.write(json.dumps({"cells": n, "series": series, "knob": knob,
                                           "rep": rep, "wall": r["wall"], "steps": r.get("steps"),
                                           "h": {str(t): h for t, h in r["h"].items()}}) + "\n")
+    # A point not run this time whose runs bench/wpd-raw.jsonl does not hold (the raw file is
+    # not committed) keeps its row of bench/wpd.csv.
+    earlier = {}
+    if (HERE / "wpd.csv").exists():
+        with open(HERE / "wpd.csv", newline="") as f:
+            for old in csv.DictReader(f):
+                earlier[(int(old["cells"]), old["series"], float(old["value"]))] = old
     rows = []
     for i, (n, series, tr, solver, knob_name, knob) in enumerate(plan):
         r = result[i]
+        old = earlier.get((n, series, float(knob)))
+        if i not in to_run and "failed" in r and r["failed"].startswith("not in") and old:
+            rows.append(typed_row(old))
+            continue
         same = {float(t): h for t, h in ref["same_grid"][f"{tr}-N{n}"].items()}
         cont = {float(t): v["value"] for t, v in ref["continuum"].items()}
         ok = "failed" not in r
