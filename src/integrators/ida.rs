@@ -1,6 +1,8 @@
 //! IDA on the semi-explicit index-1 DAE of the column (MODEL.md, "The DAE handed to SUNDIALS"):
 //! phi in the cells (differential) and the interior face velocities (algebraic), interleaved so
 //! that the analytic Jacobian is a band of half-width 2 ([`crate::discretisation::jacobian`]).
+//! By default IDA's Newton systems are solved with the velocities eliminated
+//! ([`crate::discretisation::velocity_elimination`]), the band Jacobian kept for comparisons.
 //!
 //! Driver: IDACalcIC (IDA_YA_YDP_INIT) computes the consistent initial velocities and d(phi)/dt
 //! from phi(0); IDA then runs in one-step mode with its stop time at the next output, so that
@@ -22,9 +24,10 @@ use crate::sundials::{
     IdaOptions, OneStep, StepOutcome, SundialsError,
 };
 
-/// IDA with the analytic band Jacobian. Its defaults (algebraic variables out of the error
-/// test, no constraints, a Jacobian every step, IDA's Newton settings) were chosen by the
-/// measurements in `docs/performance.md`.
+/// IDA on the column. Its defaults ([`Self::new`]: algebraic variables out of the error test,
+/// no constraints, the Newton systems solved with the velocities eliminated and IDA's reuse of
+/// its setups, IDA's Newton settings) were chosen by the measurements in `docs/performance.md`;
+/// [`Self::with_band_jacobian`] is the band LU of the analytic Jacobian at every step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IdaSolver {
     /// Scalar relative tolerance.
@@ -45,10 +48,11 @@ pub struct IdaSolver {
     pub packing_gap_fraction: Option<f64>,
     /// IDA's options. Here `suppress_alg` is on: the velocities are slaved to phi, and
     /// controlling them too only shortens the steps (3x fewer steps on a prototype of this
-    /// model, h(t) unchanged); and so is `jacobian_every_step`, instead of IDA's reuse until cj
-    /// changes by 25% or the Newton iteration fails (see above). `band_lu` is SUNDIALS' own only
-    /// for benchmarks; `newton_trace` (feature `newton-trace`) traces every Newton iteration
-    /// (src/sundials/newton_trace.rs).
+    /// model, h(t) unchanged). `newton_solve` is [`IdaNewtonSolve::System`] by default; with
+    /// [`IdaNewtonSolve::Band`], `jacobian_every_step` replaces IDA's reuse until cj changes by
+    /// 25% or the Newton iteration fails (docs/performance.md) and `band_lu` is SUNDIALS' own
+    /// only for benchmarks. `newton_trace` (feature `newton-trace`) traces every Newton
+    /// iteration (src/sundials/newton_trace.rs).
     pub options: IdaOptions,
 }
 

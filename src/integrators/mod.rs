@@ -31,8 +31,8 @@ use std::time::Instant;
 )]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
-    /// SUNDIALS IDA on the DAE of phi and the face velocities, analytic band Jacobian
-    /// (the default backend).
+    /// SUNDIALS IDA on the DAE of phi and the face velocities, its Newton systems solved with
+    /// the velocities eliminated (the default backend).
     Ida,
     /// SUNDIALS CVODE on the reduced ODE d(phi)/dt = f(phi).
     Cvode,
