@@ -147,3 +147,29 @@ fn ida_restarted_in_the_compaction_reaches_1e4_t_s_beside_the_packing_limit() {
         assert!((h_end[0] - h_end[1]).abs() < 1e-7, "{h_end:?}");
     }
 }
+
+/// `--solver auto` to 1e4 t_s on the default case (N = 1000): the explicit part, then IDA with
+/// the velocities eliminated from its Newton solve. Before IDA refused Newton corrections that
+/// carry a cell to phi_m (`ColumnDae::solve_newton`), this run ended at 6486 t_s with cell 357 at
+/// phi = 0.7000093 (IDA_REP_RES_ERR): IDA takes a step's last correction without evaluating
+/// the residual there.
+#[test]
+fn auto_reaches_1e4_t_s_on_the_default_case() {
+    let mut config = long(SolverKind::Auto);
+    config.t_end = 1e4;
+    config.times = gelcollapse::integrators::OutputPlan::logarithmic(1e4, 0.1, 10)
+        .times()
+        .to_vec();
+    let r = run(&config);
+    assert!(r.failure.is_none(), "{:?}", r.failure);
+    assert_eq!(r.trajectory.t_last(), 1e4);
+    let h_inf = r.derived.h_inf;
+    assert!(r.trajectory.h_last() > h_inf && r.trajectory.h_last() < h_inf + 0.003);
+    assert!(r.mass_error < 1e-13, "{}", r.mass_error);
+    println!(
+        "auto to 1e4 t_s: {} steps, {:.2} s, h = {:.8}",
+        r.stats.steps,
+        r.stats.wall_s,
+        r.trajectory.h_last()
+    );
+}

@@ -136,6 +136,9 @@ pub struct ColumnDae {
     /// A residual has been recorded for the elimination (IDA evaluates one at the Newton
     /// iterate before every linear solve).
     linearised: bool,
+    /// IDACalcIC is running: its Newton corrections of the cells' rows change d(phi)/dt, not
+    /// phi.
+    initialising: bool,
 }
 
 impl ColumnDae {
@@ -158,6 +161,7 @@ impl ColumnDae {
             weights: None,
             elimination: None,
             linearised: false,
+            initialising: false,
         }
     }
 
@@ -263,6 +267,25 @@ impl DaeSystem for ColumnDae {
             ));
         }
         elimination.solve(cj, b);
+        if self.initialising {
+            // IDACalcIC's corrections of the cells are corrections of d(phi)/dt.
+            return Ok(());
+        }
+        // IDA takes the last correction of a step without evaluating the residual at its
+        // result, so a cell carried to phi_m would be accepted; refused, IDA retries with a fresh
+        // setup or a shorter step. Without this, `auto` on the default case (N = 1000) ended at
+        // 6486 t_s with cell 357 at phi = 0.7000093 (IDA_REP_RES_ERR): the eliminated solve's
+        // corrections are less exact than a fresh band LU's.
+        let layout = DaeLayout::new(self.grid.cells);
+        let phi_m = self.model.phi_m;
+        if let Some(k) = (0..self.grid.cells).find(|&k| self.phi[k] + b[layout.phi(k)] >= phi_m) {
+            self.rejected += 1;
+            return Err(CallbackError::Recoverable(format!(
+                "the Newton correction would carry cell {k} from phi = {} to {} >= phi_m = {phi_m}",
+                self.phi[k],
+                self.phi[k] + b[layout.phi(k)]
+            )));
+        }
         Ok(())
     }
 
@@ -547,7 +570,9 @@ impl IdaSolver {
         if own_weights {
             ida.use_error_weights()?;
         }
+        ida.system()?.initialising = true;
         ida.calc_ic(t_first)?;
+        ida.system()?.initialising = false;
         Ok(ida)
     }
 }
