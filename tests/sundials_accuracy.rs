@@ -240,4 +240,18 @@ fn ida_with_the_velocities_eliminated_agrees_with_the_band_jacobian_and_reuses_i
     );
     assert!(5 * setups < steps, "{setups} setups in {steps} steps");
     assert!(band.stats.jac_evals.unwrap() >= band.stats.steps);
+    // The reported velocities are those of the reported cells (IDA's own are the iterate's to
+    // first order only: off by up to 1.65e-3 v_s at the draining front at N = 1000).
+    let grid = gelcollapse::discretisation::Grid::new(cells);
+    let mut solver = gelcollapse::discretisation::VelocitySolver::new(&grid);
+    for snap in &eliminated.traj.snapshots {
+        let mut v = vec![0.0; cells + 1];
+        solver.solve(&model(cells), &grid, &snap.phi, &mut v);
+        let off = v
+            .iter()
+            .zip(&snap.v)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(off <= 1e-14, "t = {}: velocities off by {off}", snap.t);
+    }
 }

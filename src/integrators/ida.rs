@@ -139,6 +139,8 @@ pub struct ColumnDae {
     /// IDACalcIC is running: its Newton corrections of the cells' rows change d(phi)/dt, not
     /// phi.
     initialising: bool,
+    /// The reduced column, for the velocities of the outputs.
+    outputs: Column,
 }
 
 impl ColumnDae {
@@ -162,6 +164,11 @@ impl ColumnDae {
             elimination: None,
             linearised: false,
             initialising: false,
+            outputs: {
+                let mut column = Column::with_transport(model, grid.cells, transport);
+                column.tolerate_negative = true;
+                column
+            },
         }
     }
 
@@ -487,8 +494,23 @@ impl ColumnSolver for Ida<ColumnDae> {
         layout.gather_phi(self.y(), phi);
         layout.gather_v(self.y(), v);
     }
-    fn velocity<'a>(&'a mut self, _phi: &[f64], v: &'a [f64]) -> Result<&'a [f64], SolveError> {
-        Ok(v)
+    /// The velocities of the output's cells, solved from them: IDA's own converge with the
+    /// cells, but with the velocities eliminated they are the iterate's to first order only.
+    /// At the draining front, where a face velocity moves by O(1) v_s as its cells go from
+    /// 1e-6 to 1e-8, they were off by up to 1.65e-3 v_s (default case, N = 1000, to t = 2;
+    /// 1.1e-7 with the band Jacobian at every step).
+    fn velocity<'a>(&'a mut self, phi: &[f64], _v: &'a [f64]) -> Result<&'a [f64], SolveError> {
+        let t = self.current_time();
+        let system = self.system().map_err(solve_error)?;
+        system
+            .outputs
+            .velocity(phi)
+            .map_err(|source| SolveError::InadmissibleStep {
+                t,
+                step: 0,
+                dt: 0.0,
+                source,
+            })
     }
     fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError> {
         let system = self.system().map_err(solve_error)?;
