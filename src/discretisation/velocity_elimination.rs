@@ -21,9 +21,10 @@
 //! CVODE's Newton matrix: the conservative difference quotients of the face fluxes
 //! ([`ConservativeBandDq`], flux half-width [`FLUX_HALFWIDTH`], whose zero column sums keep
 //! every correction's colloid volume). S and C are formed at a setup, which IDA calls when
-//! cj has changed by 25% or a Newton iteration failed; E and the face values in B are formed at
-//! every solve, at the Newton iterate, so the velocities of each iterate are those of its cells
-//! to first order. The correction of the cells is scaled by 2/(1 + cj/cj_setup) for the change
+//! cj has changed by 25% or a Newton iteration failed; E and the face values in B are those of
+//! the Newton iterate, recorded by the residual evaluated there just before each solve
+//! ([`FaceLinearisation`]), so the velocities of each iterate are those of its cells to first
+//! order. The correction of the cells is scaled by 2/(1 + cj/cj_setup) for the change
 //! of cj since the setup (IDA's own rule for direct solvers, applied to the cells only: the
 //! velocities then follow from the scaled cells).
 
@@ -148,7 +149,8 @@ pub struct VelocityElimination {
     /// The setup's state: cells (N), faces (N + 1).
     phi: Vec<f64>,
     v: Vec<f64>,
-    /// The velocity solve's right-hand side and scratch, per face.
+    /// The right-hand side and scratch of the solves with E (the velocity solve's own,
+    /// [`solve_coupled_faces`]), per face.
     rhs: Vec<f64>,
     ratio: Vec<f64>,
     reduced: Vec<f64>,
@@ -248,7 +250,11 @@ impl VelocityElimination {
         for i in 1..n {
             self.rhs[i] = b[layout.v(i)];
         }
-        self.velocity_solve(Target::W0);
+        solve_coupled_faces(
+            (&self.face.lower, &self.face.upper, &self.rhs),
+            (&mut self.ratio, &mut self.reduced),
+            &mut self.w0,
+        );
         // S p = b_p - B w0.
         let inv_dz = 1.0 / self.grid.dz;
         for k in 0..n {
@@ -275,7 +281,11 @@ impl VelocityElimination {
         for i in 1..n {
             self.rhs[i] = self.c_below[i] * self.p[i - 1] + self.c_above[i] * self.p[i];
         }
-        self.velocity_solve(Target::W);
+        solve_coupled_faces(
+            (&self.face.lower, &self.face.upper, &self.rhs),
+            (&mut self.ratio, &mut self.reduced),
+            &mut self.w,
+        );
         for k in 0..n {
             b[layout.phi(k)] = self.p[k];
         }
@@ -283,26 +293,4 @@ impl VelocityElimination {
             b[layout.v(i)] = self.w0[i] - self.w[i];
         }
     }
-
-    /// Solves E x = rhs into `target`, E = d r_v/dv from the recorded couplings (diagonal
-    /// 1 + (C+ + C-)/dz^2, -C+/dz^2 to the face above, -C-/dz^2 to the face below), by the
-    /// velocity problem's own solve.
-    fn velocity_solve(&mut self, target: Target) {
-        let x = match target {
-            Target::W0 => &mut self.w0,
-            Target::W => &mut self.w,
-        };
-        solve_coupled_faces(
-            (&self.face.lower, &self.face.upper, &self.rhs),
-            (&mut self.ratio, &mut self.reduced),
-            x,
-        );
-    }
-}
-
-/// Which solution a velocity solve fills.
-#[derive(Clone, Copy, Debug)]
-enum Target {
-    W0,
-    W,
 }

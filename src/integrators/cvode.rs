@@ -11,7 +11,7 @@
 //! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
 
 use super::driver;
-use super::ida::{recoverable, solve_error, ColumnSolver, SundialsStepper};
+use super::ida::{output_velocities, recoverable, solve_error, ColumnSolver, SundialsStepper};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
@@ -270,15 +270,7 @@ impl ColumnSolver for Cvode<ColumnOde> {
     fn velocity<'a>(&'a mut self, phi: &[f64], _v: &'a [f64]) -> Result<&'a [f64], SolveError> {
         let t = self.current_time();
         let system = self.system().map_err(solve_error)?;
-        system
-            .column
-            .velocity(phi)
-            .map_err(|source| SolveError::InadmissibleStep {
-                t,
-                step: 0,
-                dt: 0.0,
-                source,
-            })
+        output_velocities(&mut system.column, phi, t)
     }
     fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError> {
         let system = self.system().map_err(solve_error)?;

@@ -409,6 +409,23 @@ fn initial_guess(column: &Column, layout: &DaeLayout, phi: &[f64]) -> (Vec<f64>,
     (y, yp)
 }
 
+/// The velocities of an output's cells `phi` at time `t`, solved on `column` (which tolerates
+/// tiny negative values); a state outside [0, phi_m) is an error, never zeros.
+pub(crate) fn output_velocities<'a>(
+    column: &'a mut Column,
+    phi: &[f64],
+    t: f64,
+) -> Result<&'a [f64], SolveError> {
+    column
+        .velocity(phi)
+        .map_err(|source| SolveError::InadmissibleStep {
+            t,
+            step: 0,
+            dt: 0.0,
+            source,
+        })
+}
+
 /// IDA or CVODE on the column, as [`SundialsStepper`] drives it.
 pub(crate) trait ColumnSolver: OneStep {
     /// Copies the cell values (and, where the solver has them, the face velocities) of its
@@ -502,15 +519,7 @@ impl ColumnSolver for Ida<ColumnDae> {
     fn velocity<'a>(&'a mut self, phi: &[f64], _v: &'a [f64]) -> Result<&'a [f64], SolveError> {
         let t = self.current_time();
         let system = self.system().map_err(solve_error)?;
-        system
-            .outputs
-            .velocity(phi)
-            .map_err(|source| SolveError::InadmissibleStep {
-                t,
-                step: 0,
-                dt: 0.0,
-                source,
-            })
+        output_velocities(&mut system.outputs, phi, t)
     }
     fn delay_indicator(&mut self, phi: &[f64]) -> Result<f64, SolveError> {
         let system = self.system().map_err(solve_error)?;

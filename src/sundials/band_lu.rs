@@ -64,27 +64,12 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
     /// with SUNDIALS' band LU (a few ulps). For solvers of our own, whose results SUNDIALS'
     /// never had to match.
     pub fn solve_by_reciprocals(&self, b: &mut [f64]) {
-        let n = self.n;
-        assert_eq!(b.len(), n);
-        assert_eq!(self.reciprocal_pivots.len(), n, "no reciprocal pivots kept");
-        if n == 0 {
-            return;
-        }
-        self.forward(b);
-        let mut x = [0.0f64; W];
-        for k in (0..n).rev() {
-            let u = &self.upper[k];
-            let mut acc = b[k];
-            for j in (1..W).rev() {
-                acc += -x[j - 1] * u[j];
-            }
-            let xk = acc * self.reciprocal_pivots[k];
-            b[k] = xk;
-            for j in (1..W - 1).rev() {
-                x[j] = x[j - 1];
-            }
-            x[0] = xk;
-        }
+        assert_eq!(
+            self.reciprocal_pivots.len(),
+            self.n,
+            "no reciprocal pivots kept"
+        );
+        self.solve_with(b, |k, acc| acc * self.reciprocal_pivots[k]);
     }
 
     /// L y = P b in place.
@@ -185,14 +170,20 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
 
     /// Solves A x = b in place (`b` becomes x) with the factors of the last [`Self::factor`].
     pub fn solve(&self, b: &mut [f64]) {
+        self.solve_with(b, |k, acc| acc / self.upper[k][0]);
+    }
+
+    /// L y = P b, then U x = y with x_k = `pivot(k, acc)` from the accumulated row sum: farthest
+    /// contributions first (SUNDIALS' order); the last W - 1 unknowns ride along in `x`
+    /// (x[j - 1] = x_{k+j}), zero beyond the matrix.
+    #[inline(always)]
+    fn solve_with(&self, b: &mut [f64], pivot: impl Fn(usize, f64) -> f64) {
         let n = self.n;
         assert_eq!(b.len(), n);
         if n == 0 {
             return;
         }
         self.forward(b);
-        // U x = y, farthest contributions first (SUNDIALS' order); the last W - 1 unknowns
-        // ride along in `x` (x[j - 1] = x_{k+j}), zero beyond the matrix.
         let mut x = [0.0f64; W];
         for k in (0..n).rev() {
             let u = &self.upper[k];
@@ -200,7 +191,7 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
             for j in (1..W).rev() {
                 acc += -x[j - 1] * u[j];
             }
-            let xk = acc / self.upper[k][0];
+            let xk = pivot(k, acc);
             b[k] = xk;
             for j in (1..W - 1).rev() {
                 x[j] = x[j - 1];

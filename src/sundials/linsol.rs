@@ -91,32 +91,46 @@ impl LinearSolver {
         mu: usize,
         ml: usize,
     ) -> Result<Self, SundialsError> {
-        // SAFETY: SUNLinSolNewEmpty allocates the solver and a zeroed ops table; we fill the ops
-        // and hand the boxed content to it, freed by `custom_free` (called by SUNLinSolFree).
-        unsafe {
-            let raw = ffi::SUNLinSolNewEmpty(ctx.raw());
-            if raw.is_null() {
-                return Err(null_error("SUNLinSolNewEmpty"));
-            }
-            let ops = &mut *(*raw).ops;
-            ops.gettype = Some(custom_gettype);
-            ops.getid = Some(custom_getid);
+        let content = CustomBand {
+            lu,
+            mu,
+            ml,
+            last_flag: 0,
+            panic: None,
+        };
+        Self::custom(ctx, Kind::CustomBand, content, |ops| {
             ops.initialize = Some(custom_initialize);
             ops.setup = Some(custom_setup);
             ops.solve = Some(custom_solve);
             ops.lastflag = Some(custom_lastflag);
             ops.space = Some(custom_space);
             ops.free = Some(custom_free);
-            let content = Box::new(CustomBand {
-                lu,
-                mu,
-                ml,
-                last_flag: 0,
-                panic: None,
-            });
-            (*raw).content = Box::into_raw(content).cast();
+        })
+    }
+
+    /// A direct SUNLinearSolver of our own with `content`: SUNLinSolNewEmpty allocates it with a
+    /// zeroed operations table, `ops` fills the table (gettype and getid are set here), and the
+    /// `free` operation it sets must drop the boxed content.
+    fn custom<T>(
+        ctx: &Rc<Context>,
+        kind: Kind,
+        content: T,
+        ops: impl FnOnce(&mut ffi::_generic_SUNLinearSolver_Ops),
+    ) -> Result<Self, SundialsError> {
+        // SAFETY: a solver fresh from SUNLinSolNewEmpty, its ops table and content ours to set;
+        // the content is freed by the `free` operation (called by SUNLinSolFree).
+        unsafe {
+            let raw = ffi::SUNLinSolNewEmpty(ctx.raw());
+            if raw.is_null() {
+                return Err(null_error("SUNLinSolNewEmpty"));
+            }
+            let table = &mut *(*raw).ops;
+            table.gettype = Some(custom_gettype);
+            table.getid = Some(custom_getid);
+            ops(table);
+            (*raw).content = Box::into_raw(Box::new(content)).cast();
             let mut solver = Self::wrap(raw, ctx, "SUNLinSolNewEmpty")?;
-            solver.kind = Kind::CustomBand;
+            solver.kind = kind;
             Ok(solver)
         }
     }
@@ -131,30 +145,18 @@ impl LinearSolver {
         user: *mut c_void,
         solve: SystemSolveFn,
     ) -> Result<Self, SundialsError> {
-        // SAFETY: as in `custom_band`; the content is freed by `system_free`.
-        unsafe {
-            let raw = ffi::SUNLinSolNewEmpty(ctx.raw());
-            if raw.is_null() {
-                return Err(null_error("SUNLinSolNewEmpty"));
-            }
-            let ops = &mut *(*raw).ops;
-            ops.gettype = Some(custom_gettype);
-            ops.getid = Some(custom_getid);
+        let content = SystemSolve {
+            user,
+            integrator: std::ptr::null_mut(),
+            solve,
+            last_flag: 0,
+        };
+        Self::custom(ctx, Kind::System, content, |ops| {
             ops.setup = Some(system_setup);
             ops.solve = Some(system_solve);
             ops.lastflag = Some(system_lastflag);
             ops.free = Some(system_free);
-            let content = Box::new(SystemSolve {
-                user,
-                integrator: std::ptr::null_mut(),
-                solve,
-                last_flag: 0,
-            });
-            (*raw).content = Box::into_raw(content).cast();
-            let mut solver = Self::wrap(raw, ctx, "SUNLinSolNewEmpty")?;
-            solver.kind = Kind::System;
-            Ok(solver)
-        }
+        })
     }
 
     /// Tells a [`Self::system`] solver the IDA memory it serves (for IDAGetCurrentCj).
