@@ -85,28 +85,34 @@ impl DaeLayout {
 
     /// Copies the cell values out of `y`.
     pub fn gather_phi(&self, y: &[f64], phi: &mut [f64]) {
-        for (k, p) in phi.iter_mut().enumerate() {
-            *p = y[2 * k];
+        let n = self.cells;
+        assert!(y.len() == self.len() && phi.len() == n);
+        // y = [phi_0, v_1, phi_1, ..., v_(N-1), phi_(N-1)]: phi_k is the first of pair k.
+        phi[n - 1] = y[2 * n - 2];
+        for (p, pair) in phi[..n - 1].iter_mut().zip(y.chunks_exact(2)) {
+            *p = pair[0];
         }
     }
 
     /// Copies the N+1 face velocities (walls 0) out of `y`.
     pub fn gather_v(&self, y: &[f64], v: &mut [f64]) {
         let n = self.cells;
+        assert!(y.len() == self.len() && v.len() == n + 1);
         v[0] = 0.0;
         v[n] = 0.0;
-        for (i, vi) in v.iter_mut().enumerate().take(n).skip(1) {
-            *vi = y[2 * i - 1];
+        for (vi, pair) in v[1..n].iter_mut().zip(y.chunks_exact(2)) {
+            *vi = pair[1];
         }
     }
 
     /// Builds y from cell values and face velocities (N+1, the walls ignored).
     pub fn scatter(&self, phi: &[f64], v: &[f64], y: &mut [f64]) {
-        for (k, &p) in phi.iter().enumerate() {
-            y[2 * k] = p;
-        }
-        for i in 1..self.cells {
-            y[2 * i - 1] = v[i];
+        let n = self.cells;
+        assert!(y.len() == self.len() && phi.len() == n && v.len() == n + 1);
+        y[2 * n - 2] = phi[n - 1];
+        for ((pair, &p), &vi) in y.chunks_exact_mut(2).zip(&phi[..n - 1]).zip(&v[1..n]) {
+            pair[0] = p;
+            pair[1] = vi;
         }
     }
 
@@ -144,22 +150,21 @@ pub fn composed_residual(
         coefficients.upper(),
         coefficients.rhs(),
     );
+    assert!(r.len() == layout.len() && yp.len() == layout.len() && v.len() == n + 1);
     let mut below = 0.0; // J_0
-    for k in 0..n {
-        let above = if k + 1 < n {
-            let i = k + 1;
-            let f_i = face(phi, v, i);
-            // The velocity row of face i (the same for every transport).
-            let stress = upper[i] * (v[i + 1] - v[i]) - lower[i] * (v[i] - v[i - 1]);
-            r[layout.v(i)] = v[i] - stress - rhs[i];
-            record.face(i, (upper[i], lower[i]), f_i);
-            v[i] * f_i
-        } else {
-            0.0
-        };
-        r[layout.phi(k)] = yp[layout.phi(k)] + (above - below) * inv_dz;
+                         // Pairs (phi_k, v_(k+1)) of r and yp, k = 0..N-2, then phi_(N-1) alone (J_N = 0).
+    for (k, (r_pair, yp_pair)) in r.chunks_exact_mut(2).zip(yp.chunks_exact(2)).enumerate() {
+        let i = k + 1;
+        let f_i = face(phi, v, i);
+        // The velocity row of face i (the same for every transport).
+        let stress = upper[i] * (v[i + 1] - v[i]) - lower[i] * (v[i] - v[i - 1]);
+        record.face(i, (upper[i], lower[i]), f_i);
+        let above = v[i] * f_i;
+        r_pair[0] = yp_pair[0] + (above - below) * inv_dz;
+        r_pair[1] = v[i] - stress - rhs[i];
         below = above;
     }
+    r[layout.phi(n - 1)] = yp[layout.phi(n - 1)] - below * inv_dz;
 }
 
 /// A coefficient of the model that the velocity rows depend on, for the parameter part of

@@ -187,6 +187,93 @@ pub(crate) fn solve_coupled_faces(
     substitute(ratio, reduced, meet, x);
 }
 
+/// The factors of one face operator (the matrix of [`solve_coupled_faces`]) for several
+/// right-hand sides: per face the ratio of the substitution (`x_i = reduced_i + ratio_i x_far`)
+/// and the ratio of consecutive continuants `q_i = p_(i-1)/p_i`, which turns the reduced
+/// right-hand side into `reduced_i = q_i (rhs_i + near_i reduced_(i-1))`: a solve without a
+/// division, for the two solves with E of each eliminated Newton solve
+/// ([`super::velocity_elimination`]). Rounded differently from [`solve_coupled_faces`].
+#[derive(Clone, Debug)]
+pub(crate) struct FaceFactors {
+    ratio: Vec<f64>,
+    q: Vec<f64>,
+    reduced: Vec<f64>,
+    meet: usize,
+}
+
+impl FaceFactors {
+    /// Workspace for `faces` = N + 1 face slots.
+    pub(crate) fn new(faces: usize) -> Self {
+        Self {
+            ratio: vec![0.0; faces],
+            q: vec![0.0; faces],
+            reduced: vec![0.0; faces],
+            meet: 0,
+        }
+    }
+
+    /// Number of face slots N + 1.
+    fn slots(&self) -> usize {
+        self.ratio.len()
+    }
+
+    /// The faces eliminated from the bottom (1..=meet) and from the top (N-1 down to meet+1)
+    /// as [`eliminate`] splits them, and how many steps the two sweeps take together.
+    fn sweeps(n: usize) -> (usize, usize) {
+        let faces = n - 1;
+        let meet = faces - faces / 2;
+        (meet, faces / 2)
+    }
+
+    /// Factors the operator of couplings `lower`, `upper` (N + 1 slots each, as
+    /// [`solve_coupled_faces`] takes them).
+    pub(crate) fn factor(&mut self, lower: &[f64], upper: &[f64]) {
+        let n = self.slots() - 1;
+        assert!(lower.len() == n + 1 && upper.len() == n + 1);
+        if n < 2 {
+            return;
+        }
+        let (meet, both) = Self::sweeps(n);
+        self.meet = meet;
+        let (mut from_bottom, mut from_top) = (Elimination::start(), Elimination::start());
+        for k in 0..both {
+            let (i, j) = (1 + k, n - 1 - k);
+            (self.ratio[i], self.q[i]) = from_bottom.factor_step(lower[i], upper[i]);
+            (self.ratio[j], self.q[j]) = from_top.factor_step(upper[j], lower[j]);
+        }
+        if meet > both {
+            (self.ratio[meet], self.q[meet]) = from_bottom.factor_step(lower[meet], upper[meet]);
+        }
+    }
+
+    /// Solves with the factors of the last [`Self::factor`] (of the same `lower`, `upper`) for
+    /// `rhs` into `x` (N + 1 slots, walls set to 0).
+    pub(crate) fn solve(&mut self, (lower, upper, rhs): (&[f64], &[f64], &[f64]), x: &mut [f64]) {
+        let n = self.slots() - 1;
+        assert!(lower.len() == n + 1 && upper.len() == n + 1);
+        assert!(rhs.len() == n + 1 && x.len() == n + 1);
+        x[0] = 0.0;
+        x[n] = 0.0;
+        if n < 2 {
+            return;
+        }
+        let (meet, both) = Self::sweeps(n);
+        let (q, reduced) = (&self.q, &mut self.reduced);
+        let (mut bottom, mut top) = (0.0, 0.0);
+        for k in 0..both {
+            let (i, j) = (1 + k, n - 1 - k);
+            bottom = q[i] * (rhs[i] + lower[i] * bottom);
+            reduced[i] = bottom;
+            top = q[j] * (rhs[j] + upper[j] * top);
+            reduced[j] = top;
+        }
+        if meet > both {
+            reduced[meet] = q[meet] * (rhs[meet] + lower[meet] * bottom);
+        }
+        substitute(&self.ratio, reduced, meet, x);
+    }
+}
+
 /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell ([`Model::lam_denominator`]): one square root
 /// per cell. Compiled for AVX2 as well, chosen at run time (the same IEEE operations in either
 /// form, so the results are bit for bit the same).
@@ -361,6 +448,19 @@ impl Elimination {
             y1: 0.0,
             far1: 0.0,
         }
+    }
+
+    /// The factors of the next face (the row of [`Self::step`], without its right-hand side):
+    /// (ratio, p_(i-1)/p_i).
+    #[inline(always)]
+    fn factor_step(&mut self, near: f64, far: f64) -> (f64, f64) {
+        let p = (1.0 + near + far) * self.p1 - near * self.far1 * self.p2;
+        let q = self.p1 / p;
+        (self.p2, self.p1, self.far1) = (self.p1, p, far);
+        if p > HUGE {
+            (self.p1, self.p2, _) = rescale(self.p1, self.p2, 0.0);
+        }
+        (far * q, q)
     }
 
     /// Eliminates the next face, whose row is `-near v_near + (1 + near + far) v - far v_far =
@@ -577,5 +677,65 @@ mod tests {
             lo >= -1.0 - 1e-15 && hi <= 0.0,
             "v in [{lo:e}, {hi:e}], thomas [{rlo:e}, {rhi:e}], worst {worst:e}"
         );
+    }
+
+    #[test]
+    fn factored_faces_solve_as_the_two_sided_elimination_for_every_size() {
+        // The 1e5-cell column of the test above (continuants rescaled many times) and small
+        // grids with odd and even numbers of interior faces; two right-hand sides per factoring.
+        let column: Vec<f64> = (0..100_000usize)
+            .map(|k| match k {
+                0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
+                10_000..=59_999 => 0.25 + 0.05 * ((k as f64) * 1e-3).sin(),
+                60_000..=60_399 => 0.25 * 0.2f64.powi(k as i32 - 59_999),
+                _ => 0.0,
+            })
+            .collect();
+        let small = |cells: usize| -> Vec<f64> {
+            (0..cells)
+                .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
+                .collect()
+        };
+        for phi in [1, 2, 3, 4, 5, 64, 65, 3001]
+            .map(small)
+            .into_iter()
+            .chain([column])
+        {
+            let cells = phi.len();
+            let model = Model::new(&Params {
+                cells,
+                ..Params::default()
+            });
+            let grid = Grid::new(cells);
+            let mut c = VelocityCoefficients::new(&grid);
+            c.assemble(&model, &grid, &phi);
+            let mut factors = FaceFactors::new(cells + 1);
+            factors.factor(&c.lower, &c.upper);
+            for rhs in [
+                c.rhs.clone(),
+                (0..=cells).map(|i| (i as f64 * 0.7).cos()).collect(),
+            ] {
+                let (mut ratio, mut reduced) = (vec![0.0; cells + 1], vec![0.0; cells + 1]);
+                let mut expected = vec![1.0; cells + 1];
+                solve_coupled_faces(
+                    (&c.lower, &c.upper, &rhs),
+                    (&mut ratio, &mut reduced),
+                    &mut expected,
+                );
+                let mut x = vec![1.0; cells + 1];
+                factors.solve((&c.lower, &c.upper, &rhs), &mut x);
+                let scale = expected.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+                let worst = x
+                    .iter()
+                    .zip(&expected)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst <= 1e-12 * scale,
+                    "N = {cells}: {worst:e} of {scale:e}"
+                );
+                assert_eq!((x[0], x[cells]), (0.0, 0.0));
+            }
+        }
     }
 }

@@ -34,7 +34,7 @@ use super::grid::Grid;
 use super::jacobian::{velocity_rows, BandSink, DaeLayout, FaceRecord};
 use super::state::StateError;
 use super::transport::Transport;
-use super::velocity::solve_coupled_faces;
+use super::velocity::FaceFactors;
 use crate::physics::Model;
 use crate::sundials::band_lu::BandLu;
 
@@ -149,11 +149,10 @@ pub struct VelocityElimination {
     /// The setup's state: cells (N), faces (N + 1).
     phi: Vec<f64>,
     v: Vec<f64>,
-    /// The right-hand side and scratch of the solves with E (the velocity solve's own,
-    /// [`solve_coupled_faces`]), per face.
+    /// The factors of E (those of the latest residual), and the right-hand side of its solves,
+    /// per face.
+    e: FaceFactors,
     rhs: Vec<f64>,
-    ratio: Vec<f64>,
-    reduced: Vec<f64>,
     /// The latest residual's couplings and face values.
     face: FaceLinearisation,
     /// Right-hand sides and solutions: cells (N), faces (N + 1).
@@ -183,9 +182,8 @@ impl VelocityElimination {
             c_above: faces.clone(),
             phi: vec![0.0; n],
             v: faces.clone(),
+            e: FaceFactors::new(n + 1),
             rhs: faces.clone(),
-            ratio: faces.clone(),
-            reduced: faces.clone(),
             face: FaceLinearisation {
                 upper: faces.clone(),
                 lower: faces.clone(),
@@ -245,31 +243,31 @@ impl VelocityElimination {
     /// `cj`.
     pub fn solve(&mut self, cj: f64, b: &mut [f64]) {
         let n = self.grid.cells;
-        let layout = DaeLayout::new(n);
-        // w0 = E^-1 b_v.
-        for i in 1..n {
-            self.rhs[i] = b[layout.v(i)];
+        assert_eq!(b.len(), DaeLayout::new(n).len());
+        let face = &self.face;
+        // E is the same for both solves: factored once.
+        self.e.factor(&face.lower, &face.upper);
+        // w0 = E^-1 b_v (b = [phi_0, v_1, phi_1, ..., v_(N-1), phi_(N-1)]).
+        for (r, pair) in self.rhs[1..n].iter_mut().zip(b.chunks_exact(2)) {
+            *r = pair[1];
         }
-        solve_coupled_faces(
-            (&self.face.lower, &self.face.upper, &self.rhs),
-            (&mut self.ratio, &mut self.reduced),
-            &mut self.w0,
-        );
-        // S p = b_p - B w0.
+        self.e
+            .solve((&face.lower, &face.upper, &self.rhs), &mut self.w0);
+        // S p = b_p - B w0: (B w0)_k = (J_(k+1) - J_k)/dz with J_i = f_i w0_i, J = 0 on the
+        // walls (w0 is 0 there).
         let inv_dz = 1.0 / self.grid.dz;
-        for k in 0..n {
-            let up = if k + 1 < n {
-                self.face.values[k + 1] * self.w0[k + 1]
-            } else {
-                0.0
-            };
-            let down = if k >= 1 {
-                self.face.values[k] * self.w0[k]
-            } else {
-                0.0
-            };
-            self.p[k] = b[layout.phi(k)] - (up - down) * inv_dz;
+        let flux = |i: usize| face.values[i] * self.w0[i];
+        let mut below = 0.0;
+        for (k, (p, pair)) in self.p[..n - 1]
+            .iter_mut()
+            .zip(b.chunks_exact(2))
+            .enumerate()
+        {
+            let above = flux(k + 1);
+            *p = pair[0] - (above - below) * inv_dz;
+            below = above;
         }
+        self.p[n - 1] = b[2 * n - 2] + below * inv_dz;
         self.schur.solve_by_reciprocals(&mut self.p);
         let scale = 2.0 / (1.0 + cj / self.cj_setup);
         if scale != 1.0 {
@@ -278,19 +276,20 @@ impl VelocityElimination {
             }
         }
         // w = w0 - E^-1 C p.
-        for i in 1..n {
-            self.rhs[i] = self.c_below[i] * self.p[i - 1] + self.c_above[i] * self.p[i];
+        for (i, r) in self.rhs.iter_mut().enumerate().take(n).skip(1) {
+            *r = self.c_below[i] * self.p[i - 1] + self.c_above[i] * self.p[i];
         }
-        solve_coupled_faces(
-            (&self.face.lower, &self.face.upper, &self.rhs),
-            (&mut self.ratio, &mut self.reduced),
-            &mut self.w,
-        );
-        for k in 0..n {
-            b[layout.phi(k)] = self.p[k];
-        }
-        for i in 1..n {
-            b[layout.v(i)] = self.w0[i] - self.w[i];
+        self.e
+            .solve((&face.lower, &face.upper, &self.rhs), &mut self.w);
+        b[2 * n - 2] = self.p[n - 1];
+        for (((pair, &p), &w0), &w) in b
+            .chunks_exact_mut(2)
+            .zip(&self.p[..n - 1])
+            .zip(&self.w0[1..n])
+            .zip(&self.w[1..n])
+        {
+            pair[0] = p;
+            pair[1] = w0 - w;
         }
     }
 }

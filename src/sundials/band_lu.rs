@@ -13,10 +13,14 @@
 //! pivot), so the factors and solutions are bit-for-bit those of `SUNLinSol_Band`: IDA takes
 //! exactly the same steps (checked: 3395 steps to t = 8 at rtol 1e-8, 9141 to t = 1e4 at rtol
 //! 1e-6, every counter equal; with IDA's Jacobian at every step, 3811 steps to t = 8 at rtol
-//! 1e-8, every counter and h(t) equal). Multiplying by a stored reciprocal instead was not faster within
-//! the noise and changed the step sequence by round-off, which on the long compaction run was
-//! enough to end it at t = 6481 with repeated phi >= phi_m trial states where SUNDIALS' own
-//! factors get through: bit-compatibility is worth keeping.
+//! 1e-8, every counter and h(t) equal). For SUNDIALS' band solvers (CVODE, IDA's band path)
+//! bit-compatibility is kept: multiplying by stored reciprocals there changed the step sequence
+//! by round-off, which on the long compaction run (before the packing guard) was enough to end
+//! it at t = 6481 with repeated phi >= phi_m trial states where SUNDIALS' own factors get
+//! through. Solvers of our own take [`BandLu::solve_by_reciprocals`] (rows pre-divided by their
+//! pivots). The forward pass keeps its recurrence in a register when the factorisation
+//! exchanged no rows (bit for bit the same): in IDA's eliminated solve (N = 1000, to t = 8 t_s)
+//! the forward pass went from 19% of the run to 5.7%.
 //!
 //! `ML` is the lower half-bandwidth and `W = 1 + mu + ml` the width of an upper-factor row
 //! (the diagonal and the mu + ml stored upper diagonals that pivoting can fill).
@@ -29,12 +33,15 @@ pub struct BandLu<const ML: usize, const W: usize> {
     mu: usize,
     /// Row of the pivot relative to k (0..=ML) at elimination step k.
     pivots: Vec<u8>,
+    /// Whether the last factorisation exchanged any rows.
+    exchanged: bool,
     /// Negated multipliers -l_{k+i,k}, i = 1..=ML.
     lower: Vec<[f64; ML]>,
     /// Upper factor row k: u_{k,k} .. u_{k,k+W-1}.
     upper: Vec<[f64; W]>,
-    /// 1/u_{k,k}, where [`Self::keep_reciprocal_pivots`] asked for them.
-    reciprocal_pivots: Vec<f64>,
+    /// Upper factor rows divided by their pivots, [1/u_kk, u_k,k+1/u_kk, ..], where
+    /// [`Self::keep_reciprocal_pivots`] asked for them.
+    scaled_upper: Vec<[f64; W]>,
 }
 
 impl<const ML: usize, const W: usize> BandLu<ML, W> {
@@ -45,48 +52,75 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
             n,
             mu: W - 1 - ML,
             pivots: vec![0; n],
+            exchanged: false,
             lower: vec![[0.0; ML]; n],
             upper: vec![[0.0; W]; n],
-            reciprocal_pivots: Vec::new(),
+            scaled_upper: Vec::new(),
         }
     }
 
-    /// Stores 1/u_kk of the last [`Self::factor`] for [`Self::solve_by_reciprocals`].
+    /// Stores the rows of U divided by their pivots (and the pivots' reciprocals) of the last
+    /// [`Self::factor`] for [`Self::solve_by_reciprocals`].
     pub fn keep_reciprocal_pivots(&mut self) {
-        self.reciprocal_pivots.clear();
-        self.reciprocal_pivots
-            .extend(self.upper.iter().map(|row| 1.0 / row[0]));
+        self.scaled_upper.clear();
+        self.scaled_upper.extend(self.upper.iter().map(|row| {
+            let r = 1.0 / row[0];
+            let mut scaled = row.map(|u| u * r);
+            scaled[0] = r;
+            scaled
+        }));
     }
 
-    /// [`Self::solve`] with each division by a pivot replaced by a multiplication by its stored
-    /// reciprocal ([`Self::keep_reciprocal_pivots`], after the factorisation): the back
-    /// substitution's critical path loses its divisions, the result its bit-compatibility
+    /// [`Self::solve`] with U's rows divided by their pivots beforehand
+    /// ([`Self::keep_reciprocal_pivots`], after the factorisation): the back substitution's
+    /// critical path is one multiplication and one addition per row instead of two
+    /// multiplications, an addition and a division; the result loses its bit-compatibility
     /// with SUNDIALS' band LU (a few ulps). For solvers of our own, whose results SUNDIALS'
     /// never had to match.
     pub fn solve_by_reciprocals(&self, b: &mut [f64]) {
-        assert_eq!(
-            self.reciprocal_pivots.len(),
-            self.n,
-            "no reciprocal pivots kept"
+        assert_eq!(self.scaled_upper.len(), self.n, "no reciprocal pivots kept");
+        self.solve_with(
+            b,
+            &self.scaled_upper,
+            |k, b| b * self.scaled_upper[k][0],
+            |_, acc| acc,
         );
-        self.solve_with(b, |k, acc| acc * self.reciprocal_pivots[k]);
     }
 
-    /// L y = P b in place.
+    /// L y = P b in place. Without row exchanges (the usual case of a diagonally dominant
+    /// Newton matrix) each step's multiplier b_k is carried to the next in a register instead
+    /// of through memory (a store and its reload on the recurrence): the same operations in
+    /// the same order, so the same bits.
     fn forward(&self, b: &mut [f64]) {
         let n = self.n;
-        for k in 0..n - 1 {
-            let p = self.pivots[k] as usize;
-            if p != 0 {
-                b.swap(k, k + p);
+        if self.exchanged {
+            for k in 0..n - 1 {
+                let p = self.pivots[k] as usize;
+                if p != 0 {
+                    b.swap(k, k + p);
+                }
+                let m = b[k];
+                let rows = ML.min(n - 1 - k);
+                let l = &self.lower[k];
+                for i in 1..=rows {
+                    b[k + i] += m * l[i - 1];
+                }
             }
-            let m = b[k];
+            return;
+        }
+        // The multiplier of the next step stays in a register; the farther rows' updates are
+        // read one or more steps later, off the recurrence.
+        let mut m = b[0];
+        for k in 0..n - 1 {
             let rows = ML.min(n - 1 - k);
             let l = &self.lower[k];
-            for i in 1..=rows {
+            for i in 2..=rows {
                 b[k + i] += m * l[i - 1];
             }
+            b[k] = m;
+            m = b[k + 1] + m * l[0];
         }
+        b[n - 1] = m;
     }
 
     /// Order of the matrix.
@@ -114,6 +148,7 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
                 0.0
             }
         };
+        self.exchanged = false;
         // Window of the ML + 1 active rows k..=k+ML over columns k..k+W.
         let mut w = [[0.0f64; W]; 8];
         assert!(ML < 8, "band LU window holds at most 8 rows");
@@ -133,6 +168,7 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
                 }
             }
             self.pivots[k] = p as u8;
+            self.exchanged |= p != 0;
             if w[p][0] == 0.0 {
                 return Err(k + 1);
             }
@@ -170,14 +206,21 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
 
     /// Solves A x = b in place (`b` becomes x) with the factors of the last [`Self::factor`].
     pub fn solve(&self, b: &mut [f64]) {
-        self.solve_with(b, |k, acc| acc / self.upper[k][0]);
+        self.solve_with(b, &self.upper, |_, b| b, |k, acc| acc / self.upper[k][0]);
     }
 
-    /// L y = P b, then U x = y with x_k = `pivot(k, acc)` from the accumulated row sum: farthest
-    /// contributions first (SUNDIALS' order); the last W - 1 unknowns ride along in `x`
-    /// (x[j - 1] = x_{k+j}), zero beyond the matrix.
+    /// L y = P b, then U x = y row by row from the bottom with the factor rows `rows` (U's or
+    /// their scaled copies): the row sum starts at `start(k, y_k)`, takes the contributions
+    /// farthest first (SUNDIALS' order), and x_k = `finish(k, sum)`; the last W - 1 unknowns
+    /// ride along in `x` (x[j - 1] = x_{k+j}), zero beyond the matrix.
     #[inline(always)]
-    fn solve_with(&self, b: &mut [f64], pivot: impl Fn(usize, f64) -> f64) {
+    fn solve_with(
+        &self,
+        b: &mut [f64],
+        rows: &[[f64; W]],
+        start: impl Fn(usize, f64) -> f64,
+        finish: impl Fn(usize, f64) -> f64,
+    ) {
         let n = self.n;
         assert_eq!(b.len(), n);
         if n == 0 {
@@ -186,12 +229,12 @@ impl<const ML: usize, const W: usize> BandLu<ML, W> {
         self.forward(b);
         let mut x = [0.0f64; W];
         for k in (0..n).rev() {
-            let u = &self.upper[k];
-            let mut acc = b[k];
+            let u = &rows[k];
+            let mut acc = start(k, b[k]);
             for j in (1..W).rev() {
                 acc += -x[j - 1] * u[j];
             }
-            let xk = pivot(k, acc);
+            let xk = finish(k, acc);
             b[k] = xk;
             for j in (1..W - 1).rev() {
                 x[j] = x[j - 1];
@@ -206,8 +249,14 @@ mod tests {
     use super::*;
 
     /// A pseudo-random n x n band matrix (mu, ml) in SUNDIALS storage with smu = mu + ml, and
-    /// its dense copy.
-    fn band(n: usize, mu: usize, ml: usize, seed: u64) -> (Vec<f64>, usize, usize, Vec<f64>) {
+    /// its dense copy; `diagonal` is added to the diagonal (0.05: weak, pivoting is exercised).
+    fn band_with(
+        n: usize,
+        mu: usize,
+        ml: usize,
+        seed: u64,
+        diagonal: f64,
+    ) -> (Vec<f64>, usize, usize, Vec<f64>) {
         let smu = mu + ml;
         let ldim = smu + ml + 1;
         let mut data = vec![0.0; n * ldim];
@@ -215,8 +264,7 @@ mod tests {
         let mut rnd = crate::test_util::uniform(seed);
         for j in 0..n {
             for i in j.saturating_sub(mu)..(j + ml + 1).min(n) {
-                // Weak diagonal: pivoting is exercised.
-                let x = rnd() + if i == j { 0.05 } else { 0.0 };
+                let x = rnd() + if i == j { diagonal } else { 0.0 };
                 data[j * ldim + smu + i - j] = x;
                 dense[i * n + j] = x;
             }
@@ -224,11 +272,25 @@ mod tests {
         (data, smu, ldim, dense)
     }
 
+    fn band(n: usize, mu: usize, ml: usize, seed: u64) -> (Vec<f64>, usize, usize, Vec<f64>) {
+        band_with(n, mu, ml, seed, 0.05)
+    }
+
     fn check<const ML: usize, const W: usize>(n: usize, mu: usize, seed: u64) {
-        let (data, smu, ldim, dense) = band(n, mu, ML, seed);
+        check_with::<ML, W>(n, mu, seed, 0.05);
+        // Diagonally dominant: no row exchanges, the forward pass in registers.
+        check_with::<ML, W>(n, mu, seed, 2.0 * (W as f64));
+    }
+
+    fn check_with<const ML: usize, const W: usize>(n: usize, mu: usize, seed: u64, diagonal: f64) {
+        let (data, smu, ldim, dense) = band_with(n, mu, ML, seed, diagonal);
         let mut lu = BandLu::<ML, W>::new(n);
         assert_eq!(lu.upper_bandwidth(), mu);
         lu.factor(&data, smu, ldim).expect("nonsingular");
+        lu.keep_reciprocal_pivots();
+        if diagonal > W as f64 {
+            assert!(!lu.exchanged, "a dominant diagonal needs no exchanges");
+        }
         let x_true: Vec<f64> = (0..n).map(|i| 1.0 + (i as f64 * 0.37).sin()).collect();
         let times = |x: &[f64]| -> Vec<f64> {
             (0..n)
@@ -238,19 +300,33 @@ mod tests {
         let b = times(&x_true);
         let mut x = b.clone();
         lu.solve(&mut x);
-        // Backward error: random band matrices with a weak diagonal can be ill-conditioned
-        // (a bidiagonal one exponentially), so the residual is the test.
-        let ax = times(&x);
-        let res = ax
-            .iter()
-            .zip(&b)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(
-            res <= 1e-12 * (1.0 + xmax),
-            "n = {n}, mu = {mu}, ml = {ML}: residual {res}, |x| {xmax}"
-        );
+        let mut by_reciprocals = b.clone();
+        lu.solve_by_reciprocals(&mut by_reciprocals);
+        for x in [&x, &by_reciprocals] {
+            // Backward error: random band matrices with a weak diagonal can be ill-conditioned
+            // (a bidiagonal one exponentially), so the residual is the test.
+            let ax = times(x);
+            let res = ax
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let xmax = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(
+                res <= 1e-12 * (1.0 + xmax),
+                "n = {n}, mu = {mu}, ml = {ML}, diagonal {diagonal}: residual {res}, |x| {xmax}"
+            );
+        }
+        // The forward pass in registers is the one through memory, bit for bit.
+        if !lu.exchanged && n > 0 {
+            let (mut in_registers, mut in_memory) = (b.clone(), b.clone());
+            lu.forward(&mut in_registers);
+            lu.exchanged = true;
+            lu.forward(&mut in_memory);
+            lu.exchanged = false;
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&in_registers), bits(&in_memory), "n = {n}, ml = {ML}");
+        }
     }
 
     #[test]
