@@ -3,7 +3,7 @@
 //! runs with the Python peers' and repeat them.
 //!
 //! ```text
-//! solvers run <explicit|ida|ida-band|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu>[+debian-nvec] <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
+//! solvers run <explicit|ida|ida-band|ida-reuse|ida-sundials-lu|cvode|cvode-sundials-lu|cvode-sundials-weights>[+debian-nvec] <cells> <t_end> <times,...> [rtol] [atol] [max_steps]
 //! solvers kernels <cells> <reps>      # ns per cell of the residual, Jacobian, rhs
 //! ```
 //! `run` prints wall time (the integrator's own, setup included), steps, Jacobian and residual
@@ -180,10 +180,14 @@ fn run(args: &[String]) {
             }
             Box::new(s)
         }
-        "cvode" | "cvode-sundials-lu" => {
+        "cvode" | "cvode-sundials-lu" | "cvode-sundials-weights" => {
             let mut s = CvodeSolver::new(rtol, atol);
             if solver == "cvode-sundials-lu" {
                 s.band_lu = BandFactorisation::Sundials;
+            }
+            // cvode-sundials-weights: CVODE's own error weights, no cap at the gap to phi_m.
+            if solver == "cvode-sundials-weights" {
+                s.packing_gap_fraction = None;
             }
             if let Some(m) = max_steps {
                 s.max_steps = m;

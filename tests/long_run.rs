@@ -173,3 +173,41 @@ fn auto_reaches_1e4_t_s_on_the_default_case() {
         r.trajectory.h_last()
     );
 }
+
+/// Coarse grids to 1e4 t_s with IDA and CVODE: both cap each cell's tolerance, its absolute
+/// part too, at a fraction of its gap to phi_m (`integrators::packing_gap`). Before CVODE had
+/// those weights it ended at 931 t_s at N = 200 and at 3392 t_s at N = 400 (rtol 1e-6,
+/// CV_REPTD_RHSFUNC_ERR with a cell beyond phi_m); before the absolute part was capped IDA took
+/// 35874 steps at N = 200 (6119 now).
+#[test]
+fn ida_and_cvode_reach_1e4_t_s_on_coarse_grids_and_agree() {
+    for cells in [200, 400] {
+        let h: Vec<f64> = [SolverKind::Ida, SolverKind::Cvode]
+            .into_iter()
+            .map(|kind| {
+                let mut config = long(kind);
+                config.params.cells = cells;
+                config.t_end = 1e4;
+                config.times = gelcollapse::integrators::OutputPlan::logarithmic(1e4, 0.1, 10)
+                    .times()
+                    .to_vec();
+                let r = run(&config);
+                assert!(
+                    r.failure.is_none(),
+                    "{kind:?}, N = {cells}: {:?}",
+                    r.failure
+                );
+                assert_eq!(r.trajectory.t_last(), 1e4);
+                assert!(r.mass_error < 1e-13, "{}", r.mass_error);
+                assert!(
+                    r.stats.steps < 15_000,
+                    "{kind:?}, N = {cells}: {} steps",
+                    r.stats.steps
+                );
+                r.trajectory.h_last()
+            })
+            .collect();
+        // Measured: 7e-8 H at N = 200, 1.1e-7 H at N = 400.
+        assert!((h[0] - h[1]).abs() < 1e-6, "N = {cells}: {h:?}");
+    }
+}

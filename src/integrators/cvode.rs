@@ -12,6 +12,7 @@
 
 use super::driver;
 use super::ida::{output_velocities, recoverable, solve_error, ColumnSolver, SundialsStepper};
+use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::ConservativeBandDq;
 use crate::discretisation::{Column, Transport};
@@ -95,6 +96,11 @@ pub struct CvodeSolver {
     /// [`Self::cell_atol`]); `false` gives SUNDIALS' defaults and the scalar `atol` (for
     /// comparisons only).
     pub positivity: bool,
+    /// Cap each cell's local-error tolerance at this fraction of its gap to maximum packing,
+    /// phi_m - phi_k, through error weights of our own (CVodeWFtolerances,
+    /// [`super::packing_gap`], as [`super::IdaSolver::packing_gap_fraction`]); `None` leaves
+    /// CVODE's `1/(rtol |phi| + atol)`. Far from packing the two are the same bit for bit.
+    pub packing_gap_fraction: Option<f64>,
 }
 
 impl CvodeSolver {
@@ -150,6 +156,7 @@ impl CvodeSolver {
             linear: Self::DEFAULT_LINEAR,
             band_lu: BandFactorisation::default(),
             positivity: true,
+            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
         }
     }
 }
@@ -167,6 +174,8 @@ pub struct ColumnOde {
     dq: Option<ConservativeBandDq>,
     rejected: u64,
     scrubbed: Vec<f64>,
+    /// The error weights, where CVODE's own are replaced ([`CvodeSolver::packing_gap_fraction`]).
+    weights: Option<GapWeights>,
 }
 
 impl ColumnOde {
@@ -186,6 +195,7 @@ impl ColumnOde {
             dq,
             rejected: 0,
             scrubbed: Vec::with_capacity(cells),
+            weights: None,
         }
     }
 
@@ -255,6 +265,14 @@ impl OdeSystem for ColumnOde {
         g[0] = self.column.delay_indicator(y);
         Ok(())
     }
+
+    fn error_weights(&mut self, y: &[f64], ewt: &mut [f64]) -> CallbackResult {
+        let weights = self.weights.ok_or_else(|| {
+            CallbackError::Fatal("CVODE asked for error weights the column was not given".into())
+        })?;
+        weights.fill_cells(y, ewt);
+        Ok(())
+    }
 }
 
 impl ColumnSolver for Cvode<ColumnOde> {
@@ -319,14 +337,27 @@ impl Integrator for CvodeSolver {
             max_step: None,
             nonlin_conv_coef,
         };
+        let weights = self.packing_gap_fraction.map(|fraction| GapWeights {
+            rtol: self.rtol,
+            atol,
+            velocity_atol: 0.0,
+            fraction,
+            phi_m: inner.model.phi_m,
+        });
         let system = ColumnOde {
             column: inner,
             dq,
             rejected: 0,
             scrubbed: Vec::with_capacity(phi.len()),
+            weights,
         };
-        let cvode = Cvode::new(system, span.t0, phi, &cfg)
+        let mut cvode = Cvode::new(system, span.t0, phi, &cfg)
             .map_err(|e| span.failed_at_start(solve_error(e)))?;
+        if weights.is_some() {
+            cvode
+                .use_error_weights()
+                .map_err(|e| span.failed_at_start(solve_error(e)))?;
+        }
         let stepper = SundialsStepper::new(cvode, phi.len(), krylov);
         driver::integrate(stepper, span, self.max_steps, SundialsStepper::finish)
     }

@@ -13,7 +13,7 @@
 //! each cell's tolerance at a fraction f of its gap,
 //!
 //! ```text
-//!     W_k = 1 / (min(rtol |phi_k|, f (phi_m - phi_k)) + atol),                      [1/-]
+//!     W_k = 1 / (min(rtol |phi_k|, f g_k) + min(atol, max(f g_k, eps phi_m))),   g_k = phi_m - phi_k   [1/-]
 //! ```
 //!
 //! makes the error test and the Newton convergence test hold the cell to a fraction of its
@@ -24,6 +24,20 @@
 //! still failed, with f = 3e-3, 1e-3 and 3e-4 none of the 20 (nor of the 28 at rtol 1e-5 and
 //! 1e-7 with f = 1e-3), with the same number of steps (+-3%) and h(1e4) as uncapped. The face
 //! velocities keep W = 1/(rtol |v_i| + atol_v) [1/v_s].
+//!
+//! The absolute part is capped too (tenth session): where f g_k < atol (g_k < 1e-7 at
+//! atol 1e-10) the cell's tolerance is a fraction of its gap down to the round-off of phi_m.
+//! Coarse grids compact their bottom cells that close: at N = 200 IDA took 45327 steps to
+//! 1e4 t_s without the cap, 6119 with it. CVODE takes the same weights of its cells
+//! (CVodeWFtolerances, its per-cell atol). Without them it failed with a cell beyond phi_m
+//! (CV_REPTD_RHSFUNC_ERR) in 11 of 18 runs to 1e4 t_s, N = 100 to 2000 at rtol 1e-6 and 1e-5
+//! (at 931 t_s for N = 200, 3392 t_s for N = 400, 7830 t_s for N = 600). With them, IDA and
+//! CVODE reach 1e4 t_s at every N from 200 to 2000 at rtol 1e-5, 1e-6 and 1e-8 (48 runs),
+//! with the default case's steps unchanged (no cell there comes within 1e-7 of phi_m). At
+//! N = 100 and 150 both mostly end with a cell at phi_m, at nearly the same time whatever the
+//! solver and tolerance (2437.1-2437.3 t_s at N = 100, 5676-5761 t_s at N = 150; at N = 100
+//! CVODE at rtol 1e-8 ended at 3505 t_s and IDA at 1e-5 got through in 44541 steps): a limit of
+//! the coarse semi-discrete model rather than of the integrators.
 
 /// The gap fraction f of [`IdaSolver::packing_gap_fraction`](super::IdaSolver) by default.
 /// The cap is active where g_k < rtol phi_k / f (7e-4 at rtol 1e-6): in the default case in the
@@ -51,14 +65,31 @@ impl GapWeights {
     pub fn fill(&self, y: &[f64], ewt: &mut [f64]) {
         debug_assert_eq!(y.len(), ewt.len());
         for (j, (&yj, w)) in y.iter().zip(ewt.iter_mut()).enumerate() {
-            let tol = if j % 2 == 0 {
-                let gap = (self.phi_m - yj).max(0.0);
-                (self.rtol * yj.abs()).min(self.fraction * gap) + self.atol
+            *w = if j % 2 == 0 {
+                self.cell(yj)
             } else {
-                self.rtol * yj.abs() + self.velocity_atol
+                1.0 / (self.rtol * yj.abs() + self.velocity_atol)
             };
-            *w = 1.0 / tol;
         }
+    }
+
+    /// Writes the weights of the cells `y` (CVODE's unknowns) into `ewt`; `velocity_atol`
+    /// does not enter.
+    pub fn fill_cells(&self, y: &[f64], ewt: &mut [f64]) {
+        debug_assert_eq!(y.len(), ewt.len());
+        for (&yj, w) in y.iter().zip(ewt.iter_mut()) {
+            *w = self.cell(yj);
+        }
+    }
+
+    /// The weight of a cell at `phi`: 1/(min(rtol |phi|, f g) + min(atol, max(f g, eps phi_m))),
+    /// g = phi_m - phi.
+    #[inline]
+    fn cell(&self, phi: f64) -> f64 {
+        let cap = self.fraction * (self.phi_m - phi).max(0.0);
+        // Round-off of phi near phi_m: no tolerance below it means anything.
+        let floor = f64::EPSILON * self.phi_m;
+        1.0 / ((self.rtol * phi.abs()).min(cap) + self.atol.min(cap.max(floor)))
     }
 }
 
@@ -96,15 +127,26 @@ mod tests {
     #[test]
     fn near_packing_a_cell_may_err_by_a_fraction_of_its_gap() {
         let w = weights();
-        // gaps 1e-6, 1e-9 and 0 (at phi_m, and beyond it: a rejected Newton iterate).
+        // gaps 1e-6, 1e-9 (f g = atol) and 0 (at phi_m, and beyond it: a rejected Newton
+        // iterate).
         let y = [0.7 - 1e-6, 0.0, 0.7 - 1e-9, 0.0, 0.7, 0.0, 0.71];
         let mut ewt = [0.0; 7];
         w.fill(&y, &mut ewt);
-        let tol = |e: f64| 1.0 / e - w.atol;
-        assert!((tol(ewt[0]) / 1e-7 - 1.0).abs() < 1e-8, "{}", tol(ewt[0]));
-        assert!((tol(ewt[2]) / 1e-10 - 1.0).abs() < 1e-6, "{}", tol(ewt[2]));
-        assert_eq!(ewt[4], 1.0 / w.atol);
-        assert_eq!(ewt[6], 1.0 / w.atol);
+        let expected = [1e-7 + 1e-10, 2e-10, f64::EPSILON * 0.7, f64::EPSILON * 0.7];
+        for (k, tol) in expected.iter().enumerate() {
+            let got = 1.0 / ewt[2 * k];
+            assert!(
+                (got / tol - 1.0).abs() < 1e-6,
+                "cell {k}: {got:e} against {tol:e}"
+            );
+        }
         assert!(ewt.iter().all(|e| e.is_finite() && *e > 0.0));
+        // The cells alone (CVODE's unknowns) weigh the same.
+        let cells = [y[0], y[2], y[4], y[6]];
+        let mut cell_ewt = [0.0; 4];
+        w.fill_cells(&cells, &mut cell_ewt);
+        for k in 0..4 {
+            assert_eq!(cell_ewt[k].to_bits(), ewt[2 * k].to_bits());
+        }
     }
 }

@@ -92,6 +92,14 @@ pub trait OdeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// The error weights W_j (W_j > 0, the inverse of component j's tolerance) for the state
+    /// `y`, in place of CVODE's `1/(rtol |y_j| + atol_j)`; only called after
+    /// [`super::Cvode::use_error_weights`] (CVodeWFtolerances).
+    fn error_weights(&mut self, _y: &[f64], _ewt: &mut [f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no error weights".into(),
+        ))
+    }
     /// Prepares the sensitivity right-hand sides at (t, y), f(t, y) = `ydot`: called once per
     /// CVODES evaluation of all of them, before [`Self::sensitivity_rhs`] for each; only with
     /// an analytic sensitivity right-hand side ([`super::SensRhs::Analytic`]).
@@ -299,6 +307,11 @@ trampoline! {
 
 trampoline! {
     fn ida_error_weights<S: DaeSystem>(y: ffi::N_Vector, ewt: ffi::N_Vector, @user)
+    |s, _, n = len_of(y)| s.error_weights(slice_of(y, n), slice_of_mut(ewt, n))
+}
+
+trampoline! {
+    fn cvode_error_weights<S: OdeSystem>(y: ffi::N_Vector, ewt: ffi::N_Vector, @user)
     |s, _, n = len_of(y)| s.error_weights(slice_of(y, n), slice_of_mut(ewt, n))
 }
 

@@ -1,7 +1,9 @@
 //! CVODE (variable-order BDF with Newton iterations) with either SUNDIALS' banded
 //! difference-quotient Jacobian or matrix-free SPGMR with SUNDIALS' band preconditioner.
 
-use super::callbacks::{cvode_jacobian, cvode_rhs, cvode_roots, error_handler, OdeSystem};
+use super::callbacks::{
+    cvode_error_weights, cvode_jacobian, cvode_rhs, cvode_roots, error_handler, OdeSystem,
+};
 use super::context::Context;
 use super::error::{check, Module, SundialsError};
 use super::ffi;
@@ -170,6 +172,25 @@ impl<S: OdeSystem> Cvode<S> {
             // SAFETY: live memory and vector; callbacks guarded.
             unsafe { ffi::CVode(mem, stop_time, y, t, ffi::CV_ONE_STEP) }
         })
+    }
+
+    /// Replaces the tolerances of the configuration by the system's own error weights
+    /// ([`OdeSystem::error_weights`], CVodeWFtolerances), from the next call of CVODE on.
+    /// CVODE evaluates them at the start of every step; rtol and atol of the configuration no
+    /// longer apply.
+    pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
+        let raw = self.core.raw();
+        let mut ck = |flag, module, function| self.core.decode(flag, module, function);
+        // SAFETY: live memory; the trampoline matches CVEwtFn and CVODE passes it the user data
+        // (CVODE sets its weight-function data to the user data in its initial setup).
+        unsafe {
+            checked!(
+                ck,
+                Cvode,
+                CVodeWFtolerances(raw, Some(cvode_error_weights::<S>))
+            )?
+        };
+        Ok(())
     }
 
     /// The current state.
