@@ -3,7 +3,8 @@
 //!
 //! The interrupted runs write a periodic checkpoint (--checkpoint-every 1 s, the shortest allowed) so that the test
 //! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 2e3 t_s
-//! at N = 1000, rtol 1e-8, a few seconds) that the signal lands mid-run.
+//! at N = 2000, rtol 1e-8, about 3 s; at N = 1000 it took 0.96 s by the tenth session) that the
+//! signal lands mid-run.
 
 use assert_cmd::cargo::CommandCargoExt;
 use gelcollapse::integrators::SolverKind;
@@ -76,7 +77,9 @@ fn resume(out: &Path) {
 #[test]
 fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
-    let flags = ["--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8"];
+    let flags = [
+        "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "2000",
+    ];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
     assert_eq!(
@@ -136,7 +139,9 @@ fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one(
 fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     let (dir, out) = common::temp_out("a");
     let code = interrupt(
-        &["--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8"],
+        &[
+            "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "2000",
+        ],
         &out,
     );
     assert_eq!(code, 143);
@@ -282,6 +287,8 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
         "2e3",
         "--rtol",
         "1e-8",
+        "--cells",
+        "2000",
         "--no-progress",
     ];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));

@@ -35,8 +35,11 @@ pub struct IdaSolver {
     /// Absolute tolerance on phi [-].
     pub atol: f64,
     /// Absolute tolerance on the face velocities [v_s] (they enter the Newton convergence test;
-    /// with `options.suppress_alg` not the error test).
+    /// with `options.suppress_alg` not the error test), on grids of up to 1000 cells; on N > 1000
+    /// cells it is multiplied by (N/1000)^`velocity_atol_exponent` ([`Self::velocity_atol_on`]).
     pub velocity_atol: f64,
+    /// How the velocities' tolerance grows with the grid beyond 1000 cells (0: not at all).
+    pub velocity_atol_exponent: f64,
     /// Step budget.
     pub max_steps: u64,
     /// Impose phi >= 0 through IDASetConstraints.
@@ -74,6 +77,17 @@ pub struct IdaSolver {
 /// steps against 3115 at rtol 1e-6.
 pub const ELIMINATED_VELOCITY_ATOL: f64 = 1e-6;
 
+/// The exponent of [`IdaSolver::velocity_atol_exponent`] with the velocities eliminated: on
+/// finer grids a looser velocity tolerance saves Newton iterations and costs fewer steps than it
+/// does at N = 1000. Measured (tenth session, single runs to t = 4 t_s at rtol 1e-6, wall
+/// against velocity atol 1e-6): at N = 4000, 1e-4 took 0.74x on the default case (3.35 s
+/// against 4.54 s; 18758 Newton iterations against 26327; 0.68x at rtol 1e-8), 0.72x-0.99x
+/// with phi0 = 0.05, 0.1, 0.4 and U = 10, 50; at N = 8000, 0.69x (1e-4) and 0.63x (1e-3) on
+/// the default case; at N = 2000 1e-5 and 1e-4 were within +-10% of 1e-6 (0.89x-1.16x), and at
+/// N = 1000 1e-5 and 1e-4 cost 1.1x-1.3x on the default case. (N/1000)^3 gives 8e-6 at
+/// N = 2000, 6.4e-5 at 4000 and 5.1e-4 at 8000.
+pub const ELIMINATED_VELOCITY_ATOL_EXPONENT: f64 = 3.0;
+
 impl IdaSolver {
     /// The defaults of a run with tolerances `rtol`, `atol`: the Newton systems solved with the
     /// velocities eliminated ([`IdaNewtonSolve::System`],
@@ -82,6 +96,7 @@ impl IdaSolver {
     pub fn new(rtol: f64, atol: f64) -> Self {
         Self {
             velocity_atol: atol.max(ELIMINATED_VELOCITY_ATOL),
+            velocity_atol_exponent: ELIMINATED_VELOCITY_ATOL_EXPONENT,
             options: IdaOptions {
                 suppress_alg: true,
                 newton_solve: IdaNewtonSolve::System,
@@ -98,6 +113,7 @@ impl IdaSolver {
             rtol,
             atol,
             velocity_atol: atol,
+            velocity_atol_exponent: 0.0,
             max_steps: 10_000_000,
             constraints: false,
             packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
@@ -107,6 +123,15 @@ impl IdaSolver {
                 ..IdaOptions::default()
             },
         }
+    }
+}
+
+impl IdaSolver {
+    /// The velocities' absolute tolerance [v_s] on a grid of `cells` cells:
+    /// velocity_atol max(1, N/1000)^velocity_atol_exponent.
+    pub fn velocity_atol_on(&self, cells: usize) -> f64 {
+        let growth = (cells as f64 / 1000.0).max(1.0);
+        self.velocity_atol * growth.powf(self.velocity_atol_exponent)
     }
 }
 
@@ -560,14 +585,9 @@ impl IdaSolver {
     ) -> Result<Ida<ColumnDae>, SundialsError> {
         let layout = DaeLayout::new(column.grid.cells);
         let (y0, yp0) = initial_guess(column, &layout, phi);
+        let velocity_atol = self.velocity_atol_on(column.grid.cells);
         let atol = (0..layout.len())
-            .map(|j| {
-                if j % 2 == 0 {
-                    self.atol
-                } else {
-                    self.velocity_atol
-                }
-            })
+            .map(|j| if j % 2 == 0 { self.atol } else { velocity_atol })
             .collect();
         let constraints = self.constraints.then(|| layout.differential_id());
         let cfg = IdaConfig {
@@ -592,7 +612,7 @@ impl IdaSolver {
         system.weights = self.packing_gap_fraction.map(|fraction| GapWeights {
             rtol: self.rtol,
             atol: self.atol,
-            velocity_atol: self.velocity_atol,
+            velocity_atol,
             fraction,
             phi_m: column.model.phi_m,
         });
