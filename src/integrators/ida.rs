@@ -85,8 +85,12 @@ pub const ELIMINATED_VELOCITY_ATOL: f64 = 1e-6;
 /// with phi0 = 0.05, 0.1, 0.4 and U = 10, 50; at N = 8000, 0.69x (1e-4) and 0.63x (1e-3) on
 /// the default case; at N = 2000 1e-5 and 1e-4 were within +-10% of 1e-6 (0.89x-1.16x), and at
 /// N = 1000 1e-5 and 1e-4 cost 1.1x-1.3x on the default case. (N/1000)^3 gives 8e-6 at
-/// N = 2000, 6.4e-5 at 4000 and 5.1e-4 at 8000.
+/// N = 2000, 6.4e-5 at 4000 and 5.1e-4 at 8000; it stops at [`MAX_VELOCITY_ATOL`].
 pub const ELIMINATED_VELOCITY_ATOL_EXPONENT: f64 = 3.0;
+
+/// The loosest velocity tolerance the grid scaling gives [v_s]: 1e-3, the loosest measured
+/// (N = 8000), reached at N = 10^4; velocities are O(V_g) ~ 0.2 v_s.
+pub const MAX_VELOCITY_ATOL: f64 = 1e-3;
 
 impl IdaSolver {
     /// The defaults of a run with tolerances `rtol`, `atol`: the Newton systems solved with the
@@ -128,10 +132,12 @@ impl IdaSolver {
 
 impl IdaSolver {
     /// The velocities' absolute tolerance [v_s] on a grid of `cells` cells:
-    /// velocity_atol max(1, N/1000)^velocity_atol_exponent.
+    /// velocity_atol max(1, N/1000)^velocity_atol_exponent, grown to at most
+    /// [`MAX_VELOCITY_ATOL`] (never below velocity_atol).
     pub fn velocity_atol_on(&self, cells: usize) -> f64 {
         let growth = (cells as f64 / 1000.0).max(1.0);
-        self.velocity_atol * growth.powf(self.velocity_atol_exponent)
+        let grown = self.velocity_atol * growth.powf(self.velocity_atol_exponent);
+        grown.min(MAX_VELOCITY_ATOL.max(self.velocity_atol))
     }
 }
 
@@ -639,5 +645,27 @@ impl Integrator for IdaSolver {
             .map_err(|e| span.failed_at_start(solve_error(e)))?;
         let stepper = SundialsStepper::new(ida, column.grid.cells, false);
         driver::integrate(stepper, span, self.max_steps, SundialsStepper::finish)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_velocity_tolerance_grows_with_the_grid_up_to_its_cap() {
+        let s = IdaSolver::new(1e-6, 1e-10);
+        let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-12;
+        assert_eq!(s.velocity_atol_on(200), ELIMINATED_VELOCITY_ATOL);
+        assert_eq!(s.velocity_atol_on(1000), ELIMINATED_VELOCITY_ATOL);
+        assert!(close(s.velocity_atol_on(2000), 8e-6));
+        assert!(close(s.velocity_atol_on(4000), 6.4e-5));
+        assert_eq!(s.velocity_atol_on(100_000), MAX_VELOCITY_ATOL);
+        // A run's own atol above the cap is kept; the band path does not scale.
+        assert_eq!(IdaSolver::new(1e-2, 1e-2).velocity_atol_on(100_000), 1e-2);
+        assert_eq!(
+            IdaSolver::with_band_jacobian(1e-6, 1e-10).velocity_atol_on(4000),
+            1e-10
+        );
     }
 }
