@@ -178,7 +178,7 @@ fn auto_reaches_1e4_t_s_on_the_default_case() {
 /// part too, at a fraction of its gap to phi_m (`integrators::packing_gap`). Before CVODE had
 /// those weights it ended at 931 t_s at N = 200 and at 3392 t_s at N = 400 (rtol 1e-6,
 /// CV_REPTD_RHSFUNC_ERR with a cell beyond phi_m); before the absolute part was capped IDA took
-/// 35874 steps at N = 200 (6119 now).
+/// 45327 steps in this run at N = 200.
 #[test]
 fn ida_and_cvode_reach_1e4_t_s_on_coarse_grids_and_agree() {
     for cells in [200, 400] {

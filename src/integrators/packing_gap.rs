@@ -27,8 +27,8 @@
 //!
 //! The absolute part is capped too (tenth session): where f g_k < atol (g_k < 1e-7 at
 //! atol 1e-10) the cell's tolerance is a fraction of its gap down to the round-off of phi_m.
-//! Coarse grids compact their bottom cells that close: at N = 200 IDA took 45327 steps to
-//! 1e4 t_s without the cap, 6119 with it. CVODE takes the same weights of its cells
+//! Coarse grids compact their bottom cells that close: at N = 200 (rtol 1e-6, outputs at 1,
+//! 10, ..., 1e4 t_s) IDA took 35874 steps to 1e4 t_s without the cap, 6119 with it. CVODE takes the same weights of its cells
 //! (CVodeWFtolerances, its per-cell atol). Without them it failed with a cell beyond phi_m
 //! (CV_REPTD_RHSFUNC_ERR) in 11 of 18 runs to 1e4 t_s, N = 100 to 2000 at rtol 1e-6 and 1e-5
 //! (at 931 t_s for N = 200, 3392 t_s for N = 400, 7830 t_s for N = 600). With them, IDA and
