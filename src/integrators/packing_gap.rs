@@ -34,10 +34,11 @@
 //! (at 931 t_s for N = 200, 3392 t_s for N = 400, 7830 t_s for N = 600). With them, IDA and
 //! CVODE reach 1e4 t_s at every N from 200 to 2000 at rtol 1e-5, 1e-6 and 1e-8 (48 runs),
 //! with the default case's steps unchanged (no cell there comes within 1e-7 of phi_m). At
-//! N = 100 and 150 both mostly end with a cell at phi_m, at nearly the same time whatever the
-//! solver and tolerance (2437.1-2437.3 t_s at N = 100, 5676-5761 t_s at N = 150; at N = 100
-//! CVODE at rtol 1e-8 ended at 3505 t_s and IDA at 1e-5 got through in 44541 steps): a limit of
-//! the coarse semi-discrete model rather than of the integrators.
+//! N = 100 and 150, 9 of the 12 runs end with a bottom cell at phi_m, mostly at nearly the same
+//! time whatever the solver and tolerance (2437.1-2437.3 t_s in 4 of the 5 at N = 100, CVODE at
+//! rtol 1e-8 at 3505 t_s; 5676-5761 t_s at N = 150), while IDA at 1e-5 (N = 100, 44541 steps)
+//! and CVODE at 1e-6 and 1e-5 (N = 150, about 88000 steps) got through: a limit of the coarse
+//! semi-discrete model rather than of the integrators.
 
 /// The gap fraction f of [`IdaSolver::packing_gap_fraction`](super::IdaSolver) by default.
 /// The cap is active where g_k < rtol phi_k / f (7e-4 at rtol 1e-6): in the default case in the
