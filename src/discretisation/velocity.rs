@@ -508,6 +508,27 @@ mod tests {
         (model, grid, v)
     }
 
+    /// A smooth, strongly varying profile on `cells` cells (phi in [0, 0.69]).
+    fn wavy(cells: usize) -> Vec<f64> {
+        (0..cells)
+            .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
+            .collect()
+    }
+
+    /// 1e5 cells of a collapsing column: strong coupling ((zeta/dz)^2 ~ 3e6), a bed at the edge
+    /// of packing, a gel, a front whose cells drain geometrically into the subnormal range, and
+    /// empty liquid on top.
+    fn collapsing_column() -> Vec<f64> {
+        (0..100_000usize)
+            .map(|k| match k {
+                0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
+                10_000..=59_999 => 0.25 + 0.05 * ((k as f64) * 1e-3).sin(),
+                60_000..=60_399 => 0.25 * 0.2f64.powi(k as i32 - 59_999),
+                _ => 0.0,
+            })
+            .collect()
+    }
+
     fn max_error_over_vg(cells: usize) -> f64 {
         let p = Params {
             cells,
@@ -580,9 +601,7 @@ mod tests {
         // Odd and even numbers of interior faces, the smallest grids, and continuants that must
         // be rescaled (strong coupling on a fine grid).
         for cells in [1, 2, 3, 4, 5, 6, 7, 64, 65, 3001] {
-            let phi: Vec<f64> = (0..cells)
-                .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
-                .collect();
+            let phi = wavy(cells);
             let (model, grid, v) = solved(&phi, 1.0);
             assert_eq!((v[0], v[cells]), (0.0, 0.0));
             let (face, residual) = worst_face_residual(&model, &grid, &phi, &v);
@@ -646,17 +665,7 @@ mod tests {
 
     #[test]
     fn agrees_with_a_plain_thomas_sweep_on_a_collapsing_column_of_1e5_cells() {
-        // Strong coupling ((zeta/dz)^2 ~ 3e6), a bed at the edge of packing, a gel, a front
-        // whose cells drain geometrically into the subnormal range, and empty liquid on top.
-        let cells: usize = 100_000;
-        let phi: Vec<f64> = (0..cells)
-            .map(|k| match k {
-                0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
-                10_000..=59_999 => 0.25 + 0.05 * ((k as f64) * 1e-3).sin(),
-                60_000..=60_399 => 0.25 * 0.2f64.powi(k as i32 - 59_999),
-                _ => 0.0,
-            })
-            .collect();
+        let phi = collapsing_column();
         let (model, grid, v) = solved(&phi, 0.0);
         let reference = reference_thomas(&model, &grid, &phi);
         let worst = v
@@ -683,23 +692,10 @@ mod tests {
     fn factored_faces_solve_as_the_two_sided_elimination_for_every_size() {
         // The 1e5-cell column of the test above (continuants rescaled many times) and small
         // grids with odd and even numbers of interior faces; two right-hand sides per factoring.
-        let column: Vec<f64> = (0..100_000usize)
-            .map(|k| match k {
-                0..=9_999 => 0.7 - 1e-9 * (1.0 + k as f64),
-                10_000..=59_999 => 0.25 + 0.05 * ((k as f64) * 1e-3).sin(),
-                60_000..=60_399 => 0.25 * 0.2f64.powi(k as i32 - 59_999),
-                _ => 0.0,
-            })
-            .collect();
-        let small = |cells: usize| -> Vec<f64> {
-            (0..cells)
-                .map(|k| (0.3 + 0.39 * ((k as f64) * 0.37).sin()).max(0.0))
-                .collect()
-        };
         for phi in [1, 2, 3, 4, 5, 64, 65, 3001]
-            .map(small)
+            .map(wavy)
             .into_iter()
-            .chain([column])
+            .chain([collapsing_column()])
         {
             let cells = phi.len();
             let model = Model::new(&Params {
