@@ -19,6 +19,8 @@
 //! entries are SUNDIALS' own serial functions, which read the same content.
 
 use super::ffi;
+use multiversion::multiversion;
+use std::os::raw::c_int;
 
 type Content = ffi::_N_VectorContent_Serial;
 
@@ -95,6 +97,11 @@ unsafe fn attach_ops(v: ffi::N_Vector) {
     ops.nvwsqrsumlocal = Some(wsqr_sum);
     ops.nvwsqrsummasklocal = Some(wsqr_sum_mask);
     ops.nvgetlocallength = Some(length);
+    // Fused operations that IDA's and CVODE's steps call (the predictor, the history update, the
+    // phi-array update): block by block, with the unfused sequence's results bit for bit.
+    ops.nvlinearcombination = Some(linear_combination);
+    ops.nvscaleaddmulti = Some(scale_add_multi);
+    ops.nvlinearsumvectorarray = Some(linear_sum_vector_array);
     // Not on any hot path (reductions across processes, message buffers, printing): SUNDIALS'
     // serial functions, which read the same content layout.
     ops.nvdotprodmultilocal = Some(ffi::N_VDotProdMulti_Serial);
@@ -192,7 +199,7 @@ unsafe extern "C" fn length(v: ffi::N_Vector) -> ffi::sunindextype {
 
 /// z = a x + b y, with the serial implementation's special cases (each a different rounding):
 /// axpy when z is y (b = 1) or x (a = 1), x + y, a difference, c v1 + v2, c v1 - v2, c (x + y)
-/// and c (x - y). z may be x or y, so the loops go through raw pointers element by element.
+/// and c (x - y). z may be x or y.
 unsafe extern "C" fn linear_sum(
     a: f64,
     x: ffi::N_Vector,
@@ -200,76 +207,263 @@ unsafe extern "C" fn linear_sum(
     y: ffi::N_Vector,
     z: ffi::N_Vector,
 ) {
+    linear_sum_on(a, x, b, y, z, 0, len(z));
+}
+
+/// [`linear_sum`] on the elements `lo..hi` only. The special case is chosen from the vectors
+/// (as the serial implementation compares them), not from the range, so any split of 0..n
+/// into ranges computes every element as one call on 0..n does.
+unsafe fn linear_sum_on(
+    a: f64,
+    x: ffi::N_Vector,
+    b: f64,
+    y: ffi::N_Vector,
+    z: ffi::N_Vector,
+    lo: usize,
+    hi: usize,
+) {
+    let r = Range(lo, hi);
+    let (xd, yd, zd) = (data(x), data(y), data(z));
     if b == 1.0 && z == y {
-        return axpy(a, x, y);
+        return axpy(a, xd, yd, r);
     }
     if a == 1.0 && z == x {
-        return axpy(b, y, x);
+        return axpy(b, yd, xd, r);
     }
     if a == 1.0 && b == 1.0 {
-        return binary(x, y, z, |p, q| p + q);
+        return binary(xd, yd, zd, r, |p, q| p + q);
     }
     if (a == 1.0 && b == -1.0) || (a == -1.0 && b == 1.0) {
         // v2 - v1 with v1 the vector of coefficient -1.
-        let (v1, v2) = if a == 1.0 { (y, x) } else { (x, y) };
-        return binary(v2, v1, z, |p, q| p - q);
+        let (v1, v2) = if a == 1.0 { (yd, xd) } else { (xd, yd) };
+        return binary(v2, v1, zd, r, |p, q| p - q);
     }
     if a == 1.0 || b == 1.0 {
-        let (c, v1, v2) = if a == 1.0 { (b, y, x) } else { (a, x, y) };
-        return binary(v1, v2, z, |p, q| c * p + q);
+        let (c, v1, v2) = if a == 1.0 { (b, yd, xd) } else { (a, xd, yd) };
+        return binary(v1, v2, zd, r, |p, q| c * p + q);
     }
     if a == -1.0 || b == -1.0 {
-        let (c, v1, v2) = if a == -1.0 { (b, y, x) } else { (a, x, y) };
-        return binary(v1, v2, z, |p, q| c * p - q);
+        let (c, v1, v2) = if a == -1.0 { (b, yd, xd) } else { (a, xd, yd) };
+        return binary(v1, v2, zd, r, |p, q| c * p - q);
     }
     if a == b {
-        return binary(x, y, z, |p, q| a * (p + q));
+        return binary(xd, yd, zd, r, |p, q| a * (p + q));
     }
     if a == -b {
-        return binary(x, y, z, |p, q| a * (p - q));
+        return binary(xd, yd, zd, r, |p, q| a * (p - q));
     }
-    binary(x, y, z, |p, q| a * p + b * q)
+    binary(xd, yd, zd, r, |p, q| a * p + b * q)
 }
 
-/// y <- a x + y (a = 1: y + x, a = -1: y - x).
-unsafe fn axpy(a: f64, x: ffi::N_Vector, y: ffi::N_Vector) {
-    let (n, xd, yd) = (len(x), data(x), data(y));
+/// y <- a x + y (a = 1: y + x, a = -1: y - x, as the serial axpy; the three round alike, since
+/// 1 x and -1 x are exact, but are kept apart to mirror it).
+#[inline]
+unsafe fn axpy(a: f64, x: *const f64, y: *mut f64, r: Range) {
     if a == 1.0 {
-        for i in 0..n {
-            *yd.add(i) += *xd.add(i);
-        }
+        binary(y, x, y, r, |q, p| q + p)
     } else if a == -1.0 {
-        for i in 0..n {
-            *yd.add(i) -= *xd.add(i);
-        }
+        binary(y, x, y, r, |q, p| q - p)
+    } else {
+        binary(y, x, y, r, |q, p| q + a * p)
+    }
+}
+
+/// A range `lo..hi` of element indices.
+#[derive(Clone, Copy)]
+struct Range(usize, usize);
+
+impl Range {
+    fn len(self) -> usize {
+        self.1.saturating_sub(self.0)
+    }
+}
+
+/// Whether the `n` reals at `p` and at `q` share no element.
+#[inline]
+fn disjoint(p: *const f64, q: *const f64, n: usize) -> bool {
+    let (p, q) = (p as usize, q as usize);
+    let bytes = n * std::mem::size_of::<f64>();
+    p + bytes <= q || q + bytes <= p
+}
+
+/// z_i = f(x_i) for i in `r` (z may be x).
+///
+/// The element loop is the same whatever the aliasing; it is only given as slices (in place when
+/// z is x, two slices when they share nothing) so that it vectorises without run-time overlap
+/// checks, which fail, and fall back to the scalar loop, for a vector updated in place. Vectors
+/// that overlap partially (no SUNDIALS module makes them) take the element-by-element loop.
+#[inline]
+unsafe fn unary(x: *const f64, z: *mut f64, r: Range, f: impl Fn(f64) -> f64) {
+    let n = r.len();
+    if n == 0 {
+        return;
+    }
+    let (x, z) = (x.add(r.0), z.add(r.0));
+    if x == z as *const f64 {
+        map_in_place(std::slice::from_raw_parts_mut(z, n), f);
+    } else if disjoint(x, z, n) {
+        map(
+            std::slice::from_raw_parts(x, n),
+            std::slice::from_raw_parts_mut(z, n),
+            f,
+        );
     } else {
         for i in 0..n {
-            *yd.add(i) += a * *xd.add(i);
+            *z.add(i) = f(*x.add(i));
         }
     }
 }
 
-/// z_i = f(x_i) elementwise (z may be x).
+/// z_i = f(x_i, y_i) for i in `r` (z may be x or y, or both). Slices as in [`unary`].
 #[inline]
-unsafe fn unary(x: ffi::N_Vector, z: ffi::N_Vector, f: impl Fn(f64) -> f64) {
-    let (n, xd, zd) = (len(x), data(x), data(z));
-    for i in 0..n {
-        *zd.add(i) = f(*xd.add(i));
+unsafe fn binary(x: *const f64, y: *const f64, z: *mut f64, r: Range, f: impl Fn(f64, f64) -> f64) {
+    let n = r.len();
+    if n == 0 {
+        return;
+    }
+    let (x, y, z) = (x.add(r.0), y.add(r.0), z.add(r.0));
+    let zc = z as *const f64;
+    let part = |p: *const f64| std::slice::from_raw_parts(p, n);
+    match (x == zc, y == zc) {
+        (false, false) if disjoint(x, zc, n) && disjoint(y, zc, n) => {
+            zip_map(part(x), part(y), std::slice::from_raw_parts_mut(z, n), f)
+        }
+        (true, false) if disjoint(y, zc, n) => {
+            zip_map_in_place(std::slice::from_raw_parts_mut(z, n), part(y), f)
+        }
+        (false, true) if disjoint(x, zc, n) => {
+            zip_map_in_place(std::slice::from_raw_parts_mut(z, n), part(x), |q, p| {
+                f(p, q)
+            })
+        }
+        (true, true) => map_in_place(std::slice::from_raw_parts_mut(z, n), |p| f(p, p)),
+        _ => {
+            for i in 0..n {
+                *z.add(i) = f(*x.add(i), *y.add(i));
+            }
+        }
     }
 }
 
-/// z_i = f(x_i, y_i) elementwise (z may be x or y).
-#[inline]
-unsafe fn binary(
-    x: ffi::N_Vector,
-    y: ffi::N_Vector,
-    z: ffi::N_Vector,
-    f: impl Fn(f64, f64) -> f64,
-) {
-    let (n, xd, yd, zd) = (len(x), data(x), data(y), data(z));
-    for i in 0..n {
-        *zd.add(i) = f(*xd.add(i), *yd.add(i));
+// The element loops, compiled for AVX2 as well and chosen at run time: the same IEEE
+// operations on every element in either form (Rust never contracts a multiply and an add), so
+// the results are bit for bit the same.
+
+#[multiversion(targets("x86_64+avx2"))]
+fn map_in_place<F: Fn(f64) -> f64>(z: &mut [f64], f: F) {
+    for v in z {
+        *v = f(*v);
     }
+}
+
+#[multiversion(targets("x86_64+avx2"))]
+fn map<F: Fn(f64) -> f64>(x: &[f64], z: &mut [f64], f: F) {
+    for (v, &p) in z.iter_mut().zip(x) {
+        *v = f(p);
+    }
+}
+
+#[multiversion(targets("x86_64+avx2"))]
+fn zip_map<F: Fn(f64, f64) -> f64>(x: &[f64], y: &[f64], z: &mut [f64], f: F) {
+    for ((v, &p), &q) in z.iter_mut().zip(x).zip(y) {
+        *v = f(p, q);
+    }
+}
+
+/// z_i = f(z_i, y_i).
+#[multiversion(targets("x86_64+avx2"))]
+fn zip_map_in_place<F: Fn(f64, f64) -> f64>(z: &mut [f64], y: &[f64], f: F) {
+    for (v, &q) in z.iter_mut().zip(y) {
+        *v = f(*v, q);
+    }
+}
+
+/// The element ranges of the fused operations: [`BLOCK`] reals at a time.
+fn blocks(n: usize) -> impl Iterator<Item = Range> {
+    (0..n)
+        .step_by(BLOCK)
+        .map(move |lo| Range(lo, (lo + BLOCK).min(n)))
+}
+
+/// 512 reals (4 kB): a block of the output and of the few vectors a fused operation reads stays
+/// in the 32 kB L1 data cache between its steps.
+const BLOCK: usize = 512;
+
+/// The vectors of a SUNDIALS vector array.
+///
+/// # Safety
+/// `v` points to `nvec` live vectors.
+unsafe fn array<'a>(nvec: c_int, v: *mut ffi::N_Vector) -> &'a [ffi::N_Vector] {
+    std::slice::from_raw_parts(v, nvec.max(0) as usize)
+}
+
+// The fused operations. Each does exactly what SUNDIALS does when the entry is NULL
+// (sundials_nvector.c: a sequence of N_VScale and N_VLinearSum calls on whole vectors), in the
+// same order, but block by block: every element sees the same operations on the same values (an
+// element depends only on the same element of the inputs, so any aliasing among the vectors
+// gives the same result), and the bits are those of the unfused sequence. What changes is the
+// memory traffic: a block of the output is read back from L1, not from L2, by the next step.
+
+/// z = sum_i c_i X_i: z = c_0 X_0, then z += c_i X_i.
+unsafe extern "C" fn linear_combination(
+    nvec: c_int,
+    c: *mut f64,
+    x: *mut ffi::N_Vector,
+    z: ffi::N_Vector,
+) -> c_int {
+    if nvec < 1 {
+        return -1;
+    }
+    let (c, x) = (std::slice::from_raw_parts(c, nvec as usize), array(nvec, x));
+    for r in blocks(len(z)) {
+        unary(data(x[0]), data(z), r, |p| c[0] * p);
+        for (&ci, &xi) in c.iter().zip(x).skip(1) {
+            linear_sum_on(ci, xi, 1.0, z, z, r.0, r.1);
+        }
+    }
+    0
+}
+
+/// Z_i = a_i x + Y_i.
+unsafe extern "C" fn scale_add_multi(
+    nvec: c_int,
+    a: *mut f64,
+    x: ffi::N_Vector,
+    y: *mut ffi::N_Vector,
+    z: *mut ffi::N_Vector,
+) -> c_int {
+    if nvec < 1 {
+        return -1;
+    }
+    let a = std::slice::from_raw_parts(a, nvec as usize);
+    let (y, z) = (array(nvec, y), array(nvec, z));
+    for r in blocks(len(x)) {
+        for ((&ai, &yi), &zi) in a.iter().zip(y).zip(z) {
+            linear_sum_on(ai, x, 1.0, yi, zi, r.0, r.1);
+        }
+    }
+    0
+}
+
+/// Z_i = a X_i + b Y_i, in the order of i.
+unsafe extern "C" fn linear_sum_vector_array(
+    nvec: c_int,
+    a: f64,
+    x: *mut ffi::N_Vector,
+    b: f64,
+    y: *mut ffi::N_Vector,
+    z: *mut ffi::N_Vector,
+) -> c_int {
+    if nvec < 1 {
+        return -1;
+    }
+    let (x, y, z) = (array(nvec, x), array(nvec, y), array(nvec, z));
+    for r in blocks(len(z[0])) {
+        for ((&xi, &yi), &zi) in x.iter().zip(y).zip(z) {
+            linear_sum_on(a, xi, b, yi, zi, r.0, r.1);
+        }
+    }
+    0
 }
 
 unsafe extern "C" fn constant(c: f64, z: ffi::N_Vector) {
@@ -279,29 +473,44 @@ unsafe extern "C" fn constant(c: f64, z: ffi::N_Vector) {
     }
 }
 
+/// z_i = f(x_i, y_i) on whole vectors.
+unsafe fn binary_all(
+    x: ffi::N_Vector,
+    y: ffi::N_Vector,
+    z: ffi::N_Vector,
+    f: impl Fn(f64, f64) -> f64,
+) {
+    binary(data(x), data(y), data(z), Range(0, len(z)), f)
+}
+
+/// z_i = f(x_i) on whole vectors.
+unsafe fn unary_all(x: ffi::N_Vector, z: ffi::N_Vector, f: impl Fn(f64) -> f64) {
+    unary(data(x), data(z), Range(0, len(z)), f)
+}
+
 unsafe extern "C" fn prod(x: ffi::N_Vector, y: ffi::N_Vector, z: ffi::N_Vector) {
-    binary(x, y, z, |a, b| a * b)
+    binary_all(x, y, z, |a, b| a * b)
 }
 
 unsafe extern "C" fn div(x: ffi::N_Vector, y: ffi::N_Vector, z: ffi::N_Vector) {
-    binary(x, y, z, |a, b| a / b)
+    binary_all(x, y, z, |a, b| a / b)
 }
 
 /// z = c x (c = 1 and c = -1, the serial special cases, round the same as c x).
 unsafe extern "C" fn scale(c: f64, x: ffi::N_Vector, z: ffi::N_Vector) {
-    unary(x, z, |a| c * a)
+    unary_all(x, z, |a| c * a)
 }
 
 unsafe extern "C" fn abs(x: ffi::N_Vector, z: ffi::N_Vector) {
-    unary(x, z, f64::abs)
+    unary_all(x, z, f64::abs)
 }
 
 unsafe extern "C" fn inv(x: ffi::N_Vector, z: ffi::N_Vector) {
-    unary(x, z, |a| 1.0 / a)
+    unary_all(x, z, |a| 1.0 / a)
 }
 
 unsafe extern "C" fn add_const(x: ffi::N_Vector, b: f64, z: ffi::N_Vector) {
-    unary(x, z, |a| a + b)
+    unary_all(x, z, |a| a + b)
 }
 
 /// The elements of `x` as a slice.
@@ -376,7 +585,7 @@ unsafe extern "C" fn l1_norm(x: ffi::N_Vector) -> f64 {
 }
 
 unsafe extern "C" fn compare(c: f64, x: ffi::N_Vector, z: ffi::N_Vector) {
-    unary(x, z, |a| if a.abs() >= c { 1.0 } else { 0.0 })
+    unary_all(x, z, |a| if a.abs() >= c { 1.0 } else { 0.0 })
 }
 
 /// z = 1/x where x != 0; false if some x_i is 0 (those z_i are left as they were).
@@ -574,8 +783,102 @@ mod tests {
         }
     }
 
-    /// The operations table has an entry wherever Debian's serial vector has one (and no
-    /// other), so no SUNDIALS module finds an operation missing that it would find there.
+    /// The fused operations give, bit for bit, what SUNDIALS' unfused sequence gives on
+    /// Debian's serial vector (whose fused entries are NULL), on vectors of several blocks, with
+    /// the aliasings IDA and CVODE use (the output among the inputs, the history update's chain
+    /// X_j = Z_(j+1)) and others.
+    #[test]
+    fn fused_operations_match_the_unfused_sequence_bit_for_bit() {
+        let ctx = Context::new().unwrap();
+        for n in [1, 37, BLOCK, 1300] {
+            let fill = |k: usize| -> Vec<f64> {
+                (0..n)
+                    .map(|i| {
+                        ((i * (k + 3)) as f64 * 0.377).sin() * 10f64.powi((i + k) as i32 % 5 - 2)
+                    })
+                    .collect()
+            };
+            let coefficients = [1.0, -1.0, 0.37, -2.5, 0.0, 1.0 / 3.0];
+            type Make = unsafe fn(usize, ffi::SUNContext) -> ffi::N_Vector;
+            let run = |make: Make| -> Vec<Vec<u64>> {
+                unsafe {
+                    let mut out = Vec::new();
+                    let v: Vec<ffi::N_Vector> =
+                        (0..6).map(|k| filled(make, &ctx, &fill(k))).collect();
+                    let refill = || {
+                        for (k, &vk) in v.iter().enumerate() {
+                            std::slice::from_raw_parts_mut(ffi::N_VGetArrayPointer(vk), n)
+                                .copy_from_slice(&fill(k));
+                        }
+                    };
+                    let mut c = coefficients;
+                    // z distinct, z = X_0 and z = X_2.
+                    for (nvec, z) in [(5, 5), (5, 0), (4, 2), (1, 5)] {
+                        let mut xs = [v[0], v[1], v[2], v[3], v[4]];
+                        ffi::N_VLinearCombination(nvec, c.as_mut_ptr(), xs.as_mut_ptr(), v[z]);
+                        out.push(read(v[z], n));
+                        refill();
+                    }
+                    // Z_i = a_i x + Y_i: Z = Y, Z distinct, Z_0 = x.
+                    for (ys, zs) in [
+                        ([1, 2, 3], [1, 2, 3]),
+                        ([1, 2, 3], [4, 5, 3]),
+                        ([1, 2, 3], [0, 4, 5]),
+                    ] {
+                        let mut ys = ys.map(|k| v[k]);
+                        let mut zs = zs.map(|k| v[k]);
+                        ffi::N_VScaleAddMulti(
+                            3,
+                            c.as_mut_ptr(),
+                            v[0],
+                            ys.as_mut_ptr(),
+                            zs.as_mut_ptr(),
+                        );
+                        out.extend(zs.iter().map(|&z| read(z, n)));
+                        refill();
+                    }
+                    // IDA's history update: X = [phi3, phi2, phi1], Z = [ee, phi3, phi2], X += Z.
+                    for (a, b) in [(1.0, 1.0), (0.5, -1.0), (-2.0, 3.0)] {
+                        let mut xs = [v[3], v[2], v[1]];
+                        let mut zs = [v[0], v[3], v[2]];
+                        ffi::N_VLinearSumVectorArray(
+                            3,
+                            a,
+                            xs.as_mut_ptr(),
+                            b,
+                            zs.as_mut_ptr(),
+                            xs.as_mut_ptr(),
+                        );
+                        out.extend((0..4).map(|k| read(v[k], n)));
+                        refill();
+                    }
+                    for vk in v {
+                        ffi::N_VDestroy(vk);
+                    }
+                    out
+                }
+            };
+            let (ours, theirs) = (run(new_vector), run(debian));
+            assert_eq!(ours.len(), theirs.len());
+            for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+                assert_eq!(
+                    a, b,
+                    "n = {n}: result {k} differs from the unfused sequence"
+                );
+            }
+        }
+    }
+
+    /// The fused entries this module sets, which Debian's serial vector leaves NULL.
+    const FUSED: [&str; 3] = [
+        "nvlinearcombination",
+        "nvscaleaddmulti",
+        "nvlinearsumvectorarray",
+    ];
+
+    /// The operations table has an entry wherever Debian's serial vector has one, and no other
+    /// but the [`FUSED`] ones, so no SUNDIALS module finds an operation missing that it would
+    /// find there.
     #[test]
     fn the_operations_table_matches_the_serial_one() {
         let ctx = Context::new().unwrap();
@@ -648,7 +951,8 @@ mod tests {
                 nvgetlocallength
             );
             for ((name, x), (_, y)) in presence(a).iter().zip(presence(b).iter()) {
-                assert_eq!(x, y, "{name}: ours {x}, Debian's {y}");
+                let expected = *y || FUSED.contains(name);
+                assert_eq!(*x, expected, "{name}: ours {x}, Debian's {y}");
             }
             ffi::N_VDestroy(ours);
             ffi::N_VDestroy(theirs);
