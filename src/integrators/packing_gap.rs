@@ -40,6 +40,8 @@
 //! and CVODE at 1e-6 and 1e-5 (N = 150, about 88000 steps) got through: a limit of the coarse
 //! semi-discrete model rather than of the integrators.
 
+use multiversion::multiversion;
+
 /// The gap fraction f of [`IdaSolver::packing_gap_fraction`](super::IdaSolver) by default.
 /// The cap is active where g_k < rtol phi_k / f (7e-4 at rtol 1e-6): in the default case in the
 /// bed from the compaction on.
@@ -63,24 +65,19 @@ pub struct GapWeights {
 impl GapWeights {
     /// Writes the weights of the interleaved DAE unknowns `y` into `ewt` (phi_k at 2k, v_i at
     /// 2i - 1: [`crate::discretisation::jacobian::DaeLayout`]).
+    /// The loop goes over (phi_k, v_(k+1)) pairs, then the last cell, and is compiled for AVX2
+    /// as well (the same IEEE operations either way, so the same bits): IDA calls it at every
+    /// step, and its 2N - 1 divisions were 3% of a run.
     pub fn fill(&self, y: &[f64], ewt: &mut [f64]) {
-        debug_assert_eq!(y.len(), ewt.len());
-        for (j, (&yj, w)) in y.iter().zip(ewt.iter_mut()).enumerate() {
-            *w = if j % 2 == 0 {
-                self.cell(yj)
-            } else {
-                1.0 / (self.rtol * yj.abs() + self.velocity_atol)
-            };
-        }
+        assert_eq!(y.len(), ewt.len());
+        fill_interleaved(self, y, ewt);
     }
 
     /// Writes the weights of the cells `y` (CVODE's unknowns) into `ewt`; `velocity_atol`
     /// does not enter.
     pub fn fill_cells(&self, y: &[f64], ewt: &mut [f64]) {
-        debug_assert_eq!(y.len(), ewt.len());
-        for (&yj, w) in y.iter().zip(ewt.iter_mut()) {
-            *w = self.cell(yj);
-        }
+        assert_eq!(y.len(), ewt.len());
+        fill_cells(self, y, ewt);
     }
 
     /// The weight of a cell at `phi`: 1/(min(rtol |phi|, f g) + min(atol, max(f g, eps phi_m))),
@@ -91,6 +88,26 @@ impl GapWeights {
         // Round-off of phi near phi_m: no tolerance below it means anything.
         let floor = f64::EPSILON * self.phi_m;
         1.0 / ((self.rtol * phi.abs()).min(cap) + self.atol.min(cap.max(floor)))
+    }
+}
+
+#[multiversion(targets("x86_64+avx2"))]
+fn fill_interleaved(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
+    let mut pairs = ewt.chunks_exact_mut(2);
+    for (w, yj) in (&mut pairs).zip(y.chunks_exact(2)) {
+        w[0] = weights.cell(yj[0]);
+        w[1] = 1.0 / (weights.rtol * yj[1].abs() + weights.velocity_atol);
+    }
+    // The last cell (2N - 1 unknowns: the remainder is never empty in a column).
+    if let (Some(w), Some(&last)) = (pairs.into_remainder().first_mut(), y.last()) {
+        *w = weights.cell(last);
+    }
+}
+
+#[multiversion(targets("x86_64+avx2"))]
+fn fill_cells(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
+    for (&yj, w) in y.iter().zip(ewt.iter_mut()) {
+        *w = weights.cell(yj);
     }
 }
 
