@@ -299,7 +299,7 @@ unsafe fn unary(x: *const f64, z: *mut f64, r: Range, f: impl Fn(f64) -> f64) {
         return;
     }
     let (x, z) = (x.add(r.0), z.add(r.0));
-    if x == z as *const f64 {
+    if std::ptr::eq(x, z) {
         map_in_place(std::slice::from_raw_parts_mut(z, n), f);
     } else if disjoint(x, z, n) {
         map(
