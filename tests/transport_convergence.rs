@@ -207,8 +207,10 @@ fn ida_and_cvode_agree_on_weno5_at_tight_tolerance() {
 /// WENO5 in a long compaction on a coarse grid: before bed maxima carried their own value
 /// (`transport::is_bed_maximum`), the top cell of the bed was driven to phi_m - 3.9e-6 and IDA
 /// and CVODE stalled at t = 78.3 t_s (1.2 million steps). Measured with the rule: CVODE 8146
-/// and IDA 8592 steps to t = 100 t_s, max phi 0.69682; the step budget makes a relapse fail in
-/// seconds, not hang.
+/// and IDA 8592 steps to t = 100 t_s, max phi 0.69682; since empty cells carry themselves too
+/// (`transport::WENO5_EMPTY`) CVODE 5522 and IDA 7445 (212 and 158 Newton failures, against
+/// 1880 and 1869 with negative cells only, where IDA took 14314 steps after the tenth session's
+/// changes). The step budget makes a relapse fail in seconds, not hang.
 #[test]
 fn weno5_compacts_a_coarse_bed_to_100_t_s_without_reaching_phi_m() {
     for kind in [SolverKind::Cvode, SolverKind::Ida] {

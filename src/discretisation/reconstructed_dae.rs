@@ -14,7 +14,7 @@
 use super::grid::Grid;
 use super::jacobian::{self, composed_residual, with_cell_rows, BandSink, DaeLayout, FaceRecord};
 use super::transport::{
-    face_value, is_bed_maximum, limited_differences, weno5_face_value, weno5_face_with_derivatives,
+    carries_itself, face_value, limited_differences, weno5_face_value, weno5_face_with_derivatives,
     Limiter, Transport, WENO5_BED_FRACTION,
 };
 use super::velocity::VelocityCoefficients;
@@ -97,7 +97,7 @@ fn stencil_of_wall_cell(c: usize) -> [f64; 3] {
 /// 5]). Cells beyond a wall repeat the wall cell, so a wall cell may appear more than once (the
 /// derivatives add). Where the clamp to [0, 2 phi_up] binds, the value is 0 or 2 phi_up and so
 /// are its derivatives; below the floor the derivatives are those of the value it would carry,
-/// as in the upwind and MUSCL Jacobians; a negative upwind cell carries itself.
+/// as in the upwind and MUSCL Jacobians; an empty upwind cell carries itself.
 #[inline]
 pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize, bed: f64) -> (f64, [(usize, f64); 5]) {
     let n = phi.len() as isize;
@@ -113,9 +113,7 @@ pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize, bed: f64) -> (f64, [(u
     for (m, slot) in stencil.iter_mut().enumerate() {
         slot.0 = cell(m);
     }
-    if (up < 0.0 || is_bed_maximum(up, phi[cell(1)], phi[cell(3)], bed))
-        && volume_balance::carries(up)
-    {
+    if carries_itself(up, phi[cell(1)], phi[cell(3)], bed) && volume_balance::carries(up) {
         stencil[2].1 = 1.0;
         return (up, stencil);
     }

@@ -341,11 +341,9 @@ pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
 /// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell: faces 1, 2, N - 2 and N - 1
 /// use them; the wall faces themselves carry nothing), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
 /// positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
-/// the floor carries nothing (volume_balance::PHI_CARRIED), and a negative one (an implicit
-/// solver's undershoot) carries its own value, as upwind does, so that it relaxes back towards
-/// zero (clamping it to 0 froze undershoots; CVODE, default case, N = 1000, rtol 1e-8, to
-/// t = 50: phi_min -3.3e-9 fixed from t = 6 on in 539 cells and 3906 Newton failures, against
-/// -2.7e-11 still relaxing and 3124 when carried).
+/// the floor carries nothing (volume_balance::PHI_CARRIED), and an empty one, below
+/// [`WENO5_EMPTY`] (an implicit solver's undershoots included), carries its own value, as
+/// upwind does, so that its noise decays.
 ///
 /// In the bed, a local maximum of `bed` or more (the upwind cell at least as full as both its
 /// neighbours; `bed` = [`WENO5_BED_FRACTION`] phi_m) carries its own value, as upwind does
@@ -371,12 +369,47 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
     if !volume_balance::carries(up) {
         return 0.0;
     }
-    if up < 0.0 || is_bed_maximum(up, at(-1), at(1), bed) {
+    if carries_itself(up, at(-1), at(1), bed) {
         return up;
     }
     weno5_face([at(-2), at(-1), up, at(1), at(2)])
         .max(0.0)
         .min(2.0 * up)
+}
+
+/// Below this volume fraction an upwind cell is empty for WENO5 and carries its own value
+/// ([`weno5_face_value`]) [-]: the default absolute tolerance, under which an implicit solver's
+/// values are noise.
+///
+/// Why: in the supernatant every smoothness indicator (~phi^2) is far below [`WENO_EPSILON`],
+/// so the weights are the linear ones and the face value interpolates the solver's noise,
+/// clamped to [0, 2 phi_up]; the Newton iterations then see a flux that switches between its
+/// clamps as cells cross zero. Carrying the cell's own value there is upwind's monotone flux,
+/// under which noise decays. Measured with CVODE, against negative cells alone carrying
+/// themselves (the previous rule) and against a clamp to 0 (before that; undershoots froze):
+///
+/// | run (default case, WENO5) | this rule | negative cells only | clamp to 0 |
+/// |---|---|---|---|
+/// | N = 1000 to t = 50, rtol 1e-8, atol 1e-10 | 18652 steps, 300 Newton failures, min phi -1.5e-79 | 23202, 3303, -1.4e-11 | 20256, 1437, -2.7e-8 |
+/// | N = 2000 to t = 4, rtol 1e-6, atol 1e-10 | 10443, 346, -1.5e-10 | 10813, 504, -5.3e-11 | 11930, 493, -3.4e-9 |
+/// | N = 4000 to t = 4, rtol 1e-6, atol 1e-10 | 19238, 1559, -9.5e-13 | 19731, 1880, -2.9e-11 | 19024, 701, -3.4e-9 |
+///
+/// IDA took 6796 steps against 7201 (N = 1000, rtol 1e-6), `auto` 9761 against 12179, and on
+/// N = 400 to t = 100 t_s CVODE 5522 against 8123 and IDA 7445 against 14314. The semi-discrete
+/// solution moves little: h(t <= 4) by at most 2.1e-7 H (N = 4000, CVODE at rtol 1e-8, atol
+/// 1e-12), 40x below the continuum value's bar (docs/transport.md). A larger threshold reaches into the foot of the front, whose
+/// cells then switch schemes as it passes: 1e-6 took 18939 steps where this one takes 6040 (N =
+/// 1000 to t = 4, rtol 1e-6, atol 1e-10). At a looser atol (1e-8) part of the noise lies above
+/// it, and the steps went either way (N = 2000: 8430 against 7667; N = 4000: 12846 against
+/// 13145). The clamp to 0 took 11591 there (the seventh session's diagram), but it froze an
+/// undershoot of -1.7e-7 at N = 2000.
+pub const WENO5_EMPTY: f64 = 1e-10;
+
+/// Whether an upwind cell of value `up` (neighbours `a` upstream, `b` downstream) carries its
+/// own value under WENO5: empty ([`WENO5_EMPTY`]) or a maximum of the bed ([`is_bed_maximum`]).
+#[inline]
+pub fn carries_itself(up: f64, a: f64, b: f64, bed: f64) -> bool {
+    up < WENO5_EMPTY || is_bed_maximum(up, a, b, bed)
 }
 
 /// The fraction of phi_m above which a local maximum carries its own value under WENO5
@@ -459,6 +492,18 @@ mod tests {
         assert_eq!(
             weno5_face_value(&[0.2, -1e-9, 0.2], -1.0, 1, f64::INFINITY),
             -1e-9
+        );
+        // An empty upwind cell (below WENO5_EMPTY) between full ones carries itself, where
+        // WENO5 would give it twice its value (the clamp); just above, WENO5 interpolates.
+        let empty = 0.5 * WENO5_EMPTY;
+        assert_eq!(
+            weno5_face_value(&[0.2, 0.2, empty, 0.2, 0.2], 1.0, 3, f64::INFINITY),
+            empty
+        );
+        let above = 2.0 * WENO5_EMPTY;
+        assert_eq!(
+            weno5_face_value(&[0.2, 0.2, above, 0.2, 0.2], 1.0, 3, f64::INFINITY),
+            weno5_face([0.2, 0.2, above, 0.2, 0.2]).clamp(0.0, 2.0 * above)
         );
         // A bed maximum carries itself; below the bed fraction WENO5 interpolates.
         let peak = [0.5, 0.6, 0.69, 0.62, 0.6];
