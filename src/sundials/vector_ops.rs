@@ -13,10 +13,14 @@
 //! reads a serial vector (band matrices, linear solvers, NV_DATA_S) reads this one correctly.
 //! Each operation performs the same floating-point operations in the same order as the serial
 //! implementation (including N_VLinearSum's special cases), so results are bit for bit those of
-//! the Debian library (tested below against it). The table has exactly the entries of a Debian
-//! serial vector (tested): the fused and vector-array operations stay NULL, as they are there
-//! by default, so SUNDIALS composes them from these; the buffer, printing and multi-dot-product
-//! entries are SUNDIALS' own serial functions, which read the same content.
+//! the Debian library (tested below against it). The table has the entries of a Debian serial
+//! vector (tested), plus three fused operations that IDA and CVODE call at every step
+//! (N_VLinearCombination, N_VScaleAddMulti, N_VLinearSumVectorArray). Debian leaves those NULL,
+//! and SUNDIALS then composes them from N_VScale and N_VLinearSum; this module runs exactly that
+//! composition, block by block, so their results are bit for bit the unfused ones (tested) with
+//! less memory traffic. The other fused and vector-array entries stay NULL; the buffer,
+//! printing and multi-dot-product entries are SUNDIALS' own serial functions, which read the
+//! same content.
 
 use super::ffi;
 use multiversion::multiversion;
@@ -97,8 +101,8 @@ unsafe fn attach_ops(v: ffi::N_Vector) {
     ops.nvwsqrsumlocal = Some(wsqr_sum);
     ops.nvwsqrsummasklocal = Some(wsqr_sum_mask);
     ops.nvgetlocallength = Some(length);
-    // Fused operations that IDA's and CVODE's steps call (the predictor, the history update, the
-    // phi-array update): block by block, with the unfused sequence's results bit for bit.
+    // Fused operations that IDA's and CVODE's steps call (IDA's predictor and history update,
+    // CVODE's history update): block by block, with the unfused sequence's results bit for bit.
     ops.nvlinearcombination = Some(linear_combination);
     ops.nvscaleaddmulti = Some(scale_add_multi);
     ops.nvlinearsumvectorarray = Some(linear_sum_vector_array);
