@@ -113,9 +113,12 @@ pub fn weno5_face_stencil(phi: &[f64], vi: f64, i: usize, bed: f64) -> (f64, [(u
     for (m, slot) in stencil.iter_mut().enumerate() {
         slot.0 = cell(m);
     }
-    if carries_itself(up, phi[cell(1)], phi[cell(3)], bed) && volume_balance::carries(up) {
+    if carries_itself(up, phi[cell(1)], phi[cell(3)], bed) {
+        // Below the floor too: the value is 0 there, its derivative that of the value it
+        // would carry (upwind's), so the Jacobian does not jump at the floor.
         stencil[2].1 = 1.0;
-        return (up, stencil);
+        let value = if volume_balance::carries(up) { up } else { 0.0 };
+        return (value, stencil);
     }
     let (raw, d) = weno5_face_with_derivatives(std::array::from_fn(|m| phi[cell(m)]));
     let (value, d) = if raw < 0.0 {
@@ -352,11 +355,14 @@ mod tests {
     #[test]
     fn weno5_face_stencil_matches_the_face_value_and_its_difference_quotients() {
         // A bed with two local maxima above `bed` (they carry themselves), a front, a draining
-        // cell, a nearly empty one and a negative undershoot: the clamp binds at some faces
-        // (its derivatives are then those of 0 or 2 phi_up).
+        // cell, a nearly empty one, a negative undershoot, an empty cell (below WENO5_EMPTY) and
+        // one below the floor (value 0, derivative 1, as the difference quotient across the
+        // floor sees it): the clamp binds at some faces (its derivatives are then those of 0 or
+        // 2 phi_up).
         let bed = 0.56;
         let phi = [
             0.66, 0.69, 0.61, 0.63, 0.55, 0.4, 0.38, 0.1, 0.02, 0.011, 0.003, 1e-7, -1e-9, 2e-8,
+            5e-11, 1e-95, 3e-9,
         ];
         let n = phi.len();
         for i in 1..n {

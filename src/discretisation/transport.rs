@@ -242,8 +242,9 @@ fn outflow_speed(phi: &[f64], v: &[f64], flux: &[f64]) -> f64 {
 /// WENO5-JS's small constant in its nonlinear weights [-], absolute: far below the smoothness
 /// indicators of any resolved feature (the front's are ~1e-2), so the weights are the ideal
 /// (linear) ones where the profile is smooth, and also in the near-empty supernatant, where
-/// every indicator is below it (phi ~ 1e-9 and less): there the face values may oscillate, and
-/// the clamp of [`weno5_face_value`] bounds them.
+/// every indicator is below it (phi ~ 1e-9 and less): there the face values may oscillate
+/// within the clamp of [`weno5_face_value`], and below [`WENO5_EMPTY`] a cell carries its own
+/// value instead.
 const WENO_EPSILON: f64 = 1e-12;
 
 /// The fifth-order WENO value (Jiang & Shu, J. Comput. Phys. 126 (1996) 202, eqs. 2.8-2.10 and
@@ -339,8 +340,8 @@ pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
 
 /// The face value carried through interior face i for velocity `vi` under WENO5: the upwind
 /// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell: faces 1, 2, N - 2 and N - 1
-/// use them; the wall faces themselves carry nothing), kept in [0, 2 phi_upwind] so that the outflow speed of [`outflow_speed`] bounds a
-/// positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
+/// use them; the wall faces themselves carry nothing), kept in [0, 2 phi_upwind] so that the
+/// outflow speed of [`outflow_speed`] bounds a positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
 /// the floor carries nothing (volume_balance::PHI_CARRIED), and an empty one, below
 /// [`WENO5_EMPTY`] (an implicit solver's undershoots included), carries its own value, as
 /// upwind does, so that its noise decays.
@@ -353,9 +354,9 @@ pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
 /// face value drains it less than it fills: measured (default case, before this rule), a cell
 /// driven to phi_m - 3.9e-6 at N = 400 (IDA and CVODE stalled at t = 78.3 t_s, 1.2 million
 /// steps) and past phi_m at N = 1000 (`auto` failed at t = 2842.7 t_s, cell 358); with it, N = 400
-/// runs to 100 t_s in 8146 CVODE steps and N = 1000 to 1e4 t_s (docs/transport.md). The rule
-/// never acts during the collapse of the default case: its profiles to t = 4 t_s are bit for bit
-/// those without it at N = 1000, 2000 and 4000.
+/// runs to 100 t_s in 8146 CVODE steps (5522 since empty cells carry themselves) and N = 1000
+/// to 1e4 t_s (docs/transport.md). The rule never acts during the collapse of the default case:
+/// its profiles to t = 4 t_s were bit for bit those without it at N = 1000, 2000 and 4000.
 #[inline]
 pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
     let n = phi.len() as isize;
@@ -397,8 +398,8 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
 /// IDA took 6796 steps against 7201 (N = 1000, rtol 1e-6), `auto` 9761 against 12179, and on
 /// N = 400 to t = 100 t_s CVODE 5522 against 8123 and IDA 7445 against 14314. The semi-discrete
 /// solution moves little: h(t <= 4) by at most 2.1e-7 H (N = 4000, CVODE at rtol 1e-8, atol
-/// 1e-12), 40x below the continuum value's bar (docs/transport.md). A larger threshold reaches into the foot of the front, whose
-/// cells then switch schemes as it passes: 1e-6 took 18939 steps where this one takes 6040 (N =
+/// 1e-12), 40x below the continuum value's bar (docs/transport.md). A larger threshold reaches
+/// into the foot of the front, whose cells then switch schemes as it passes: 1e-6 took 18939 steps where this one takes 6040 (N =
 /// 1000 to t = 4, rtol 1e-6, atol 1e-10). At a looser atol (1e-8) part of the noise lies above
 /// it, and the steps went either way (N = 2000: 8430 against 7667; N = 4000: 12846 against
 /// 13145). The clamp to 0 took 11591 there (the seventh session's diagram), but it froze an

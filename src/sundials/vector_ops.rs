@@ -18,7 +18,9 @@
 //! (N_VLinearCombination, N_VScaleAddMulti, N_VLinearSumVectorArray). Debian leaves those NULL,
 //! and SUNDIALS then composes them from N_VScale and N_VLinearSum; this module runs exactly that
 //! composition, block by block, so their results are bit for bit the unfused ones (tested) with
-//! less memory traffic. The other fused and vector-array entries stay NULL; the buffer,
+//! less memory traffic. The other fused and vector-array entries stay NULL (SUNDIALS composes
+//! N_VScaleAddMultiVectorArray and N_VLinearCombinationVectorArray, CVODES' sensitivity
+//! updates, from these three, vector by vector: the same bits again); the buffer,
 //! printing and multi-dot-product entries are SUNDIALS' own serial functions, which read the
 //! same content.
 
@@ -404,8 +406,9 @@ unsafe fn array<'a>(nvec: c_int, v: *mut ffi::N_Vector) -> &'a [ffi::N_Vector] {
 // The fused operations. Each does exactly what SUNDIALS does when the entry is NULL
 // (sundials_nvector.c: a sequence of N_VScale and N_VLinearSum calls on whole vectors), in the
 // same order, but block by block: every element sees the same operations on the same values (an
-// element depends only on the same element of the inputs, so any aliasing among the vectors
-// gives the same result), and the bits are those of the unfused sequence. What changes is the
+// element depends only on the same element of the inputs, so vectors that are the same or share
+// no memory give the same result; vectors overlapping at an offset, which no SUNDIALS module
+// makes, would not), and the bits are those of the unfused sequence. What changes is the
 // memory traffic: a block of the output is read back from L1, not from L2, by the next step.
 
 /// z = sum_i c_i X_i: z = c_0 X_0, then z += c_i X_i.
