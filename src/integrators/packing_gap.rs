@@ -70,14 +70,14 @@ impl GapWeights {
     /// step, and its 2N - 1 divisions were 3% of a run.
     pub fn fill(&self, y: &[f64], ewt: &mut [f64]) {
         assert_eq!(y.len(), ewt.len());
-        fill_interleaved(self, y, ewt);
+        interleaved_weights(self, y, ewt);
     }
 
     /// Writes the weights of the cells `y` (CVODE's unknowns) into `ewt`; `velocity_atol`
     /// does not enter.
     pub fn fill_cells(&self, y: &[f64], ewt: &mut [f64]) {
         assert_eq!(y.len(), ewt.len());
-        fill_cells(self, y, ewt);
+        cell_weights(self, y, ewt);
     }
 
     /// The weight of a cell at `phi`: 1/(min(rtol |phi|, f g) + min(atol, max(f g, eps phi_m))),
@@ -92,7 +92,7 @@ impl GapWeights {
 }
 
 #[multiversion(targets("x86_64+avx2"))]
-fn fill_interleaved(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
+fn interleaved_weights(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
     let mut pairs = ewt.chunks_exact_mut(2);
     for (w, yj) in (&mut pairs).zip(y.chunks_exact(2)) {
         w[0] = weights.cell(yj[0]);
@@ -105,7 +105,7 @@ fn fill_interleaved(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
 }
 
 #[multiversion(targets("x86_64+avx2"))]
-fn fill_cells(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
+fn cell_weights(weights: &GapWeights, y: &[f64], ewt: &mut [f64]) {
     for (&yj, w) in y.iter().zip(ewt.iter_mut()) {
         *w = weights.cell(yj);
     }

@@ -261,17 +261,11 @@ unsafe fn linear_sum_on(
     binary(xd, yd, zd, r, |p, q| a * p + b * q)
 }
 
-/// y <- a x + y (a = 1: y + x, a = -1: y - x, as the serial axpy; the three round alike, since
-/// 1 x and -1 x are exact, but are kept apart to mirror it).
+/// y <- a x + y. The serial axpy has cases a = 1 (y + x) and a = -1 (y - x); they round as
+/// y + a x does (1 x and -1 x are exact), so one loop serves all three.
 #[inline]
 unsafe fn axpy(a: f64, x: *const f64, y: *mut f64, r: Range) {
-    if a == 1.0 {
-        binary(y, x, y, r, |q, p| q + p)
-    } else if a == -1.0 {
-        binary(y, x, y, r, |q, p| q - p)
-    } else {
-        binary(y, x, y, r, |q, p| q + a * p)
-    }
+    binary(y, x, y, r, |q, p| q + a * p)
 }
 
 /// A range `lo..hi` of element indices.
