@@ -2,6 +2,7 @@
 //! the outputs. Nothing here knows about files or the command line.
 
 use crate::discretisation::Column;
+use crate::integrators::material::{MaterialBackend, MaterialSolver};
 use crate::integrators::stats::merge_stats;
 use crate::integrators::{
     AutoSolver, CvodeSolver, ExplicitEuler, Failure, IdaSolver, Integrator, Observer, OutputPlan,
@@ -11,7 +12,7 @@ use crate::observables::{
     detect_linear_regime, fit_compaction, CompactionFit, LinearRegime, Trajectory,
 };
 use crate::physics::params::{check_positive, relative_tolerance, ParamError, ParamErrors};
-use crate::physics::{DerivedScales, Model, Params};
+use crate::physics::{DerivedScales, GridKind, Model, Params};
 use serde::{Deserialize, Serialize};
 
 /// Relative speed tolerance that defines the linear regime.
@@ -106,6 +107,16 @@ impl RunConfig {
         check_positive(&mut errors, "atol", s.atol, "");
         if s.max_steps == 0 {
             errors.push(ParamError::new("max_steps", s.max_steps, ">= 1"));
+        }
+        if self.params.grid == GridKind::Material
+            && !matches!(s.kind, SolverKind::Ida | SolverKind::Cvode)
+        {
+            errors.push(ParamError::new(
+                "solver",
+                s.kind.name(),
+                "ida or cvode on the material grid (`--grid material`): the explicit scheme \
+                 is the paper's, on the fixed grid",
+            ));
         }
         if errors.is_empty() {
             if let Err(ParamErrors(e)) = crate::physics::scales::check_scales(&self.params) {
@@ -357,9 +368,9 @@ fn continued(before: Option<&SolverStats>, t0: f64, mut stats: SolverStats) -> S
     }
 }
 
-impl Observer for Recorder<'_> {
-    fn on_step(&mut self, t: f64, phi: &[f64]) {
-        self.trajectory.on_step(t, phi);
+impl Recorder<'_> {
+    /// What every accepted step is counted and watched for, after the trajectory recorded it.
+    fn after_step(&mut self, t: f64, phi: &[f64]) {
         self.monitor.on_step(t, phi);
         if t > self.t_prev {
             self.counted.record_step(t - self.t_prev);
@@ -368,6 +379,17 @@ impl Observer for Recorder<'_> {
         if self.monitor.checkpoint_due() {
             self.pending = Some((t, phi.to_vec()));
         }
+    }
+}
+
+impl Observer for Recorder<'_> {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.trajectory.on_step(t, phi);
+        self.after_step(t, phi);
+    }
+    fn on_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
+        self.trajectory.on_step_measured(t, phi, h);
+        self.after_step(t, phi);
     }
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.trajectory.on_output(t, phi, v);
@@ -393,7 +415,7 @@ impl Observer for Recorder<'_> {
     }
 }
 
-/// Builds the integrator a configuration names.
+/// Builds the integrator a configuration names, on the fixed grid.
 pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
     match settings.kind {
         SolverKind::Ida => Box::new(IdaSolver {
@@ -407,6 +429,18 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
         SolverKind::Explicit => Box::new(explicit(settings)),
         SolverKind::Auto => Box::new(auto(settings)),
     }
+}
+
+/// IDA or CVODE on the material grid (validation refuses the other backends there).
+fn material(settings: &SolverSettings) -> Box<dyn Integrator> {
+    let backend = match settings.kind {
+        SolverKind::Cvode => MaterialBackend::Cvode,
+        _ => MaterialBackend::Ida,
+    };
+    Box::new(MaterialSolver {
+        max_steps: settings.max_steps,
+        ..MaterialSolver::new(backend, settings.rtol)
+    })
 }
 
 fn explicit(settings: &SolverSettings) -> ExplicitEuler {
@@ -464,6 +498,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
             }
             Box::new(a)
         }
+        _ if config.params.grid == GridKind::Material => material(&config.solver),
         _ => integrator(&config.solver),
     };
     let mut recorder = Recorder {

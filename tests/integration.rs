@@ -15,6 +15,7 @@ mod figures;
 mod fit;
 mod hostile;
 mod long_run;
+mod material_grid;
 mod properties;
 mod reliability;
 mod reproduction;

@@ -5,6 +5,7 @@ pub mod column;
 pub mod conservative_dq;
 pub mod grid;
 pub mod jacobian;
+pub mod material;
 pub mod reconstructed_dae;
 pub mod stability;
 pub mod state;

@@ -46,6 +46,15 @@ pub enum StateError {
         /// G(phi_f) at the face [v_s].
         gravity: f64,
     },
+    /// Two faces of the material grid met or crossed: a cell of non-positive width
+    /// (`super::material`).
+    #[error("cell {cell} of the material grid has width {width} H: its faces met or crossed")]
+    FacesCrossed {
+        /// Cell index (0 = bottom).
+        cell: usize,
+        /// Its width [H].
+        width: f64,
+    },
     /// NaN or infinity.
     #[error("phi = {phi} in cell {cell} is not finite")]
     NotFinite {

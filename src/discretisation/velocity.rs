@@ -172,7 +172,7 @@ impl VelocitySolver {
 /// faces 1..N-1 (x_0 = x_N = 0; every slice has N + 1 entries, the couplings of the wall slots
 /// unused) into `x`, by the solve of [`VelocitySolver::solve`]: the couplings must be >= 0 and
 /// either 0 or >= [`FLOOR`]. `ratio` and `reduced` are scratch of N + 1 entries.
-fn solve_coupled_faces(
+pub(crate) fn solve_coupled_faces(
     (lower, upper, rhs): (&[f64], &[f64], &[f64]),
     (ratio, reduced): (&mut [f64], &mut [f64]),
     x: &mut [f64],

@@ -153,6 +153,15 @@ impl Observer for Forward<'_> {
             }
         }
     }
+    fn on_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
+        self.inner.on_step_measured(t, phi, h);
+        if let Some(w) = &mut self.watch {
+            w.t = t;
+            if w.reason.is_none() {
+                w.reason = w.criterion.feed(t, h);
+            }
+        }
+    }
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.inner.on_output(t, phi, v);
     }

@@ -35,6 +35,11 @@ pub(crate) enum Progress {
 pub(crate) trait Stepper {
     /// The current cell values (N).
     fn phi(&self) -> &[f64];
+    /// The interface height [H] the stepper measured on a grid of its own (the material grid),
+    /// in place of the one the observer would measure on [`Self::phi`]; None on the fixed grid.
+    fn interface(&self) -> Option<f64> {
+        None
+    }
     /// The face velocities (N + 1) [v_s] of the current state.
     fn velocity(&mut self) -> Result<&[f64], SolveError>;
     /// Whether the delay event has already happened in the initial state (its indicator is
@@ -96,7 +101,7 @@ fn drive(
     let mut t = t0;
     let fresh = t0 == 0.0;
     if fresh {
-        observer.on_step(t, stepper.phi());
+        report_step(stepper, observer, t);
     }
     if stepper.delay_passed().map_err(|e| (e, t))? && fresh {
         observer.on_delay(0.0);
@@ -131,13 +136,22 @@ fn drive(
                     }
                     t = if landed { t_out } else { t_new };
                     stats.record_step(dt);
-                    observer.on_step(t, stepper.phi());
+                    report_step(stepper, observer, t);
                 }
             }
         }
         output(stepper, observer, t)?;
     }
     Ok(())
+}
+
+/// The accepted state at `t` to the observer, with the stepper's own interface height if it
+/// measured one.
+fn report_step(stepper: &dyn Stepper, observer: &mut dyn Observer, t: f64) {
+    match stepper.interface() {
+        Some(h) => observer.on_step_measured(t, stepper.phi(), h),
+        None => observer.on_step(t, stepper.phi()),
+    }
 }
 
 fn output(

@@ -7,6 +7,7 @@ mod driver;
 pub mod explicit;
 pub mod ida;
 pub mod instability;
+pub mod material;
 pub mod observer;
 pub mod outcome;
 pub mod packing_gap;

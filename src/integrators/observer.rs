@@ -6,6 +6,12 @@ use crate::observables::Trajectory;
 pub trait Observer {
     /// After the initial state and after every accepted step, at time `t` [t_s].
     fn on_step(&mut self, t: f64, phi: &[f64]);
+    /// Like [`Self::on_step`], with the interface height `h` [H] the integrator measured on a
+    /// grid of its own (the material grid), which an observer that records h takes in place of
+    /// the one it would measure on the cell averages `phi`.
+    fn on_step_measured(&mut self, t: f64, phi: &[f64], _h: f64) {
+        self.on_step(t, phi);
+    }
     /// At each requested output time, with the face velocities `v` [v_s] of that state.
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
     /// When the delay event (top cell reaching phi0/2) is located, at `t` [t_s].
@@ -46,6 +52,9 @@ impl Observer for NullObserver {
 impl Observer for Trajectory {
     fn on_step(&mut self, t: f64, phi: &[f64]) {
         self.record_step(t, phi);
+    }
+    fn on_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
+        self.record_step_measured(t, phi, h);
     }
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.record_output(t, phi, v);

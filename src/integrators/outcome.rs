@@ -51,6 +51,14 @@ pub enum SolveError {
         /// Time reached [t_s].
         t: f64,
     },
+    /// The integrator cannot do what was asked of it.
+    #[error("{message}")]
+    Unsupported {
+        /// What cannot be done.
+        message: String,
+        /// Time reached [t_s].
+        t: f64,
+    },
     /// A callback panicked; the panic was caught at the C boundary.
     #[error("a solver callback panicked at t = {t} t_s: {message}")]
     CallbackPanic {

@@ -95,6 +95,12 @@ impl Trajectory {
     /// height, the mass error relative to the initial mass, the range of phi.
     pub fn record_step(&mut self, t: f64, phi: &[f64]) {
         let h = interface_height(&self.grid, phi, self.phi0);
+        self.record_step_measured(t, phi, h);
+    }
+
+    /// Like [`Self::record_step`], with the interface height `h` [H] measured elsewhere (on the
+    /// material grid, which resolves the front that the cell averages `phi` blur).
+    pub fn record_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
         self.interface.push((t, h));
         let (sum, lo, hi) = sum_min_max(phi);
         self.phi_range = (self.phi_range.0.min(lo), self.phi_range.1.max(hi));

@@ -63,6 +63,12 @@ impl Model {
         phi * self.lam_over_phi(phi)
     }
 
+    /// dLam/dphi = Lam/phi + phi d(Lam/phi)/dphi [H^2] for 0 <= phi < phi_m (the material
+    /// grid's Jacobian, `discretisation::material`).
+    pub fn stress_coefficient_derivative(&self, phi: f64) -> f64 {
+        self.lam_over_phi(phi) + phi * self.lam_over_phi_derivative(phi)
+    }
+
     /// Hindered settling speed G(phi) = F v_g phi = (1 - phi)(1 - phi/phi_m)^3 [v_s], written in
     /// closed form so that it stays finite at phi = 0 (MODEL.md, "Limits").
     #[inline]

@@ -1,6 +1,6 @@
 //! Physical and grid inputs in SI, with MODEL.md's defaults, and their validation.
 
-use super::scheme::{Limiter, TransportKind};
+use super::scheme::{GridKind, Limiter, TransportKind};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -35,6 +35,8 @@ pub struct Params {
     pub transport: TransportKind,
     /// Slope limiter of the MUSCL transport (ignored for upwind).
     pub limiter: Limiter,
+    /// The grid: fixed cells with a transport scheme, or material cells that move with the gel.
+    pub grid: GridKind,
 }
 
 impl Default for Params {
@@ -52,6 +54,7 @@ impl Default for Params {
             cells: 1000,
             transport: TransportKind::default(),
             limiter: Limiter::default(),
+            grid: GridKind::default(),
         }
     }
 }
@@ -94,6 +97,8 @@ macro_rules! physics_parameters {
                     "Transport of the volume-balance fluxes: `upwind` (the paper's first-order scheme) or `muscl` (limited second-order reconstruction) or `weno5` (fifth-order WENO, the one that converges fastest), docs/transport.md [default: upwind].";
                 limiter: $crate::physics::Limiter,
                     "Slope limiter of `--transport muscl` [default: van-leer].";
+                grid: $crate::physics::GridKind,
+                    "Grid: `fixed` (cells fixed in space, fluxes by `--transport`: the paper's scheme) or `material` (cells of fixed colloid volume whose faces move with the gel, graded toward the lid: no smearing of the interface; IDA and CVODE only), docs/model.md [default: fixed].";
             }
         }
     };

@@ -71,3 +71,29 @@ impl TransportKind {
         }
     }
 }
+
+/// Where the unknowns live (`--grid`): the paper's fixed grid, through which the colloids are
+/// carried by a transport scheme, or the material grid, whose faces move with the colloids
+/// (docs/model.md, "The material grid").
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum GridKind {
+    /// N cells of width H/N, fixed in space; the fluxes follow `--transport`.
+    #[default]
+    Fixed,
+    /// N cells of fixed colloid volume whose faces move with the colloid velocity, graded
+    /// toward the lid; no transport flux (`--transport` does not apply). IDA or CVODE only.
+    Material,
+}
+
+impl GridKind {
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            GridKind::Fixed => "fixed",
+            GridKind::Material => "material",
+        }
+    }
+}

@@ -1,0 +1,121 @@
+//! The material grid (docs/model.md, "The material grid"): faces that move with the gel resolve
+//! the falling interface on a few hundred cells, conserve colloid volume to round-off, and IDA
+//! (the DAE) and CVODE (the reduced ODE) agree.
+
+use gelcollapse::integrators::SolverKind;
+use gelcollapse::physics::{GridKind, Params};
+use gelcollapse::simulation::{run, RunConfig, RunRecord, SolverSettings};
+
+/// The fixed-grid WENO5 continuum of the default case (docs/transport.md: N = 1000 ... 16000,
+/// extrapolated or the N = 16000 value; bars <= 8.3e-6 H, T_d 1e-5 t_s).
+const CONTINUUM: [(f64, f64); 5] = [
+    (0.5, 0.900981),
+    (1.0, 0.801873),
+    (1.5, 0.702443),
+    (2.0, 0.603711),
+    (4.0, 0.459678),
+];
+const CONTINUUM_DELAY: f64 = 0.043569;
+
+fn material_run(phi0: f64, u: f64, cells: usize, kind: SolverKind, t_end: f64) -> RunRecord {
+    let mut times: Vec<f64> = CONTINUUM
+        .iter()
+        .map(|c| c.0)
+        .filter(|&t| t <= t_end)
+        .collect();
+    times.push(t_end);
+    times.dedup();
+    let config = RunConfig {
+        params: Params {
+            phi0,
+            u,
+            cells,
+            grid: GridKind::Material,
+            ..Params::default()
+        },
+        t_end,
+        times,
+        solver: SolverSettings {
+            kind,
+            rtol: 1e-8,
+            ..SolverSettings::default()
+        },
+    };
+    config.validate().expect("a valid configuration");
+    let r = run(&config);
+    assert!(r.failure.is_none(), "{:?}", r.failure);
+    r
+}
+
+fn height_at(r: &RunRecord, t: f64) -> f64 {
+    r.trajectory
+        .interface
+        .iter()
+        .find(|p| p.0 == t)
+        .expect("a step lands on every output time")
+        .1
+}
+
+#[test]
+fn four_hundred_material_cells_reach_the_continuum_interface() {
+    for kind in [SolverKind::Ida, SolverKind::Cvode] {
+        let r = material_run(0.25, 30.0, 400, kind, 4.0);
+        for &(t, h) in &CONTINUUM {
+            let err = (height_at(&r, t) - h).abs();
+            assert!(err < 3e-5, "{kind:?}: h({t}) off by {err:e}");
+        }
+        let t_d = r.trajectory.delay_time.expect("the delay is located");
+        assert!(
+            (t_d - CONTINUUM_DELAY).abs() < 2e-5,
+            "{kind:?}: T_d = {t_d}"
+        );
+        assert!(r.mass_error < 1e-13, "{kind:?}: {}", r.mass_error);
+        assert!(r.trajectory.max_mass_error < 1e-13);
+    }
+}
+
+#[test]
+fn ida_and_cvode_agree_on_the_material_grid() {
+    let ida = material_run(0.1, 30.0, 200, SolverKind::Ida, 2.0);
+    let cvode = material_run(0.1, 30.0, 200, SolverKind::Cvode, 2.0);
+    for t in [0.5, 1.0, 1.5, 2.0] {
+        let (a, b) = (height_at(&ida, t), height_at(&cvode, t));
+        assert!((a - b).abs() < 2e-7, "h({t}): IDA {a}, CVODE {b}");
+    }
+    let (a, b) = (
+        ida.trajectory.delay_time.unwrap(),
+        cvode.trajectory.delay_time.unwrap(),
+    );
+    assert!((a - b).abs() < 1e-7 * a.max(1.0), "T_d: {a} against {b}");
+}
+
+#[test]
+fn the_material_grid_converges_where_a_fixed_grid_of_the_same_size_does_not() {
+    // Differences of h(1) between successive grids shrink, and the finest is within 1e-5 of the
+    // continuum, where upwind on 1000 fixed cells is 2.4e-3 off (docs/transport.md).
+    let h: Vec<f64> = [100, 200, 400]
+        .iter()
+        .map(|&n| height_at(&material_run(0.25, 30.0, n, SolverKind::Cvode, 1.0), 1.0))
+        .collect();
+    let d1 = (h[1] - h[0]).abs();
+    let d2 = (h[2] - h[1]).abs();
+    assert!(d2 < 0.5 * d1, "{h:?}");
+    assert!((h[2] - 0.801873).abs() < 1e-5, "{h:?}");
+}
+
+#[test]
+fn the_explicit_scheme_is_refused_on_the_material_grid() {
+    let config = RunConfig {
+        params: Params {
+            grid: GridKind::Material,
+            ..Params::default()
+        },
+        solver: SolverSettings {
+            kind: SolverKind::Explicit,
+            ..SolverSettings::default()
+        },
+        ..RunConfig::default()
+    };
+    let e = config.validate().unwrap_err().to_string();
+    assert!(e.contains("solver") && e.contains("material"), "{e}");
+}
