@@ -317,6 +317,7 @@ impl Checkpoint {
             .map(|_| {
                 let t = take(1)[0];
                 Snapshot {
+                    material: None,
                     t,
                     phi: take(n),
                     v: take(n + 1),

@@ -28,6 +28,7 @@ pub const RUN_FILES: &[&str] = &[
     "interface.csv",
     "profiles.csv",
     "velocity.csv",
+    "material_cells.csv",
     "interface.png",
     "interface.svg",
     "profiles.png",

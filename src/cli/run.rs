@@ -8,7 +8,7 @@ use super::folder;
 use super::progress::Progress;
 use super::CliError;
 use crate::checkpoint::{Checkpoint, FILE_NAME};
-use crate::io::summary::delay_convention;
+use crate::io::summary::delay_convention_of;
 use crate::io::write_run;
 use crate::simulation::{run_with, Monitor, RunConfig, RunRecord, RunState, Start};
 use std::path::{Path, PathBuf};
@@ -235,6 +235,8 @@ fn write_partial(record: &RunRecord, out: &Path, checkpoint: &Path) -> Result<()
     tables::write_profiles(record, &p).map_err(|e| fail(&p, e.to_string()))?;
     let p = out.join("velocity.csv");
     tables::write_velocity(record, &p).map_err(|e| fail(&p, e.to_string()))?;
+    let p = out.join("material_cells.csv");
+    tables::write_material_cells(record, &p).map_err(|e| fail(&p, e.to_string()))?;
     let p = out.join("interface.png");
     chart::render(
         &run_plots::interface_chart(record, is_long(record.config.t_end)),
@@ -329,14 +331,18 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         );
     }
     crate::say!(
-        "gelcollapse {}: phi0 = {}, U = {}, N = {}, t_end = {} t_s, solver {}, transport {}",
+        "gelcollapse {}: phi0 = {}, U = {}, N = {}, t_end = {} t_s, solver {}, {}",
         crate::io::summary::version(),
         p.phi0,
         p.u,
         p.cells,
         config.t_end,
         config.solver.kind.name(),
-        p.transport_scheme().label()
+        match p.grid {
+            crate::physics::GridKind::Material => "material grid".to_string(),
+            crate::physics::GridKind::Fixed =>
+                format!("transport {}", p.transport_scheme().label()),
+        }
     );
     drive(&config, &out, None, &opts)
 }
@@ -380,7 +386,7 @@ pub fn report(r: &RunRecord) {
         Some(td) => crate::say!(
             "  T_d = {td:.5} t_s (theory a0 (1 - phi0/phi_m) tau_d = {:.5} t_s)\n    [{}]",
             d.T_d_theory,
-            delay_convention(r.config.params.transport_scheme())
+            delay_convention_of(&r.config.params)
         ),
         None => crate::say!("  T_d not reached (theory {:.5} t_s)", d.T_d_theory),
     }

@@ -31,15 +31,31 @@ use super::state::StateError;
 use super::velocity::{solve_coupled_faces, FLOOR};
 use crate::physics::Model;
 
-/// The grading exponent p of the initial faces z_i = 1 - (1 - i/N)^p by default.
+/// The grading exponent p of the initial faces ([`graded_faces`]) by default.
 pub const DEFAULT_GRADING: f64 = 3.0;
 
-/// The initial faces z_0 = 0, ..., z_N = 1 [H] of `cells` cells graded with exponent `p` >= 1
-/// toward the lid.
+/// The lid layer a of [`graded_faces`]: below a distance of about a N^-1 H from the lid the
+/// cells shrink as (distance)^(p-1) only, so the top cell is about a/(1 + a) N^-2 H thick, not
+/// N^-p. A face's position near the lid is held to an absolute [`POSITION_FLOOR`]-sized part
+/// of its tolerance (round-off of z near 1), so a top cell of N^-3 H (2e-10 H at N = 1600)
+/// would carry phi_top, and with it T_d, to a few 1e-5 only.
+pub const LID_LAYER: f64 = 0.1;
+
+/// The absolute size [H] below which a width near the lid is lost to round-off of positions
+/// near 1 (100 rounding units), as the tolerances of the integrators assume.
+pub const POSITION_FLOOR: f64 = 1e-14;
+
+/// The initial faces z_0 = 0, ..., z_N = 1 [H] of `cells` cells graded toward the lid:
+/// z_i = 1 - sigma^(p-1) (sigma + a)/(1 + a) with sigma = 1 - i/N, the exponent `p` >= 1 and
+/// a = [`LID_LAYER`] (docs/model.md, "Material grid"). Away from the lid this is the power
+/// grading 1 - sigma^p, whose coarsest cells, at the bottom, are about p/N thick.
 pub fn graded_faces(cells: usize, p: f64) -> Vec<f64> {
     let n = cells as f64;
     let mut z: Vec<f64> = (0..=cells)
-        .map(|i| 1.0 - (1.0 - i as f64 / n).powf(p))
+        .map(|i| {
+            let sigma = 1.0 - i as f64 / n;
+            1.0 - sigma.powf(p - 1.0) * (sigma + LID_LAYER) / (1.0 + LID_LAYER)
+        })
         .collect();
     z[0] = 0.0;
     z[cells] = 1.0;
@@ -407,7 +423,12 @@ impl MaterialColumn {
 
     /// The interface height [H] of the state set last (docs/model.md, "Observables"): the
     /// tallest z where phi > phi0/2, H while the top cell is above phi0/2, else interpolated
-    /// linearly between the centres of the cells that bracket the crossing; 0 if no cell is.
+    /// linearly across the face of the two cells that bracket the crossing, over the narrower
+    /// one's width centred on that face (their centres where the widths are equal); 0 if no
+    /// cell is. The narrower width matters where a dense cell lies below a nearly empty one,
+    /// which has stretched to many times its width (the supernatant's cells, landing on the bed
+    /// late in compaction): the centre of the empty cell says nothing about where the colloid
+    /// ends.
     pub fn interface_height(&self) -> f64 {
         let level = 0.5 * self.model.phi0;
         let n = self.cells();
@@ -418,9 +439,8 @@ impl MaterialColumn {
             None => 0.0,
             Some(k) => {
                 let (lo, hi) = (self.phi[k], self.phi[k + 1]);
-                let c_lo = 0.5 * (self.faces[k] + self.faces[k + 1]);
-                let c_hi = 0.5 * (self.faces[k + 1] + self.faces[k + 2]);
-                c_lo + (c_hi - c_lo) * (lo - level) / (lo - hi)
+                let span = self.width[k].min(self.width[k + 1]);
+                self.faces[k + 1] - 0.5 * span + span * (lo - level) / (lo - hi)
             }
         }
     }
@@ -546,8 +566,12 @@ mod tests {
         assert_eq!((z[0], z[100]), (0.0, 1.0));
         let w: Vec<f64> = z.windows(2).map(|f| f[1] - f[0]).collect();
         assert!(w.windows(2).all(|p| p[1] < p[0]));
-        assert!((w[99] - 1e-6).abs() < 1e-12, "{}", w[99]);
-        assert!((w[0] - (1.0 - 0.99f64.powi(3))).abs() < 1e-15);
+        // The top cell: (1/N)^2 (1/N + a)/(1 + a), not (1/N)^3.
+        let top = 1e-4 * (0.01 + LID_LAYER) / (1.0 + LID_LAYER);
+        assert!((w[99] - top).abs() < 1e-15, "{}", w[99]);
+        assert!(w[99] > 5.0 * 1e-6, "no thinner than 5 (1/N)^3");
+        let bottom = 1.0 - 0.99f64.powi(2) * (0.99 + LID_LAYER) / (1.0 + LID_LAYER);
+        assert!((w[0] - bottom).abs() < 1e-15);
     }
 
     #[test]

@@ -40,6 +40,11 @@ pub(crate) trait Stepper {
     fn interface(&self) -> Option<f64> {
         None
     }
+    /// The material grid's faces [H] (N + 1) and cell phi (N) of the current state; None on the
+    /// fixed grid.
+    fn material_cells(&self) -> Option<(&[f64], &[f64])> {
+        None
+    }
     /// The face velocities (N + 1) [v_s] of the current state.
     fn velocity(&mut self) -> Result<&[f64], SolveError>;
     /// Whether the delay event has already happened in the initial state (its indicator is
@@ -161,5 +166,8 @@ fn output(
 ) -> Result<(), (SolveError, f64)> {
     let v = stepper.velocity().map_err(|e| (e, t))?.to_vec();
     observer.on_output(t, stepper.phi(), &v);
+    if let Some((faces, phi)) = stepper.material_cells() {
+        observer.on_output_material(faces, phi);
+    }
     Ok(())
 }

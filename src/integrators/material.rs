@@ -12,20 +12,23 @@
 //! (so phi = m/w of every cell is held to about rtol relative, however thin the cell), capped
 //! at a fraction of the width's gap to maximum packing, w - m/phi_m = w (1 - phi/phi_m), as the
 //! fixed grid caps phi's ([`super::packing_gap`]), plus [`POSITION_ATOL`] against round-off.
-//! The velocities (IDA) get 1/(rtol |v| + velocity atol) and stay out of the error test.
+//! The velocities (IDA) get 1/(rtol |v| + tol_i) with their face's position tolerance tol_i
+//! [H] read per t_s (a velocity error held over a step of up to 1 t_s moves the face by no
+//! more than its own tolerance; an absolute velocity tolerance would swamp the thin cells at
+//! the lid, whose faces move by far less than any fixed atol), and stay out of the error test.
 //!
 //! The observers see the state as cell averages on the run's uniform grid (conservative, so
 //! the mass check holds to round-off), the velocities interpolated onto its faces, and the
 //! interface height measured on the material cells themselves
 //! ([`super::Observer::on_step_measured`]). T_d is the root of phi_top - phi0/2 of the top
-//! material cell, a layer of (1/N)^p H at the lid: the continuum's phi at the lid.
+//! material cell, a layer of about 0.09 N^-2 H at the lid: the continuum's phi at the lid.
 
 use super::driver::{self, Progress, Stepper};
 use super::ida::{fill_stats, recoverable, solve_error, sundials_advance};
 use super::packing_gap::DEFAULT_GAP_FRACTION;
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::material::{
-    dae_layout, MaterialColumn, MaterialScratch, DAE_BANDWIDTHS, DEFAULT_GRADING,
+    dae_layout, MaterialColumn, MaterialScratch, DAE_BANDWIDTHS, DEFAULT_GRADING, POSITION_FLOOR,
 };
 use crate::discretisation::{Column, Grid, StateError};
 use crate::sundials::{
@@ -35,7 +38,7 @@ use crate::sundials::{
 
 /// The absolute part of a face position's tolerance [H]: about 100 rounding units of a
 /// position near the lid, below which the width of a thin cell is not resolved anyway.
-pub const POSITION_ATOL: f64 = 1e-14;
+pub const POSITION_ATOL: f64 = POSITION_FLOOR;
 
 /// Half-width of CVODE's band of dv/dz ([`MaterialColumn::ode_jacobian`]).
 pub const CVODE_HALFWIDTH: usize = 2;
@@ -56,8 +59,6 @@ pub struct MaterialSolver {
     pub backend: MaterialBackend,
     /// Relative tolerance [-] (of each cell's width, so of its phi).
     pub rtol: f64,
-    /// Absolute tolerance of the face velocities (IDA's Newton test) [v_s].
-    pub velocity_atol: f64,
     /// Step budget.
     pub max_steps: u64,
     /// Grading exponent p of the initial faces z_i = 1 - (1 - i/N)^p.
@@ -72,7 +73,6 @@ impl MaterialSolver {
         Self {
             backend,
             rtol,
-            velocity_atol: 1e-8,
             max_steps: 10_000_000,
             grading: DEFAULT_GRADING,
             packing_gap_fraction: DEFAULT_GAP_FRACTION,
@@ -148,7 +148,6 @@ pub struct MaterialDae {
     rv: Vec<f64>,
     rtol: f64,
     fraction: f64,
-    velocity_atol: f64,
     rejected: u64,
 }
 
@@ -206,7 +205,8 @@ impl DaeSystem for MaterialDae {
         self.column.set_state(&self.z).map_err(recoverable)?;
         face_weights(&self.column, self.rtol, self.fraction, ewt, 2);
         for (i, &v) in self.v.iter().enumerate() {
-            ewt[2 * i + 1] = 1.0 / (self.rtol * v.abs() + self.velocity_atol);
+            let position_tol = 1.0 / ewt[2 * i];
+            ewt[2 * i + 1] = 1.0 / (self.rtol * v.abs() + position_tol);
         }
         Ok(())
     }
@@ -308,6 +308,9 @@ impl<I: MaterialIntegrator> Stepper for MaterialStepper<I> {
     }
     fn interface(&self) -> Option<f64> {
         Some(self.height)
+    }
+    fn material_cells(&self) -> Option<(&[f64], &[f64])> {
+        Some((self.column.faces(), self.column.phi()))
     }
     fn velocity(&mut self) -> Result<&[f64], SolveError> {
         let t = self.solver.current_time();
@@ -431,15 +434,8 @@ impl MaterialSolver {
         }
         let cfg = IdaConfig {
             rtol: self.rtol,
-            atol: (0..m)
-                .map(|j| {
-                    if j % 2 == 0 {
-                        POSITION_ATOL
-                    } else {
-                        self.velocity_atol
-                    }
-                })
-                .collect(),
+            // Replaced by the error weights at once; IDA needs a valid pair to start.
+            atol: vec![POSITION_ATOL; m],
             id: (0..m).map(|j| if j % 2 == 0 { 1.0 } else { 0.0 }).collect(),
             constraints: None,
             bandwidths: DAE_BANDWIDTHS,
@@ -458,7 +454,6 @@ impl MaterialSolver {
             rv: vec![0.0; cells - 1],
             rtol: self.rtol,
             fraction: self.packing_gap_fraction,
-            velocity_atol: self.velocity_atol,
             rejected: 0,
         };
         let mut ida = Ida::new(system, 0.0, &y0, &yp0, &cfg).map_err(solve_error)?;

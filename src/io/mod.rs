@@ -31,7 +31,7 @@ fn at<E: std::error::Error + Send + Sync + 'static>(
 }
 
 /// Writes every output of a run into `dir` (created if missing): summary.json, interface.csv,
-/// profiles.csv, velocity.csv, interface.png/.svg (on a log time axis if `log_time`),
+/// profiles.csv, velocity.csv, material_cells.csv (on the material grid), interface.png/.svg (on a log time axis if `log_time`),
 /// profiles.png/.svg. Returns the files written.
 pub fn write_run(
     record: &RunRecord,
@@ -50,6 +50,10 @@ pub fn write_run(
     let p = file("velocity.csv");
     tables::write_velocity(record, &p).map_err(at(&p))?;
     written.push(p);
+    let p = file("material_cells.csv");
+    if tables::write_material_cells(record, &p).map_err(at(&p))? {
+        written.push(p);
+    }
     let p = file("interface.png");
     chart::render(&run_plots::interface_chart(record, log_time), &p).map_err(at(&p))?;
     written.extend([p.with_extension("svg"), p]);

@@ -24,6 +24,45 @@ pub fn delay_convention(transport: Transport) -> &'static str {
     }
 }
 
+/// The delay-time convention of the material grid ([`crate::discretisation::material`]).
+pub const DELAY_CONVENTION_MATERIAL: &str = "T_d: first time the top material cell (a layer of about 0.09 N^-2 H at the lid: phi at the lid) falls to phi0/2, located as a root inside the step";
+
+/// The delay-time convention of a run with parameters `p`: the material grid's, or the fixed
+/// grid's of its transport.
+pub fn delay_convention_of(p: &crate::physics::Params) -> &'static str {
+    match p.grid {
+        crate::physics::GridKind::Material => DELAY_CONVENTION_MATERIAL,
+        crate::physics::GridKind::Fixed => delay_convention(p.transport_scheme()),
+    }
+}
+
+/// The grid of a run with parameters `p`, as summary.json states it.
+pub fn grid_description(p: &crate::physics::Params) -> Value {
+    use crate::discretisation::material::{graded_faces, DEFAULT_GRADING, LID_LAYER};
+    match p.grid {
+        crate::physics::GridKind::Fixed => json!({
+            "kind": "fixed",
+            "cells": p.cells,
+            "dz": 1.0 / p.cells as f64,
+            "transport": p.transport_scheme().label(),
+        }),
+        crate::physics::GridKind::Material => {
+            let z = graded_faces(p.cells, DEFAULT_GRADING);
+            json!({
+                "kind": "material",
+                "cells": p.cells,
+                "initial_faces": format!(
+                    "z_i = 1 - sigma^{} (sigma + {LID_LAYER})/(1 + {LID_LAYER}), sigma = 1 - i/N [H]",
+                    DEFAULT_GRADING - 1.0
+                ),
+                "initial_top_cell": z[p.cells] - z[p.cells - 1],
+                "initial_bottom_cell": z[1],
+                "outputs": "profiles.csv and velocity.csv resampled conservatively to N uniform cells; the material cells themselves in material_cells.csv",
+            })
+        }
+    }
+}
+
 /// The program's version string.
 pub fn version() -> &'static str {
     env!("CARGO_PKG_VERSION")
@@ -89,6 +128,7 @@ pub fn summary(record: &RunRecord) -> Value {
         p,
         json!({
             "params": p,
+            "grid": grid_description(p),
             "run": {
                 "id": run_id(&record.config),
                 "config": &record.config,
@@ -108,7 +148,7 @@ pub fn summary(record: &RunRecord) -> Value {
                 "error": record.failure.as_ref().map(|f| f.to_string()),
                 "t_reached": t.t_last(),
                 "T_d": t.delay_time,
-                "T_d_convention": delay_convention(p.transport_scheme()),
+                "T_d_convention": delay_convention_of(p),
                 "T_d_over_theory": t.delay_time.map(|td| td / d.T_d_theory),
                 "h_final": h_final,
                 "h_final_scaled": scaled_height(h_final, d.h_inf),

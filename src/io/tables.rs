@@ -57,6 +57,27 @@ pub fn write_velocity(record: &RunRecord, path: &Path) -> io::Result<()> {
     write_snapshots(record, path, "v_c", |s| &s.v, Grid::face)
 }
 
+/// The material grid's own cells at every output time: `t,cell,z_bottom,z_top,phi` rows
+/// (heights [H], times [t_s]); false (and nothing written) on the fixed grid.
+pub fn write_material_cells(record: &RunRecord, path: &Path) -> io::Result<bool> {
+    let snapshots = &record.trajectory.snapshots;
+    if snapshots.iter().all(|s| s.material.is_none()) {
+        return Ok(false);
+    }
+    write_atomic_with(path, |w| {
+        writeln!(w, "t,cell,z_bottom,z_top,phi")?;
+        for s in snapshots {
+            let Some(m) = &s.material else { continue };
+            for (k, (f, &phi)) in m.faces.windows(2).zip(&m.phi).enumerate() {
+                let phi = finite(phi, "phi", k)?;
+                writeln!(w, "{:.10e},{k},{:.15e},{:.15e},{phi:.10e}", s.t, f[0], f[1])?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(true)
+}
+
 /// `t,z,<name>` rows of every snapshot's `values`, at heights `z(grid, index)`.
 fn write_snapshots(
     record: &RunRecord,

@@ -8,4 +8,4 @@ pub mod trajectory;
 pub use compaction::{fit_compaction, CompactionFit};
 pub use interface::{h_at, interface_height, scaled_height};
 pub use regimes::{detect_linear_regime, LinearRegime};
-pub use trajectory::{Snapshot, Trajectory};
+pub use trajectory::{MaterialCells, Snapshot, Trajectory};

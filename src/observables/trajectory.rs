@@ -14,6 +14,17 @@ pub struct Snapshot {
     pub phi: Vec<f64>,
     /// Face velocities (N+1) [v_s].
     pub v: Vec<f64>,
+    /// The material cells themselves, on the material grid.
+    pub material: Option<MaterialCells>,
+}
+
+/// The state of the material grid at an output time, as the integrator holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MaterialCells {
+    /// Faces z_0 = 0, ..., z_N = 1 [H] (N + 1).
+    pub faces: Vec<f64>,
+    /// phi of each material cell (N).
+    pub phi: Vec<f64>,
 }
 
 /// Everything a run produced: the interface after every step, the snapshots, the delay time.
@@ -114,7 +125,15 @@ impl Trajectory {
             t,
             phi: phi.to_vec(),
             v: v.to_vec(),
+            material: None,
         });
+    }
+
+    /// Attaches the material cells to the output recorded last.
+    pub fn record_output_material(&mut self, cells: MaterialCells) {
+        if let Some(s) = self.snapshots.last_mut() {
+            s.material = Some(cells);
+        }
     }
 
     /// Records the delay time (the first one reported) [t_s].
