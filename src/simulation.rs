@@ -394,8 +394,8 @@ impl Observer for Recorder<'_> {
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.trajectory.on_output(t, phi, v);
     }
-    fn on_output_material(&mut self, faces: &[f64], phi: &[f64]) {
-        self.trajectory.on_output_material(faces, phi);
+    fn on_output_material(&mut self, faces: &[f64], phi: &[f64], h: f64) {
+        self.trajectory.on_output_material(faces, phi, h);
     }
     fn on_delay(&mut self, t: f64) {
         self.trajectory.on_delay(t);

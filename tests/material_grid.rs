@@ -2,6 +2,7 @@
 //! the falling interface on a few hundred cells, conserve colloid volume to round-off, and IDA
 //! (the DAE) and CVODE (the reduced ODE) agree.
 
+use crate::common;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::{GridKind, Params};
 use gelcollapse::simulation::{run, RunConfig, RunRecord, SolverSettings};
@@ -118,4 +119,83 @@ fn the_explicit_scheme_is_refused_on_the_material_grid() {
     };
     let e = config.validate().unwrap_err().to_string();
     assert!(e.contains("solver") && e.contains("material"), "{e}");
+}
+
+#[test]
+fn convergence_studies_read_the_interface_the_material_grid_measured() {
+    // converge's h(t) must be the material grid's own interface, not one re-measured on the
+    // resampled uniform profiles (0.802085 at N = 400, 2e-4 H off, before it was).
+    let r = material_run(0.25, 30.0, 400, SolverKind::Cvode, 1.0);
+    let measured = gelcollapse::convergence::observables::measure(&r);
+    let h1 = measured
+        .iter()
+        .find(|o| o.name == "h(1)")
+        .and_then(|o| o.value)
+        .expect("h(1) measured");
+    assert_eq!(h1, height_at(&r, 1.0));
+    assert!((h1 - 0.801873).abs() < 3e-5, "{h1}");
+    // The material cells are kept at every output time, and their phi times widths sums to
+    // the colloid volume phi0 H.
+    for s in &r.trajectory.snapshots {
+        let m = s.material.as_ref().expect("material cells at every output");
+        let volume: f64 = m
+            .faces
+            .windows(2)
+            .zip(&m.phi)
+            .map(|(f, p)| (f[1] - f[0]) * p)
+            .sum();
+        assert!((volume - 0.25).abs() < 1e-13, "t = {}: {volume}", s.t);
+    }
+}
+
+#[test]
+fn a_material_run_writes_its_cells_and_states_its_grid() {
+    let (_dir, out) = common::temp_out("material");
+    common::into(
+        &out,
+        &[
+            "run",
+            "--grid",
+            "material",
+            "--cells",
+            "200",
+            "--solver",
+            "cvode",
+            "--no-progress",
+        ],
+    )
+    .success()
+    .stdout(predicates::str::contains("material grid"));
+    let summary = common::read_json(&out.join("summary.json"));
+    assert_eq!(summary["grid"]["kind"], "material");
+    let top = summary["grid"]["initial_top_cell"].as_f64().unwrap();
+    assert!(
+        (top - 0.005f64.powi(2) * (0.005 + 0.1) / 1.1).abs() < 1e-12,
+        "{top}"
+    );
+    let convention = summary["results"]["T_d_convention"].as_str().unwrap();
+    assert!(convention.contains("top material cell"), "{convention}");
+    let cells = std::fs::read_to_string(out.join("material_cells.csv")).unwrap();
+    assert!(cells.starts_with("t,cell,z_bottom,z_top,phi\n"));
+    // 41 output times x 200 cells, and the header.
+    assert_eq!(cells.lines().count(), 41 * 200 + 1);
+}
+
+#[test]
+fn checkpoints_are_refused_on_the_material_grid_with_a_reason() {
+    let (_dir, out) = common::temp_out("material");
+    common::into(
+        &out,
+        &[
+            "run",
+            "--grid",
+            "material",
+            "--checkpoint-every",
+            "10",
+            "--no-progress",
+        ],
+    )
+    .code(2)
+    .stderr(predicates::str::contains("cannot be resumed"));
+    assert!(!out.join("summary.json").exists());
 }

@@ -290,6 +290,12 @@ pub fn checkpoint_interval(every: Option<f64>) -> Result<Option<Duration>, CliEr
 /// Runs the command.
 pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let (config, out) = resolve_run(args)?;
+    if config.params.grid == crate::physics::GridKind::Material && args.checkpoint_every.is_some() {
+        return Err(CliError::Input(
+            "--checkpoint-every does not apply to the material grid: its runs cannot be resumed from a checkpoint (they are short: 1e4 t_s on 400 cells takes about a second)"
+                .into(),
+        ));
+    }
     let mut opts = long_run_options(
         args.checkpoint_every,
         args.checkpoint.clone(),

@@ -2,7 +2,6 @@
 //! "Observables"), and the one with a known exact value.
 
 use crate::discretisation::{Column, Grid};
-use crate::observables::interface_height;
 use crate::physics::{DerivedScales, Model, Params};
 use crate::simulation::RunRecord;
 
@@ -70,18 +69,28 @@ pub fn velocity_layer(params: &Params, cells: usize) -> (f64, f64) {
 }
 
 /// Largest phi/phi0 within [`DEBRIS_WINDOW`] zeta below the interface at `t` (the debris
-/// maximum on top of the settling bulk, paper Fig. 2a), from the snapshot at `t`.
+/// maximum on top of the settling bulk, paper Fig. 2a), from the snapshot at `t`: its material
+/// cells (centres in the window) on the material grid, else its cells.
 pub fn debris_peak(record: &RunRecord, t: f64) -> Option<f64> {
     let s = record
         .trajectory
         .snapshots
         .iter()
         .find(|s| (s.t - t).abs() <= 1e-12 * t.max(1.0))?;
+    let phi0 = record.model.phi0;
+    let h = s.interface_height(phi0);
+    let lo = h - DEBRIS_WINDOW * record.derived.zeta;
+    if let Some(m) = &s.material {
+        return m
+            .faces
+            .windows(2)
+            .zip(&m.phi)
+            .filter(|(f, _)| (lo..=h).contains(&(0.5 * (f[0] + f[1]))))
+            .map(|(_, &p)| p / phi0)
+            .reduce(f64::max);
+    }
     let n = s.phi.len();
     let grid = Grid::new(n);
-    let phi0 = record.model.phi0;
-    let h = interface_height(&grid, &s.phi, phi0);
-    let lo = h - DEBRIS_WINDOW * record.derived.zeta;
     (0..n)
         .filter(|&k| {
             let z = grid.centre(k);
@@ -98,7 +107,6 @@ pub fn debris_peak(record: &RunRecord, t: f64) -> Option<f64> {
 pub fn measure(record: &RunRecord) -> Vec<Observable> {
     let ok = record.failure.is_none() && !record.stopped;
     let keep = |v: Option<f64>| v.filter(|_| ok);
-    let grid = Grid::new(record.config.params.cells);
     let phi0 = record.model.phi0;
     let mut out = Vec::new();
     for t in record.config.plan().times() {
@@ -110,7 +118,7 @@ pub fn measure(record: &RunRecord) -> Vec<Observable> {
             .snapshots
             .iter()
             .find(|s| (s.t - t).abs() <= 1e-12 * t.max(1.0))
-            .map(|s| interface_height(&grid, &s.phi, phi0));
+            .map(|s| s.interface_height(phi0));
         out.push(Observable {
             name: h_name(*t),
             unit: "H",

@@ -166,8 +166,8 @@ fn output(
 ) -> Result<(), (SolveError, f64)> {
     let v = stepper.velocity().map_err(|e| (e, t))?.to_vec();
     observer.on_output(t, stepper.phi(), &v);
-    if let Some((faces, phi)) = stepper.material_cells() {
-        observer.on_output_material(faces, phi);
+    if let (Some((faces, phi)), Some(h)) = (stepper.material_cells(), stepper.interface()) {
+        observer.on_output_material(faces, phi, h);
     }
     Ok(())
 }

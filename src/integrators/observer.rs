@@ -14,9 +14,9 @@ pub trait Observer {
     }
     /// At each requested output time, with the face velocities `v` [v_s] of that state.
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
-    /// Right after [`Self::on_output`], on the material grid: its faces [H] (N + 1) and the phi
-    /// of its cells (N).
-    fn on_output_material(&mut self, _faces: &[f64], _phi: &[f64]) {}
+    /// Right after [`Self::on_output`], on the material grid: its faces [H] (N + 1), the phi
+    /// of its cells (N) and the interface height it measured on them [H].
+    fn on_output_material(&mut self, _faces: &[f64], _phi: &[f64], _h: f64) {}
     /// When the delay event (top cell reaching phi0/2) is located, at `t` [t_s].
     fn on_delay(&mut self, t: f64);
     /// When `--solver auto` hands over from the explicit scheme to IDA, before IDA's first step:
@@ -62,10 +62,11 @@ impl Observer for Trajectory {
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.record_output(t, phi, v);
     }
-    fn on_output_material(&mut self, faces: &[f64], phi: &[f64]) {
+    fn on_output_material(&mut self, faces: &[f64], phi: &[f64], h: f64) {
         self.record_output_material(crate::observables::MaterialCells {
             faces: faces.to_vec(),
             phi: phi.to_vec(),
+            h,
         });
     }
     fn on_delay(&mut self, t: f64) {

@@ -25,6 +25,19 @@ pub struct MaterialCells {
     pub faces: Vec<f64>,
     /// phi of each material cell (N).
     pub phi: Vec<f64>,
+    /// The interface height measured on the material cells [H].
+    pub h: f64,
+}
+
+impl Snapshot {
+    /// The interface height of this state [H]: the one the material grid measured on its own
+    /// cells, else the fixed grid's convention on the cell averages ([`interface_height`]).
+    pub fn interface_height(&self, phi0: f64) -> f64 {
+        match &self.material {
+            Some(m) => m.h,
+            None => interface_height(&Grid::new(self.phi.len()), &self.phi, phi0),
+        }
+    }
 }
 
 /// Everything a run produced: the interface after every step, the snapshots, the delay time.

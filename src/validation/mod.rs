@@ -28,9 +28,8 @@ pub mod report;
 pub mod spatial;
 pub mod windows;
 
-use crate::discretisation::{Grid, Transport};
+use crate::discretisation::Transport;
 use crate::integrators::SolverKind;
-use crate::observables::interface_height;
 use crate::physics::Params;
 use crate::simulation::{run_with, Cancel, RunConfig, RunRecord, SolverSettings};
 use serde::{Deserialize, Serialize};
@@ -331,13 +330,12 @@ pub struct Samples {
 impl Samples {
     /// The samples of a run of this program: h from each output profile.
     pub fn of_run(r: &RunRecord) -> Self {
-        let grid = Grid::new(r.config.params.cells);
         let snaps = &r.trajectory.snapshots;
         Self {
             times: snaps.iter().map(|s| s.t).collect(),
             h: snaps
                 .iter()
-                .map(|s| interface_height(&grid, &s.phi, r.model.phi0))
+                .map(|s| s.interface_height(r.model.phi0))
                 .collect(),
             phi: snaps.iter().map(|s| s.phi.clone()).collect(),
             delay: r.trajectory.delay_time,
