@@ -109,13 +109,16 @@ impl RunConfig {
             errors.push(ParamError::new("max_steps", s.max_steps, ">= 1"));
         }
         if self.params.grid == GridKind::Material
-            && !matches!(s.kind, SolverKind::Ida | SolverKind::Cvode)
+            && !matches!(
+                s.kind,
+                SolverKind::Ida | SolverKind::Cvode | SolverKind::Auto
+            )
         {
             errors.push(ParamError::new(
                 "solver",
                 s.kind.name(),
-                "ida or cvode on the material grid (`--grid material`): the explicit scheme \
-                 is the paper's, on the fixed grid",
+                "ida, cvode or auto on the material grid (`--grid material`): the explicit \
+                 scheme is the paper's, on the fixed grid",
             ));
         }
         if errors.is_empty() {
@@ -435,9 +438,13 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
 }
 
 /// IDA or CVODE on the material grid (validation refuses the other backends there).
-fn material(settings: &SolverSettings) -> Box<dyn Integrator> {
+/// The material grid's integrator. `auto` takes CVODE up to [`AUTO_MATERIAL_IDA_AFTER`] t_s
+/// and IDA beyond (default case, N = 400 and 1000: CVODE in 0.3x-0.5x IDA's wall to 4 t_s; IDA
+/// in half CVODE's steps to 1e4 t_s, 10323 against 21676 at N = 400).
+fn material(settings: &SolverSettings, t_end: f64) -> Box<dyn Integrator> {
     let backend = match settings.kind {
         SolverKind::Cvode => MaterialBackend::Cvode,
+        SolverKind::Auto if t_end <= AUTO_MATERIAL_IDA_AFTER => MaterialBackend::Cvode,
         _ => MaterialBackend::Ida,
     };
     Box::new(MaterialSolver {
@@ -445,6 +452,9 @@ fn material(settings: &SolverSettings) -> Box<dyn Integrator> {
         ..MaterialSolver::new(backend, settings.rtol)
     })
 }
+
+/// The end time [t_s] beyond which `auto` on the material grid takes IDA ([`material`]).
+pub const AUTO_MATERIAL_IDA_AFTER: f64 = 50.0;
 
 fn explicit(settings: &SolverSettings) -> ExplicitEuler {
     let rule = match settings.dt {
@@ -493,6 +503,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         ),
     };
     let mut solver: Box<dyn Integrator> = match config.solver.kind {
+        _ if config.params.grid == GridKind::Material => material(&config.solver, config.t_end),
         SolverKind::Auto => {
             let mut a = auto(&config.solver);
             if let Some(b) = &before {
@@ -501,7 +512,6 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
             }
             Box::new(a)
         }
-        _ if config.params.grid == GridKind::Material => material(&config.solver),
         _ => integrator(&config.solver),
     };
     let mut recorder = Recorder {

@@ -199,3 +199,55 @@ fn checkpoints_are_refused_on_the_material_grid_with_a_reason() {
     .stderr(predicates::str::contains("cannot be resumed"));
     assert!(!out.join("summary.json").exists());
 }
+
+#[test]
+fn auto_takes_cvode_for_the_collapse_and_ida_for_long_compactions() {
+    for (t_end, expected) in [(1.0, "cvode"), (60.0, "ida")] {
+        let r = material_run(0.25, 30.0, 100, SolverKind::Auto, t_end);
+        assert_eq!(r.stats.name, expected, "t_end = {t_end}");
+    }
+}
+
+#[test]
+fn commands_that_run_only_on_the_fixed_grid_refuse_the_material_grid() {
+    for command in ["validate", "sensitivity"] {
+        let (_dir, out) = common::temp_out(command);
+        common::into(&out, &[command, "--grid", "material"])
+            .code(2)
+            .stderr(predicates::str::contains("`grid` = material"));
+        assert!(!out.exists(), "{command} wrote {}", out.display());
+    }
+}
+
+#[test]
+fn compare_takes_its_continuum_from_the_material_grid() {
+    // The interface of a material run on 100 cells against the material continuum of
+    // N = 100, 200, 400, 800: the reference names its grid.
+    let (_dir, out) = common::temp_out("run");
+    let args = [
+        "run",
+        "--grid",
+        "material",
+        "--cells",
+        "100",
+        "--t-end",
+        "1",
+        "--no-progress",
+    ];
+    common::into(&out, &args).success();
+    let solution = out.join("interface.csv");
+    let (_d2, cmp) = common::temp_out("compare");
+    let args = [
+        "compare",
+        "--grid",
+        "material",
+        "--solution",
+        solution.to_str().unwrap(),
+        "--reference-cells",
+        "100,200,400,800",
+        "--no-cache",
+    ];
+    common::into(&cmp, &args)
+        .success()
+        .stdout(predicates::str::contains("material grid"));
+}

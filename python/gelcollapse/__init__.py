@@ -202,7 +202,10 @@ class Result:
       (H - h_inf) with h_inf = phi0 / phi_m;
     - `times`: the output times; `h_times`: h at each output time (from that profile);
     - `z`: cell centres, `profiles`: phi at the output times (len(times) x cells);
-    - `z_faces`, `velocity`: the colloid velocity [v_s] on the faces (len(times) x (cells + 1)).
+    - `z_faces`, `velocity`: the colloid velocity [v_s] on the faces (len(times) x (cells + 1));
+    - on the material grid (`Case(grid="material")`), `profiles` and `velocity` are resampled to
+      the uniform cells, and `material_faces` (len(times) x (cells + 1)) [H] and `material_phi`
+      (len(times) x cells) hold the material cells themselves; None on the fixed grid.
 
     `summary` is the dict that `gelcollapse run` writes to summary.json for the same case.
     """
@@ -217,6 +220,8 @@ class Result:
         "z_faces",
         "profiles",
         "velocity",
+        "material_faces",
+        "material_phi",
         "summary",
         "failure",
         "t_reached",
@@ -225,6 +230,9 @@ class Result:
     def __init__(self, raw: Dict[str, Any]):
         for name in ("t", "h", "h_scaled", "times", "h_times", "z", "z_faces", "profiles", "velocity"):
             setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
+        for name in ("material_faces", "material_phi"):
+            value = raw.get(name)
+            setattr(self, name, None if value is None else np.ascontiguousarray(value, dtype=np.float64))
         self.summary: Dict[str, Any] = json.loads(raw["summary"])
         self.failure: Optional[str] = raw["failure"]
         self.t_reached: float = raw["t_reached"]

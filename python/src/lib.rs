@@ -17,7 +17,7 @@ use gelcollapse::cli::converge::ConvergeArgs;
 use gelcollapse::cli::CliError;
 use gelcollapse::comparison::{Profiles, Solution};
 use gelcollapse::integrators::SolverKind;
-use gelcollapse::observables::{interface_height, scaled_height};
+use gelcollapse::observables::scaled_height;
 use gelcollapse::physics::params::ParamErrors;
 use gelcollapse::physics::{Params, TransportKind};
 use gelcollapse::simulation::{run_with, Cancel, RunRecord};
@@ -220,14 +220,31 @@ fn record_dict<'py>(py: Python<'py>, record: &RunRecord) -> PyResult<Bound<'py, 
     d.set_item("h", PyArray1::from_vec(py, h))?;
     d.set_item("h_scaled", PyArray1::from_vec(py, h_scaled))?;
     d.set_item("times", trajectory.output_times().into_pyarray(py))?;
-    // h at the output times, from each profile: what `validate` compares (validation::compare).
-    let grid = gelcollapse::discretisation::Grid::new(record.config.params.cells);
+    // h at the output times, from each profile (the material grid's own, on it): what
+    // `validate` compares (validation::compare).
     let h_times: Vec<f64> = trajectory
         .snapshots
         .iter()
-        .map(|s| interface_height(&grid, &s.phi, record.model.phi0))
+        .map(|s| s.interface_height(record.model.phi0))
         .collect();
     d.set_item("h_times", PyArray1::from_vec(py, h_times))?;
+    // The material cells at the output times (rows), on the material grid.
+    let material: Vec<_> = trajectory
+        .snapshots
+        .iter()
+        .filter_map(|s| s.material.as_ref())
+        .collect();
+    if !material.is_empty() && material.len() == trajectory.snapshots.len() {
+        let rows = |f: &dyn Fn(&gelcollapse::observables::MaterialCells) -> &Vec<f64>| {
+            let width = f(material[0]).len();
+            let flat: Vec<f64> = material.iter().flat_map(|m| f(m).iter().copied()).collect();
+            ndarray::Array2::from_shape_vec((material.len(), width), flat)
+        };
+        let faces = rows(&|m| &m.faces).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let phi = rows(&|m| &m.phi).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        d.set_item("material_faces", faces.into_pyarray(py))?;
+        d.set_item("material_phi", phi.into_pyarray(py))?;
+    }
     d.set_item("z", trajectory.cell_centres().into_pyarray(py))?;
     d.set_item("z_faces", trajectory.faces().into_pyarray(py))?;
     d.set_item("profiles", trajectory.profiles().into_pyarray(py))?;

@@ -191,3 +191,17 @@ def test_to_pandas_where_pandas_is_installed():
     pd = pytest.importorskip("pandas")
     df = gc.run(gc.Case(cells=32), solver="cvode", t_end=0.2).to_pandas()
     assert list(df.columns) == ["t", "h", "h_scaled"] and isinstance(df, pd.DataFrame)
+
+
+def test_the_material_grid_from_python_gives_its_own_cells_and_interface():
+    r = gc.run(gc.Case(cells=400, grid="material"), solver="cvode", t_end=1, times=[0, 0.5, 1])
+    assert r.summary["grid"]["kind"] == "material"
+    assert r.material_faces.shape == (3, 401) and r.material_phi.shape == (3, 400)
+    widths = np.diff(r.material_faces, axis=1)
+    assert (widths > 0).all()
+    # Colloid volume phi0 H in every state, to round-off.
+    assert np.allclose((widths * r.material_phi).sum(axis=1), 0.25, rtol=0, atol=1e-13)
+    # h(1) against the fixed-grid WENO5 continuum 0.801873 (docs/model.md).
+    assert abs(r.h_times[2] - 0.801873) < 3e-5
+    fixed = gc.run(gc.Case(cells=64), solver="cvode", t_end=0.1, times=[0, 0.1])
+    assert fixed.material_faces is None and fixed.material_phi is None

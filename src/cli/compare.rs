@@ -198,7 +198,10 @@ pub fn table(c: &Comparison) -> String {
     let mut s = format!(
         "against the continuum (extrapolated from N = {:?}, {}{}):\n",
         k.reference_cells,
-        k.reference_transport.name(),
+        match k.reference_grid {
+            crate::physics::GridKind::Material => "material grid",
+            crate::physics::GridKind::Fixed => k.reference_transport.name(),
+        },
         if k.cached { ", cached" } else { "" }
     );
     s += &format!(

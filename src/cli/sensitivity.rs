@@ -137,6 +137,14 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
     errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     let sigma = args.sigma.unwrap_or(1e-3);
     errors.extend(positive("sigma", sigma, "[H]").map(|e| e.to_string()));
+    if params.grid == crate::physics::GridKind::Material {
+        errors.push(
+            "invalid `grid` = material: the sensitivities are CVODES' on the fixed grid \
+             (`--grid fixed`, with --transport); on the material grid, difference the h(t) of \
+             `gelcollapse run --grid material` runs with perturbed parameters"
+                .into(),
+        );
+    }
     if !errors.is_empty() {
         return Err(CliError::Input(errors.join("\n")));
     }

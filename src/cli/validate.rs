@@ -27,6 +27,14 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         ..RunArgs::default()
     };
     let (case, _) = resolve_run(&run_args)?;
+    if case.params.grid == crate::physics::GridKind::Material {
+        return Err(CliError::Input(
+            "invalid `grid` = material: validate judges the explicit scheme, which runs on the \
+             fixed grid, against a reference on that same grid (the time error alone); for the \
+             continuum, compare the explicit run with `gelcollapse compare --grid material`"
+                .into(),
+        ));
+    }
     let mut cfg = ValidationConfig::new(case);
     // validation.json records the case: name the backend its reference runs on.
     cfg.case.solver.kind = cfg.reference_solver();

@@ -162,8 +162,10 @@ pub struct L1Point {
 pub struct ContinuumErrors {
     /// Grids of the reference.
     pub reference_cells: Vec<usize>,
-    /// Its transport.
+    /// Its transport (on the fixed grid).
     pub reference_transport: TransportKind,
+    /// Its grid.
+    pub reference_grid: crate::physics::GridKind,
     /// Read from the cache.
     pub cached: bool,
     /// Every compared row.
@@ -441,6 +443,7 @@ pub fn compare(
     let continuum = ContinuumErrors {
         reference_cells: reference.cells.clone(),
         reference_transport: config.reference_transport,
+        reference_grid: config.case.params.grid,
         cached,
         max_abs_h,
         rms_h,
