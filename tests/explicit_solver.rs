@@ -28,7 +28,7 @@ fn interface_starts_at_the_top_never_rises_and_stays_above_h_inf() {
 
 #[test]
 fn linear_collapse_proceeds_at_the_bare_settling_speed() {
-    // Paper: "the interface settles at a constant velocity ... V_g" in real height (MODEL.md).
+    // Paper: "the interface settles at a constant velocity ... V_g" in real height (docs/model.md).
     let r = completed(&explicit_case(1000, 4.0, 0.5, vec![]));
     let lin = r.linear.expect("a linear regime");
     let rel = lin.speed / r.derived.V_g - 1.0;

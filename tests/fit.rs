@@ -119,7 +119,7 @@ fn assert_within(json: &serde_json::Value, name: &str, truth: f64, k: f64, max_r
     assert!(se > 0.0 && se < max_relative * truth, "{name}: se {se}");
 }
 
-/// ell of the default case: sqrt(9 z_max U (1 - e^-U)) (l_R / H) / k0 (MODEL.md).
+/// ell of the default case: sqrt(9 z_max U (1 - e^-U)) (l_R / H) / k0 (docs/model.md).
 fn default_ell() -> f64 {
     let u: f64 = 30.0;
     (9.0 * 12.0 * u * (1.0 - (-u).exp())).sqrt() * (1.3e-4 / H) / (3.0 * 2f64.sqrt())

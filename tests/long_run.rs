@@ -44,7 +44,7 @@ fn ida_and_auto_reach_1e3_t_s_at_n_1000_and_agree() {
     // IDA's step grows by orders of magnitude once the bed settles.
     assert!(ida.stats.max_step > 1.0, "{}", ida.stats.max_step);
     let h = auto.stats.handover.as_ref().expect("auto hands over");
-    // After the linear collapse (about 2.1 t_s for this case, MODEL.md), long before t_end.
+    // After the linear collapse (about 2.1 t_s for this case, docs/model.md), long before t_end.
     assert!(h.t > 1.5 && h.t < 10.0, "{h:?}");
     assert!(h.reason.contains("met the bed"), "{}", h.reason);
     let (a, b) = (ida.trajectory.h_last(), auto.trajectory.h_last());

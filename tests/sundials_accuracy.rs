@@ -79,7 +79,7 @@ fn explicit(cfl: f64) -> Run {
 #[test]
 fn calc_ic_reproduces_the_exact_initial_velocity_to_discretisation_accuracy() {
     // IDACalcIC solves the algebraic velocity equations from uniform phi0; the exact solution is
-    // V_g [cosh((1/2 - z)/zeta)/cosh(1/(2 zeta)) - 1] (MODEL.md, "Derived scales"). The
+    // V_g [cosh((1/2 - z)/zeta)/cosh(1/(2 zeta)) - 1] (docs/model.md, "Derived scales"). The
     // discretisation error falls at second order (velocity.rs), so refine twice.
     let mut errors = Vec::new();
     for cells in [250, 500, 1000] {

@@ -131,7 +131,7 @@ fn check_against_differences(
     for j in 0..n {
         let is_phi = j % 2 == 0;
         // Columns of colloid-free cells: the coupling is only one-sidedly differentiable there
-        // (MODEL.md, "Limits"), so they are differenced forwards; the sqrt(phi) in lambda gives
+        // (docs/model.md, "Limits"), so they are differenced forwards; the sqrt(phi) in lambda gives
         // that difference an O(sqrt(h)) bias, removed by Richardson extrapolation.
         let empty = is_phi && y[j] == 0.0;
         // Velocity columns: the residual is linear in v on each side of the upwind switch at

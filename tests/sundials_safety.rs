@@ -277,7 +277,7 @@ fn a_solver_whose_callback_panicked_is_poisoned() {
 #[test]
 fn a_column_trial_state_at_maximum_packing_is_recoverable_not_fatal() {
     // IDA must retry with a smaller step (positive flag), not stop, when a Newton iterate
-    // reaches phi_m, where s^(3/2) and 1/s are undefined (MODEL.md, "Limits").
+    // reaches phi_m, where s^(3/2) and 1/s are undefined (docs/model.md, "Limits").
     use gelcollapse::discretisation::jacobian::DaeLayout;
     use gelcollapse::discretisation::Grid;
     use gelcollapse::integrators::ida::ColumnDae;

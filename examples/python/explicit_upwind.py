@@ -2,7 +2,7 @@
 """A student's explicit solver of the gel-collapse model, judged by gelcollapse.compare.
 
 Ten lines of numpy (`solve` below) implement the paper's scheme: the colloid velocity on the
-cell faces from the tridiagonal stress balance (MODEL.md, "The semi-discrete system"), upwind
+cell faces from the tridiagonal stress balance (docs/model.md, "The semi-discrete system"), upwind
 fluxes, forward Euler with dt = cfl dz / max|v|. It is run at two CFL numbers and each result is
 held against gelcollapse's converged reference of the same case: against the continuum (the
 Richardson-extrapolated h with its error bar) and against IDA on the solver's own grid (its time
@@ -22,7 +22,7 @@ import gelcollapse as gc
 def solve(phi0, u, phi_m, z_max, k0, height, l_r, cells, times, cfl):
     """phi at `times` [t_s] on `cells` cells: the paper's explicit upwind scheme, natural units."""
     n, dz, b = cells, 1.0 / cells, 9 * z_max * u * -np.expm1(-u) * (l_r / height) ** 2
-    darcy = lambda p: (1 - p) * (1 - p / phi_m) ** 3 / k0**2  # A(phi), MODEL.md
+    darcy = lambda p: (1 - p) * (1 - p / phi_m) ** 3 / k0**2  # A(phi), docs/model.md
     lam = lambda p: p * b / ((np.sqrt(p) + 0.1 * (1 - p / phi_m) ** 1.5) ** 2 * (1 - p / phi_m))
 
     def velocity(phi):  # faces 1..N-1; v = 0 on the walls
@@ -47,7 +47,7 @@ def solve(phi0, u, phi_m, z_max, k0, height, l_r, cells, times, cfl):
 
 
 def interface(phi, phi0):
-    """h [H]: the highest crossing of phi0/2 between cell centres (MODEL.md, "Observables")."""
+    """h [H]: the highest crossing of phi0/2 between cell centres (docs/model.md, "Observables")."""
     n, level = phi.size, phi0 / 2
     if phi[-1] > level:
         return 1.0

@@ -39,7 +39,7 @@ def main() -> None:
 
     start = truth.replace(phi0=0.23, phi_m=0.72)
     f = gc.fit(start, t_sec, h_m, sigma=np.full(times.size, NOISE_M), free=["phi0", "phi_m", "ell"])
-    # ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 [H^2] (MODEL.md): the truth's stress length.
+    # ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 [H^2] (docs/model.md): the truth's stress length.
     c = truth
     ell_truth = np.sqrt(9 * c.z_max * c.u * -np.expm1(-c.u) * (c.l_r / c.height) ** 2) / c.k0
     print(f"\nfit ({f.summary['optimiser']['iterations']} iterations, chi2/dof = {f.chi2_per_dof:.3f}):")

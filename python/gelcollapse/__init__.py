@@ -600,7 +600,7 @@ def rate(case: Case, phi: Sequence[float]) -> Tuple[np.ndarray, np.ndarray]:
     bottom first), each in [0, phi_m). v [v_s]: the colloid velocity on the N + 1 faces from the
     stress balance (zero on the walls); dphi_dt [1/t_s]: d(phi)/dt of the semi-discrete volume
     balance with the case's transport, which sums to zero (mass is conserved). These are what
-    every solver here integrates (MODEL.md, "The semi-discrete system"): check a solver of your
+    every solver here integrates (docs/model.md, "The semi-discrete system"): check a solver of your
     own against them. Raises `CaseError` naming the first inadmissible cell.
     """
     if np.ndim(phi) != 1:

@@ -559,7 +559,7 @@ type ArrayPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 /// The model at one instant: for a profile `phi` of the case's cells (bottom first), the face
 /// velocities v [v_s] of the stress balance (N + 1, zero on the walls) and d(phi)/dt [1/t_s]
 /// of the semi-discrete volume balance with the case's transport: what every solver of this
-/// program integrates (MODEL.md, "The semi-discrete system").
+/// program integrates (docs/model.md, "The semi-discrete system").
 #[pyfunction]
 fn rate<'py>(py: Python<'py>, case: &str, phi: Vec<f64>) -> PyResult<ArrayPair<'py>> {
     let params = params_from_toml(case)?;

@@ -80,7 +80,7 @@ macro_rules! physics_flags {
     (reals { $($r:ident: $rh:literal, $rs:literal;)* }
      count { $c:ident: $ch:literal, $cs:literal; }
      choices { $($k:ident: $kt:ty, $kh:literal;)* }) => {
-        /// Physical inputs and the grid (defaults: the paper's simulation section, MODEL.md).
+        /// Physical inputs and the grid (defaults: the paper's simulation section, docs/model.md).
         #[derive(Debug, Default, Clone, Args)]
         pub struct PhysicsArgs {
             $(#[doc = $rh] #[arg(long, allow_hyphen_values = true)] pub $r: Option<f64>,)*

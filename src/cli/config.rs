@@ -113,7 +113,7 @@ pub fn read_config_text(path: &Path) -> Result<String, CliError> {
 
 /// A run longer than this [t_s] is "long": its outputs default to logarithmic times and its
 /// interface.png gets a log time axis (issue 5). 50 t_s is 25 times the end of the linear
-/// collapse of the default case (about 2 t_s, MODEL.md), where uniform outputs would leave the
+/// collapse of the default case (about 2 t_s, docs/model.md), where uniform outputs would leave the
 /// whole collapse between two snapshots.
 pub const LONG_RUN: f64 = 50.0;
 /// First logarithmic output time [t_s]: of the order of the linear collapse's start.

@@ -92,7 +92,7 @@ pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<Stri
         if fixed.iter().any(|(p, _)| *p == fitting::FitParameter::Ell) {
             errors.push(format!(
                 "`ell` cannot be fixed while `{q}` is free: {q} enters h(t) only through ell \
-                 (MODEL.md), so fitting it moves ell"
+                 (docs/model.md), so fitting it moves ell"
             ));
         }
     }

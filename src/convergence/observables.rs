@@ -1,4 +1,4 @@
-//! The scalars a convergence study follows, read off one [`RunRecord`] (MODEL.md,
+//! The scalars a convergence study follows, read off one [`RunRecord`] (docs/model.md,
 //! "Observables"), and the one with a known exact value.
 
 use crate::discretisation::{Column, Grid};

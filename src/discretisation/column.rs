@@ -64,7 +64,7 @@ impl Column {
         self.transport
     }
 
-    /// The initial condition: uniform phi0, no perturbation (MODEL.md).
+    /// The initial condition: uniform phi0, no perturbation (docs/model.md).
     pub fn initial_state(&self) -> Vec<f64> {
         vec![self.model.phi0; self.grid.cells]
     }
@@ -201,7 +201,7 @@ impl Column {
 
 /// Root function of the delay event, positive before T_d: (the wall value of phi) - phi0/2.
 ///
-/// Conventions (MODEL.md, "Observables"; docs/transport.md): with upwind transport the wall
+/// Conventions (docs/model.md, "Observables"; docs/transport.md): with upwind transport the wall
 /// value is the top cell's average, the paper's reading ("the top cell's phi equals phi0/2"),
 /// which makes T_d first order in dz whatever the scheme; with MUSCL and WENO5 it is the linear
 /// extrapolation of the two top cell averages to the wall, phi_top + (phi_top - phi_below)/2,

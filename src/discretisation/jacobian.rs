@@ -1,4 +1,4 @@
-//! The semi-explicit index-1 DAE of the column (MODEL.md, "The DAE handed to SUNDIALS"): its
+//! The semi-explicit index-1 DAE of the column (docs/model.md, "The DAE handed to SUNDIALS"): its
 //! interleaved unknowns, its residual and its analytic banded Jacobian.
 //!
 //! Unknowns (natural units): phi_k in the N cells (differential) and the interior face
@@ -246,7 +246,7 @@ pub fn velocity_rows_derivatives(
 /// the closure returns the derivative of the clamped side (0 in phi_b), but the states IDA
 /// visits lie on the admissible side phi_b >= 0, where the derivative of r = phi_a/(phi_a +
 /// phi_b) does not vanish: dC/dphi_b = 2 (A'(phi_f)/2 Lam(phi_a)/phi_a - A Lam(phi_a)/phi_a^2)
-/// (MODEL.md, "Limits"; A = G/k0^2). Evaluating at the smallest normal phi_b gives exactly that
+/// (docs/model.md, "Limits"; A = G/k0^2). Evaluating at the smallest normal phi_b gives exactly that
 /// derivative (it is continuous from above). At phi_a = phi_b = 0 the closure already returns
 /// the upward derivatives.
 #[inline]

@@ -47,7 +47,7 @@ pub const POSITION_FLOOR: f64 = 1e-14;
 
 /// The initial faces z_0 = 0, ..., z_N = 1 [H] of `cells` cells graded toward the lid:
 /// z_i = 1 - sigma^(p-1) (sigma + a)/(1 + a) with sigma = 1 - i/N, the exponent `p` >= 1 and
-/// a = [`LID_LAYER`] (docs/model.md, "Material grid"). Away from the lid this is the power
+/// a = [`LID_LAYER`] (docs/model.md, "The material grid"). Away from the lid this is the power
 /// grading 1 - sigma^p, whose coarsest cells, at the bottom, are about p/N thick.
 pub fn graded_faces(cells: usize, p: f64) -> Vec<f64> {
     let n = cells as f64;

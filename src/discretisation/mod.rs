@@ -1,4 +1,4 @@
-//! Staggered finite volumes (MODEL.md, "Discretisation"): phi in N cells, v_c on the N+1 faces
+//! Staggered finite volumes (docs/model.md, "Discretisation"): phi in N cells, v_c on the N+1 faces
 //! (zero on both walls), one tridiagonal velocity solve per evaluation, upwind fluxes.
 
 pub mod column;

@@ -21,7 +21,7 @@
 use super::grid::Grid;
 use crate::physics::Model;
 
-/// `phi d(ln Lam)/d(phi)` of the closure Lam = B phi^2 / W (MODEL.md, "Closures"), W =
+/// `phi d(ln Lam)/d(phi)` of the closure Lam = B phi^2 / W (docs/model.md, "Closures"), W =
 /// q s, q = phi + s sqrt(phi s)/5 + s^3/100 (the expanded form of [`Model::lam_denominator`]),
 /// s = 1 - phi/phi_m [-]: `2 - phi q'/q + phi/(phi_m s)` (doc, (L)), one square root.
 #[inline]
@@ -112,7 +112,7 @@ pub fn cell_symbol(
     let other = if k > 0 { phi[k - 1] } else { phi[1] };
     let pf = 0.5 * (p + other.max(0.0));
     let sf = 1.0 - pf / model.phi_m;
-    let f = (1.0 - pf) * sf * sf * sf / (model.k0 * model.k0 * pf); // F(phi_f), MODEL.md
+    let f = (1.0 - pf) * sf * sf * sf / (model.k0 * model.k0 * pf); // F(phi_f), docs/model.md
     let c = f * model.stress_coefficient(p) * inv_dz * inv_dz;
     let squeeze = (v[k] - v[k + 1]) * inv_dz; // -dv/dz [1/t_s]
     Some(CellSymbol {

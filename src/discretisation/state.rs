@@ -1,4 +1,4 @@
-//! Admissibility of a discrete state: 0 <= phi < phi_m in every cell (MODEL.md, "Limits").
+//! Admissibility of a discrete state: 0 <= phi < phi_m in every cell (docs/model.md, "Limits").
 
 use multiversion::multiversion;
 

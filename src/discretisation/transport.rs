@@ -1,4 +1,4 @@
-//! The face values of phi that the volume-balance fluxes carry (MODEL.md, "Discretisation":
+//! The face values of phi that the volume-balance fluxes carry (docs/model.md, "Discretisation":
 //! upwind fluxes J = v_c phi_face): the paper's first-order upwind cell value, or a limited
 //! piecewise-linear (MUSCL) reconstruction evaluated on the upwind side of the face.
 //!

@@ -1,4 +1,4 @@
-//! The instantaneous velocity problem (MODEL.md, "Closures"):
+//! The instantaneous velocity problem (docs/model.md, "Closures"):
 //! `v_c - F(phi) d/dz( Lam(phi) dv_c/dz ) = -G(phi)`, `v_c(0) = v_c(1) = 0`, in natural units.
 //!
 //! Discretised on the staggered grid with the stress `Lam_k (v_{k+1} - v_k)/dz` living in cell k

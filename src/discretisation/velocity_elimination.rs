@@ -3,7 +3,7 @@
 //! the reduced ODE (issue 13).
 //!
 //! The Newton matrix dF/dy + cj dF/dy' in blocks of the cell values p and the face velocities w
-//! (MODEL.md, "The DAE handed to SUNDIALS"; natural units, rows of phi in 1/t_s, rows of v in
+//! (docs/model.md, "The DAE handed to SUNDIALS"; natural units, rows of phi in 1/t_s, rows of v in
 //! v_s):
 //!
 //! ```text

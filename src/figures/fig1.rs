@@ -1,6 +1,6 @@
 //! Fig. 1: scaled interface height (h - h_inf)/(H - h_inf) against t/t_s for several phi0 and U,
 //! with dashed linear guides of slope (1 - phi0/phi_m)^-1 V_g (the linear-regime speed in the
-//! scaled coordinate, MODEL.md "Observables").
+//! scaled coordinate, docs/model.md "Observables").
 
 use super::{render, write_csv, FigureError, FigureSettings};
 use crate::io::chart::{palette, Chart, LineStyle, Panel, Series};

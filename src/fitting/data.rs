@@ -4,7 +4,7 @@
 //! Format: a header line naming the columns `t` and `h` and optionally `sigma` (the standard
 //! deviation of each h), in any order and beside other columns (which are ignored), then one row
 //! per measurement. Blank lines and lines starting with `#` are skipped. Units: SI (t in s, h
-//! and sigma in m) by default, or natural (t in t_s, h and sigma in H; MODEL.md, "Units and the
+//! and sigma in m) by default, or natural (t in t_s, h and sigma in H; docs/model.md, "Units and the
 //! paper's numbers"); both are converted to natural units with the case's own scales
 //! H = `height` and t_s = H / v_s ([`crate::physics::Units`]).
 //!

@@ -94,7 +94,7 @@ pub fn json(
         "derived": {
             "ell": ell,
             "ell_standard_error": ell_se,
-            "ell_definition": "ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 [H^2] (MODEL.md)",
+            "ell_definition": "ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 [H^2] (docs/model.md)",
             "t_s": best_units.time_s,
         },
         "covariance": result.covariance,

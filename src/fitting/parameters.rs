@@ -3,7 +3,7 @@
 //!
 //! # What h(t) depends on
 //! In natural units the dynamics depend on phi0, phi_m and the stress length
-//! ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 only (MODEL.md, "Useful facts"); measured times
+//! ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 only (docs/model.md, "Useful facts"); measured times
 //! in seconds add the time scale t_s = H / v_s. So a fit can free phi0, phi_m, ell and v_s. U,
 //! z_max, l_R and k0 enter only through ell: freeing one of them (the others fixed) works by the
 //! chain rule dh/dq = dh/d(ell) * d(ell)/dq, with
@@ -40,7 +40,7 @@ pub enum FitParameter {
     Phi0,
     /// Maximum packing fraction phi_m [-].
     PhiM,
-    /// Stress length ell [H] (MODEL.md, "Useful facts").
+    /// Stress length ell [H] (docs/model.md, "Useful facts").
     Ell,
     /// Stokes speed of one colloid v_s [m/s]: the time scale t_s = H / v_s.
     StokesSpeed,
@@ -141,7 +141,7 @@ impl FitParameter {
         }
     }
 
-    /// Sets it to `v` in `p`; ell by rescaling l_R (ell is proportional to l_R, MODEL.md).
+    /// Sets it to `v` in `p`; ell by rescaling l_R (ell is proportional to l_R, docs/model.md).
     pub fn set(self, p: &mut Params, v: f64) {
         match self {
             FitParameter::Phi0 => p.phi0 = v,
@@ -185,7 +185,7 @@ pub enum FreeError {
     #[error(
         "not identifiable: {0} and {1} cannot both be fitted: U, z_max, l_R and k0 enter h(t) \
          only through the stress length ell, ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 / k0^2 \
-         (MODEL.md, \"Useful facts\"), so h(t) determines ell alone and any split between them \
+         (docs/model.md, \"Useful facts\"), so h(t) determines ell alone and any split between them \
          is arbitrary; free `ell` (or one of them, the others fixed)"
     )]
     Degenerate(FitParameter, FitParameter),

@@ -4,7 +4,7 @@
 //! # Model at the data times
 //! The data's times t_i are in t_s0 = H / v_s0 of the starting case (data.rs). With a trial
 //! Stokes speed v_s the model's own natural time is tau_i = t_i v_s / v_s0 (t_s = H / v_s,
-//! MODEL.md "Units and the paper's numbers"), and h_model(t_i) = h(tau_i; phi0, phi_m, ell) [H].
+//! docs/model.md "Units and the paper's numbers"), and h_model(t_i) = h(tau_i; phi0, phi_m, ell) [H].
 //!
 //! # Jacobian
 //! CVODES forward sensitivities give dh/dphi0, dh/dphi_m and dh/d(ell) at each tau_i

@@ -8,7 +8,7 @@
 //!
 //! Handover criterion ([`HandoverRule`]): the interface speed, a secant of h(t) over a trailing
 //! window of `window_cells` cells crossed at V_g (window = window_cells dz / V_g), has first
-//! reached `speed_fraction` V_g (the linear collapse at speed V_g has started, MODEL.md
+//! reached `speed_fraction` V_g (the linear collapse at speed V_g has started, docs/model.md
 //! "Observables": the linear-regime speed is V_g in real height) and then fallen below it again
 //! (the linear collapse has ended: the interface meets the bed). The default fraction 1/2 lies
 //! well outside the 5% band that defines the linear regime

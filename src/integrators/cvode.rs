@@ -1,4 +1,4 @@
-//! CVODE on the reduced ODE d(phi)/dt = f(phi) of the column (MODEL.md, "The DAE handed to
+//! CVODE on the reduced ODE d(phi)/dt = f(phi) of the column (docs/model.md, "The DAE handed to
 //! SUNDIALS"), where f solves the tridiagonal velocity problem inside ([`Column::rate`]).
 //!
 //! BDF with Newton iterations. The exact Jacobian df/dphi is dense (the velocity at one face

@@ -1,4 +1,4 @@
-//! IDA on the semi-explicit index-1 DAE of the column (MODEL.md, "The DAE handed to SUNDIALS"):
+//! IDA on the semi-explicit index-1 DAE of the column (docs/model.md, "The DAE handed to SUNDIALS"):
 //! phi in the cells (differential) and the interior face velocities (algebraic), interleaved so
 //! that the analytic Jacobian is a band of half-width 2 ([`crate::discretisation::jacobian`]).
 //! By default IDA's Newton systems are solved with the velocities eliminated
@@ -419,7 +419,7 @@ pub(crate) fn sundials_advance(
 }
 
 /// IDACalcIC's starting point from `phi`: the face velocities of the velocity problem and the
-/// reduced ODE's d(phi)/dt (MODEL.md, "The DAE handed to SUNDIALS"), so that IDACalcIC starts
+/// reduced ODE's d(phi)/dt (docs/model.md, "The DAE handed to SUNDIALS"), so that IDACalcIC starts
 /// at the consistent values and only confirms them. From zero velocities its Newton iteration
 /// can fail: restarting IDA on the default case (N = 1000) from its state at t = 1100 t_s, as
 /// `resume` does, ended in IDA_LINESEARCH_FAIL (tests/long_run.rs). A state the velocity

@@ -1,7 +1,7 @@
 //! Error weights that respect the gap to maximum packing.
 //!
 //! In a compacting bed phi_k approaches phi_m, where the dilatational viscosity diverges and the
-//! permeability vanishes (MODEL.md, closures: Lam -> infinity, K ~ s^3 with s = 1 - phi/phi_m), so
+//! permeability vanishes (docs/model.md, closures: Lam -> infinity, K ~ s^3 with s = 1 - phi/phi_m), so
 //! the quantity the physics sees is the gap g_k = phi_m - phi_k, not phi_k itself. SUNDIALS'
 //! weights W_k = 1/(rtol |phi_k| + atol) allow an error of about rtol phi_m in a cell whatever
 //! its gap. On the default case (N = 1000) the top cell of the bed comes within 4.7e-6 of phi_m

@@ -1,4 +1,4 @@
-//! The gel-supernatant interface (MODEL.md, "Observables").
+//! The gel-supernatant interface (docs/model.md, "Observables").
 
 use crate::discretisation::Grid;
 

@@ -1,4 +1,4 @@
-//! The closures of the model in natural units (MODEL.md, "Closures" and "Limits").
+//! The closures of the model in natural units (docs/model.md, "Closures" and "Limits").
 //!
 //! Lengths in H, speeds in v_s. `Lam` is in H^2 (it multiplies d^2/dz^2), `F` and `K` are
 //! dimensionless, the gravity term `G` is a speed in v_s.
@@ -9,7 +9,7 @@ use serde::Serialize;
 /// The model of one case in natural units: everything the dynamics depend on.
 ///
 /// In natural units the dynamics depend only on phi0, phi_m, k0 and the single stress prefactor
-/// `B = 9 z_max U (1 - e^-U) (l_R/H)^2` (MODEL.md, "Useful facts"): z_max and l_R cannot be
+/// `B = 9 z_max U (1 - e^-U) (l_R/H)^2` (docs/model.md, "Useful facts"): z_max and l_R cannot be
 /// told apart by the dynamics.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Model {
@@ -52,13 +52,13 @@ impl Model {
         self.s(phi).powi(3) / (self.k0 * self.k0 * phi)
     }
 
-    /// Darcy factor F(phi) = (1 - phi) K(phi) (MODEL.md) [-]; infinite at phi = 0.
+    /// Darcy factor F(phi) = (1 - phi) K(phi) (docs/model.md) [-]; infinite at phi = 0.
     pub fn darcy_factor(&self, phi: f64) -> f64 {
         (1.0 - phi) * self.permeability(phi)
     }
 
     /// Stress coefficient Lam(phi) = sigma^2 lambda / mu in natural units [H^2]:
-    /// `B phi^2 / ([sqrt(phi) + s^(3/2)/10]^2 s)` (paper eq. lambda, MODEL.md).
+    /// `B phi^2 / ([sqrt(phi) + s^(3/2)/10]^2 s)` (paper eq. lambda, docs/model.md).
     pub fn stress_coefficient(&self, phi: f64) -> f64 {
         phi * self.lam_over_phi(phi)
     }
@@ -70,7 +70,7 @@ impl Model {
     }
 
     /// Hindered settling speed G(phi) = F v_g phi = (1 - phi)(1 - phi/phi_m)^3 [v_s], written in
-    /// closed form so that it stays finite at phi = 0 (MODEL.md, "Limits").
+    /// closed form so that it stays finite at phi = 0 (docs/model.md, "Limits").
     #[inline]
     pub fn settling_speed(&self, phi: f64) -> f64 {
         (1.0 - phi) * self.s(phi).powi(3)
@@ -131,7 +131,7 @@ impl Model {
     ///
     /// Written as `2 A(phi_f) r Lam(phi_a)/phi_a`, `A = (1 - phi)(1 - phi/phi_m)^3 / k0^2`,
     /// `r = phi_a/(phi_a + phi_b)`, so that it is finite (and -> 0) in colloid-free liquid where
-    /// F -> infinity and Lam -> 0 (MODEL.md, "Limits"). Negative trial values count as 0.
+    /// F -> infinity and Lam -> 0 (docs/model.md, "Limits"). Negative trial values count as 0.
     pub fn face_coupling(&self, phi_a: f64, phi_b: f64) -> f64 {
         self.face_coupling_with_derivatives(phi_a, phi_b).0
     }
@@ -295,7 +295,7 @@ mod tests {
 
     #[test]
     fn gravity_term_equals_darcy_factor_times_buoyancy() {
-        // F v_g phi = v_s (1 - phi)(1 - phi/phi_m)^3 with v_g = k0^2 v_s (MODEL.md).
+        // F v_g phi = v_s (1 - phi)(1 - phi/phi_m)^3 with v_g = k0^2 v_s (docs/model.md).
         let m = model();
         for &phi in &[1e-6, 0.1, 0.25, 0.5, 0.69] {
             let lhs = m.darcy_factor(phi) * m.k0 * m.k0 * phi;

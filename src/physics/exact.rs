@@ -14,7 +14,7 @@ pub fn initial_velocity(scales: &DerivedScales, z: f64) -> f64 {
 }
 
 /// Second derivative of [`initial_velocity`] at the walls, V_g / zeta^2 [v_s/H^2]: the paper's
-/// wall condition written with the right units (MODEL.md, "Derived scales").
+/// wall condition written with the right units (docs/model.md, "Derived scales").
 pub fn initial_wall_curvature(scales: &DerivedScales) -> f64 {
     scales.V_g / (scales.zeta * scales.zeta)
 }

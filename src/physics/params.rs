@@ -1,4 +1,4 @@
-//! Physical and grid inputs in SI, with MODEL.md's defaults, and their validation.
+//! Physical and grid inputs in SI, with docs/model.md's defaults, and their validation.
 
 use super::scheme::{GridKind, Limiter, TransportKind};
 use serde::{Deserialize, Serialize};
@@ -6,7 +6,7 @@ use std::fmt;
 
 /// Every input of one simulation case. Lengths in metres, speeds in m/s, the rest dimensionless.
 ///
-/// Defaults are the paper's simulation section (MODEL.md, "Units and the paper's numbers"); the
+/// Defaults are the paper's simulation section (docs/model.md, "Units and the paper's numbers"); the
 /// paper never states `z_max`, so 12 (the kissing number) is our choice.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -1,4 +1,4 @@
-//! Natural units (MODEL.md, "Units and the paper's numbers") and their conversion to SI.
+//! Natural units (docs/model.md, "Units and the paper's numbers") and their conversion to SI.
 //!
 //! The paper's "v_g = 1e-5 m/s" is read as the Stokes speed `v_s` of a single colloid, and time is
 //! measured in `t_s = H / v_s`: the reading under which the paper's figure text holds.

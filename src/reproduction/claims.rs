@@ -311,7 +311,7 @@ pub fn compute_claims(settings: &ClaimSettings) -> Result<Vec<Claim>, FigureErro
         &column(&lin_end),
         Rule::Near { target: 2.1, tol: 0.05 * 2.1 },
         REPRODUCED,
-        "Rule: within 5% of 2.1 t_s. Holds only with time in t_s = H/v_s, v_s the Stokes speed (MODEL.md); in H/v_g (v_g = k0^2 v_s) it would be 18x later.".into(),
+        "Rule: within 5% of 2.1 t_s. Holds only with time in t_s = H/v_s, v_s the Stokes speed (docs/model.md); in H/v_g (v_g = k0^2 v_s) it would be 18x later.".into(),
     ));
 
     let (_, bulk) = debris(&finest.default);
@@ -350,7 +350,7 @@ pub fn compute_claims(settings: &ClaimSettings) -> Result<Vec<Claim>, FigureErro
     let td_ratio = td_claim.bar.as_ref().map_or(td(finest), |b| b.centre) / td_theory;
     claims.push(Claim {
         note: format!(
-            "Rule: within 10% of the law. T_d / (a0 (1 - phi0/phi_m) tau_d) = {} (extrapolated). T_d converges at first order in dz (the top cell's thickness). With the MODEL.md convention (h < H as soon as the top cell drops below phi0/2) the delay is a fraction of the paper's; the paper does not say how its interface was located, which is the likeliest reason (its own text calls a0 'a fit parameter likely resulting from the way in which we define the gel interface').",
+            "Rule: within 10% of the law. T_d / (a0 (1 - phi0/phi_m) tau_d) = {} (extrapolated). T_d converges at first order in dz (the top cell's thickness). With the docs/model.md convention (h < H as soon as the top cell drops below phi0/2) the delay is a fraction of the paper's; the paper does not say how its interface was located, which is the likeliest reason (its own text calls a0 'a fit parameter likely resulting from the way in which we define the gel interface').",
             sig4(td_ratio)
         ),
         ..td_claim

@@ -4,7 +4,7 @@
 //!
 //! # Parameters
 //! In natural units (length H, speed v_s, time t_s) the dynamics depend on three numbers only
-//! (MODEL.md, "Useful facts"):
+//! (docs/model.md, "Useful facts"):
 //! - phi0, through the initial condition phi(z, 0) = phi0 alone (f does not contain it): its
 //!   sensitivity starts at 1 in every cell and has no forcing. It also sets the interface level
 //!   phi0/2, which [`interface_sensitivity`] accounts for.
@@ -122,7 +122,7 @@ impl Parameter {
 }
 
 /// The stress length ell = sqrt(B)/k0 [H] of `model`: ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 /
-/// k0^2 (MODEL.md, "Useful facts").
+/// k0^2 (docs/model.md, "Useful facts").
 pub fn ell(model: &Model) -> f64 {
     model.stress_prefactor.sqrt() / model.k0
 }

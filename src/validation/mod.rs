@@ -4,7 +4,7 @@
 //! Method, stated so that its numbers can be judged:
 //! - The reference is IDA (CVODE for a transport IDA does not run, WENO5) at a tight tolerance
 //!   (default rtol 1e-9) on the *same grid* as the explicit runs, so explicit minus reference is the time-discretisation error alone (both
-//!   solve the same semi-discrete system, MODEL.md "The DAE handed to SUNDIALS").
+//!   solve the same semi-discrete system, docs/model.md "The DAE handed to SUNDIALS").
 //! - The spatial error (issue 11) is that of grid N against the Richardson extrapolation of the
 //!   references on N, 2N and 4N cells, with the GCI of Celik et al., J. Fluids Eng. 130 (2008)
 //!   078001, and flagged where the sequence is not in the asymptotic range ([`spatial`]). The
