@@ -6,6 +6,7 @@ use crate::common;
 use gelcollapse::integrators::SolverKind;
 use gelcollapse::physics::{GridKind, Params};
 use gelcollapse::simulation::{run, RunConfig, RunRecord, SolverSettings};
+use predicates::prelude::PredicateBooleanExt;
 
 /// The fixed-grid WENO5 continuum of the default case (docs/transport.md: N = 1000 ... 16000,
 /// extrapolated or the N = 16000 value; bars <= 8.3e-6 H, T_d 1e-5 t_s).
@@ -250,4 +251,75 @@ fn compare_takes_its_continuum_from_the_material_grid() {
     common::into(&cmp, &args)
         .success()
         .stdout(predicates::str::contains("material grid"));
+}
+
+#[test]
+fn the_material_interface_is_a_smooth_function_of_phi0() {
+    // Central differences of h(1) in phi0 with relative steps 1e-5 and 1e-3 agree: on the fixed
+    // grid (upwind, N = 500) they give 0.4091 and 0.4035, the interpolated interface crossing
+    // a cell centre in between; on the material grid 0.39846 both (N = 400).
+    let slope = |rel: f64| {
+        let d = 0.25 * rel;
+        let hp = height_at(
+            &material_run(0.25 + d, 30.0, 200, SolverKind::Cvode, 1.0),
+            1.0,
+        );
+        let hm = height_at(
+            &material_run(0.25 - d, 30.0, 200, SolverKind::Cvode, 1.0),
+            1.0,
+        );
+        0.25 * (hp - hm) / (2.0 * d)
+    };
+    let (fine, coarse) = (slope(1e-5), slope(1e-3));
+    assert!(
+        (fine - coarse).abs() < 1e-3 * fine.abs(),
+        "{fine} against {coarse}"
+    );
+    assert!((fine - 0.39846).abs() < 4e-3, "{fine}");
+}
+
+#[test]
+fn an_interrupted_material_run_keeps_its_outputs_and_promises_no_resume() {
+    use std::process::Stdio;
+    let (_dir, out) = common::temp_out("material");
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
+        .args([
+            "run", "--grid", "material", "--cells", "4000", "--t-end", "1e4",
+        ])
+        .args(["--no-progress", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The manifest is written before the integration starts (4000 cells to 1e4 t_s take
+    // seconds even in a release build).
+    common::wait_for_file(&mut child, &out.join(".gelcollapse-run.json"));
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let (code, err) = common::terminate(child);
+    assert_eq!(code, Some(143), "{err}");
+    assert!(err.contains("cannot be resumed"), "{err}");
+    let summary = common::read_json(&out.join("summary.json"));
+    assert_eq!(summary["results"]["status"], "interrupted");
+    assert!(summary["results"].get("resume_with").is_none());
+    assert!(!out.join("checkpoint.gck").exists());
+    assert!(out.join("interface.csv").is_file());
+}
+
+#[test]
+fn a_material_grid_too_coarse_for_the_screening_length_is_named() {
+    // Default case: zeta = 0.0176 H, so N >= 6/zeta = 341 keeps two coarsest cells per zeta.
+    let (_dir, out) = common::temp_out("coarse");
+    let args = [
+        "run", "--grid", "material", "--cells", "100", "--t-end", "0.5",
+    ];
+    common::into(&out, &args)
+        .success()
+        .stderr(predicates::str::contains("--cells >= 341"));
+    let (_dir, out) = common::temp_out("fine");
+    let args = [
+        "run", "--grid", "material", "--cells", "400", "--t-end", "0.5",
+    ];
+    common::into(&out, &args)
+        .success()
+        .stderr(predicates::str::contains("coarsest").not());
 }

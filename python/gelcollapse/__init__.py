@@ -54,6 +54,7 @@ _CASE_FIELDS = (
     "cells",
     "transport",
     "limiter",
+    "grid",
 )
 
 
@@ -93,7 +94,8 @@ class Case:
     Every argument left as None takes the command line's default (`gelcollapse run --help`):
     phi0 = 0.25, u = 30, phi_m = 0.7, z_max = 12, k0 = 3 sqrt 2, height = 0.05 m,
     stokes_speed = 1e-5 m/s, l_r = 1.3e-4 m, a0 = 2.5, cells = 1000, transport = "upwind",
-    limiter = "van-leer". Raises `CaseError` (a ValueError) naming every bad field with its
+    limiter = "van-leer", grid = "fixed" ("material": cells that move with the gel, docs/model.md
+    "The material grid"). Raises `CaseError` (a ValueError) naming every bad field with its
     allowed range.
     """
 
@@ -113,6 +115,7 @@ class Case:
         cells: Optional[int] = None,
         transport: Optional[str] = None,
         limiter: Optional[str] = None,
+        grid: Optional[str] = None,
     ):
         arguments = dict(locals())
         given = {k: arguments[k] for k in _CASE_FIELDS if arguments[k] is not None}
@@ -124,7 +127,7 @@ class Case:
                         [("cells", repr(v), "a whole number >= 16")],
                     )
                 given[k] = int(v)
-            elif k in ("transport", "limiter"):
+            elif k in ("transport", "limiter", "grid"):
                 if not isinstance(v, str):
                     raise CaseError(f"invalid `{k}` = {v!r}: must be a string", [(k, repr(v), "a string")])
             else:

@@ -165,6 +165,23 @@ pub fn drive(
         if let Some(e) = monitor.error {
             return Err(CliError::Failed(e));
         }
+        let sig = signal.load(Ordering::Relaxed);
+        if record.stopped && sig != 0 && config.params.grid == crate::physics::GridKind::Material {
+            // No checkpoint: a material-grid run cannot be resumed (its faces are not kept).
+            write_partial(&record, out, None)?;
+            return Err(CliError::Interrupted {
+                signal: sig as i32,
+                message: format!(
+                    "interrupted by {} at t = {} t_s after {} steps; the outputs up to then are \
+                     in {} (status \"interrupted\"); a run on the material grid cannot be \
+                     resumed: run the command again",
+                    signal_name(sig as i32),
+                    record.trajectory.t_last(),
+                    record.stats.steps,
+                    out.display()
+                ),
+            });
+        }
         if record.stopped {
             let t = record.trajectory.t_last();
             let ck = Checkpoint::from_record(&record, out).map_err(CliError::Failed)?;
@@ -175,14 +192,9 @@ pub fn drive(
                 ))
             })?;
             owned = true;
-            let sig = signal.load(Ordering::Relaxed);
             if sig != 0 {
-                write_partial(&record, out, &opts.checkpoint)?;
-                let name = if sig as i32 == signal_hook::consts::SIGINT {
-                    "SIGINT"
-                } else {
-                    "SIGTERM"
-                };
+                write_partial(&record, out, Some(&opts.checkpoint))?;
+                let name = signal_name(sig as i32);
                 return Err(CliError::Interrupted {
                     signal: sig as i32,
                     message: format!(
@@ -222,10 +234,23 @@ pub fn drive(
     }
 }
 
+/// The name of the signal `sig` (SIGINT or SIGTERM, the ones a run stops on).
+fn signal_name(sig: i32) -> &'static str {
+    if sig == signal_hook::consts::SIGINT {
+        "SIGINT"
+    } else {
+        "SIGTERM"
+    }
+}
+
 /// The tables and plots of a run stopped by a signal, then its summary.json with
-/// `"status": "interrupted"`, the checkpoint and the time reached (the old summary is removed
-/// first, so a kill in between leaves no summary at all).
-fn write_partial(record: &RunRecord, out: &Path, checkpoint: &Path) -> Result<(), CliError> {
+/// `"status": "interrupted"`, the checkpoint (if one was written) and the time reached (the old
+/// summary is removed first, so a kill in between leaves no summary at all).
+fn write_partial(
+    record: &RunRecord,
+    out: &Path,
+    checkpoint: Option<&Path>,
+) -> Result<(), CliError> {
     use crate::io::{chart, run_plots, tables};
     let fail = |p: &Path, e: String| CliError::Failed(format!("cannot write {}: {e}", p.display()));
     let _ = std::fs::remove_file(out.join("summary.json"));
@@ -244,10 +269,12 @@ fn write_partial(record: &RunRecord, out: &Path, checkpoint: &Path) -> Result<()
     )
     .map_err(|e| fail(&p, e.to_string()))?;
     let mut summary = crate::io::summary::summary(record);
-    let ck = std::path::absolute(checkpoint).unwrap_or_else(|_| checkpoint.to_path_buf());
-    summary["results"]["checkpoint"] = serde_json::Value::from(ck.display().to_string());
-    summary["results"]["resume_with"] =
-        serde_json::Value::from(format!("gelcollapse resume {}", ck.display()));
+    if let Some(checkpoint) = checkpoint {
+        let ck = std::path::absolute(checkpoint).unwrap_or_else(|_| checkpoint.to_path_buf());
+        summary["results"]["checkpoint"] = serde_json::Value::from(ck.display().to_string());
+        summary["results"]["resume_with"] =
+            serde_json::Value::from(format!("gelcollapse resume {}", ck.display()));
+    }
     let p = out.join("summary.json");
     crate::io::summary::write_summary_value(&summary, &p).map_err(|e| fail(&p, e.to_string()))?;
     Ok(())
@@ -329,7 +356,18 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     }
     let scales = crate::physics::DerivedScales::new(&crate::physics::Model::new(p));
     let resolution = scales.zeta * p.cells as f64;
-    if resolution < 4.0 {
+    // The material grid's coarsest cells, at the bottom, are about DEFAULT_GRADING / N thick.
+    let coarsest = crate::discretisation::material::DEFAULT_GRADING;
+    if p.grid == crate::physics::GridKind::Material && resolution < 2.0 * coarsest {
+        crate::warn_line!(
+            "warning: the screening length spans {:.2} of the material grid's coarsest cells \
+             (zeta < 2 x 3/N, docs/model.md \"The material grid\"): h(t) is then off by more \
+             than about 1e-5 H, and where colloids land (on the bed, on the falling gel) a cell \
+             may be packed to phi_m, which stops the run with that error; use --cells >= {}",
+            resolution / coarsest,
+            (2.0 * coarsest / scales.zeta).ceil()
+        );
+    } else if p.grid == crate::physics::GridKind::Fixed && resolution < 4.0 {
         crate::warn_line!(
             "warning: the screening length spans {resolution:.2} cells (zeta/dz < 4): the top and \
              bottom layers are unresolved; use --cells >= {}",
