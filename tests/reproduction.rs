@@ -7,6 +7,7 @@
 use gelcollapse::cli::reproduce::settings;
 use gelcollapse::discretisation::{Limiter, TransportKind};
 use gelcollapse::integrators::SolverKind;
+use gelcollapse::physics::GridKind;
 use gelcollapse::reproduction::compute_claims;
 use gelcollapse::reproduction::table::section_heading;
 
@@ -27,14 +28,23 @@ fn section<'a>(table: &'a str, heading: &str) -> &'a str {
 }
 
 #[test]
-fn claims_table_coarsest_column_agrees_with_fresh_runs_for_both_transports() {
+fn claims_table_coarsest_column_agrees_with_fresh_runs_for_every_section() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/reproduction.md");
     let table = std::fs::read_to_string(path).expect("docs/reproduction.md is committed");
-    for transport in [
-        (TransportKind::Upwind, Limiter::VanLeer),
-        (TransportKind::Muscl, Limiter::VanLeer),
+    for (transport, grid) in [
+        ((TransportKind::Upwind, Limiter::VanLeer), GridKind::Fixed),
+        ((TransportKind::Muscl, Limiter::VanLeer), GridKind::Fixed),
+        (
+            (TransportKind::Upwind, Limiter::VanLeer),
+            GridKind::Material,
+        ),
     ] {
-        let probe = settings(vec![16], transport, SolverKind::Ida, 1e-6, None);
+        let on = |cells: Vec<usize>| {
+            let mut s = settings(cells, transport, SolverKind::Ida, 1e-6, None);
+            s.grid = grid;
+            s
+        };
+        let probe = on(vec![16]);
         let text = section(&table, &section_heading(&probe));
         let header = text
             .lines()
@@ -49,14 +59,7 @@ fn claims_table_coarsest_column_agrees_with_fresh_runs_for_both_transports() {
                     .map(|n| (i, n.parse::<usize>().unwrap()))
             })
             .expect("an N column");
-        let claims = compute_claims(&settings(
-            vec![coarsest],
-            transport,
-            SolverKind::Ida,
-            1e-6,
-            None,
-        ))
-        .unwrap();
+        let claims = compute_claims(&on(vec![coarsest])).unwrap();
         for claim in &claims {
             let row = text
                 .lines()

@@ -64,6 +64,7 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
         },
         quick: args.quick,
         transport: Default::default(),
+        grid: Default::default(),
         jobs: args
             .jobs
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),

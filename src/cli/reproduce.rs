@@ -24,6 +24,10 @@ pub struct ReproduceArgs {
         default_value = "upwind,muscl"
     )]
     pub transports: Vec<TransportKind>,
+    /// Also a section on the material grid (`--grid material`, docs/model.md): `--material
+    /// false` leaves it out.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub material: bool,
     /// Slope limiter of the MUSCL section.
     #[arg(long, value_enum, default_value = "van-leer")]
     pub limiter: Limiter,
@@ -52,6 +56,7 @@ pub fn settings(
     ClaimSettings {
         cells,
         transport,
+        grid: crate::physics::GridKind::Fixed,
         solver: SolverSettings {
             kind: solver,
             rtol,
@@ -98,6 +103,27 @@ pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
             args.jobs,
         );
         crate::say!("transport {}:", s.transport_label());
+        let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
+        for c in &claims {
+            crate::say!(
+                "  {:32} {:40} {}",
+                c.id,
+                c.verdict,
+                c.values.values().cloned().collect::<Vec<_>>().join("  ")
+            );
+        }
+        sections.push((s, claims));
+    }
+    if args.material {
+        let mut s = settings(
+            cells.clone(),
+            (TransportKind::Upwind, args.limiter),
+            args.solver,
+            args.rtol,
+            args.jobs,
+        );
+        s.grid = crate::physics::GridKind::Material;
+        crate::say!("{}:", s.transport_label());
         let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
         for c in &claims {
             crate::say!(

@@ -43,6 +43,8 @@ pub struct FigureSettings {
     pub quick: bool,
     /// Transport of every run, with its limiter (docs/transport.md).
     pub transport: (TransportKind, Limiter),
+    /// Grid of every run (the transport applies to the fixed grid).
+    pub grid: crate::physics::GridKind,
     /// Runs at once.
     pub jobs: usize,
 }
@@ -62,6 +64,7 @@ impl FigureSettings {
                 cells: self.cells,
                 transport: self.transport.0,
                 limiter: self.transport.1,
+                grid: self.grid,
                 ..Params::default()
             },
             t_end,

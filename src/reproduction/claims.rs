@@ -6,6 +6,7 @@ use crate::discretisation::{Limiter, TransportKind};
 use crate::figures::fig3::{fit_a0, measure};
 use crate::figures::{FigureError, FigureSettings};
 use crate::observables::h_at;
+use crate::physics::GridKind;
 use crate::simulation::{RunRecord, SolverSettings};
 use std::collections::BTreeMap;
 
@@ -16,16 +17,22 @@ pub struct ClaimSettings {
     pub cells: Vec<usize>,
     /// Solver of every run.
     pub solver: SolverSettings,
-    /// Transport of every run, with its limiter (ignored for upwind).
+    /// Transport of every run, with its limiter (ignored for upwind and on the material grid).
     pub transport: (TransportKind, Limiter),
+    /// Grid of every run.
+    pub grid: GridKind,
     /// Runs at once.
     pub jobs: usize,
 }
 
 impl ClaimSettings {
-    /// "upwind" or "muscl/van-leer", as the table's sections name the transport.
+    /// "upwind" or "muscl/van-leer", as the table's sections name the transport; "material
+    /// grid" on the material grid.
     pub fn transport_label(&self) -> String {
-        self.transport.0.with_limiter(self.transport.1).label()
+        match self.grid {
+            GridKind::Material => "material grid".into(),
+            GridKind::Fixed => self.transport.0.with_limiter(self.transport.1).label(),
+        }
     }
 }
 
@@ -126,6 +133,7 @@ fn measure_grid(settings: &ClaimSettings, cells: usize) -> Result<Measured, Figu
         solver: settings.solver.clone(),
         quick: false,
         transport: settings.transport,
+        grid: settings.grid,
         jobs: settings.jobs,
     };
     let t_end = 8.0;
@@ -333,7 +341,10 @@ pub fn compute_claims(settings: &ClaimSettings) -> Result<Vec<Claim>, FigureErro
         &column(&bottom),
         Rule::Above(1.05),
         REPRODUCED,
-        "Rule: above 1.05. The bottom cell's value depends on dz (it resolves the bed's sharp profile).".into(),
+        match settings.grid {
+            GridKind::Fixed => "Rule: above 1.05. The bottom cell's value depends on dz (it resolves the bed's sharp profile).".into(),
+            GridKind::Material => "Rule: above 1.05. The bottom cell of the profile resampled to N uniform cells; the material cells there are about 3/N H thick, so it converges as the fixed grid's does.".into(),
+        },
     ));
 
     let td = |m: &Measured| m.default.trajectory.delay_time.unwrap_or(f64::NAN);
@@ -350,8 +361,12 @@ pub fn compute_claims(settings: &ClaimSettings) -> Result<Vec<Claim>, FigureErro
     let td_ratio = td_claim.bar.as_ref().map_or(td(finest), |b| b.centre) / td_theory;
     claims.push(Claim {
         note: format!(
-            "Rule: within 10% of the law. T_d / (a0 (1 - phi0/phi_m) tau_d) = {} (extrapolated). T_d converges at first order in dz (the top cell's thickness). With the docs/model.md convention (h < H as soon as the top cell drops below phi0/2) the delay is a fraction of the paper's; the paper does not say how its interface was located, which is the likeliest reason (its own text calls a0 'a fit parameter likely resulting from the way in which we define the gel interface').",
-            sig4(td_ratio)
+            "Rule: within 10% of the law. T_d / (a0 (1 - phi0/phi_m) tau_d) = {} (extrapolated). {} With the docs/model.md convention (h < H as soon as the top cell drops below phi0/2) the delay is a fraction of the paper's; the paper does not say how its interface was located, which is the likeliest reason (its own text calls a0 'a fit parameter likely resulting from the way in which we define the gel interface').",
+            sig4(td_ratio),
+            match settings.grid {
+                GridKind::Fixed => "T_d converges at first order in dz (the top cell's thickness).",
+                GridKind::Material => "T_d converges at second order (the top material cell is about 0.09 N^-2 H thick): at N = 250 it is the fixed grids' extrapolated value.",
+            }
         ),
         ..td_claim
     });

@@ -4,7 +4,10 @@ use super::claims::{sig4, Claim, ClaimSettings, Rule};
 
 /// The heading of a transport's section ("## Transport: upwind").
 pub fn section_heading(settings: &ClaimSettings) -> String {
-    format!("## Transport: {}", settings.transport_label())
+    match settings.grid {
+        crate::physics::GridKind::Material => "## The material grid".to_string(),
+        crate::physics::GridKind::Fixed => format!("## Transport: {}", settings.transport_label()),
+    }
 }
 
 /// The heading line of the claims table for these grids.
@@ -96,7 +99,11 @@ pub fn render_markdown(sections: &[(ClaimSettings, Vec<Claim>)]) -> String {
          holds on part of it only is \"undecided\". Counts (three-regimes, exponential-compaction) \
          are judged on the finest grid. Numbers carry 4 significant digits; `tests/reproduction.rs` \
          recomputes the coarsest column of each section and checks it against this file. Nothing \
-         was tuned to make a row pass.\n\n",
+         was tuned to make a row pass. The transport sections run the paper's fixed grid; the \
+         last section, where present, runs the same claims on the material grid (cells that move \
+         with the gel, docs/model.md \"The material grid\"), an independent discretisation whose \
+         h(t) and T_d converge at second order: where its values already agree across grids, \
+         the verdicts do not depend on the grid.\n\n",
         crate::io::summary::version(),
     ));
     for (settings, claims) in sections {
