@@ -222,8 +222,8 @@ fn commands_that_run_only_on_the_fixed_grid_refuse_the_material_grid() {
 
 #[test]
 fn compare_takes_its_continuum_from_the_material_grid() {
-    // The interface of a material run on 100 cells against the material continuum of
-    // N = 100, 200, 400, 800: the reference names its grid.
+    // The interface of a material run on 100 cells against the continuum of N = 100, 200, 400,
+    // 800: the reference names its grid.
     let (_dir, out) = common::temp_out("run");
     let args = [
         "run",
@@ -240,17 +240,34 @@ fn compare_takes_its_continuum_from_the_material_grid() {
     let (_d2, cmp) = common::temp_out("compare");
     let args = [
         "compare",
-        "--grid",
-        "material",
         "--solution",
         solution.to_str().unwrap(),
         "--reference-cells",
         "100,200,400,800",
         "--no-cache",
     ];
+    // The material grid is the continuum reference by default ...
     common::into(&cmp, &args)
         .success()
         .stdout(predicates::str::contains("material grid"));
+    let json = common::read_json(&cmp.join("compare.json"));
+    let continuum = &json["comparison"]["continuum"];
+    assert_eq!(continuum["reference_grid"], "material");
+    // ... and a bar of a few 1e-6 H on these grids (the fixed grid's MUSCL: about 1e-3 H).
+    let bar = continuum["h"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["bar"].as_f64().unwrap_or(f64::INFINITY))
+        .fold(0.0, f64::max);
+    assert!(bar < 1e-4, "{bar}");
+    // Naming a transport means the fixed grid.
+    let (_d3, cmp) = common::temp_out("compare-muscl");
+    let mut fixed = args.to_vec();
+    fixed.extend(["--reference-transport", "muscl"]);
+    common::into(&cmp, &fixed)
+        .success()
+        .stdout(predicates::str::contains("muscl"));
 }
 
 #[test]

@@ -408,6 +408,7 @@ def compare(
     max_times: Optional[int] = None,
     cache: Any = True,
     jobs: Optional[int] = None,
+    reference_grid: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Errors of a solution this program did not compute, as `gelcollapse compare`; returns
     what compare.json holds.
@@ -421,8 +422,10 @@ def compare(
     `not_judged`, the reference cannot tell them from zero; T_d likewise; and the L1 error of
     each profile. `comparison.same_grid` (with profiles) holds `validate`'s errors against IDA
     on the solution's own grid. reference_cells: the grids (default 500, 1000, 2000, 4000);
-    reference_transport: "muscl" (default: second order, bars narrow enough to judge by) or
-    "upwind" for the continuum reference (the same-grid one uses the case's transport);
+    reference_grid: "material" (the default: cells that move with the gel, second order in h and
+    T_d) or "fixed" for the continuum reference, which on the fixed grid runs
+    reference_transport: "muscl" (the default there) or "upwind"; giving reference_transport
+    alone means the fixed grid (the same-grid reference uses the case's transport);
     cache: True (the default folder), a folder, or False (no cache).
     """
     keywords = dict(locals())

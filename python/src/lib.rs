@@ -337,7 +337,7 @@ fn validate(
 /// The errors of a solution given as arrays against the references of its case, as
 /// `gelcollapse compare` with the same flags; returns compare.json's text.
 #[pyfunction]
-#[pyo3(signature = (case, t, h, profiles=None, profile_times=None, delay_time=None, reference_cells=None, reference_transport=None, solver=None, rtol=None, max_times=None, cache=None, jobs=None))]
+#[pyo3(signature = (case, t, h, profiles=None, profile_times=None, delay_time=None, reference_cells=None, reference_transport=None, solver=None, rtol=None, max_times=None, cache=None, jobs=None, reference_grid=None))]
 #[allow(clippy::too_many_arguments)]
 fn compare(
     py: Python<'_>,
@@ -354,9 +354,21 @@ fn compare(
     max_times: Option<usize>,
     cache: Option<std::path::PathBuf>,
     jobs: Option<usize>,
+    reference_grid: Option<&str>,
 ) -> PyResult<String> {
     let params = params_from_toml(case)?;
     let args = CompareArgs {
+        reference_grid: reference_grid
+            .map(|s| {
+                <gelcollapse::physics::GridKind as clap::ValueEnum>::from_str(s, false).map_err(
+                    |_| {
+                        PyValueError::new_err(format!(
+                            "invalid `reference_grid` = {s:?}: must be material or fixed"
+                        ))
+                    },
+                )
+            })
+            .transpose()?,
         physics: PhysicsArgs::from_params(&params),
         reference_cells: list_spec(reference_cells),
         reference_transport: reference_transport

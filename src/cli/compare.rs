@@ -53,6 +53,11 @@ pub struct CompareArgs {
     /// case's `--transport`, the solution's own discretisation.
     #[arg(long, value_enum)]
     pub reference_transport: Option<TransportKind>,
+    /// Grid of the continuum reference: material (cells that move with the gel; h(t) and T_d
+    /// converge at second order, docs/model.md "The material grid") or fixed (with
+    /// --reference-transport) [default: material; fixed when --reference-transport is given].
+    #[arg(long, value_enum)]
+    pub reference_grid: Option<crate::physics::GridKind>,
     /// Backend of the continuum reference: cvode or ida [default: cvode].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
@@ -186,6 +191,13 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
         jobs: super::converge::default_jobs(args.jobs, cells.len()),
         reference_cells: cells,
         reference_transport: args.reference_transport.unwrap_or(TransportKind::Muscl),
+        reference_grid: args
+            .reference_grid
+            .unwrap_or(if args.reference_transport.is_some() {
+                crate::physics::GridKind::Fixed
+            } else {
+                crate::physics::GridKind::Material
+            }),
         max_times,
         cache,
     };
@@ -272,6 +284,7 @@ pub fn json_value(config: &CompareConfig, c: &Comparison) -> serde_json::Value {
         "params": &config.case.params,
         "reference": {
             "cells": &config.reference_cells,
+            "grid": config.reference_grid,
             "transport": config.reference_transport,
             "limiter": config.case.params.limiter,
             "solver": config.case.solver.kind.name(),

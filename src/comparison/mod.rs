@@ -60,6 +60,10 @@ pub struct CompareConfig {
     /// whose h converges where upwind's barely does (docs/transport.md), so that its bars are
     /// narrow enough to judge a solution by. The same-grid reference keeps the case's own.
     pub reference_transport: TransportKind,
+    /// Grid of the continuum reference: the material grid by default, whose h(t) and T_d
+    /// converge at second order (docs/model.md, "The material grid"); on the fixed grid it
+    /// runs `reference_transport`. The same-grid reference is always on the fixed grid.
+    pub reference_grid: crate::physics::GridKind,
     /// Most rows of h compared.
     pub max_times: usize,
     /// Folder of the reference cache (None: no cache).
@@ -291,6 +295,7 @@ fn continuum_study(config: &CompareConfig, times: &[f64]) -> StudyConfig {
         case: RunConfig {
             params: crate::physics::Params {
                 transport: config.reference_transport,
+                grid: config.reference_grid,
                 ..config.case.params.clone()
             },
             t_end: *times.last().expect("at least one time"),
@@ -443,7 +448,7 @@ pub fn compare(
     let continuum = ContinuumErrors {
         reference_cells: reference.cells.clone(),
         reference_transport: config.reference_transport,
-        reference_grid: config.case.params.grid,
+        reference_grid: config.reference_grid,
         cached,
         max_abs_h,
         rms_h,
@@ -506,11 +511,13 @@ fn same_grid(
             crate::physics::params::MIN_CELLS
         ));
     }
-    let case = RunConfig {
+    let mut case = RunConfig {
         t_end: *p.times.last().expect("checked non-empty"),
         times: p.times.clone(),
         ..config.case.clone()
     };
+    // The solution's own discretisation: cell averages on a uniform grid.
+    case.params.grid = crate::physics::GridKind::Fixed;
     let reference = ValidationConfig::new(case).reference_config(cells);
     progress(&format!(
         "same-grid reference: {} rtol {:e} on {cells} cells at {} profile times",
