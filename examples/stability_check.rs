@@ -138,7 +138,14 @@ fn main() {
             let speed = column.max_carrying_speed(&phi);
             let mut sb = StepBound::new(cells);
             let rule = sb
-                .rate(&column.model, &column.grid, &phi, &v, speed)
+                .rate(
+                    &column.model,
+                    &column.grid,
+                    &phi,
+                    &v,
+                    column.last_couplings(),
+                    speed,
+                )
                 .max(speed / column.grid.dz);
             let cheap_step = 1.0 / cheap.max(speed / column.grid.dz);
             println!(

@@ -5,9 +5,131 @@
 
 use crate::common;
 use common::{completed, explicit_case};
-use gelcollapse::discretisation::stability::{max_rate, StepBound};
+use gelcollapse::discretisation::stability::{
+    cell_symbol, max_rate, rate_bound, CachedRate, StepBound, BOUND_MAX_MARGIN,
+};
 use gelcollapse::discretisation::Column;
-use gelcollapse::integrators::SolverKind;
+use gelcollapse::integrators::observer::Observer;
+use gelcollapse::integrators::{ExplicitEuler, Integrator, OutputPlan, SolverKind, StepRule};
+use gelcollapse::physics::{Model, Params};
+
+/// Along an explicit run, at every accepted state: the rate of a [`CachedRate`] fed the states in
+/// turn (as the step rule feeds its own) against a fresh R' of that state, and R' against the
+/// sampled rate (B) and, every 500th state, the finely sampled supremum of every cell's symbol.
+struct BoundCheck {
+    column: Column,
+    rate: Vec<f64>,
+    cached: CachedRate,
+    states: u64,
+    /// The smallest cached rate / fresh R' seen, and at what t.
+    worst: (f64, f64),
+    /// The smallest R' / (B) and the largest R' / sup over the modes.
+    below_b: f64,
+    over_sup: f64,
+}
+
+impl Observer for BoundCheck {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        let c = &mut self.column;
+        c.rate(phi, &mut self.rate).unwrap();
+        let (v, coupling) = (c.last_velocity(), c.last_couplings());
+        let fresh = rate_bound(&c.model, &c.grid, phi, v, coupling);
+        let used = self.cached.rate(|| fresh);
+        if fresh > 0.0 && used / fresh < self.worst.0 {
+            self.worst = (used / fresh, t);
+        }
+        let (b, _) = max_rate(&c.model, &c.grid, phi, v, false);
+        if b > 0.0 {
+            self.below_b = self.below_b.min(fresh / b);
+        }
+        if self.states % 500 == 0 {
+            let sup = (0..phi.len())
+                .filter_map(|k| cell_symbol(&c.model, &c.grid, phi, v, k))
+                .map(|s| s.exact_rate())
+                .fold(0.0, f64::max);
+            if sup > 0.0 {
+                self.over_sup = self.over_sup.max(fresh / sup);
+            }
+        }
+        self.states += 1;
+    }
+    fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
+    fn on_delay(&mut self, _t: f64) {}
+}
+
+#[test]
+fn the_lazily_refreshed_bound_never_falls_below_a_fresh_one() {
+    // The step rule evaluates R' (rate_bound) at an interval set by its measured drift and uses
+    // it with a margin between evaluations (CachedRate, docs/explicit-stability.md, section 5).
+    // Along the default case's collapse and compaction (N = 1000, CFL 0.5, to 20 t_s) and a long
+    // compaction on a coarse grid (N = 200, CFL 1, to 1e3 t_s): at every accepted state the
+    // cached rate is at least 0.75 of the fresh R' of that state: a step at most 1.33x the
+    // every-step rule's where R' binds, which in the bed lies 3.9-29x below forward Euler's limit
+    // (doc, section 5). Measured: 0.87 (N = 1000) and 0.77 (N = 200) at worst, at jumps of the
+    // largest R'_k between the cells of the bed's checkerboard, which no drift measured before
+    // them announces (37 and 13 evaluations found R' above the margin). R' is evaluated at
+    // under a quarter of the states. R' itself is at least the sampled rate (B) (up to the rounding of c, read from the
+    // velocity solve) and at most twice the supremum over the modes.
+    for (cells, cfl, t_end) in [(1000, 0.5, 20.0), (200, 1.0, 1e3)] {
+        let model = Model::new(&Params {
+            cells,
+            ..Params::default()
+        });
+        let mut column = Column::new(model, cells);
+        let mut phi = column.initial_state();
+        let mut check = BoundCheck {
+            column: Column::new(model, cells),
+            rate: vec![0.0; cells],
+            cached: CachedRate::new(),
+            states: 0,
+            worst: (f64::INFINITY, 0.0),
+            below_b: f64::INFINITY,
+            over_sup: 0.0,
+        };
+        ExplicitEuler::new(StepRule::Cfl(cfl))
+            .integrate(
+                &mut column,
+                &mut phi,
+                &OutputPlan::new(vec![], t_end),
+                &mut check,
+            )
+            .expect("the default case runs");
+        let c = &check.cached;
+        eprintln!(
+            "N = {cells}, CFL {cfl}: {} states, {} evaluations of R', {} exceeded; cached / fresh \
+             >= {:.6} (t = {}), R' / (B) >= {:.6}, R' / sup <= {:.4}",
+            check.states,
+            c.refreshes,
+            c.exceeded,
+            check.worst.0,
+            check.worst.1,
+            check.below_b,
+            check.over_sup
+        );
+        assert!(
+            check.worst.0 >= 0.75,
+            "N = {cells}: cached rate {} of the fresh R' at t = {}",
+            check.worst.0,
+            check.worst.1
+        );
+        assert!(c.margin() <= BOUND_MAX_MARGIN);
+        assert!(
+            4 * c.refreshes < check.states,
+            "N = {cells}: {} evaluations",
+            c.refreshes
+        );
+        assert!(
+            check.below_b >= 1.0 - 1e-12,
+            "N = {cells}: R' / (B) = {}",
+            check.below_b
+        );
+        assert!(
+            check.over_sup <= 2.0,
+            "N = {cells}: R' / sup = {}",
+            check.over_sup
+        );
+    }
+}
 
 #[test]
 fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
@@ -163,7 +285,14 @@ fn the_step_bound_holds_against_dense_eigenvalues_along_a_long_run() {
         let speed = column.max_carrying_speed(phi);
         let mut bound = StepBound::new(cells);
         let rule = bound
-            .rate(&column.model, &column.grid, phi, &v, speed)
+            .rate(
+                &column.model,
+                &column.grid,
+                phi,
+                &v,
+                column.last_couplings(),
+                speed,
+            )
             .max(speed / column.grid.dz);
         let step = 1.0 / rule;
         assert!(step <= limit, "t = {t}: step {step:e} > limit {limit:e}");

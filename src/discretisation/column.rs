@@ -113,6 +113,13 @@ impl Column {
         &self.velocity
     }
 
+    /// The couplings (C-/dz^2, C+/dz^2 per face, N + 1 slots) of the last velocity solve: the c
+    /// of the explicit step bound ([`super::stability::rate_bound`]).
+    pub fn last_couplings(&self) -> (&[f64], &[f64]) {
+        let c = self.solver.coefficients();
+        (c.lower(), c.upper())
+    }
+
     /// d(phi)/dt [1/t_s] of the reduced ODE; also leaves the face velocities in
     /// [`Self::last_velocity`].
     pub fn rate(&mut self, phi: &[f64], dphidt: &mut [f64]) -> Result<(), StateError> {

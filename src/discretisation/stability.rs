@@ -11,6 +11,12 @@
 //! (doc, (B)). In pure transport R = max|v|/dz, the usual CFL. O(N), one square root per cell,
 //! no allocation. SSP-RK2 is stable wherever forward Euler is (doc, section 5) and keeps (B).
 //!
+//! The step rules do not evaluate (B) itself: [`rate_bound`] is an upper bound of every
+//! cell's `phi_k(x)` over all modes 0 <= x <= 1 (so of (B)), in closed form from the same a,
+//! beta, g and c, within 2x of that supremum, in one pass that vectorises and takes c from the
+//! velocity solve's own couplings; and [`CachedRate`] refreshes it at an interval adapted to its
+//! measured drift, using it with a margin in between (doc, section 5).
+//!
 //! (B) is 4-30x conservative in the bed (doc, section 4). The forward-Euler step rule
 //! ([`StepBound`], doc, eq. (K)) therefore also estimates the exact limit
 //! `L = min over eigenvalues of -2 Re(lambda)/|lambda|^2` of the assembled Jacobian by 40
@@ -20,6 +26,7 @@
 
 use super::grid::Grid;
 use crate::physics::Model;
+use multiversion::multiversion;
 
 /// `phi d(ln Lam)/d(phi)` of the closure Lam = B phi^2 / W (MODEL.md, "Closures"), W =
 /// q s, q = phi + s sqrt(phi s)/5 + s^3/100 (the expanded form of [`Model::lam_denominator`]),
@@ -136,6 +143,217 @@ pub fn max_rate(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], exact: bool)
         }
     }
     best
+}
+
+/// An upper bound R' of [`max_rate`] over the occupied cells, and of each cell's
+/// [`CellSymbol::phi`] over *all* modes 0 <= x <= 1, not only the sampled ones [1/t_s]
+/// (docs/explicit-stability.md, eq. (B')). `coupling` holds the couplings of the last velocity
+/// solve at `phi` ([`super::velocity::VelocityCoefficients`]: C+_i/dz^2 = F(phi_f,i)
+/// Lam(phi_i)/dz^2 on face i, the c of cell i; cell 0 takes C-_1/dz^2 of face 1), `v` its face
+/// velocities.
+///
+/// Why it is a bound. With P = a + 2 beta+ w, Q = a - g w, w = 1/(1 + 4 c x) in
+/// [1/(1 + 4c), 1], beta+ = max(beta, 0) (doc, eq. (S)):
+/// - x P = x a + 2 beta+ x/(1 + 4 c x) <= x a + 2 beta+/(1 + 4c), since x/(1 + 4cx) increases
+///   with x;
+/// - Q^2/P = (a - g w)^2/(a + 2 beta+ w) is a quadratic over a positive linear function of w,
+///   convex in w, so on 0 <= w <= 1 it is at most its larger end value: M = max(a, (a - g)^2/(a +
+///   2 beta+)) (w = 0 gives a^2/a = a);
+/// - so phi(x) = x P + (1 - x) Q^2/P <= x a + (1 - x) M + 2 beta+/(1 + 4c) <= M + 2 beta+/(1 + 4c)
+///   =: R'_k, since a <= M. A cell with P = 0 at every mode (a = beta+ = 0) counts 0, as in
+///   [`CellSymbol::phi`].
+///
+/// And R'_k <= 2 sup_x phi(x): (a - g)^2/(a + 2 beta+) = phi(0), a and 2 beta+/(1 + 4c) are each
+/// at most phi(1) = a + 2 beta+/(1 + 4c). So the step cfl/R' is never below half of the step the
+/// exact frozen-coefficient rate would give. beta, g and c are those of [`cell_symbol`] (c read
+/// from the velocity solve instead of the closures, so rounded differently); three divisions and
+/// one square root per cell, no branch, compiled for AVX2 as well (chosen at run time).
+pub fn rate_bound(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], coupling: Couplings) -> f64 {
+    let n = phi.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let (lower, upper) = coupling;
+    let consts = BoundConstants {
+        inv_dz: 1.0 / grid.dz,
+        phi_m: model.phi_m,
+        inv_phi_m: 1.0 / model.phi_m,
+    };
+    // Cell 0 (its outflow face is the wall: a = 0) on face 1's coupling C-_1, then cells 1..N-1
+    // on C+ of their outflow face.
+    let bottom = cell_bound(&consts, phi[0], phi[1], v[0], v[1], lower[1]);
+    let rest = cells_bound(&consts, &phi[1..n], &phi[..n - 1], &v[1..=n], &upper[1..n]);
+    if bottom > rest {
+        bottom
+    } else {
+        rest
+    }
+}
+
+/// The couplings C-/dz^2 and C+/dz^2 per face (N + 1 slots) of the last velocity solve.
+pub type Couplings<'a> = (&'a [f64], &'a [f64]);
+
+/// The constants of [`cell_bound`].
+struct BoundConstants {
+    inv_dz: f64,
+    phi_m: f64,
+    inv_phi_m: f64,
+}
+
+/// R'_k of [`rate_bound`] for a cell of value `p` over the cell `other` that shares its
+/// outflow face (the cell below; cell 0: the cell above), with the velocities `v_out` of its
+/// outflow face and `v_in` of the face above, and the coupling `c` of that face [1/t_s].
+#[inline(always)]
+fn cell_bound(k: &BoundConstants, p: f64, other: f64, v_out: f64, v_in: f64, c: f64) -> f64 {
+    let a = (-v_out).max(0.0) * k.inv_dz;
+    let squeeze = ((v_out - v_in) * k.inv_dz).max(0.0);
+    // g = phi |G'(phi_f)|/dz, |G'| = s^3 + 3 (1 - phi) s^2/phi_m ([`Model::settling_speed_derivative`]).
+    let pf = 0.5 * (p + other.max(0.0));
+    let sf = 1.0 - pf * k.inv_phi_m;
+    let g = p * (sf * sf * (sf + 3.0 * (1.0 - pf) * k.inv_phi_m)) * k.inv_dz;
+    // phi d(ln Lam)/d(phi) as in [`log_lam_slope`] (p > 0 and s > 0 in an occupied cell).
+    let s = 1.0 - p * k.inv_phi_m;
+    let r = (p.max(0.0) * s).sqrt();
+    let q = p + 0.2 * s * r + 0.01 * s * s * s;
+    let p_dq = p + 0.2 * (0.5 * s * r - 1.5 * p * r * k.inv_phi_m) - 0.03 * s * s * p * k.inv_phi_m;
+    let slope = 2.0 - p_dq / q + p / (k.phi_m - p);
+    let beta2 = 2.0 * (slope * squeeze).max(0.0) * c; // 2 beta+
+    let d = a + beta2;
+    let wave = (a - g) * (a - g) / d;
+    let m = if wave > a { wave } else { a };
+    let r = m + beta2 / (1.0 + 4.0 * c);
+    // Empty cells and cells with no damping at any mode (d = 0) count 0 (as cell_symbol, phi).
+    let occupied = p >= super::volume_balance::PHI_CARRIED && d > 0.0;
+    if occupied {
+        r
+    } else {
+        0.0
+    }
+}
+
+/// The largest [`cell_bound`] of cells 1..N-1: `phi`, the cells below `below`, the outflow and
+/// inflow velocities `v[k]`, `v[k+1]` (here `v` starts at the cells' outflow faces) and the
+/// couplings `c`, all indexed alike; four independent maxima so that the pass vectorises.
+#[multiversion(targets("x86_64+avx2"))]
+fn cells_bound(k: &BoundConstants, phi: &[f64], below: &[f64], v: &[f64], c: &[f64]) -> f64 {
+    const LANES: usize = 4;
+    let m = phi.len();
+    let (below, c, v_out, v_in) = (&below[..m], &c[..m], &v[..m], &v[1..=m]);
+    let mut best = [0.0f64; LANES];
+    for j in 0..m {
+        let r = cell_bound(k, phi[j], below[j], v_out[j], v_in[j], c[j]);
+        let b = &mut best[j % LANES];
+        *b = if r > *b { r } else { *b };
+    }
+    best.iter().fold(0.0f64, |m, &x| if x > m { x } else { m })
+}
+
+/// The factor on the measured drift of [`CachedRate`]: the margin covers this many times the
+/// drift the last interval's rate of change extrapolates to over the next interval [-].
+pub const DRIFT_SAFETY: f64 = 4.0;
+/// The largest margin of [`CachedRate`] [-]: an interval that would need more is halved until
+/// it does not (down to a refresh at every step, which needs none).
+pub const BOUND_MAX_MARGIN: f64 = 0.25;
+/// The smallest margin of [`CachedRate`] between refreshes [-], where the measured drift is less.
+pub const BOUND_MIN_MARGIN: f64 = 0.01;
+/// The longest interval between two evaluations of [`rate_bound`] [steps].
+pub const BOUND_MAX_INTERVAL: u32 = 16;
+
+/// [`rate_bound`] R' evaluated at an interval of 1 to [`BOUND_MAX_INTERVAL`] steps set by its
+/// measured drift, with a margin m in between: the rate is `(1 + m) R'` of the last evaluation
+/// (docs/explicit-stability.md, section 5, "The bound between refreshes").
+///
+/// At each evaluation the relative change of R' since the one before, over the k steps between
+/// them, gives a drift rate d = |R'_new / R'_old - 1| / k per step. The next interval k' is at
+/// most twice the last (starting from every step), and halved until the margin it needs,
+/// m = [`DRIFT_SAFETY`] d k' (at least [`BOUND_MIN_MARGIN`]), is at most [`BOUND_MAX_MARGIN`];
+/// at k' = 1 the value is used only at the state it was evaluated at, so m = 0 and the step is
+/// the every-step rule's. So between two evaluations the margin covers four times the drift the
+/// last interval's rate extrapolates to. A later evaluation that finds R' above `(1 + m)` times the one
+/// before counts in `exceeded` (the steps between may have used a rate below R') and drops the
+/// interval to every step. tests/stability.rs runs the rule along long runs and compares the
+/// rate at every step with a fresh R'.
+#[derive(Clone, Debug)]
+pub struct CachedRate {
+    /// R' at the last evaluation [1/t_s] (NaN before the first).
+    value: f64,
+    /// The margin m in use [-].
+    margin: f64,
+    /// Steps since the last evaluation, and the interval until the next.
+    since: u32,
+    interval: u32,
+    /// Evaluations of [`rate_bound`] so far.
+    pub refreshes: u64,
+    /// Evaluations that found R' above `(1 + m)` times the value used since the one before.
+    pub exceeded: u64,
+}
+
+impl Default for CachedRate {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CachedRate {
+    /// Nothing evaluated yet: the first call evaluates.
+    pub fn new() -> Self {
+        Self {
+            value: f64::NAN,
+            margin: 0.0,
+            since: 0,
+            interval: 1,
+            refreshes: 0,
+            exceeded: 0,
+        }
+    }
+
+    /// The margin in use [-] (0 when the value is evaluated at every step).
+    pub fn margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// `(1 + m) R'` [1/t_s], R' evaluated by `evaluate` when due.
+    #[inline]
+    pub fn rate(&mut self, evaluate: impl FnOnce() -> f64) -> f64 {
+        if self.since >= self.interval || self.value.is_nan() {
+            self.refresh(evaluate());
+        }
+        self.since += 1;
+        (1.0 + self.margin) * self.value
+    }
+
+    /// Takes the new value `new` of R' and sets the next interval and margin.
+    fn refresh(&mut self, new: f64) {
+        let old = self.value;
+        let per_step = if old.is_nan() {
+            f64::INFINITY
+        } else if new == old {
+            0.0
+        } else {
+            // (old = 0 < new: infinite.)
+            (new - old).abs() / old / f64::from(self.since.max(1))
+        };
+        // A value used only at its own state (since = 1) cannot have been exceeded.
+        let beyond = self.since > 1 && new > (1.0 + self.margin) * old;
+        self.exceeded += u64::from(beyond);
+        let mut k = if beyond || !per_step.is_finite() {
+            1
+        } else {
+            (2 * self.interval).min(BOUND_MAX_INTERVAL)
+        };
+        while k > 1 && DRIFT_SAFETY * per_step * f64::from(k) > BOUND_MAX_MARGIN {
+            k /= 2;
+        }
+        self.margin = if k == 1 {
+            0.0
+        } else {
+            (DRIFT_SAFETY * per_step * f64::from(k)).max(BOUND_MIN_MARGIN)
+        };
+        self.interval = k;
+        self.value = new;
+        self.since = 0;
+        self.refreshes += 1;
+    }
 }
 
 /// The Jacobian J = d(rate)/d(phi) of the reduced ODE (upwind transport) at one state, applied
@@ -520,28 +738,45 @@ fn hessenberg_into(a: &mut [Vec<Cx>], m: usize, rot: &mut [(Cx, Cx)], out: &mut 
 
 /// The fraction of the Krylov limit the step rule takes at cfl = 1.
 pub const KRYLOV_SAFETY: f64 = 0.6;
-/// Steps between Krylov refreshes (sooner when the cheap rate moves by more than
-/// `REFRESH_DRIFT` relatively).
+/// The shortest interval between Krylov refreshes [steps] (sooner when the bound moves by more
+/// than `REFRESH_DRIFT` relatively).
 pub const REFRESH_STEPS: u32 = 100;
-/// Relative change of the cheap rate [`max_rate`] that forces a Krylov refresh. (0.1 refreshed
-/// about every second step from 1e3 t_s on, the cheap rate's maximum jumping between cells:
-/// 4x the cost of a step; a drift of 50 % of the limit within a refresh leaves the step at
-/// 0.6 x 1.5 = 0.9 of it.)
+/// The longest interval between Krylov refreshes [steps].
+pub const REFRESH_MAX_STEPS: u32 = 3200;
+/// The change of the Krylov limit between two refreshes below which the interval doubles
+/// (above four times it, the interval halves, down to [`REFRESH_STEPS`]).
+pub const KRYLOV_DRIFT: f64 = 0.025;
+/// Relative change of the bound R' of [`rate_bound`] since the last Krylov refresh that forces
+/// one. (0.1 on the sampled rate (B) refreshed about every second step from 1e3 t_s on, its
+/// maximum jumping between cells: 4x the cost of a step; a drift of 50 % of the limit within a
+/// refresh leaves the step at 0.6 x 1.5 = 0.9 of it.)
 pub const REFRESH_DRIFT: f64 = 0.5;
 
-/// The stability rate of the step rule (docs/explicit-stability.md, eq. (K)): the cheap
-/// frozen-coefficient rate R of [`max_rate`] every step, and, where it binds (R > max|v|/dz),
-/// the Krylov rate 1/(S L_K) refreshed every [`REFRESH_STEPS`] steps, or sooner when R drifts:
-/// the step is `cfl / max(min(R, 1/(S L_K)), max|v|/dz)`.
+/// The stability rate of the step rule (docs/explicit-stability.md, eq. (K)): the bound R of
+/// [`CachedRate`] ([`rate_bound`] with its margin, refreshed on its measured drift), and, where
+/// it binds (R > max|v|/dz), the Krylov rate 1/(S L_K), refreshed at an interval between
+/// [`REFRESH_STEPS`] and [`REFRESH_MAX_STEPS`] steps adapted to the measured change of L_K
+/// between refreshes, or sooner when R drifts: the step is `cfl / max(min(R, 1/(S L_K)),
+/// max|v|/dz)`.
+///
+/// Why the Krylov rate still bounds forward Euler's limit between refreshes: S = 0.6 leaves the
+/// step within the limit while the limit has fallen by less than 40 % since the refresh; the
+/// interval grows (doubles) only after two consecutive refreshes found L_K changed by less than
+/// [`KRYLOV_DRIFT`] = 2.5 %, and halves when the change exceeds 10 %, so the interval is one over
+/// which the limit was just measured to move by well under the 40 %; an abrupt change moves R
+/// and forces a refresh (`REFRESH_DRIFT`).
 #[derive(Clone, Debug)]
 pub struct StepBound {
     lin: Linearisation,
     work: KrylovWork,
+    /// The frozen-coefficient bound, refreshed on its drift.
+    pub bound: CachedRate,
     /// 1/(S L_K) of the last refresh [1/t_s] (0 before the first).
     krylov_rate: f64,
-    /// The cheap rate at that refresh [1/t_s].
+    /// The bound R at that refresh [1/t_s].
     cheap_then: f64,
     since: u32,
+    interval: u32,
     /// Refreshes so far.
     pub refreshes: u64,
 }
@@ -552,40 +787,74 @@ impl StepBound {
         Self {
             lin: Linearisation::new(cells),
             work: KrylovWork::new(cells),
+            bound: CachedRate::new(),
             krylov_rate: 0.0,
             cheap_then: 0.0,
             since: 0,
+            interval: REFRESH_STEPS,
             refreshes: 0,
         }
     }
 
-    /// The rate [1/t_s] of the state `phi` with face velocities `v`, whose largest carrying
-    /// speed is `speed` [v_s]: the step at `cfl` is `cfl / max(rate, speed/dz)`.
-    pub fn rate(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64], speed: f64) -> f64 {
-        let cheap = max_rate(model, grid, phi, v, false).0;
+    /// The rate [1/t_s] of the state `phi` with face velocities `v` and the couplings of the
+    /// velocity solve there ([`rate_bound`]), whose largest carrying speed is `speed` [v_s]: the
+    /// step at `cfl` is `cfl / max(rate, speed/dz)`.
+    pub fn rate(
+        &mut self,
+        model: &Model,
+        grid: &Grid,
+        phi: &[f64],
+        v: &[f64],
+        coupling: Couplings,
+        speed: f64,
+    ) -> f64 {
+        let cheap = self
+            .bound
+            .rate(|| rate_bound(model, grid, phi, v, coupling));
         if cheap <= speed / grid.dz {
-            // Transport binds: the cheap rate already lies below it.
+            // Transport binds: the bound already lies below it.
             self.since = self.since.saturating_add(1);
             return cheap;
         }
         // (NaN before the first refresh: cheap_then = 0.)
         let steady = (cheap / self.cheap_then - 1.0).abs() <= REFRESH_DRIFT;
-        if self.krylov_rate == 0.0 || self.since >= REFRESH_STEPS || !steady {
-            self.refresh(model, grid, phi, v, cheap);
+        if self.krylov_rate == 0.0 || self.since >= self.interval || !steady {
+            self.refresh(model, grid, phi, v, cheap, steady);
         }
         self.since = self.since.saturating_add(1);
         cheap.min(self.krylov_rate)
     }
 
-    /// Recomputes the Krylov rate at `phi`.
-    fn refresh(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &[f64], cheap: f64) {
+    /// Recomputes the Krylov rate at `phi`; `due` when the interval ran out with R steady (the
+    /// change of L_K since the last refresh then sets the next interval).
+    fn refresh(
+        &mut self,
+        model: &Model,
+        grid: &Grid,
+        phi: &[f64],
+        v: &[f64],
+        cheap: f64,
+        due: bool,
+    ) {
         self.lin.assemble(model, grid, phi, v);
         let (limit, _) = krylov_limit(&mut self.lin, phi, &mut self.work);
-        self.krylov_rate = if limit.is_finite() && limit > 0.0 {
+        let rate = if limit.is_finite() && limit > 0.0 {
             1.0 / (KRYLOV_SAFETY * limit)
         } else {
             cheap
         };
+        let consecutive = due && self.krylov_rate > 0.0 && self.since <= 2 * self.interval;
+        if consecutive {
+            let change = (rate / self.krylov_rate - 1.0).abs();
+            if change < KRYLOV_DRIFT {
+                self.interval = (2 * self.interval).min(REFRESH_MAX_STEPS);
+            } else if change > 4.0 * KRYLOV_DRIFT {
+                self.interval = (self.interval / 2).max(REFRESH_STEPS);
+            }
+        } else if !due {
+            self.interval = REFRESH_STEPS;
+        }
+        self.krylov_rate = rate;
         self.cheap_then = cheap;
         self.since = 0;
         self.refreshes += 1;
@@ -596,6 +865,48 @@ impl StepBound {
 mod tests {
     use super::*;
     use crate::physics::Params;
+
+    /// Feeds `values` (one per step) to a fresh [`CachedRate`]; returns it and the smallest
+    /// rate / value seen.
+    fn feed(values: impl Iterator<Item = f64>) -> (CachedRate, f64) {
+        let mut c = CachedRate::new();
+        let mut worst = f64::INFINITY;
+        for x in values {
+            worst = worst.min(c.rate(|| x) / x);
+        }
+        (c, worst)
+    }
+
+    #[test]
+    fn the_cached_rate_spaces_its_evaluations_by_the_drift() {
+        // Constant: every step until the interval has doubled to its longest, then the floor
+        // margin (1 %): evaluations at steps 0, 1, 3, 7, then 15, 31, ..., 991 (intervals 1, 2, 4,
+        // 8, then 16).
+        let (c, worst) = feed(std::iter::repeat(3.0).take(1000));
+        assert_eq!(c.interval, BOUND_MAX_INTERVAL);
+        assert_eq!(c.margin(), BOUND_MIN_MARGIN);
+        assert_eq!(c.refreshes, 4 + 62);
+        assert_eq!((c.exceeded, worst), (0, 1.0));
+        // A steady growth of 1 % per step: m = 4 (0.01) k <= 0.25 allows k = 4 at most (m = 16 %),
+        // and the cached rate stays above the value at every step.
+        let (c, worst) = feed((0..2000).map(|j| 1.01f64.powi(j)));
+        assert_eq!(c.interval, 4);
+        assert!(worst >= 1.0, "{worst}");
+        assert_eq!(c.exceeded, 0);
+        // 5 % per step: 4 (0.05) 2 = 0.4 > 0.25, so every step, no margin, exact.
+        let (c, worst) = feed((0..200).map(|j| 1.05f64.powi(j)));
+        assert_eq!((c.interval, c.margin(), c.refreshes), (1, 0.0, 200));
+        assert_eq!(worst, 1.0);
+        // A jump of 2x after a long constant stretch is found at the next evaluation (counted),
+        // used below the value until then, and drops the interval to every step.
+        let (c, worst) = feed((0..500).map(|j| if j < 400 { 1.0 } else { 2.0 }));
+        assert_eq!(c.exceeded, 1);
+        assert!(worst < 1.0);
+        assert_eq!(
+            c.interval, 16,
+            "back to the longest interval after 100 constant steps"
+        );
+    }
 
     #[test]
     fn hessenberg_eigenvalues_match_nalgebra() {

@@ -146,6 +146,11 @@ impl VelocitySolver {
         }
     }
 
+    /// The coefficients of the last [`Self::solve`].
+    pub fn coefficients(&self) -> &VelocityCoefficients {
+        &self.coefficients
+    }
+
     /// Solves for the face velocities `v` (length N+1, walls set to zero) given cell values `phi`
     /// (length N, each in [0, phi_m); negative trial values are treated as 0 in the
     /// coefficients): the [`VelocityCoefficients`], then one elimination from each wall at once.

@@ -96,6 +96,7 @@ impl ExplicitEuler {
                 &column.grid,
                 phi,
                 column.last_velocity(),
+                column.last_couplings(),
                 speed,
             ),
         }
@@ -457,6 +458,7 @@ mod tests {
                             &column.grid,
                             &phi,
                             column.last_velocity(),
+                            column.last_couplings(),
                             speed,
                         );
                         let stab = bound.max(speed / column.grid.dz);

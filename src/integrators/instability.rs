@@ -12,6 +12,7 @@
 //! steps at 3-5x forward Euler's limit (measured, section 6). One pass over the cells, no
 //! division, no allocation.
 
+use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 /// Consecutive steps of growth before the detector may fire.
@@ -89,7 +90,7 @@ impl Detector {
         if self.fired {
             return None;
         }
-        let (amp, lo, hi, scale) = alternation(phi, rate);
+        let (amp, scale) = alternation_amplitude(phi, rate);
         // An alternation at round-off (below 1e-9 of the largest rate) is noise, not a mode.
         let significant = amp > 1e-9 * scale;
         if significant && self.last > 1e-9 * scale && amp > STEP_GAIN * self.last {
@@ -104,6 +105,8 @@ impl Detector {
         let growth = amp / self.base;
         if self.streak >= STREAK && growth >= GAIN {
             self.fired = true;
+            // Which cells: the scalar pass, once.
+            let (_, lo, hi, _) = alternation(phi, rate);
             return Some(Instability {
                 t,
                 step,
@@ -145,6 +148,57 @@ pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
     (amp, lo.min(hi), hi, scale)
 }
 
+/// The amplitude and the largest |r_k| of [`alternation`], bit for bit, without the cells: a
+/// cell lies in a run of at least [`RUN`] alternating cells exactly when one of the windows of
+/// `RUN` consecutive cells holding it alternates throughout (each of its last `RUN - 1` cells
+/// occupied and of the opposite sign to the cell below), so the amplitude is the largest |r_k|
+/// over the cells of alternating windows. Every window is tested on its own, with no run to
+/// carry from cell to cell, in four independent lanes: the pass vectorises (compiled for AVX2
+/// as well, chosen at run time; the same comparisons and maxima either way).
+#[multiversion(targets("x86_64+avx2"))]
+pub fn alternation_amplitude(phi: &[f64], rate: &[f64]) -> (f64, f64) {
+    const LANES: usize = 4;
+    let n = phi.len().min(rate.len());
+    let (phi, rate) = (&phi[..n], &rate[..n]);
+    let mut scale = [0.0f64; LANES];
+    for (i, r) in rate.iter().enumerate() {
+        let (m, x) = (&mut scale[i % LANES], r.abs());
+        *m = if x > *m { x } else { *m };
+    }
+    let mut amp = [0.0f64; LANES];
+    if n >= RUN {
+        let windows = n + 1 - RUN;
+        let floor = crate::discretisation::volume_balance::PHI_CARRIED;
+        let (r0, r1, r2, r3) = (&rate[..windows], &rate[1..], &rate[2..], &rate[3..]);
+        let (p1, p2, p3) = (&phi[1..], &phi[2..], &phi[3..]);
+        for j in 0..windows {
+            let alternates = (r0[j] * r1[j] < 0.0)
+                & (r1[j] * r2[j] < 0.0)
+                & (r2[j] * r3[j] < 0.0)
+                & (p1[j] >= floor)
+                & (p2[j] >= floor)
+                & (p3[j] >= floor);
+            let (a, b) = (r0[j].abs(), r1[j].abs());
+            let (c, d) = (r2[j].abs(), r3[j].abs());
+            let ab = if a > b { a } else { b };
+            let cd = if c > d { c } else { d };
+            let x = if alternates {
+                if ab > cd {
+                    ab
+                } else {
+                    cd
+                }
+            } else {
+                0.0
+            };
+            let m = &mut amp[j % LANES];
+            *m = if x > *m { x } else { *m };
+        }
+    }
+    let fold = |x: [f64; LANES]| x.iter().fold(0.0f64, |m, &y| if y > m { y } else { m });
+    (fold(amp), fold(scale))
+}
+
 /// A cell that holds colloids: at or above the carried floor (`volume_balance::PHI_CARRIED`);
 /// the traces an emptied cell leaves below it are empty.
 #[inline]
@@ -155,6 +209,33 @@ fn occupied(phi: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vectorised_amplitude_is_the_runs_amplitude() {
+        // Random signs, zero rates, empty cells (an empty run start counts, an empty cell
+        // inside does not continue a run), lengths around the window and lane sizes.
+        let mut uniform = crate::test_util::uniform(7);
+        let mut next = move || uniform() + 0.5; // [0, 1)
+        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 33, 1000] {
+            for _ in 0..200 {
+                let phi: Vec<f64> = (0..n)
+                    .map(|_| if next() < 0.1 { 0.0 } else { 0.3 })
+                    .collect();
+                let rate: Vec<f64> = (0..n)
+                    .map(|_| {
+                        let u = next();
+                        if u < 0.05 {
+                            0.0
+                        } else {
+                            (u - 0.5) * next()
+                        }
+                    })
+                    .collect();
+                let (amp, _, _, scale) = alternation(&phi, &rate);
+                assert_eq!(alternation_amplitude(&phi, &rate), (amp, scale), "n = {n}");
+            }
+        }
+    }
 
     #[test]
     fn fires_on_a_growing_alternation_only() {

@@ -19,8 +19,10 @@
 //!
 //! Step choice ([`StepRule::Cfl`]): dt = cfl / R with R the larger of speed/dz, speed the
 //! largest outflow per unit content of a cell ([`crate::discretisation::transport::muscl_fluxes`];
-//! any cfl <= 1 keeps a stage >= 0), and the stability rate of the bed's modes
-//! ([`stability::max_rate`], docs/explicit-stability.md); and no cell closing more than `cfl` of
+//! any cfl <= 1 keeps a stage >= 0), and the stability rate of the bed's modes (the bound
+//! [`stability::rate_bound`] of the sampled rate (B) over every mode, refreshed on its measured
+//! drift and used with its margin, [`stability::CachedRate`]; docs/explicit-stability.md); and
+//! no cell closing more than `cfl` of
 //! its gap to phi_m in one stage; all evaluated at the step's start. [`StepRule::TransportCfl`]
 //! leaves the bed's rate out. The instability detector of forward Euler is not run here: on the
 //! default case (N = 1000, CFL 0.5, to 300 t_s) it fired at 75 t_s on cells 371-374 while the
@@ -43,6 +45,8 @@ const MAX_HALVINGS: u32 = 40;
 /// and the workspace of the stages.
 pub(crate) struct SspRk {
     stages: usize,
+    /// The bed's stability rate, refreshed on its drift.
+    bound: stability::CachedRate,
     rate1: Vec<f64>,
     stage: Vec<f64>,
     stage2: Vec<f64>,
@@ -63,6 +67,7 @@ impl SspRk {
         let n = b.phi.len();
         Self {
             stages,
+            bound: stability::CachedRate::new(),
             rate1: vec![0.0; n],
             stage: vec![0.0; n],
             stage2: vec![0.0; n],
@@ -70,20 +75,22 @@ impl SspRk {
     }
 
     /// The step the rule allows from the current state, before landing.
-    fn rule_step(b: &Base<'_>, remaining: f64) -> f64 {
+    fn rule_step(&mut self, b: &Base<'_>, remaining: f64) -> f64 {
         let (dz, phi_m) = (b.column.grid.dz, b.column.model.phi_m);
         match b.euler.rule {
             StepRule::Fixed(dt) => dt,
             StepRule::Cfl(cfl) | StepRule::TransportCfl(cfl) => {
                 // The positivity speed of the MUSCL fluxes and, under `Cfl`, the bed's
-                // compaction and kinematic-wave modes (docs/explicit-stability.md, eq. (B);
-                // SSP-RK2 is stable wherever forward Euler is).
+                // compaction and kinematic-wave modes (docs/explicit-stability.md, eq. (B'),
+                // with its margin; SSP-RK2 and RK3 are stable wherever forward Euler is).
                 let mut rate = b.speed / dz;
                 if let StepRule::Cfl(_) = b.euler.rule {
                     let c = &*b.column;
-                    let bound =
-                        stability::max_rate(&c.model, &c.grid, &b.phi, c.last_velocity(), false);
-                    rate = rate.max(bound.0);
+                    let (v, coupling) = (c.last_velocity(), c.last_couplings());
+                    let bound = self
+                        .bound
+                        .rate(|| stability::rate_bound(&c.model, &c.grid, &b.phi, v, coupling));
+                    rate = rate.max(bound);
                 }
                 let mut dt = if rate > 0.0 {
                     cfl.min(CFL_MAX) / rate
@@ -103,7 +110,7 @@ impl SspRk {
 
 impl Method for SspRk {
     fn step(&mut self, b: &mut Base<'_>, t: f64, t_out: f64, stats: &mut SolverStats) -> Taken {
-        let mut dt = Self::rule_step(b, t_out - t);
+        let mut dt = self.rule_step(b, t_out - t);
         let mut halvings = 0;
         let (dt, landed) = loop {
             // Land exactly on the output time (and do not leave a sliver before it).
