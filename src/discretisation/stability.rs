@@ -565,12 +565,12 @@ pub fn krylov_limit(
         for _ in 0..2 {
             for (i, q) in basis[..=j].iter().enumerate() {
                 let q = &q[..m_occ];
-                let hij: f64 = q.iter().zip(w.iter()).map(|(a, b)| a * b).sum();
+                let hij = dot(q, w);
                 h[i][j] += hij;
                 w.iter_mut().zip(q).for_each(|(x, &qi)| *x -= hij * qi);
             }
         }
-        let nw = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let nw = dot(w, w).sqrt();
         h[j + 1][j] = nw;
         // (A NaN norm stops the iteration too.)
         let grows = nw > 1e-13 * h[j][j].abs().max(1e-300);
@@ -600,6 +600,29 @@ pub fn krylov_limit(
         }
     }
     best
+}
+
+/// The dot product of `a` and `b` (same length) in eight independent partial sums, so that
+/// it vectorises and is not bound by the latency of one running sum (the Gram-Schmidt of
+/// [`krylov_limit`] is made of these); compiled for AVX2 as well (chosen at run time).
+#[multiversion(targets("x86_64+avx2"))]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let b = &b[..a.len()];
+    let mut acc = [0.0f64; LANES];
+    let (ac, bc) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let tail: f64 = ac
+        .remainder()
+        .iter()
+        .zip(bc.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ac.zip(bc) {
+        for l in 0..LANES {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc.iter().sum::<f64>() + tail
 }
 
 /// A complex number for [`hessenberg_eigenvalues`].
@@ -764,7 +787,11 @@ pub const REFRESH_DRIFT: f64 = 0.5;
 /// interval grows (doubles) only after two consecutive refreshes found L_K changed by less than
 /// [`KRYLOV_DRIFT`] = 2.5 %, and halves when the change exceeds 10 %, so the interval is one over
 /// which the limit was just measured to move by well under the 40 %; an abrupt change moves R
-/// and forces a refresh (`REFRESH_DRIFT`).
+/// and forces a refresh (`REFRESH_DRIFT`) while the Krylov rate sets the step. A refresh that
+/// finds the Krylov rate at or above R (R sets the step, as in the linear collapse) doubles the
+/// interval whatever the change: a stale estimate there costs no stability, since min(R, .)
+/// is R; should R later rise above it, an estimate older than [`REFRESH_STEPS`] is refreshed
+/// before it is used.
 #[derive(Clone, Debug)]
 pub struct StepBound {
     lin: Linearisation,
@@ -777,6 +804,8 @@ pub struct StepBound {
     cheap_then: f64,
     since: u32,
     interval: u32,
+    /// The last refresh found the Krylov rate at or above R (so not setting the step).
+    idle: bool,
     /// Refreshes so far.
     pub refreshes: u64,
 }
@@ -792,6 +821,7 @@ impl StepBound {
             cheap_then: 0.0,
             since: 0,
             interval: REFRESH_STEPS,
+            idle: false,
             refreshes: 0,
         }
     }
@@ -818,8 +848,13 @@ impl StepBound {
         }
         // (NaN before the first refresh: cheap_then = 0.)
         let steady = (cheap / self.cheap_then - 1.0).abs() <= REFRESH_DRIFT;
-        if self.krylov_rate == 0.0 || self.since >= self.interval || !steady {
-            self.refresh(model, grid, phi, v, cheap, steady);
+        let due = self.since >= self.interval;
+        // The Krylov rate sets the step only where it lies below R; an estimate that did not
+        // (idle) is used once it does only if at most REFRESH_STEPS old, as before.
+        let binds = cheap > self.krylov_rate;
+        let stale = self.idle && self.since >= REFRESH_STEPS;
+        if self.krylov_rate == 0.0 || due || (binds && (!steady || stale)) {
+            self.refresh(model, grid, phi, v, cheap, due && steady);
         }
         self.since = self.since.saturating_add(1);
         cheap.min(self.krylov_rate)
@@ -844,7 +879,11 @@ impl StepBound {
             cheap
         };
         let consecutive = due && self.krylov_rate > 0.0 && self.since <= 2 * self.interval;
-        if consecutive {
+        self.idle = rate >= cheap;
+        if self.idle && due {
+            // R binds: the estimate's age costs no stability, only steps it might lengthen.
+            self.interval = (2 * self.interval).min(REFRESH_MAX_STEPS);
+        } else if consecutive {
             let change = (rate / self.krylov_rate - 1.0).abs();
             if change < KRYLOV_DRIFT {
                 self.interval = (2 * self.interval).min(REFRESH_MAX_STEPS);

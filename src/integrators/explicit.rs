@@ -26,10 +26,11 @@ pub enum StepRule {
     /// dt = cfl / R, R the stability rate of [`stability::StepBound`] (docs/explicit-stability.md,
     /// eq. (K)): at least max|v_c|/dz over faces that carry colloids (so 0 < cfl <= 1 keeps
     /// phi >= 0), and where the bed binds the Krylov estimate of forward Euler's limit there
-    /// (taken at the fraction S = 0.6, refreshed every 100 steps or when the cheap rate of
-    /// [`stability::max_rate`] drifts by 10 %), never less than the cheap rate allows, so that
-    /// any cfl <= 1 is stable; and no cell closing more than `cfl` of its gap to phi_m in one
-    /// step.
+    /// (taken at the fraction S = 0.6, refreshed every 100 to 3200 steps as its measured change
+    /// allows, or when the bound of [`stability::rate_bound`] drifts by 50 %), never less than
+    /// that bound allows (evaluated every 1 to 16 steps as its drift allows, with a margin:
+    /// [`stability::CachedRate`]), so that any cfl <= 1 is stable; and no cell closing more than
+    /// `cfl` of its gap to phi_m in one step.
     Cfl(f64),
     /// A fixed step [t_s] (shortened only to land on output times).
     Fixed(f64),
@@ -59,7 +60,8 @@ impl ExplicitEuler {
 
     /// The step before the gap limiter: the CFL step on `speed`, the largest carrying speed
     /// ([`Column::max_carrying_speed`]) [v_s], and on `bound`, the stability rate of
-    /// [`stability::max_rate`] [1/t_s] (docs/explicit-stability.md, eq. (B)), or the fixed step.
+    /// [`stability::StepBound::rate`] [1/t_s] (docs/explicit-stability.md, eq. (K)), or the fixed
+    /// step.
     fn speed_step(&self, column: &Column, speed: f64, bound: f64, remaining: f64) -> f64 {
         match self.rule {
             StepRule::Fixed(dt) => dt,
@@ -80,7 +82,7 @@ impl ExplicitEuler {
 
     /// The stability rate of the state `phi` whose velocities the column holds and whose largest
     /// carrying speed is `speed` (0 for a fixed step or the transport-only rule, which do not use
-    /// it): [`stability::StepBound::rate`], the cheap frozen-coefficient rate and, where it binds,
+    /// it): [`stability::StepBound::rate`], the frozen-coefficient bound R' and, where it binds,
     /// the refreshed Krylov estimate of the bed's limit (docs/explicit-stability.md, eq. (K)).
     fn bound(
         &self,

@@ -161,42 +161,69 @@ pub fn alternation_amplitude(phi: &[f64], rate: &[f64]) -> (f64, f64) {
     let n = phi.len().min(rate.len());
     let (phi, rate) = (&phi[..n], &rate[..n]);
     let mut scale = [0.0f64; LANES];
-    for (i, r) in rate.iter().enumerate() {
-        let (m, x) = (&mut scale[i % LANES], r.abs());
-        *m = if x > *m { x } else { *m };
+    let chunks = rate.chunks_exact(LANES);
+    let mut tail = chunks
+        .remainder()
+        .iter()
+        .fold(0.0f64, |m, r| larger(m, r.abs()));
+    for c in chunks {
+        for l in 0..LANES {
+            scale[l] = larger(scale[l], c[l].abs());
+        }
     }
     let mut amp = [0.0f64; LANES];
+    let mut amp_tail = 0.0f64;
     if n >= RUN {
         let windows = n + 1 - RUN;
         let floor = crate::discretisation::volume_balance::PHI_CARRIED;
-        let (r0, r1, r2, r3) = (&rate[..windows], &rate[1..], &rate[2..], &rate[3..]);
-        let (p1, p2, p3) = (&phi[1..], &phi[2..], &phi[3..]);
-        for j in 0..windows {
-            let alternates = (r0[j] * r1[j] < 0.0)
-                & (r1[j] * r2[j] < 0.0)
-                & (r2[j] * r3[j] < 0.0)
-                & (p1[j] >= floor)
-                & (p2[j] >= floor)
-                & (p3[j] >= floor);
-            let (a, b) = (r0[j].abs(), r1[j].abs());
-            let (c, d) = (r2[j].abs(), r3[j].abs());
-            let ab = if a > b { a } else { b };
-            let cd = if c > d { c } else { d };
-            let x = if alternates {
-                if ab > cd {
-                    ab
-                } else {
-                    cd
-                }
-            } else {
-                0.0
-            };
-            let m = &mut amp[j % LANES];
-            *m = if x > *m { x } else { *m };
+        // Windows lane by lane over blocks of LANES windows (the inner loop of fixed length is
+        // what vectorises), the last windows one by one.
+        let blocks = windows / LANES;
+        for b in 0..blocks {
+            // The block's cells, cut once so that the lanes index them unchecked.
+            let cells = b * LANES..b * LANES + LANES + RUN - 1;
+            let (p, r) = (&phi[cells.clone()], &rate[cells]);
+            for (l, m) in amp.iter_mut().enumerate() {
+                *m = larger(*m, window(p, r, floor, l));
+            }
+        }
+        for j in blocks * LANES..windows {
+            amp_tail = larger(amp_tail, window(phi, rate, floor, j));
         }
     }
-    let fold = |x: [f64; LANES]| x.iter().fold(0.0f64, |m, &y| if y > m { y } else { m });
-    (fold(amp), fold(scale))
+    let fold = |x: [f64; LANES], t: f64| x.iter().fold(t, |m, &y| larger(m, y));
+    tail = fold(scale, tail);
+    (fold(amp, amp_tail), tail)
+}
+
+/// The larger of `m` and `x` (`m` when `x` is NaN), as one compare and select.
+#[inline(always)]
+fn larger(m: f64, x: f64) -> f64 {
+    if x > m {
+        x
+    } else {
+        m
+    }
+}
+
+/// The largest |r_k| of window j (cells j..j+3) of [`alternation_amplitude`] if it
+/// alternates throughout, else 0 (inlined into each compiled version of the caller; a closure
+/// there is not).
+#[inline(always)]
+fn window(phi: &[f64], rate: &[f64], floor: f64, j: usize) -> f64 {
+    let (r0, r1, r2, r3) = (rate[j], rate[j + 1], rate[j + 2], rate[j + 3]);
+    let alternates = (r0 * r1 < 0.0)
+        & (r1 * r2 < 0.0)
+        & (r2 * r3 < 0.0)
+        & (phi[j + 1] >= floor)
+        & (phi[j + 2] >= floor)
+        & (phi[j + 3] >= floor);
+    let x = larger(larger(r0.abs(), r1.abs()), larger(r2.abs(), r3.abs()));
+    if alternates {
+        x
+    } else {
+        0.0
+    }
 }
 
 /// A cell that holds colloids: at or above the carried floor (`volume_balance::PHI_CARRIED`);
