@@ -24,6 +24,12 @@ Sections:
    is projected from a run with a step budget (its steps per second and its last step size);
 4. scaling: ns per cell of the residual, the Jacobian assembly and the rhs at N = 1e3, 1e4, 1e5,
    criterion's estimates of the four kernels, and peak RSS at N = 1e5.
+
+Then every ratio of the new results.md that says how gelcollapse compares (numpy / gelcollapse,
+scipy BDF / solver, and explicit / IDA inverted) is compared with the same cell of the results.md
+it replaces, and those whose median dropped by more than 20 % are printed (with whether even the
+best repetition did: 'beyond the spread'). Both are medians of interleaved repetitions, so one
+slow run does not trip it; a noisy machine still can: re-run before believing a single line.
 """
 
 from __future__ import annotations
@@ -378,6 +384,61 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
     path.write_text("\n".join(L) + "\n")
 
 
+# ---------------------------------------------------------------------------------------------
+# Ratios against the committed results: a slowdown is seen when it lands.
+SPEEDUPS = ("numpy / gelcollapse", "scipy BDF / solver")  # higher is better for gelcollapse
+COSTS = ("explicit / IDA",)  # higher is worse (the explicit solver's cost relative to IDA)
+DROP = 0.2
+
+
+def ratio_cells(text: str) -> dict:
+    """{(section, row, column): (median, max)} of the ratio columns of results.md's tables."""
+    import re
+    out, section, header = {}, "", None
+    for line in text.splitlines():
+        if line.startswith("## "):
+            section, header = line[3:].split(":")[0].strip(), None
+            continue
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if header is None:
+            header = cells
+            continue
+        if set(line) <= set("|- "):
+            continue
+        for col, cell in zip(header, cells):
+            if col not in SPEEDUPS + COSTS:
+                continue
+            m = re.match(r"([0-9.e+-]+)x(?: \[([0-9.e+-]+)-([0-9.e+-]+)\])?", cell)
+            if m:
+                med = float(m.group(1))
+                lo = float(m.group(2)) if m.group(2) else med
+                hi = float(m.group(3)) if m.group(3) else med
+                # Stored as "higher is better": a cost ratio is inverted (its min becomes the max).
+                out[(section, cells[0], col)] = (med, hi) if col in SPEEDUPS else (1 / med, 1 / lo)
+    return out
+
+
+def regressions(old_text: str, new_text: str) -> list[str]:
+    """The ratios of new_text that dropped by more than DROP against old_text (medians of
+    interleaved repetitions both; 'beyond the spread' when even the best new repetition did)."""
+    old, new = ratio_cells(old_text), ratio_cells(new_text)
+    lines = []
+    for key, (med, hi) in new.items():
+        if key not in old:
+            continue
+        before = old[key][0]
+        if med < (1 - DROP) * before:
+            section, row, col = key
+            shown = (lambda x: f"{x:.3g}x") if col in SPEEDUPS else (lambda x: f"{1 / x:.3g}x")
+            spread = "beyond the spread" if hi < (1 - DROP) * before else "within the spread"
+            lines.append(f"{section} | {row} | {col}: {shown(med)} against {shown(before)} "
+                         f"committed ({med / before - 1:+.0%} as a speed-up; {spread})")
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=3)
@@ -395,9 +456,18 @@ def main() -> int:
         long_ = section_long(exes["solvers"], a.reps, a.quick, explicit_us)
         scaling = section_scaling(exes["solvers"], exes["kernels"], a.reps, a.skip_criterion)
     load1 = os.getloadavg()[0]
-    write(Path(a.out), machine(), (f"{load0:.1f}", f"{load1:.1f}"), t0, explicit, reference,
+    out = Path(a.out)
+    old_text = out.read_text() if out.exists() else ""
+    write(out, machine(), (f"{load0:.1f}", f"{load1:.1f}"), t0, explicit, reference,
           long_, scaling, a.reps)
     log(f"wrote {a.out}")
+    dropped = regressions(old_text, out.read_text())
+    if dropped:
+        log(f"ratios that dropped by more than {DROP:.0%} against the committed {out.name}:")
+        for line in dropped:
+            print("  " + line, flush=True)
+    else:
+        log(f"no ratio dropped by more than {DROP:.0%} against the committed {out.name}")
     return 0
 
 
