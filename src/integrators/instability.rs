@@ -12,7 +12,6 @@
 //! steps at 3-5x forward Euler's limit (measured, section 6). One pass over the cells, no
 //! division, no allocation.
 
-use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
 /// Consecutive steps of growth before the detector may fire.
@@ -90,7 +89,7 @@ impl Detector {
         if self.fired {
             return None;
         }
-        let (amp, scale) = alternation_amplitude(phi, rate);
+        let (amp, lo, hi, scale) = alternation(phi, rate);
         // An alternation at round-off (below 1e-9 of the largest rate) is noise, not a mode.
         let significant = amp > 1e-9 * scale;
         if significant && self.last > 1e-9 * scale && amp > STEP_GAIN * self.last {
@@ -105,8 +104,6 @@ impl Detector {
         let growth = amp / self.base;
         if self.streak >= STREAK && growth >= GAIN {
             self.fired = true;
-            // Which cells: the scalar pass, once.
-            let (_, lo, hi, _) = alternation(phi, rate);
             return Some(Instability {
                 t,
                 step,
@@ -148,84 +145,6 @@ pub fn alternation(phi: &[f64], rate: &[f64]) -> (f64, usize, usize, f64) {
     (amp, lo.min(hi), hi, scale)
 }
 
-/// The amplitude and the largest |r_k| of [`alternation`], bit for bit, without the cells: a
-/// cell lies in a run of at least [`RUN`] alternating cells exactly when one of the windows of
-/// `RUN` consecutive cells holding it alternates throughout (each of its last `RUN - 1` cells
-/// occupied and of the opposite sign to the cell below), so the amplitude is the largest |r_k|
-/// over the cells of alternating windows. Every window is tested on its own, with no run to
-/// carry from cell to cell, in four independent lanes: the pass vectorises (compiled for AVX2
-/// as well, chosen at run time; the same comparisons and maxima either way).
-#[multiversion(targets("x86_64+avx2"))]
-pub fn alternation_amplitude(phi: &[f64], rate: &[f64]) -> (f64, f64) {
-    const LANES: usize = 4;
-    let n = phi.len().min(rate.len());
-    let (phi, rate) = (&phi[..n], &rate[..n]);
-    let mut scale = [0.0f64; LANES];
-    let chunks = rate.chunks_exact(LANES);
-    let mut tail = chunks
-        .remainder()
-        .iter()
-        .fold(0.0f64, |m, r| larger(m, r.abs()));
-    for c in chunks {
-        for l in 0..LANES {
-            scale[l] = larger(scale[l], c[l].abs());
-        }
-    }
-    let mut amp = [0.0f64; LANES];
-    let mut amp_tail = 0.0f64;
-    if n >= RUN {
-        let windows = n + 1 - RUN;
-        let floor = crate::discretisation::volume_balance::PHI_CARRIED;
-        // Windows lane by lane over blocks of LANES windows (the inner loop of fixed length is
-        // what vectorises), the last windows one by one.
-        let blocks = windows / LANES;
-        for b in 0..blocks {
-            // The block's cells, cut once so that the lanes index them unchecked.
-            let cells = b * LANES..b * LANES + LANES + RUN - 1;
-            let (p, r) = (&phi[cells.clone()], &rate[cells]);
-            for (l, m) in amp.iter_mut().enumerate() {
-                *m = larger(*m, window(p, r, floor, l));
-            }
-        }
-        for j in blocks * LANES..windows {
-            amp_tail = larger(amp_tail, window(phi, rate, floor, j));
-        }
-    }
-    let fold = |x: [f64; LANES], t: f64| x.iter().fold(t, |m, &y| larger(m, y));
-    tail = fold(scale, tail);
-    (fold(amp, amp_tail), tail)
-}
-
-/// The larger of `m` and `x` (`m` when `x` is NaN), as one compare and select.
-#[inline(always)]
-fn larger(m: f64, x: f64) -> f64 {
-    if x > m {
-        x
-    } else {
-        m
-    }
-}
-
-/// The largest |r_k| of window j (cells j..j+3) of [`alternation_amplitude`] if it
-/// alternates throughout, else 0 (inlined into each compiled version of the caller; a closure
-/// there is not).
-#[inline(always)]
-fn window(phi: &[f64], rate: &[f64], floor: f64, j: usize) -> f64 {
-    let (r0, r1, r2, r3) = (rate[j], rate[j + 1], rate[j + 2], rate[j + 3]);
-    let alternates = (r0 * r1 < 0.0)
-        & (r1 * r2 < 0.0)
-        & (r2 * r3 < 0.0)
-        & (phi[j + 1] >= floor)
-        & (phi[j + 2] >= floor)
-        & (phi[j + 3] >= floor);
-    let x = larger(larger(r0.abs(), r1.abs()), larger(r2.abs(), r3.abs()));
-    if alternates {
-        x
-    } else {
-        0.0
-    }
-}
-
 /// A cell that holds colloids: at or above the carried floor (`volume_balance::PHI_CARRIED`);
 /// the traces an emptied cell leaves below it are empty.
 #[inline]
@@ -236,33 +155,6 @@ fn occupied(phi: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_vectorised_amplitude_is_the_runs_amplitude() {
-        // Random signs, zero rates, empty cells (an empty run start counts, an empty cell
-        // inside does not continue a run), lengths around the window and lane sizes.
-        let mut uniform = crate::test_util::uniform(7);
-        let mut next = move || uniform() + 0.5; // [0, 1)
-        for n in [0usize, 1, 3, 4, 5, 7, 8, 9, 33, 1000] {
-            for _ in 0..200 {
-                let phi: Vec<f64> = (0..n)
-                    .map(|_| if next() < 0.1 { 0.0 } else { 0.3 })
-                    .collect();
-                let rate: Vec<f64> = (0..n)
-                    .map(|_| {
-                        let u = next();
-                        if u < 0.05 {
-                            0.0
-                        } else {
-                            (u - 0.5) * next()
-                        }
-                    })
-                    .collect();
-                let (amp, _, _, scale) = alternation(&phi, &rate);
-                assert_eq!(alternation_amplitude(&phi, &rate), (amp, scale), "n = {n}");
-            }
-        }
-    }
 
     #[test]
     fn fires_on_a_growing_alternation_only() {
