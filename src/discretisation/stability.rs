@@ -269,10 +269,12 @@ pub const BOUND_MAX_INTERVAL: u32 = 16;
 /// m = [`DRIFT_SAFETY`] d k' (at least [`BOUND_MIN_MARGIN`]), is at most [`BOUND_MAX_MARGIN`];
 /// at k' = 1 the value is used only at the state it was evaluated at, so m = 0 and the step is
 /// the every-step rule's. So between two evaluations the margin covers four times the drift the
-/// last interval's rate extrapolates to. A later evaluation that finds R' above `(1 + m)` times the one
-/// before counts in `exceeded` (the steps between may have used a rate below R') and drops the
-/// interval to every step. tests/stability.rs runs the rule along long runs and compares the
-/// rate at every step with a fresh R'.
+/// last interval's rate extrapolates to. A later evaluation that finds R' above `(1 + m)` times
+/// the one before counts in `exceeded` (the steps between may have used a rate below R') and
+/// drops the interval to every step. That holds R' only where it drifts smoothly: a jump of
+/// the largest R'_k from one cell to another is found at the next evaluation. Measured, not
+/// proven: tests/stability.rs feeds a `CachedRate` the states of long runs and requires at
+/// least 0.6 of a fresh R' at every state (0.87 and 0.71 at worst on its two runs).
 #[derive(Clone, Debug)]
 pub struct CachedRate {
     /// R' at the last evaluation [1/t_s] (NaN before the first).
