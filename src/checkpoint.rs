@@ -17,7 +17,9 @@
 //!
 //! IDA's internal history (order, step, difference table) cannot be saved through its public
 //! API, so a resumed IDA run restarts at order 1 from phi by IDACalcIC (issue 5); the explicit
-//! solver depends on phi alone and continues exactly. Writing a periodic checkpoint does not
+//! solver's state is phi alone, but its step rule's memory (the held stability bound and the
+//! Krylov estimate, `discretisation::stability`) is not saved and is evaluated afresh at the
+//! resumed state, so the steps after it differ slightly (tests/checkpoint.rs: 1e-10 in h). Writing a periodic checkpoint does not
 //! restart anything: the run goes on with its integrator untouched (issue 14), except under
 //! `--solver auto`, which stops and continues at each checkpoint.
 

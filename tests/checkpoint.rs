@@ -116,7 +116,7 @@ fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() 
 }
 
 #[test]
-fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one() {
+fn an_explicit_run_resumed_from_its_checkpoint_matches_the_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     // N = 3000 (about 5 s here) so that the run outlasts the 1 s checkpoint interval.
     let flags = ["--solver", "explicit", "--t-end", "100", "--cells", "3000"];
@@ -124,15 +124,24 @@ fn an_explicit_run_resumed_from_its_checkpoint_is_exactly_the_uninterrupted_one(
     uninterrupted(&flags, &a);
     assert_eq!(interrupt(&flags, &b), 143);
     resume(&b);
-    // Forward Euler depends on phi alone: bit for bit the same trajectory.
-    assert_eq!(final_profile(&a), final_profile(&b));
+    // The state is phi alone, but the step rule's memory is not in the checkpoint: the held
+    // bound R' and the Krylov estimate are evaluated afresh at the resumed state, so the steps
+    // after it differ by the bound's margin (docs/explicit-stability.md, section 5), and the
+    // trajectories by forward Euler's time error of that difference.
     let (sa, sb) = (summary(&a), summary(&b));
-    assert_eq!(sa["results"]["h_final"], sb["results"]["h_final"]);
-    assert_eq!(sa["solver"]["steps"], sb["solver"]["steps"]);
-    assert_eq!(
-        std::fs::read_to_string(a.join("interface.csv")).unwrap(),
-        std::fs::read_to_string(b.join("interface.csv")).unwrap()
+    let (ha, hb) = (
+        sa["results"]["h_final"].as_f64().unwrap(),
+        sb["results"]["h_final"].as_f64().unwrap(),
     );
+    let (pa, pb) = (final_profile(&a), final_profile(&b));
+    assert_eq!(pa.len(), pb.len());
+    let l1: f64 = pa.iter().zip(&pb).map(|(x, y)| (x - y).abs()).sum::<f64>() / pa.len() as f64;
+    // Measured: 9.7e-11 in h(t_end), 9.0e-10 in the profile's L1 (where the interruption lands
+    // depends on the machine's speed, hence the headroom).
+    assert!((ha - hb).abs() < 1e-7, "h(t_end) {ha} vs {hb}");
+    assert!(l1 < 1e-7, "L1 difference of the final profiles {l1}");
+    assert_eq!(sa["run"]["output_times"], sb["run"]["output_times"]);
+    assert_eq!(sa["results"]["T_d"], sb["results"]["T_d"]);
 }
 
 #[test]
