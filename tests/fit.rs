@@ -194,6 +194,11 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         assert!(r.iter().all(|x| x.as_f64().unwrap().abs() <= 1.0 + 1e-12));
     }
     assert!(json["optimiser"]["converged"].as_bool().unwrap());
+    // The termination in words, never the optimiser's Rust syntax
+    // (`Converged { ftol: false, xtol: true }` before).
+    let termination = json["optimiser"]["termination"].as_str().unwrap();
+    assert!(termination.starts_with("converged: "), "{termination}");
+    assert!(!synthetic.stdout.contains('{'), "{}", synthetic.stdout);
     // The compaction fixes h_inf = phi0/phi_m: the pair is named.
     let warnings = json["warnings"].to_string();
     assert!(

@@ -342,7 +342,7 @@ pub fn fit_until(
         condition_number,
         warnings: Vec::new(),
         h_model: eval.h,
-        termination: format!("{:?}", report.termination),
+        termination: termination_words(&report.termination),
         converged: report.termination.was_successful(),
         evaluations: problem.evaluations.get(),
         iterations: problem.jacobians.get(),
@@ -352,6 +352,30 @@ pub fn fit_until(
     result.warnings = warnings(&result);
     result.wall = begin.elapsed();
     Ok(result)
+}
+
+/// The optimiser's termination reason in words (levenberg-marquardt's `TerminationReason`, whose
+/// Debug text is Rust syntax).
+pub fn termination_words(reason: &levenberg_marquardt::TerminationReason) -> String {
+    use levenberg_marquardt::TerminationReason as T;
+    match reason {
+        T::Converged { ftol, xtol } => match (ftol, xtol) {
+            (true, true) => "converged: chi^2 and the parameters stopped changing".into(),
+            (true, false) => "converged: chi^2 stopped changing".into(),
+            _ => "converged: the parameters stopped changing".into(),
+        },
+        T::Orthogonal => "converged: the residuals are orthogonal to the Jacobian".into(),
+        T::ResidualsZero => "converged: the residuals are zero".into(),
+        T::LostPatience => "stopped: the evaluation budget (--patience) is spent".into(),
+        T::NoImprovementPossible(what) => {
+            format!("stopped: no improvement possible within round-off ({what})")
+        }
+        T::User(what) => format!("stopped: a model run failed ({what})"),
+        T::Numerical(what) => format!("stopped: a value is not a number ({what})"),
+        T::NoParameters => "stopped: no free parameters".into(),
+        T::NoResiduals => "stopped: no data points".into(),
+        T::WrongDimensions(what) => format!("stopped: inconsistent dimensions ({what})"),
+    }
 }
 
 fn warnings(r: &FitResult) -> Vec<String> {
