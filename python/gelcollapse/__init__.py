@@ -121,6 +121,9 @@ class Case:
         given = {k: arguments[k] for k in _CASE_FIELDS if arguments[k] is not None}
         for k, v in given.items():
             if k == "cells":
+                # An integral float (100.0, np.float64(100)) is a whole number.
+                if isinstance(v, (float, np.floating)) and np.isfinite(v) and float(v).is_integer():
+                    v = int(v)
                 if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                     raise CaseError(
                         f"invalid `cells` = {v!r}: must be a whole number >= 16",

@@ -205,3 +205,11 @@ def test_the_material_grid_from_python_gives_its_own_cells_and_interface():
     assert abs(r.h_times[2] - 0.801873) < 3e-5
     fixed = gc.run(gc.Case(cells=64), solver="cvode", t_end=0.1, times=[0, 0.1])
     assert fixed.material_faces is None and fixed.material_phi is None
+
+
+def test_an_integral_float_is_a_whole_number_of_cells():
+    assert gc.Case(cells=100.0).cells == 100
+    assert gc.Case(cells=np.float64(64)).cells == 64
+    for bad in (100.5, float("nan"), float("inf"), True):
+        with pytest.raises(gc.CaseError, match="whole number"):
+            gc.Case(cells=bad)

@@ -204,6 +204,9 @@ pub fn parse(
     };
     // The last accepted time and its line, for the monotonicity check.
     let mut previous: Option<(f64, usize)> = None;
+    // Every finite h read, and the lines whose h lies above H: SI data whose h all lie in
+    // (0, 1], most of them above H, were most likely written in natural units.
+    let (mut heights, mut above_h) = (Vec::new(), Vec::new());
     for (line, row) in rows {
         let fields: Vec<&str> = row.split(',').map(|c| c.trim()).collect();
         let mut bad = |reason: String| {
@@ -260,8 +263,15 @@ pub fn parse(
             DataUnits::Natural => 1.0,
         };
         let h = match number("h", hi) {
-            Ok(h) if h > 0.0 && h <= top => Some(h),
+            Ok(h) if h > 0.0 && h <= top => {
+                heights.push(h);
+                Some(h)
+            }
             Ok(h) => {
+                heights.push(h);
+                if h > top {
+                    above_h.push(line);
+                }
                 bad(format!(
                     "h = {h} {h_unit} is outside (0, H], H = {top} {h_unit}: an interface lies \
                      inside the sample"
@@ -299,6 +309,30 @@ pub fn parse(
             out.lines.push(line);
         }
     }
+    let natural_looking = units == DataUnits::Si
+        && top_of(units, case) < 1.0
+        && 2 * above_h.len() > heights.len()
+        && heights.iter().all(|&h| h > 0.0 && h <= 1.0);
+    if natural_looking {
+        // One hint in place of a line per row.
+        problems.retain(|p| {
+            !p.line.is_some_and(|l| above_h.contains(&l)) || !p.reason.contains("outside (0, H]")
+        });
+        problems.insert(
+            0,
+            DataProblem {
+                line: None,
+                reason: format!(
+                    "{} of {} h lie above H = {} m, and every h is in (0, 1]: the data look like \
+                     natural units (h in H, t in t_s); say so with --data-units natural \
+                     (units=\"natural\" in Python)",
+                    above_h.len(),
+                    heights.len(),
+                    case.length_m
+                ),
+            },
+        );
+    }
     if problems.is_empty() && out.is_empty() {
         problems.push(DataProblem {
             line: None,
@@ -318,9 +352,34 @@ pub fn parse(
     }
 }
 
+/// H in the units of the data file.
+fn top_of(units: DataUnits, case: &Units) -> f64 {
+    match units {
+        DataUnits::Si => case.length_m,
+        DataUnits::Natural => 1.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn si_data_in_natural_units_get_one_hint_naming_the_flag() {
+        let text = "t,h\n0,1\n0.5,0.97\n1,0.8\n2,0.6\n";
+        let e = parse(text, "d.csv", DataUnits::Si, &units()).unwrap_err();
+        let message = e.to_string();
+        assert!(message.contains("--data-units natural"), "{message}");
+        assert!(
+            message.contains("4 of 4 h lie above H = 0.05 m"),
+            "{message}"
+        );
+        assert_eq!(e.problems.len(), 1, "{message}");
+        // A file with one h above H among SI heights is an error of that line only.
+        let text = "t,h\n0,0.05\n5000,0.9\n6000,0.03\n";
+        let e = parse(text, "d.csv", DataUnits::Si, &units()).unwrap_err();
+        assert!(!e.to_string().contains("natural"), "{e}");
+    }
 
     fn units() -> Units {
         Units::new(0.05, 1e-5)
