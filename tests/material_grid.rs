@@ -340,3 +340,43 @@ fn a_material_grid_too_coarse_for_the_screening_length_is_named() {
         .success()
         .stderr(predicates::str::contains("coarsest").not());
 }
+
+#[test]
+fn the_summary_holds_h_at_the_output_times_on_either_grid() {
+    for grid in ["fixed", "material"] {
+        let (_dir, out) = common::temp_out(grid);
+        let args = [
+            "run", "--grid", grid, "--cells", "200", "--times", "0,0.5,1", "--t-end", "1",
+        ];
+        common::into(&out, &args).success();
+        let summary = common::read_json(&out.join("summary.json"));
+        let h: Vec<f64> = summary["results"]["h_at_output_times"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        let times = summary["run"]["output_times"].as_array().unwrap();
+        assert_eq!(h.len(), times.len(), "{grid}");
+        // The same values as interface.csv's rows at those times (10 significant digits there).
+        let rows = std::fs::read_to_string(out.join("interface.csv")).unwrap();
+        for (t, h) in times.iter().zip(&h) {
+            let t = t.as_f64().unwrap();
+            let row = rows
+                .lines()
+                .skip(1)
+                .map(|l| {
+                    l.split(',')
+                        .map(|x| x.parse::<f64>().unwrap())
+                        .collect::<Vec<_>>()
+                })
+                .find(|r| r[0] == t)
+                .unwrap_or_else(|| panic!("{grid}: no row at t = {t}"));
+            assert!(
+                (row[1] - h).abs() < 1e-9,
+                "{grid}, t = {t}: {} against {h}",
+                row[1]
+            );
+        }
+    }
+}

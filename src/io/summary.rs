@@ -151,6 +151,12 @@ pub fn summary(record: &RunRecord) -> Value {
                 "T_d_convention": delay_convention_of(p),
                 "T_d_over_theory": t.delay_time.map(|td| td / d.T_d_theory),
                 "h_final": h_final,
+                // h at run.output_times [H] (every step's h is in interface.csv).
+                "h_at_output_times": t
+                    .snapshots
+                    .iter()
+                    .map(|s| s.interface_height(p.phi0))
+                    .collect::<Vec<_>>(),
                 "h_final_scaled": scaled_height(h_final, d.h_inf),
                 "mass_error": record.mass_error,
                 "max_mass_error": t.max_mass_error,
