@@ -41,6 +41,11 @@ __all__ = [
 
 __version__: str = _native.version()
 
+
+def __dir__() -> List[str]:
+    """The public names only (PEP 562): dir(gelcollapse) shows no imports."""
+    return sorted(__all__)
+
 _CASE_FIELDS = (
     "phi0",
     "u",
@@ -288,6 +293,16 @@ def _plain(name: str, value: Any) -> Any:
     if isinstance(value, (float, np.floating)):
         return float(value)
     array = np.asarray(value, dtype=np.float64)
+    if name == "times" and array.ndim == 1:
+        # Output times are used as given, never sorted behind the caller's back.
+        back = np.flatnonzero(np.diff(array) <= 0)
+        if back.size:
+            i = int(back[0])
+            raise CaseError(
+                f"invalid `times`: times[{i + 1}] = {float(array[i + 1])!r} does not come after "
+                f"times[{i}] = {float(array[i])!r}; give the output times increasing",
+                [("times", repr(value), "increasing times")],
+            )
     if name in _WHOLE_NUMBER_KEYWORDS:
         if not np.all(array == np.round(array)):
             raise CaseError(

@@ -213,3 +213,20 @@ def test_an_integral_float_is_a_whole_number_of_cells():
     for bad in (100.5, float("nan"), float("inf"), True):
         with pytest.raises(gc.CaseError, match="whole number"):
             gc.Case(cells=bad)
+
+
+def test_the_module_namespace_shows_the_public_names_only():
+    names = dir(gc)
+    assert "run" in names and "Case" in names and "__version__" in names
+    for private in ("Any", "Dict", "np", "json", "_native", "annotations"):
+        assert private not in names, private
+    assert set(names) == set(gc.__all__)
+
+
+def test_unsorted_output_times_are_refused_naming_the_indices():
+    with pytest.raises(gc.CaseError, match=r"times\[1\] = 0.5 does not come after times\[0\] = 1.0"):
+        gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=[1, 0.5])
+    with pytest.raises(gc.CaseError, match=r"times\[2\]"):
+        gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=np.array([0.0, 0.5, 0.5]))
+    r = gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=[0.0, 0.5, 1.0])
+    assert r.times.tolist() == [0.0, 0.5, 1.0]
