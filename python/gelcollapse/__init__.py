@@ -4,7 +4,7 @@ The 1D continuum model of Torre & de Graaf, "Delayed Gravitational Collapse of A
 Colloidal Suspensions", solved by the Rust library `gelcollapse` on SUNDIALS (IDA, CVODE) or by
 the paper's explicit scheme. Names and units are those of the command line and its TOML files:
 times in t_s (the Stokes time H / v_s), heights in H, volume fractions dimensionless; the case
-inputs `height`, `stokes_speed` and `l_r` are SI (m, m/s, m). See the README's "From Python".
+inputs `height`, `stokes_speed` and `l_r` are SI (m, m/s, m). See docs/guide.md, "From Python".
 
 >>> import gelcollapse as gc
 >>> case = gc.Case(phi0=0.25, u=30, cells=200)

@@ -91,29 +91,21 @@ pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
         }
     };
     super::figures::check_rtol_and_jobs(errors, args.rtol, args.jobs)?;
-    let mut sections = Vec::new();
+    // One section per transport on the fixed grid, then the material grid's.
     let mut transports = args.transports.clone();
     transports.dedup();
-    for kind in transports {
-        let s = settings(
-            cells.clone(),
-            (kind, args.limiter),
-            args.solver,
-            args.rtol,
-            args.jobs,
-        );
-        crate::say!("transport {}:", s.transport_label());
-        let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
-        for c in &claims {
-            crate::say!(
-                "  {:32} {:40} {}",
-                c.id,
-                c.verdict,
-                c.values.values().cloned().collect::<Vec<_>>().join("  ")
-            );
-        }
-        sections.push((s, claims));
-    }
+    let mut all: Vec<ClaimSettings> = transports
+        .into_iter()
+        .map(|kind| {
+            settings(
+                cells.clone(),
+                (kind, args.limiter),
+                args.solver,
+                args.rtol,
+                args.jobs,
+            )
+        })
+        .collect();
     if args.material {
         let mut s = settings(
             cells.clone(),
@@ -123,6 +115,10 @@ pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
             args.jobs,
         );
         s.grid = crate::physics::GridKind::Material;
+        all.push(s);
+    }
+    let mut sections = Vec::new();
+    for s in all {
         crate::say!("{}:", s.transport_label());
         let claims = compute_claims(&s).map_err(|e| CliError::Failed(e.to_string()))?;
         for c in &claims {

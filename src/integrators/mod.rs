@@ -80,7 +80,7 @@ pub trait Integrator {
     /// neither the initial state, nor output times <= t0, nor a delay event that already
     /// happened (top cell at or below phi0/2) are reported again. The integrator starts afresh
     /// from `phi` alone: the velocities and d(phi)/dt are functions of phi (index-1 DAE,
-    /// docs/model.md), and IDA restarts at order 1 through IDACalcIC (issue 5).
+    /// docs/model.md), and IDA restarts at order 1 through IDACalcIC.
     fn integrate_from(
         &mut self,
         column: &mut Column,
