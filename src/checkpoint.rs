@@ -5,9 +5,14 @@
 //! ```text
 //! "GELCKPT\n"  format u32  header_len u64  header (TOML, UTF-8)
 //! scalars [f64; 4]: t, last step, max mass error so far, delay time (NaN: not yet)
-//! phi [N]  v [N+1]  d(phi)/dt [N]  interface (t, h) [2 M]  snapshots K x (t, phi [N], v [N+1])
+//! phi [N]  v [N+1]  d(phi)/dt [N]  (material grid: faces [N+1])  interface (t, h) [2 M]
+//! snapshots K x (t, phi [N], v [N+1]  (material grid: faces [N+1], phi [N], h))
 //! checksum u64: FNV-1a 64 of every byte before it
 //! ```
+//! On the material grid (`grid = "material"` in the header's configuration) the state is the
+//! faces z_0..z_N of the material cells; phi is their average on the run's uniform grid, v and
+//! d(phi)/dt are those of the material faces and cells, and every snapshot keeps its material
+//! cells, so that a resumed run writes the same material_cells.csv.
 //! Why this form: the arrays are raw f64 bits, so a resumed run starts from exactly the state
 //! the interrupted one reached (a text round trip of floats is not guaranteed exact); the header
 //! is TOML because its float parsing is exact and it writes inf (an empty run's min step).
@@ -23,12 +28,13 @@
 //! restart anything: the run goes on with its integrator untouched (issue 14), except under
 //! `--solver auto`, which stops and continues at each checkpoint.
 
-use crate::discretisation::{check_state, Column};
+use crate::discretisation::material::{MaterialColumn, DEFAULT_GRADING};
+use crate::discretisation::{check_state, Column, StateError};
 use crate::integrators::SolverStats;
 pub use crate::io::summary::fnv1a;
-use crate::observables::{Snapshot, Trajectory};
-use crate::physics::Model;
-use crate::simulation::{RunConfig, RunRecord, Start};
+use crate::observables::{MaterialCells, Snapshot, Trajectory};
+use crate::physics::{GridKind, Model};
+use crate::simulation::{RunConfig, RunRecord, RunState, Start};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -94,8 +100,10 @@ pub struct Checkpoint {
     pub phi: Vec<f64>,
     /// Face velocities at `t` (N+1) [v_s].
     pub v: Vec<f64>,
-    /// d(phi)/dt at `t` [1/t_s].
+    /// d(phi)/dt at `t` [1/t_s] (of the material cells on the material grid).
     pub phi_dot: Vec<f64>,
+    /// On the material grid, the faces z_0..z_N of its cells at `t` [H].
+    pub faces: Option<Vec<f64>>,
     /// Everything recorded up to `t`.
     pub trajectory: Trajectory,
     /// Statistics up to `t`.
@@ -106,46 +114,57 @@ impl Checkpoint {
     /// The checkpoint of a stopped run that writes into `out`. Fails only if the state cannot
     /// be evaluated (it always can for a state the run accepted).
     pub fn from_record(record: &RunRecord, out: &Path) -> Result<Self, String> {
-        Self::from_state(
-            &record.config,
-            record.model,
-            record.trajectory.t_last(),
-            &record.final_phi,
-            &record.trajectory,
-            &record.stats,
-            out,
-        )
+        let state = RunState {
+            config: &record.config,
+            model: record.model,
+            t: record.trajectory.t_last(),
+            phi: &record.final_phi,
+            faces: record.final_faces.as_deref(),
+            trajectory: &record.trajectory,
+            stats: record.stats.clone(),
+        };
+        Self::from_state(&state, out)
     }
 
-    /// The checkpoint of a run at time `t` with state `phi`, written while it goes on
+    /// The checkpoint of a run's state, written while it goes on
     /// ([`crate::simulation::Monitor::checkpoint`]) or after it stopped.
-    pub fn from_state(
-        config: &RunConfig,
-        model: Model,
-        t: f64,
-        phi: &[f64],
-        trajectory: &Trajectory,
-        stats: &SolverStats,
-        out: &Path,
-    ) -> Result<Self, String> {
+    pub fn from_state(state: &RunState<'_>, out: &Path) -> Result<Self, String> {
+        let RunState {
+            config,
+            model,
+            t,
+            phi,
+            faces,
+            trajectory,
+            ref stats,
+        } = *state;
         let params = &config.params;
-        let mut column = Column::with_transport(model, params.cells, params.transport_scheme());
-        // IDA's accepted states may hold round-off negatives (admitted by its callbacks).
-        column.tolerate_negative = true;
         let phi = phi.to_vec();
-        let mut phi_dot = vec![0.0; phi.len()];
-        column
-            .rate(&phi, &mut phi_dot)
-            .map_err(|e| format!("the state at t = {t} cannot be saved: {e}"))?;
+        let cannot = |e: StateError| format!("the state at t = {t} cannot be saved: {e}");
+        let (v, phi_dot, faces) = if params.grid == GridKind::Material {
+            let faces = faces
+                .filter(|f| f.len() == params.cells + 1)
+                .ok_or("the material grid's faces are missing from the state to save")?;
+            let (v, phi_dot) = material_rates(model, faces).map_err(cannot)?;
+            (v, phi_dot, Some(faces.to_vec()))
+        } else {
+            let mut column = Column::with_transport(model, params.cells, params.transport_scheme());
+            // IDA's accepted states may hold round-off negatives (admitted by its callbacks).
+            column.tolerate_negative = true;
+            let mut phi_dot = vec![0.0; phi.len()];
+            column.rate(&phi, &mut phi_dot).map_err(cannot)?;
+            (column.last_velocity().to_vec(), phi_dot, None)
+        };
         Ok(Self {
             version: crate::io::summary::version().to_string(),
             config: config.clone(),
             out: std::path::absolute(out).unwrap_or_else(|_| out.to_path_buf()),
             t,
             last_step: stats.last_step,
-            v: column.last_velocity().to_vec(),
+            v,
             phi,
             phi_dot,
+            faces,
             trajectory: trajectory.clone(),
             stats: stats.clone(),
         })
@@ -156,6 +175,7 @@ impl Checkpoint {
         Start {
             t: self.t,
             phi: self.phi,
+            faces: self.faces,
             trajectory: self.trajectory,
             stats: self.stats,
         }
@@ -178,7 +198,10 @@ impl Checkpoint {
         };
         let text = toml::to_string(&header).expect("the header serialises");
         let n = self.phi.len();
-        let floats = 4 + 3 * n + 1 + 2 * tr.interface.len() + tr.snapshots.len() * (2 * n + 2);
+        let material = self.faces.is_some();
+        let (extra, per_snapshot) = layout(n, material);
+        let floats =
+            4 + 3 * n + 1 + extra + 2 * tr.interface.len() + tr.snapshots.len() * per_snapshot;
         let mut b = Vec::with_capacity(28 + text.len() + 8 * floats + 8);
         b.extend_from_slice(MAGIC);
         b.extend_from_slice(&FORMAT.to_le_bytes());
@@ -193,6 +216,7 @@ impl Checkpoint {
             .iter()
             .chain(&self.v)
             .chain(&self.phi_dot)
+            .chain(self.faces.iter().flatten())
             .for_each(|&x| put(x));
         for &(t, h) in &tr.interface {
             put(t);
@@ -201,6 +225,16 @@ impl Checkpoint {
         for s in &tr.snapshots {
             put(s.t);
             s.phi.iter().chain(&s.v).for_each(|&x| put(x));
+            if material {
+                let cells = s.material.as_ref().filter(|m| m.faces.len() == n + 1);
+                let (faces, phi, h) = match cells {
+                    Some(m) => (m.faces.clone(), m.phi.clone(), m.h),
+                    // Not produced by the material integrator; kept as NaN, refused on reading.
+                    None => (vec![f64::NAN; n + 1], vec![f64::NAN; n], f64::NAN),
+                };
+                faces.iter().chain(&phi).for_each(|&x| put(x));
+                put(h);
+            }
         }
         let sum = fnv1a(&b);
         b.extend_from_slice(&sum.to_le_bytes());
@@ -252,10 +286,15 @@ impl Checkpoint {
         // snapshot count near 2^60 with its checksum recomputed overflowed the capacity).
         let expected = header.as_ref().map(|h| {
             let n = h.cells;
-            let per_snapshot = n.checked_mul(2)?.checked_add(2)?;
+            let material = h.config.params.grid == GridKind::Material;
+            let extra = if material { n.checked_add(1)? } else { 0 };
+            let per_snapshot = n
+                .checked_mul(if material { 4 } else { 2 })?
+                .checked_add(if material { 4 } else { 2 })?;
             let floats = n
                 .checked_mul(3)?
                 .checked_add(5)?
+                .checked_add(extra)?
                 .checked_add(h.interface_len.checked_mul(2)?)?
                 .checked_add(h.snapshots.checked_mul(per_snapshot)?)?;
             body.checked_add(floats.checked_mul(8)?)?.checked_add(8)
@@ -311,6 +350,8 @@ impl Checkpoint {
         let phi = take(n);
         let v = take(n + 1);
         let phi_dot = take(n);
+        let material = h.config.params.grid == GridKind::Material;
+        let faces = material.then(|| take(n + 1));
         let interface: Vec<(f64, f64)> = take(2 * h.interface_len)
             .chunks_exact(2)
             .map(|p| (p[0], p[1]))
@@ -318,11 +359,17 @@ impl Checkpoint {
         let snapshots: Vec<Snapshot> = (0..h.snapshots)
             .map(|_| {
                 let t = take(1)[0];
-                Snapshot {
-                    material: None,
-                    t,
+                let (phi, v) = (take(n), take(n + 1));
+                let material = material.then(|| MaterialCells {
+                    faces: take(n + 1),
                     phi: take(n),
-                    v: take(n + 1),
+                    h: take(1)[0],
+                });
+                Snapshot {
+                    material,
+                    t,
+                    phi,
+                    v,
                 }
             })
             .collect();
@@ -336,18 +383,26 @@ impl Checkpoint {
         let model = Model::new(&h.config.params);
         check_state(&phi, model.phi_m, true)
             .map_err(|e| format!("its state is not admissible: {e}"))?;
-        // The stored velocities must be those of the stored phi under this program's model.
+        // The stored velocities must be those of the stored state under this program's model.
         let mut column = Column::with_transport(model, n, h.config.params.transport_scheme());
         column.tolerate_negative = true;
-        let mut rate = vec![0.0; n];
-        column
-            .rate(&phi, &mut rate)
-            .map_err(|e| format!("its state cannot be evaluated: {e}"))?;
+        let evaluated = |e: StateError| format!("its state cannot be evaluated: {e}");
+        let (velocity, rate) = match &faces {
+            Some(f) => {
+                check_material(model, f, &phi, column.grid, &snapshots)?;
+                material_rates(model, f).map_err(evaluated)?
+            }
+            None => {
+                let mut rate = vec![0.0; n];
+                column.rate(&phi, &mut rate).map_err(evaluated)?;
+                (column.last_velocity().to_vec(), rate)
+            }
+        };
         let close = |a: &[f64], b: &[f64]| {
             let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
             a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
         };
-        if !close(&v, column.last_velocity()) || !close(&phi_dot, &rate) {
+        if !close(&v, &velocity) || !close(&phi_dot, &rate) {
             return Err(
                 "its velocities do not solve the velocity problem of its phi: it does not \
                  belong to this model"
@@ -369,10 +424,74 @@ impl Checkpoint {
             phi,
             v,
             phi_dot,
+            faces,
             trajectory,
             stats: h.stats,
         })
     }
+}
+
+/// The floats a checkpoint of `n` cells adds for the material grid: after the state, and per
+/// snapshot (the module doc's layout).
+fn layout(n: usize, material: bool) -> (usize, usize) {
+    if material {
+        (n + 1, 4 * n + 4)
+    } else {
+        (0, 2 * n + 2)
+    }
+}
+
+/// The velocities of the material faces `faces` (z_0..z_N) [v_s] and d(phi)/dt of their cells
+/// [1/t_s]: phi_k = m_k / w_k, so d(phi_k)/dt = -phi_k (v_(k+1) - v_k) / w_k (docs/model.md,
+/// "The material grid").
+fn material_rates(model: Model, faces: &[f64]) -> Result<(Vec<f64>, Vec<f64>), StateError> {
+    let n = faces.len() - 1;
+    let mut column = MaterialColumn::new(model, n, DEFAULT_GRADING);
+    let v = column.velocity(&faces[1..n])?.to_vec();
+    let (phi, w) = (column.phi(), column.widths());
+    let phi_dot = (0..n).map(|k| -phi[k] * (v[k + 1] - v[k]) / w[k]).collect();
+    Ok((v, phi_dot))
+}
+
+/// A material-grid checkpoint's faces must bound the unit column, hold this model's colloid
+/// volume in every cell below maximum packing, and average to its `phi`; its snapshots must
+/// carry material cells of finite values.
+fn check_material(
+    model: Model,
+    faces: &[f64],
+    phi: &[f64],
+    grid: crate::discretisation::Grid,
+    snapshots: &[Snapshot],
+) -> Result<(), String> {
+    let n = phi.len();
+    if faces[0] != 0.0 || faces[n] != 1.0 {
+        return Err(format!(
+            "its material faces run from {} to {}, not from 0 to 1",
+            faces[0], faces[n]
+        ));
+    }
+    let mut column = MaterialColumn::new(model, n, DEFAULT_GRADING);
+    column
+        .set_state(&faces[1..n])
+        .map_err(|e| format!("its material cells are not admissible: {e}"))?;
+    let mut average = vec![0.0; n];
+    column.resample(&grid, &mut average);
+    if average.iter().zip(phi).any(|(a, p)| (a - p).abs() > 1e-12) {
+        return Err(
+            "its phi is not the average of its material cells: it does not belong to this \
+             model (phi0 and N fix every cell's colloid volume)"
+                .into(),
+        );
+    }
+    let finite =
+        |m: &MaterialCells| m.faces.iter().chain(&m.phi).all(|x| x.is_finite()) && m.h.is_finite();
+    if snapshots
+        .iter()
+        .any(|s| !s.material.as_ref().is_some_and(finite))
+    {
+        return Err("a snapshot's material cells are missing or not finite".into());
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -223,6 +223,9 @@ pub struct RunRecord {
     pub mass_error: f64,
     /// The state reached (at `trajectory.t_last()`).
     pub final_phi: Vec<f64>,
+    /// On the material grid, its faces z_0..z_N [H] at `trajectory.t_last()`: the
+    /// integrator's own state, from which a checkpoint continues the run.
+    pub final_faces: Option<Vec<f64>>,
     /// The run stopped before t_end because its [`Monitor`] asked (a signal or a checkpoint),
     /// not because it failed: continue it with [`run_with`] and [`Start::from_record`].
     pub stopped: bool,
@@ -258,6 +261,8 @@ pub struct RunState<'a> {
     pub t: f64,
     /// The state at `t`.
     pub phi: &'a [f64],
+    /// On the material grid, its faces z_0..z_N at `t` [H].
+    pub faces: Option<&'a [f64]>,
     /// Everything recorded up to `t`.
     pub trajectory: &'a Trajectory,
     /// Statistics up to `t`, the backend's counters (evaluations, Newton iterations,
@@ -287,6 +292,8 @@ pub struct Start {
     pub t: f64,
     /// The state at `t`.
     pub phi: Vec<f64>,
+    /// On the material grid, its faces z_0..z_N at `t` [H] (the state it continues from).
+    pub faces: Option<Vec<f64>>,
     /// Everything recorded up to `t`.
     pub trajectory: Trajectory,
     /// Statistics up to `t`.
@@ -299,6 +306,7 @@ impl Start {
         Self {
             t: record.trajectory.t_last(),
             phi: record.final_phi,
+            faces: record.final_faces,
             trajectory: record.trajectory,
             stats: record.stats,
         }
@@ -319,15 +327,18 @@ struct Recorder<'a> {
     counted: SolverStats,
     t_prev: f64,
     started: std::time::Instant,
-    /// A checkpoint asked for: the time and state, written before the next step.
-    pending: Option<(f64, Vec<f64>)>,
+    /// A checkpoint asked for: the time, the state and (material grid) the faces, written
+    /// before the next step.
+    pending: Option<(f64, Vec<f64>, Option<Vec<f64>>)>,
+    /// The material grid's faces at the last accepted step.
+    faces: Option<Vec<f64>>,
     /// The integrator's statistics at the pending checkpoint ([`Observer::on_stats`]).
     backend: Option<SolverStats>,
 }
 
 impl Recorder<'_> {
     fn hand_over_checkpoint(&mut self) {
-        let Some((t, phi)) = self.pending.take() else {
+        let Some((t, phi, faces)) = self.pending.take() else {
             return;
         };
         let mut counted = self.counted.clone();
@@ -351,6 +362,7 @@ impl Recorder<'_> {
             model: self.model,
             t,
             phi: &phi,
+            faces: faces.as_deref(),
             trajectory: &self.trajectory,
             stats,
         };
@@ -380,7 +392,7 @@ impl Recorder<'_> {
             self.t_prev = t;
         }
         if self.monitor.checkpoint_due() {
-            self.pending = Some((t, phi.to_vec()));
+            self.pending = Some((t, phi.to_vec(), self.faces.clone()));
         }
     }
 }
@@ -393,6 +405,13 @@ impl Observer for Recorder<'_> {
     fn on_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
         self.trajectory.on_step_measured(t, phi, h);
         self.after_step(t, phi);
+    }
+    fn on_step_material(&mut self, t: f64, phi: &[f64], h: f64, faces: &[f64]) {
+        match &mut self.faces {
+            Some(f) => f.copy_from_slice(faces),
+            None => self.faces = Some(faces.to_vec()),
+        }
+        self.on_step_measured(t, phi, h);
     }
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.trajectory.on_output(t, phi, v);
@@ -441,7 +460,11 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
 /// The material grid's integrator. `auto` takes CVODE up to [`AUTO_MATERIAL_IDA_AFTER`] t_s
 /// and IDA beyond (default case, N = 400 and 1000: CVODE in 0.3x-0.5x IDA's wall to 4 t_s; IDA
 /// in half CVODE's steps to 1e4 t_s, 10323 against 21676 at N = 400).
-fn material(settings: &SolverSettings, t_end: f64) -> Box<dyn Integrator> {
+fn material(
+    settings: &SolverSettings,
+    t_end: f64,
+    start_faces: Option<Vec<f64>>,
+) -> Box<dyn Integrator> {
     let backend = match settings.kind {
         SolverKind::Cvode => MaterialBackend::Cvode,
         SolverKind::Auto if t_end <= AUTO_MATERIAL_IDA_AFTER => MaterialBackend::Cvode,
@@ -449,6 +472,7 @@ fn material(settings: &SolverSettings, t_end: f64) -> Box<dyn Integrator> {
     };
     Box::new(MaterialSolver {
         max_steps: settings.max_steps,
+        start_faces,
         ..MaterialSolver::new(backend, settings.rtol)
     })
 }
@@ -493,17 +517,20 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
     let mut column =
         Column::with_transport(model, config.params.cells, config.params.transport_scheme());
     column.fault_at = config.solver.fault_at;
-    let (t0, mut phi, trajectory, before) = match start {
-        Some(s) => (s.t, s.phi, s.trajectory, Some(s.stats)),
+    let (t0, mut phi, start_faces, trajectory, before) = match start {
+        Some(s) => (s.t, s.phi, s.faces, s.trajectory, Some(s.stats)),
         None => (
             0.0,
             column.initial_state(),
+            None,
             Trajectory::new(column.grid, model.phi0),
             None,
         ),
     };
     let mut solver: Box<dyn Integrator> = match config.solver.kind {
-        _ if config.params.grid == GridKind::Material => material(&config.solver, config.t_end),
+        _ if config.params.grid == GridKind::Material => {
+            material(&config.solver, config.t_end, start_faces.clone())
+        }
         SolverKind::Auto => {
             let mut a = auto(&config.solver);
             if let Some(b) = &before {
@@ -526,10 +553,12 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         t_prev: t0,
         started: std::time::Instant::now(),
         pending: None,
+        faces: start_faces,
         backend: None,
     };
     let result = solver.integrate_from(&mut column, &mut phi, t0, &config.plan(), &mut recorder);
     let stopped = recorder.stopped;
+    let final_faces = recorder.faces;
     let trajectory = recorder.trajectory;
     let (mut stats, failure) = match result {
         Ok(stats) => (stats, None),
@@ -563,6 +592,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         compaction,
         mass_error,
         final_phi: phi,
+        final_faces,
         stopped,
     }
 }

@@ -213,16 +213,7 @@ impl gelcollapse::simulation::Monitor for Every {
         self.seen % self.every == 0
     }
     fn checkpoint(&mut self, s: &gelcollapse::simulation::RunState<'_>) {
-        let ck = gelcollapse::checkpoint::Checkpoint::from_state(
-            s.config,
-            s.model,
-            s.t,
-            s.phi,
-            s.trajectory,
-            &s.stats,
-            Path::new("/tmp/x"),
-        )
-        .unwrap();
+        let ck = gelcollapse::checkpoint::Checkpoint::from_state(s, Path::new("/tmp/x")).unwrap();
         let back = gelcollapse::checkpoint::Checkpoint::from_bytes(&ck.to_bytes()).unwrap();
         assert_eq!(back.phi, s.phi);
         assert_eq!(back.stats.steps, s.stats.steps);
@@ -230,6 +221,7 @@ impl gelcollapse::simulation::Monitor for Every {
         self.starts.push(gelcollapse::simulation::Start {
             t: s.t,
             phi: s.phi.to_vec(),
+            faces: s.faces.map(<[f64]>::to_vec),
             trajectory: s.trajectory.clone(),
             stats: s.stats.clone(),
         });

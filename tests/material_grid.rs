@@ -182,23 +182,104 @@ fn a_material_run_writes_its_cells_and_states_its_grid() {
     assert_eq!(cells.lines().count(), 41 * 200 + 1);
 }
 
+/// Stops a run after `n` accepted steps.
+struct After(u64);
+
+impl gelcollapse::simulation::Monitor for After {
+    fn stop_requested(&mut self) -> bool {
+        if self.0 == 0 {
+            return true;
+        }
+        self.0 -= 1;
+        false
+    }
+}
+
+/// Stops a run at its first step past `.0` [t_s].
+struct Past(f64, f64);
+
+impl gelcollapse::simulation::Monitor for Past {
+    fn on_step(&mut self, t: f64, _phi: &[f64]) {
+        self.1 = t;
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.1 > self.0
+    }
+}
+
 #[test]
-fn checkpoints_are_refused_on_the_material_grid_with_a_reason() {
-    let (_dir, out) = common::temp_out("material");
-    common::into(
-        &out,
-        &[
-            "run",
-            "--grid",
-            "material",
-            "--checkpoint-every",
-            "10",
-            "--no-progress",
-        ],
-    )
-    .code(2)
-    .stderr(predicates::str::contains("cannot be resumed"));
-    assert!(!out.join("summary.json").exists());
+fn a_material_run_continued_from_its_checkpoint_matches_one_run_through() {
+    use gelcollapse::checkpoint::Checkpoint;
+    use gelcollapse::simulation::run_with;
+    for kind in [SolverKind::Ida, SolverKind::Cvode] {
+        let through = material_run(0.25, 30.0, 400, kind, 2.0);
+        let mut config = through.config.clone();
+        config.validate().unwrap();
+        // Stopped in the linear collapse, written to bytes and read back, then continued.
+        let first = run_with(&config, None, &mut Past(0.7, 0.0));
+        assert!(first.stopped && first.failure.is_none(), "{kind:?}");
+        let t_stop = first.trajectory.t_last();
+        assert!(
+            t_stop > 0.1 && t_stop < 1.5,
+            "{kind:?}: stopped at {t_stop}"
+        );
+        let ck = Checkpoint::from_record(&first, std::path::Path::new("/tmp/x")).unwrap();
+        let back = Checkpoint::from_bytes(&ck.to_bytes()).unwrap();
+        assert_eq!(back.faces, first.final_faces, "{kind:?}");
+        let rest = run_with(&config, Some(back.into_start()), &mut ());
+        assert!(rest.failure.is_none(), "{kind:?}: {:?}", rest.failure);
+        assert_eq!(rest.stats.resumed_at, vec![t_stop]);
+        // Every output time, before and after the stop: the same h to the solver's tolerance
+        // (rtol 1e-8; the continuation restarts at order 1, so its steps differ).
+        assert_eq!(
+            rest.trajectory.snapshots.len(),
+            through.trajectory.snapshots.len()
+        );
+        for (a, b) in rest
+            .trajectory
+            .snapshots
+            .iter()
+            .zip(&through.trajectory.snapshots)
+        {
+            let (ma, mb) = (a.material.as_ref().unwrap(), b.material.as_ref().unwrap());
+            assert!(
+                (ma.h - mb.h).abs() < 1e-7,
+                "{kind:?} t = {}: {} vs {}",
+                a.t,
+                ma.h,
+                mb.h
+            );
+        }
+        assert!(
+            (rest.trajectory.delay_time.unwrap() - through.trajectory.delay_time.unwrap()).abs()
+                < 1e-12
+        );
+        assert!(rest.mass_error < 1e-12, "{}", rest.mass_error);
+        config.params.phi0 = 0.26;
+        let mut other = ck.clone();
+        other.config = config;
+        let e = Checkpoint::from_bytes(&other.to_bytes()).unwrap_err();
+        assert!(e.contains("does not belong to this model"), "{e}");
+    }
+}
+
+#[test]
+fn a_material_checkpoint_with_crossed_faces_is_refused() {
+    use gelcollapse::checkpoint::Checkpoint;
+    let r = material_run(0.25, 30.0, 100, SolverKind::Cvode, 0.5);
+    let mut config = r.config.clone();
+    config.t_end = 1.0;
+    let first = gelcollapse::simulation::run_with(&config, None, &mut After(40));
+    let ck = Checkpoint::from_record(&first, std::path::Path::new("/tmp/x")).unwrap();
+    let mut bad = ck.clone();
+    let faces = bad.faces.as_mut().unwrap();
+    faces.swap(50, 51);
+    let e = Checkpoint::from_bytes(&bad.to_bytes()).unwrap_err();
+    assert!(e.contains("material cells are not admissible"), "{e}");
+    let mut bad = ck;
+    bad.faces.as_mut().unwrap()[100] = 1.5;
+    let e = Checkpoint::from_bytes(&bad.to_bytes()).unwrap_err();
+    assert!(e.contains("not from 0 to 1"), "{e}");
 }
 
 #[test]
@@ -296,30 +377,58 @@ fn the_material_interface_is_a_smooth_function_of_phi0() {
 }
 
 #[test]
-fn an_interrupted_material_run_keeps_its_outputs_and_promises_no_resume() {
+fn an_interrupted_material_run_resumes_from_its_checkpoint() {
     use std::process::Stdio;
     let (_dir, out) = common::temp_out("material");
+    let (_dir2, plain) = common::temp_out("plain");
+    let args = [
+        "run",
+        "--grid",
+        "material",
+        "--cells",
+        "2000",
+        "--t-end",
+        "1e4",
+        "--no-progress",
+    ];
+    common::into(&plain, &args).success();
     let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
-        .args([
-            "run", "--grid", "material", "--cells", "4000", "--t-end", "1e4",
-        ])
-        .args(["--no-progress", "--out", out.to_str().unwrap()])
+        .args(args)
+        .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // The manifest is written before the integration starts (4000 cells to 1e4 t_s take
+    // The manifest is written before the integration starts (2000 cells to 1e4 t_s take
     // seconds even in a release build).
     common::wait_for_file(&mut child, &out.join(".gelcollapse-run.json"));
     std::thread::sleep(std::time::Duration::from_millis(300));
     let (code, err) = common::terminate(child);
     assert_eq!(code, Some(143), "{err}");
-    assert!(err.contains("cannot be resumed"), "{err}");
+    assert!(err.contains("gelcollapse resume"), "{err}");
     let summary = common::read_json(&out.join("summary.json"));
     assert_eq!(summary["results"]["status"], "interrupted");
-    assert!(summary["results"].get("resume_with").is_none());
-    assert!(!out.join("checkpoint.gck").exists());
-    assert!(out.join("interface.csv").is_file());
+    let ck = out.join("checkpoint.gck");
+    assert!(ck.is_file());
+    common::gelcollapse()
+        .args(["resume", ck.to_str().unwrap(), "--no-progress"])
+        .assert()
+        .success();
+    assert!(!ck.exists());
+    let (a, b) = (
+        common::read_json(&plain.join("summary.json")),
+        common::read_json(&out.join("summary.json")),
+    );
+    assert_eq!(b["results"]["status"], "completed");
+    let h = |s: &serde_json::Value| s["results"]["h_final"].as_f64().unwrap();
+    assert!((h(&a) - h(&b)).abs() < 1e-7, "{} vs {}", h(&a), h(&b));
+    let rows = |d: &std::path::Path| {
+        std::fs::read_to_string(d.join("material_cells.csv"))
+            .unwrap()
+            .lines()
+            .count()
+    };
+    assert_eq!(rows(&plain), rows(&out));
 }
 
 #[test]

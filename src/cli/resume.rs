@@ -11,12 +11,6 @@ use crate::checkpoint::Checkpoint;
 pub fn execute(args: &ResumeArgs) -> Result<(), CliError> {
     super::run::checkpoint_interval(args.checkpoint_every)?;
     let ck = Checkpoint::read(&args.checkpoint).map_err(|e| CliError::Input(e.to_string()))?;
-    if ck.config.params.grid == crate::physics::GridKind::Material {
-        return Err(CliError::Input(format!(
-            "{} holds a run on the material grid, which cannot be resumed (a checkpoint keeps the uniform cell averages, not the material cells' faces): run it again from the start (its summary.json's run.config has every input)",
-            args.checkpoint.display()
-        )));
-    }
     let out = ck.out.clone();
     let mut opts = long_run_options(
         args.checkpoint_every,
@@ -37,7 +31,7 @@ pub fn execute(args: &ResumeArgs) -> Result<(), CliError> {
     let p = &config.params;
     crate::say!(
         "gelcollapse {}: resuming phi0 = {}, U = {}, N = {}, solver {} at t = {} of {} t_s ({} \
-         steps so far; IDA restarts at order 1) into {}",
+         steps so far; the integrator restarts at order 1) into {}",
         crate::io::summary::version(),
         p.phi0,
         p.u,

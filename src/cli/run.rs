@@ -103,16 +103,8 @@ impl Monitor for RunMonitor<'_> {
         self.every.is_some_and(|d| self.since.elapsed() >= d)
     }
     fn checkpoint(&mut self, state: &RunState<'_>) {
-        let written = Checkpoint::from_state(
-            state.config,
-            state.model,
-            state.t,
-            state.phi,
-            state.trajectory,
-            &state.stats,
-            self.out,
-        )
-        .and_then(|ck| ck.write(self.path).map_err(|e| e.to_string()));
+        let written = Checkpoint::from_state(state, self.out)
+            .and_then(|ck| ck.write(self.path).map_err(|e| e.to_string()));
         match written {
             Ok(()) => {
                 self.wrote = true;
@@ -166,22 +158,6 @@ pub fn drive(
             return Err(CliError::Failed(e));
         }
         let sig = signal.load(Ordering::Relaxed);
-        if record.stopped && sig != 0 && config.params.grid == crate::physics::GridKind::Material {
-            // No checkpoint: a material-grid run cannot be resumed (its faces are not kept).
-            write_partial(&record, out, None)?;
-            return Err(CliError::Interrupted {
-                signal: sig as i32,
-                message: format!(
-                    "interrupted by {} at t = {} t_s after {} steps; the outputs up to then are \
-                     in {} (status \"interrupted\"); a run on the material grid cannot be \
-                     resumed: run the command again",
-                    signal_name(sig as i32),
-                    record.trajectory.t_last(),
-                    record.stats.steps,
-                    out.display()
-                ),
-            });
-        }
         if record.stopped {
             let t = record.trajectory.t_last();
             let ck = Checkpoint::from_record(&record, out).map_err(CliError::Failed)?;
@@ -317,12 +293,6 @@ pub fn checkpoint_interval(every: Option<f64>) -> Result<Option<Duration>, CliEr
 /// Runs the command.
 pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let (config, out) = resolve_run(args)?;
-    if config.params.grid == crate::physics::GridKind::Material && args.checkpoint_every.is_some() {
-        return Err(CliError::Input(
-            "--checkpoint-every does not apply to the material grid: its runs cannot be resumed from a checkpoint (they are short: 1e4 t_s on 400 cells takes about a second)"
-                .into(),
-        ));
-    }
     let mut opts = long_run_options(
         args.checkpoint_every,
         args.checkpoint.clone(),

@@ -151,11 +151,12 @@ fn drive(
 }
 
 /// The accepted state at `t` to the observer, with the stepper's own interface height if it
-/// measured one.
+/// measured one and its material faces if it has them.
 fn report_step(stepper: &dyn Stepper, observer: &mut dyn Observer, t: f64) {
-    match stepper.interface() {
-        Some(h) => observer.on_step_measured(t, stepper.phi(), h),
-        None => observer.on_step(t, stepper.phi()),
+    match (stepper.interface(), stepper.material_cells()) {
+        (Some(h), Some((faces, _))) => observer.on_step_material(t, stepper.phi(), h, faces),
+        (Some(h), None) => observer.on_step_measured(t, stepper.phi(), h),
+        (None, _) => observer.on_step(t, stepper.phi()),
     }
 }
 

@@ -65,6 +65,9 @@ pub struct MaterialSolver {
     pub grading: f64,
     /// Cap of each face's tolerance as a fraction of its cells' gaps to maximum packing.
     pub packing_gap_fraction: f64,
+    /// The faces z_0..z_N [H] a continued run starts from (at the span's t0 > 0); None
+    /// starts from the graded faces at t = 0.
+    pub start_faces: Option<Vec<f64>>,
 }
 
 impl MaterialSolver {
@@ -76,6 +79,7 @@ impl MaterialSolver {
             max_steps: 10_000_000,
             grading: DEFAULT_GRADING,
             packing_gap_fraction: DEFAULT_GAP_FRACTION,
+            start_faces: None,
         }
     }
 }
@@ -357,23 +361,31 @@ impl Integrator for MaterialSolver {
     }
 
     fn run(&mut self, column: &mut Column, span: Span<'_>) -> Result<SolverStats, Box<Failure>> {
-        if span.t0 != 0.0 {
-            return Err(span.failed_at_start(SolveError::Unsupported {
-                message: "a run on the material grid starts at t = 0 only: it cannot be \
-                          continued from a state on the fixed grid"
-                    .into(),
-                t: span.t0,
-            }));
-        }
         let cells = column.grid.cells;
         let material = MaterialColumn::new(column.model, cells, self.grading);
-        let z0 = material.initial_faces();
+        // A continued run starts from its faces (IDA at order 1, CVODE at order 1: neither
+        // keeps its history through the public API); a fresh one from the graded faces.
+        let t0 = span.t0;
+        let z0 = match &self.start_faces {
+            Some(f) if f.len() == cells + 1 => f[1..cells].to_vec(),
+            None if t0 == 0.0 => material.initial_faces(),
+            _ => {
+                return Err(span.failed_at_start(SolveError::Unsupported {
+                    message: format!(
+                        "a run on the material grid continues from its {} faces only: it \
+                         cannot be continued from a state on the fixed grid",
+                        cells + 1
+                    ),
+                    t: t0,
+                }))
+            }
+        };
         let observed = material.clone();
         let grid = column.grid;
         match self.backend {
             MaterialBackend::Cvode => {
                 let cvode = self
-                    .cvode(material, &z0)
+                    .cvode(material, t0, &z0)
                     .map_err(|e| span.failed_at_start(e))?;
                 let stepper = MaterialStepper::new(cvode, observed, grid)
                     .map_err(|e| span.failed_at_start(e))?;
@@ -381,7 +393,7 @@ impl Integrator for MaterialSolver {
             }
             MaterialBackend::Ida => {
                 let ida = self
-                    .ida(material, &z0)
+                    .ida(material, t0, &z0)
                     .map_err(|e| span.failed_at_start(e))?;
                 let stepper = MaterialStepper::new(ida, observed, grid)
                     .map_err(|e| span.failed_at_start(e))?;
@@ -392,7 +404,12 @@ impl Integrator for MaterialSolver {
 }
 
 impl MaterialSolver {
-    fn cvode(&self, column: MaterialColumn, z0: &[f64]) -> Result<Cvode<MaterialOde>, SolveError> {
+    fn cvode(
+        &self,
+        column: MaterialColumn,
+        t0: f64,
+        z0: &[f64],
+    ) -> Result<Cvode<MaterialOde>, SolveError> {
         let cells = column.cells();
         let cfg = CvodeConfig {
             rtol: self.rtol,
@@ -414,17 +431,22 @@ impl MaterialSolver {
             fraction: self.packing_gap_fraction,
             rejected: 0,
         };
-        let mut cvode = Cvode::new(system, 0.0, z0, &cfg).map_err(solve_error)?;
+        let mut cvode = Cvode::new(system, t0, z0, &cfg).map_err(solve_error)?;
         cvode.use_error_weights().map_err(solve_error)?;
         Ok(cvode)
     }
 
-    fn ida(&self, mut column: MaterialColumn, z0: &[f64]) -> Result<Ida<MaterialDae>, SolveError> {
+    fn ida(
+        &self,
+        mut column: MaterialColumn,
+        t0: f64,
+        z0: &[f64],
+    ) -> Result<Ida<MaterialDae>, SolveError> {
         let cells = column.cells();
         let m = dae_layout(cells);
         let v = column
             .velocity(z0)
-            .map_err(|source| inadmissible(0.0, source))?
+            .map_err(|source| inadmissible(t0, source))?
             .to_vec();
         let (mut y0, mut yp0) = (vec![0.0; m], vec![0.0; m]);
         for i in 0..cells - 1 {
@@ -456,7 +478,7 @@ impl MaterialSolver {
             fraction: self.packing_gap_fraction,
             rejected: 0,
         };
-        let mut ida = Ida::new(system, 0.0, &y0, &yp0, &cfg).map_err(solve_error)?;
+        let mut ida = Ida::new(system, t0, &y0, &yp0, &cfg).map_err(solve_error)?;
         ida.use_error_weights().map_err(solve_error)?;
         Ok(ida)
     }

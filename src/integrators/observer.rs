@@ -12,6 +12,11 @@ pub trait Observer {
     fn on_step_measured(&mut self, t: f64, phi: &[f64], _h: f64) {
         self.on_step(t, phi);
     }
+    /// Like [`Self::on_step_measured`], on the material grid, with its faces z_0..z_N [H]: the
+    /// integrator's own state, which a checkpoint keeps.
+    fn on_step_material(&mut self, t: f64, phi: &[f64], h: f64, _faces: &[f64]) {
+        self.on_step_measured(t, phi, h);
+    }
     /// At each requested output time, with the face velocities `v` [v_s] of that state.
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
     /// Right after [`Self::on_output`], on the material grid: its faces [H] (N + 1), the phi
