@@ -476,3 +476,41 @@ fn bad_fit_flags_exit_2_naming_each() {
         .code(2)
         .stderr(predicates::str::contains("--data is required"));
 }
+
+#[test]
+fn a_fit_on_the_material_grid_recovers_the_truth_with_a_grid_error_below_the_noise() {
+    // The data: the material grid's own h(t) on 400 cells (within 6e-6 H of the continuum);
+    // the fit starts 8%, 3% and 15% off the truth, and its Jacobian includes dh/dv_s from the
+    // material interface's own time derivative.
+    let (dir, out) = temp_out("fit");
+    let material = ["--grid", "material", "--cells", "400"];
+    let truth = truth(dir.path(), &material, 0.1, 4.0, 40);
+    let data = noisy_data(dir.path(), &truth, 2);
+    let assert = fit("phi0,phi_m,ell", &data, &out)
+        .args(material)
+        .args(["--phi0", "0.23", "--phi-m", "0.68", "--l-r", "1.1e-4"])
+        .assert()
+        .success();
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).into_owned();
+    let json = fit_json(&out);
+    assert_within(&json, "phi0", 0.25, 2.0, 0.05);
+    assert_within(&json, "phi_m", 0.7, 2.0, 0.05);
+    assert_within(&json, "ell", default_ell(), 2.0, 0.1);
+    assert_eq!(json["params"]["grid"], "material");
+    // Upwind on 240 fixed cells: a GCI of 1.5e-2 H, 15 times the noise (the test above); the
+    // material grid's on 200, 283 and 400 cells stays below the noise.
+    let grid = &json["grid_error"];
+    assert_eq!(grid["cells"], serde_json::json!([200, 283, 400]));
+    assert!(grid["ratio_to_sigma"].as_f64().unwrap() < 0.5, "{grid}");
+    assert!(!stderr.contains("carry a grid bias"), "{stderr}");
+    // The time scale with the stress length, from 1.2e-5 m/s (truth 1e-5).
+    let (_, out2) = temp_out("fit-v");
+    fit("v_s,ell", &data, &out2)
+        .args(material)
+        .args(["--stokes-speed", "1.2e-5"])
+        .assert()
+        .success();
+    let json = fit_json(&out2);
+    assert_within(&json, "v_s", 1e-5, 3.0, 0.01);
+    assert_within(&json, "ell", default_ell(), 3.0, 0.1);
+}

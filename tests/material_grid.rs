@@ -291,8 +291,8 @@ fn auto_takes_cvode_for_the_collapse_and_ida_for_long_compactions() {
 }
 
 #[test]
-fn commands_that_run_only_on_the_fixed_grid_refuse_the_material_grid() {
-    for command in ["validate", "sensitivity"] {
+fn validate_runs_only_on_the_fixed_grid_and_refuses_the_material_grid() {
+    for command in ["validate"] {
         let (_dir, out) = common::temp_out(command);
         common::into(&out, &[command, "--grid", "material"])
             .code(2)
@@ -487,5 +487,110 @@ fn the_summary_holds_h_at_the_output_times_on_either_grid() {
                 row[1]
             );
         }
+    }
+}
+
+#[test]
+fn the_sensitivity_command_runs_on_the_material_grid_and_names_its_method() {
+    let (_dir, out) = common::temp_out("sensitivity");
+    common::into(
+        &out,
+        &[
+            "sensitivity",
+            "--grid",
+            "material",
+            "--cells",
+            "400",
+            "--times",
+            "0.5,1,2",
+        ],
+    )
+    .success();
+    let json = common::read_json(&out.join("sensitivity.json"));
+    let method = json["settings"]["method"].as_str().unwrap();
+    assert!(method.contains("material grid"), "{method}");
+    let csv = std::fs::read_to_string(out.join("sensitivity.csv")).unwrap();
+    let row: Vec<f64> = csv
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // t = 1: h and phi0 dh/dphi0 (central differences of full runs: 0.39846).
+    assert_eq!(row[0], 1.0);
+    assert!((row[1] - 0.801866).abs() < 2e-5, "{row:?}");
+    assert!((row[2] - 0.39846).abs() < 1e-4, "{row:?}");
+}
+
+#[test]
+fn material_sensitivities_agree_with_central_differences_of_full_runs() {
+    use gelcollapse::sensitivity::{Parameter, SensitivitySolver};
+    let times = [0.5, 1.0, 1.5, 2.0];
+    let base = Params {
+        cells: 200,
+        grid: GridKind::Material,
+        ..Params::default()
+    };
+    let heights = |p: &Params| -> Vec<f64> {
+        let config = RunConfig {
+            params: p.clone(),
+            t_end: 2.0,
+            times: times.to_vec(),
+            solver: SolverSettings {
+                kind: SolverKind::Cvode,
+                rtol: 1e-10,
+                ..SolverSettings::default()
+            },
+        };
+        let r = run(&config);
+        assert!(r.failure.is_none(), "{:?}", r.failure);
+        times.iter().map(|&t| height_at(&r, t)).collect()
+    };
+    let run = SensitivitySolver::new(1e-8, 1e-10)
+        .run_case(&base, &Parameter::ALL, &times, None)
+        .unwrap();
+    // p dh/dp by central differences, relative step 1e-4; ell = sqrt(B)/k0 is proportional to
+    // l_R. Measured (N = 200): phi0 within 6e-7 of its largest |p dh/dp|, phi_m 3e-6, ell 2e-4
+    // (the fixed grid, upwind N = 500: 3% at t = 1, where its interface crosses a cell centre).
+    let rel = 1e-4;
+    let perturbed = |q: Parameter, sign: f64| {
+        let mut p = base.clone();
+        let f = 1.0 + sign * rel;
+        match q {
+            Parameter::Phi0 => p.phi0 *= f,
+            Parameter::PhiM => p.phi_m *= f,
+            Parameter::Ell => p.l_r *= f,
+        }
+        heights(&p)
+    };
+    for (j, &q) in Parameter::ALL.iter().enumerate() {
+        let (up, down) = (perturbed(q, 1.0), perturbed(q, -1.0));
+        let fd: Vec<f64> = up
+            .iter()
+            .zip(&down)
+            .map(|(a, b)| (a - b) / (2.0 * rel))
+            .collect();
+        let cvodes: Vec<f64> = run
+            .outputs
+            .iter()
+            .map(|o| run.values[j] * o.dh[j])
+            .collect();
+        let scale = fd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for (k, (a, b)) in cvodes.iter().zip(&fd).enumerate() {
+            assert!(
+                (a - b).abs() < 5e-4 * scale,
+                "{} t = {}: {a} vs {b}",
+                q.name(),
+                times[k]
+            );
+        }
+    }
+    for o in &run.outputs {
+        assert!(
+            (o.mean_dphi[0] - 1.0).abs() < 1e-6 && o.mean_dphi[1].abs() < 1e-6,
+            "{:?}",
+            o.mean_dphi
+        );
     }
 }

@@ -6,11 +6,9 @@
 use super::args::{CaseArgs, FolderArgs};
 use super::config::{resolve_params, ConfigFile};
 use super::CliError;
-use crate::discretisation::Column;
 use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::io::{atomic::write_atomic, tables};
 use crate::physics::params::{positive, relative_tolerance};
-use crate::physics::Model;
 use crate::sensitivity::{Identifiability, Parameter, SensitivityRun, SensitivitySolver};
 use clap::Args;
 use plotters::style::RGBColor;
@@ -137,14 +135,6 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
     errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
     let sigma = args.sigma.unwrap_or(1e-3);
     errors.extend(positive("sigma", sigma, "[H]").map(|e| e.to_string()));
-    if params.grid == crate::physics::GridKind::Material {
-        errors.push(
-            "invalid `grid` = material: the sensitivities are CVODES' on the fixed grid \
-             (`--grid fixed`, with --transport); on the material grid, difference the h(t) of \
-             `gelcollapse run --grid material` runs with perturbed parameters"
-                .into(),
-        );
-    }
     if !errors.is_empty() {
         return Err(CliError::Input(errors.join("\n")));
     }
@@ -162,12 +152,8 @@ pub fn compute(
     study: &SensitivityStudy,
     cancel: Option<&AtomicBool>,
 ) -> Result<SensitivityReport, CliError> {
-    let params = &study.params;
-    let model = Model::new(params);
-    let column = Column::with_transport(model, params.cells, params.transport_scheme());
     let run = SensitivitySolver::new(study.rtol, ATOL)
-        .for_transport(column.transport())
-        .run_until(&column, &PARAMETERS, &study.times, cancel)
+        .run_case(&study.params, &PARAMETERS, &study.times, cancel)
         .map_err(|e| CliError::Failed(format!("sensitivity run failed: {e}")))?;
     let identifiability = Identifiability::of(&run);
     let relative_standard_errors = relative_standard_errors(&identifiability, study.sigma);
@@ -189,7 +175,7 @@ pub fn json_value(study: &SensitivityStudy, report: &SensitivityReport) -> serde
         "params": study.params,
         "settings": {"t_end": study.t_end, "times": study.times, "rtol": study.rtol, "atol": ATOL,
                      "method": SensitivitySolver::new(study.rtol, ATOL)
-                         .for_transport(study.params.transport_scheme()).describe()},
+                         .describe_case(&study.params)},
         "parameters": PARAMETERS.iter().zip(&run.values).map(|(p, v)|
             serde_json::json!({"name": p.name(), "value": v})).collect::<Vec<_>>(),
         "scaled_sensitivity": "columns of sensitivity.csv: p dh/dp [H]",

@@ -126,6 +126,17 @@ impl MaterialColumn {
         }
     }
 
+    /// The column of `model` instead of its own, on the same grading: every cell's colloid
+    /// volume follows the new phi0 (m_k = phi0 times its initial width). The state is to be set
+    /// again.
+    pub fn set_model(&mut self, model: Model) {
+        let z = graded_faces(self.cells(), self.grading);
+        for (m, f) in self.masses.iter_mut().zip(z.windows(2)) {
+            *m = model.phi0 * (f[1] - f[0]);
+        }
+        self.model = model;
+    }
+
     /// Number of material cells N.
     pub fn cells(&self) -> usize {
         self.masses.len()
@@ -445,6 +456,49 @@ impl MaterialColumn {
         }
     }
 
+    /// The derivative dh/dp of [`Self::interface_height`] at the state set last, for the
+    /// interior faces' sensitivities `dz` = dz_i/dp (N - 1; the walls do not move) and
+    /// `dphi0` = dphi0/dp (the masses m_k = phi0 w_k(0) and the level phi0/2 follow phi0):
+    /// the derivative of the closed form on the bracket it selects. With lo, hi the phi of
+    /// the cells k, k + 1 below and above the crossing face z_(k+1), s their narrower width and
+    /// theta = (lo - L)/(lo - hi), h = z_(k+1) - s/2 + s theta, so
+    ///
+    /// ```text
+    ///     dh = dz_(k+1) + ds (theta - 1/2) + s dtheta,
+    ///     dtheta = ((dlo - dL)(lo - hi) - (lo - L)(dlo - dhi)) / (lo - hi)^2,
+    ///     dphi_c = (dm_c - phi_c dw_c) / w_c,   dw_c = dz_(c+1) - dz_c,   dL = dphi0/2.
+    /// ```
+    ///
+    /// h is piecewise smooth in p (one-sided where the bracket changes); 0 while h = H or 0.
+    pub fn interface_sensitivity(&self, dz: &[f64], dphi0: f64) -> f64 {
+        let n = self.cells();
+        assert_eq!(dz.len(), n - 1);
+        let phi0 = self.model.phi0;
+        let level = 0.5 * phi0;
+        if self.phi[n - 1] > level {
+            return 0.0;
+        }
+        let Some(k) = (0..n - 1).rev().find(|&k| self.phi[k] > level) else {
+            return 0.0;
+        };
+        let dface = |i: usize| if i == 0 || i == n { 0.0 } else { dz[i - 1] };
+        let dwidth = |c: usize| dface(c + 1) - dface(c);
+        let dphi = |c: usize| {
+            let dm = self.masses[c] / phi0 * dphi0;
+            (dm - self.phi[c] * dwidth(c)) / self.width[c]
+        };
+        let (lo, hi) = (self.phi[k], self.phi[k + 1]);
+        let (dlo, dhi, dl) = (dphi(k), dphi(k + 1), 0.5 * dphi0);
+        let (span, dspan) = if self.width[k] <= self.width[k + 1] {
+            (self.width[k], dwidth(k))
+        } else {
+            (self.width[k + 1], dwidth(k + 1))
+        };
+        let theta = (lo - level) / (lo - hi);
+        let dtheta = ((dlo - dl) * (lo - hi) - (lo - level) * (dlo - dhi)) / (lo - hi).powi(2);
+        dface(k + 1) + dspan * (theta - 0.5) + span * dtheta
+    }
+
     /// The delay indicator phi_top - phi0/2 of the state set last: its root is T_d, the first
     /// time the top cell (a thin layer at the lid) falls to phi0/2.
     pub fn delay_indicator(&self) -> f64 {
@@ -558,6 +612,56 @@ mod tests {
 
     fn default_column(cells: usize) -> MaterialColumn {
         MaterialColumn::new(Model::new(&Params::default()), cells, DEFAULT_GRADING)
+    }
+
+    /// A collapsing state: the faces mapped by z -> 1 - sqrt(1 - z), which compresses the
+    /// bottom (phi = 2 phi0 at z = 0) and stretches the top (phi0/2 at z = 3/4).
+    fn collapsing_faces(col: &MaterialColumn) -> Vec<f64> {
+        col.initial_faces()
+            .iter()
+            .map(|&z| 1.0 - (1.0 - z).sqrt())
+            .collect()
+    }
+
+    #[test]
+    fn the_interface_sensitivity_is_the_derivative_of_the_interface_height() {
+        let base = default_column(60);
+        let z = collapsing_faces(&base);
+        let dz: Vec<f64> = (0..z.len())
+            .map(|i| 0.01 * (i as f64 * 0.37).sin())
+            .collect();
+        let mut col = base.clone();
+        col.set_state(&z).unwrap();
+        let h0 = col.interface_height();
+        assert!(h0 > 0.5 && h0 < 0.99, "{h0}");
+        for dphi0 in [0.0, 1.0] {
+            let height = |e: f64| {
+                let mut c = base.clone();
+                let mut m = c.model;
+                m.phi0 += e * dphi0;
+                c.set_model(m);
+                let zz: Vec<f64> = z.iter().zip(&dz).map(|(a, b)| a + e * b).collect();
+                c.set_state(&zz).unwrap();
+                c.interface_height()
+            };
+            let e = 1e-7;
+            let fd = (height(e) - height(-e)) / (2.0 * e);
+            let d = col.interface_sensitivity(&dz, dphi0);
+            assert!((d - fd).abs() < 1e-6 * d.abs().max(1.0), "{d} vs {fd}");
+            assert!(d.abs() > 1e-3, "{d}");
+        }
+    }
+
+    #[test]
+    fn a_new_phi0_scales_every_cell_s_colloid_volume() {
+        let mut col = default_column(50);
+        let mut m = col.model;
+        m.phi0 = 0.3;
+        col.set_model(m);
+        assert!((col.total_mass() - 0.3).abs() < 1e-15);
+        let z = col.initial_faces();
+        col.set_state(&z).unwrap();
+        assert!(col.phi().iter().all(|&p| (p - 0.3).abs() < 1e-12));
     }
 
     #[test]

@@ -98,8 +98,7 @@ impl Evaluator {
             return Ok(Evaluation { h, dh });
         }
         let run = SensitivitySolver::new(self.rtol, self.atol)
-            .for_transport(column.transport())
-            .run_until(&column, &sens, &tau[first..], cancel)
+            .run_case(p, &sens, &tau[first..], cancel)
             .map_err(|e| e.to_string())?;
         let need_rate = self.free.contains(&FitParameter::StokesSpeed);
         let mut rate_column = column.clone();
@@ -113,13 +112,19 @@ impl Evaluator {
                 dh[i][j] = match q {
                     FitParameter::Phi0 => o.dh[at(Parameter::Phi0).expect("phi0 run")],
                     FitParameter::PhiM => o.dh[at(Parameter::PhiM).expect("phi_m run")],
+                    // dh/dtau: measured by the run on the material grid, else the
+                    // interface sensitivity of the state's own rate.
                     FitParameter::StokesSpeed => {
-                        debug_assert!(need_rate);
-                        rate_column
-                            .rate(&o.phi, &mut rate)
-                            .map_err(|e| format!("d(phi)/dt at t = {} t_s: {e}", o.t))?;
-                        let dh_dtau =
-                            interface_sensitivity(&column.grid, &o.phi, &rate, p.phi0, 0.0);
+                        let dh_dtau = match o.dh_dt {
+                            Some(d) => d,
+                            None => {
+                                debug_assert!(need_rate);
+                                rate_column
+                                    .rate(&o.phi, &mut rate)
+                                    .map_err(|e| format!("d(phi)/dt at t = {} t_s: {e}", o.t))?;
+                                interface_sensitivity(&column.grid, &o.phi, &rate, p.phi0, 0.0)
+                            }
+                        };
                         dh_dtau * tau[i] / p.stokes_speed
                     }
                     q => {

@@ -86,7 +86,13 @@ impl MaterialSolver {
 
 /// The error weights of the faces ([`MaterialSolver`]'s rule) from the widths and phi of the
 /// state set last on `column`: `ewt` holds one weight per interior face at `stride` apart.
-fn face_weights(column: &MaterialColumn, rtol: f64, fraction: f64, ewt: &mut [f64], stride: usize) {
+pub(crate) fn face_weights(
+    column: &MaterialColumn,
+    rtol: f64,
+    fraction: f64,
+    ewt: &mut [f64],
+    stride: usize,
+) {
     let (w, phi) = (column.widths(), column.phi());
     let inv_phi_m = 1.0 / column.model.phi_m;
     let cell_tol = |k: usize| w[k] * rtol.min(fraction * (1.0 - phi[k] * inv_phi_m));

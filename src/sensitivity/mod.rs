@@ -46,6 +46,7 @@
 //!   against 5.1-6.5 s); see `examples/sensitivity_cost.rs` for the wall-time ratios.
 
 pub mod identifiability;
+mod material;
 
 pub use identifiability::Identifiability;
 
@@ -401,6 +402,25 @@ impl SensitivitySolver {
         self
     }
 
+    /// [`Self::describe`] for the case `params` on its own grid ([`Self::run_case`]).
+    pub fn describe_case(&self, params: &crate::physics::Params) -> String {
+        match params.grid {
+            crate::physics::GridKind::Material => format!(
+                "CVODES forward sensitivities on the material grid (the faces' dz/dp), {} \
+                 corrector, SUNDIALS' centred difference quotients, pbar = |p|, error control {}",
+                match self.method {
+                    SensMethod::Simultaneous => "simultaneous",
+                    SensMethod::Staggered => "staggered",
+                },
+                if self.error_control { "on" } else { "off" }
+            ),
+            crate::physics::GridKind::Fixed => self
+                .clone()
+                .for_transport(params.transport_scheme())
+                .describe(),
+        }
+    }
+
     /// One line saying how the sensitivities are computed, for the JSON outputs.
     pub fn describe(&self) -> String {
         let corrector = match self.method {
@@ -437,6 +457,10 @@ pub struct SensitivityOutput {
     pub mean_phi: f64,
     /// Mean of dphi/dp per parameter (d(mass)/dp).
     pub mean_dphi: Vec<f64>,
+    /// dh/dt [H/t_s], where the run measured it on a grid of its own (the material grid);
+    /// None on the fixed grid, where it follows from `phi` and the rate.
+    #[serde(skip)]
+    pub dh_dt: Option<f64>,
     /// The profile phi(z) [-].
     #[serde(skip)]
     pub phi: Vec<f64>,
@@ -520,24 +544,7 @@ impl SensitivitySolver {
         times: &[f64],
         cancel: Option<&AtomicBool>,
     ) -> Result<SensitivityRun, SensitivityError> {
-        if parameters.is_empty() {
-            return Err(SensitivityError::Invalid("no parameters".into()));
-        }
-        for (i, p) in parameters.iter().enumerate() {
-            if parameters[..i].contains(p) {
-                return Err(SensitivityError::Invalid(format!(
-                    "parameter {} given twice",
-                    p.name()
-                )));
-            }
-        }
-        if !times.windows(2).all(|w| w[0] < w[1])
-            || times.iter().any(|t| !(t.is_finite() && *t > 0.0))
-        {
-            return Err(SensitivityError::Invalid(
-                "output times must be finite, > 0 and increasing".into(),
-            ));
-        }
+        check_request(parameters, times)?;
         let start = Instant::now();
         let model = column.model;
         let n = column.grid.cells;
@@ -615,6 +622,53 @@ impl SensitivitySolver {
     }
 }
 
+/// The parameters given once each, at least one; the times finite, > 0 and increasing.
+fn check_request(parameters: &[Parameter], times: &[f64]) -> Result<(), SensitivityError> {
+    if parameters.is_empty() {
+        return Err(SensitivityError::Invalid("no parameters".into()));
+    }
+    for (i, p) in parameters.iter().enumerate() {
+        if parameters[..i].contains(p) {
+            return Err(SensitivityError::Invalid(format!(
+                "parameter {} given twice",
+                p.name()
+            )));
+        }
+    }
+    if !times.windows(2).all(|w| w[0] < w[1]) || times.iter().any(|t| !(t.is_finite() && *t > 0.0))
+    {
+        return Err(SensitivityError::Invalid(
+            "output times must be finite, > 0 and increasing".into(),
+        ));
+    }
+    Ok(())
+}
+
+impl SensitivitySolver {
+    /// The study of the case `params` on its own grid: [`Self::run_until`] on the fixed grid
+    /// with its transport, [`Self::run_material`] on the material grid.
+    pub fn run_case(
+        &self,
+        params: &crate::physics::Params,
+        parameters: &[Parameter],
+        times: &[f64],
+        cancel: Option<&AtomicBool>,
+    ) -> Result<SensitivityRun, SensitivityError> {
+        let model = Model::new(params);
+        match params.grid {
+            crate::physics::GridKind::Material => {
+                self.run_material(model, params.cells, parameters, times, cancel)
+            }
+            crate::physics::GridKind::Fixed => {
+                let column = Column::with_transport(model, params.cells, params.transport_scheme());
+                self.clone()
+                    .for_transport(column.transport())
+                    .run_until(&column, parameters, times, cancel)
+            }
+        }
+    }
+}
+
 fn output_at(
     grid: &Grid,
     phi0: f64,
@@ -638,6 +692,7 @@ fn output_at(
         dh,
         mean_phi: mean(&phi),
         mean_dphi: dphi.iter().map(|s| mean(s)).collect(),
+        dh_dt: None,
         phi,
         dphi,
     }

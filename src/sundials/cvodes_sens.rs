@@ -55,6 +55,12 @@ pub trait ParametricOdeSystem {
     fn roots(&mut self, _t: f64, _y: &[f64], _p: &[f64], _g: &mut [f64]) -> CallbackResult {
         Ok(())
     }
+    /// The state's error weights at y (with [`CvodesSens::use_error_weights`]; nominal p).
+    fn error_weights(&mut self, _y: &[f64], _p: &[f64], _ewt: &mut [f64]) -> CallbackResult {
+        Err(CallbackError::Fatal(
+            "this system has no error weights".into(),
+        ))
+    }
     /// With [`SensRhs::Analytic`]: prepares the sensitivity right-hand sides at (t, y; p),
     /// f = `ydot` (once per CVODES evaluation of all of them).
     fn linearise_for_sensitivities(
@@ -254,6 +260,12 @@ impl<S: ParametricOdeSystem> OdeSystem for Parametric<S> {
         self.system.roots(t, y, p, g)
     }
 
+    fn error_weights(&mut self, y: &[f64], ewt: &mut [f64]) -> CallbackResult {
+        // SAFETY: as in `rhs`.
+        let p = unsafe { std::slice::from_raw_parts(self.p, self.nominal.len()) };
+        self.system.error_weights(y, p, ewt)
+    }
+
     fn linearise_for_sensitivities(&mut self, t: f64, y: &[f64], ydot: &[f64]) -> CallbackResult {
         // SAFETY: as in `rhs`.
         let p = unsafe { std::slice::from_raw_parts(self.p, self.nominal.len()) };
@@ -374,6 +386,13 @@ impl<S: ParametricOdeSystem> CvodesSens<S> {
             sens_time: t0,
             params,
         })
+    }
+
+    /// The state's tolerances replaced by the system's error weights
+    /// ([`ParametricOdeSystem::error_weights`], as [`Cvode::use_error_weights`]); the
+    /// sensitivities keep their own tolerances.
+    pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
+        self.cvode.use_error_weights()
     }
 
     /// Takes one internal step towards `stop_time` without passing it ([`Cvode::step`]); the
