@@ -292,13 +292,11 @@ fn auto_takes_cvode_for_the_collapse_and_ida_for_long_compactions() {
 
 #[test]
 fn validate_runs_only_on_the_fixed_grid_and_refuses_the_material_grid() {
-    for command in ["validate"] {
-        let (_dir, out) = common::temp_out(command);
-        common::into(&out, &[command, "--grid", "material"])
-            .code(2)
-            .stderr(predicates::str::contains("`grid` = material"));
-        assert!(!out.exists(), "{command} wrote {}", out.display());
-    }
+    let (_dir, out) = common::temp_out("validate");
+    common::into(&out, &["validate", "--grid", "material"])
+        .code(2)
+        .stderr(predicates::str::contains("`grid` = material"));
+    assert!(!out.exists(), "validate wrote {}", out.display());
 }
 
 #[test]
@@ -591,6 +589,36 @@ fn material_sensitivities_agree_with_central_differences_of_full_runs() {
             (o.mean_dphi[0] - 1.0).abs() < 1e-6 && o.mean_dphi[1].abs() < 1e-6,
             "{:?}",
             o.mean_dphi
+        );
+    }
+}
+
+#[test]
+fn run_takes_the_material_grid_unless_the_case_asks_for_the_fixed_one() {
+    // (flags, expected grid): the default case resolves zeta on 1000 material cells; the
+    // explicit scheme, a transport, a weak gel (zeta = 2e-5 H) or too few cells mean fixed.
+    let cases: [(&[&str], &str); 5] = [
+        (&[], "material"),
+        (&["--solver", "explicit"], "fixed"),
+        (&["--transport", "weno5"], "fixed"),
+        (&["--u", "0.01"], "fixed"),
+        (&["--cells", "300"], "fixed"),
+    ];
+    for (flags, expected) in cases {
+        let (_dir, out) = common::temp_out("default");
+        let mut args = vec!["run", "--t-end", "0.2", "--no-progress"];
+        args.extend_from_slice(flags);
+        let assert = common::into(&out, &args).success();
+        let stdout = String::from_utf8_lossy(&assert.get_output().stdout).into_owned();
+        let summary = common::read_json(&out.join("summary.json"));
+        assert_eq!(summary["params"]["grid"], expected, "{flags:?}");
+        assert!(
+            stdout.contains(&format!("grid: {expected} (")),
+            "{flags:?}: {stdout}"
+        );
+        assert_eq!(
+            out.join("material_cells.csv").exists(),
+            expected == "material"
         );
     }
 }

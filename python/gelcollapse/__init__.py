@@ -99,12 +99,14 @@ class Case:
     Every argument left as None takes the command line's default (`gelcollapse run --help`):
     phi0 = 0.25, u = 30, phi_m = 0.7, z_max = 12, k0 = 3 sqrt 2, height = 0.05 m,
     stokes_speed = 1e-5 m/s, l_r = 1.3e-4 m, a0 = 2.5, cells = 1000, transport = "upwind",
-    limiter = "van-leer", grid = "fixed" ("material": cells that move with the gel, docs/model.md
-    "The material grid"). Raises `CaseError` (a ValueError) naming every bad field with its
+    limiter = "van-leer". grid: "material" (cells that move with the gel, docs/model.md "The
+    material grid") or "fixed" (the paper's); left as None, run() and fit() take "material" where
+    it resolves the screening length (cells >= 6/zeta) and neither solver="explicit" nor a
+    transport is named, as `gelcollapse run` does, and the other functions "fixed". Raises `CaseError` (a ValueError) naming every bad field with its
     allowed range.
     """
 
-    __slots__ = ("_params",)
+    __slots__ = ("_params", "_unset")
 
     def __init__(
         self,
@@ -149,7 +151,13 @@ class Case:
         if errors:
             message = "\n".join(f"invalid `{n}` = {v}: must be {a}" for n, v, a in errors)
             raise CaseError(message, errors)
-        object.__setattr__(self, "_params", json.loads(params))
+        params = json.loads(params)
+        # A grid left as None is chosen by run() and fit() (the class doc); a transport or
+        # limiter left as None is not named to them (naming one means the fixed grid).
+        if "grid" not in given:
+            params["grid"] = None
+        object.__setattr__(self, "_params", params)
+        object.__setattr__(self, "_unset", tuple(k for k in ("transport", "limiter") if k not in given))
 
     def __getattr__(self, name: str) -> Any:
         params = object.__getattribute__(self, "_params")
@@ -165,7 +173,7 @@ class Case:
         unknown = sorted(set(changes) - set(_CASE_FIELDS))
         if unknown:
             raise TypeError(f"Case has no field {unknown[0]!r}; fields: {', '.join(_CASE_FIELDS)}")
-        fields = dict(self._params)
+        fields = {k: v for k, v in self._params.items() if v is not None and k not in self._unset}
         fields.update(changes)
         return Case(**fields)
 
@@ -174,10 +182,14 @@ class Case:
         return dict(self._params)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Case) and self._params == other._params
+        return (
+            isinstance(other, Case)
+            and self._params == other._params
+            and self._unset == other._unset
+        )
 
     def __hash__(self) -> int:
-        return hash(json.dumps(self._params, sort_keys=True))
+        return hash((json.dumps(self._params, sort_keys=True), self._unset))
 
     def __repr__(self) -> str:
         inner = ", ".join(f"{k}={self._params[k]!r}" for k in _CASE_FIELDS if k in self._params)
@@ -185,7 +197,9 @@ class Case:
 
     def _config(self) -> str:
         """The case as the native module takes it: the TOML of a `--config` file."""
-        return _toml(self._params)
+        return _toml(
+            {k: v for k, v in self._params.items() if v is not None and k not in self._unset}
+        )
 
 
 def _toml(fields: Dict[str, Any]) -> str:

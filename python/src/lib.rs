@@ -67,6 +67,17 @@ fn params_from_toml(case: &str) -> PyResult<Params> {
     Ok(resolve_params(&PhysicsArgs::default(), &file))
 }
 
+/// The case's parameters on the grid `gelcollapse run` and `fit` would choose for it with
+/// `solver`: its own `grid` if it names one, else the material grid where it applies
+/// (`gelcollapse::cli::default_grid`).
+fn params_on_default_grid(case: &str, solver: Option<SolverKind>) -> PyResult<Params> {
+    let file = ConfigFile::parse(case, "(the case given from Python)").map_err(input_error)?;
+    let mut params = resolve_params(&PhysicsArgs::default(), &file);
+    params.grid =
+        gelcollapse::cli::default_grid::choose(&PhysicsArgs::default(), &file, solver).grid;
+    Ok(params)
+}
+
 fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
     serde_json::to_string(value).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
@@ -183,7 +194,7 @@ fn run<'py>(
     max_steps: Option<u64>,
     allow_large_output: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = params_from_toml(case)?;
+    let params = params_on_default_grid(case, solver_kind(solver)?)?;
     let args = RunArgs {
         case: case_args(&params, t_end, times),
         log_times,
@@ -465,7 +476,7 @@ fn fit<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     use gelcollapse::cli::fit::{fit_error, resolve, FitArgs, FitRequest};
     use gelcollapse::fitting::{self, output, DataUnits};
-    let params = params_from_toml(case)?;
+    let params = params_on_default_grid(case, None)?;
     let data_units = units
         .map(|s| {
             <DataUnits as clap::ValueEnum>::from_str(s, false).map_err(|_| {

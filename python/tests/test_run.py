@@ -230,3 +230,24 @@ def test_unsorted_output_times_are_refused_naming_the_indices():
         gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=np.array([0.0, 0.5, 0.5]))
     r = gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=[0.0, 0.5, 1.0])
     assert r.times.tolist() == [0.0, 0.5, 1.0]
+
+
+def test_run_and_the_cli_choose_the_same_default_grid(cli, tmp_path):
+    # The default case on 1000 cells resolves the screening length on the material grid; the
+    # explicit scheme and a weak gel (U = 0.01: zeta = 2e-5 H) run on the fixed grid.
+    for case, solver, grid in [
+        (gc.Case(), None, "material"),
+        (gc.Case(), "explicit", "fixed"),
+        (gc.Case(u=0.01), None, "fixed"),
+        (gc.Case(grid="fixed"), None, "fixed"),
+    ]:
+        r = gc.run(case, solver=solver, t_end=0.1, times=[0, 0.1])
+        assert r.summary["params"]["grid"] == grid, (case, solver)
+        assert (r.material_faces is not None) == (grid == "material")
+    out = tmp_path / "run"
+    subprocess.run([str(cli), "run", "--t-end", "0.1", "--times", "0,0.1", "--out", str(out),
+                    "--no-progress"], check=True, capture_output=True)
+    on_disk = json.loads((out / "summary.json").read_text())
+    r = gc.run(gc.Case(), t_end=0.1, times=[0, 0.1])
+    assert r.summary["params"] == on_disk["params"]
+    assert abs(r.h_final - on_disk["results"]["h_final"]) < 1e-12

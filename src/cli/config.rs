@@ -99,7 +99,8 @@ impl ConfigFile {
         Self::parse(&text, &path.display().to_string())
     }
 
-    fn load_optional(path: Option<&PathBuf>) -> Result<Self, CliError> {
+    /// The file at `path` parsed, or the empty configuration without one.
+    pub fn load_optional(path: Option<&PathBuf>) -> Result<Self, CliError> {
         path.map_or_else(|| Ok(Self::default()), |p| Self::load(p))
     }
 }
@@ -193,11 +194,14 @@ pub fn resolve_run_with(
             "invalid `times`: {late} lies beyond t_end = {t_end} [t_s]"
         )));
     }
-    let out = args
-        .out
-        .clone()
-        .or(file.out)
-        .unwrap_or_else(|| default_folder(config.solver.kind.name(), &config.params));
+    let out = args.out.clone().or(file.out).unwrap_or_else(|| {
+        let grid = match config.params.grid {
+            crate::physics::GridKind::Material => "_material",
+            crate::physics::GridKind::Fixed => "",
+        };
+        let prefix = format!("{}{grid}", config.solver.kind.name());
+        default_folder(&prefix, &config.params)
+    });
     Ok((config, out))
 }
 

@@ -65,6 +65,7 @@ pub struct FitRequest {
 /// file's content.
 pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<String>> {
     let mut params = resolve_params(&args.physics, file);
+    params.grid = super::default_grid::choose(&args.physics, file, None).grid;
     let mut errors: Vec<String> = Vec::new();
     let free = match args.free.as_deref() {
         None => {

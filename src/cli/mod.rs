@@ -9,6 +9,7 @@ pub mod compare;
 pub mod config;
 pub mod console;
 pub mod converge;
+pub mod default_grid;
 pub mod figures;
 pub mod fit;
 pub mod folder;

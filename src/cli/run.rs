@@ -3,7 +3,7 @@
 //! runs (issue 5).
 
 use super::args::RunArgs;
-use super::config::{is_long, resolve_run};
+use super::config::is_long;
 use super::folder;
 use super::progress::Progress;
 use super::CliError;
@@ -292,7 +292,13 @@ pub fn checkpoint_interval(every: Option<f64>) -> Result<Option<Duration>, CliEr
 
 /// Runs the command.
 pub fn execute(args: &RunArgs) -> Result<(), CliError> {
-    let (config, out) = resolve_run(args)?;
+    let file = super::config::ConfigFile::load_optional(args.config.as_ref())?;
+    let solver = args.integrator.solver.or(file.solver);
+    let choice = super::default_grid::choose(&args.case.physics, &file, solver);
+    let mut args = args.clone();
+    args.case.physics.grid = Some(choice.grid);
+    let args = &args;
+    let (config, out) = super::config::resolve_run_with(args, file)?;
     let mut opts = long_run_options(
         args.checkpoint_every,
         args.checkpoint.clone(),
@@ -355,9 +361,12 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         match p.grid {
             crate::physics::GridKind::Material => "material grid".to_string(),
             crate::physics::GridKind::Fixed =>
-                format!("transport {}", p.transport_scheme().label()),
+                format!("fixed grid, transport {}", p.transport_scheme().label()),
         }
     );
+    if let Some(why) = &choice.reason {
+        crate::say!("  grid: {} ({why})", p.grid.name());
+    }
     drive(&config, &out, None, &opts)
 }
 

@@ -98,7 +98,7 @@ macro_rules! physics_parameters {
                 limiter: $crate::physics::Limiter,
                     "Slope limiter of `--transport muscl` [default: van-leer].";
                 grid: $crate::physics::GridKind,
-                    "Grid: `fixed` (cells fixed in space, fluxes by `--transport`: the paper's scheme) or `material` (cells of fixed colloid volume whose faces move with the gel, graded toward the lid: no smearing of the interface; IDA and CVODE only), docs/model.md [default: fixed].";
+                    "Grid: `fixed` (cells fixed in space, fluxes by `--transport`: the paper's scheme) or `material` (cells of fixed colloid volume whose faces move with the gel, graded toward the lid: no smearing of the interface; IDA and CVODE only), docs/model.md [default: `run` and `fit` take material where it resolves the screening length (N >= 6/zeta) and no explicit solver or transport is named, else fixed; the other commands fixed].";
             }
         }
     };
