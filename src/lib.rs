@@ -47,6 +47,7 @@ pub mod io;
 pub mod observables;
 pub mod os;
 pub mod physics;
+pub mod reference;
 pub mod reproduction;
 pub mod sensitivity;
 pub mod simulation;

@@ -17,6 +17,7 @@ mod hostile;
 mod long_run;
 mod material_grid;
 mod properties;
+mod reference;
 mod reliability;
 mod reproduction;
 mod sensitivity;

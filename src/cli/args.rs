@@ -45,6 +45,9 @@ pub enum Command {
     /// Errors of a solution this program did not compute (h(t), optionally phi(z, t)) against
     /// the converged reference of the same case, with the reference's error bars.
     Compare(super::compare::CompareArgs),
+    /// h(t) at given times and T_d to a requested tolerance, with error bars: the grids are
+    /// chosen and refined by the program (reference.json/.csv/.png).
+    Reference(super::reference::ReferenceArgs),
     /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
     /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
     Fit(super::fit::FitArgs),

@@ -296,6 +296,15 @@ pub const COMMANDS: &[(&str, &[&str])] = &[
     ("figures", &[]),
     ("fit", &["fit.json", "fit.csv", "fit.png", "fit.svg"]),
     (
+        "reference",
+        &[
+            "reference.json",
+            "reference.csv",
+            "reference.png",
+            "reference.svg",
+        ],
+    ),
+    (
         "sensitivity",
         &[
             "sensitivity.csv",

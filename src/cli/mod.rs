@@ -14,6 +14,7 @@ pub mod figures;
 pub mod fit;
 pub mod folder;
 pub mod progress;
+pub mod reference;
 pub mod reproduce;
 pub mod resume;
 pub mod run;
@@ -69,6 +70,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Resume(args) => resume::execute(&args),
         Command::Converge(args) => converge::execute(&args),
         Command::Sensitivity(args) => sensitivity::execute(&args),
+        Command::Reference(args) => reference::execute(&args),
         Command::Compare(args) => compare::execute(&args),
         Command::Fit(args) => fit::execute(&args),
     }

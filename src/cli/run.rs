@@ -58,7 +58,7 @@ pub struct LongRun {
 /// The last SIGINT/SIGTERM received (0: none), installed once per process. A second signal
 /// of the same kind ends the program at once (exit 128 + signal), for a user who does not want
 /// to wait for the checkpoint.
-fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
+pub(crate) fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
     static FLAG: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
     if let Some(f) = FLAG.get() {
         return Ok(f);

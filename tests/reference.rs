@@ -1,0 +1,155 @@
+//! `gelcollapse reference`: values within their bars of independent estimates, bars within the
+//! tolerance, the cache reused and never trusted blindly, a budget that runs out, bad input.
+
+use crate::common;
+
+/// h(t) of the default case from independent estimates [H]: the fixed grid's WENO5 continuum
+/// (docs/transport.md, extrapolated from N = 16000), itself uncertain by about 3e-6 H.
+const WENO5: [(f64, f64); 3] = [(0.5, 0.900981), (1.0, 0.801873), (2.0, 0.603711)];
+
+fn reference(
+    dir: &std::path::Path,
+    out: &std::path::Path,
+    flags: &[&str],
+) -> assert_cmd::assert::Assert {
+    common::gelcollapse()
+        .arg("reference")
+        .args(flags)
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .arg("--out")
+        .arg(out)
+        .assert()
+}
+
+fn values(out: &std::path::Path) -> Vec<serde_json::Value> {
+    common::read_json(&out.join("reference.json"))["values"]
+        .as_array()
+        .unwrap()
+        .clone()
+}
+
+#[test]
+fn the_default_case_to_1e_4_lies_within_its_bars_of_the_fixed_grid_continuum() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref");
+    reference(dir.path(), &out, &["--tol", "1e-4", "--times", "0.5,1,2,3"]).success();
+    let json = common::read_json(&out.join("reference.json"));
+    assert_eq!(json["status"], "converged");
+    let v = values(&out);
+    assert_eq!(v.len(), 5, "{v:?}");
+    for (t, truth) in WENO5 {
+        let o = v.iter().find(|o| o["t"] == t).unwrap();
+        let (value, bar) = (o["value"].as_f64().unwrap(), o["bar"].as_f64().unwrap());
+        assert!(bar <= 1e-4 && bar > 0.0, "{o}");
+        assert!(
+            (value - truth).abs() <= bar + 3e-6,
+            "t = {t}: {value} +- {bar} vs {truth}"
+        );
+        assert_eq!(o["status"], "converged");
+        assert!(o["time_error"].as_f64().unwrap() <= 1e-5, "{o}");
+    }
+    // T_d: the claims table's 0.04357 (material grid, docs/reproduction.md).
+    let td = v.iter().find(|o| o["name"] == "T_d").unwrap();
+    assert!((td["value"].as_f64().unwrap() - 0.043569).abs() <= td["bar"].as_f64().unwrap() + 1e-6);
+    let csv = std::fs::read_to_string(out.join("reference.csv")).unwrap();
+    assert!(csv.starts_with("observable,t,value,bar,unit,status\n"));
+    assert_eq!(csv.lines().count(), 6);
+    assert!(out.join("reference.png").is_file() && out.join("reference.svg").is_file());
+    // The same request again: every grid from the cache, the same numbers.
+    let again = dir.path().join("again");
+    let a = reference(
+        dir.path(),
+        &again,
+        &["--tol", "1e-4", "--times", "0.5,1,2,3"],
+    )
+    .success();
+    let stdout = String::from_utf8_lossy(&a.get_output().stdout).into_owned();
+    let grids = json["grids"].as_array().unwrap().len();
+    assert!(
+        stdout.contains(&format!("{grids} grids ({grids} cached)")),
+        "{stdout}"
+    );
+    assert_eq!(values(&again), v);
+}
+
+#[test]
+fn a_tampered_cache_entry_is_run_again_not_trusted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref");
+    let flags = [
+        "--tol",
+        "1e-3",
+        "--times",
+        "1",
+        "--t-end",
+        "1",
+        "--observables",
+        "h",
+    ];
+    reference(dir.path(), &out, &flags).success();
+    let first = values(&out);
+    // Add 0.05 to h in every entry, keeping the files valid JSON.
+    for entry in std::fs::read_dir(dir.path().join("cache")).unwrap() {
+        let path = entry.unwrap().path();
+        let mut e: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let h = e["result"]["h"][0].as_f64().unwrap();
+        e["result"]["h"][0] = (h + 0.05).into();
+        std::fs::write(&path, e.to_string()).unwrap();
+    }
+    let again = dir.path().join("again");
+    let a = reference(dir.path(), &again, &flags).success();
+    let stdout = String::from_utf8_lossy(&a.get_output().stdout).into_owned();
+    assert!(stdout.contains("(0 cached)"), "{stdout}");
+    assert_eq!(values(&again), first);
+}
+
+#[test]
+fn a_budget_too_small_says_so_exits_1_and_keeps_its_best_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref");
+    let a = reference(
+        dir.path(),
+        &out,
+        &["--tol", "1e-6", "--budget", "1e-6", "--times", "1"],
+    )
+    .code(1);
+    let stderr = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
+    assert!(
+        stderr.contains("not converged") && stderr.contains("budget"),
+        "{stderr}"
+    );
+    let json = common::read_json(&out.join("reference.json"));
+    assert_eq!(json["status"], "not converged within budget");
+    // One grid ran: its values are the best estimate, labelled, with no bar below TOL.
+    assert_eq!(json["grids"].as_array().unwrap().len(), 1);
+    let h = &values(&out)[0];
+    assert_eq!(h["status"], "not converged within budget");
+    assert!(
+        (h["value"].as_f64().unwrap() - 0.801873).abs() < 1e-4,
+        "{h}"
+    );
+}
+
+#[test]
+fn bad_requests_exit_2_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ref");
+    for (flags, field) in [
+        (&["--tol", "0"][..], "`tol`"),
+        (&["--tol", "nan"], "`tol`"),
+        (&["--tol", "-1e-4"], "`tol`"),
+        (&[], "--tol is required"),
+        (&["--tol", "1e-4", "--times", "5"], "`times`"),
+        (&["--tol", "1e-4", "--times", "0"], "`times`"),
+        (&["--tol", "1e-4", "--observables", "h,v"], "`observables`"),
+        (&["--tol", "1e-4", "--budget", "0"], "`budget`"),
+        (&["--tol", "1e-4", "--phi0", "0.9"], "`phi0`"),
+    ] {
+        reference(dir.path(), &out, flags)
+            .code(2)
+            .stderr(predicates::str::contains(field));
+        assert!(!out.exists(), "{flags:?}");
+    }
+}
