@@ -16,6 +16,7 @@ True
 from __future__ import annotations
 
 import json
+import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -33,6 +34,7 @@ __all__ = [
     "converge",
     "fit",
     "rate",
+    "reference",
     "run",
     "sensitivity",
     "validate",
@@ -532,6 +534,52 @@ def sensitivity(
     Ctrl-C stops it at the next output time (KeyboardInterrupt).
     """
     return Sensitivity(_forward(_native.sensitivity, **locals()))
+
+
+def reference(
+    case: Case,
+    tol: float,
+    times: Optional[Sequence[float]] = None,
+    t_end: Optional[float] = None,
+    observables: Optional[str] = None,
+    budget: Optional[float] = None,
+    cache: Any = True,
+) -> Dict[str, Any]:
+    """h at `times` and T_d of `case` to the tolerance `tol` (H for h, t_s for T_d), with error
+    bars, as `gelcollapse reference` computes them (docs/guide.md): returns the dict that
+    reference.json holds, whose `values` list has, per observable, `name`, `t`, `value`, `bar`,
+    `unit`, `method` and `status` ("converged" or "not converged within budget"; a request that
+    does not converge returns its best estimate so labelled, it does not raise).
+
+    t_end [t_s] defaults to 4 and times to 0.5, 1, 2, 3 times t_end/4; observables is "h",
+    "T_d" or "h,T_d" (default); budget [s] defaults to 600. cache: True for the default cache
+    folder (shared with the command line), a folder (str or pathlib.Path), or False for none.
+    Ctrl-C stops it between two steps (KeyboardInterrupt); the grids finished stay cached.
+    """
+    if cache is True:
+        folder, use = None, True
+    elif cache is False or cache is None:
+        folder, use = None, False
+    elif isinstance(cache, (str, os.PathLike)):
+        folder, use = os.fspath(cache), True
+    else:
+        raise TypeError(f"cache must be True, False or a folder, got {type(cache).__name__}")
+    if not isinstance(case, Case):
+        raise TypeError(f"expected a gelcollapse.Case, got {type(case).__name__}")
+    try:
+        text = _native.reference(
+            case._config(),
+            _plain("tol", tol),
+            times=_plain("times", times),
+            t_end=_plain("t_end", t_end),
+            observables=observables,
+            budget=_plain("budget", budget),
+            cache=folder,
+            use_cache=use,
+        )
+    except ValueError as e:
+        raise CaseError(str(e)) from None
+    return json.loads(text)
 
 
 class Fit:

@@ -456,6 +456,48 @@ fn sensitivity<'py>(
     Ok(d)
 }
 
+/// A reference solution of the case, as `gelcollapse reference` with the same flags; returns
+/// reference.json's text. `cache`: a folder, or None for the default one; `use_cache` false
+/// for none.
+#[pyfunction]
+#[pyo3(signature = (case, tol, times=None, t_end=None, observables=None, budget=None, cache=None, use_cache=true))]
+#[allow(clippy::too_many_arguments)]
+fn reference(
+    py: Python<'_>,
+    case: &str,
+    tol: f64,
+    times: Option<Vec<f64>>,
+    t_end: Option<f64>,
+    observables: Option<&str>,
+    budget: Option<f64>,
+    cache: Option<std::path::PathBuf>,
+    use_cache: bool,
+) -> PyResult<String> {
+    use gelcollapse::cli::reference::{cache_of, json_value, resolve, ReferenceArgs};
+    let params = params_from_toml(case)?;
+    let args = ReferenceArgs {
+        case: case_args(&params, t_end, times),
+        tol: Some(tol),
+        observables: observables.map(str::to_string),
+        budget,
+        cache,
+        no_cache: !use_cache,
+        folder: FolderArgs::default(),
+    };
+    let request = resolve(&args, &ConfigFile::default()).map_err(input_error)?;
+    let cache = cache_of(&args);
+    let result = interruptible(py, |cancel| {
+        gelcollapse::reference::compute(
+            &request,
+            cache.as_ref(),
+            &mut |_| {},
+            &mut gelcollapse::simulation::Cancel(cancel),
+        )
+    })?
+    .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    to_json(&json_value(&request, &result))
+}
+
 /// A fit of the case's free parameters to a measured h(t), as `gelcollapse fit` with the same
 /// flags and a data file holding `t`, `h` (and `sigma`): a dict with `summary` (fit.json's
 /// text) and fit.csv's columns `t`, `h`, `h_model`, `residual`, `sigma` in natural units.
@@ -627,6 +669,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(sensitivity, m)?)?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(reference, m)?)?;
     m.add_function(wrap_pyfunction!(rate, m)?)?;
     m.add_function(wrap_pyfunction!(default_cache, m)?)?;
     Ok(())

@@ -30,7 +30,8 @@ pub struct ReferenceArgs {
     /// Wall-time budget [s], > 0: a grid predicted to overrun it is not started [default: 600].
     #[arg(long, allow_hyphen_values = true)]
     pub budget: Option<f64>,
-    /// Folder of the cached runs, shared between calls [default: results/reference-cache].
+    /// Folder of the cached runs, shared between calls [default: $XDG_CACHE_HOME or
+    /// ~/.cache, gelcollapse/reference-runs; results/reference-cache without either].
     #[arg(long)]
     pub cache: Option<PathBuf>,
     /// Neither read nor write the cache.
@@ -41,8 +42,21 @@ pub struct ReferenceArgs {
     pub folder: FolderArgs,
 }
 
-/// The default cache folder.
-pub const DEFAULT_CACHE: &str = "results/reference-cache";
+/// The cache folder without a user cache folder.
+pub const FALLBACK_CACHE: &str = "results/reference-cache";
+
+/// The cache of `--cache`, else the default one (None with `--no-cache`).
+pub fn cache_of(args: &ReferenceArgs) -> Option<Cache> {
+    (!args.no_cache).then(|| {
+        Cache::new(
+            &args
+                .cache
+                .clone()
+                .or_else(crate::reference::cache::default_folder)
+                .unwrap_or_else(|| FALLBACK_CACHE.into()),
+        )
+    })
+}
 
 /// Checks every flag, naming every problem at once.
 pub fn resolve(
@@ -136,8 +150,7 @@ pub fn execute(args: &ReferenceArgs) -> Result<(), CliError> {
         .out_or_default(file.out.clone(), "reference", &request.params);
     let _lock = super::folder::lock(&out, "reference")?;
     let claim = super::folder::claim_command(&out, "reference", &request, args.folder.force)?;
-    let cache = (!args.no_cache)
-        .then(|| Cache::new(args.cache.as_deref().unwrap_or(DEFAULT_CACHE.as_ref())));
+    let cache = cache_of(args);
     let signal = super::run::signal_flag()?;
     crate::say!(
         "gelcollapse {}: reference of phi0 = {}, U = {} to TOL = {:e} on the material grid \
@@ -218,36 +231,9 @@ fn write(
     let fail = |p: &std::path::Path, e: &dyn std::fmt::Display| {
         CliError::Failed(format!("cannot write {}: {e}", p.display()))
     };
-    let status = |c: bool| {
-        if c {
-            "converged"
-        } else {
-            "not converged within budget"
-        }
-    };
     let json = out.join("reference.json");
-    let fields = serde_json::json!({
-        "request": request,
-        "method": "material grid, solver auto (CVODE to 50 t_s, IDA beyond); grids N0 sqrt(2)^k; \
-                   bars: Celik's GCI (Fs 1.25) on four or more grids in the asymptotic range, or the \
-                   spread of the last three grids at the time integrator's noise floor, plus the \
-                   time error measured at rtol/10 on the finest grid",
-        "status": status(r.converged),
-        "stopped": r.stopped,
-        "rtol": r.rtol,
-        "wall_s": r.wall_s,
-        "values": r.values.iter().map(|v| {
-            let mut o = serde_json::to_value(v).expect("a value serialises");
-            o["status"] = status(v.converged).into();
-            o
-        }).collect::<Vec<_>>(),
-        "grids": r.grids,
-    });
-    let text = serde_json::to_string_pretty(&crate::io::summary::with_provenance(
-        &request.params,
-        fields,
-    ))
-    .expect("a JSON value serialises");
+    let text =
+        serde_json::to_string_pretty(&json_value(request, r)).expect("a JSON value serialises");
     write_atomic(&json, format!("{text}\n").as_bytes()).map_err(|e| fail(&json, &e))?;
     let csv = out.join("reference.csv");
     let mut text = String::from("observable,t,value,bar,unit,status\n");
@@ -266,6 +252,37 @@ fn write(
     let png = out.join("reference.png");
     chart::render(&convergence_chart(request, r), &png).map_err(|e| fail(&png, &e))?;
     Ok(vec![json, csv, png.clone(), png.with_extension("svg")])
+}
+
+/// The status of a value or of the whole reference, in words.
+fn status(converged: bool) -> &'static str {
+    if converged {
+        "converged"
+    } else {
+        "not converged within budget"
+    }
+}
+
+/// reference.json's content, with the provenance of every JSON output.
+pub fn json_value(request: &Request, r: &Reference) -> serde_json::Value {
+    let fields = serde_json::json!({
+        "request": request,
+        "method": "material grid, solver auto (CVODE to 50 t_s, IDA beyond); grids N0 sqrt(2)^k; \
+                   bars: Celik's GCI (Fs 1.25) on four or more grids in the asymptotic range, or the \
+                   spread of the last three grids at the time integrator's noise floor, plus the \
+                   time error measured at rtol/10 on the finest grid",
+        "status": status(r.converged),
+        "stopped": r.stopped,
+        "rtol": r.rtol,
+        "wall_s": r.wall_s,
+        "values": r.values.iter().map(|v| {
+            let mut o = serde_json::to_value(v).expect("a value serialises");
+            o["status"] = status(v.converged).into();
+            o
+        }).collect::<Vec<_>>(),
+        "grids": r.grids,
+    });
+    crate::io::summary::with_provenance(&request.params, fields)
 }
 
 /// A CSV number; empty where it is not finite (a bar never computed).

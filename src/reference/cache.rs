@@ -14,6 +14,13 @@ use crate::simulation::RunConfig;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
+/// The default folder: `reference-runs` beside `compare`'s cache
+/// ([`crate::comparison::cache::default_folder`]), in the user's cache folder; None without one.
+pub fn default_folder() -> Option<PathBuf> {
+    crate::comparison::cache::default_folder()
+        .and_then(|d| d.parent().map(|p| p.join("reference-runs")))
+}
+
 /// A cache folder.
 #[derive(Clone, Debug)]
 pub struct Cache {
