@@ -301,9 +301,12 @@ _WHOLE_NUMBER_KEYWORDS = frozenset({"cells", "reference_cells"})
 
 def _plain(name: str, value: Any) -> Any:
     """A keyword's value as the native module takes it: numpy scalars and arrays become Python
-    floats, ints and lists; None (the CLI's default), bools and strings stay as they are."""
+    floats, ints and lists; paths (pathlib.Path) strings; None (the CLI's default), bools and
+    strings stay as they are."""
     if value is None or isinstance(value, (bool, str)):
         return value
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
     if isinstance(value, (int, np.integer)):
         return int(value)
     if isinstance(value, (float, np.floating)):

@@ -42,3 +42,11 @@ def test_a_cache_that_is_not_a_folder_is_a_type_error():
     with pytest.raises(TypeError):
         gc.reference(gc.Case(), tol=1e-4, cache=5)
     assert pathlib.Path("5").exists() is False
+
+
+def test_compare_with_only_its_required_arguments_uses_the_default_cache(tmp_path, monkeypatch):
+    # The default cache folder is a pathlib.Path: it reached the array conversion before.
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    r = gc.compare(gc.Case(cells=200), t=[0.5, 1.0, 2.0], h=[0.9, 0.8, 0.6])
+    assert isinstance(r, dict) and r
+    assert (tmp_path / "gelcollapse").is_dir()
