@@ -16,6 +16,7 @@ mod fit;
 mod hostile;
 mod long_run;
 mod material_grid;
+mod nothing_lost;
 mod properties;
 mod reliability;
 mod reproduction;

@@ -303,7 +303,20 @@ pub fn json_value(config: &CompareConfig, c: &Comparison) -> serde_json::Value {
 pub fn execute(args: &CompareArgs) -> Result<(), CliError> {
     let (config, solution, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "compare")?;
-    let claim = super::folder::claim_command(&out, "compare", &config, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "compare",
+        &config,
+        args.folder.force,
+        &[
+            Some(args.solution.as_path()),
+            args.profiles.as_deref(),
+            args.folder.config.as_deref(),
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>(),
+    )?;
     crate::say!(
         "gelcollapse {} compare: {} rows of h{}, phi0 = {}, U = {}",
         version(),

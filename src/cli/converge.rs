@@ -199,7 +199,13 @@ impl Monitor for GridMonitor {
 pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "converge")?;
-    let claim = super::folder::claim_command(&out, "converge", &cfg, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "converge",
+        &cfg,
+        args.folder.force,
+        args.folder.config.as_deref().as_slice(),
+    )?;
     let p = &cfg.case.params;
     let s = &cfg.case.solver;
     crate::say!(

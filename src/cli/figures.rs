@@ -54,7 +54,7 @@ pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
     let _lock = super::folder::lock(&args.out, "figures")?;
     // The identity leaves out --jobs (it changes no output).
     let inputs = (args.cells, args.solver, args.rtol, args.quick);
-    let claim = super::folder::claim_command(&args.out, "figures", &inputs, args.force)?;
+    let claim = super::folder::claim_command(&args.out, "figures", &inputs, args.force, &[])?;
     let settings = FigureSettings {
         cells: args.cells,
         solver: SolverSettings {

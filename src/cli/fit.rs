@@ -168,7 +168,16 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
     let data_hash = crate::checkpoint::fnv1a(data_text.as_bytes());
     let inputs = (&params, &free, units, &settings, data_hash);
-    let claim = super::folder::claim_command(&out, "fit", &inputs, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "fit",
+        &inputs,
+        args.folder.force,
+        &[Some(path.as_path()), args.folder.config.as_deref()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+    )?;
     if let Some(warning) = crate::sensitivity::unchecked_scheme_warning(&params) {
         crate::warn_line!("{warning}");
     }

@@ -235,7 +235,18 @@ pub fn remove_run_files(dir: &Path) {
 /// Claims the (locked) folder `dir` for the run `config`: refuses a folder holding another run
 /// unless `force` (which removes that run's files), then removes the old summary.json and stale
 /// temporaries and writes the manifest.
-pub fn claim(dir: &Path, config: &RunConfig, force: bool, command: &str) -> Result<(), CliError> {
+///
+/// `input_files` (the configuration file) are refused (exit 2), with or without `force`, if
+/// one is a file the run writes or removes in `dir`.
+pub fn claim(
+    dir: &Path,
+    config: &RunConfig,
+    force: bool,
+    command: &str,
+    input_files: &[&Path],
+) -> Result<(), CliError> {
+    let names: Vec<&str> = RUN_FILES.iter().copied().chain([LOCK_NAME]).collect();
+    refuse_inputs_among(dir, &names, input_files, "run")?;
     let id = run_id(config);
     match holder(dir) {
         Holder::Empty => {}
@@ -417,11 +428,16 @@ fn write_command_manifest(
 /// outputs, or this command's outputs of other inputs is refused (exit 2, naming it) unless
 /// `force`; a rerun with identical inputs is fine. `force` removes only this command's old
 /// files (those its manifest lists and its fixed names), never another run's or command's.
+///
+/// `input_files` are the files the command reads (data, solution, profiles, configuration): one
+/// that is a file the command writes or removes in `dir` is refused (exit 2), with or without
+/// `force`.
 pub fn claim_command(
     dir: &Path,
     command: &str,
     inputs: &impl std::fmt::Debug,
     force: bool,
+    input_files: &[&Path],
 ) -> Result<CommandClaim, CliError> {
     let id = command_id(command, inputs);
     let inputs = format!("{inputs:?}");
@@ -430,6 +446,15 @@ pub fn claim_command(
         .find(|(c, _)| *c == command)
         .map_or(&[], |(_, f)| f);
     let own = command_manifest(dir, command);
+    let manifest_name = command_manifest_name(command);
+    let listed: Vec<String> = own.as_ref().map(|o| o.1.clone()).unwrap_or_default();
+    let touched: Vec<&str> = fixed
+        .iter()
+        .copied()
+        .chain(listed.iter().map(String::as_str).filter(|n| plain_name(n)))
+        .chain([manifest_name.as_str(), LOCK_NAME])
+        .collect();
+    refuse_inputs_among(dir, &touched, input_files, command)?;
     let hint = "choose another --out, or pass --force to write there (only this command's old \
                 files are removed)";
     let refuse = |what: String| {
@@ -501,6 +526,35 @@ pub fn claim_command(
         id,
         inputs,
     })
+}
+
+/// Refuses (exit 2) an input file of `command` that is one of the files `names` it writes or
+/// removes in `dir`, or a temporary file there (removed once the process that wrote it is
+/// gone).
+fn refuse_inputs_among(
+    dir: &Path,
+    names: &[&str],
+    input_files: &[&Path],
+    command: &str,
+) -> Result<(), CliError> {
+    for input in input_files {
+        let hit = names.iter().find(|n| same_file(input, &dir.join(n)));
+        let folder = fs::canonicalize(dir).unwrap_or_else(|_| resolved(dir));
+        let temporary = (resolved(input).parent() == Some(folder.as_path()))
+            .then(|| input.file_name()?.to_str())
+            .flatten()
+            .filter(|n| crate::io::atomic::temporary_pid(n).is_some());
+        if let Some(name) = hit.copied().or(temporary) {
+            return Err(CliError::Input(format!(
+                "refusing to write into {}: the input file {} is its {name}, a file `gelcollapse \
+                 {command}` writes or removes there; an input is never overwritten, not even \
+                 with --force (copy it elsewhere, or choose another --out)",
+                dir.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `path` made absolute with its folder's symbolic links resolved (the file itself need not

@@ -26,6 +26,7 @@ pub fn execute(args: &ResumeArgs) -> Result<(), CliError> {
         &ck.config,
         false,
         "this checkpoint's run cannot continue into it (move that folder away first)",
+        &[],
     )?;
     let config = ck.config.clone();
     let p = &config.params;

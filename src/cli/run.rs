@@ -319,6 +319,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         &config,
         args.force,
         "choose another --out, or pass --force to replace it",
+        args.config.as_deref().as_slice(),
     )?;
     let p = &config.params;
     for w in ignored_flags(args, &config) {

@@ -208,7 +208,13 @@ pub fn execute(args: &SensitivityArgs) -> Result<(), CliError> {
         .out_or_default(file.out.clone(), "sensitivity", params);
     let _lock = super::folder::lock(&out, "sensitivity")?;
     let inputs = (params, study.t_end, times, study.rtol, sigma);
-    let claim = super::folder::claim_command(&out, "sensitivity", &inputs, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "sensitivity",
+        &inputs,
+        args.folder.force,
+        args.folder.config.as_deref().as_slice(),
+    )?;
 
     if let Some(warning) = crate::sensitivity::unchecked_scheme_warning(params) {
         crate::warn_line!("{warning}");

@@ -112,7 +112,13 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
 pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
     let (cfg, out) = resolve(args)?;
     let _lock = super::folder::lock(&out, "validate")?;
-    let claim = super::folder::claim_command(&out, "validate", &cfg, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "validate",
+        &cfg,
+        args.folder.force,
+        args.folder.config.as_deref().as_slice(),
+    )?;
     // The explicit step never exceeds the spacing of the output times (it lands on each):
     // say so, rather than let a table name a step that was not used (issue 14).
     let times = cfg.case.plan();

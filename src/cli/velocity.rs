@@ -17,7 +17,13 @@ pub fn execute(args: &VelocityArgs) -> Result<(), CliError> {
         .folder
         .out_or_default(file.out.clone(), "velocity", &params);
     let _lock = super::folder::lock(&out, "velocity")?;
-    let claim = super::folder::claim_command(&out, "velocity", &params, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "velocity",
+        &params,
+        args.folder.force,
+        args.folder.config.as_deref().as_slice(),
+    )?;
     let model = Model::new(&params);
     let scales = DerivedScales::new(&model);
     let mut column = Column::new(model, params.cells);
