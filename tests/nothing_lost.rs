@@ -82,3 +82,94 @@ fn an_input_file_that_is_an_output_of_the_command_is_refused_even_with_force() {
         .exits_saying_all(2, &["the input file", "profiles.csv"]);
     assert_eq!(checksum(&config), before, "run replaced its own --config");
 }
+
+/// Runs the program with `args` in `dir`: its exit code and stderr, or a failure if it has not
+/// ended within a minute (it waits on something that never comes); it is killed then.
+fn ends_by_itself(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
+    use assert_cmd::cargo::CommandCargoExt;
+    let mut child = std::process::Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args(args)
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(60) {
+            child.kill().unwrap();
+            let _ = child.wait();
+            panic!("{args:?} hangs");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_fifo_as_any_input_is_refused_without_waiting_for_a_writer() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let made = std::process::Command::new("mkfifo")
+        .arg(d.join("f"))
+        .status()
+        .unwrap();
+    assert!(made.success());
+    fs::write(d.join("h.csv"), H_DATA).unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["fit", "--free", "phi0", "--data", "f", "--out", "o1"],
+            "not a regular file",
+        ),
+        (
+            &["compare", "--no-cache", "--solution", "f", "--out", "o2"],
+            "not a regular file",
+        ),
+        (
+            &[
+                "compare",
+                "--no-cache",
+                "--solution",
+                "h.csv",
+                "--profiles",
+                "f",
+                "--out",
+                "o3",
+            ],
+            "not a regular file",
+        ),
+        (
+            &["run", "--no-progress", "--config", "f", "--out", "o4"],
+            "not a regular file",
+        ),
+        (
+            &["converge", "--config", "f", "--out", "o5"],
+            "not a regular file",
+        ),
+        (
+            &[
+                "run",
+                "--no-progress",
+                "--cells",
+                "32",
+                "--t-end",
+                "0.1",
+                "--checkpoint",
+                "f",
+            ],
+            "not a regular file",
+        ),
+        (&["resume", "f"], "not a regular file"),
+    ];
+    for (args, message) in cases {
+        let (code, err) = ends_by_itself(d, args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains(message), "{args:?}: {err}");
+    }
+}

@@ -140,12 +140,9 @@ fn read_json(path: &Path) -> Option<serde_json::Value> {
 
 /// Whether `path` is a regular file starting with the checkpoint magic bytes.
 pub fn is_checkpoint_file(path: &Path) -> bool {
-    let Ok(mut f) = File::open(path) else {
+    let Ok(mut f) = crate::io::read::open_regular(path) else {
         return false;
     };
-    if !f.metadata().is_ok_and(|m| m.is_file()) {
-        return false;
-    }
     let mut head = [0u8; 8];
     f.read_exact(&mut head).is_ok() && &head == MAGIC
 }

@@ -10,16 +10,36 @@ pub const CONFIG_CAP: u64 = 1 << 20;
 /// Most bytes of a summary.json or sweep.json read back.
 pub const JSON_CAP: u64 = 64 << 20;
 
+fn not_regular() -> io::Error {
+    io::Error::new(
+        io::ErrorKind::InvalidInput,
+        "not a regular file (a device, pipe or folder is not read)",
+    )
+}
+
+/// Opens `path` for reading only if it is a regular file. Its metadata is checked before it is
+/// opened (opening a FIFO blocks until a writer comes), the open does not block (O_NONBLOCK,
+/// should the file be replaced by a FIFO in between; it changes nothing for a regular file),
+/// and the opened file is checked again.
+pub fn open_regular(path: &Path) -> io::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(not_regular());
+    }
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)?;
+    if !file.metadata()?.is_file() {
+        return Err(not_regular());
+    }
+    Ok(file)
+}
+
 /// The bytes of `path`, refusing anything but a regular file and a file longer than `cap`.
 pub fn read_capped(path: &Path, cap: u64) -> io::Result<Vec<u8>> {
-    let file = File::open(path)?;
+    let file = open_regular(path)?;
     let meta = file.metadata()?;
-    if !meta.is_file() {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "not a regular file (a device, pipe or folder is not read)",
-        ));
-    }
     if meta.len() > cap {
         return Err(io::Error::new(
             io::ErrorKind::InvalidInput,
