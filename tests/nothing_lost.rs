@@ -173,3 +173,42 @@ fn a_fifo_as_any_input_is_refused_without_waiting_for_a_writer() {
         assert!(err.contains(message), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn compare_takes_the_profiles_of_this_programs_own_ida_and_cvode_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for solver in ["ida", "cvode"] {
+        gelcollapse()
+            .current_dir(d)
+            .args(["run", "--no-progress", "--solver", solver, "--cells", "200"])
+            .args(["--t-end", "1", "--times", "0:1:11", "--out", solver])
+            .assert()
+            .success();
+        // The case holds what is tested: the solvers' round-off below 0 in the empty cells.
+        let profiles = fs::read_to_string(d.join(solver).join("profiles.csv")).unwrap();
+        let lowest = profiles
+            .lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').nth(2)?.parse::<f64>().ok())
+            .fold(f64::INFINITY, f64::min);
+        assert!(lowest < 0.0, "{solver}: no phi below 0 (lowest {lowest})");
+        gelcollapse()
+            .current_dir(d)
+            .args(["compare", "--no-cache", "--reference-cells", "100,200"])
+            .args(["--solution", &format!("{solver}/interface.csv")])
+            .args(["--profiles", &format!("{solver}/profiles.csv")])
+            .args(["--out", &format!("cmp-{solver}")])
+            .assert()
+            .success();
+    }
+    // Below the round-off: refused naming the file's line.
+    let text = "t,z,phi\n0,0.25,0.2\n0,0.75,-0.001\n";
+    fs::write(d.join("p.csv"), text).unwrap();
+    gelcollapse()
+        .current_dir(d)
+        .args(["compare", "--no-cache", "--solution", "ida/interface.csv"])
+        .args(["--profiles", "p.csv", "--out", "cmp-bad"])
+        .assert()
+        .exits_saying_all(2, &["p.csv line 3", "phi = -0.001 lies outside [-1e-6, 1)"]);
+}

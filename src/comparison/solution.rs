@@ -4,6 +4,7 @@
 
 use crate::fitting::data::{load, DataUnits};
 use crate::io::read::NumericTable;
+use crate::physics::scales::compact;
 use crate::physics::units::Units;
 use std::path::Path;
 
@@ -41,7 +42,7 @@ const SLACK: f64 = 1e-9;
 
 impl Solution {
     /// A solution from arrays, checked: equal lengths, at least one row, finite increasing
-    /// times >= 0, 0 < h <= H, and profiles of one grid (N >= 2) with 0 <= phi < 1 at
+    /// times >= 0, 0 < h <= H, and profiles of one grid (N >= 2) with -[`PHI_ROUNDOFF`] <= phi < 1 at
     /// increasing times. `row_name(i)` names row i in errors (a file's line, or an index).
     pub fn new(
         t: Vec<f64>,
@@ -99,14 +100,11 @@ impl Solution {
                         phi.len()
                     ));
                 }
-                if let Some((i, x)) = phi
-                    .iter()
-                    .enumerate()
-                    .find(|(_, x)| !(x.is_finite() && **x >= 0.0 && **x < 1.0))
-                {
+                if let Some((i, x)) = phi.iter().enumerate().find(|(_, x)| !admissible(**x)) {
                     return Err(format!(
-                        "profile {k} (t = {}), cell {i}: phi = {x} lies outside [0, 1)",
-                        p.times[k]
+                        "profile {k} (t = {}), cell {i}: {}",
+                        p.times[k],
+                        inadmissible(*x)
                     ));
                 }
             }
@@ -186,6 +184,28 @@ fn check_times(name: &str, t: &[f64], row_name: &dyn Fn(usize) -> String) -> Res
     Ok(())
 }
 
+/// How far below 0 a profile's phi may lie: the round-off an error-controlled solver leaves in
+/// the colloid-free cells (this program's IDA and CVODE leave -7e-11 on 200 cells at the default
+/// atol 1e-10, its WENO5 -1.7e-7 at atol 1e-8), with a margin. Anything lower is no volume
+/// fraction.
+pub const PHI_ROUNDOFF: f64 = 1e-6;
+
+/// Whether `phi` is a volume fraction of a profile: in [-[`PHI_ROUNDOFF`], 1).
+fn admissible(phi: f64) -> bool {
+    (-PHI_ROUNDOFF..1.0).contains(&phi)
+}
+
+/// Why `phi` is not [`admissible`].
+fn inadmissible(phi: f64) -> String {
+    format!(
+        "phi = {} lies outside [-{}, 1) (a volume fraction; solver round-off down to -{} is \
+         accepted)",
+        compact(phi),
+        compact(PHI_ROUNDOFF),
+        compact(PHI_ROUNDOFF)
+    )
+}
+
 /// Profiles from a long CSV table (`t`, `z`, `phi`): the rows of one time are one profile,
 /// and their z must be the cell centres (i + 1/2)/N of a uniform grid, bottom first.
 fn read_profiles(path: &Path, ts: f64, ls: f64) -> Result<Profiles, String> {
@@ -211,6 +231,14 @@ fn read_profiles(path: &Path, ts: f64, ls: f64) -> Result<Profiles, String> {
     for (t, rows) in groups {
         let n = rows.len();
         for (i, &r) in rows.iter().enumerate() {
+            let phi = table.rows[r][ip];
+            if !admissible(phi) {
+                return Err(format!(
+                    "{origin} line {}: cell {i} of t = {t}: {}",
+                    table.lines[r],
+                    inadmissible(phi)
+                ));
+            }
             let z = table.rows[r][iz] / ls;
             let centre = (i as f64 + 0.5) / n as f64;
             if (z - centre).abs() > 1e-6 / n as f64 + SLACK {
@@ -296,7 +324,17 @@ mod tests {
         let mut bad = vec![0.1; 16];
         bad[3] = 1.5;
         let e = with(vec![bad]).unwrap_err();
-        assert!(e.contains("cell 3: phi = 1.5 lies outside [0, 1)"), "{e}");
+        assert!(
+            e.contains("cell 3: phi = 1.5 lies outside [-1e-6, 1)"),
+            "{e}"
+        );
+        let mut roundoff = vec![0.1; 16];
+        roundoff[3] = -7.3e-11;
+        with(vec![roundoff]).unwrap();
+        let mut negative = vec![0.1; 16];
+        negative[3] = -2e-6;
+        let e = with(vec![negative]).unwrap_err();
+        assert!(e.contains("cell 3: phi = -2e-6 lies outside"), "{e}");
         let e = Solution::new(t, h, None, Some(-1.0), &index).unwrap_err();
         assert!(e.contains("delay_time"), "{e}");
     }
