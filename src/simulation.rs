@@ -72,6 +72,60 @@ pub struct RunConfig {
     pub solver: SolverSettings,
 }
 
+/// Smallest end time and smallest positive output time [t_s] a run takes. SUNDIALS forms
+/// products of two times (a step and the distance to the stop time); below about 1e-154 t_s
+/// (the square root of the smallest normal double) they underflow, and IDA and CVODE refuse to
+/// start ("tstop is behind current t", measured from 1e-200 t_s on), while the explicit solver's
+/// step underflows to NaN near 5e-324. 1e-100 leaves a wide margin and is still 95 orders
+/// below any time of physical interest.
+pub const MIN_TIME: f64 = 1e-100;
+
+/// The violations of a run's end time and output times: t_end finite and >= [`MIN_TIME`], each
+/// output time finite and 0 or >= [`MIN_TIME`]. The check of `run`, `converge`, `validate`,
+/// `sweep` and, through them, the Python calls; `sensitivity` and `fit` apply [`MIN_TIME`] to
+/// their own times.
+pub fn check_times(t_end: f64, times: &[f64]) -> Vec<ParamError> {
+    use crate::physics::scales::compact;
+    let mut errors = Vec::new();
+    if !(t_end.is_finite() && t_end > 0.0) {
+        errors.push(ParamError::new(
+            "t_end",
+            compact(t_end),
+            "finite and > 0 [t_s]",
+        ));
+    } else if t_end < MIN_TIME {
+        errors.push(ParamError::new(
+            "t_end",
+            compact(t_end),
+            format!(">= {MIN_TIME:e} [t_s] (the solvers cannot step below it)"),
+        ));
+    }
+    // The first bad output time of each kind, with the count of the others (default times
+    // derived from a bad t_end are all bad).
+    let kinds: [(&dyn Fn(f64) -> bool, String); 2] = [
+        (
+            &|t: f64| !(t.is_finite() && t >= 0.0),
+            "finite and >= 0 [t_s]".into(),
+        ),
+        (
+            &|t: f64| t > 0.0 && t < MIN_TIME,
+            format!("0 or >= {MIN_TIME:e} [t_s] (the solvers cannot step below it)"),
+        ),
+    ];
+    for (bad, rule) in kinds {
+        let mut found = times.iter().filter(|&&t| bad(t));
+        if let Some(&t) = found.next() {
+            let more = found.count();
+            let rule = match more {
+                0 => rule,
+                n => format!("{rule}; {n} more output times are not either"),
+            };
+            errors.push(ParamError::new("times", compact(t), rule));
+        }
+    }
+    errors
+}
+
 impl Default for RunConfig {
     fn default() -> Self {
         Self {
@@ -90,12 +144,7 @@ impl RunConfig {
             Ok(()) => Vec::new(),
             Err(ParamErrors(e)) => e,
         };
-        check_positive(&mut errors, "t_end", self.t_end, "[t_s]");
-        for &t in &self.times {
-            if !(t.is_finite() && t >= 0.0) {
-                errors.push(ParamError::new("times", t, "finite and >= 0 [t_s]"));
-            }
-        }
+        errors.extend(check_times(self.t_end, &self.times));
         let s = &self.solver;
         if !(s.cfl.is_finite() && s.cfl > 0.0 && s.cfl <= 1.0) {
             errors.push(ParamError::new("cfl", s.cfl, "finite, 0 < cfl <= 1"));

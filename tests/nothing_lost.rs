@@ -212,3 +212,71 @@ fn compare_takes_the_profiles_of_this_programs_own_ida_and_cvode_runs() {
         .assert()
         .exits_saying_all(2, &["p.csv line 3", "phi = -0.001 lies outside [-1e-6, 1)"]);
 }
+
+#[test]
+fn times_the_solvers_cannot_step_to_are_refused_up_front_by_every_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fs::write(d.join("d.csv"), "t,h\n0,1\n1e-200,0.99\n1,0.9\n2,0.8\n").unwrap();
+    let small = ["--cells", "32", "--no-progress"];
+    let mut cases: Vec<(Vec<&str>, &str)> = Vec::new();
+    for solver in ["ida", "cvode", "explicit", "auto"] {
+        cases.push((
+            vec!["run", "--solver", solver, "--t-end", "1e-300"],
+            "invalid `t_end` = 1e-300: must be >= 1e-100",
+        ));
+        cases.push((
+            vec!["run", "--solver", solver, "--t-end", "5e-324"],
+            "invalid `t_end` = 5e-324",
+        ));
+        cases.push((
+            vec![
+                "run",
+                "--solver",
+                solver,
+                "--t-end",
+                "1",
+                "--times",
+                "0,1e-200,0.5",
+            ],
+            "invalid `times` = 1e-200",
+        ));
+    }
+    cases.push((
+        vec!["converge", "--t-end", "1e-300"],
+        "invalid `t_end` = 1e-300",
+    ));
+    cases.push((
+        vec!["validate", "--t-end", "1e-300"],
+        "invalid `t_end` = 1e-300",
+    ));
+    cases.push((
+        vec!["sensitivity", "--t-end", "1e-300"],
+        "invalid `t_end` = 1e-300",
+    ));
+    cases.push((
+        vec!["sensitivity", "--times", "1e-200,0.5"],
+        "the solvers cannot step below",
+    ));
+    cases.push((
+        vec![
+            "fit",
+            "--free",
+            "phi0",
+            "--data",
+            "d.csv",
+            "--data-units",
+            "natural",
+        ],
+        "d.csv line 3: t = 1e-200 t_s is below 1e-100 t_s",
+    ));
+    for (i, (args, message)) in cases.iter().enumerate() {
+        let out = format!("o{i}");
+        let mut command = gelcollapse();
+        command.current_dir(d).args(args).args(["--out", &out]);
+        if args[0] == "run" {
+            command.args(small);
+        }
+        command.assert().exits_saying(2, message);
+    }
+}

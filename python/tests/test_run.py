@@ -91,6 +91,22 @@ def test_bad_run_settings_are_value_errors_naming_the_field(kwargs, name):
     assert name in str(e.value)
 
 
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: gc.run(gc.Case(cells=32), t_end=1e-300),
+        lambda: gc.run(gc.Case(cells=32), solver="explicit", t_end=5e-324),
+        lambda: gc.run(gc.Case(cells=32), t_end=1.0, times=[0.0, 1e-200, 0.5]),
+        lambda: gc.converge(gc.Case(), cells=[32, 64, 128], t_end=1e-300),
+        lambda: gc.sensitivity(gc.Case(cells=32), t_end=1e-300),
+        lambda: gc.fit(gc.Case(cells=32), [0.0, 1e-200, 1.0, 2.0], [1.0, 0.99, 0.9, 0.8], free=["phi0"], units="natural"),
+    ],
+)
+def test_times_the_solvers_cannot_step_to_are_value_errors(call):
+    with pytest.raises(ValueError, match="the solvers cannot step below|smallest time the solvers step to"):
+        call()
+
+
 def test_wrong_types_and_unknown_fields_are_refused():
     with pytest.raises(ValueError, match="cells"):
         gc.Case(cells=100.5)

@@ -115,13 +115,20 @@ pub fn resolve(args: &SensitivityArgs, file: &ConfigFile) -> Result<SensitivityS
     }
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
     errors.extend(positive("t_end", t_end, "[t_s]").map(|e| e.to_string()));
+    if t_end > 0.0 {
+        // An end time the solvers can step to (one <= 0 is reported above).
+        let bad = crate::simulation::check_times(t_end, &[]);
+        errors.extend(bad.iter().map(|e| e.to_string()));
+    }
     let times = match &args.case.times {
         Some(spec) => super::times::parse_times(spec).and_then(|t| {
-            if t.iter().all(|&x| x > 0.0 && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
+            let min = crate::simulation::MIN_TIME;
+            if t.iter().all(|&x| x >= min && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
                 Ok(t)
             } else {
                 Err(format!(
-                    "invalid `times` = \"{spec}\": must increase, each 0 < t <= t_end = {t_end}"
+                    "invalid `times` = \"{spec}\": must increase, each {min:e} <= t <= t_end = \
+                     {t_end} (the solvers cannot step below {min:e})"
                 ))
             }
         }),

@@ -240,6 +240,20 @@ pub fn parse(
                 bad(format!("t = {t} {t_unit} is negative: times start at 0"));
                 None
             }
+            Ok(t) if t > 0.0 && t / t_scale < crate::simulation::MIN_TIME => {
+                let min = crate::simulation::MIN_TIME;
+                let compact = crate::physics::scales::compact;
+                let floor = match units {
+                    DataUnits::Si => format!("{} {t_unit} ({min:e} t_s)", compact(min * t_scale)),
+                    DataUnits::Natural => format!("{min:e} {t_unit}"),
+                };
+                bad(format!(
+                    "t = {} {t_unit} is below {floor}, the smallest time the solvers step to: \
+                     use 0 or a later time",
+                    compact(t)
+                ));
+                None
+            }
             Ok(t) => {
                 if let Some((tp, lp)) = previous.filter(|&(tp, _)| t <= tp) {
                     bad(format!(
