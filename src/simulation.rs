@@ -608,7 +608,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
     let result = solver.integrate_from(&mut column, &mut phi, t0, &config.plan(), &mut recorder);
     let stopped = recorder.stopped;
     let final_faces = recorder.faces;
-    let trajectory = recorder.trajectory;
+    let mut trajectory = recorder.trajectory;
     let (mut stats, failure) = match result {
         Ok(stats) => (stats, None),
         Err(f) => (f.stats.clone(), Some(*f)),
@@ -629,7 +629,10 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         linear.and_then(|l| fit_compaction(&trajectory.interface, derived.h_inf, l.end));
     // Relative to the initial mass (issue 14: an absolute error hides the loss of all the
     // mass of a tiny phi0).
-    let mass_error = (column.mean_phi(&phi) - model.phi0).abs() / model.phi0;
+    // The final state counts toward the largest error (a failed run's last state was not
+    // recorded as a step).
+    let mass_error = crate::observables::trajectory::mass_error(&phi, model.phi0);
+    trajectory.max_mass_error = trajectory.max_mass_error.max(mass_error);
     RunRecord {
         config: config.clone(),
         model,

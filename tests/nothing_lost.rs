@@ -280,3 +280,188 @@ fn times_the_solvers_cannot_step_to_are_refused_up_front_by_every_command() {
         command.assert().exits_saying(2, message);
     }
 }
+
+/// Starts the program with `args` in `dir`, stdout discarded and stderr piped.
+fn spawn_in(dir: &Path, args: &[&str]) -> std::process::Child {
+    use assert_cmd::cargo::CommandCargoExt;
+    std::process::Command::cargo_bin("gelcollapse")
+        .unwrap()
+        .args(args)
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Sends signal `name` (e.g. "HUP") to `child` and waits for it: its exit code and stderr.
+fn signal(child: std::process::Child, name: &str) -> (Option<i32>, String) {
+    let sent = std::process::Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_home_folder_is_refused_as_an_output_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let home = dir.path().join("home");
+    fs::create_dir_all(&home).unwrap();
+    gelcollapse()
+        .env("HOME", &home)
+        .args([
+            "run",
+            "--no-progress",
+            "--cells",
+            "32",
+            "--t-end",
+            "0.1",
+            "--out",
+        ])
+        .arg(&home)
+        .assert()
+        .exits_saying(2, "it is the home folder");
+    assert_eq!(
+        fs::read_dir(&home).unwrap().count(),
+        0,
+        "files written into HOME"
+    );
+    // Through another spelling, for another command.
+    gelcollapse()
+        .env("HOME", &home)
+        .current_dir(&home)
+        .args(["velocity", "--cells", "32", "--out", "."])
+        .assert()
+        .exits_saying(2, "it is the home folder");
+    assert_eq!(
+        fs::read_dir(&home).unwrap().count(),
+        0,
+        "files written into HOME"
+    );
+}
+
+#[test]
+fn an_interrupted_fit_says_what_is_kept_and_how_to_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fs::write(d.join("d.csv"), H_DATA).unwrap();
+    let child = spawn_in(
+        d,
+        &[
+            "fit",
+            "--free",
+            "phi0,phi_m,ell",
+            "--cells",
+            "4000",
+            "--data",
+            "d.csv",
+            "--data-units",
+            "natural",
+            "--out",
+            "f",
+        ],
+    );
+    let mut child = child;
+    // The manifest is written once the folder is claimed, before the fit starts.
+    common::wait_for_file(&mut child, &d.join("f/.gelcollapse-fit.json"));
+    let (code, err) = signal(child, "INT");
+    assert_eq!(code, Some(130), "{err}");
+    assert!(
+        err.contains("fit interrupted by SIGINT") && err.contains("run the same command again"),
+        "{err}"
+    );
+}
+
+#[test]
+fn sighup_stops_a_run_with_its_checkpoint_as_sigterm_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut child = spawn_in(
+        d,
+        &[
+            "run",
+            "--no-progress",
+            "--cells",
+            "1000",
+            "--t-end",
+            "2e3",
+            "--out",
+            "r",
+        ],
+    );
+    common::wait_for_file(&mut child, &d.join("r/.gelcollapse-run.json"));
+    let (code, err) = signal(child, "HUP");
+    assert_eq!(code, Some(129), "{err}");
+    assert!(err.contains("interrupted by SIGHUP"), "{err}");
+    assert!(d.join("r/checkpoint.gck").is_file(), "{err}");
+    let s = common::read_json(&d.join("r/summary.json"));
+    assert_eq!(s["results"]["status"], "interrupted");
+}
+
+#[test]
+fn messages_name_the_input_given_in_the_way_a_person_writes_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fs::write(d.join("d.csv"), H_DATA).unwrap();
+    gelcollapse()
+        .current_dir(d)
+        .args([
+            "fit",
+            "--free",
+            "phi0",
+            "--fixed",
+            "ell=1e300",
+            "--data",
+            "d.csv",
+        ])
+        .args(["--data-units", "natural", "--out", "f"])
+        .assert()
+        .exits_saying(2, "invalid `ell` = 1e300 (--fixed; ell sets l_r");
+    let out = gelcollapse()
+        .current_dir(d)
+        .args([
+            "run", "--solver", "explicit", "--cfl", "1e300", "--out", "r",
+        ])
+        .assert()
+        .code(2);
+    let err = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    assert!(err.contains("invalid `cfl` = 1e300"), "{err}");
+    assert!(!err.contains("0000000000"), "{err}");
+}
+
+#[test]
+fn the_final_mass_error_is_never_above_the_largest() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Cases where the two used to differ by round-off (different summations).
+    for (solver, cells) in [
+        ("ida", "50"),
+        ("ida", "100"),
+        ("explicit", "64"),
+        ("auto", "100"),
+    ] {
+        let out = format!("{solver}-{cells}");
+        gelcollapse()
+            .current_dir(d)
+            .args(["run", "--no-progress", "--solver", solver, "--cells", cells])
+            .args(["--t-end", "0.5", "--out", &out])
+            .assert()
+            .success();
+        let s = common::read_json(&d.join(&out).join("summary.json"));
+        let (last, most) = (
+            s["results"]["mass_error"].as_f64().unwrap(),
+            s["results"]["max_mass_error"].as_f64().unwrap(),
+        );
+        assert!(
+            last <= most,
+            "{out}: mass_error {last} > max_mass_error {most}"
+        );
+    }
+}

@@ -16,6 +16,7 @@ True
 from __future__ import annotations
 
 import json
+import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -454,10 +455,12 @@ def compare(
     keywords["profile_times"] = keywords.pop("times")
     if cache is True:
         keywords["cache"] = _native.default_cache()
-    elif cache is False:
+    elif cache is False or cache is None:
         keywords["cache"] = None
+    elif isinstance(cache, (str, os.PathLike)):
+        keywords["cache"] = os.fspath(cache)
     else:
-        keywords["cache"] = None if cache is None else str(cache)
+        raise TypeError(f"cache must be True, False or a folder (str or path), not {cache!r}")
     return json.loads(_forward(_native.compare, **keywords))
 
 

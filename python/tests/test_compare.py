@@ -112,3 +112,11 @@ def test_the_reference_transport_is_part_of_the_cache_key(tmp_path):
     assert [p["h_ref"] for p in up["h"]] != [p["h_ref"] for p in mu["h"]]
     again = gc.compare(case, t=t, h=h, reference_transport="upwind", **kw)["comparison"]["continuum"]
     assert again["cached"] and again["h"] == up["h"]
+
+
+@pytest.mark.parametrize("cache", [5, 2.5, ["a"]])
+def test_a_cache_that_is_no_folder_is_a_type_error_and_makes_no_folder(tmp_path, monkeypatch, cache):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(TypeError, match="cache must be"):
+        gc.compare(gc.Case(cells=32), [0.0, 1.0], [1.0, 0.9], cache=cache)
+    assert list(tmp_path.iterdir()) == []

@@ -103,7 +103,20 @@ pub fn resolve(args: &FitArgs, file: &ConfigFile) -> Result<FitRequest, Vec<Stri
         q.set(&mut params, v);
     }
     if let Err(e) = params.check() {
-        errors.push(e.to_string());
+        // A fixed ell sets l_R: its errors are the fixed ell's (unless l_R is fixed too).
+        let ell = fixed.iter().find(|(q, _)| *q == fitting::FitParameter::Ell);
+        let l_r_fixed = fixed.iter().any(|(q, _)| *q == fitting::FitParameter::LR);
+        for pe in e.0 {
+            match ell {
+                Some((_, v)) if pe.name == "l_r" && !l_r_fixed => errors.push(format!(
+                    "invalid `ell` = {} (--fixed; ell sets l_r, here to {}): must be {}",
+                    crate::physics::scales::compact(*v),
+                    pe.value,
+                    pe.allowed
+                )),
+                _ => errors.push(pe.to_string()),
+            }
+        }
     }
     let rtol = args.rtol.unwrap_or(FitSettings::default().rtol);
     errors.extend(relative_tolerance(rtol).map(|e| e.to_string()));
@@ -164,6 +177,14 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     }
     let out = args.folder.out_or_default(file.out.clone(), "fit", &params);
     let _lock = super::folder::lock(&out, "fit")?;
+    let folder = out.clone();
+    super::announce_signals(move |name| {
+        format!(
+            "fit interrupted by {name}: nothing of it was written to {} (a fit writes its \
+             outputs when it ends); run the same command again to fit from the start",
+            folder.display()
+        )
+    });
     let data_text = crate::io::read::read_text_capped(path, fitting::data::DATA_CAP)
         .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
     let data_hash = crate::checkpoint::fnv1a(data_text.as_bytes());

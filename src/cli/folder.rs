@@ -52,8 +52,10 @@ pub struct FolderLock {
 }
 
 /// Creates `dir` if needed and takes its lock; a folder another process holds is refused
-/// (exit 2) naming the holder.
+/// (exit 2) naming the holder, and so is a filesystem root or the home folder
+/// ([`refuse_shared_folder`]).
 pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
+    refuse_shared_folder(dir)?;
     fs::create_dir_all(dir).map_err(|e| {
         CliError::Input(format!(
             "output folder {} is not writable (it cannot be created: {e})",
@@ -115,6 +117,31 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
             ))
         })?;
     Ok(FolderLock { _file: file })
+}
+
+/// Refuses (exit 2) a filesystem root or the home folder as an output folder: a command's
+/// files, and `--force`'s removals, belong in a folder of their own.
+pub fn refuse_shared_folder(dir: &Path) -> Result<(), CliError> {
+    let real = |p: &Path| {
+        let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        fs::canonicalize(&abs).unwrap_or(abs)
+    };
+    let here = real(dir);
+    let home = std::env::var_os("HOME")
+        .filter(|h| !h.is_empty())
+        .map(|h| real(Path::new(&h)));
+    let why = if here.parent().is_none() {
+        "a filesystem root"
+    } else if home.as_deref() == Some(here.as_path()) {
+        "the home folder"
+    } else {
+        return Ok(());
+    };
+    Err(CliError::Input(format!(
+        "refusing output folder {}: it is {why}; choose a folder of its own (e.g. {})",
+        dir.display(),
+        here.join("results").display()
+    )))
 }
 
 /// Who holds a folder's files.
@@ -662,6 +689,17 @@ mod tests {
         assert_eq!(temporary_pid("summary.json.123.tmp"), None);
         assert_eq!(temporary_pid(".notes.tmp"), None);
         assert_eq!(temporary_pid(".a.12.tmpx"), None);
+    }
+
+    #[test]
+    fn a_filesystem_root_is_refused_as_an_output_folder_however_spelled() {
+        for root in ["/", "/tmp/..", "//"] {
+            let e = refuse_shared_folder(Path::new(root))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("it is a filesystem root"), "{root}: {e}");
+        }
+        refuse_shared_folder(Path::new("/tmp/results")).unwrap();
     }
 
     #[test]

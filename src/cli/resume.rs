@@ -19,6 +19,7 @@ pub fn execute(args: &ResumeArgs) -> Result<(), CliError> {
         &out,
     )?;
     opts.owned = true;
+    super::run::signal_flag()?;
     let _lock = folder::lock(&out, "resume")?;
     // The folder must still hold this run (issue 14: another run may have taken it since).
     folder::claim(

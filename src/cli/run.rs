@@ -55,16 +55,16 @@ pub struct LongRun {
     pub owned: bool,
 }
 
-/// The last SIGINT/SIGTERM received (0: none), installed once per process. A second signal
+/// The last of [`super::STOP_SIGNALS`] received (0: none), installed once per process. A second signal
 /// of the same kind ends the program at once (exit 128 + signal), for a user who does not want
 /// to wait for the checkpoint.
-fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
+pub(super) fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
     static FLAG: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
     if let Some(f) = FLAG.get() {
         return Ok(f);
     }
     let flag = Arc::new(AtomicUsize::new(0));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+    for sig in super::STOP_SIGNALS {
         let seen = Arc::new(AtomicBool::new(false));
         let fail =
             |e: std::io::Error| CliError::Failed(format!("cannot install signal handler: {e}"));
@@ -210,14 +210,7 @@ pub fn drive(
     }
 }
 
-/// The name of the signal `sig` (SIGINT or SIGTERM, the ones a run stops on).
-fn signal_name(sig: i32) -> &'static str {
-    if sig == signal_hook::consts::SIGINT {
-        "SIGINT"
-    } else {
-        "SIGTERM"
-    }
-}
+use super::signal_name;
 
 /// The tables and plots of a run stopped by a signal, then its summary.json with
 /// `"status": "interrupted"`, the checkpoint (if one was written) and the time reached (the old
@@ -313,6 +306,9 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         &config,
         args.force,
     )?;
+    // Installed before the folder is claimed: a signal from then on stops the run with what is
+    // kept, never the default way (no checkpoint, no word).
+    signal_flag()?;
     let _lock = folder::lock(&out, "run")?;
     folder::claim(
         &out,
@@ -351,7 +347,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         p.phi0,
         p.u,
         p.cells,
-        config.t_end,
+        crate::physics::scales::compact(config.t_end),
         config.solver.kind.name(),
         match p.grid {
             crate::physics::GridKind::Material => "material grid".to_string(),

@@ -104,25 +104,17 @@ pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError>
 /// are also capped at the number of cases.
 pub const MAX_JOBS: usize = 1024;
 
-/// On SIGINT/SIGTERM, says what is kept and how to go on, then exits 128 + signal (issue 14:
-/// a sweep ended by SIGTERM said nothing). Every file is written atomically and a case counts
-/// as finished only by its summary.json, so the same command continues with the rest.
+/// On a signal, says what is kept and how to go on, then exits 128 + signal. Every file is
+/// written atomically and a case counts as finished only by its summary.json, so the same
+/// command continues with the rest.
 fn announce_signals(out: &std::path::Path) {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
-        return;
-    };
     let out = out.to_path_buf();
-    std::thread::spawn(move || {
-        if let Some(sig) = signals.forever().next() {
-            let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
-            crate::warn_line!(
-                "sweep interrupted by {name}: the cases finished so far are kept in {}; run the \
-                 same command again to continue with the others",
-                out.display()
-            );
-            std::process::exit(128 + sig);
-        }
+    super::announce_signals(move |name| {
+        format!(
+            "sweep interrupted by {name}: the cases finished so far are kept in {}; run the \
+             same command again to continue with the others",
+            out.display()
+        )
     });
 }
 

@@ -128,7 +128,7 @@ impl Trajectory {
         self.interface.push((t, h));
         let (sum, lo, hi) = sum_min_max(phi);
         self.phi_range = (self.phi_range.0.min(lo), self.phi_range.1.max(hi));
-        let err = (sum / phi.len() as f64 - self.phi0).abs() / self.phi0;
+        let err = relative_mass_error(sum, phi.len(), self.phi0);
         self.max_mass_error = self.max_mass_error.max(err);
     }
 
@@ -155,6 +155,17 @@ impl Trajectory {
             self.delay_time = Some(t);
         }
     }
+}
+
+/// The mass error of a state relative to the initial mass, |mean phi - phi0| / phi0: the one
+/// definition of every mass error reported (the largest over a run and the final one), so that
+/// the final error is never above the largest by the round-off of a different summation.
+pub fn mass_error(phi: &[f64], phi0: f64) -> f64 {
+    relative_mass_error(sum_min_max(phi).0, phi.len(), phi0)
+}
+
+fn relative_mass_error(sum: f64, cells: usize, phi0: f64) -> f64 {
+    (sum / cells as f64 - phi0).abs() / phi0
 }
 
 /// The sum, smallest and largest value of `phi` in four interleaved running totals (independent

@@ -118,11 +118,17 @@ pub struct ParamError {
 }
 
 impl ParamError {
-    /// A violation of `name` = `value`, which must be `allowed`.
+    /// A violation of `name` = `value`, which must be `allowed`. A number is printed as a
+    /// person writes it (`1e300`, not 300 digits: [`super::scales::compact`]).
     pub fn new(name: &'static str, value: impl fmt::Display, allowed: impl Into<String>) -> Self {
+        let value = value.to_string();
+        let value = match value.parse::<f64>() {
+            Ok(x) if value.len() > 12 && !value.contains(['e', 'E']) => super::scales::compact(x),
+            _ => value,
+        };
         Self {
             name,
-            value: value.to_string(),
+            value,
             allowed: allowed.into(),
         }
     }
