@@ -876,11 +876,16 @@ fn two_runs_into_one_folder_at_once_one_runs_the_other_exits_2() {
 fn a_run_killed_during_a_forced_overwrite_leaves_a_folder_that_reads_incomplete() {
     let (dir, out) = common::temp_out("o");
     small_run(dir.path(), out.to_str().unwrap(), &["--cells", "1000"]);
-    assert!(out.join("summary.json").exists());
+    let old = checksum(&out.join("summary.json"));
+    let old_id = common::read_json(&out.join(".gelcollapse-run.json"))["run_id"].clone();
     let mut b = slow_run(&out, "20", true);
     let start = Instant::now();
-    // Once the overwrite has begun, the old summary is gone.
-    while out.join("summary.json").exists() {
+    // Once the overwrite has begun, the manifest names the new run.
+    while fs::read_to_string(out.join(".gelcollapse-run.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .map_or(true, |m| m["run_id"] == old_id)
+    {
         assert!(start.elapsed() < Duration::from_secs(60));
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -888,10 +893,8 @@ fn a_run_killed_during_a_forced_overwrite_leaves_a_folder_that_reads_incomplete(
     assert!(b.try_wait().unwrap().is_none(), "still running when killed");
     b.kill().unwrap(); // SIGKILL
     b.wait().unwrap();
-    assert!(
-        !out.join("summary.json").exists(),
-        "a killed overwrite must not look complete"
-    );
+    // The old run's files are as they were; its summary names another run than the manifest.
+    assert_eq!(checksum(&out.join("summary.json")), old);
     // The folder reads as an incomplete run of the killed inputs: the old inputs are refused.
     let o = bin()
         .arg("run")

@@ -465,3 +465,130 @@ fn the_final_mass_error_is_never_above_the_largest() {
         );
     }
 }
+
+/// The checksum of every visible file in `dir`, by name.
+fn visible_files(dir: &Path) -> Vec<(String, u64)> {
+    let mut files: Vec<(String, u64)> = fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().is_file())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.'))
+        .map(|n| {
+            let sum = checksum(&dir.join(&n));
+            (n, sum)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// The inode of the run manifest in `dir` (each claim writes a new one).
+fn manifest_inode(dir: &Path) -> Option<u64> {
+    use std::os::unix::fs::MetadataExt;
+    fs::metadata(dir.join(".gelcollapse-run.json"))
+        .ok()
+        .map(|m| m.ino())
+}
+
+/// Waits, while `child` runs, until it has claimed folder `dir`: the manifest is no longer the
+/// one of inode `before` (the claim writes it anew, then the run begins).
+fn wait_for_claim(child: &mut std::process::Child, dir: &Path, before: Option<u64>) {
+    let start = std::time::Instant::now();
+    while manifest_inode(dir).is_none() || manifest_inode(dir) == before {
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(60),
+            "never claimed"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "ended before its claim"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = [
+        "run",
+        "--no-progress",
+        "--cells",
+        "2000",
+        "--t-end",
+        "2e3",
+        "--out",
+        "r",
+    ];
+    // The issue's case: the very same command again, into its own completed run.
+    gelcollapse().current_dir(d).args(args).assert().success();
+    let before = visible_files(&d.join("r"));
+    assert!(before.iter().any(|(n, _)| n == "profiles.png"));
+    let inode = manifest_inode(&d.join("r"));
+    let mut child = spawn_in(d, &args);
+    wait_for_claim(&mut child, &d.join("r"), inode);
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "finished before the signal"
+    );
+    let (code, err) = signal(child, "INT");
+    assert_eq!(code, Some(130), "{err}");
+    assert!(
+        err.contains("run's outputs in r are kept as they were"),
+        "{err}"
+    );
+    let after: Vec<(String, u64)> = visible_files(&d.join("r"))
+        .into_iter()
+        .filter(|(n, _)| n != "checkpoint.gck")
+        .collect();
+    assert_eq!(after, before, "the completed run's files changed");
+    let s = common::read_json(&d.join("r/summary.json"));
+    assert_eq!(s["results"]["status"], "completed");
+    assert!(d.join("r/checkpoint.gck").is_file(), "{err}");
+
+    // Another run forced into a completed one: the old files stay until the new set is in.
+    gelcollapse()
+        .current_dir(d)
+        .args([
+            "run",
+            "--no-progress",
+            "--cells",
+            "64",
+            "--t-end",
+            "0.5",
+            "--out",
+            "s",
+        ])
+        .assert()
+        .success();
+    let before = visible_files(&d.join("s"));
+    let inode = manifest_inode(&d.join("s"));
+    let mut child = spawn_in(
+        d,
+        &[
+            "run",
+            "--no-progress",
+            "--cells",
+            "4000",
+            "--t-end",
+            "1e5",
+            "--u",
+            "20",
+            "--force",
+            "--out",
+            "s",
+        ],
+    );
+    wait_for_claim(&mut child, &d.join("s"), inode);
+    let (code, err) = signal(child, "TERM");
+    assert_eq!(code, Some(143), "{err}");
+    let after: Vec<(String, u64)> = visible_files(&d.join("s"))
+        .into_iter()
+        .filter(|(n, _)| n != "checkpoint.gck")
+        .collect();
+    assert_eq!(after, before, "the completed run's files changed");
+    // The folder now reads as the new run, interrupted: its own command resumes it.
+    assert!(d.join("s/checkpoint.gck").is_file());
+}

@@ -4,8 +4,10 @@
 //! own.
 //!
 //! State of a folder: summary.json whose `run.id` is the manifest's run id: complete (or, by its
-//! `results.status`, failed or interrupted); anything else: incomplete. An overwrite removes the
-//! old summary.json before writing anything, so a killed overwrite reads as incomplete.
+//! `results.status`, failed or interrupted); anything else: incomplete. A run's outputs are
+//! written aside and swapped in once all are complete ([`crate::io::Staging`]), so the previous
+//! run's files stay as they were until then; a killed overwrite of another run reads as
+//! incomplete (the manifest names the new run, the summary the old one).
 
 use super::CliError;
 use crate::checkpoint::{Checkpoint, FILE_NAME, MAGIC};
@@ -22,7 +24,7 @@ use std::path::{Path, PathBuf};
 pub const LOCK_NAME: &str = ".gelcollapse.lock";
 /// The manifest: program, run id and inputs of the run that owns the folder, written first.
 pub const MANIFEST_NAME: &str = ".gelcollapse-run.json";
-/// Every file a run writes into its folder (`--force` removes these, and only these).
+/// Every file a run writes into its folder (a run replaces or removes these, and only these).
 pub const RUN_FILES: &[&str] = &[
     "summary.json",
     "interface.csv",
@@ -174,6 +176,14 @@ pub fn is_checkpoint_file(path: &Path) -> bool {
     f.read_exact(&mut head).is_ok() && &head == MAGIC
 }
 
+/// The status of the finished run (completed or failed) whose summary.json `dir` holds, of
+/// whatever inputs; None if there is none or it was interrupted.
+pub fn finished_run(dir: &Path) -> Option<String> {
+    let summary = read_json(&dir.join("summary.json"))?;
+    let status = summary.pointer("/results/status")?.as_str()?;
+    (status != "interrupted").then(|| status.to_string())
+}
+
 /// "a completed run", "an interrupted run".
 fn article(status: &str) -> String {
     let an = status.starts_with(['a', 'e', 'i', 'o', 'u']);
@@ -243,22 +253,10 @@ pub fn holder(dir: &Path) -> Holder {
     }
 }
 
-/// Removes the files a run writes (and only those; a checkpoint only if it is one).
-pub fn remove_run_files(dir: &Path) {
-    for name in RUN_FILES {
-        let p = dir.join(name);
-        if *name == FILE_NAME && !is_checkpoint_file(&p) {
-            continue;
-        }
-        if p.is_file() {
-            let _ = fs::remove_file(&p);
-        }
-    }
-}
-
 /// Claims the (locked) folder `dir` for the run `config`: refuses a folder holding another run
-/// unless `force` (which removes that run's files), then removes the old summary.json and stale
-/// temporaries and writes the manifest.
+/// unless `force` (which removes that run's checkpoint; its other files stay until the new
+/// run's outputs replace them), then removes stale temporaries and writes the manifest. The
+/// outputs of a finished run already there are left in place.
 ///
 /// `input_files` (the configuration file) are refused (exit 2), with or without `force`, if
 /// one is a file the run writes or removes in `dir`.
@@ -275,7 +273,12 @@ pub fn claim(
     match holder(dir) {
         Holder::Empty => {}
         Holder::Run { id: other, .. } if other == id => {}
-        _ if force => remove_run_files(dir),
+        _ if force => {
+            let ck = dir.join(FILE_NAME);
+            if is_checkpoint_file(&ck) {
+                let _ = fs::remove_file(&ck);
+            }
+        }
         Holder::Run { what, .. } => {
             return Err(CliError::Input(format!(
                 "output folder {} holds {what} with other inputs; {command}",
@@ -295,10 +298,6 @@ pub fn claim(
             dir.display()
         ))
     };
-    match fs::remove_file(dir.join("summary.json")) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(fail(e)),
-        _ => {}
-    }
     clean_temporaries(dir);
     let manifest = serde_json::json!({
         "program": "gelcollapse",

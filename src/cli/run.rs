@@ -169,13 +169,13 @@ pub fn drive(
             })?;
             owned = true;
             if sig != 0 {
-                write_partial(&record, out, Some(&opts.checkpoint))?;
+                let kept = write_partial(&record, out, Some(&opts.checkpoint))?;
                 let name = signal_name(sig as i32);
                 return Err(CliError::Interrupted {
                     signal: sig as i32,
                     message: format!(
                         "interrupted by {name} at t = {t} t_s after {} steps; checkpoint written to \
-                         {}; continue with: gelcollapse resume {}",
+                         {}; {kept}; continue with: gelcollapse resume {}",
                         record.stats.steps,
                         opts.checkpoint.display(),
                         opts.checkpoint.display()
@@ -212,31 +212,22 @@ pub fn drive(
 
 use super::signal_name;
 
-/// The tables and plots of a run stopped by a signal, then its summary.json with
-/// `"status": "interrupted"`, the checkpoint (if one was written) and the time reached (the old
-/// summary is removed first, so a kill in between leaves no summary at all).
+/// The outputs of a run stopped by a signal, with a summary.json of `"status": "interrupted"`,
+/// the checkpoint (if one was written) and the time reached, swapped in as a whole as
+/// [`write_run`]'s are. A finished run's outputs in `out` (completed or failed, of these inputs
+/// or, after `--force`, of others) are kept instead: they are complete, and the checkpoint holds
+/// the rest of this one. Returns what the folder now holds, for the message.
 fn write_partial(
     record: &RunRecord,
     out: &Path,
     checkpoint: Option<&Path>,
-) -> Result<(), CliError> {
-    use crate::io::{chart, run_plots, tables};
-    let fail = |p: &Path, e: String| CliError::Failed(format!("cannot write {}: {e}", p.display()));
-    let _ = std::fs::remove_file(out.join("summary.json"));
-    let p = out.join("interface.csv");
-    tables::write_interface(record, &p).map_err(|e| fail(&p, e.to_string()))?;
-    let p = out.join("profiles.csv");
-    tables::write_profiles(record, &p).map_err(|e| fail(&p, e.to_string()))?;
-    let p = out.join("velocity.csv");
-    tables::write_velocity(record, &p).map_err(|e| fail(&p, e.to_string()))?;
-    let p = out.join("material_cells.csv");
-    tables::write_material_cells(record, &p).map_err(|e| fail(&p, e.to_string()))?;
-    let p = out.join("interface.png");
-    chart::render(
-        &run_plots::interface_chart(record, is_long(record.config.t_end)),
-        &p,
-    )
-    .map_err(|e| fail(&p, e.to_string()))?;
+) -> Result<String, CliError> {
+    if let Some(status) = folder::finished_run(out) {
+        return Ok(format!(
+            "the {status} run's outputs in {} are kept as they were",
+            out.display()
+        ));
+    }
     let mut summary = crate::io::summary::summary(record);
     if let Some(checkpoint) = checkpoint {
         let ck = std::path::absolute(checkpoint).unwrap_or_else(|_| checkpoint.to_path_buf());
@@ -244,9 +235,12 @@ fn write_partial(
         summary["results"]["resume_with"] =
             serde_json::Value::from(format!("gelcollapse resume {}", ck.display()));
     }
-    let p = out.join("summary.json");
-    crate::io::summary::write_summary_value(&summary, &p).map_err(|e| fail(&p, e.to_string()))?;
-    Ok(())
+    crate::io::write_run_with_summary(record, out, is_long(record.config.t_end), &summary)
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    Ok(format!(
+        "the outputs up to then are in {} (status \"interrupted\")",
+        out.display()
+    ))
 }
 
 /// The watch options of `run` from its flags.

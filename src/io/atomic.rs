@@ -23,7 +23,8 @@ pub fn temporary_pid(name: &str) -> Option<u32> {
     stem.rsplit_once('.')?.1.split('-').next()?.parse().ok()
 }
 
-/// Removes the temporary files a killed writer left in `dir`; returns how many.
+/// Removes the temporary files (and staging folders, [`crate::io::Staging`]) a killed writer
+/// left in `dir`; returns how many.
 pub fn clean_temporaries(dir: &Path) -> usize {
     let alive = crate::os::process_alive;
     let Ok(entries) = fs::read_dir(dir) else {
@@ -32,7 +33,11 @@ pub fn clean_temporaries(dir: &Path) -> usize {
     entries
         .flatten()
         .filter(|e| temporary_pid(&e.file_name().to_string_lossy()).is_some_and(|p| !alive(p)))
-        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()) && fs::remove_file(e.path()).is_ok())
+        .filter(|e| match e.file_type() {
+            Ok(t) if t.is_file() => fs::remove_file(e.path()).is_ok(),
+            Ok(t) if t.is_dir() => fs::remove_dir_all(e.path()).is_ok(),
+            _ => false,
+        })
         .count()
 }
 
