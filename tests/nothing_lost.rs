@@ -592,3 +592,47 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
     // The folder now reads as the new run, interrupted: its own command resumes it.
     assert!(d.join("s/checkpoint.gck").is_file());
 }
+
+#[test]
+fn a_second_signal_during_the_shutdown_is_noted_and_the_writes_finish() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut child = spawn_in(
+        d,
+        &[
+            "run",
+            "--no-progress",
+            "--cells",
+            "4000",
+            "--t-end",
+            "1e5",
+            "--out",
+            "r",
+        ],
+    );
+    wait_for_claim(&mut child, &d.join("r"), None);
+    let pid = child.id().to_string();
+    for _ in 0..2 {
+        let sent = std::process::Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted by SIGINT"), "{err}");
+    let s = common::read_json(&d.join("r/summary.json"));
+    assert_eq!(s["results"]["status"], "interrupted");
+    assert!(gelcollapse::cli::folder::is_checkpoint_file(
+        &d.join("r/checkpoint.gck")
+    ));
+    let temporaries: Vec<String> = fs::read_dir(d.join("r"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp") || n.contains(".tmp."))
+        .collect();
+    assert!(temporaries.is_empty(), "{temporaries:?}");
+}

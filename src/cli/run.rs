@@ -12,8 +12,8 @@ use crate::io::summary::delay_convention_of;
 use crate::io::write_run;
 use crate::simulation::{run_with, Monitor, RunConfig, RunRecord, RunState, Start};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 /// Checks before the run (not after hours) that `dir` can be created and written.
@@ -55,25 +55,63 @@ pub struct LongRun {
     pub owned: bool,
 }
 
-/// The last of [`super::STOP_SIGNALS`] received (0: none), installed once per process. A second signal
-/// of the same kind ends the program at once (exit 128 + signal), for a user who does not want
-/// to wait for the checkpoint.
-pub(super) fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
-    static FLAG: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
-    if let Some(f) = FLAG.get() {
-        return Ok(f);
+/// The signals a run has received, counted by a thread of their own (installed once per
+/// process): the first one asks the run to stop; any later one is noted and changes nothing, so
+/// that the shutdown always finishes writing the checkpoint and the outputs (a second Ctrl-C
+/// used to end the program half-way, leaving a temporary file and no summary).
+pub(super) struct Signals {
+    first: AtomicUsize,
+    count: AtomicUsize,
+}
+
+impl Signals {
+    /// The first signal received (0: none).
+    fn first(&self) -> i32 {
+        self.first.load(Ordering::SeqCst) as i32
     }
-    let flag = Arc::new(AtomicUsize::new(0));
-    for sig in super::STOP_SIGNALS {
-        let seen = Arc::new(AtomicBool::new(false));
-        let fail =
-            |e: std::io::Error| CliError::Failed(format!("cannot install signal handler: {e}"));
-        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&seen))
-            .map_err(fail)?;
-        signal_hook::flag::register(sig, seen).map_err(fail)?;
-        signal_hook::flag::register_usize(sig, Arc::clone(&flag), sig as usize).map_err(fail)?;
+
+    /// How many signals came after the first.
+    fn more(&self) -> usize {
+        self.count.load(Ordering::SeqCst).saturating_sub(1)
     }
-    Ok(FLAG.get_or_init(|| flag))
+}
+
+pub(super) fn signal_flag() -> Result<&'static Signals, CliError> {
+    static SIGNALS: OnceLock<Signals> = OnceLock::new();
+    static INSTALLED: OnceLock<()> = OnceLock::new();
+    let signals = SIGNALS.get_or_init(|| Signals {
+        first: AtomicUsize::new(0),
+        count: AtomicUsize::new(0),
+    });
+    if INSTALLED.get().is_none() {
+        let mut iter = signal_hook::iterator::Signals::new(super::STOP_SIGNALS)
+            .map_err(|e| CliError::Failed(format!("cannot install signal handler: {e}")))?;
+        std::thread::spawn(move || {
+            for sig in iter.forever() {
+                let _ = signals.first.compare_exchange(
+                    0,
+                    sig as usize,
+                    Ordering::SeqCst,
+                    Ordering::SeqCst,
+                );
+                signals.count.fetch_add(1, Ordering::SeqCst);
+            }
+        });
+        let _ = INSTALLED.set(());
+    }
+    Ok(signals)
+}
+
+/// " (2 more signals during the shutdown were noted and ignored ...)", or nothing.
+fn ignored(signals: &Signals) -> String {
+    match signals.more() {
+        0 => String::new(),
+        n => format!(
+            " ({n} more signal{} during the shutdown {} noted and ignored: it finishes its writes)",
+            if n == 1 { "" } else { "s" },
+            if n == 1 { "was" } else { "were" }
+        ),
+    }
 }
 
 /// Progress bar, checkpoint timer and signals: writes periodic checkpoints while the run goes
@@ -81,7 +119,7 @@ pub(super) fn signal_flag() -> Result<&'static Arc<AtomicUsize>, CliError> {
 /// and stops it on a signal.
 struct RunMonitor<'a> {
     progress: Progress,
-    signal: &'a AtomicUsize,
+    signals: &'a Signals,
     every: Option<Duration>,
     since: Instant,
     out: &'a Path,
@@ -97,7 +135,7 @@ impl Monitor for RunMonitor<'_> {
         self.progress.on_step(t, phi);
     }
     fn stop_requested(&mut self) -> bool {
-        self.signal.load(Ordering::Relaxed) != 0 || self.error.is_some()
+        self.signals.first() != 0 || self.error.is_some()
     }
     fn checkpoint_due(&mut self) -> bool {
         self.every.is_some_and(|d| self.since.elapsed() >= d)
@@ -137,13 +175,13 @@ pub fn drive(
     mut start: Option<Start>,
     opts: &LongRun,
 ) -> Result<(), CliError> {
-    let signal = signal_flag()?;
+    let signals = signal_flag()?;
     let mut owned = opts.owned;
     loop {
         let t0 = start.as_ref().map_or(0.0, |s| s.t);
         let mut monitor = RunMonitor {
             progress: Progress::new(t0, config.t_end, opts.progress),
-            signal,
+            signals,
             every: opts.checkpoint_every,
             since: Instant::now(),
             out,
@@ -157,7 +195,7 @@ pub fn drive(
         if let Some(e) = monitor.error {
             return Err(CliError::Failed(e));
         }
-        let sig = signal.load(Ordering::Relaxed);
+        let sig = signals.first();
         if record.stopped {
             let t = record.trajectory.t_last();
             let ck = Checkpoint::from_record(&record, out).map_err(CliError::Failed)?;
@@ -170,15 +208,16 @@ pub fn drive(
             owned = true;
             if sig != 0 {
                 let kept = write_partial(&record, out, Some(&opts.checkpoint))?;
-                let name = signal_name(sig as i32);
+                let name = signal_name(sig);
                 return Err(CliError::Interrupted {
-                    signal: sig as i32,
+                    signal: sig,
                     message: format!(
                         "interrupted by {name} at t = {t} t_s after {} steps; checkpoint written to \
-                         {}; {kept}; continue with: gelcollapse resume {}",
+                         {}; {kept}; continue with: gelcollapse resume {}{}",
                         record.stats.steps,
                         opts.checkpoint.display(),
-                        opts.checkpoint.display()
+                        opts.checkpoint.display(),
+                        ignored(signals)
                     ),
                 });
             }
