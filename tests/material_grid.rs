@@ -292,13 +292,11 @@ fn auto_takes_cvode_for_the_collapse_and_ida_for_long_compactions() {
 
 #[test]
 fn validate_runs_only_on_the_fixed_grid_and_refuses_the_material_grid() {
-    for command in ["validate"] {
-        let (_dir, out) = common::temp_out(command);
-        common::into(&out, &[command, "--grid", "material"])
-            .code(2)
-            .stderr(predicates::str::contains("`grid` = material"));
-        assert!(!out.exists(), "{command} wrote {}", out.display());
-    }
+    let (_dir, out) = common::temp_out("validate");
+    common::into(&out, &["validate", "--grid", "material"])
+        .code(2)
+        .stderr(predicates::str::contains("`grid` = material"));
+    assert!(!out.exists(), "validate wrote {}", out.display());
 }
 
 #[test]
