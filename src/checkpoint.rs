@@ -44,6 +44,9 @@ pub const MAGIC: &[u8; 8] = b"GELCKPT\n";
 pub const FORMAT: u32 = 1;
 /// Most bytes of a checkpoint file read back (a device such as /dev/zero is refused anyway).
 pub const MAX_BYTES: u64 = 64 << 30;
+/// Most bytes of a checkpoint whose header does not parse that are streamed through the
+/// checksum to tell damage from a header this program cannot read.
+const UNPARSED_CHECK_CAP: u64 = 1 << 30;
 /// The default file name inside a run's output folder.
 pub const FILE_NAME: &str = "checkpoint.gck";
 
@@ -246,59 +249,100 @@ impl Checkpoint {
         crate::io::atomic::write_atomic(path, &self.to_bytes())
     }
 
-    /// Reads and checks a checkpoint file.
+    /// Reads and checks a checkpoint file. Its header is read and checked first: the layout
+    /// version from the first 12 bytes, then the file's size against the one the header's own
+    /// cell count and counts announce ([`announced_len`]), so that no more is read into memory
+    /// than a checkpoint of that run holds (a 2 GB file starting with the magic bytes took
+    /// 2 GB before its version was looked at).
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
-        let bytes = crate::io::read::read_capped(path, MAX_BYTES).map_err(|source| {
-            CheckpointError::Io {
-                path: path.to_path_buf(),
-                source,
-            }
-        })?;
-        Self::from_bytes(&bytes).map_err(|why| CheckpointError::Invalid {
+        use std::io::Read;
+        let io = |source| CheckpointError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let invalid = |why| CheckpointError::Invalid {
             path: path.to_path_buf(),
             why,
-        })
+        };
+        let mut file = crate::io::read::open_regular(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        if len > MAX_BYTES {
+            return Err(invalid(format!(
+                "{len} bytes, more than the {MAX_BYTES} bytes accepted"
+            )));
+        }
+        let mut prefix = Vec::with_capacity(20);
+        (&mut file).take(20).read_to_end(&mut prefix).map_err(io)?;
+        let hlen = check_prefix(&prefix, len).map_err(invalid)?;
+        // The header: at most what the file holds after the prefix and before the checksum.
+        if hlen > len.saturating_sub(28) {
+            return Err(invalid(
+                "corrupt: the checksum does not match its content".into(),
+            ));
+        }
+        let mut text = Vec::with_capacity(hlen as usize);
+        (&mut file).take(hlen).read_to_end(&mut text).map_err(io)?;
+        match parse_header(&text).map(|h| announced_len(&h, 20 + hlen)) {
+            Some(Some(e)) if e == len => {}
+            Some(Some(e)) => {
+                return Err(invalid(format!(
+                    "truncated or extended: {len} bytes where its header announces {e}"
+                )))
+            }
+            Some(None) => {
+                return Err(invalid(format!(
+                    "its header announces more data than any file holds ({len} bytes here)"
+                )))
+            }
+            None if len > UNPARSED_CHECK_CAP => {
+                return Err(invalid(format!(
+                    "corrupt: its header does not parse ({len} bytes, too many for a checkpoint \
+                     without a header to be checked further)"
+                )))
+            }
+            // An unreadable header: damage (the checksum says so) or a header of another
+            // layout, told apart by the checksum over the file, streamed.
+            None => {
+                let mut sum = crate::io::summary::Fnv1a::new();
+                sum.update(&prefix);
+                sum.update(&text);
+                let mut rest = len - 20 - hlen - 8;
+                let mut buf = vec![0u8; 1 << 16];
+                while rest > 0 {
+                    let k = rest.min(buf.len() as u64) as usize;
+                    file.read_exact(&mut buf[..k]).map_err(io)?;
+                    sum.update(&buf[..k]);
+                    rest -= k as u64;
+                }
+                let mut stored = [0u8; 8];
+                file.read_exact(&mut stored).map_err(io)?;
+                return Err(invalid(if u64::from_le_bytes(stored) != sum.finish() {
+                    "corrupt: the checksum does not match its content".into()
+                } else {
+                    "corrupt header (checksum matches, header does not parse)".into()
+                }));
+            }
+        }
+        let mut bytes = Vec::with_capacity(len as usize);
+        bytes.extend_from_slice(&prefix);
+        bytes.extend_from_slice(&text);
+        file.take(len - 20 - hlen)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        Self::from_bytes(&bytes).map_err(invalid)
     }
 
     /// Parses and checks the bytes of a checkpoint; the error says what is wrong.
     pub fn from_bytes(b: &[u8]) -> Result<Self, String> {
         let len = b.len();
-        if len < 20 || &b[..8] != MAGIC {
-            return Err(if len >= 8 && &b[..8] == MAGIC {
-                format!("truncated ({len} bytes, not even a header)")
-            } else {
-                "not a gelcollapse checkpoint (wrong magic bytes)".into()
-            });
-        }
-        let format = u32::from_le_bytes(b[8..12].try_into().expect("4 bytes"));
-        if format != FORMAT {
-            return Err(format!(
-                "layout version {format}, this program reads version {FORMAT}"
-            ));
-        }
-        let hlen = u64::from_le_bytes(b[12..20].try_into().expect("8 bytes"));
+        let hlen = check_prefix(&b[..len.min(20)], len as u64)?;
         let body = 20usize.saturating_add(usize::try_from(hlen).unwrap_or(usize::MAX));
-        let header: Option<Header> = b
-            .get(20..body)
-            .and_then(|h| std::str::from_utf8(h).ok())
-            .and_then(|h| toml::from_str(h).ok());
+        let header: Option<Header> = b.get(20..body).and_then(parse_header);
         // Every length is bounded by the file's size with checked arithmetic (issue 14: a
         // snapshot count near 2^60 with its checksum recomputed overflowed the capacity).
-        let expected = header.as_ref().map(|h| {
-            let n = h.cells;
-            let material = h.config.params.grid == GridKind::Material;
-            let extra = if material { n.checked_add(1)? } else { 0 };
-            let per_snapshot = n
-                .checked_mul(if material { 4 } else { 2 })?
-                .checked_add(if material { 4 } else { 2 })?;
-            let floats = n
-                .checked_mul(3)?
-                .checked_add(5)?
-                .checked_add(extra)?
-                .checked_add(h.interface_len.checked_mul(2)?)?
-                .checked_add(h.snapshots.checked_mul(per_snapshot)?)?;
-            body.checked_add(floats.checked_mul(8)?)?.checked_add(8)
-        });
+        let expected = header
+            .as_ref()
+            .map(|h| announced_len(h, body as u64).and_then(|e| usize::try_from(e).ok()));
         match expected {
             Some(Some(e)) if e == len => {}
             Some(Some(e)) => {
@@ -429,6 +473,52 @@ impl Checkpoint {
             stats: h.stats,
         })
     }
+}
+
+/// Checks a checkpoint's first bytes (the file is `len` bytes): the magic bytes and the layout
+/// version; returns the header's length.
+fn check_prefix(prefix: &[u8], len: u64) -> Result<u64, String> {
+    if prefix.len() < 20 || &prefix[..8] != MAGIC {
+        return Err(if prefix.len() >= 8 && &prefix[..8] == MAGIC {
+            format!("truncated ({len} bytes, not even a header)")
+        } else {
+            "not a gelcollapse checkpoint (wrong magic bytes)".into()
+        });
+    }
+    let format = u32::from_le_bytes(prefix[8..12].try_into().expect("4 bytes"));
+    if format != FORMAT {
+        return Err(format!(
+            "layout version {format}, this program reads version {FORMAT}"
+        ));
+    }
+    Ok(u64::from_le_bytes(
+        prefix[12..20].try_into().expect("8 bytes"),
+    ))
+}
+
+/// The header from its bytes, if they parse.
+fn parse_header(text: &[u8]) -> Option<Header> {
+    std::str::from_utf8(text)
+        .ok()
+        .and_then(|h| toml::from_str(h).ok())
+}
+
+/// The size in bytes of a checkpoint with header `h` whose arrays begin at byte `body`, from
+/// the header's own cell count and counts (checked arithmetic: None if no file could hold it).
+fn announced_len(h: &Header, body: u64) -> Option<u64> {
+    let n = u64::try_from(h.cells).ok()?;
+    let material = h.config.params.grid == GridKind::Material;
+    let extra = if material { n.checked_add(1)? } else { 0 };
+    let per_snapshot = n
+        .checked_mul(if material { 4 } else { 2 })?
+        .checked_add(if material { 4 } else { 2 })?;
+    let floats = n
+        .checked_mul(3)?
+        .checked_add(5)?
+        .checked_add(extra)?
+        .checked_add(u64::try_from(h.interface_len).ok()?.checked_mul(2)?)?
+        .checked_add(u64::try_from(h.snapshots).ok()?.checked_mul(per_snapshot)?)?;
+    body.checked_add(floats.checked_mul(8)?)?.checked_add(8)
 }
 
 /// The floats a checkpoint of `n` cells adds for the material grid: after the state, and per

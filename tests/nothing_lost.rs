@@ -636,3 +636,78 @@ fn a_second_signal_during_the_shutdown_is_noted_and_the_writes_finish() {
         .collect();
     assert!(temporaries.is_empty(), "{temporaries:?}");
 }
+
+/// A checkpoint of a short IDA run on 64 cells stopped after 20 steps, writing into `out`.
+fn small_checkpoint(out: &Path) -> gelcollapse::checkpoint::Checkpoint {
+    use gelcollapse::simulation::{run_with, Monitor, RunConfig};
+    struct After(u64);
+    impl Monitor for After {
+        fn stop_requested(&mut self) -> bool {
+            self.0 = self.0.saturating_sub(1);
+            self.0 == 0
+        }
+    }
+    let mut config = RunConfig {
+        t_end: 0.5,
+        times: vec![0.0, 0.25, 0.5],
+        ..RunConfig::default()
+    };
+    config.params.cells = 64;
+    let r = run_with(&config, None, &mut After(20));
+    assert!(r.stopped);
+    gelcollapse::checkpoint::Checkpoint::from_record(&r, out).unwrap()
+}
+
+/// `gelcollapse ARGS` in `dir` under a 2 GB address-space limit: its exit code and stderr.
+fn under_2gb(dir: &Path, args: &str) -> (Option<i32>, String) {
+    let bin = assert_cmd::cargo::cargo_bin("gelcollapse");
+    let out = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 2000000 && exec '{}' {args}",
+            bin.display()
+        ))
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn an_oversized_checkpoint_is_refused_from_its_header_without_reading_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let big = 4u64 << 30;
+    // Sparse files of 4 GB: the magic bytes and a layout version this program does not read;
+    // the magic, version 1 and no header; and a real checkpoint extended.
+    let sparse = |name: &str, head: &[u8]| {
+        let f = fs::File::create(d.join(name)).unwrap();
+        use std::io::Write;
+        (&f).write_all(head).unwrap();
+        f.set_len(big).unwrap();
+    };
+    let mut v0 = b"GELCKPT\n".to_vec();
+    v0.extend_from_slice(&0u32.to_le_bytes());
+    v0.extend_from_slice(&100u64.to_le_bytes());
+    sparse("v0.gck", &v0);
+    let mut v1 = b"GELCKPT\n".to_vec();
+    v1.extend_from_slice(&1u32.to_le_bytes());
+    v1.extend_from_slice(&0u64.to_le_bytes());
+    sparse("v1.gck", &v1);
+    sparse("real.gck", &small_checkpoint(&d.join("r")).to_bytes());
+    for (file, message) in [
+        ("v0.gck", "layout version 0, this program reads version 1"),
+        ("v1.gck", "its header does not parse"),
+        (
+            "real.gck",
+            "truncated or extended: 4294967296 bytes where its header announces",
+        ),
+    ] {
+        let (code, err) = under_2gb(d, &format!("resume {file}"));
+        assert_eq!(code, Some(2), "{file}: {err}");
+        assert!(err.contains(message), "{file}: {err}");
+    }
+}
