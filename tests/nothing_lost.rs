@@ -711,3 +711,23 @@ fn an_oversized_checkpoint_is_refused_from_its_header_without_reading_it() {
         assert!(err.contains(message), "{file}: {err}");
     }
 }
+
+#[test]
+fn resume_after_moving_the_folder_continues_where_the_checkpoint_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    fs::create_dir_all(d.join("R7")).unwrap();
+    small_checkpoint(&d.join("R7"))
+        .write(&d.join("R7/checkpoint.gck"))
+        .unwrap();
+    fs::rename(d.join("R7"), d.join("R7moved")).unwrap();
+    gelcollapse()
+        .current_dir(d)
+        .args(["resume", "R7moved/checkpoint.gck", "--no-progress"])
+        .assert()
+        .succeeds_saying(&["the run's folder was moved: resuming into"]);
+    assert!(!d.join("R7").exists(), "resume recreated the old folder");
+    let s = common::read_json(&d.join("R7moved/summary.json"));
+    assert_eq!(s["results"]["status"], "completed");
+    assert!(!d.join("R7moved/checkpoint.gck").exists());
+}

@@ -176,6 +176,12 @@ pub fn is_checkpoint_file(path: &Path) -> bool {
     f.read_exact(&mut head).is_ok() && &head == MAGIC
 }
 
+/// The run id the manifest in `dir` names, if there is one.
+pub fn manifest_run_id(dir: &Path) -> Option<String> {
+    let m = read_json(&dir.join(MANIFEST_NAME))?;
+    m.get("run_id")?.as_str().map(str::to_string)
+}
+
 /// The status of the finished run (completed or failed) whose summary.json `dir` holds, of
 /// whatever inputs; None if there is none or it was interrupted.
 pub fn finished_run(dir: &Path) -> Option<String> {
