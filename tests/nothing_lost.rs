@@ -731,3 +731,96 @@ fn resume_after_moving_the_folder_continues_where_the_checkpoint_is() {
     assert_eq!(s["results"]["status"], "completed");
     assert!(!d.join("R7moved/checkpoint.gck").exists());
 }
+
+#[test]
+fn two_runs_sharing_one_checkpoint_file_one_runs_the_other_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut a = spawn_in(
+        d,
+        &[
+            "run",
+            "--no-progress",
+            "--cells",
+            "4000",
+            "--t-end",
+            "1e5",
+            "--out",
+            "a",
+            "--checkpoint",
+            "shared.gck",
+        ],
+    );
+    wait_for_claim(&mut a, &d.join("a"), None);
+    gelcollapse()
+        .current_dir(d)
+        .args([
+            "run",
+            "--no-progress",
+            "--cells",
+            "64",
+            "--t-end",
+            "0.5",
+            "--out",
+            "b",
+        ])
+        .args(["--checkpoint", "shared.gck"])
+        .assert()
+        .exits_saying(
+            2,
+            "refusing --checkpoint shared.gck: another gelcollapse uses it (pid",
+        );
+    assert!(!d.join("b").exists(), "the refused run created its folder");
+    // The first run keeps its checkpoint to the end: stopped, it is there to resume.
+    let (code, err) = signal(a, "TERM");
+    assert_eq!(code, Some(143), "{err}");
+    assert!(gelcollapse::cli::folder::is_checkpoint_file(
+        &d.join("shared.gck")
+    ));
+}
+
+#[test]
+fn a_sweep_leaves_an_unrelated_run_in_a_case_folder_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sweep = [
+        "sweep", "--phi0", "0.2,0.3", "--cells", "64", "--t-end", "0.5", "--jobs", "1", "--out",
+        "s",
+    ];
+    gelcollapse().current_dir(d).args(sweep).assert().success();
+    let cases: Vec<_> = fs::read_dir(d.join("s/cases"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(cases.len(), 2);
+    // Another run written into one case's folder (with --force, which that run may use).
+    let case = &cases[0];
+    gelcollapse()
+        .args([
+            "run",
+            "--no-progress",
+            "--cells",
+            "64",
+            "--t-end",
+            "0.5",
+            "--u",
+            "10",
+            "--force",
+            "--out",
+        ])
+        .arg(case)
+        .assert()
+        .success();
+    let before = visible_files(case);
+    let out = gelcollapse().current_dir(d).args(sweep).assert();
+    let stdout = String::from_utf8_lossy(&out.get_output().stdout).into_owned();
+    assert!(stdout.contains("1 failed"), "{stdout}");
+    assert_eq!(
+        visible_files(case),
+        before,
+        "the sweep replaced another run's files"
+    );
+    let table = fs::read_to_string(d.join("s/sweep.csv")).unwrap();
+    assert!(table.contains("not this case's run: left alone"), "{table}");
+}

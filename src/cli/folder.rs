@@ -146,6 +146,63 @@ pub fn refuse_shared_folder(dir: &Path) -> Result<(), CliError> {
     )))
 }
 
+/// Takes the lock of a checkpoint file kept outside its run's folder (`--checkpoint`), the
+/// file `.NAME.lock` beside it, for the run's lifetime as [`lock`] does for a folder: two runs
+/// (into any folders) never write or remove one checkpoint. A checkpoint in use by another
+/// process is refused (exit 2) naming the holder. The default checkpoint, inside the run's
+/// folder, is covered by the folder's lock: None is returned for it.
+pub fn lock_checkpoint(
+    checkpoint: &Path,
+    out: &Path,
+    what: &str,
+) -> Result<Option<FolderLock>, CliError> {
+    if same_file(checkpoint, &out.join(FILE_NAME)) {
+        return Ok(None);
+    }
+    let name = checkpoint
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let path = checkpoint.with_file_name(format!(".{name}.lock"));
+    let refuse = |why: String| {
+        CliError::Input(format!(
+            "refusing --checkpoint {}: {why}",
+            checkpoint.display()
+        ))
+    };
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| refuse(format!("its lock {} cannot be opened: {e}", path.display())))?;
+    match crate::os::try_lock_exclusive(&file) {
+        crate::os::Lock::Taken => {}
+        crate::os::Lock::HeldElsewhere => {
+            let holder = lock_note(&file);
+            return Err(refuse(format!(
+                "another gelcollapse uses it ({}); wait for it to finish or choose another \
+                 --checkpoint",
+                if holder.is_empty() {
+                    "starting up"
+                } else {
+                    &holder
+                }
+            )));
+        }
+        crate::os::Lock::Unsupported(e) => crate::warn_line!(
+            "warning: cannot lock checkpoint {} ({e}): two runs sharing it would not be detected",
+            checkpoint.display()
+        ),
+    }
+    let note = format!("pid {} ({what})\n", std::process::id());
+    let _ = file
+        .write_all_at(note.as_bytes(), 0)
+        .and_then(|_| file.set_len(note.len() as u64));
+    Ok(Some(FolderLock { _file: file }))
+}
+
 /// Who holds a folder's files.
 #[derive(Debug, PartialEq)]
 pub enum Holder {

@@ -342,6 +342,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     // Installed before the folder is claimed: a signal from then on stops the run with what is
     // kept, never the default way (no checkpoint, no word).
     signal_flag()?;
+    let _checkpoint_lock = folder::lock_checkpoint(&opts.checkpoint, &out, "run")?;
     let _lock = folder::lock(&out, "run")?;
     folder::claim(
         &out,

@@ -127,14 +127,28 @@ pub fn validate_cases(cases: &[SweepCase]) -> Result<(), SweepError> {
 /// Runs one case into its folder; returns whether it completed.
 fn run_case(case: &SweepCase, dir: &Path) -> Result<bool, String> {
     let outcome = std::panic::catch_unwind(|| {
-        // An earlier attempt's summary goes first, so that a kill mid-way leaves the case
-        // reading as unfinished, never as an old result beside new tables (issue 14).
-        match std::fs::remove_file(dir.join("summary.json")) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(format!("cannot replace {}: {e}", dir.display()))
+        // The case's folder is this case's alone: a run going on in it, or another run's
+        // outputs there (`gelcollapse run --out` into it), is left alone and the case fails.
+        use crate::cli::folder::{holder, lock, Holder};
+        let _lock = lock(dir, "sweep").map_err(|e| e.to_string())?;
+        let id = crate::io::summary::run_id(&case.config);
+        let other = match holder(dir) {
+            Holder::Run { id: other, what } if other != id => Some(what),
+            // A case killed while writing leaves files of no identified run: its own.
+            Holder::Unknown(what) if !what.starts_with("files of an unidentified run") => {
+                Some(what)
             }
-            _ => {}
+            _ => None,
+        };
+        if let Some(what) = other {
+            return Err(format!(
+                "{} holds {what}, not this case's run: left alone (move it away, then run the \
+                 sweep again)",
+                dir.display()
+            ));
         }
+        // The outputs are written aside and swapped in (io::write_run): an earlier attempt's
+        // files stay complete until this attempt's are.
         crate::io::atomic::clean_temporaries(dir);
         let record = run(&case.config);
         write_run(&record, dir, false).map_err(|e| e.to_string())?;
