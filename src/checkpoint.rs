@@ -417,16 +417,25 @@ impl Checkpoint {
                 }
             })
             .collect();
-        let t_end = h.config.t_end;
-        if !(t.is_finite() && t >= 0.0 && t < t_end) {
-            return Err(format!("time {t} t_s is not in [0, t_end = {t_end})"));
-        }
-        if interface.last().map(|p| p.0) != Some(t) {
-            return Err("its interface trace does not end at its time".into());
-        }
         let model = Model::new(&h.config.params);
+        check_fields(
+            &h,
+            model.phi_m,
+            [t, last_step, max_mass_error, delay],
+            &interface,
+            &snapshots,
+        )?;
         check_state(&phi, model.phi_m, true)
             .map_err(|e| format!("its state is not admissible: {e}"))?;
+        let floor = -NEGATIVE_ATOLS * h.config.solver.atol;
+        if let Some((k, p)) = phi.iter().enumerate().find(|(_, p)| **p < floor) {
+            return Err(format!(
+                "its state is not admissible: phi = {} in cell {k} is below {} ({NEGATIVE_ATOLS} \
+                 atol below 0, more than the solvers' round-off)",
+                crate::physics::scales::compact(*p),
+                crate::physics::scales::compact(floor)
+            ));
+        }
         // The stored velocities must be those of the stored state under this program's model.
         let mut column = Column::with_transport(model, n, h.config.params.transport_scheme());
         column.tolerate_negative = true;
@@ -473,6 +482,128 @@ impl Checkpoint {
             stats: h.stats,
         })
     }
+}
+
+/// How far below 0 a stored phi may lie, in units of the run's atol: the round-off the
+/// error-controlled solvers leave (docs/guide.md: CVODE keeps phi >= -8 atol), with a wide
+/// margin.
+const NEGATIVE_ATOLS: f64 = 1e3;
+
+/// Checks every field read back besides the state (which [`check_state`] and the velocity
+/// solve check): the time in [0, t_end), the other scalars finite and in range, the interface
+/// trace's times in order up to the time and its heights in [0, 1] H, the snapshots' times in
+/// order and their phi in [-1e3 atol, phi_m), the phi range and the statistics' times. A
+/// checkpoint whose checksum was recomputed after an edit may hold anything; none of it may
+/// reach the outputs.
+fn check_fields(
+    h: &Header,
+    phi_m: f64,
+    [t, last_step, max_mass_error, delay]: [f64; 4],
+    interface: &[(f64, f64)],
+    snapshots: &[Snapshot],
+) -> Result<(), String> {
+    let compact = crate::physics::scales::compact;
+    let t_end = h.config.t_end;
+    if !(t.is_finite() && t >= 0.0 && t < t_end) {
+        return Err(format!(
+            "time {} t_s is not in [0, t_end = {})",
+            compact(t),
+            compact(t_end)
+        ));
+    }
+    if !(last_step.is_finite() && last_step >= 0.0) {
+        return Err(format!(
+            "its last step {} t_s is not finite and >= 0",
+            compact(last_step)
+        ));
+    }
+    if !(max_mass_error.is_finite() && max_mass_error >= 0.0) {
+        return Err(format!(
+            "its largest mass error {} is not finite and >= 0",
+            compact(max_mass_error)
+        ));
+    }
+    if !(delay.is_nan() || (0.0..=t).contains(&delay)) {
+        return Err(format!(
+            "its delay time {} t_s is not in [0, t = {}]",
+            compact(delay),
+            compact(t)
+        ));
+    }
+    let mut previous = 0.0;
+    for (i, &(ti, hi)) in interface.iter().enumerate() {
+        if !(ti >= previous && ti <= t) {
+            return Err(format!(
+                "interface point {i}: t = {} t_s is not in [{}, {}] (times in order up to its \
+                 time)",
+                compact(ti),
+                compact(previous),
+                compact(t)
+            ));
+        }
+        if !(0.0..=1.0).contains(&hi) {
+            return Err(format!(
+                "interface point {i}: h = {} H is not in [0, 1]",
+                compact(hi)
+            ));
+        }
+        previous = ti;
+    }
+    if interface.last().map(|p| p.0) != Some(t) {
+        return Err("its interface trace does not end at its time".into());
+    }
+    let floor = -NEGATIVE_ATOLS * h.config.solver.atol;
+    let mut previous = 0.0;
+    for (i, s) in snapshots.iter().enumerate() {
+        if !(s.t >= previous && s.t <= t) {
+            return Err(format!(
+                "snapshot {i}: t = {} t_s is not in [{}, {}] (times in order up to its time)",
+                compact(s.t),
+                compact(previous),
+                compact(t)
+            ));
+        }
+        if let Some((k, p)) = (s.phi.iter().enumerate()).find(|(_, p)| !(floor..phi_m).contains(*p))
+        {
+            return Err(format!(
+                "snapshot {i} (t = {}): phi = {} in cell {k} is not in [{}, phi_m = {phi_m})",
+                compact(s.t),
+                compact(*p),
+                compact(floor)
+            ));
+        }
+        if s.v.iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "snapshot {i} (t = {}): a velocity is not finite",
+                compact(s.t)
+            ));
+        }
+        previous = s.t;
+    }
+    let (lo, hi) = (h.phi_min, h.phi_max);
+    if !((floor..phi_m).contains(&lo) && (floor..phi_m).contains(&hi) && lo <= hi) {
+        return Err(format!(
+            "its phi range [{}, {}] is not inside [{}, phi_m = {phi_m})",
+            compact(lo),
+            compact(hi),
+            compact(floor)
+        ));
+    }
+    let st = &h.stats;
+    if !(st.wall_s.is_finite() && st.wall_s >= 0.0) {
+        return Err(format!(
+            "its wall time {} s is not finite and >= 0",
+            compact(st.wall_s)
+        ));
+    }
+    if let Some(r) = st.resumed_at.iter().find(|r| !(0.0..=t).contains(*r)) {
+        return Err(format!(
+            "its restart time {} t_s is not in [0, t = {}]",
+            compact(*r),
+            compact(t)
+        ));
+    }
+    Ok(())
 }
 
 /// Checks a checkpoint's first bytes (the file is `len` bytes): the magic bytes and the layout

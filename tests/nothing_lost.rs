@@ -824,3 +824,71 @@ fn a_sweep_leaves_an_unrelated_run_in_a_case_folder_alone() {
     let table = fs::read_to_string(d.join("s/sweep.csv")).unwrap();
     assert!(table.contains("not this case's run: left alone"), "{table}");
 }
+
+#[test]
+fn every_field_read_back_from_a_checkpoint_is_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    type Edit = fn(&mut gelcollapse::checkpoint::Checkpoint);
+    // Each edit is written with a valid checksum (to_bytes computes it).
+    let edits: Vec<(&str, Edit, &str)> = vec![
+        (
+            "delay",
+            |c| c.trajectory.delay_time = Some(-1.0),
+            "its delay time -1 t_s",
+        ),
+        (
+            "snapshot phi",
+            |c| c.trajectory.snapshots[0].phi[3] = 2.0,
+            "snapshot 0 (t = 0): phi = 2 in cell 3",
+        ),
+        (
+            "interface h",
+            |c| c.trajectory.interface[1].1 = 5.0,
+            "interface point 1: h = 5 H",
+        ),
+        (
+            "interface order",
+            |c| c.trajectory.interface[2].0 = -1.0,
+            "interface point 2: t = -1 t_s",
+        ),
+        (
+            "mass error",
+            |c| c.trajectory.max_mass_error = f64::NAN,
+            "its largest mass error NaN",
+        ),
+        (
+            "phi range",
+            |c| c.trajectory.phi_range.1 = 2.0,
+            "its phi range",
+        ),
+        (
+            "restart",
+            |c| c.stats.resumed_at = vec![1e300],
+            "its restart time 1e300",
+        ),
+        (
+            "time",
+            |c| c.t = 1e300,
+            "time 1e300 t_s is not in [0, t_end = 0.5)",
+        ),
+    ];
+    for (name, edit, message) in edits {
+        let out = d.join(name.replace(' ', "-"));
+        fs::create_dir_all(&out).unwrap();
+        let mut ck = small_checkpoint(&out);
+        edit(&mut ck);
+        let path = out.join("checkpoint.gck");
+        fs::write(&path, ck.to_bytes()).unwrap();
+        let e = gelcollapse::checkpoint::Checkpoint::read(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(message), "{name}: {e}");
+        gelcollapse()
+            .args(["resume", "--no-progress"])
+            .arg(&path)
+            .assert()
+            .exits_saying(2, message);
+        assert!(!out.join("summary.json").exists(), "{name}");
+    }
+}

@@ -2,9 +2,11 @@
 //! configuration and the program's version, so that a second comparison of the same case costs
 //! no solve and a changed program never reads an old reference.
 //!
-//! A file that cannot be read or parsed, or whose stored configuration is not the one asked for
-//! (a hash collision, a crafted file), is ignored and recomputed; a cache that cannot be written
-//! costs the next run a solve, never this run its result.
+//! A file that cannot be read or parsed, whose stored configuration is not the one asked for
+//! (a hash collision, a crafted file), or whose value does not match its checksum (an edit), is
+//! ignored and recomputed; a cache that cannot be written costs the next run a solve, never this
+//! run its result. The checksum (FNV-1a 64 of the value's JSON text) detects an edit and
+//! damage, not a forgery that recomputes it.
 
 use crate::io::atomic::write_atomic;
 use crate::io::read::{read_text_capped, JSON_CAP};
@@ -27,11 +29,19 @@ pub fn default_folder() -> Option<PathBuf> {
     Some(base.join("gelcollapse").join("references"))
 }
 
+/// A cache file: the value with the checksum of its JSON text ([`checksum`]).
 #[derive(Serialize, Deserialize)]
-struct Entry<T> {
+struct Entry {
     version: String,
     key: serde_json::Value,
-    value: T,
+    value: serde_json::Value,
+    checksum: String,
+}
+
+/// The checksum of a value as stored: FNV-1a 64 of its compact JSON text (floats round-trip
+/// exactly, so the text read back is the text written).
+fn checksum(value: &serde_json::Value) -> String {
+    format!("{:016x}", fnv1a(value.to_string().as_bytes()))
 }
 
 /// `compute()`'s value for `key`, from `dir`'s file for it when there is a valid one; else
@@ -50,23 +60,27 @@ pub fn cached<T: Serialize + DeserializeOwned>(
     let path = dir.join(format!("{what}-{:016x}.json", fnv1a(text.as_bytes())));
     let stored = read_text_capped(&path, JSON_CAP)
         .ok()
-        .and_then(|t| serde_json::from_str::<Entry<T>>(&t).ok())
-        .filter(|e| e.version == version() && e.key == key);
-    if let Some(e) = stored {
-        return Ok((e.value, true));
+        .and_then(|t| serde_json::from_str::<Entry>(&t).ok())
+        .filter(|e| e.version == version() && e.key == key && e.checksum == checksum(&e.value))
+        .and_then(|e| serde_json::from_value::<T>(e.value).ok());
+    if let Some(value) = stored {
+        return Ok((value, true));
     }
     let value = compute()?;
-    let entry = Entry {
-        version: version().to_string(),
-        key,
-        value,
-    };
-    if let Ok(text) = serde_json::to_string(&entry) {
-        if std::fs::create_dir_all(dir).is_ok() {
-            let _ = write_atomic(&path, text.as_bytes());
+    if let Ok(stored) = serde_json::to_value(&value) {
+        let entry = Entry {
+            version: version().to_string(),
+            key,
+            checksum: checksum(&stored),
+            value: stored,
+        };
+        if let Ok(text) = serde_json::to_string(&entry) {
+            if std::fs::create_dir_all(dir).is_ok() {
+                let _ = write_atomic(&path, text.as_bytes());
+            }
         }
     }
-    Ok((entry.value, false))
+    Ok((value, false))
 }
 
 #[cfg(test)]
@@ -100,5 +114,33 @@ mod tests {
         assert_eq!(calls, 3);
         let (v, hit) = cached(None, "t", &"a", || Ok(3)).unwrap();
         assert_eq!((v, hit), (3, false));
+    }
+
+    #[test]
+    fn an_edited_value_fails_its_checksum_and_is_recomputed() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut calls = 0;
+        let mut get = || {
+            cached(Some(dir.path()), "t", &"k", || {
+                calls += 1;
+                Ok(vec![0.5, 0.25])
+            })
+            .unwrap()
+        };
+        assert_eq!(get(), (vec![0.5, 0.25], false));
+        assert_eq!(get(), (vec![0.5, 0.25], true));
+        let file = std::fs::read_dir(dir.path())
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path();
+        let mut entry: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        entry["value"][0] = serde_json::Value::from(0.55);
+        std::fs::write(&file, entry.to_string()).unwrap();
+        assert_eq!(get(), (vec![0.5, 0.25], false));
+        assert_eq!(get(), (vec![0.5, 0.25], true));
+        assert_eq!(calls, 2);
     }
 }
