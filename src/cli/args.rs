@@ -199,7 +199,8 @@ pub struct RunArgs {
     /// No progress bar (it is drawn only when stdout is a terminal anyway).
     #[arg(long)]
     pub no_progress: bool,
-    /// Overwrite an output folder that holds a different run (its files are removed first).
+    /// Overwrite an output folder that holds a different run (its files stay until this run's
+    /// outputs replace them).
     #[arg(long)]
     pub force: bool,
     /// Run even if the outputs are estimated above 2 GB (the refusal states the estimate).
