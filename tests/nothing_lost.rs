@@ -522,7 +522,7 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
         "--out",
         "r",
     ];
-    // The issue's case: the very same command again, into its own completed run.
+    // The very same command again, into its own completed run.
     gelcollapse().current_dir(d).args(args).assert().success();
     let before = visible_files(&d.join("r"));
     assert!(before.iter().any(|(n, _)| n == "profiles.png"));
