@@ -4,8 +4,10 @@
 //! own.
 //!
 //! State of a folder: summary.json whose `run.id` is the manifest's run id: complete (or, by its
-//! `results.status`, failed or interrupted); anything else: incomplete. An overwrite removes the
-//! old summary.json before writing anything, so a killed overwrite reads as incomplete.
+//! `results.status`, failed or interrupted); anything else: incomplete. A run's outputs are
+//! written aside and swapped in once all are complete ([`crate::io::Staging`]), so the previous
+//! run's files stay as they were until then; a killed overwrite of another run reads as
+//! incomplete (the manifest names the new run, the summary the old one).
 
 use super::CliError;
 use crate::checkpoint::{Checkpoint, FILE_NAME, MAGIC};
@@ -22,7 +24,7 @@ use std::path::{Path, PathBuf};
 pub const LOCK_NAME: &str = ".gelcollapse.lock";
 /// The manifest: program, run id and inputs of the run that owns the folder, written first.
 pub const MANIFEST_NAME: &str = ".gelcollapse-run.json";
-/// Every file a run writes into its folder (`--force` removes these, and only these).
+/// Every file a run writes into its folder (a run replaces or removes these, and only these).
 pub const RUN_FILES: &[&str] = &[
     "summary.json",
     "interface.csv",
@@ -52,8 +54,10 @@ pub struct FolderLock {
 }
 
 /// Creates `dir` if needed and takes its lock; a folder another process holds is refused
-/// (exit 2) naming the holder.
+/// (exit 2) naming the holder, and so is a filesystem root or the home folder
+/// ([`refuse_shared_folder`]).
 pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
+    refuse_shared_folder(dir)?;
     fs::create_dir_all(dir).map_err(|e| {
         CliError::Input(format!(
             "output folder {} is not writable (it cannot be created: {e})",
@@ -117,6 +121,88 @@ pub fn lock(dir: &Path, what: &str) -> Result<FolderLock, CliError> {
     Ok(FolderLock { _file: file })
 }
 
+/// Refuses (exit 2) a filesystem root or the home folder as an output folder: a command's
+/// files, and `--force`'s removals, belong in a folder of their own.
+pub fn refuse_shared_folder(dir: &Path) -> Result<(), CliError> {
+    let real = |p: &Path| {
+        let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        fs::canonicalize(&abs).unwrap_or(abs)
+    };
+    let here = real(dir);
+    let home = std::env::var_os("HOME")
+        .filter(|h| !h.is_empty())
+        .map(|h| real(Path::new(&h)));
+    let why = if here.parent().is_none() {
+        "a filesystem root"
+    } else if home.as_deref() == Some(here.as_path()) {
+        "the home folder"
+    } else {
+        return Ok(());
+    };
+    Err(CliError::Input(format!(
+        "refusing output folder {}: it is {why}; choose a folder of its own (e.g. {})",
+        dir.display(),
+        here.join("results").display()
+    )))
+}
+
+/// Takes the lock of a checkpoint file kept outside its run's folder (`--checkpoint`), the
+/// file `.NAME.lock` beside it, for the run's lifetime as [`lock`] does for a folder: two runs
+/// (into any folders) never write or remove one checkpoint. A checkpoint in use by another
+/// process is refused (exit 2) naming the holder. The default checkpoint, inside the run's
+/// folder, is covered by the folder's lock: None is returned for it.
+pub fn lock_checkpoint(
+    checkpoint: &Path,
+    out: &Path,
+    what: &str,
+) -> Result<Option<FolderLock>, CliError> {
+    if same_file(checkpoint, &out.join(FILE_NAME)) {
+        return Ok(None);
+    }
+    let name = checkpoint
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let path = checkpoint.with_file_name(format!(".{name}.lock"));
+    let refuse = |why: String| {
+        CliError::Input(format!(
+            "refusing --checkpoint {}: {why}",
+            checkpoint.display()
+        ))
+    };
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| refuse(format!("its lock {} cannot be opened: {e}", path.display())))?;
+    match crate::os::try_lock_exclusive(&file) {
+        crate::os::Lock::Taken => {}
+        crate::os::Lock::HeldElsewhere => {
+            let holder = lock_note(&file);
+            return Err(refuse(format!(
+                "another gelcollapse uses it ({}); wait for it to finish or choose another \
+                 --checkpoint",
+                if holder.is_empty() {
+                    "starting up"
+                } else {
+                    &holder
+                }
+            )));
+        }
+        crate::os::Lock::Unsupported(e) => crate::warn_line!(
+            "warning: cannot lock checkpoint {} ({e}): two runs sharing it would not be detected",
+            checkpoint.display()
+        ),
+    }
+    let note = format!("pid {} ({what})\n", std::process::id());
+    let _ = file
+        .write_all_at(note.as_bytes(), 0)
+        .and_then(|_| file.set_len(note.len() as u64));
+    Ok(Some(FolderLock { _file: file }))
+}
+
 /// Who holds a folder's files.
 #[derive(Debug, PartialEq)]
 pub enum Holder {
@@ -140,14 +226,25 @@ fn read_json(path: &Path) -> Option<serde_json::Value> {
 
 /// Whether `path` is a regular file starting with the checkpoint magic bytes.
 pub fn is_checkpoint_file(path: &Path) -> bool {
-    let Ok(mut f) = File::open(path) else {
+    let Ok(mut f) = crate::io::read::open_regular(path) else {
         return false;
     };
-    if !f.metadata().is_ok_and(|m| m.is_file()) {
-        return false;
-    }
     let mut head = [0u8; 8];
     f.read_exact(&mut head).is_ok() && &head == MAGIC
+}
+
+/// The run id the manifest in `dir` names, if there is one.
+pub fn manifest_run_id(dir: &Path) -> Option<String> {
+    let m = read_json(&dir.join(MANIFEST_NAME))?;
+    m.get("run_id")?.as_str().map(str::to_string)
+}
+
+/// The status of the finished run (completed or failed) whose summary.json `dir` holds, of
+/// whatever inputs; None if there is none or it was interrupted.
+pub fn finished_run(dir: &Path) -> Option<String> {
+    let summary = read_json(&dir.join("summary.json"))?;
+    let status = summary.pointer("/results/status")?.as_str()?;
+    (status != "interrupted").then(|| status.to_string())
 }
 
 /// "a completed run", "an interrupted run".
@@ -219,28 +316,32 @@ pub fn holder(dir: &Path) -> Holder {
     }
 }
 
-/// Removes the files a run writes (and only those; a checkpoint only if it is one).
-pub fn remove_run_files(dir: &Path) {
-    for name in RUN_FILES {
-        let p = dir.join(name);
-        if *name == FILE_NAME && !is_checkpoint_file(&p) {
-            continue;
-        }
-        if p.is_file() {
-            let _ = fs::remove_file(&p);
-        }
-    }
-}
-
 /// Claims the (locked) folder `dir` for the run `config`: refuses a folder holding another run
-/// unless `force` (which removes that run's files), then removes the old summary.json and stale
-/// temporaries and writes the manifest.
-pub fn claim(dir: &Path, config: &RunConfig, force: bool, command: &str) -> Result<(), CliError> {
+/// unless `force` (which removes that run's checkpoint; its other files stay until the new
+/// run's outputs replace them), then removes stale temporaries and writes the manifest. The
+/// outputs of a finished run already there are left in place.
+///
+/// `input_files` (the configuration file) are refused (exit 2), with or without `force`, if
+/// one is a file the run writes or removes in `dir`.
+pub fn claim(
+    dir: &Path,
+    config: &RunConfig,
+    force: bool,
+    command: &str,
+    input_files: &[&Path],
+) -> Result<(), CliError> {
+    let names: Vec<&str> = RUN_FILES.iter().copied().chain([LOCK_NAME]).collect();
+    refuse_inputs_among(dir, &names, input_files, "run")?;
     let id = run_id(config);
     match holder(dir) {
         Holder::Empty => {}
         Holder::Run { id: other, .. } if other == id => {}
-        _ if force => remove_run_files(dir),
+        _ if force => {
+            let ck = dir.join(FILE_NAME);
+            if is_checkpoint_file(&ck) {
+                let _ = fs::remove_file(&ck);
+            }
+        }
         Holder::Run { what, .. } => {
             return Err(CliError::Input(format!(
                 "output folder {} holds {what} with other inputs; {command}",
@@ -260,10 +361,6 @@ pub fn claim(dir: &Path, config: &RunConfig, force: bool, command: &str) -> Resu
             dir.display()
         ))
     };
-    match fs::remove_file(dir.join("summary.json")) {
-        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(fail(e)),
-        _ => {}
-    }
     clean_temporaries(dir);
     let manifest = serde_json::json!({
         "program": "gelcollapse",
@@ -426,11 +523,16 @@ fn write_command_manifest(
 /// outputs, or this command's outputs of other inputs is refused (exit 2, naming it) unless
 /// `force`; a rerun with identical inputs is fine. `force` removes only this command's old
 /// files (those its manifest lists and its fixed names), never another run's or command's.
+///
+/// `input_files` are the files the command reads (data, solution, profiles, configuration): one
+/// that is a file the command writes or removes in `dir` is refused (exit 2), with or without
+/// `force`.
 pub fn claim_command(
     dir: &Path,
     command: &str,
     inputs: &impl std::fmt::Debug,
     force: bool,
+    input_files: &[&Path],
 ) -> Result<CommandClaim, CliError> {
     let id = command_id(command, inputs);
     let inputs = format!("{inputs:?}");
@@ -439,6 +541,15 @@ pub fn claim_command(
         .find(|(c, _)| *c == command)
         .map_or(&[], |(_, f)| f);
     let own = command_manifest(dir, command);
+    let manifest_name = command_manifest_name(command);
+    let listed: Vec<String> = own.as_ref().map(|o| o.1.clone()).unwrap_or_default();
+    let touched: Vec<&str> = fixed
+        .iter()
+        .copied()
+        .chain(listed.iter().map(String::as_str).filter(|n| plain_name(n)))
+        .chain([manifest_name.as_str(), LOCK_NAME])
+        .collect();
+    refuse_inputs_among(dir, &touched, input_files, command)?;
     let hint = "choose another --out, or pass --force to write there (only this command's old \
                 files are removed)";
     let refuse = |what: String| {
@@ -510,6 +621,35 @@ pub fn claim_command(
         id,
         inputs,
     })
+}
+
+/// Refuses (exit 2) an input file of `command` that is one of the files `names` it writes or
+/// removes in `dir`, or a temporary file there (removed once the process that wrote it is
+/// gone).
+fn refuse_inputs_among(
+    dir: &Path,
+    names: &[&str],
+    input_files: &[&Path],
+    command: &str,
+) -> Result<(), CliError> {
+    for input in input_files {
+        let hit = names.iter().find(|n| same_file(input, &dir.join(n)));
+        let folder = fs::canonicalize(dir).unwrap_or_else(|_| resolved(dir));
+        let temporary = (resolved(input).parent() == Some(folder.as_path()))
+            .then(|| input.file_name()?.to_str())
+            .flatten()
+            .filter(|n| crate::io::atomic::temporary_pid(n).is_some());
+        if let Some(name) = hit.copied().or(temporary) {
+            return Err(CliError::Input(format!(
+                "refusing to write into {}: the input file {} is its {name}, a file `gelcollapse \
+                 {command}` writes or removes there; an input is never overwritten, not even \
+                 with --force (copy it elsewhere, or choose another --out)",
+                dir.display(),
+                input.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `path` made absolute with its folder's symbolic links resolved (the file itself need not
@@ -620,6 +760,17 @@ mod tests {
         assert_eq!(temporary_pid("summary.json.123.tmp"), None);
         assert_eq!(temporary_pid(".notes.tmp"), None);
         assert_eq!(temporary_pid(".a.12.tmpx"), None);
+    }
+
+    #[test]
+    fn a_filesystem_root_is_refused_as_an_output_folder_however_spelled() {
+        for root in ["/", "/tmp/..", "//"] {
+            let e = refuse_shared_folder(Path::new(root))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("it is a filesystem root"), "{root}: {e}");
+        }
+        refuse_shared_folder(Path::new("/tmp/results")).unwrap();
     }
 
     #[test]

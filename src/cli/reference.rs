@@ -9,7 +9,6 @@ use crate::io::chart::{self, Chart, LineStyle, Panel, Series};
 use crate::reference::{self, cache::Cache, Reference, Request};
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Flags of `gelcollapse reference`.
@@ -132,12 +131,12 @@ pub fn resolve(
     })
 }
 
-/// Stops the grid being run at the first SIGINT/SIGTERM.
-struct Stop(&'static std::sync::atomic::AtomicUsize);
+/// Stops the grid being run at the first SIGINT/SIGTERM/SIGHUP.
+struct Stop(&'static super::run::Signals);
 
 impl crate::simulation::Monitor for Stop {
     fn stop_requested(&mut self) -> bool {
-        self.0.load(Ordering::Relaxed) != 0
+        self.0.first() != 0
     }
 }
 
@@ -149,7 +148,13 @@ pub fn execute(args: &ReferenceArgs) -> Result<(), CliError> {
         .folder
         .out_or_default(file.out.clone(), "reference", &request.params);
     let _lock = super::folder::lock(&out, "reference")?;
-    let claim = super::folder::claim_command(&out, "reference", &request, args.folder.force)?;
+    let claim = super::folder::claim_command(
+        &out,
+        "reference",
+        &request,
+        args.folder.force,
+        args.folder.config.as_deref().as_slice(),
+    )?;
     let cache = cache_of(args);
     let signal = super::run::signal_flag()?;
     crate::say!(
@@ -168,7 +173,7 @@ pub fn execute(args: &ReferenceArgs) -> Result<(), CliError> {
     let r = match result {
         Ok(r) => r,
         Err(reference::ReferenceError::Interrupted(n)) => {
-            let sig = signal.load(Ordering::Relaxed) as i32;
+            let sig = signal.first();
             return Err(CliError::Interrupted {
                 signal: sig,
                 message: format!(
