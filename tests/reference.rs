@@ -146,6 +146,12 @@ fn bad_requests_exit_2_naming_the_field() {
         (&["--tol", "1e-4", "--observables", "h,v"], "`observables`"),
         (&["--tol", "1e-4", "--budget", "0"], "`budget`"),
         (&["--tol", "1e-4", "--phi0", "0.9"], "`phi0`"),
+        (&["--tol", "1e-300"], "`tol`"),
+        (&["--tol", "1e-4", "--times", "1e-300,1"], "`times`"),
+        (
+            &["--tol", "1e-4", "--u", "0.01"],
+            "screening length is too short",
+        ),
     ] {
         reference(dir.path(), &out, flags)
             .code(2)

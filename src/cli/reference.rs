@@ -20,7 +20,7 @@ pub struct ReferenceArgs {
     /// Physical inputs, end time and the times of h.
     #[command(flatten)]
     pub case: CaseArgs,
-    /// Largest error bar accepted, in H for h and t_s for T_d, 0 < TOL < 0.1.
+    /// Largest error bar accepted, in H for h and t_s for T_d, 1e-8 <= TOL < 0.1.
     #[arg(long, allow_hyphen_values = true)]
     pub tol: Option<f64>,
     /// Observables: h (at --times), T_d, or both [default: h,T_d].
@@ -68,7 +68,6 @@ pub fn resolve(
         errors.push(e.to_string());
     }
     let t_end = args.case.t_end.or(file.t_end).unwrap_or(4.0);
-    errors.extend(crate::physics::params::positive("t_end", t_end, "[t_s]").map(|e| e.to_string()));
     let times = match &args.case.times {
         Some(spec) => super::times::parse_times(spec).and_then(|t| {
             if t.iter().all(|&x| x > 0.0 && x <= t_end) && t.windows(2).all(|w| w[0] < w[1]) {
@@ -88,16 +87,36 @@ pub fn resolve(
         errors.push(e);
         Vec::new()
     });
+    errors.extend(
+        crate::simulation::check_times(t_end, &times)
+            .iter()
+            .map(|e| e.to_string()),
+    );
+    if errors.is_empty() {
+        // Four grids from the first must fit below the largest (weak gels: zeta ~ 1e-5 H).
+        let first = reference::first_grid(&params);
+        if reference::grid(first, 3) > reference::MAX_CELLS {
+            errors.push(format!(
+                "this case needs material grids of N >= 6/zeta = {first} cells and four of them \
+                 (to {} cells) exceed the {} a reference runs: its screening length is too \
+                 short for a reference solution here (`run --grid fixed` still runs it)",
+                reference::grid(first, 3),
+                reference::MAX_CELLS
+            ));
+        }
+    }
     let tol = match args.tol {
         None => {
             errors
                 .push("--tol is required: the largest error bar accepted, e.g. --tol 1e-4".into());
             f64::NAN
         }
-        Some(t) if t.is_finite() && t > 0.0 && t < 0.1 => t,
+        Some(t) if t.is_finite() && (1e-8..0.1).contains(&t) => t,
         Some(t) => {
             errors.push(format!(
-                "invalid `tol` = {t}: must be 0 < tol < 0.1 [H for h, t_s for T_d]"
+                "invalid `tol` = {}: must be 1e-8 <= tol < 0.1 [H for h, t_s for T_d] (below \
+                 1e-8 the time integrator's noise, at rtol >= 1e-12, cannot be held below TOL/100)",
+                crate::physics::scales::compact(t)
             ));
             f64::NAN
         }

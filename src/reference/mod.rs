@@ -147,11 +147,12 @@ pub enum ReferenceError {
     Interrupted(usize),
 }
 
-/// The first grid of a case: max(6/zeta, 200) cells, rounded up to a multiple of 50.
+/// The first grid of a case: max(6/zeta, 200) cells, rounded up to a multiple of 50 (it may
+/// exceed [`MAX_CELLS`]: the request is then refused).
 pub fn first_grid(params: &Params) -> usize {
     let zeta = DerivedScales::new(&Model::new(params)).zeta;
-    let n = (crate::cli::default_grid::CELLS_PER_ZETA / zeta).max(200.0);
-    ((n / 50.0).ceil() as usize * 50).min(MAX_CELLS)
+    let n = (crate::cli::default_grid::CELLS_PER_ZETA / zeta).clamp(200.0, 1e9);
+    (n / 50.0).ceil() as usize * 50
 }
 
 /// The k-th grid from `n0`: n0 sqrt(2)^k, rounded to a multiple of 10.
