@@ -147,6 +147,14 @@ fn bad_requests_exit_2_naming_the_field() {
         (&["--tol", "1e-4", "--budget", "0"], "`budget`"),
         (&["--tol", "1e-4", "--phi0", "0.9"], "`phi0`"),
         (&["--tol", "1e-300"], "`tol`"),
+        (
+            &["--tol", "1e-4", "--cells", "400"],
+            "--cells does not apply",
+        ),
+        (
+            &["--tol", "1e-4", "--transport", "weno5"],
+            "--transport does not apply",
+        ),
         (&["--tol", "1e-4", "--times", "1e-300,1"], "`times`"),
         (
             &["--tol", "1e-4", "--u", "0.01"],

@@ -556,7 +556,8 @@ def reference(
     `unit`, `method` and `status` ("converged" or "not converged within budget"; a request that
     does not converge returns its best estimate so labelled, it does not raise).
 
-    t_end [t_s] defaults to 4 and times to 0.5, 1, 2, 3 times t_end/4; observables is "h",
+    The case's cells, transport, limiter and grid are not used: a reference chooses its own
+    grids. t_end [t_s] defaults to 4 and times to 0.5, 1, 2, 3 times t_end/4; observables is "h",
     "T_d" or "h,T_d" (default); budget [s] defaults to 600. cache: True for the default cache
     folder (shared with the command line), a folder (str or pathlib.Path), or False for none.
     Ctrl-C stops it between two steps (KeyboardInterrupt); the grids finished stay cached.

@@ -475,8 +475,15 @@ fn reference(
 ) -> PyResult<String> {
     use gelcollapse::cli::reference::{cache_of, json_value, resolve, ReferenceArgs};
     let params = params_from_toml(case)?;
+    // The reference chooses its own grids: the case's cells, transport, limiter and grid are
+    // not named to it.
+    let mut case = case_args(&params, t_end, times);
+    case.physics.cells = None;
+    case.physics.transport = None;
+    case.physics.limiter = None;
+    case.physics.grid = None;
     let args = ReferenceArgs {
-        case: case_args(&params, t_end, times),
+        case,
         tol: Some(tol),
         observables: observables.map(str::to_string),
         budget,

@@ -64,6 +64,21 @@ pub fn resolve(
 ) -> Result<Request, CliError> {
     let params = resolve_params(&args.case.physics, file);
     let mut errors = Vec::new();
+    let f = &args.case.physics;
+    for (given, flag) in [
+        (f.cells.is_some(), "--cells"),
+        (f.transport.is_some(), "--transport"),
+        (f.limiter.is_some(), "--limiter"),
+        (f.grid.is_some(), "--grid"),
+    ] {
+        if given {
+            errors.push(format!(
+                "{flag} does not apply: a reference chooses its own grids (the material grid, \
+                 from 6/zeta cells, refined until the bars meet --tol); `converge` studies grids \
+                 of your choice"
+            ));
+        }
+    }
     if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
