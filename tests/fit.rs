@@ -248,6 +248,22 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         "{}",
         synthetic.stderr
     );
+    // Every warning printed is in fit.json too (it held only the correlation warning), once.
+    let warnings: Vec<&str> = json["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        warnings
+            .iter()
+            .filter(|w| w.contains("carry a grid bias"))
+            .count(),
+        1,
+        "{warnings:?}"
+    );
+    assert_eq!(synthetic.stderr.matches("carry a grid bias").count(), 1);
 }
 
 #[test]

@@ -595,7 +595,8 @@ class Fit:
       ell [H], v_s [m/s], u, z_max, l_r [m], k0); a standard error is None when h(t) does not
       determine the parameter;
     - `correlation`: their correlation matrix (None when undetermined);
-    - `chi2_per_dof`, `warnings` (weakly determined combinations, strong correlations);
+    - `chi2_per_dof`, `warnings` (weakly determined combinations, strong correlations, a model
+      grid error comparable to the noise: every warning the command line prints);
     - `case`: the best-fit `Case`, to run again;
     - `t` [t_s of the starting case], `h`, `h_model`, `residual` = h - h_model and `sigma` [H]:
       fit.csv's columns (sigma: the data's, or the residual scatter when they give none);

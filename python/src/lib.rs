@@ -553,7 +553,7 @@ fn fit<'py>(
     let case_units = gelcollapse::physics::Units::new(params.height, params.stokes_speed);
     let data = fitting::data::parse(&measurements, label, units, &case_units)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let result = interruptible(py, |cancel| {
+    let mut result = interruptible(py, |cancel| {
         fitting::fit_until(&params, &free, &data, &settings, Some(cancel))
     })?
     .map_err(|e| failure(fit_error(e)))?;
@@ -561,6 +561,9 @@ fn fit<'py>(
         fitting::grid_error::grid_error(&result, &data, &settings, Some(cancel))
     })?
     .map_err(PyRuntimeError::new_err)?;
+    if let Some(g) = &grid {
+        g.add_to(&mut result.warnings);
+    }
     let source = output::DataSource {
         file: "(arrays from Python)".into(),
         units,

@@ -59,6 +59,10 @@ def test_a_fit_from_arrays_equals_the_cli_fit_of_the_same_data_and_finds_the_tru
     # The model's grid error on 120, 170 and 240 cells, as the CLI reports it.
     assert f.grid_error["cells"] == on_disk["grid_error"]["cells"] == [120, 170, 240]
     assert f.grid_error["max_gci_h"] == pytest.approx(on_disk["grid_error"]["max_gci_h"], rel=1e-9)
+    # Every warning the CLI prints is in both outputs, the grid error's among them (upwind on 240
+    # cells: its GCI is many times the noise).
+    assert f.warnings == on_disk["warnings"]
+    assert sum("carry a grid bias" in w for w in f.warnings) == 1, f.warnings
     # The physics: the truth lies within 3 reported standard errors, and chi^2/dof is near 1.
     for name, truth in TRUTH.items():
         assert abs(f.values[name] - truth) <= 3 * f.standard_errors[name], (name, f.values[name], truth)

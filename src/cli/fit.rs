@@ -203,7 +203,7 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     if let Some(warning) = crate::sensitivity::unchecked_scheme_warning(&params) {
         crate::warn_line!("{warning}");
     }
-    let result = fitting::fit(&params, &free, &data, &settings).map_err(fit_error)?;
+    let mut result = fitting::fit(&params, &free, &data, &settings).map_err(fit_error)?;
     let source = DataSource {
         file: path.display().to_string(),
         units,
@@ -211,6 +211,9 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     let grid = fitting::grid_error::grid_error(&result, &data, &settings, None).map_err(|e| {
         CliError::Failed(format!("the grid-error study of the best fit failed: {e}"))
     })?;
+    if let Some(g) = &grid {
+        g.add_to(&mut result.warnings);
+    }
     let written = fitting::output::write(&result, &data, &source, &settings, grid.as_ref(), &out)
         .map_err(CliError::Failed)?;
     claim.finish(&written)?;
@@ -224,9 +227,6 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
             g.cells,
             g.ratio
         );
-        if let Some(w) = g.warning() {
-            crate::warn_line!("{w}");
-        }
     }
     crate::say!("results in {}", out.display());
     Ok(())

@@ -32,14 +32,22 @@ pub struct GridError {
 }
 
 impl GridError {
+    /// Adds [`Self::warning`] (without its "warning: ") to a fit's `warnings`, so that every
+    /// output of the fit (fit.json, the terminal, Python's `Fit.warnings`) holds it.
+    pub fn add_to(&self, warnings: &mut Vec<String>) {
+        if let Some(w) = self.warning() {
+            warnings.push(w.trim_start_matches("warning: ").to_string());
+        }
+    }
+
     /// The warning to print, when the grid error is comparable to the noise.
     pub fn warning(&self) -> Option<String> {
         (self.ratio > WARN_FRACTION).then(|| {
             format!(
                 "warning: the model's grid error (GCI of h up to {:.2e} H at t = {:.4} t_s, from \
                  N = {}) is {:.2} of the data's noise (median sigma {:.2e} H): the fitted values \
-                 carry a grid bias of that order; fit on more cells (WENO5, --transport weno5, \
-                 converges fastest: docs/transport.md)",
+                 carry a grid bias of that order; fit on more cells, or on the material grid \
+                 (--grid material: second order, docs/model.md)",
                 self.max_bar,
                 self.at_t,
                 self.cells
