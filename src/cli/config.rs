@@ -63,8 +63,59 @@ crate::physics::params::physics_parameters!(config_file! {
 });
 
 impl ConfigFile {
-    /// Parses a configuration from TOML text; `origin` names it in errors.
+    /// Parses a configuration from TOML text; `origin` names it in errors. Every unknown key is
+    /// named at once (the parser stops at the first), each with its line.
     pub fn parse(text: &str, origin: &str) -> Result<Self, CliError> {
+        let unknown = Self::unknown_keys(text);
+        if unknown.len() > 1 {
+            let listed: Vec<String> = unknown
+                .iter()
+                .map(|k| {
+                    let line = text
+                        .lines()
+                        .position(|l| l.split_once('=').is_some_and(|(a, _)| a.trim() == k))
+                        .map_or(String::new(), |i| format!(" (line {})", i + 1));
+                    format!("unknown field `{k}`{line}")
+                })
+                .collect();
+            return Err(CliError::Input(format!(
+                "invalid config {origin}: {} unknown keys: {}; the keys are those of `gelcollapse \
+                 run --help`, spelled with underscores",
+                unknown.len(),
+                listed.join(", ")
+            )));
+        }
+        Self::parse_one(text, origin)
+    }
+
+    /// The top-level keys of `text` this configuration does not know, found by removing each
+    /// unknown key the parser reports and parsing again (empty when the text is no TOML table).
+    fn unknown_keys(text: &str) -> Vec<String> {
+        let Ok(mut table) = text.parse::<toml::Table>() else {
+            return Vec::new();
+        };
+        let mut unknown = Vec::new();
+        while unknown.len() < 1000 {
+            let Err(e) = Self::deserialize(table.clone()) else {
+                break;
+            };
+            let msg = e.message().to_string();
+            let Some(key) = msg
+                .strip_prefix("unknown field `")
+                .and_then(|r| r.split_once('`'))
+                .map(|(k, _)| k.to_string())
+            else {
+                break;
+            };
+            if table.remove(&key).is_none() {
+                break;
+            }
+            unknown.push(key);
+        }
+        unknown
+    }
+
+    fn parse_one(text: &str, origin: &str) -> Result<Self, CliError> {
         toml::from_str(text).map_err(|e| {
             let msg = e.message().to_string();
             let location = e
@@ -272,6 +323,16 @@ mod tests {
             .to_string();
         assert!(
             e.contains("unknown field `phi_zero`") && e.contains("line 2"),
+            "{e}"
+        );
+        // Every unknown key at once, each with its line.
+        let e = ConfigFile::parse("phi_zero = 0.2\ncells = 100\nu_value = 3\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("2 unknown keys")
+                && e.contains("unknown field `phi_zero` (line 1)")
+                && e.contains("unknown field `u_value` (line 3)"),
             "{e}"
         );
         let e = ConfigFile::parse("cells = \"many\"\n", "c.toml")
