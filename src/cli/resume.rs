@@ -1,5 +1,5 @@
-//! `gelcollapse resume CHECKPOINT`: continues a run from its checkpoint into its output folder
-//! (issue 5): the folder the checkpoint records, or the one the checkpoint now lies in if the
+//! `gelcollapse resume CHECKPOINT`: continues a run from its checkpoint into its output folder:
+//! the folder the checkpoint records, or the one the checkpoint now lies in if the
 //! run's folder was moved ([`output_folder`]). A truncated, corrupt or mismatched checkpoint
 //! is refused (exit 2).
 

@@ -86,6 +86,8 @@ pub struct MaterialColumn {
     pub grading: f64,
     /// Colloid volume per cell m_k [H] (N).
     masses: Vec<f64>,
+    /// Initial widths w_k(0) [H] (N): m_k = phi0 w_k(0).
+    initial_width: Vec<f64>,
     /// Faces z_0..z_N of the last evaluated state [H] (N + 1).
     faces: Vec<f64>,
     /// Widths w_k [H] (N).
@@ -108,12 +110,14 @@ impl MaterialColumn {
     /// uniform phi0.
     pub fn new(model: Model, cells: usize, grading: f64) -> Self {
         let z = graded_faces(cells, grading);
-        let masses = z.windows(2).map(|f| model.phi0 * (f[1] - f[0])).collect();
+        let initial_width: Vec<f64> = z.windows(2).map(|f| f[1] - f[0]).collect();
+        let masses = initial_width.iter().map(|w| model.phi0 * w).collect();
         let faces = vec![0.0; cells + 1];
         Self {
             model,
             grading,
             masses,
+            initial_width,
             faces: faces.clone(),
             width: vec![0.0; cells],
             phi: vec![0.0; cells],
@@ -130,9 +134,8 @@ impl MaterialColumn {
     /// volume follows the new phi0 (m_k = phi0 times its initial width). The state is to be set
     /// again.
     pub fn set_model(&mut self, model: Model) {
-        let z = graded_faces(self.cells(), self.grading);
-        for (m, f) in self.masses.iter_mut().zip(z.windows(2)) {
-            *m = model.phi0 * (f[1] - f[0]);
+        for (m, w) in self.masses.iter_mut().zip(&self.initial_width) {
+            *m = model.phi0 * w;
         }
         self.model = model;
     }

@@ -144,8 +144,32 @@ impl ParametricOdeSystem for MaterialSensColumn {
     /// than that fraction of p_j: round-off then costs about 1e-16 / WIDTH_CHANGE of |f|
     /// relative, and the truncation error is O(WIDTH_CHANGE^2).
     fn sensitivity_rhs(&mut self, parameter: usize, s: &[f64], sdot: &mut [f64]) -> CallbackResult {
-        let (z, p) = (self.at.0.clone(), self.at.1);
-        self.column.set_state(&z).map_err(recoverable)?;
+        // The linearisation point, taken out of `self` for the call (no copy per call).
+        let (z, p) = (std::mem::take(&mut self.at.0), self.at.1);
+        let result = self.directional_rate(&z, p, parameter, s, sdot);
+        self.at.0 = z;
+        result
+    }
+
+    fn error_weights(&mut self, y: &[f64], p: &[f64], ewt: &mut [f64]) -> CallbackResult {
+        self.apply(p)?;
+        self.column.set_state(y).map_err(recoverable)?;
+        face_weights(&self.column, self.rtol, DEFAULT_GAP_FRACTION, ewt, 1);
+        Ok(())
+    }
+}
+
+impl MaterialSensColumn {
+    /// [`ParametricOdeSystem::sensitivity_rhs`] at the faces `z` and parameters `p`.
+    fn directional_rate(
+        &mut self,
+        z: &[f64],
+        p: [f64; 3],
+        parameter: usize,
+        s: &[f64],
+        sdot: &mut [f64],
+    ) -> CallbackResult {
+        self.column.set_state(z).map_err(recoverable)?;
         let n = self.column.cells();
         let w = self.column.widths();
         let ds = |i: usize| if i == 0 || i == n { 0.0 } else { s[i - 1] };
@@ -156,21 +180,14 @@ impl ParametricOdeSystem for MaterialSensColumn {
             std::mem::take(&mut self.minus),
         );
         let result = self
-            .rate_along(&z, s, &p, parameter, e, &mut plus)
-            .and_then(|()| self.rate_along(&z, s, &p, parameter, -e, &mut minus));
+            .rate_along(z, s, &p, parameter, e, &mut plus)
+            .and_then(|()| self.rate_along(z, s, &p, parameter, -e, &mut minus));
         for ((d, a), b) in sdot.iter_mut().zip(&plus).zip(&minus) {
             *d = (a - b) / (2.0 * e);
         }
         (self.plus, self.minus) = (plus, minus);
         let restored = self.apply(&p);
         result.and(restored)
-    }
-
-    fn error_weights(&mut self, y: &[f64], p: &[f64], ewt: &mut [f64]) -> CallbackResult {
-        self.apply(p)?;
-        self.column.set_state(y).map_err(recoverable)?;
-        face_weights(&self.column, self.rtol, DEFAULT_GAP_FRACTION, ewt, 1);
-        Ok(())
     }
 }
 
