@@ -74,6 +74,110 @@ fn the_default_case_to_1e_4_lies_within_its_bars_of_the_fixed_grid_continuum() {
 }
 
 #[test]
+fn a_new_time_runs_each_cached_grid_only_to_that_time_and_keeps_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let flags = |times: &'static str| {
+        [
+            "--tol",
+            "1e-3",
+            "--times",
+            times,
+            "--t-end",
+            "2",
+            "--observables",
+            "h,T_d",
+        ]
+    };
+    let first = dir.path().join("first");
+    reference(dir.path(), &first, &flags("1,2")).success();
+    let second = dir.path().join("second");
+    let a = reference(dir.path(), &second, &flags("0.5,1,2")).success();
+    let stdout = String::from_utf8_lossy(&a.get_output().stdout).into_owned();
+    let grids = common::read_json(&first.join("reference.json"))["grids"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert_eq!(
+        stdout.matches("1 new times: run to t = 0.5").count(),
+        grids,
+        "{stdout}"
+    );
+    let (old, new) = (values(&first), values(&second));
+    for name in ["h(1)", "h(2)", "T_d"] {
+        let pick = |v: &[serde_json::Value]| v.iter().find(|o| o["name"] == name).cloned();
+        assert_eq!(pick(&old), pick(&new), "{name}");
+    }
+    // The new time's value is the one a reference without the cache gives.
+    let fresh = dir.path().join("fresh");
+    common::gelcollapse()
+        .args(["reference", "--no-cache", "--out"])
+        .arg(&fresh)
+        .args(flags("0.5,1,2"))
+        .assert()
+        .success();
+    let pick = |v: &[serde_json::Value]| v.iter().find(|o| o["name"] == "h(0.5)").cloned();
+    let (a, b) = (pick(&new).unwrap(), pick(&values(&fresh)).unwrap());
+    let (va, vb) = (a["value"].as_f64().unwrap(), b["value"].as_f64().unwrap());
+    assert!((va - vb).abs() <= a["bar"].as_f64().unwrap(), "{a} vs {b}");
+}
+
+#[test]
+fn sigint_keeps_the_finished_grids_cached_and_the_next_call_starts_from_them() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    // phi0 = 0.4, U = 5 at 1e-6: a dozen grids to tens of thousands of cells, a minute.
+    let flags = [
+        "--phi0", "0.4", "--u", "5", "--tol", "1e-6", "--times", "1,2", "--t-end", "2",
+    ];
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
+        .arg("reference")
+        .args(flags)
+        .arg("--cache")
+        .arg(dir.path().join("cache"))
+        .arg("--out")
+        .arg(dir.path().join("first"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupt once the third grid has finished: on the program's own output, not a clock.
+    let mut finished = 0;
+    for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        finished += line.unwrap().contains(" steps in ") as usize;
+        if finished == 3 {
+            break;
+        }
+    }
+    assert_eq!(finished, 3, "the run ended before its third grid");
+    let kill = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("grids finished are in the cache"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("first").join("reference.json").exists());
+    // The same request with a budget too small for any new grid: the cached ones are read
+    // (a cached grid is never refused for the budget), then it stops.
+    let again = dir.path().join("again");
+    let a = reference(
+        dir.path(),
+        &again,
+        &[&flags[..], &["--budget", "0.01"]].concat(),
+    )
+    .code(1);
+    let stdout = String::from_utf8_lossy(&a.get_output().stdout).into_owned();
+    let cached = stdout.matches(": cached").count();
+    assert!(cached >= 3, "{stdout}");
+    assert!(stdout.contains(&format!("({cached} cached)")), "{stdout}");
+}
+
+#[test]
 fn a_tampered_cache_entry_is_run_again_not_trusted() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ref");
@@ -94,8 +198,8 @@ fn a_tampered_cache_entry_is_run_again_not_trusted() {
         let path = entry.unwrap().path();
         let mut e: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        let h = e["result"]["h"][0].as_f64().unwrap();
-        e["result"]["h"][0] = (h + 0.05).into();
+        let h = e["entry"]["h"][0].as_f64().unwrap();
+        e["entry"]["h"][0] = (h + 0.05).into();
         std::fs::write(&path, e.to_string()).unwrap();
     }
     let again = dir.path().join("again");

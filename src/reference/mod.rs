@@ -23,8 +23,8 @@
 //! - Stopping: all bars <= TOL; or the budget: a grid whose predicted wall time (the last two
 //!   grids' measured cost extrapolated in N) would overrun it is not started; or N beyond
 //!   [`MAX_CELLS`].
-//! - Runs are cached ([`cache`]): a grid already run for this case, N, rtol, t_end, output
-//!   times and program version is read back, not run again.
+//! - Runs are cached ([`cache`]) per case, N, rtol and program version: a grid already run is
+//!   read back, and one that lacks a requested time runs again only as far as that time.
 
 pub mod cache;
 
@@ -65,7 +65,7 @@ fn seconds<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> 
 }
 
 /// One grid's outcome.
-#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct GridResult {
     /// Cells N.
     pub cells: usize,
@@ -80,7 +80,6 @@ pub struct GridResult {
     /// Wall time of the run [s] (of the original run when read from the cache).
     pub wall_s: f64,
     /// Read from the cache.
-    #[serde(skip_deserializing)]
     pub cached: bool,
 }
 
@@ -190,8 +189,17 @@ pub fn compute(
             if cells > MAX_CELLS {
                 break format!("the next grid ({cells} cells) exceeds {MAX_CELLS}");
             }
-            if let Some(reason) = over_budget(request, &grids, cells, start) {
-                break reason;
+            // A grid the cache holds costs nothing: the budget judges only grids to run.
+            let held = cache
+                .and_then(|c| c.get(&grid_config(request, cells, rtol)))
+                .is_some_and(|e| {
+                    e.answer(&request.times, request.t_end, request.delay_time)
+                        .is_ok()
+                });
+            if !held {
+                if let Some(reason) = over_budget(request, &grids, cells, start) {
+                    break reason;
+                }
             }
             let g = run_grid(request, cells, rtol, cache, progress, monitor, all.len())?;
             all.push(g.clone());
@@ -311,7 +319,8 @@ fn over_budget(
     })
 }
 
-/// One grid, from the cache or run.
+/// One grid, from the cache or run: a cached grid that lacks some of the request's times, or
+/// T_d, runs again only as far as they need, and the cache keeps the union.
 fn run_grid(
     request: &Request,
     cells: usize,
@@ -321,11 +330,27 @@ fn run_grid(
     monitor: &mut dyn Monitor,
     done: usize,
 ) -> Result<GridResult, ReferenceError> {
-    let config = grid_config(request, cells, rtol);
-    if let Some(mut g) = cache.and_then(|c| c.get(&config)) {
-        g.cached = true;
-        progress(&format!("N = {cells}, rtol {rtol:.0e}: cached"));
-        return Ok(g);
+    let mut config = grid_config(request, cells, rtol);
+    let held = cache.and_then(|c| c.get(&config));
+    if let Some(e) = &held {
+        match e.answer(&request.times, request.t_end, request.delay_time) {
+            Ok(g) => {
+                progress(&format!("N = {cells}, rtol {rtol:.0e}: cached"));
+                return Ok(g);
+            }
+            Err(missing) => {
+                progress(&format!(
+                    "N = {cells}, rtol {rtol:.0e}: cached to t = {}, {} new times: run to t = {}",
+                    e.t_reached,
+                    missing.times.len(),
+                    missing.t_end
+                ));
+                config.t_end = missing.t_end;
+                config.times = missing.times;
+                config.times.push(missing.t_end);
+                config.times.dedup();
+            }
+        }
     }
     let record = run_with(&config, None, monitor);
     if record.stopped {
@@ -337,7 +362,7 @@ fn run_grid(
             why: f.to_string(),
         });
     }
-    let h = request
+    let h: Vec<f64> = config
         .times
         .iter()
         .map(|&t| {
@@ -349,24 +374,39 @@ fn run_grid(
                 .map_or(f64::NAN, |s| s.interface_height(record.model.phi0))
         })
         .collect();
-    let g = GridResult {
+    let ran = cache::Entry {
         cells,
         rtol,
+        t_reached: config.t_end,
+        times: config.times.clone(),
         h,
         delay_time: record.trajectory.delay_time,
         steps: record.stats.steps,
         wall_s: record.stats.wall_s,
-        cached: false,
     };
     progress(&format!(
         "N = {cells}, rtol {rtol:.0e}: {} steps in {:.2} s",
-        g.steps, g.wall_s
+        ran.steps, ran.wall_s
     ));
+    let mut entry = held.unwrap_or_else(|| cache::Entry {
+        times: Vec::new(),
+        h: Vec::new(),
+        t_reached: 0.0,
+        ..ran.clone()
+    });
+    entry.merge(&ran);
     if let Some(c) = cache {
-        if let Err(e) = c.put(&config, &g) {
+        if let Err(e) = c.put(&config, &entry) {
             progress(&format!("warning: the run is not cached: {e}"));
         }
     }
+    let mut g = entry
+        .answer(&request.times, request.t_end, request.delay_time)
+        .map_err(|_| ReferenceError::RunFailed {
+            cells,
+            why: "the run ended before an output time".into(),
+        })?;
+    g.cached = false;
     Ok(g)
 }
 
