@@ -118,6 +118,44 @@ fn converge_command_writes_its_outputs_with_finite_or_flagged_orders() {
 }
 
 #[test]
+fn a_study_extended_by_a_grid_runs_only_the_new_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let study = |cells: &str, name: &str| {
+        let out = dir.path().join(name);
+        let a = common::gelcollapse()
+            .args([
+                "converge",
+                "--cells",
+                cells,
+                "--t-end",
+                "0.3",
+                "--no-progress",
+            ])
+            .arg("--cache")
+            .arg(dir.path().join("cache"))
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .success();
+        let stdout = String::from_utf8_lossy(&a.get_output().stdout).into_owned();
+        (common::read_json(&out.join("converge.json")), stdout)
+    };
+    let (three, first) = study("100,200,400", "three");
+    assert!(!first.contains("read from the cache"), "{first}");
+    let (four, stdout) = study("100,200,400,800", "four");
+    assert!(
+        stdout.contains("3 of 4 grids read from the cache"),
+        "{stdout}"
+    );
+    assert_eq!(stdout.matches("(cached)").count(), 3, "{stdout}");
+    let h = |js: &serde_json::Value| js["observables"]["h(0.3)"]["values"].clone();
+    assert_eq!(
+        h(&four).as_array().unwrap()[..3],
+        h(&three).as_array().unwrap()[..]
+    );
+}
+
+#[test]
 fn converge_refuses_close_grids_and_uncontrolled_solvers() {
     let run = |args: &[&str]| {
         common::gelcollapse()

@@ -56,9 +56,30 @@ pub struct ConvergeArgs {
     /// No progress bars (drawn only on a terminal anyway).
     #[arg(long)]
     pub no_progress: bool,
+    /// Folder of the cached grid runs: a study run again, or with grids added, runs only the
+    /// grids not in it [default: $XDG_CACHE_HOME or ~/.cache, gelcollapse/converge-runs;
+    /// results/converge-cache without either].
+    #[arg(long, value_name = "DIR", conflicts_with = "no_cache")]
+    pub cache: Option<PathBuf>,
+    /// Neither read nor write the cache.
+    #[arg(long)]
+    pub no_cache: bool,
     /// Output folder, overwrite and configuration file.
     #[command(flatten)]
     pub folder: FolderArgs,
+}
+
+/// The cache folder without a user cache folder.
+pub const FALLBACK_CACHE: &str = "results/converge-cache";
+
+/// The cache of `--cache`, else the default one (None with `--no-cache`).
+pub fn cache_of(args: &ConvergeArgs) -> Option<PathBuf> {
+    (!args.no_cache).then(|| {
+        args.cache
+            .clone()
+            .or_else(convergence::runs::default_folder)
+            .unwrap_or_else(|| FALLBACK_CACHE.into())
+    })
 }
 
 /// The validated study and output folder of a `converge` command line.
@@ -240,16 +261,29 @@ pub fn execute(args: &ConvergeArgs) -> Result<(), CliError> {
             b
         })
         .collect();
-    let study = convergence::run_study(&cfg, jobs, |i| GridMonitor {
-        bar: bars[i].clone(),
-        cells: cfg.cells[i],
-        t_end: cfg.case.t_end,
-        steps: 0,
-        last_draw: Instant::now(),
-    })
-    .map_err(CliError::Input)?;
+    let cache = cache_of(args);
+    let summaries =
+        convergence::runs::run_summaries(&cfg, jobs, cache.as_deref(), |i| GridMonitor {
+            bar: bars[i].clone(),
+            cells: cfg.cells[i],
+            t_end: cfg.case.t_end,
+            steps: 0,
+            last_draw: Instant::now(),
+        })
+        .map_err(CliError::Input)?;
     for b in &bars {
         b.finish_and_clear();
+    }
+    let study = convergence::runs::analyse(&cfg, &summaries);
+    let held = study.grids.iter().filter(|g| g.cached).count();
+    if held > 0 {
+        crate::say!(
+            "{held} of {} grids read from the cache {}",
+            study.grids.len(),
+            cache
+                .as_ref()
+                .map_or(String::new(), |d| d.display().to_string())
+        );
     }
     super::console::out_text(&report::table(&study));
     let written = report::write_all(&study, &out).map_err(CliError::Failed)?;

@@ -44,6 +44,46 @@ fn checksum(value: &serde_json::Value) -> String {
     format!("{:016x}", fnv1a(value.to_string().as_bytes()))
 }
 
+/// The file of `key`'s value under `what` in `dir`.
+fn path_of(dir: &Path, what: &str, key: &serde_json::Value) -> Result<PathBuf, String> {
+    let text = serde_json::to_string(&(version(), key)).map_err(|e| e.to_string())?;
+    Ok(dir.join(format!("{what}-{:016x}.json", fnv1a(text.as_bytes()))))
+}
+
+/// The value stored for `key` under `what` in `dir`, if a valid entry holds it (this
+/// program's version, the same key, the checksum right).
+pub fn load<T: DeserializeOwned>(dir: &Path, what: &str, key: &impl Serialize) -> Option<T> {
+    let key = serde_json::to_value(key).ok()?;
+    let path = path_of(dir, what, &key).ok()?;
+    read_text_capped(&path, JSON_CAP)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Entry>(&t).ok())
+        .filter(|e| e.version == version() && e.key == key && e.checksum == checksum(&e.value))
+        .and_then(|e| serde_json::from_value::<T>(e.value).ok())
+}
+
+/// Stores `value` for `key` under `what` in `dir`; a cache that cannot be written is left
+/// as it is (the next call computes again).
+pub fn store<T: Serialize>(dir: &Path, what: &str, key: &impl Serialize, value: &T) {
+    let (Ok(key), Ok(stored)) = (serde_json::to_value(key), serde_json::to_value(value)) else {
+        return;
+    };
+    let Ok(path) = path_of(dir, what, &key) else {
+        return;
+    };
+    let entry = Entry {
+        version: version().to_string(),
+        key,
+        checksum: checksum(&stored),
+        value: stored,
+    };
+    if let Ok(text) = serde_json::to_string(&entry) {
+        if std::fs::create_dir_all(dir).is_ok() {
+            let _ = write_atomic(&path, text.as_bytes());
+        }
+    }
+}
+
 /// `compute()`'s value for `key`, from `dir`'s file for it when there is a valid one; else
 /// computed and stored. Returns the value and whether it came from the cache.
 pub fn cached<T: Serialize + DeserializeOwned>(
@@ -52,34 +92,14 @@ pub fn cached<T: Serialize + DeserializeOwned>(
     key: &impl Serialize,
     compute: impl FnOnce() -> Result<T, String>,
 ) -> Result<(T, bool), String> {
-    let key = serde_json::to_value(key).map_err(|e| e.to_string())?;
     let Some(dir) = dir else {
         return compute().map(|v| (v, false));
     };
-    let text = serde_json::to_string(&(version(), &key)).map_err(|e| e.to_string())?;
-    let path = dir.join(format!("{what}-{:016x}.json", fnv1a(text.as_bytes())));
-    let stored = read_text_capped(&path, JSON_CAP)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Entry>(&t).ok())
-        .filter(|e| e.version == version() && e.key == key && e.checksum == checksum(&e.value))
-        .and_then(|e| serde_json::from_value::<T>(e.value).ok());
-    if let Some(value) = stored {
+    if let Some(value) = load(dir, what, key) {
         return Ok((value, true));
     }
     let value = compute()?;
-    if let Ok(stored) = serde_json::to_value(&value) {
-        let entry = Entry {
-            version: version().to_string(),
-            key,
-            checksum: checksum(&stored),
-            value: stored,
-        };
-        if let Ok(text) = serde_json::to_string(&entry) {
-            if std::fs::create_dir_all(dir).is_ok() {
-                let _ = write_atomic(&path, text.as_bytes());
-            }
-        }
-    }
+    store(dir, what, key, &value);
     Ok((value, false))
 }
 

@@ -16,6 +16,7 @@ pub mod bar;
 pub mod gci;
 pub mod observables;
 pub mod report;
+pub mod runs;
 
 pub use gci::{analyse, Estimate, Flag, Settings};
 pub use observables::{measure, Observable};
@@ -89,7 +90,7 @@ impl StudyConfig {
 }
 
 /// One grid's run, summarised.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct GridRun {
     /// Cells N.
     pub cells: usize,
@@ -103,6 +104,9 @@ pub struct GridRun {
     pub mass_error: f64,
     /// Why it failed, if it did (its values are then left out).
     pub failure: Option<String>,
+    /// Read from the cache of grid runs ([`runs`]): its wall time is the original run's.
+    #[serde(default)]
+    pub cached: bool,
 }
 
 /// One observable across the grids.
@@ -235,29 +239,8 @@ pub fn run_grids<M: Monitor + Send>(
 
 /// The study of runs already made (`records[i]` on `config.cells[i]`).
 pub fn analyse_records(config: &StudyConfig, records: &[RunRecord]) -> Study {
-    let grids = records
-        .iter()
-        .map(|r| GridRun {
-            cells: r.config.params.cells,
-            dz: 1.0 / r.config.params.cells as f64,
-            steps: r.stats.steps,
-            wall_s: r.stats.wall_s,
-            mass_error: r.mass_error,
-            failure: r.failure.as_ref().map(|f| f.to_string()),
-        })
-        .collect();
-    let per_grid: Vec<Vec<Observable>> = records.iter().map(measure).collect();
-    let observables = estimate_all(
-        &config.cells,
-        &per_grid,
-        &config.settings,
-        config.case.solver.rtol,
-    );
-    Study {
-        config: config.clone(),
-        grids,
-        observables,
-    }
+    let summaries: Vec<runs::GridSummary> = records.iter().map(runs::summarise).collect();
+    runs::analyse(config, &summaries)
 }
 
 #[cfg(test)]

@@ -20,17 +20,25 @@ pub fn debris_time(t_end: f64) -> f64 {
 /// Name of the t = 0 boundary-layer integral of the velocity ([`velocity_layer`]).
 pub const VELOCITY_LAYER: &str = "v_layer(0)";
 
+/// The units of the followed scalars.
+pub const UNITS: [&str; 5] = ["H", "t_s", "H/t_s", "phi0", "H v_s"];
+
 /// One followed scalar.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Observable {
     /// Its name in outputs, e.g. `h(1)`, `T_d`.
     pub name: String,
-    /// Its unit.
+    /// Its unit, one of [`UNITS`].
     pub unit: &'static str,
     /// The value on this grid (None: not measured, e.g. no linear regime found).
     pub value: Option<f64>,
     /// The exact value, where one is known.
     pub exact: Option<f64>,
+}
+
+/// The unit of [`UNITS`] spelled `s`.
+pub fn unit_named(s: &str) -> Option<&'static str> {
+    UNITS.iter().find(|u| **u == s).copied()
 }
 
 /// The output times whose h is followed: every positive output time of the run (h(0) = 1 on

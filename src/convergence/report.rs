@@ -299,10 +299,11 @@ pub fn table(s: &Study) -> String {
     for gr in &s.grids {
         let _ = writeln!(
             out,
-            "grid N = {}: {} steps, {:.2} s{}",
+            "grid N = {}: {} steps, {:.2} s{}{}",
             gr.cells,
             gr.steps,
             gr.wall_s,
+            if gr.cached { " (cached)" } else { "" },
             gr.failure
                 .as_ref()
                 .map_or(String::new(), |f| format!(", FAILED: {f}"))

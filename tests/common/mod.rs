@@ -128,9 +128,14 @@ pub fn assert_outputs(dir: &std::path::Path, stem: &str) {
     }
 }
 
-/// The program under test.
+/// The program under test, with a user cache folder of this test process's own (the caches
+/// of `compare`, `converge` and `reference` never read a developer's, nor leave files there).
 pub fn gelcollapse() -> assert_cmd::Command {
-    assert_cmd::Command::cargo_bin("gelcollapse").unwrap()
+    static CACHE: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    let cache = CACHE.get_or_init(|| tempfile::tempdir().unwrap());
+    let mut c = assert_cmd::Command::cargo_bin("gelcollapse").unwrap();
+    c.env("XDG_CACHE_HOME", cache.path());
+    c
 }
 
 /// A temporary folder and the path `name` inside it (created by the program under test).
