@@ -271,3 +271,82 @@ fn bad_requests_exit_2_naming_the_field() {
         assert!(!out.exists(), "{flags:?}");
     }
 }
+
+#[test]
+fn compare_quotes_the_values_and_bars_the_reference_command_gives() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    common::into(
+        &run,
+        &[
+            "run",
+            "--grid",
+            "material",
+            "--cells",
+            "100",
+            "--t-end",
+            "1",
+            "--no-progress",
+        ],
+    )
+    .success();
+    let cmp = dir.path().join("compare");
+    common::gelcollapse()
+        .args([
+            "compare",
+            "--max-times",
+            "5",
+            "--reference-tol",
+            "1e-5",
+            "--solution",
+        ])
+        .arg(run.join("interface.csv"))
+        .arg("--cache")
+        .arg(dir.path().join("compare-cache"))
+        .arg("--out")
+        .arg(&cmp)
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("the material grid to 1e-5"));
+    let json = common::read_json(&cmp.join("compare.json"));
+    assert_eq!(json["reference"]["tol"], 1e-5);
+    let points = json["comparison"]["continuum"]["h"]
+        .as_array()
+        .unwrap()
+        .clone();
+    let times: Vec<f64> = points
+        .iter()
+        .map(|p| p["t"].as_f64().unwrap())
+        .filter(|&t| t > 0.0)
+        .collect();
+    assert_eq!(times.len(), 4, "{points:?}");
+    let spec: Vec<String> = times.iter().map(|t| format!("{t:?}")).collect();
+    let out = dir.path().join("ref");
+    reference(
+        dir.path(),
+        &out,
+        &["--tol", "1e-5", "--times", &spec.join(","), "--t-end", "1"],
+    )
+    .success();
+    let v = values(&out);
+    for p in points.iter().filter(|p| p["t"].as_f64().unwrap() > 0.0) {
+        let o = v.iter().find(|o| o["t"] == p["t"]).unwrap();
+        assert_eq!(p["h_ref"], o["value"], "{p} vs {o}");
+        assert_eq!(p["bar"], o["bar"], "{p} vs {o}");
+        assert!(o["bar"].as_f64().unwrap() <= 1e-5);
+    }
+    let td = v.iter().find(|o| o["name"] == "T_d").unwrap();
+    let delay = &json["comparison"]["continuum"]["delay"];
+    assert_eq!(delay["t_d_ref"], td["value"]);
+    // Settings the reference chooses itself are refused, not ignored.
+    common::gelcollapse()
+        .args(["compare", "--rtol", "1e-9", "--no-cache", "--solution"])
+        .arg(run.join("interface.csv"))
+        .arg("--out")
+        .arg(dir.path().join("never"))
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "`rtol` is chosen by the reference",
+        ));
+}

@@ -58,6 +58,12 @@ pub struct CompareArgs {
     /// --reference-transport) [default: material; fixed when --reference-transport is given].
     #[arg(long, value_enum)]
     pub reference_grid: Option<crate::physics::GridKind>,
+    /// Tolerance of the continuum reference on the material grid [H for h, t_s for T_d]: its
+    /// grids, rtol and backend are then chosen as `gelcollapse reference` chooses them, and its
+    /// values and bars are the ones that command gives [default: 1e-5, unless
+    /// --reference-cells names the grids].
+    #[arg(long, value_name = "TOL", allow_hyphen_values = true)]
+    pub reference_tol: Option<f64>,
     /// Backend of the continuum reference: cvode or ida [default: cvode].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
@@ -161,6 +167,42 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
     if max_times < 2 {
         errors.push(format!("invalid `max_times` = {max_times}: must be >= 2"));
     }
+    let reference_grid = args
+        .reference_grid
+        .unwrap_or(if args.reference_transport.is_some() {
+            crate::physics::GridKind::Fixed
+        } else {
+            crate::physics::GridKind::Material
+        });
+    let to_tolerance =
+        reference_grid == crate::physics::GridKind::Material && args.reference_cells.is_none();
+    let reference_tol = match (to_tolerance, args.reference_tol) {
+        (true, tol) => {
+            let tol = tol.unwrap_or(comparison::DEFAULT_REFERENCE_TOL);
+            if let Err(e) = crate::cli::reference::check_tol(tol) {
+                errors.push(e.replace("`tol`", "`reference_tol`"));
+            }
+            for (named, flag) in [
+                (args.rtol.or(file.rtol).is_some(), "rtol"),
+                (args.solver.or(file.solver).is_some(), "solver"),
+            ] {
+                if named {
+                    errors.push(format!(
+                        "`{flag}` is chosen by the reference to its tolerance                          (--reference-tol); name --reference-cells to set it yourself"
+                    ));
+                }
+            }
+            Some(tol)
+        }
+        (false, Some(_)) => {
+            errors.push(
+                "`reference_tol` applies to the material grid's reference without                  --reference-cells: the grids named are run as given"
+                    .into(),
+            );
+            None
+        }
+        (false, None) => None,
+    };
     if !errors.is_empty() {
         return Err(errors);
     }
@@ -191,14 +233,15 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
         jobs: super::converge::default_jobs(args.jobs, cells.len()),
         reference_cells: cells,
         reference_transport: args.reference_transport.unwrap_or(TransportKind::Muscl),
-        reference_grid: args
-            .reference_grid
-            .unwrap_or(if args.reference_transport.is_some() {
-                crate::physics::GridKind::Fixed
-            } else {
-                crate::physics::GridKind::Material
-            }),
+        reference_grid,
         max_times,
+        reference_tol,
+        reference_runs: (!args.no_cache)
+            .then(|| match &args.cache {
+                Some(d) => Some(d.join("reference-runs")),
+                None => crate::reference::cache::default_folder(),
+            })
+            .flatten(),
         cache,
     };
     Ok((config, out))
@@ -207,13 +250,27 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
 /// The text table of a comparison.
 pub fn table(c: &Comparison) -> String {
     let k = &c.continuum;
+    let source = match k.reference_tol {
+        Some(tol) => format!(
+            "the material grid to {tol:e}{}, finest N = {:?}",
+            if k.reference_converged {
+                ""
+            } else {
+                " NOT reached (best estimate)"
+            },
+            k.reference_cells
+        ),
+        None => format!(
+            "extrapolated from N = {:?}, {}",
+            k.reference_cells,
+            match k.reference_grid {
+                crate::physics::GridKind::Material => "material grid",
+                crate::physics::GridKind::Fixed => k.reference_transport.name(),
+            }
+        ),
+    };
     let mut s = format!(
-        "against the continuum (extrapolated from N = {:?}, {}{}):\n",
-        k.reference_cells,
-        match k.reference_grid {
-            crate::physics::GridKind::Material => "material grid",
-            crate::physics::GridKind::Fixed => k.reference_transport.name(),
-        },
+        "against the continuum ({source}{}):\n",
         if k.cached { ", cached" } else { "" }
     );
     s += &format!(
@@ -283,7 +340,9 @@ pub fn json_value(config: &CompareConfig, c: &Comparison) -> serde_json::Value {
         "version": version(),
         "params": &config.case.params,
         "reference": {
-            "cells": &config.reference_cells,
+            "cells": &c.continuum.reference_cells,
+            "tol": config.reference_tol,
+            "converged": c.continuum.reference_converged,
             "grid": config.reference_grid,
             "transport": config.reference_transport,
             "limiter": config.case.params.limiter,

@@ -57,6 +57,18 @@ pub fn cache_of(args: &ReferenceArgs) -> Option<Cache> {
     })
 }
 
+/// Why `tol` cannot be a reference's tolerance.
+pub fn check_tol(tol: f64) -> Result<(), String> {
+    if tol.is_finite() && (1e-8..0.1).contains(&tol) {
+        return Ok(());
+    }
+    Err(format!(
+        "invalid `tol` = {}: must be 1e-8 <= tol < 0.1 [H for h, t_s for T_d] (below 1e-8 the \
+         time integrator's noise, at rtol >= 1e-12, cannot be held below TOL/100)",
+        crate::physics::scales::compact(tol)
+    ))
+}
+
 /// Checks every flag, naming every problem at once.
 pub fn resolve(
     args: &ReferenceArgs,
@@ -126,15 +138,13 @@ pub fn resolve(
                 .push("--tol is required: the largest error bar accepted, e.g. --tol 1e-4".into());
             f64::NAN
         }
-        Some(t) if t.is_finite() && (1e-8..0.1).contains(&t) => t,
-        Some(t) => {
-            errors.push(format!(
-                "invalid `tol` = {}: must be 1e-8 <= tol < 0.1 [H for h, t_s for T_d] (below \
-                 1e-8 the time integrator's noise, at rtol >= 1e-12, cannot be held below TOL/100)",
-                crate::physics::scales::compact(t)
-            ));
-            f64::NAN
-        }
+        Some(t) => match check_tol(t) {
+            Ok(()) => t,
+            Err(e) => {
+                errors.push(e);
+                f64::NAN
+            }
+        },
     };
     let (mut want_h, mut want_td) = (false, false);
     for name in args.observables.as_deref().unwrap_or("h,T_d").split(',') {
@@ -146,7 +156,9 @@ pub fn resolve(
             )),
         }
     }
-    let budget = args.budget.unwrap_or(600.0);
+    let budget = args
+        .budget
+        .unwrap_or(reference::DEFAULT_BUDGET.as_secs_f64());
     if !(budget.is_finite() && budget > 0.0 && budget <= 1e7) {
         errors.push(format!(
             "invalid `budget` = {budget}: must be 0 < budget <= 1e7 [s of wall time]"

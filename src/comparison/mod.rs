@@ -44,6 +44,9 @@ use std::sync::atomic::AtomicBool;
 
 /// Default grids of the continuum reference: `converge`'s default.
 pub const DEFAULT_CELLS: [usize; 4] = [500, 1000, 2000, 4000];
+/// Tolerance of the continuum reference on the material grid [H, t_s]: bars of 1e-5 H judge
+/// a solution's error down to that size, at a cost of a second or so on the default case.
+pub const DEFAULT_REFERENCE_TOL: f64 = 1e-5;
 /// Most rows of h compared (each is an output time of every reference run, which keeps a
 /// profile there).
 pub const DEFAULT_MAX_TIMES: usize = 400;
@@ -66,6 +69,13 @@ pub struct CompareConfig {
     pub reference_grid: crate::physics::GridKind,
     /// Most rows of h compared.
     pub max_times: usize,
+    /// On the material grid without named grids: the reference's tolerance [H for h, t_s for
+    /// T_d]. The grids, rtol and backend are then [`crate::reference`]'s, and the values and
+    /// bars those `gelcollapse reference` gives; `reference_cells` and the case's solver are
+    /// not used. None: the study on `reference_cells`.
+    pub reference_tol: Option<f64>,
+    /// Folder of [`crate::reference`]'s cache of runs (None: no cache).
+    pub reference_runs: Option<PathBuf>,
     /// Folder of the reference cache (None: no cache).
     pub cache: Option<PathBuf>,
     /// Reference grids run at once.
@@ -113,6 +123,13 @@ pub struct ContinuumReference {
     pub finest: Vec<Vec<f64>>,
     /// The next finest grid's profiles at the profile times.
     pub next: Vec<Vec<f64>>,
+    /// Every bar met the requested tolerance (a study on named grids: true).
+    #[serde(default = "yes")]
+    pub converged: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// One row of h against the continuum.
@@ -166,6 +183,10 @@ pub struct L1Point {
 pub struct ContinuumErrors {
     /// Grids of the reference.
     pub reference_cells: Vec<usize>,
+    /// The tolerance the reference was computed to, if it was ([`CompareConfig::reference_tol`]).
+    pub reference_tol: Option<f64>,
+    /// Every reference bar is within that tolerance.
+    pub reference_converged: bool,
     /// Its transport (on the fixed grid).
     pub reference_transport: TransportKind,
     /// Its grid.
@@ -349,6 +370,104 @@ fn continuum_reference(
         steps: records.iter().map(|r| r.stats.steps).collect(),
         finest: profiles_at(&records[k - 1], profile_times),
         next: profiles_at(&records[k - 2], profile_times),
+        converged: true,
+    })
+}
+
+/// The continuum reference at `times` to the tolerance `tol`: [`crate::reference::compute`]'s
+/// values and bars (h(0) = H is the initial condition, exact), and the profiles of its two
+/// finest grids at `profile_times`.
+fn continuum_to_tolerance(
+    config: &CompareConfig,
+    tol: f64,
+    times: &[f64],
+    profile_times: &[f64],
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ContinuumReference, String> {
+    use crate::reference::{self, cache::Cache, ReferenceError, Request};
+    let request = Request {
+        params: config.case.params.clone(),
+        t_end: *times.last().expect("at least one time"),
+        times: times.iter().copied().filter(|&t| t > 0.0).collect(),
+        delay_time: true,
+        tol,
+        budget: reference::DEFAULT_BUDGET,
+    };
+    let cache = config.reference_runs.as_deref().map(Cache::new);
+    let r = reference::compute(&request, cache.as_ref(), progress, &mut Cancel(cancel)).map_err(
+        |e| match e {
+            ReferenceError::Interrupted(_) => "stopped".to_string(),
+            e => format!("the continuum reference: {e}"),
+        },
+    )?;
+    let of = |name: &str| {
+        r.values.iter().find(|v| v.name == name).map(|v| RefValue {
+            centre: v.value,
+            bar: v.bar,
+            order: v.orders.iter().rev().find_map(|o| *o),
+            reliable: !v.method.starts_with("flagged"),
+        })
+    };
+    let h = times
+        .iter()
+        .map(|&t| {
+            if t > 0.0 {
+                of(&h_name(t)).expect("a value per time")
+            } else {
+                RefValue {
+                    centre: 1.0,
+                    bar: 0.0,
+                    order: None,
+                    reliable: true,
+                }
+            }
+        })
+        .collect();
+    // The grids of the observable that needed the finest ones.
+    let cells = r
+        .values
+        .iter()
+        .max_by_key(|v| v.cells.last().copied().unwrap_or(0))
+        .map_or_else(Vec::new, |v| v.cells.clone());
+    let profiles = |n: usize| -> Result<Vec<Vec<f64>>, String> {
+        if profile_times.is_empty() {
+            return Ok(Vec::new());
+        }
+        let run = reference::grid_config(
+            &Request {
+                times: profile_times.to_vec(),
+                ..request.clone()
+            },
+            n,
+            r.rtol,
+        );
+        let record = run_with(&run, None, &mut Cancel(cancel));
+        match failed("reference", &record) {
+            Some(e) => Err(e),
+            None => Ok(profiles_at(&record, profile_times)),
+        }
+    };
+    let k = cells.len();
+    let (finest, next) = if k >= 2 {
+        (profiles(cells[k - 1])?, profiles(cells[k - 2])?)
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    Ok(ContinuumReference {
+        times: times.to_vec(),
+        h,
+        delay: of("T_d"),
+        steps: r
+            .grids
+            .iter()
+            .filter(|g| cells.contains(&g.cells) && g.rtol == r.rtol)
+            .map(|g| g.steps)
+            .collect(),
+        cells,
+        finest,
+        next,
+        converged: r.converged,
     })
 }
 
@@ -374,19 +493,41 @@ pub fn compare(
         return Err("the solution ends at t = 0: there is nothing to compare".into());
     }
     let stopped = || cancel.load(std::sync::atomic::Ordering::Relaxed);
-    progress(&format!(
-        "continuum reference: grids {:?}, {} rtol {:e}, {} output times",
-        config.reference_cells,
-        config.case.solver.kind.name(),
-        config.case.solver.rtol,
-        times.len()
-    ));
-    // Keyed by everything that decides the reference: the whole study and the profile times.
-    let study = continuum_study(config, &times);
-    let key = (&study, &profile_times);
-    let (reference, cached) = cache::cached(config.cache.as_deref(), "continuum", &key, || {
-        continuum_reference(&study, config.jobs, &profile_times, cancel)
-    })?;
+    let (reference, cached) = match config.reference_tol {
+        Some(tol) => {
+            progress(&format!(
+                "continuum reference: the material grid to {tol:e} ({} output times)",
+                times.len()
+            ));
+            // Keyed by everything that decides it: the case, the tolerance and the times.
+            let key = (
+                &config.case.params,
+                tol,
+                &times,
+                &profile_times,
+                "material to tolerance",
+            );
+            cache::cached(config.cache.as_deref(), "continuum", &key, || {
+                continuum_to_tolerance(config, tol, &times, &profile_times, cancel, &mut progress)
+            })?
+        }
+        None => {
+            progress(&format!(
+                "continuum reference: grids {:?}, {} rtol {:e}, {} output times",
+                config.reference_cells,
+                config.case.solver.kind.name(),
+                config.case.solver.rtol,
+                times.len()
+            ));
+            // Keyed by everything that decides the reference: the whole study and the profile
+            // times.
+            let study = continuum_study(config, &times);
+            let key = (&study, &profile_times);
+            cache::cached(config.cache.as_deref(), "continuum", &key, || {
+                continuum_reference(&study, config.jobs, &profile_times, cancel)
+            })?
+        }
+    };
     if stopped() {
         return Err("stopped".into());
     }
@@ -447,6 +588,8 @@ pub fn compare(
     };
     let continuum = ContinuumErrors {
         reference_cells: reference.cells.clone(),
+        reference_tol: config.reference_tol,
+        reference_converged: reference.converged,
         reference_transport: config.reference_transport,
         reference_grid: config.reference_grid,
         cached,
@@ -466,11 +609,22 @@ pub fn compare(
     if stopped() {
         return Err("stopped".into());
     }
+    let source = match config.reference_tol {
+        Some(tol) => format!(
+            "the material grid's reference to {tol:e}{}, finest grids {:?}",
+            if reference.converged {
+                ""
+            } else {
+                " (not reached: its best estimate)"
+            },
+            reference.cells
+        ),
+        None => format!("extrapolated from {:?} cells", reference.cells),
+    };
     let mut notes = vec![format!(
         "h: max |h - h_ref| = {max_abs_h:.3e} H, rms {rms_h:.3e} H over {} rows, against the \
-         continuum (extrapolated from {:?} cells; bar up to {max_bar:.3e} H)",
+         continuum ({source}; bar up to {max_bar:.3e} H)",
         rows.len(),
-        reference.cells
     )];
     if continuum.not_judged > 0 {
         notes.push(format!(

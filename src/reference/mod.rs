@@ -39,6 +39,8 @@ use std::time::{Duration, Instant};
 pub const NOISE_FACTOR: f64 = crate::convergence::NOISE_FACTOR;
 /// The finest grid a reference runs.
 pub const MAX_CELLS: usize = 64_000;
+/// The budget of a request that names none: ten minutes.
+pub const DEFAULT_BUDGET: Duration = Duration::from_secs(600);
 /// At most this many of the finest grids enter an estimate.
 pub const WINDOW: usize = 5;
 
