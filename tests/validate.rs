@@ -197,3 +197,31 @@ fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk3_steps_are_third_order() 
         assert!((p - 3.0).abs() <= 0.2, "order in time {key} = {p}");
     }
 }
+
+#[test]
+fn the_spatial_error_is_also_measured_against_the_continuum_of_the_reference_command() {
+    let mut case = RunConfig::default();
+    case.params.cells = 200;
+    case.t_end = 2.0;
+    case.times = vec![0.5, 1.0, 2.0];
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = ValidationConfig {
+        cfls: vec![0.5],
+        continuum_cache: Some(dir.path().to_path_buf()),
+        ..ValidationConfig::new(case)
+    };
+    let v = validate(&cfg, |_| {});
+    let c = v.spatial_continuum.as_ref().expect("a continuum");
+    assert!(c.converged && c.tol == 1e-5 && c.max_h_bar <= 1e-5, "{c:?}");
+    // The continuum's h against the fixed grid's WENO5 continuum (docs/transport.md,
+    // extrapolated from N = 16000, itself uncertain by about 3e-6 H).
+    for (t, truth) in [(1.0, 0.801873), (2.0, 0.603711)] {
+        let row = c.h.iter().find(|r| r[0] == t).unwrap();
+        assert!((row[2] - truth).abs() <= row[3] + 3e-6, "{row:?}");
+    }
+    let largest = c.h.iter().map(|r| (r[1] - r[2]).abs()).fold(0.0, f64::max);
+    assert_eq!(c.max_h_error, largest);
+    // Upwind on 200 cells: an error of order 1e-2 H, which the continuum measures to 1e-5.
+    assert!(c.max_h_error > 1e-3, "{c:?}");
+    assert!(v.spatial_continuum_missing.is_none());
+}

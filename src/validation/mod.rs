@@ -60,6 +60,11 @@ pub struct ValidationConfig {
     /// order on the default case (docs/transport.md): the conservative choice for every
     /// observable at once.
     pub spatial_formal_order: f64,
+    /// With `spatial`: the tolerance of the continuum that grid N is also judged against
+    /// ([`spatial::continuum_error`], the reference `gelcollapse reference` gives).
+    pub continuum_tol: f64,
+    /// Folder of that reference's cache of runs (None: no cache).
+    pub continuum_cache: Option<std::path::PathBuf>,
 }
 
 impl ValidationConfig {
@@ -76,6 +81,8 @@ impl ValidationConfig {
             tol: 1e-3,
             spatial: true,
             spatial_formal_order: 1.0,
+            continuum_tol: spatial::CONTINUUM_TOL,
+            continuum_cache: crate::reference::cache::default_folder(),
         }
     }
 
@@ -290,6 +297,10 @@ pub struct Validation {
     pub reference_4n: Option<ReferenceSummary>,
     /// The spatial error of grid N from N, 2N and 4N, with the GCI (issue 11).
     pub spatial_gci: Option<spatial::SpatialEstimate>,
+    /// The spatial error of grid N against the continuum to a tolerance, if measured.
+    pub spatial_continuum: Option<spatial::ContinuumError>,
+    /// Why it was not, where it was asked for.
+    pub spatial_continuum_missing: Option<String>,
     /// One result per choice, CFL choices first, each kind in increasing order.
     pub choices: Vec<ChoiceResult>,
     /// The largest CFL within `tol` (with every smaller CFL), if any.
@@ -463,6 +474,23 @@ pub fn validate_until(
     } else {
         (None, None, None, None)
     };
+    let (spatial_continuum, spatial_continuum_missing) = if config.spatial {
+        match spatial::continuum_error(&reference, config, cancel, &mut progress) {
+            Ok(c) => {
+                progress(&format!(
+                    "continuum to {:e} (material grid, finest N = {}): max |h_N - h| = {:.3e} H",
+                    c.tol, c.finest_cells, c.max_h_error
+                ));
+                (Some(c), None)
+            }
+            Err(e) => {
+                progress(&format!("no continuum: {e}"));
+                (None, Some(e))
+            }
+        }
+    } else {
+        (None, None)
+    };
     let mut list: Vec<Choice> = Vec::new();
     let mut cfls = config.cfls.clone();
     cfls.sort_by(f64::total_cmp);
@@ -540,6 +568,8 @@ pub fn validate_until(
         spatial,
         reference_4n,
         spatial_gci,
+        spatial_continuum,
+        spatial_continuum_missing,
         largest_cfl: on_every("cfl"),
         largest_dt: on_every("dt"),
         choices,

@@ -358,11 +358,37 @@ pub fn table(v: &Validation) -> String {
         opt_short(v.order.phi_l1),
         opt_short(v.order.h)
     );
-    // The spatial error: against the extrapolation where run, else the N vs 2N difference.
+    if let Some(c) = &v.spatial_continuum {
+        let _ = writeln!(
+            s,
+            "spatial error of N = {} against the continuum to {:e} (`gelcollapse reference`, \
+             material grid up to N = {}{}): max |h_N - h| = {:.3e} H at t = {} t_s (continuum \
+             bars <= {:.1e} H){}",
+            v.reference.cells,
+            c.tol,
+            c.finest_cells,
+            if c.converged {
+                ""
+            } else {
+                ", tolerance NOT reached"
+            },
+            c.max_h_error,
+            c.max_h_error_at,
+            c.max_h_bar,
+            c.delay_error
+                .map_or(String::new(), |e| format!(", |T_d error| = {e:.3e} t_s"))
+        );
+    }
+    if let Some(why) = &v.spatial_continuum_missing {
+        let _ = writeln!(s, "no spatial error against the continuum: {why}");
+    }
+    // The spatial error: against the continuum where measured, else the extrapolation, else
+    // the N vs 2N difference.
     let spatial_h = v
-        .spatial_gci
+        .spatial_continuum
         .as_ref()
-        .map(|g| g.max_h_error)
+        .map(|c| c.max_h_error)
+        .or(v.spatial_gci.as_ref().map(|g| g.max_h_error))
         .or(v.spatial.as_ref().map(|e| e.max_h));
     if let Some(sp_h) = spatial_h {
         // The timestep stops mattering where its error is below the grid's (issue 5).

@@ -12,8 +12,109 @@
 //! ([`super::ValidationConfig::spatial_formal_order`], 1 for the paper's upwind scheme).
 
 use crate::convergence::{estimate_all, measure, ObservableStudy, Settings};
-use crate::simulation::RunRecord;
+use crate::simulation::{Cancel, RunRecord};
 use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+
+/// The tolerance of the continuum grid N is judged against [H, t_s]: a hundredth of
+/// `validate`'s default tol, so a spatial error of 1e-3 H is measured to 1 %; on the default
+/// case (41 output times) 7 material grids to 1980 cells, where 1e-6 takes 11 to 5600 cells
+/// and three times as long.
+pub const CONTINUUM_TOL: f64 = 1e-5;
+
+/// The spatial error of grid N against the continuum that `gelcollapse reference` gives
+/// ([`crate::reference`], the material grid): measured, not extrapolated from grid N's own
+/// transport, so it holds however slowly that transport converges.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ContinuumError {
+    /// The continuum's tolerance [H, t_s].
+    pub tol: f64,
+    /// Every bar of the continuum met it.
+    pub converged: bool,
+    /// The finest grid of the continuum (material cells).
+    pub finest_cells: usize,
+    /// max over the output times of |h_N - h| [H].
+    pub max_h_error: f64,
+    /// Its time [t_s].
+    pub max_h_error_at: f64,
+    /// The largest bar of the continuum's h [H].
+    pub max_h_bar: f64,
+    /// |T_d(N) - T_d| [t_s], if both have one.
+    pub delay_error: Option<f64>,
+    /// Per output time: t [t_s], h_N, h, bar [H].
+    pub h: Vec<[f64; 4]>,
+}
+
+/// The spatial error of `reference` (the SUNDIALS run on grid N) against the continuum to
+/// `config.continuum_tol` at its positive output times; an error where no continuum can be had
+/// (a weak gel whose screening length needs too many material cells, a failed or stopped run).
+pub fn continuum_error(
+    reference: &RunRecord,
+    config: &super::ValidationConfig,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ContinuumError, String> {
+    use crate::reference::{self, cache::Cache, Request};
+    if reference.failure.is_some() || reference.stopped {
+        return Err("the reference on grid N did not finish".into());
+    }
+    let first = reference::first_grid(&config.case.params);
+    if reference::grid(first, 3) > reference::MAX_CELLS {
+        return Err(format!(
+            "the material grid would need {first} cells or more to resolve the screening length"
+        ));
+    }
+    let phi0 = reference.model.phi0;
+    let samples: Vec<(f64, f64)> = reference
+        .trajectory
+        .snapshots
+        .iter()
+        .filter(|s| s.t > 0.0)
+        .map(|s| (s.t, s.interface_height(phi0)))
+        .collect();
+    let request = Request {
+        params: config.case.params.clone(),
+        t_end: reference.trajectory.t_last(),
+        times: samples.iter().map(|p| p.0).collect(),
+        delay_time: true,
+        tol: config.continuum_tol,
+        budget: reference::DEFAULT_BUDGET,
+    };
+    let cache = config.continuum_cache.as_deref().map(Cache::new);
+    let r = reference::compute(&request, cache.as_ref(), progress, &mut Cancel(cancel))
+        .map_err(|e| e.to_string())?;
+    let mut out = ContinuumError {
+        tol: config.continuum_tol,
+        converged: r.converged,
+        finest_cells: r
+            .values
+            .iter()
+            .filter_map(|v| v.cells.last().copied())
+            .max()
+            .unwrap_or(0),
+        max_h_error: 0.0,
+        max_h_error_at: 0.0,
+        max_h_bar: 0.0,
+        delay_error: None,
+        h: Vec::new(),
+    };
+    for (&(t, h_n), v) in samples.iter().zip(&r.values) {
+        let e = (h_n - v.value).abs();
+        if e > out.max_h_error {
+            out.max_h_error = e;
+            out.max_h_error_at = t;
+        }
+        out.max_h_bar = out.max_h_bar.max(v.bar);
+        out.h.push([t, h_n, v.value, v.bar]);
+    }
+    out.delay_error = r
+        .values
+        .iter()
+        .find(|v| v.name == "T_d")
+        .zip(reference.trajectory.delay_time)
+        .map(|(v, t)| (t - v.value).abs());
+    Ok(out)
+}
 
 /// Refinement ratio between the three reference grids.
 pub const RATIO: usize = 2;
