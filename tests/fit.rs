@@ -224,13 +224,14 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
         assert!((r[4] - SIGMA).abs() < 1e-15);
     }
     assert!(synthetic.out.join("fit.png").is_file() && synthetic.out.join("fit.svg").is_file());
-    // The model's own grid error: the best fit on 120, 170 and 240 cells. Upwind's h converges
-    // slowly (docs/transport.md), so at 240 cells its GCI (1.5e-2 H measured) is far above the
-    // noise and the fit says so: the recovery above holds only because the data come from the
-    // same grid.
+    // The model's own grid error: its curve against the continuum of `gelcollapse reference`.
+    // Upwind's h converges slowly (docs/transport.md), so at 240 cells its error is far above
+    // the noise and the fit says so: the recovery above holds only because the data come from
+    // the same grid.
     let grid = &json["grid_error"];
-    assert_eq!(grid["cells"], serde_json::json!([120, 170, 240]));
-    let bar = grid["max_gci_h"].as_f64().unwrap();
+    assert_eq!(grid["method"], "continuum");
+    assert_eq!(grid["continuum_tol"], SIGMA / 20.0);
+    let bar = grid["max_error_h"].as_f64().unwrap();
     assert!((2e-3..0.1).contains(&bar), "{grid}");
     assert!((grid["ratio_to_sigma"].as_f64().unwrap() - bar / SIGMA).abs() < 1e-9 * bar / SIGMA);
     let at = grid["at_t"].as_f64().unwrap();
@@ -513,10 +514,10 @@ fn a_fit_on_the_material_grid_recovers_the_truth_with_a_grid_error_below_the_noi
     assert_within(&json, "phi_m", 0.7, 2.0, 0.05);
     assert_within(&json, "ell", default_ell(), 2.0, 0.1);
     assert_eq!(json["params"]["grid"], "material");
-    // Upwind on 240 fixed cells: a GCI of 1.5e-2 H, 15 times the noise (the test above); the
-    // material grid's on 200, 283 and 400 cells stays below the noise.
+    // Upwind on 240 fixed cells: an error of about 1e-2 H, 10 times the noise (the test
+    // above); the material grid's on 400 cells stays below the noise.
     let grid = &json["grid_error"];
-    assert_eq!(grid["cells"], serde_json::json!([200, 283, 400]));
+    assert_eq!(grid["method"], "continuum");
     assert!(grid["ratio_to_sigma"].as_f64().unwrap() < 0.5, "{grid}");
     assert!(!stderr.contains("carry a grid bias"), "{stderr}");
     // The time scale with the stress length, from 1.2e-5 m/s (truth 1e-5).

@@ -633,10 +633,13 @@ class Fit:
 
     @property
     def grid_error(self) -> Optional[Dict[str, Any]]:
-        """The model's discretisation error at the data's times: the best fit on N/2, N/sqrt(2)
-        and N cells, `max_gci_h` the largest GCI bar of h [H] (at `at_t`), `ratio_to_sigma` its ratio
-        to the data's median sigma (above 0.5 the fitted values carry a grid bias of the noise's
-        order: fit on more cells, best with transport="weno5"); None below 64 cells."""
+        """The model's discretisation error at the data's times: `max_error_h` [H] (at `at_t`)
+        is the largest |h_N - h| plus bar against the continuum of `reference()` to
+        `continuum_tol` (method "continuum"), or, where the material grid cannot resolve the
+        case, the largest GCI of the best fit on N/2, N/sqrt(2) and N cells (method "gci");
+        `ratio_to_sigma` is its ratio to the data's median sigma (above 0.5 the fitted values
+        carry a grid bias of the noise's order: fit on the material grid or on more cells);
+        None below 64 cells."""
         return self.summary["grid_error"]
 
     @property

@@ -56,11 +56,12 @@ def test_a_fit_from_arrays_equals_the_cli_fit_of_the_same_data_and_finds_the_tru
         assert abs(f.standard_errors[p["name"]] - p["standard_error"]) <= 1e-9 * p["standard_error"], p
     assert f.chi2_per_dof == pytest.approx(on_disk["chi2_per_dof"], rel=1e-10)
     assert f.summary["params"] == on_disk["params"]
-    # The model's grid error on 120, 170 and 240 cells, as the CLI reports it.
-    assert f.grid_error["cells"] == on_disk["grid_error"]["cells"] == [120, 170, 240]
-    assert f.grid_error["max_gci_h"] == pytest.approx(on_disk["grid_error"]["max_gci_h"], rel=1e-9)
+    # The model's grid error against the reference continuum, as the CLI reports it.
+    assert f.grid_error["method"] == on_disk["grid_error"]["method"] == "continuum"
+    assert f.grid_error["cells"] == on_disk["grid_error"]["cells"]
+    assert f.grid_error["max_error_h"] == pytest.approx(on_disk["grid_error"]["max_error_h"], rel=1e-9)
     # Every warning the CLI prints is in both outputs, the grid error's among them (upwind on 240
-    # cells: its GCI is many times the noise).
+    # cells: its error is many times the noise).
     assert f.warnings == on_disk["warnings"]
     assert sum("carry a grid bias" in w for w in f.warnings) == 1, f.warnings
     # The physics: the truth lies within 3 reported standard errors, and chi^2/dof is near 1.

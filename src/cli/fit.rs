@@ -220,11 +220,8 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     report(&result);
     if let Some(g) = &grid {
         crate::say!(
-            "  grid error of the model: GCI of h up to {:.2e} H (t = {:.4} t_s; N = {:?}), {:.2} \
-             of the median sigma",
-            g.max_bar,
-            g.at_t,
-            g.cells,
+            "  grid error of the model: {}, {:.2} of the median sigma",
+            g.describe(),
             g.ratio
         );
     }

@@ -117,12 +117,19 @@ pub fn json(
         // null: the grid is too coarse for three levels (fewer than 64 cells).
         "grid_error": grid.map(|g| json!({
             "cells": g.cells,
-            "max_gci_h": g.max_bar,
+            "max_error_h": g.max_bar,
             "at_t": g.at_t,
             "median_sigma": g.median_sigma,
             "ratio_to_sigma": g.ratio,
-            "method": "the best fit on N/2, N/sqrt(2) and N cells (CVODE at the fit's tolerances): \
-                       GCI_fine of h at each data time (Celik et al. 2008), as `converge`",
+            "continuum_tol": g.continuum_tol,
+            "method": g.method,
+            "how": if g.method == "continuum" {
+                "|h_N - h| + bar at each data time, h the continuum of `gelcollapse reference` \
+                 (material grid) to continuum_tol = median sigma / 20"
+            } else {
+                "the best fit on N/2, N/sqrt(2) and N cells (CVODE at the fit's tolerances): \
+                 GCI_fine of h at each data time (Celik et al. 2008), as `converge`"
+            },
         })),
         "optimiser": {
             "method": "Levenberg-Marquardt (crate levenberg-marquardt 0.14, MINPACK lmder \
