@@ -399,6 +399,7 @@ def converge(
     atol: Optional[float] = None,
     assumed_order: Optional[float] = None,
     jobs: Optional[int] = None,
+    cache: Any = True,
 ) -> Dict[str, Any]:
     """A grid-convergence study of one case, as `gelcollapse converge`; returns what
     converge.json holds: per observable (h(t) at the output times, T_d, linear speed, ...) its
@@ -406,8 +407,20 @@ def converge(
 
     cells: the grids, increasing, ratio >= 1.3 (default 500, 1000, 2000, 4000). The case's own
     `cells` is ignored. solver: "cvode" (default) or "ida", at rtol 1e-8 by default.
+    cache: True for the default folder of grid runs (shared with the command line), a folder
+    (str or pathlib.Path), or False for none: a study repeated or extended by grids runs only
+    the grids not held there (`grids[i]["cached"]` says which were read back).
     """
-    return json.loads(_forward(_native.converge, **locals()))
+    if cache is True:
+        folder, use = None, True
+    elif cache is False or cache is None:
+        folder, use = None, False
+    elif isinstance(cache, (str, os.PathLike)):
+        folder, use = os.fspath(cache), True
+    else:
+        raise TypeError(f"cache must be True, False or a folder, got {type(cache).__name__}")
+    args = {k: v for k, v in locals().items() if k not in ("cache", "folder", "use")}
+    return json.loads(_forward(_native.converge, **args, cache=folder, use_cache=use))
 
 
 def validate(

@@ -269,7 +269,7 @@ fn record_dict<'py>(py: Python<'py>, record: &RunRecord) -> PyResult<Bound<'py, 
 /// A grid-convergence study, as `gelcollapse converge` with the same flags; returns
 /// converge.json's text.
 #[pyfunction]
-#[pyo3(signature = (case, cells=None, t_end=None, times=None, solver=None, rtol=None, atol=None, assumed_order=None, jobs=None))]
+#[pyo3(signature = (case, cells=None, t_end=None, times=None, solver=None, rtol=None, atol=None, assumed_order=None, jobs=None, cache=None, use_cache=true))]
 #[allow(clippy::too_many_arguments)]
 fn converge(
     py: Python<'_>,
@@ -282,6 +282,8 @@ fn converge(
     atol: Option<f64>,
     assumed_order: Option<f64>,
     jobs: Option<usize>,
+    cache: Option<std::path::PathBuf>,
+    use_cache: bool,
 ) -> PyResult<String> {
     let params = params_from_toml(case)?;
     let args = ConvergeArgs {
@@ -296,14 +298,20 @@ fn converge(
         assumed_order,
         jobs,
         no_progress: true,
+        cache,
+        no_cache: !use_cache,
         folder: FolderArgs::default(),
     };
     let (study, _) = gelcollapse::cli::converge::resolve(&args).map_err(input_error)?;
     let jobs = gelcollapse::cli::converge::default_jobs(args.jobs, study.cells.len());
+    let dir = gelcollapse::cli::converge::cache_of(&args);
     let result = interruptible(py, |cancel| {
-        gelcollapse::convergence::run_study(&study, jobs, |_| Cancel(cancel))
+        gelcollapse::convergence::runs::run_summaries(&study, jobs, dir.as_deref(), |_| {
+            Cancel(cancel)
+        })
     })?;
-    let study = result.map_err(PyRuntimeError::new_err)?;
+    let summaries = result.map_err(PyRuntimeError::new_err)?;
+    let study = gelcollapse::convergence::runs::analyse(&study, &summaries);
     to_json(&gelcollapse::convergence::report::json_value(&study))
 }
 

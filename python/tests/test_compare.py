@@ -120,3 +120,15 @@ def test_a_cache_that_is_no_folder_is_a_type_error_and_makes_no_folder(tmp_path,
     with pytest.raises(TypeError, match="cache must be"):
         gc.compare(gc.Case(cells=32), [0.0, 1.0], [1.0, 0.9], cache=cache)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_converge_study_extended_by_a_grid_runs_only_that_grid(tmp_path):
+    cache = tmp_path / "runs"
+    first = gc.converge(gc.Case(), cells=[50, 100, 200], t_end=0.3, times=[0.3], cache=cache)
+    assert not any(g["cached"] for g in first["grids"])
+    more = gc.converge(gc.Case(), cells=[50, 100, 200, 400], t_end=0.3, times=[0.3], cache=str(cache))
+    assert [g["cached"] for g in more["grids"]] == [True, True, True, False]
+    assert more["observables"]["h(0.3)"]["values"][:3] == first["observables"]["h(0.3)"]["values"]
+    fresh = gc.converge(gc.Case(), cells=[50, 100, 200, 400], t_end=0.3, times=[0.3], cache=False)
+    assert not any(g["cached"] for g in fresh["grids"])
+    assert fresh["observables"]["h(0.3)"]["values"] == more["observables"]["h(0.3)"]["values"]
