@@ -194,6 +194,69 @@ fn config_file_keys_are_checked_and_flags_override_them() {
 }
 
 #[test]
+fn a_runs_summary_json_fed_back_as_config_runs_the_same_case_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("first");
+    common::gelcollapse()
+        .args([
+            "run", "--phi0", "0.3", "--u", "20", "--cells", "64", "--t-end", "0.5", "--solver",
+            "cvode", "--rtol", "1e-7", "--times", "0.1,0.3", "--out",
+        ])
+        .arg(&first)
+        .assert()
+        .success();
+    let summary = first.join("summary.json");
+    let recorded = common::read_json(&summary);
+    // summary.json itself, and its run.config alone as a TOML file.
+    let toml_record = dir.path().join("record.toml");
+    // TOML has no null: a key recorded as null (no fixed `dt`) is left out.
+    fn without_nulls(v: &serde_json::Value) -> serde_json::Value {
+        match v {
+            serde_json::Value::Object(m) => m
+                .iter()
+                .filter(|(_, x)| !x.is_null())
+                .map(|(k, x)| (k.clone(), without_nulls(x)))
+                .collect(),
+            other => other.clone(),
+        }
+    }
+    let config: toml::Value =
+        serde_json::from_value(without_nulls(&recorded["run"]["config"])).unwrap();
+    fs::write(&toml_record, toml::to_string(&config).unwrap()).unwrap();
+    for (name, record) in [("again", &summary), ("from_toml", &toml_record)] {
+        let again = dir.path().join(name);
+        common::gelcollapse()
+            .args(["run", "--config"])
+            .arg(record)
+            .arg("--out")
+            .arg(&again)
+            .assert()
+            .success();
+        let s = common::read_json(&again.join("summary.json"));
+        assert_eq!(s["run"]["id"], recorded["run"]["id"], "{name}");
+        assert_eq!(s["run"]["config"], recorded["run"]["config"], "{name}");
+        assert_eq!(s["params"], recorded["params"], "{name}");
+        assert_eq!(
+            s["results"]["h_at_output_times"], recorded["results"]["h_at_output_times"],
+            "{name}"
+        );
+        assert_eq!(
+            fs::read_to_string(again.join("interface.csv")).unwrap(),
+            fs::read_to_string(first.join("interface.csv")).unwrap(),
+            "{name}"
+        );
+    }
+    // A JSON file that is no record says what --config takes.
+    let other = dir.path().join("other.json");
+    fs::write(&other, "{\"phi0\": 0.3}").unwrap();
+    common::gelcollapse()
+        .args(["run", "--config"])
+        .arg(&other)
+        .assert()
+        .exits_saying(2, "a JSON file holding no run record");
+}
+
+#[test]
 fn a_run_writes_loadable_tables_and_a_summary_that_says_what_produced_it() {
     let (_dir, out) = common::temp_out("run");
     common::gelcollapse()

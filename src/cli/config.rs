@@ -47,6 +47,29 @@ macro_rules! config_file {
                 $($k: flags.$k.or(file.$k).unwrap_or(d.$k),)*
             }
         }
+
+        impl ConfigFile {
+            /// The configuration that runs `config` again: every parameter, the end time, the
+            /// output times and the solver settings set from it.
+            pub fn from_run_config(config: &RunConfig) -> Self {
+                let p = &config.params;
+                let s = &config.solver;
+                ConfigFile {
+                    $($r: Some(p.$r),)*
+                    $c: Some(p.$c),
+                    $($k: Some(p.$k.clone()),)*
+                    t_end: Some(config.t_end),
+                    times: Some(TimesEntry::List(config.times.clone())),
+                    solver: Some(s.kind),
+                    cfl: Some(s.cfl),
+                    dt: s.dt,
+                    rtol: Some(s.rtol),
+                    atol: Some(s.atol),
+                    max_steps: Some(s.max_steps),
+                    ..ConfigFile::default()
+                }
+            }
+        }
     };
 }
 crate::physics::params::physics_parameters!(config_file! {
@@ -65,7 +88,15 @@ crate::physics::params::physics_parameters!(config_file! {
 impl ConfigFile {
     /// Parses a configuration from TOML text; `origin` names it in errors. Every unknown key is
     /// named at once (the parser stops at the first), each with its line.
+    ///
+    /// A run's own record is a configuration too: summary.json as written (its `run.config`),
+    /// or that record alone (the keys `params`, `t_end`, `times`, `solver`), in JSON or TOML;
+    /// it runs the recorded case again, with the recorded end time, output times and solver
+    /// settings ([`ConfigFile::from_run_config`]).
     pub fn parse(text: &str, origin: &str) -> Result<Self, CliError> {
+        if let Some(record) = Self::record(text, origin)? {
+            return Ok(record);
+        }
         let unknown = Self::unknown_keys(text);
         if unknown.len() > 1 {
             let listed: Vec<String> = unknown
@@ -86,6 +117,35 @@ impl ConfigFile {
             )));
         }
         Self::parse_one(text, origin)
+    }
+
+    /// The configuration of a run's record ([`ConfigFile::parse`]), or None when `text` is no
+    /// record (an ordinary configuration, or no TOML at all: the TOML parser reports it).
+    fn record(text: &str, origin: &str) -> Result<Option<Self>, CliError> {
+        let value: serde_json::Value = match serde_json::from_str(text) {
+            Ok(v) => v,
+            Err(_) => match text.parse::<toml::Table>() {
+                Ok(table) => serde_json::to_value(table).unwrap_or_default(),
+                Err(_) => return Ok(None),
+            },
+        };
+        let json = text.trim_start().starts_with('{');
+        let record = match (value.pointer("/run/config"), value.get("params")) {
+            (Some(r), _) => r.clone(),
+            (None, Some(serde_json::Value::Object(_))) => value.clone(),
+            (None, _) if json => {
+                return Err(CliError::Input(format!(
+                    "invalid config {origin}: a JSON file holding no run record (`run.config`                      of a summary.json); a configuration is TOML, or a run's summary.json"
+                )))
+            }
+            (None, _) => return Ok(None),
+        };
+        let config: RunConfig = serde_json::from_value(record).map_err(|e| {
+            CliError::Input(format!(
+                "invalid config {origin}: not a run's record (`run.config` of a summary.json                  holds params, t_end, times and solver): {e}"
+            ))
+        })?;
+        Ok(Some(Self::from_run_config(&config)))
     }
 
     /// The top-level keys of `text` this configuration does not know, found by removing each
