@@ -60,7 +60,8 @@ pub struct Measurements {
     pub h: Vec<f64>,
     /// Standard deviation of each h [H], > 0, if the file gives it.
     pub sigma: Option<Vec<f64>>,
-    /// The file's line number of each row (1-based).
+    /// The file's line number of each row (1-based); for arrays ([`from_arrays`]), the
+    /// element's index.
     pub lines: Vec<usize>,
 }
 
@@ -85,11 +86,34 @@ pub struct DataProblem {
     pub reason: String,
 }
 
+/// What the rows of the data are, for messages: a file's lines, or the elements of arrays (a
+/// data set handed over from Python).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Rows {
+    /// The lines of a file (1-based, the header counted).
+    #[default]
+    Lines,
+    /// The elements of arrays (0-based indices; as text, element i is on line i + 2).
+    Elements,
+}
+
+impl Rows {
+    /// Row `line` of the text in words: "line 4", or "index 2" for arrays.
+    pub fn name(self, line: usize) -> String {
+        match self {
+            Rows::Lines => format!("line {line}"),
+            Rows::Elements => format!("index {}", line.saturating_sub(2)),
+        }
+    }
+}
+
 /// Every problem found in a data file (never empty).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub struct DataError {
     /// The file as named.
     pub file: String,
+    /// What its rows are.
+    pub rows: Rows,
     /// The problems, in file order (at most [`DataError::MAX_LISTED`]).
     pub problems: Vec<DataProblem>,
     /// Problems found beyond those listed.
@@ -103,6 +127,7 @@ impl DataError {
     fn whole(file: &str, reason: impl Into<String>) -> Self {
         Self {
             file: file.to_string(),
+            rows: Rows::Lines,
             problems: vec![DataProblem {
                 line: None,
                 reason: reason.into(),
@@ -119,7 +144,13 @@ impl fmt::Display for DataError {
                 writeln!(f)?;
             }
             match p.line {
-                Some(l) => write!(f, "invalid data {} line {l}: {}", self.file, p.reason)?,
+                Some(l) => write!(
+                    f,
+                    "invalid data {} {}: {}",
+                    self.file,
+                    self.rows.name(l),
+                    p.reason
+                )?,
                 None => write!(f, "invalid data {}: {}", self.file, p.reason)?,
             }
         }
@@ -143,6 +174,57 @@ pub fn load(path: &Path, units: DataUnits, case: &Units) -> Result<Measurements,
 pub fn parse(
     text: &str,
     file: &str,
+    units: DataUnits,
+    case: &Units,
+) -> Result<Measurements, DataError> {
+    parse_rows(text, file, Rows::Lines, units, case)
+}
+
+/// Validates data given as arrays (`t`, `h` and optionally `sigma`, one length), exactly as a
+/// file of the same numbers is checked; `label` names them in messages and each problem names
+/// its element's index. (Rust prints an f64 so that it parses back to the same number.)
+pub fn from_arrays(
+    t: &[f64],
+    h: &[f64],
+    sigma: Option<&[f64]>,
+    label: &str,
+    units: DataUnits,
+    case: &Units,
+) -> Result<Measurements, DataError> {
+    if t.len() != h.len() || sigma.is_some_and(|s| s.len() != t.len()) {
+        return Err(DataError::whole(
+            label,
+            format!(
+                "t, h and sigma must have one length: got {}, {} and {}",
+                t.len(),
+                h.len(),
+                sigma.map_or("none".to_string(), |s| s.len().to_string())
+            ),
+        ));
+    }
+    if t.is_empty() {
+        return Err(DataError::whole(label, "the arrays are empty"));
+    }
+    let mut text = String::from(if sigma.is_some() {
+        "t,h,sigma\n"
+    } else {
+        "t,h\n"
+    });
+    for i in 0..t.len() {
+        text += &match sigma {
+            Some(s) => format!("{},{},{}\n", t[i], h[i], s[i]),
+            None => format!("{},{}\n", t[i], h[i]),
+        };
+    }
+    let mut data = parse_rows(&text, label, Rows::Elements, units, case)?;
+    data.lines = (0..data.len()).collect();
+    Ok(data)
+}
+
+fn parse_rows(
+    text: &str,
+    file: &str,
+    rows_are: Rows,
     units: DataUnits,
     case: &Units,
 ) -> Result<Measurements, DataError> {
@@ -185,6 +267,7 @@ pub fn parse(
     let (Some(ti), Some(hi)) = (ti, hi) else {
         return Err(DataError {
             file: file.to_string(),
+            rows: rows_are,
             problems,
             more: 0,
         });
@@ -192,6 +275,7 @@ pub fn parse(
     if !problems.is_empty() {
         return Err(DataError {
             file: file.to_string(),
+            rows: rows_are,
             problems,
             more: 0,
         });
@@ -257,8 +341,9 @@ pub fn parse(
             Ok(t) => {
                 if let Some((tp, lp)) = previous.filter(|&(tp, _)| t <= tp) {
                     bad(format!(
-                        "t = {t} {t_unit} is not after t = {tp} {t_unit} of line {lp}: times \
-                         must increase strictly"
+                        "t = {t} {t_unit} is not after t = {tp} {t_unit} of {}: times must \
+                         increase strictly",
+                        rows_are.name(lp)
                     ));
                     ok = false;
                 } else {
@@ -360,6 +445,7 @@ pub fn parse(
         problems.truncate(DataError::MAX_LISTED);
         Err(DataError {
             file: file.to_string(),
+            rows: rows_are,
             problems,
             more,
         })
@@ -393,6 +479,42 @@ mod tests {
         let text = "t,h\n0,0.05\n5000,0.9\n6000,0.03\n";
         let e = parse(text, "d.csv", DataUnits::Si, &units()).unwrap_err();
         assert!(!e.to_string().contains("natural"), "{e}");
+    }
+
+    #[test]
+    fn problems_of_arrays_name_the_index_not_a_line() {
+        let e = from_arrays(
+            &[0.5, 1.0, 0.7],
+            &[0.9, 0.8, f64::NAN],
+            None,
+            "(the arrays given to fit())",
+            DataUnits::Natural,
+            &units(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("(the arrays given to fit()) index 2: t = 0.7 t_s is not after t = 1 t_s of index 1"),
+            "{e}"
+        );
+        assert!(e.contains("index 2: h = NaN is not a finite number"), "{e}");
+        assert!(!e.contains("line"), "{e}");
+        let m = from_arrays(
+            &[0.5, 1.0],
+            &[0.9, 0.8],
+            Some(&[1e-3, 1e-3]),
+            "a",
+            DataUnits::Natural,
+            &units(),
+        )
+        .unwrap();
+        assert_eq!((m.t, m.lines), (vec![0.5, 1.0], vec![0, 1]));
+        let e =
+            from_arrays(&[0.5], &[0.9, 0.8], None, "a", DataUnits::Natural, &units()).unwrap_err();
+        assert!(
+            e.to_string().contains("one length: got 1, 2 and none"),
+            "{e}"
+        );
     }
 
     fn units() -> Units {
