@@ -188,6 +188,37 @@ fn a_fit_of_phi0_phi_m_and_ell_recovers_the_truth_within_two_standard_errors() {
     assert_eq!(json["dof"], 37);
     let corr = json["correlation"].as_array().unwrap();
     assert_eq!(corr.len(), 3);
+    // The correlations by name (every pair, strongest first) and lmfit's AIC and BIC, in
+    // fit.json and in the report.
+    let pairs = json["correlations"].as_array().unwrap();
+    assert_eq!(pairs.len(), 3);
+    let (i, j) = (0, 1);
+    let phi0_phi_m = pairs
+        .iter()
+        .find(|p| p["parameters"] == serde_json::json!(["phi0", "phi_m"]))
+        .unwrap();
+    assert_eq!(phi0_phi_m["value"], corr[i][j]);
+    let rho = |p: &serde_json::Value| p["value"].as_f64().unwrap().abs();
+    assert!(pairs.windows(2).all(|w| rho(&w[0]) >= rho(&w[1])));
+    let (m, chi2) = (40.0_f64, json["chi2"].as_f64().unwrap());
+    let aic = json["aic"].as_f64().unwrap();
+    let bic = json["bic"].as_f64().unwrap();
+    assert!((aic - (m * (chi2 / m).ln() + 6.0)).abs() < 1e-9, "{aic}");
+    assert!(
+        (bic - (m * (chi2 / m).ln() + 3.0 * m.ln())).abs() < 1e-9,
+        "{bic}"
+    );
+    let out = &synthetic.stdout;
+    for expected in [
+        "[[Fit Statistics]]",
+        "chi^2/dof",
+        &format!("AIC                = {aic:.3}"),
+        "[[Variables]]",
+        "[[Correlations]] (unreported correlations are below 0.1)",
+        "C(phi0, phi_m)",
+    ] {
+        assert!(out.contains(expected), "{expected:?} missing from\n{out}");
+    }
     for (i, row) in corr.iter().enumerate() {
         let r = row.as_array().unwrap();
         assert!((r[i].as_f64().unwrap() - 1.0).abs() < 1e-12);

@@ -217,86 +217,13 @@ pub fn execute(args: &FitArgs) -> Result<(), CliError> {
     let written = fitting::output::write(&result, &data, &source, &settings, grid.as_ref(), &out)
         .map_err(CliError::Failed)?;
     claim.finish(&written)?;
-    report(&result);
-    if let Some(g) = &grid {
-        crate::say!(
-            "  grid error of the model: GCI of h up to {:.2e} H (t = {:.4} t_s; N = {:?}), {:.2} \
-             of the median sigma",
-            g.max_bar,
-            g.at_t,
-            g.cells,
-            g.ratio
-        );
+    let summary = fitting::output::json(&result, &data, &source, &settings, grid.as_ref());
+    for line in fitting::output::report(&summary, false).lines() {
+        crate::say!("{line}");
+    }
+    for w in &result.warnings {
+        crate::warn_line!("warning: {w}");
     }
     crate::say!("results in {}", out.display());
     Ok(())
-}
-
-/// The report on the terminal.
-fn report(r: &fitting::FitResult) {
-    crate::say!(
-        "fit of {} to {} points: {} iterations, {} model runs, {:.2} s ({})",
-        r.free
-            .iter()
-            .map(|q| q.name())
-            .collect::<Vec<_>>()
-            .join(", "),
-        r.h_model.len(),
-        r.iterations,
-        r.evaluations,
-        r.wall.as_secs_f64(),
-        r.termination
-    );
-    for (j, q) in r.free.iter().enumerate() {
-        let v = r.values[j];
-        match r.standard_errors[j] {
-            Some(se) => crate::say!(
-                "  {:6} = {v:.6e} +- {se:.2e} {} ({:.2}%), start {:.6e}",
-                q.name(),
-                q.unit(),
-                100.0 * se / v.abs(),
-                r.start_values[j]
-            ),
-            None => crate::say!(
-                "  {:6} = {v:.6e} {}: not determined by h(t) at these times",
-                q.name(),
-                q.unit()
-            ),
-        }
-    }
-    if let (ell, Some(se)) = r.ell() {
-        if !r.free.contains(&fitting::FitParameter::Ell) {
-            crate::say!("  ell    = {ell:.6e} +- {se:.2e} H (derived)");
-        }
-    }
-    crate::say!(
-        "  chi^2 = {:.4e}, dof = {}, chi^2/dof = {:.4}{}",
-        r.chi2,
-        r.dof,
-        r.chi2_per_dof(),
-        if r.weighted {
-            ""
-        } else {
-            " [H^2: no sigma column, unit weights]"
-        }
-    );
-    if let Some(c) = &r.correlation {
-        if r.free.len() > 1 {
-            crate::say!("  correlation:");
-            for (q, row) in r.free.iter().zip(c) {
-                let row: Vec<String> = row.iter().map(|x| format!("{x:+.3}")).collect();
-                crate::say!("    {:6} {}", q.name(), row.join(" "));
-            }
-        }
-    }
-    if r.condition_number.is_finite() {
-        crate::say!(
-            "  condition number {:.3e}; weakest combination {}",
-            r.condition_number,
-            r.weakest_combination()
-        );
-    }
-    for w in &r.warnings {
-        crate::warn_line!("warning: {w}");
-    }
 }

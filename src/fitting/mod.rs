@@ -153,6 +153,33 @@ impl FitResult {
         self.chi2 / self.dof as f64
     }
 
+    /// Akaike's and the Bayesian information criterion, (AIC, BIC), as lmfit defines them for
+    /// a least-squares fit (its `fit_report`): -2 ln L = m ln(chi^2/m) (Gaussian errors of one
+    /// unknown scale), AIC = -2 ln L + 2k, BIC = -2 ln L + k ln m, m points, k free parameters
+    /// [-]. Only differences between fits to the same data mean anything.
+    pub fn information_criteria(&self) -> (f64, f64) {
+        let m = self.h_model.len() as f64;
+        let k = self.free.len() as f64;
+        let neg2_log_l = m * (self.chi2 / m).ln();
+        (neg2_log_l + 2.0 * k, neg2_log_l + k * m.ln())
+    }
+
+    /// Every pair of free parameters with its correlation, strongest |rho| first (empty when
+    /// the correlation is undetermined).
+    pub fn correlation_pairs(&self) -> Vec<(&'static str, &'static str, f64)> {
+        let Some(c) = &self.correlation else {
+            return Vec::new();
+        };
+        let mut pairs = Vec::new();
+        for (i, a) in self.free.iter().enumerate() {
+            for (j, b) in self.free.iter().enumerate().skip(i + 1) {
+                pairs.push((a.name(), b.name(), c[i][j]));
+            }
+        }
+        pairs.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
+        pairs
+    }
+
     /// The weakest combination, in words: "0.64 dphi0/phi0 + 0.77 dphi_m/phi_m" (the right
     /// singular vector of the smallest singular value, largest component positive).
     pub fn weakest_combination(&self) -> String {

@@ -71,6 +71,12 @@ pub fn json(
         .collect();
     let (ell, ell_se) = result.ell();
     let names: Vec<&str> = result.free.iter().map(|q| q.name()).collect();
+    let (aic, bic) = result.information_criteria();
+    let pairs: Vec<Value> = result
+        .correlation_pairs()
+        .into_iter()
+        .map(|(a, b, rho)| json!({"parameters": [a, b], "value": rho}))
+        .collect();
     json!({
         "program": "gelcollapse",
         "command": "fit",
@@ -98,10 +104,17 @@ pub fn json(
             "t_s": best_units.time_s,
         },
         "covariance": result.covariance,
+        // Rows and columns in the order of `free`; `correlations` names every pair.
         "correlation": result.correlation,
+        "correlations": pairs,
         "chi2": result.chi2,
         "dof": result.dof,
         "chi2_per_dof": result.chi2_per_dof(),
+        "aic": aic.is_finite().then_some(aic),
+        "bic": bic.is_finite().then_some(bic),
+        "information_criteria": "AIC = m ln(chi2/m) + 2k, BIC = m ln(chi2/m) + k ln m (m points, \
+                                 k free parameters; lmfit's definitions): compare fits to the \
+                                 same data only",
         "standard_errors": "sqrt(diag((J^T W J)^-1) chi2/dof), J = dh/dq at the best fit, \
                             W = diag(1/sigma^2) (sigma = 1 H without a sigma column)",
         "conditioning": {
@@ -143,6 +156,173 @@ pub fn json(
         },
         "wall_s": result.wall.as_secs_f64(),
     })
+}
+
+/// Correlations weaker than this are left out of [`report`] (lmfit's `min_correl` default).
+pub const REPORT_MIN_CORRELATION: f64 = 0.1;
+
+/// The report of a fit, from fit.json's content ([`json`]): the text `gelcollapse fit`
+/// prints and Python's `Fit.report()` returns, in the spirit of lmfit's `fit_report`: the fit
+/// statistics (points, free parameters, chi^2, chi^2/dof, AIC, BIC), each value with its
+/// standard error and relative error, the correlations above [`REPORT_MIN_CORRELATION`] by
+/// name, the conditioning, the model's grid error and (with `warnings`) every warning.
+pub fn report(fit: &Value, warnings: bool) -> String {
+    use std::fmt::Write;
+    let num = |v: &Value| v.as_f64();
+    let mut out = String::new();
+    let names: Vec<&str> = fit["free"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|n| n.as_str()).collect())
+        .unwrap_or_default();
+    let opt = &fit["optimiser"];
+    let _ = writeln!(
+        out,
+        "fit of {} to {} points: {} iterations, {} model runs, {:.2} s ({})",
+        names.join(", "),
+        fit["data"]["points"],
+        opt["iterations"],
+        opt["model_runs"],
+        num(&fit["wall_s"]).unwrap_or(f64::NAN),
+        opt["termination"].as_str().unwrap_or("")
+    );
+    let _ = writeln!(out, "[[Fit Statistics]]");
+    let stat = |out: &mut String, label: &str, value: String| {
+        let _ = writeln!(out, "    {label:<18} = {value}");
+    };
+    let sci = |v: &Value, digits: usize| match v.as_f64() {
+        Some(x) => format!("{x:.digits$e}"),
+        None => "undetermined".to_string(),
+    };
+    stat(&mut out, "data points", fit["data"]["points"].to_string());
+    stat(&mut out, "free parameters", names.len().to_string());
+    stat(&mut out, "dof", fit["dof"].to_string());
+    let weighted = fit["data"]["weighted"].as_bool().unwrap_or(false);
+    stat(
+        &mut out,
+        "chi^2",
+        format!(
+            "{}{}",
+            sci(&fit["chi2"], 4),
+            if weighted {
+                ""
+            } else {
+                " [H^2: no sigma column, unit weights]"
+            }
+        ),
+    );
+    stat(
+        &mut out,
+        "chi^2/dof",
+        format!(
+            "{:.4} (reduced chi^2)",
+            num(&fit["chi2_per_dof"]).unwrap_or(f64::NAN)
+        ),
+    );
+    let fixed = |v: &Value| {
+        v.as_f64()
+            .map_or("undetermined".into(), |x| format!("{x:.3}"))
+    };
+    stat(&mut out, "AIC", fixed(&fit["aic"]));
+    stat(&mut out, "BIC", fixed(&fit["bic"]));
+    let _ = writeln!(out, "[[Variables]]");
+    for p in fit["parameters"].as_array().into_iter().flatten() {
+        let name = p["name"].as_str().unwrap_or("");
+        let unit = p["unit"].as_str().unwrap_or("");
+        let unit = if unit.is_empty() || unit == "-" {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        let value = num(&p["value"]).unwrap_or(f64::NAN);
+        let start = num(&p["start"]).unwrap_or(f64::NAN);
+        match (
+            num(&p["standard_error"]),
+            num(&p["relative_standard_error"]),
+        ) {
+            (Some(se), rel) => {
+                let rel = rel.map_or(String::new(), |r| format!(" ({:.2}%)", 100.0 * r));
+                let _ = writeln!(
+                    out,
+                    "    {name:<6} = {value:.6e} +- {se:.2e}{unit}{rel}, start {start:.6e}"
+                );
+            }
+            (None, _) => {
+                let _ = writeln!(
+                    out,
+                    "    {name:<6} = {value:.6e}{unit}: not determined by h(t) at these times, \
+                     start {start:.6e}"
+                );
+            }
+        }
+    }
+    if !names.contains(&"ell") {
+        if let (Some(ell), Some(se)) = (
+            num(&fit["derived"]["ell"]),
+            num(&fit["derived"]["ell_standard_error"]),
+        ) {
+            let _ = writeln!(out, "    ell    = {ell:.6e} +- {se:.2e} H (derived)");
+        }
+    }
+    if names.len() > 1 {
+        let strong: Vec<(String, f64)> = fit["correlations"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|c| {
+                let pair = c["parameters"].as_array()?;
+                let rho = c["value"].as_f64()?;
+                Some((
+                    format!("C({}, {})", pair.first()?.as_str()?, pair.get(1)?.as_str()?),
+                    rho,
+                ))
+            })
+            .filter(|(_, rho)| rho.abs() > REPORT_MIN_CORRELATION)
+            .collect();
+        if fit["correlation"].is_null() {
+            let _ = writeln!(out, "[[Correlations]] undetermined");
+        } else {
+            let _ = writeln!(
+                out,
+                "[[Correlations]] (unreported correlations are below {REPORT_MIN_CORRELATION})"
+            );
+            for (pair, rho) in strong {
+                let _ = writeln!(out, "    {pair:<18} = {rho:+.4}");
+            }
+        }
+    }
+    let cond = &fit["conditioning"];
+    if let Some(c) = num(&cond["condition_number"]) {
+        let _ = writeln!(
+            out,
+            "[[Conditioning]]\n    condition number {c:.3e}; weakest combination {}",
+            cond["weakest_combination"].as_str().unwrap_or("")
+        );
+    }
+    let g = &fit["grid_error"];
+    if !g.is_null() {
+        let _ = writeln!(
+            out,
+            "[[Grid error]]\n    grid error of the model: GCI of h up to {} H (t = {:.4} t_s; N = {}), {:.2} of the median \
+             sigma",
+            sci(&g["max_gci_h"], 2),
+            num(&g["at_t"]).unwrap_or(f64::NAN),
+            g["cells"],
+            num(&g["ratio_to_sigma"]).unwrap_or(f64::NAN)
+        );
+    }
+    let listed: Vec<&str> = fit["warnings"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|w| w.as_str())
+        .collect();
+    if warnings && !listed.is_empty() {
+        let _ = writeln!(out, "[[Warnings]]");
+        for w in listed {
+            let _ = writeln!(out, "    {w}");
+        }
+    }
+    out
 }
 
 /// The model h(t) of the best fit at `n` times from 0 to `t_max` [t_s of the starting case].
