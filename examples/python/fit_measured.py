@@ -26,7 +26,7 @@ def main() -> None:
     truth = gc.Case(cells=CELLS)
     t_s = truth.height / truth.stokes_speed  # the Stokes time H / v_s [s]
     times = np.linspace(0.1, 4.0, 40)  # [t_s]
-    exact = gc.run(truth, solver="cvode", rtol=1e-9, atol=1e-12, t_end=4.0, times=times).h_times
+    exact = gc.run(truth, solver="cvode", rtol=1e-9, atol=1e-12, t_end=4.0, times=times).h_at_output_times
     rng = np.random.default_rng(2026)
     h_m = np.minimum(exact * truth.height + NOISE_M * rng.standard_normal(times.size), truth.height)
     t_sec = times * t_s
@@ -47,13 +47,15 @@ def main() -> None:
     for name, want in (("phi0", 0.25), ("phi_m", 0.7), ("ell", ell_truth)):
         v, e = f.values[name], f.standard_errors[name]
         print(f"  {name:6} {want:10.5f} {v:10.5f} {e:9.2e} {(v - want) / e:17.2f}")
-    print(f"  correlation(phi0, phi_m) = {f.correlation[0, 1]:+.4f}")
+    print(f"  correlation(phi0, phi_m) = {f.correlation['phi0', 'phi_m']:+.4f}")
     g = f.grid_error
     print(f"  grid error of the model: GCI of h up to {g['max_gci_h']:.2e} H on {g['cells']} cells"
           f" = {g['ratio_to_sigma']:.1f} sigma (the data here come from the same grid; real data"
           " would see this bias)")
     for w in f.warnings:
         print("  warning:", w)
+    print("\nthe whole report (Fit.report(), as `gelcollapse fit` prints it):")
+    print(f.report())
 
     try:
         import matplotlib

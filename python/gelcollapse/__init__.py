@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+import warnings as _warnings
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -26,10 +27,12 @@ from . import _native
 __all__ = [
     "Case",
     "CaseError",
+    "Correlation",
     "Fit",
     "Result",
     "Sensitivity",
     "SolverError",
+    "SweepTable",
     "compare",
     "converge",
     "fit",
@@ -37,6 +40,7 @@ __all__ = [
     "reference",
     "run",
     "sensitivity",
+    "sweep",
     "validate",
     "__version__",
 ]
@@ -47,6 +51,15 @@ __version__: str = _native.version()
 def __dir__() -> List[str]:
     """The public names only (PEP 562): dir(gelcollapse) shows no imports."""
     return sorted(__all__)
+
+
+def _renamed(old: str, new: str) -> None:
+    """Warns that `old` is the deprecated spelling of `new` (the name of the JSON outputs)."""
+    _warnings.warn(
+        f"`{old}` is deprecated: use `{new}`, the name summary.json and the other JSON outputs use",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 _CASE_FIELDS = (
     "phi0",
@@ -224,25 +237,32 @@ def _toml(fields: Dict[str, Any]) -> str:
 class Result:
     """One run's results, in natural units (t in t_s, z and h in H).
 
-    Arrays (float64, C order):
+    Names are those of summary.json. Arrays (float64, C order):
     - `t`, `h`, `h_scaled`: the interface after every solver step; h_scaled = (h - h_inf) /
       (H - h_inf) with h_inf = phi0 / phi_m;
-    - `times`: the output times; `h_times`: h at each output time (from that profile);
-    - `z`: cell centres, `profiles`: phi at the output times (len(times) x cells);
-    - `z_faces`, `velocity`: the colloid velocity [v_s] on the faces (len(times) x (cells + 1));
+    - `output_times`: the output times (summary.json's run.output_times); `h_at_output_times`: h
+      at each output time, from that profile (results.h_at_output_times);
+    - `z`: cell centres, `profiles`: phi at the output times (len(output_times) x cells);
+    - `z_faces`, `velocity`: the colloid velocity [v_s] on the faces (len(output_times) x
+      (cells + 1));
     - on the material grid (`Case(grid="material")`), `profiles` and `velocity` are resampled to
-      the uniform cells, and `material_faces` (len(times) x (cells + 1)) [H] and `material_phi`
-      (len(times) x cells) hold the material cells themselves; None on the fixed grid.
+      the uniform cells, and `material_faces` (len(output_times) x (cells + 1)) [H] and
+      `material_phi` (len(output_times) x cells) hold the material cells themselves; None on the
+      fixed grid.
 
-    `summary` is the dict that `gelcollapse run` writes to summary.json for the same case.
+    Scalars: `T_d`, `h_final`, `mass_error`, `t_reached` (summary.json's results). `summary` is
+    the dict that `gelcollapse run` writes to summary.json for the same case.
+
+    Deprecated spellings, which still work and warn (DeprecationWarning): `times` for
+    `output_times`, `h_times` for `h_at_output_times`, `delay_time` for `T_d`.
     """
 
     __slots__ = (
         "t",
         "h",
         "h_scaled",
-        "times",
-        "h_times",
+        "output_times",
+        "h_at_output_times",
         "z",
         "z_faces",
         "profiles",
@@ -255,7 +275,8 @@ class Result:
     )
 
     def __init__(self, raw: Dict[str, Any]):
-        for name in ("t", "h", "h_scaled", "times", "h_times", "z", "z_faces", "profiles", "velocity"):
+        raw = dict(raw, output_times=raw["times"], h_at_output_times=raw["h_times"])
+        for name in ("t", "h", "h_scaled", "output_times", "h_at_output_times", "z", "z_faces", "profiles", "velocity"):
             setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
         for name in ("material_faces", "material_phi"):
             value = raw.get(name)
@@ -270,29 +291,54 @@ class Result:
         return self.summary["results"]["h_final"]
 
     @property
-    def delay_time(self) -> Optional[float]:
-        """T_d [t_s], or None when the interface never left H (summary.json's results.T_d)."""
+    def T_d(self) -> Optional[float]:
+        """The delay time T_d [t_s], or None when the interface never left H (summary.json's
+        results.T_d; its convention in results.T_d_convention)."""
         return self.summary["results"]["T_d"]
 
     @property
+    def delay_time(self) -> Optional[float]:
+        """Deprecated spelling of `T_d` (warns)."""
+        _renamed("Result.delay_time", "Result.T_d")
+        return self.T_d
+
+    @property
+    def times(self) -> np.ndarray:
+        """Deprecated spelling of `output_times` (warns)."""
+        _renamed("Result.times", "Result.output_times")
+        return self.output_times
+
+    @property
+    def h_times(self) -> np.ndarray:
+        """Deprecated spelling of `h_at_output_times` (warns)."""
+        _renamed("Result.h_times", "Result.h_at_output_times")
+        return self.h_at_output_times
+
+    @property
     def mass_error(self) -> float:
-        """|mean(phi) - phi0| / phi0 in the final state."""
+        """|mean(phi) - phi0| / phi0 in the final state (summary.json's results.mass_error)."""
         return self.summary["results"]["mass_error"]
 
     def to_pandas(self):
         """The interface trace as a pandas DataFrame with columns t, h, h_scaled (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError as e:  # pragma: no cover - depends on the environment
-            raise ImportError("Result.to_pandas needs pandas: pip install pandas") from e
+        pd = _pandas("Result.to_pandas")
         return pd.DataFrame({"t": self.t, "h": self.h, "h_scaled": self.h_scaled})
 
     def __repr__(self) -> str:
         status = self.summary["results"]["status"]
         return (
             f"<gelcollapse.Result {status}: t_reached={self.t_reached:.6g} t_s, "
-            f"h_final={self.h_final:.6g} H, {len(self.times)} profiles x {self.profiles.shape[1]} cells>"
+            f"h_final={self.h_final:.6g} H, {len(self.output_times)} profiles x {self.profiles.shape[1]} cells>"
         )
+
+
+def _pandas(what: str) -> Any:
+    """pandas, imported when first needed (it is optional), or an ImportError saying so."""
+    try:
+        import pandas
+    except ImportError as e:
+        raise ImportError(f"{what} needs pandas, which is not installed: pip install pandas") from e
+    return pandas
 
 
 # Keywords whose values are whole numbers (grids, counts): given as floats they must be integral.
@@ -303,7 +349,7 @@ def _plain(name: str, value: Any) -> Any:
     """A keyword's value as the native module takes it: numpy scalars and arrays become Python
     floats, ints and lists; paths (pathlib.Path) strings; None (the CLI's default), bools and
     strings stay as they are."""
-    if value is None or isinstance(value, (bool, str)):
+    if value is None or isinstance(value, (bool, str)) or name == "axes":
         return value
     if isinstance(value, os.PathLike):
         return os.fspath(value)
@@ -387,6 +433,136 @@ def run(
     if result.failure is not None:
         raise SolverError(result.failure, result.t_reached, result)
     return result
+
+
+class SweepTable:
+    """The results of a `sweep`: one row per case, in the order of the grid (first axis
+    outermost), with the columns of the `sweep.csv` that `gelcollapse sweep` writes.
+
+    - `columns`: the column names: `case`, `status`, every parameter (phi0, u, phi_m, ...,
+      cells, transport, limiter), `t_end`, `solver`, `rtol`, `cfl`, the derived scales (zeta,
+      V_g, tau_d, c_U, h_inf, T_d_theory) and the observables (T_d, T_d_over_theory,
+      linear_speed, ..., h_final, mass_error, t_reached, steps, rhs_evals, error), spelled as
+      summary.json spells them; plus `grid`;
+    - `table[name]`: a column as a numpy array: float64 for numbers (nan where a case has no
+      value, e.g. T_d of a gel that never fell), int64 for `case`, `cells`, `steps` and
+      `rhs_evals` (float64 if a value is missing), object (str or None) for text;
+    - `parameters`: the names of the swept axes; `len(table)`: the number of cases;
+    - `output_times` [t_s] (shared by every case) and `h_at_output_times` (cases x times) [H];
+    - `summaries`: each case's summary.json as a dict; `to_pandas()`: a DataFrame (needs pandas);
+      `to_dict()`: {column: array}.
+    """
+
+    __slots__ = ("columns", "parameters", "summaries", "jobs", "_data")
+
+    _INTEGER = frozenset({"case", "cells", "steps", "rhs_evals"})
+    _TEXT = frozenset({"status", "transport", "limiter", "solver", "compaction_law", "error", "grid"})
+
+    def __init__(self, raw: Dict[str, Any], parameters: Sequence[str]):
+        self.columns: List[str] = list(raw["columns"]) + ["grid"]
+        self.parameters: List[str] = list(parameters)
+        self.summaries: List[Dict[str, Any]] = raw["summaries"]
+        self.jobs: int = raw["jobs"]
+        rows = [list(r) + [s["params"].get("grid")] for r, s in zip(raw["rows"], self.summaries)]
+        self._data: Dict[str, np.ndarray] = {}
+        for j, name in enumerate(self.columns):
+            values = [r[j] for r in rows]
+            numeric = name not in self._TEXT and all(
+                v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)) for v in values
+            )
+            if numeric and name in self._INTEGER and all(isinstance(v, int) for v in values):
+                self._data[name] = np.asarray(values, dtype=np.int64)
+            elif numeric:
+                self._data[name] = np.asarray([np.nan if v is None else v for v in values], dtype=np.float64)
+            else:
+                column = np.empty(len(values), dtype=object)
+                column[:] = values
+                self._data[name] = column
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self._data[name]
+        except KeyError:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(self.columns)}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._data
+
+    def __len__(self) -> int:
+        return len(self.summaries)
+
+    @property
+    def output_times(self) -> np.ndarray:
+        """The output times [t_s] of every case (summary.json's run.output_times)."""
+        if not self.summaries:
+            return np.zeros(0)
+        return np.asarray(self.summaries[0]["run"]["output_times"], dtype=np.float64)
+
+    @property
+    def h_at_output_times(self) -> np.ndarray:
+        """h at the output times [H], one row per case (cases x output times; a failed case's row
+        is shorter and padded with nan)."""
+        rows = [s["results"]["h_at_output_times"] for s in self.summaries]
+        width = max((len(r) for r in rows), default=0)
+        return np.asarray([list(r) + [np.nan] * (width - len(r)) for r in rows], dtype=np.float64)
+
+    def to_dict(self) -> Dict[str, np.ndarray]:
+        """Every column, {name: array}."""
+        return dict(self._data)
+
+    def to_pandas(self):
+        """The table as a pandas DataFrame, one row per case (needs pandas)."""
+        pd = _pandas("SweepTable.to_pandas")
+        return pd.DataFrame(self.to_dict(), columns=self.columns)
+
+    def __repr__(self) -> str:
+        axes = " x ".join(f"{p} ({len(np.unique(self._data[p]))})" for p in self.parameters) or "no axis"
+        failed = int(np.sum(self._data["status"] != "completed")) if len(self) else 0
+        return f"<gelcollapse.SweepTable of {len(self)} cases over {axes}; {failed} not completed>"
+
+
+def sweep(
+    case: Case,
+    axes: Mapping[str, Sequence[float]],
+    jobs: Optional[int] = None,
+    solver: Optional[str] = None,
+    t_end: Optional[float] = None,
+    times: Optional[Sequence[float]] = None,
+    rtol: Optional[float] = None,
+    atol: Optional[float] = None,
+    cfl: Optional[float] = None,
+    dt: Optional[float] = None,
+    max_steps: Optional[int] = None,
+    log_times: Optional[bool] = None,
+) -> SweepTable:
+    """Runs every case of a grid in parallel, as `gelcollapse sweep` does, and returns a
+    `SweepTable` (one row per case, columns per parameter and observable).
+
+    axes: {name: values}, e.g. {"u": [10, 20, 30], "phi0": [0.1, 0.2]}: the cases are the
+    Cartesian product over `case`, the first axis outermost; names are the numeric fields of
+    `Case` (phi0, u, phi_m, z_max, k0, height, stokes_speed, l_r, a0, cells). Each case runs
+    exactly as `run(case.replace(**values), ...)` with the same settings would (the same
+    defaults and grid choice, the same numbers), `jobs` at once (default: the cores, at most
+    the number of cases) with the GIL released, so other Python threads go on meanwhile. A case
+    whose solver fails is a row with status "failed" and its `error`; a bad case raises
+    `CaseError` before anything runs. Ctrl-C stops every case between two steps
+    (KeyboardInterrupt).
+    """
+    keywords = dict(locals())
+    del keywords["case"], keywords["axes"]
+    if not isinstance(axes, Mapping):
+        raise TypeError(f"axes must be a mapping {{name: values}}, not {type(axes).__name__}")
+    pairs = []
+    for name, values in axes.items():
+        if not isinstance(name, str):
+            raise TypeError(f"axis names are strings, not {name!r}")
+        array = np.atleast_1d(np.asarray(values, dtype=np.float64))
+        if array.ndim != 1:
+            raise CaseError(f"sweep axis `{name}` must be a 1-D list of values, got shape {array.shape}")
+        pairs.append((name, [float(v) for v in array]))
+    keywords["axes"] = pairs
+    raw = _forward(_native.sweep, case, **keywords)
+    return SweepTable(json.loads(raw), [name for name, _ in pairs])
 
 
 def converge(
@@ -488,7 +664,8 @@ class Sensitivity:
 
     - `t` [t_s], `h` [H]: the output times and h there;
     - `parameters`: the names, in the order of the columns;
-    - `scaled`: p dh/dp [H] (len(t) x parameters): the change of h for a relative change of p;
+    - `scaled_sensitivity`: p dh/dp [H] (len(t) x parameters): the change of h for a relative
+      change of p (sensitivity.json's name; `scaled` is its deprecated spelling, which warns);
     - `singular_values`, `vectors`: the identifiability summary of `scaled` (a vector with a
       small singular value is a combination of relative changes that h(t) hardly sees);
     - `relative_standard_errors`: per name, the relative standard error a fit to h(t) at these
@@ -496,27 +673,39 @@ class Sensitivity:
     - `summary`: the dict that sensitivity.json holds.
     """
 
-    __slots__ = ("t", "h", "scaled", "summary")
+    __slots__ = ("t", "h", "scaled_sensitivity", "summary")
 
     def __init__(self, raw: Dict[str, Any]):
         self.summary: Dict[str, Any] = json.loads(raw["summary"])
-        for name in ("t", "h", "scaled"):
+        for name in ("t", "h"):
             setattr(self, name, np.ascontiguousarray(raw[name], dtype=np.float64))
+        self.scaled_sensitivity = np.ascontiguousarray(raw["scaled"], dtype=np.float64)
+
+    @property
+    def scaled(self) -> np.ndarray:
+        """Deprecated spelling of `scaled_sensitivity` (warns)."""
+        _renamed("Sensitivity.scaled", "Sensitivity.scaled_sensitivity")
+        return self.scaled_sensitivity
 
     @property
     def parameters(self) -> List[str]:
+        """The parameters' names, in the order of the columns of `scaled_sensitivity`."""
         return [p["name"] for p in self.summary["parameters"]]
 
     @property
     def singular_values(self) -> np.ndarray:
+        """The singular values of `scaled_sensitivity`, largest first [H]."""
         return np.asarray(self.summary["identifiability"]["singular_values"], dtype=np.float64)
 
     @property
     def vectors(self) -> np.ndarray:
+        """The right singular vectors, one row per singular value, in relative changes dp/p."""
         return np.asarray(self.summary["identifiability"]["vectors"], dtype=np.float64)
 
     @property
     def relative_standard_errors(self) -> Dict[str, Optional[float]]:
+        """Per parameter, the relative standard error of a fit to h(t) at these times with noise
+        `sigma` (None: not determined at all)."""
         return dict(self.summary["identifiability"]["relative_standard_errors"])
 
     def __repr__(self) -> str:
@@ -588,19 +777,93 @@ def reference(
     return json.loads(text)
 
 
+class Correlation:
+    """A correlation matrix with its parameters' names.
+
+    - `names`: the parameters, in the order of the rows and columns;
+    - `matrix`: the matrix as a numpy array (k x k);
+    - `corr["phi0", "phi_m"]`: one correlation by name; `corr["phi0"]`: that row as
+      {name: value}; `to_dict()`: {name: {name: value}};
+    - `pairs(min_abs=0.0)`: [(a, b, value)] for every pair a before b, strongest first.
+
+    Integer indexing, `shape`, `len()`, iteration over rows and `np.asarray(corr)` behave as on
+    the ndarray this used to be; for anything else (arithmetic, slicing into arrays) use
+    `corr.matrix`.
+    """
+
+    __slots__ = ("names", "matrix")
+
+    def __init__(self, names: Sequence[str], matrix: Any):
+        self.names: List[str] = list(names)
+        self.matrix: np.ndarray = np.asarray(matrix, dtype=np.float64)
+
+    def _index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no parameter {name!r}; parameters: {', '.join(self.names)}") from None
+
+    def __getitem__(self, key: Any) -> Any:
+        if isinstance(key, str):
+            i = self._index(key)
+            return dict(zip(self.names, self.matrix[i].tolist()))
+        if isinstance(key, tuple) and len(key) == 2 and all(isinstance(k, str) for k in key):
+            return float(self.matrix[self._index(key[0]), self._index(key[1])])
+        return self.matrix[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        return self.matrix if dtype is None else self.matrix.astype(dtype)
+
+    @property
+    def shape(self) -> Tuple[int, ...]:
+        """The matrix's shape (k, k)."""
+        return self.matrix.shape
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __iter__(self):
+        return iter(self.matrix)
+
+    def to_dict(self) -> Dict[str, Dict[str, float]]:
+        """{name: {name: correlation}}."""
+        return {a: self[a] for a in self.names}
+
+    def pairs(self, min_abs: float = 0.0) -> List[Tuple[str, str, float]]:
+        """Every pair (a, b, correlation), a listed before b, with |correlation| >= min_abs,
+        strongest first."""
+        out = [
+            (a, b, float(self.matrix[i, j]))
+            for i, a in enumerate(self.names)
+            for j, b in enumerate(self.names)
+            if j > i and abs(self.matrix[i, j]) >= min_abs
+        ]
+        return sorted(out, key=lambda p: -abs(p[2]))
+
+    def __repr__(self) -> str:
+        width = max([len(n) for n in self.names] + [6])
+        head = " " * width + " " + " ".join(f"{n:>{width}}" for n in self.names)
+        rows = [f"{a:<{width}} " + " ".join(f"{x:>+{width}.3f}" for x in row) for a, row in zip(self.names, self.matrix)]
+        return "Correlation(\n" + "\n".join([head] + rows) + "\n)"
+
+
 class Fit:
     """A fit of a case's free parameters to a measured h(t), as `gelcollapse fit` makes it.
 
-    - `values`, `standard_errors`: per free parameter (units as in `free`: phi0, phi_m [-],
-      ell [H], v_s [m/s], u, z_max, l_r [m], k0); a standard error is None when h(t) does not
-      determine the parameter;
-    - `correlation`: their correlation matrix (None when undetermined);
-    - `chi2_per_dof`, `warnings` (weakly determined combinations, strong correlations, a model
-      grid error comparable to the noise: every warning the command line prints);
+    - `values`, `standard_errors`, `relative_standard_errors`: per free parameter (units as in
+      `free`: phi0, phi_m [-], ell [H], v_s [m/s], u, z_max, l_r [m], k0); a standard error is
+      None when h(t) does not determine the parameter;
+    - `correlation`: a `Correlation` (names and matrix; `fit.correlation["phi0", "phi_m"]`),
+      None when undetermined;
+    - `chi2`, `dof`, `chi2_per_dof`, `aic`, `bic` (lmfit's definitions: compare fits to the same
+      data only); `warnings` (weakly determined combinations, strong correlations, a model grid
+      error comparable to the noise: every warning the command line prints);
+    - `report()`: all of it as text, the report `gelcollapse fit` prints (in the spirit of
+      lmfit's `fit_report`);
     - `case`: the best-fit `Case`, to run again;
     - `t` [t_s of the starting case], `h`, `h_model`, `residual` = h - h_model and `sigma` [H]:
       fit.csv's columns (sigma: the data's, or the residual scatter when they give none);
-    - `summary`: the dict that fit.json holds.
+    - `summary`: the dict that fit.json holds (the names above are its keys).
     """
 
     __slots__ = ("t", "h", "h_model", "residual", "sigma", "summary")
@@ -612,23 +875,55 @@ class Fit:
 
     @property
     def values(self) -> Dict[str, float]:
+        """The best-fit value of each free parameter, {name: value}."""
         return {p["name"]: p["value"] for p in self.summary["parameters"]}
 
     @property
     def standard_errors(self) -> Dict[str, Optional[float]]:
+        """The standard error of each free parameter, {name: error or None (undetermined)}."""
         return {p["name"]: p["standard_error"] for p in self.summary["parameters"]}
 
     @property
-    def correlation(self) -> Optional[np.ndarray]:
+    def relative_standard_errors(self) -> Dict[str, Optional[float]]:
+        """standard error / |value| of each free parameter (fit.json's
+        relative_standard_error)."""
+        return {p["name"]: p["relative_standard_error"] for p in self.summary["parameters"]}
+
+    @property
+    def correlation(self) -> Optional[Correlation]:
+        """The correlation matrix of the free parameters with their names (None when
+        undetermined)."""
         c = self.summary["correlation"]
-        return None if c is None else np.asarray(c, dtype=np.float64)
+        return None if c is None else Correlation(self.summary["free"], c)
+
+    @property
+    def chi2(self) -> float:
+        """chi^2 = sum ((h - h_model) / sigma)^2 at the best fit (sigma = 1 H without sigma)."""
+        return self.summary["chi2"]
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom: points - free parameters."""
+        return self.summary["dof"]
 
     @property
     def chi2_per_dof(self) -> float:
+        """chi^2 / dof, the reduced chi^2."""
         return self.summary["chi2_per_dof"]
 
     @property
+    def aic(self) -> Optional[float]:
+        """Akaike's information criterion, m ln(chi^2/m) + 2k (lmfit's definition)."""
+        return self.summary["aic"]
+
+    @property
+    def bic(self) -> Optional[float]:
+        """The Bayesian information criterion, m ln(chi^2/m) + k ln m (lmfit's definition)."""
+        return self.summary["bic"]
+
+    @property
     def warnings(self) -> List[str]:
+        """Every warning of the fit, as the command line prints them."""
         return list(self.summary["warnings"])
 
     @property
@@ -641,7 +936,15 @@ class Fit:
 
     @property
     def case(self) -> Case:
+        """The best-fit case."""
         return Case(**{k: v for k, v in self.summary["params"].items() if k in _CASE_FIELDS})
+
+    def report(self) -> str:
+        """The fit as text, as `gelcollapse fit` prints it: the statistics (points, free
+        parameters, chi^2, reduced chi^2, AIC, BIC), each value with its standard error and
+        relative error, the correlations above 0.1 by name, the conditioning, the model's grid
+        error and every warning."""
+        return _native.fit_report(json.dumps(self.summary))
 
     def __repr__(self) -> str:
         inner = ", ".join(

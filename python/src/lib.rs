@@ -20,7 +20,7 @@ use gelcollapse::integrators::SolverKind;
 use gelcollapse::observables::scaled_height;
 use gelcollapse::physics::params::ParamErrors;
 use gelcollapse::physics::{Params, TransportKind};
-use gelcollapse::simulation::{run_with, Cancel, RunRecord};
+use gelcollapse::simulation::{run_with, Cancel, RunConfig, RunRecord};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -175,6 +175,50 @@ fn interruptible<T: Send>(
     })
 }
 
+/// The run settings shared by `run` and `sweep` (keywords of the Python functions).
+#[derive(Clone, Debug, Default)]
+struct RunSettings {
+    solver: Option<String>,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    log_times: Option<bool>,
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    cfl: Option<f64>,
+    dt: Option<f64>,
+    max_steps: Option<u64>,
+    allow_large_output: bool,
+}
+
+/// The configuration `gelcollapse run` with the same flags would run for a case's TOML text.
+fn run_config(case: &str, s: &RunSettings) -> PyResult<RunConfig> {
+    let solver = solver_kind(s.solver.as_deref())?;
+    let params = params_on_default_grid(case, solver)?;
+    let args = RunArgs {
+        case: case_args(&params, s.t_end, s.times.clone()),
+        log_times: s.log_times,
+        integrator: SolverArgs {
+            solver,
+            cfl: s.cfl,
+            dt: s.dt,
+            tolerances: ToleranceArgs {
+                rtol: s.rtol,
+                atol: s.atol,
+                max_steps: s.max_steps,
+            },
+        },
+        ..RunArgs::default()
+    };
+    let (config, _) = resolve_run_with(&args, ConfigFile::default()).map_err(input_error)?;
+    check_output_size(
+        &config,
+        s.allow_large_output,
+        ", or allow_large_output=True",
+    )
+    .map_err(input_error)?;
+    Ok(config)
+}
+
 /// One run, as `gelcollapse run` with the same flags would make it; returns the arrays and the
 /// summary (summary.json's text) in a dict, for the Python `Result`.
 #[pyfunction]
@@ -183,7 +227,7 @@ fn interruptible<T: Send>(
 fn run<'py>(
     py: Python<'py>,
     case: &str,
-    solver: Option<&str>,
+    solver: Option<String>,
     t_end: Option<f64>,
     times: Option<Vec<f64>>,
     log_times: Option<bool>,
@@ -194,27 +238,169 @@ fn run<'py>(
     max_steps: Option<u64>,
     allow_large_output: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = params_on_default_grid(case, solver_kind(solver)?)?;
-    let args = RunArgs {
-        case: case_args(&params, t_end, times),
+    let settings = RunSettings {
+        solver,
+        t_end,
+        times,
         log_times,
-        integrator: SolverArgs {
-            solver: solver_kind(solver)?,
-            cfl,
-            dt,
-            tolerances: ToleranceArgs {
-                rtol,
-                atol,
-                max_steps,
-            },
-        },
-        ..RunArgs::default()
+        rtol,
+        atol,
+        cfl,
+        dt,
+        max_steps,
+        allow_large_output,
     };
-    let (config, _) = resolve_run_with(&args, ConfigFile::default()).map_err(input_error)?;
-    check_output_size(&config, allow_large_output, ", or allow_large_output=True")
-        .map_err(input_error)?;
+    let config = run_config(case, &settings)?;
     let record = interruptible(py, |cancel| run_with(&config, None, &mut Cancel(cancel)))?;
     record_dict(py, &record)
+}
+
+/// A sweep: every case of the Cartesian product of `axes` (name, values; first axis outermost,
+/// as `gelcollapse sweep` orders its grid) over the case's TOML text, each run as `run` with
+/// the same settings would run it, `jobs` at once (rayon) with the GIL released. Returns JSON
+/// text: `columns` (sweep.csv's, [`gelcollapse::sweep::table::COLUMNS`]), `rows` (one per case,
+/// each value read from its summary as sweep.csv reads it), `summaries` (each case's
+/// summary.json) and `jobs` (the cases run at once).
+#[pyfunction]
+#[pyo3(signature = (case, axes, jobs=None, solver=None, t_end=None, times=None, log_times=None, rtol=None, atol=None, cfl=None, dt=None, max_steps=None))]
+#[allow(clippy::too_many_arguments)]
+fn sweep(
+    py: Python<'_>,
+    case: &str,
+    axes: Vec<(String, Vec<f64>)>,
+    jobs: Option<usize>,
+    solver: Option<String>,
+    t_end: Option<f64>,
+    times: Option<Vec<f64>>,
+    log_times: Option<bool>,
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    cfl: Option<f64>,
+    dt: Option<f64>,
+    max_steps: Option<u64>,
+) -> PyResult<String> {
+    use gelcollapse::sweep::grid::{AXIS_NAMES, MAX_CASES};
+    use gelcollapse::sweep::table::COLUMNS;
+    use rayon::prelude::*;
+    let settings = RunSettings {
+        solver,
+        t_end,
+        times,
+        log_times,
+        rtol,
+        atol,
+        cfl,
+        dt,
+        max_steps,
+        allow_large_output: false,
+    };
+    let mut problems = Vec::new();
+    for (name, values) in &axes {
+        if !AXIS_NAMES.contains(&name.as_str()) {
+            problems.push(format!(
+                "invalid sweep axis `{name}`: must be one of {}",
+                AXIS_NAMES.join(", ")
+            ));
+        } else if values.is_empty() {
+            problems.push(format!("sweep axis `{name}` has no values"));
+        }
+        if axes.iter().filter(|(n, _)| n == name).count() > 1 {
+            problems.push(format!("sweep axis `{name}` is given twice"));
+        }
+    }
+    if !problems.is_empty() {
+        problems.dedup();
+        return Err(PyValueError::new_err(problems.join("\n")));
+    }
+    let cases = axes
+        .iter()
+        .try_fold(1usize, |n, (_, v)| n.checked_mul(v.len()))
+        .filter(|&n| n <= MAX_CASES)
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "the sweep has more than the {MAX_CASES} cases one sweep runs: use fewer values"
+            ))
+        })?;
+    let base: toml::Table = case
+        .parse()
+        .map_err(|e: toml::de::Error| PyValueError::new_err(e.to_string()))?;
+    // Each case as its own case text, so that it is resolved (default grid, checks) exactly as
+    // `run` resolves it; every bad case is named at once.
+    let mut configs = Vec::with_capacity(cases);
+    let mut bad = Vec::new();
+    for index in 0..cases {
+        let mut table = base.clone();
+        let mut rest = index;
+        for (name, values) in axes.iter().rev() {
+            let v = values[rest % values.len()];
+            rest /= values.len();
+            let value = if name == "cells" {
+                if v.fract() != 0.0 || !(0.0..=1e9).contains(&v) {
+                    bad.push(format!(
+                        "invalid `cells` = {v} in the sweep: must be a whole number >= 16"
+                    ));
+                    continue;
+                }
+                toml::Value::Integer(v as i64)
+            } else {
+                toml::Value::Float(v)
+            };
+            table.insert(name.clone(), value);
+        }
+        match run_config(&table.to_string(), &settings) {
+            Ok(c) => configs.push(c),
+            Err(e) => bad.push(format!("case {index}: {}", e.value(py))),
+        }
+    }
+    if !bad.is_empty() {
+        bad.dedup();
+        return Err(PyValueError::new_err(bad.join("\n")));
+    }
+    let jobs = match jobs {
+        Some(j) if (1..=gelcollapse::cli::sweep::MAX_JOBS).contains(&j) => j,
+        Some(j) => {
+            return Err(PyValueError::new_err(format!(
+                "invalid `jobs` = {j}: must be 1 <= jobs <= {}",
+                gelcollapse::cli::sweep::MAX_JOBS
+            )))
+        }
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    }
+    .min(cases.max(1));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let summaries: Vec<serde_json::Value> = interruptible(py, |cancel| {
+        pool.install(|| {
+            configs
+                .par_iter()
+                .map(|config| {
+                    let record = run_with(config, None, &mut Cancel(cancel));
+                    gelcollapse::io::summary::summary(&record)
+                })
+                .collect()
+        })
+    })?;
+    let rows: Vec<Vec<serde_json::Value>> = summaries
+        .iter()
+        .enumerate()
+        .map(|(index, s)| {
+            COLUMNS
+                .iter()
+                .map(|&(name, pointer)| match name {
+                    "case" => serde_json::Value::from(index),
+                    _ => s.pointer(pointer).cloned().unwrap_or_default(),
+                })
+                .collect()
+        })
+        .collect();
+    to_json(&serde_json::json!({
+        "columns": COLUMNS.iter().map(|c| c.0).collect::<Vec<_>>(),
+        "rows": rows,
+        "summaries": summaries,
+        "jobs": jobs,
+    }))
 }
 
 fn record_dict<'py>(py: Python<'py>, record: &RunRecord) -> PyResult<Bound<'py, PyDict>> {
@@ -410,8 +596,10 @@ fn compare(
             ))
         }
     };
-    let solution = Solution::new(t, h, profiles, delay_time, &|i| format!("row {i}"))
-        .map_err(PyValueError::new_err)?;
+    let solution = Solution::new(t, h, profiles, delay_time, &|i| {
+        format!("index {i} of t and h")
+    })
+    .map_err(PyValueError::new_err)?;
     let c = interruptible(py, |cancel| {
         gelcollapse::comparison::compare(&solution, &config, cancel, |_| {})
     })?
@@ -548,11 +736,16 @@ fn fit<'py>(
         settings,
         units,
     } = resolve(&args, &ConfigFile::default()).map_err(|e| PyValueError::new_err(e.join("\n")))?;
-    let measurements = measurements_csv(&t, &h, sigma.as_deref())?;
-    let label = "(the arrays given to fit(); line 2 holds element 0)";
     let case_units = gelcollapse::physics::Units::new(params.height, params.stokes_speed);
-    let data = fitting::data::parse(&measurements, label, units, &case_units)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let data = fitting::data::from_arrays(
+        &t,
+        &h,
+        sigma.as_deref(),
+        "(the arrays given to fit())",
+        units,
+        &case_units,
+    )
+    .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let mut result = interruptible(py, |cancel| {
         fitting::fit_until(&params, &free, &data, &settings, Some(cancel))
     })?
@@ -591,33 +784,6 @@ fn fit<'py>(
     d.set_item("t", PyArray1::from_vec(py, data.t))?;
     d.set_item("h", PyArray1::from_vec(py, data.h))?;
     Ok(d)
-}
-
-/// The arrays of a measured h(t) as the text of a data file, so that they are checked exactly as
-/// `gelcollapse fit --data FILE` checks a file (Rust prints an f64 so that it parses back to the
-/// same number; nan and inf are refused there, naming the element's line).
-fn measurements_csv(t: &[f64], h: &[f64], sigma: Option<&[f64]>) -> PyResult<String> {
-    let lengths_differ = t.len() != h.len() || sigma.is_some_and(|s| s.len() != t.len());
-    if lengths_differ {
-        return Err(PyValueError::new_err(format!(
-            "t, h and sigma must have one length: got {}, {} and {}",
-            t.len(),
-            h.len(),
-            sigma.map_or("none".to_string(), |s| s.len().to_string())
-        )));
-    }
-    let mut text = String::from(if sigma.is_some() {
-        "t,h,sigma\n"
-    } else {
-        "t,h\n"
-    });
-    for i in 0..t.len() {
-        text += &match sigma {
-            Some(s) => format!("{},{},{}\n", t[i], h[i], s[i]),
-            None => format!("{},{}\n", t[i], h[i]),
-        };
-    }
-    Ok(text)
 }
 
 /// A failed run (exit 1 on the command line) as a RuntimeError; bad input stays a ValueError.
@@ -662,6 +828,15 @@ fn rate<'py>(py: Python<'py>, case: &str, phi: Vec<f64>) -> PyResult<ArrayPair<'
     Ok((PyArray1::from_vec(py, v), PyArray1::from_vec(py, dphidt)))
 }
 
+/// The report of a fit from fit.json's text, as `gelcollapse fit` prints it, warnings
+/// included ([`gelcollapse::fitting::output::report`]).
+#[pyfunction]
+fn fit_report(summary: &str) -> PyResult<String> {
+    let value: serde_json::Value =
+        serde_json::from_str(summary).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(gelcollapse::fitting::output::report(&value, true))
+}
+
 /// The default reference cache folder of `compare` (None without a home folder).
 #[pyfunction]
 fn default_cache() -> Option<std::path::PathBuf> {
@@ -674,6 +849,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(version, m)?)?;
     m.add_function(wrap_pyfunction!(check_case, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_report, m)?)?;
     m.add_function(wrap_pyfunction!(converge, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;

@@ -35,16 +35,16 @@ def test_compare_of_the_programs_own_explicit_output_gives_validates_errors(tmp_
     v = gc.validate(case, cfl=[0.5], t_end=0.5, times=TIMES, spatial=False)
     choice = v["validation"]["choices"][0]
     r = gc.run(case, solver="explicit", cfl=0.5, t_end=0.5, times=TIMES)
-    c = gc.compare(case, t=r.times, h=r.h_times, profiles=r.profiles, times=r.times,
-                   delay_time=r.delay_time, reference_cells=REF, cache=tmp_path)
+    c = gc.compare(case, t=r.output_times, h=r.h_at_output_times, profiles=r.profiles, times=r.output_times,
+                   delay_time=r.T_d, reference_cells=REF, cache=tmp_path)
     same = c["comparison"]["same_grid"]["errors"]
     want = choice["errors"]
     for key in ("max_h", "max_phi_l1", "max_phi_max", "delay"):
         assert same[key] == pytest.approx(want[key], rel=1e-12, abs=1e-16), key
     assert same["h"] == pytest.approx(want["h"], rel=1e-12, abs=1e-16)
     # A second comparison reads both references from the cache, with the same numbers.
-    again = gc.compare(case, t=r.times, h=r.h_times, profiles=r.profiles, times=r.times,
-                       delay_time=r.delay_time, reference_cells=REF, cache=tmp_path)
+    again = gc.compare(case, t=r.output_times, h=r.h_at_output_times, profiles=r.profiles, times=r.output_times,
+                       delay_time=r.T_d, reference_cells=REF, cache=tmp_path)
     assert again["comparison"]["continuum"]["cached"] and again["comparison"]["same_grid"]["cached"]
     assert again["comparison"]["same_grid"]["errors"] == c["comparison"]["same_grid"]["errors"]
 
@@ -69,8 +69,8 @@ def test_a_solution_shifted_by_1e_3_is_reported_1e_3_off(tmp_path):
 @pytest.mark.parametrize(
     "t, h, message",
     [
-        ([0.1, 0.1], [1.0, 0.9], "row 1: t = 0.1 does not come after"),
-        ([0.1, 0.2], [1.0, float("nan")], "row 1: h = nan"),
+        ([0.1, 0.1], [1.0, 0.9], "index 1 of t and h: t = 0.1 does not come after"),
+        ([0.1, 0.2], [1.0, float("nan")], "index 1 of t and h: h = nan"),
         ([0.1, 0.2], [1.0, 1.5], "outside (0, 1] H"),
         ([0.1], [1.0, 0.9], "t has 1 values and h has 2"),
     ],
@@ -79,6 +79,8 @@ def test_garbage_solutions_are_value_errors_naming_the_row(t, h, message):
     with pytest.raises(ValueError) as e:
         gc.compare(gc.Case(**CASE), t=t, h=h, reference_cells=REF, cache=False)
     assert message.lower() in str(e.value).lower()
+    # Arrays have indices, not the rows or lines of a file.
+    assert "line" not in str(e.value) and "row" not in str(e.value)
 
 
 def test_the_cli_names_the_line_of_a_garbage_file(cli, tmp_path):

@@ -30,18 +30,18 @@ def test_a_python_run_equals_the_cli_summary(cli, tmp_path):
     assert r.summary["run"]["output_times"] == on_disk["run"]["output_times"]
     assert r.summary["solver"]["steps"] == on_disk["solver"]["steps"]
     assert r.h_final == on_disk["results"]["h_final"]
-    assert r.delay_time == on_disk["results"]["T_d"]
+    assert r.T_d == on_disk["results"]["T_d"]
 
 
 def test_arrays_have_the_documented_shapes_dtype_and_order():
     r = gc.run(gc.Case(cells=64), solver="explicit", t_end=0.5, times=[0, 0.25, 0.5])
     n = 64
-    assert r.times.tolist() == [0.0, 0.25, 0.5]
+    assert r.output_times.tolist() == [0.0, 0.25, 0.5]
     assert r.profiles.shape == (3, n) and r.z.shape == (n,)
     assert r.velocity.shape == (3, n + 1) and r.z_faces.shape == (n + 1,)
     assert r.t.shape == r.h.shape == r.h_scaled.shape and r.t.ndim == 1
-    assert r.h_times.shape == (3,)
-    for a in (r.t, r.h, r.h_scaled, r.times, r.h_times, r.z, r.z_faces, r.profiles, r.velocity):
+    assert r.h_at_output_times.shape == (3,)
+    for a in (r.t, r.h, r.h_scaled, r.output_times, r.h_at_output_times, r.z, r.z_faces, r.profiles, r.velocity):
         assert a.dtype == np.float64 and a.flags["C_CONTIGUOUS"]
     # Cell centres of a uniform grid over [0, 1] H; phi0 everywhere at t = 0; mass conserved.
     assert np.allclose(r.z, (np.arange(n) + 0.5) / n, rtol=0, atol=1e-15)
@@ -218,7 +218,7 @@ def test_the_material_grid_from_python_gives_its_own_cells_and_interface():
     # Colloid volume phi0 H in every state, to round-off.
     assert np.allclose((widths * r.material_phi).sum(axis=1), 0.25, rtol=0, atol=1e-13)
     # h(1) against the fixed-grid WENO5 continuum 0.801873 (docs/model.md).
-    assert abs(r.h_times[2] - 0.801873) < 3e-5
+    assert abs(r.h_at_output_times[2] - 0.801873) < 3e-5
     fixed = gc.run(gc.Case(cells=64), solver="cvode", t_end=0.1, times=[0, 0.1])
     assert fixed.material_faces is None and fixed.material_phi is None
 
@@ -245,7 +245,7 @@ def test_unsorted_output_times_are_refused_naming_the_indices():
     with pytest.raises(gc.CaseError, match=r"times\[2\]"):
         gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=np.array([0.0, 0.5, 0.5]))
     r = gc.run(gc.Case(cells=64), solver="cvode", t_end=1, times=[0.0, 0.5, 1.0])
-    assert r.times.tolist() == [0.0, 0.5, 1.0]
+    assert r.output_times.tolist() == [0.0, 0.5, 1.0]
 
 
 def test_run_and_the_cli_choose_the_same_default_grid(cli, tmp_path):
