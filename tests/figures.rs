@@ -205,21 +205,26 @@ fn run_and_velocity_plots_are_written_with_their_labels() {
         "run", "--cells", "64", "--t-end", "0.5", "--solver", "explicit",
     ];
     gelcollapse(&[&small[..], &["--times", "0:0.25:3"]].concat(), &out);
-    let texts = check_plot(&out, "interface", (900, 600), &["t / t_s", "h / H"]);
+    let texts = check_plot(&out, "interface", (900, 600), &["t / tₛ", "h / H"]);
     for prefix in [
-        "h_inf = phi0/phi_m = ",
-        "h(t): top of phi > phi0/2",
-        "T_d theory = ",
+        "h_∞ = φ₀/φ_m = ",
+        "h(t): top of φ > φ₀/2",
+        "T_d theory a₀(1 − φ₀/φ_m)τ_d = ",
+        "T_d measured (top-cell) = ",
     ] {
         assert_eq!(count(&texts, prefix), 1, "{prefix}");
     }
-    assert!(texts[0].starts_with("Interface height: phi0 = 0.25, U = 30, N = 64"));
-    let texts = check_plot(&out, "profiles", (900, 600), &["z / H", "phi / phi0"]);
-    assert_eq!(count(&texts, "t = "), 4);
-    assert_eq!(count(&texts, "phi_m / phi0 = 2.8"), 1);
+    assert!(texts[0].starts_with("Interface height: φ₀ = 0.25, U = 30, N = 64"));
+    let texts = check_plot(&out, "profiles", (900, 600), &["z / H", "φ / φ₀", "t / tₛ"]);
+    assert_eq!(
+        count(&texts, "t = "),
+        0,
+        "no legend entry per profile: {texts:?}"
+    );
+    assert_eq!(count(&texts, "φ_m / φ₀ = 2.8"), 1);
     assert!(texts
         .iter()
-        .any(|t| t == "4 profiles, t = 0 to 0.5 t_s (light to dark)"));
+        .any(|t| t == "4 profiles, t = 0 to 0.5 tₛ (colour: t)"));
 
     let out = dir.path().join("velocity");
     gelcollapse(&["velocity", "--cells", "64"], &out);
@@ -227,7 +232,7 @@ fn run_and_velocity_plots_are_written_with_their_labels() {
         "numerical",
         "exact (eq. v_c_init)",
         "bottom wall (enlarged)",
-        "v_c / v_s",
+        "v_c / vₛ",
     ];
     let texts = check_plot(&out, "velocity_t0", (900, 800), &labels);
     assert_eq!(count(&texts, "z / H"), 3, "three panels");
@@ -280,8 +285,11 @@ fn odd_data_still_plots_on_log_axes_and_failures_name_the_file() {
         check_plot(d, stem, (chart.width, chart.height), &[])
     };
     let texts = write(&interface_chart(&record, true), "log");
-    assert!(texts.iter().any(|t| t == "t / t_s (log)"));
-    assert_eq!(count(&texts, "T_d theory = 1e9 t_s (off scale)"), 1);
+    assert!(texts.iter().any(|t| t == "t / tₛ (log)"));
+    assert_eq!(
+        count(&texts, "T_d theory a₀(1 − φ₀/φ_m)τ_d = 1e9 tₛ (off scale)"),
+        1
+    );
     write(&profiles_chart(&record), "profiles");
     write(&velocity_chart(&[f64::NAN], &[f64::NAN], &[1.0]), "v1");
     record.trajectory.interface.clear();
@@ -331,7 +339,7 @@ fn odd_data_still_plots_on_log_axes_and_failures_name_the_file() {
         "nasty",
         "dots",
         "a note",
-        "1000",
+        "10³",
         "no data",
     ] {
         assert!(texts.iter().any(|x| x == t), "{t} missing: {texts:?}");
@@ -351,4 +359,74 @@ fn odd_data_still_plots_on_log_axes_and_failures_name_the_file() {
         left.iter().all(|n| !n.to_string_lossy().starts_with('.')),
         "temporaries: {left:?}"
     );
+}
+
+#[test]
+fn profiles_are_coloured_by_time_on_a_colour_bar_and_t_d_names_its_convention() {
+    use gelcollapse::physics::{DelayConvention, TransportKind};
+    let config = gelcollapse::simulation::RunConfig {
+        params: Params {
+            cells: 48,
+            transport: TransportKind::Weno5,
+            delay_convention: DelayConvention::Wall,
+            ..params(0.25, 30.0)
+        },
+        t_end: 1.0,
+        times: (0..=40).map(|i| i as f64 / 40.0).collect(),
+        ..Default::default()
+    };
+    let record = gelcollapse::simulation::run(&config);
+    assert_eq!(record.trajectory.snapshots.len(), 41);
+    // 41 profiles: none in the legend (only phi_m / phi0), their times on the colour bar.
+    let chart = profiles_chart(&record);
+    let panel = &chart.panels[0];
+    let labelled: Vec<&str> = (panel.series.iter())
+        .map(|s| s.label.as_str())
+        .filter(|l| !l.is_empty())
+        .collect();
+    assert_eq!(labelled.len(), 1, "{labelled:?}");
+    assert!(labelled[0].starts_with("φ_m / φ₀"));
+    let bar = panel.colorbar.as_ref().expect("a colour bar");
+    assert_eq!((bar.range, bar.label.as_str()), ((0.0, 1.0), "t / tₛ"));
+    let curves = &panel.series[..41];
+    assert_eq!(
+        (curves[0].color, curves[40].color),
+        (bar.color(0.0), bar.color(1.0))
+    );
+    assert_ne!(curves[0].color, curves[40].color);
+    // interface.png names the convention of its T_d: WENO5 with --delay-convention wall.
+    let chart = interface_chart(&record, false);
+    let names: Vec<&str> = chart.panels[0]
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .collect();
+    assert!(
+        names
+            .iter()
+            .any(|l| l.starts_with("T_d measured (wall) = ")),
+        "{names:?}"
+    );
+    // The global size and resolution flags set the PNG's pixels.
+    let (_dir, out) = common::temp_out("v");
+    common::gelcollapse()
+        .args([
+            "--figure-size",
+            "6x4",
+            "velocity",
+            "--cells",
+            "64",
+            "--dpi",
+            "150",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!(png_size(&out.join("velocity_t0.png")), (900, 600));
+    common::gelcollapse()
+        .args(["velocity", "--dpi", "5000", "--out"])
+        .arg(out.join("x"))
+        .assert()
+        .code(2);
 }

@@ -239,3 +239,56 @@ fn weno5_compacts_a_coarse_bed_to_100_t_s_without_reaching_phi_m() {
         );
     }
 }
+
+/// T_d [t_s] of the default case on `cells` cells with `transport` (CVODE, rtol 1e-9, to
+/// t = 0.1 t_s: the delay is 0.044) in `convention`.
+fn delay(
+    cells: usize,
+    transport: TransportKind,
+    convention: gelcollapse::physics::DelayConvention,
+) -> f64 {
+    let r = run(&RunConfig {
+        params: Params {
+            cells,
+            transport,
+            delay_convention: convention,
+            ..Params::default()
+        },
+        t_end: 0.1,
+        times: vec![0.1],
+        solver: SolverSettings {
+            kind: SolverKind::Cvode,
+            rtol: 1e-9,
+            ..SolverSettings::default()
+        },
+    });
+    assert!(r.failure.is_none(), "{:?}", r.failure);
+    r.trajectory.delay_time.expect("the delay ends by t = 0.1")
+}
+
+#[test]
+fn t_d_means_the_same_for_every_transport_and_the_wall_convention_is_kept_by_name() {
+    use gelcollapse::physics::DelayConvention::{TopCell, Wall};
+    use TransportKind::{Upwind, Weno5};
+    let n = 250;
+    let (upwind, weno5) = (delay(n, Upwind, TopCell), delay(n, Weno5, TopCell));
+    // The grid error of T_d on N cells: the N vs 2N difference (first order: about the error).
+    let grid_error = (delay(2 * n, Upwind, TopCell) - upwind).abs();
+    let wall = delay(n, Weno5, Wall);
+    eprintln!("upwind {upwind}, weno5 {weno5}, weno5 wall {wall}, grid error {grid_error:e}");
+    // Under the default convention the two transports agree far inside their grid error
+    // (2.4e-4 against 3.0e-3 t_s when measured; they differed by 2.7e-3, 0.88 of it, when
+    // WENO5 read the wall value and upwind the top cell).
+    assert!(
+        (upwind - weno5).abs() < 0.2 * grid_error,
+        "upwind {upwind} vs WENO5 {weno5}: grid error {grid_error:e}"
+    );
+    assert!((weno5 - wall).abs() > 0.5 * grid_error, "{weno5} vs {wall}");
+    // The named wall convention is WENO5's T_d as this program measured it before the
+    // convention was one for every transport (0.0468160 t_s when measured then).
+    assert!((wall - WENO5_WALL_T_D_250).abs() < 1e-6, "wall {wall}");
+}
+
+/// WENO5's T_d of the default case on 250 cells (CVODE rtol 1e-9) with the wall
+/// extrapolation, as measured with the program that read it so for MUSCL and WENO5 [t_s].
+const WENO5_WALL_T_D_250: f64 = 0.046815982;

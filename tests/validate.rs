@@ -197,3 +197,59 @@ fn a_weno5_case_is_judged_against_cvode_and_its_ssp_rk3_steps_are_third_order() 
         assert!((p - 3.0).abs() <= 0.2, "order in time {key} = {p}");
     }
 }
+
+#[test]
+fn validate_gives_no_order_from_close_steps_and_no_largest_without_a_failing_one() {
+    // Two CFL numbers 7% apart, both within tol: no observed order (it printed 1.46 and 2.17
+    // from such a pair), and the larger is not "the largest" but "and everything tried".
+    let (_dir, out) = common::temp_out("v");
+    let o = common::gelcollapse()
+        .args(["validate", "--cells", "100", "--t-end", "1", "--no-spatial"])
+        .args(["--cfl", "0.5,0.535", "--out", out.to_str().unwrap()])
+        .assert()
+        .success();
+    let stdout = String::from_utf8_lossy(&o.get_output().stdout).into_owned();
+    assert!(
+        stdout.contains("observed order in time: none (2 admissible runs"),
+        "{stdout}"
+    );
+    assert!(
+        !stdout.contains("observed order in time (2 runs)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("in h: 0.535 and everything tried"),
+        "{stdout}"
+    );
+    // The CFL is the program's own rule; --dt judges another code's step, with the conversion.
+    for words in [
+        "dt = cfl / R",
+        "not the CFL number of another code",
+        "--dt",
+        "max|v| = ",
+    ] {
+        assert!(stdout.contains(words), "no {words:?} in {stdout}");
+    }
+    let json = common::read_json(&out.join("validation.json"));
+    let v = &json["validation"];
+    assert!(
+        v["order"]["h"].is_null() && v["order"]["none_because"].is_string(),
+        "{}",
+        v["order"]
+    );
+    assert!(v["failing_cfl"].is_null());
+    let help = common::gelcollapse()
+        .args(["validate", "--help"])
+        .assert()
+        .success();
+    let help = String::from_utf8_lossy(&help.get_output().stdout).into_owned();
+    let help = help.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        help.contains("not the CFL number of another code"),
+        "{help}"
+    );
+    assert!(
+        help.contains("the way to judge the step of your own code"),
+        "{help}"
+    );
+}

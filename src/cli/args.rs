@@ -14,6 +14,14 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// Size of every figure in inches, "WIDTHxHEIGHT" (e.g. 3.4x2.6 for one journal column);
+    /// text and lines keep their size in points [default: each figure's own, 9x6 for most].
+    #[arg(long, global = true, value_name = "WxH", value_parser = crate::io::chart::parse_figure_size)]
+    pub figure_size: Option<(f64, f64)>,
+    /// Resolution of every PNG in dots per inch, 10 to 1200 (300 for print); text and lines
+    /// scale with it, the SVG beside it is drawn at the same size [default: 100].
+    #[arg(long, global = true)]
+    pub dpi: Option<f64>,
 }
 
 /// The commands.
@@ -245,11 +253,15 @@ pub struct ValidateArgs {
     /// Physical inputs, end time and the output times at which the runs are compared.
     #[command(flatten)]
     pub case: CaseArgs,
-    /// Explicit CFL numbers to judge, "C1,C2,..." or "START:STOP:COUNT"
+    /// This program's explicit step rule to judge, "C1,C2,..." or "START:STOP:COUNT": dt = cfl
+    /// / R with R the bound on the rates of the transport and of the bed's modes
+    /// (docs/explicit-stability.md), not the CFL number of another code (judge that with --dt)
     /// [default: 0.1,0.2,0.5,0.9 unless only --dt is given].
     #[arg(long, allow_hyphen_values = true)]
     pub cfl: Option<String>,
-    /// Explicit fixed steps [t_s] to judge, "DT1,DT2,...".
+    /// Fixed steps [t_s] to judge, "DT1,DT2,...": the way to judge the step of your own code.
+    /// From a transport CFL number C: dt = C dz / max|v| = C / (N max|v|) t_s (dz = H/N, v in
+    /// v_s, t_s = H/v_s; validate prints max|v| at t = 0).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<String>,
     /// CFL numbers of the transport-only step rule (before issue 12, unstable deep in the

@@ -80,7 +80,21 @@ pub struct CompareArgs {
     /// Output folder, overwrite and configuration file.
     #[command(flatten)]
     pub folder: FolderArgs,
+    /// Refused with its reason: the solution's grid is that of its profiles, the reference's
+    /// is `--reference-cells`.
+    #[arg(
+        long = "cells",
+        id = "cells_refused",
+        hide = true,
+        allow_hyphen_values = true
+    )]
+    pub cells_refused: Option<String>,
 }
+
+/// Why `--cells` has no place on `compare`'s command line.
+pub const CELLS_REFUSED: &str = "invalid `--cells`: compare reads the solution's grid from the \
+    rows of its --profiles file (one row per cell and time), and the continuum reference takes \
+    its grids from --reference-cells N1,N2,...; leave --cells out";
 
 /// The reference settings and the solution of a command line; every bad input at once.
 pub fn resolve(args: &CompareArgs) -> Result<(CompareConfig, Solution, PathBuf), CliError> {
@@ -112,6 +126,9 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
     let file = args.folder.config_file().map_err(|e| vec![e.to_string()])?;
     let params = resolve_params(&args.physics, &file);
     let mut errors = Vec::new();
+    if args.cells_refused.is_some() {
+        errors.push(CELLS_REFUSED.to_string());
+    }
     if let Err(e) = params.check() {
         errors.push(e.to_string());
     }
@@ -234,9 +251,9 @@ pub fn table(c: &Comparison) -> String {
                 String::new()
             },
             if d.judged {
-                ""
+                String::new()
             } else {
-                ": within the bar, cannot be judged"
+                format!("\n    {}", comparison::delay_not_judged(d))
             }
         );
     }
@@ -402,4 +419,53 @@ pub fn execute(args: &CompareArgs) -> Result<(), CliError> {
     claim.finish(&[json, csv, png.clone(), png.with_extension("svg")])?;
     crate::say!("results in {}", out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    fn args(extra: &[&str]) -> CompareArgs {
+        let mut line = vec!["gelcollapse", "compare", "--solution", "interface.csv"];
+        line.extend(extra);
+        match super::super::Cli::try_parse_from(line).unwrap().command {
+            super::super::Command::Compare(a) => a,
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn cells_is_refused_with_where_the_grid_comes_from() {
+        let e = settings(&args(&["--cells", "200"])).unwrap_err();
+        assert_eq!(e, [CELLS_REFUSED]);
+        for words in ["--profiles", "--reference-cells", "leave --cells out"] {
+            assert!(CELLS_REFUSED.contains(words), "{words}");
+        }
+        assert!(settings(&args(&[])).is_ok());
+    }
+
+    #[test]
+    fn a_delay_error_within_the_bar_says_what_to_do() {
+        // The issue's numbers: error +4.733e-3 t_s, T_d from the rows to within 4.83e-3 t_s.
+        let d = comparison::DelayPoint {
+            t_d: 0.048,
+            sample_gap: 4.83e-3,
+            t_d_ref: 0.048 - 4.733e-3,
+            bar: 2e-7,
+            error: 4.733e-3,
+            judged: false,
+        };
+        let text = comparison::delay_not_judged(&d);
+        for words in ["rows denser in time", "--delay-time", "spacing of the rows"] {
+            assert!(text.contains(words), "no {words:?} in {text}");
+        }
+        let coarse_reference = comparison::DelayPoint {
+            sample_gap: 0.0,
+            bar: 1e-2,
+            ..d
+        };
+        let text = comparison::delay_not_judged(&coarse_reference);
+        assert!(text.contains("--reference-cells"), "{text}");
+    }
 }

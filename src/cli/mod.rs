@@ -91,6 +91,12 @@ pub fn announce_signals(what: impl Fn(&str) -> String + Send + 'static) {
 
 /// Runs a parsed command line.
 pub fn execute(cli: Cli) -> Result<(), CliError> {
+    let figures = crate::io::chart::FigureOptions {
+        size_in: cli.figure_size,
+        dpi: cli.dpi.unwrap_or(crate::io::chart::BASE_DPI),
+    };
+    figures.check().map_err(CliError::Input)?;
+    crate::io::chart::set_figure_options(figures);
     match cli.command {
         Command::Run(args) => run::execute(&args),
         Command::Velocity(args) => velocity::execute(&args),

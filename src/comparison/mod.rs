@@ -132,6 +132,31 @@ pub struct HPoint {
     pub judged: bool,
 }
 
+/// Why a T_d error cannot be judged, in words that say what to do: the error is smaller than
+/// what T_d is known to, the rows' spacing (`sample_gap`, T_d read as the first row with h < H)
+/// plus the reference's bar.
+pub fn delay_not_judged(d: &DelayPoint) -> String {
+    let known = format!(
+        "the error ({:.2e} t_s) is smaller than the uncertainty of the comparison ({:.2e} t_s",
+        d.error.abs(),
+        d.bar + d.sample_gap
+    );
+    if d.sample_gap >= d.bar {
+        format!(
+            "cannot tell whether T_d is right: {known}, mostly the spacing of the rows, {:.2e} \
+             t_s, since T_d is read as the first row with h < H); give rows denser in time \
+             around T_d, or T_d as your solver found it (--delay-time)",
+            d.sample_gap
+        )
+    } else {
+        format!(
+            "cannot tell whether T_d is right: {known}, mostly the reference's own error bar, \
+             {:.2e} t_s); a finer reference (--reference-cells with larger N) can judge it",
+            d.bar
+        )
+    }
+}
+
 /// A T_d against the continuum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct DelayPoint {
@@ -475,7 +500,8 @@ pub fn compare(
     if continuum.not_judged > 0 {
         notes.push(format!(
             "{} of {} rows differ from the reference by less than its error bar (GCI): those \
-             differences cannot be judged; a finer reference (more or finer grids) can",
+             differences cannot be judged (they may be the reference's error): a finer \
+             reference (--reference-cells with larger N) can judge them",
             continuum.not_judged,
             rows.len()
         ));

@@ -4,7 +4,7 @@
 use super::{ObservableStudy, Study};
 use crate::io::atomic::{write_atomic, write_atomic_with};
 use crate::io::chart::{palette, render, Chart, LineStyle, Panel, Series};
-use crate::io::summary::{with_provenance, DELAY_CONVENTION};
+use crate::io::summary::{delay_convention_of, with_provenance};
 use serde_json::{json, Map, Value};
 use std::fmt::Write as _;
 use std::io;
@@ -68,7 +68,7 @@ pub fn json_value(s: &Study) -> Value {
         &c.params,
         json!({
             "method": METHOD,
-            "T_d_convention": DELAY_CONVENTION,
+            "T_d_convention": delay_convention_of(&c.params),
             "case": {
                 "params": &c.params,
                 "t_end": c.t_end,

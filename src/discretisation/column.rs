@@ -5,7 +5,7 @@ use super::state::{check_state, StateError};
 use super::transport::{self, Transport};
 use super::velocity::VelocitySolver;
 use super::volume_balance;
-use crate::physics::Model;
+use crate::physics::{DelayConvention, Model};
 
 /// The discretised model of one case, with the workspace that keeps evaluations allocation-free.
 #[derive(Clone, Debug)]
@@ -182,11 +182,11 @@ impl Column {
         }
     }
 
-    /// Root function of the delay event, positive before T_d: [`delay_indicator`] for this
-    /// column's transport.
+    /// Root function of the delay event, positive before T_d: [`delay_indicator`] in this
+    /// model's convention.
     #[inline]
     pub fn delay_indicator(&self, phi: &[f64]) -> f64 {
-        delay_indicator(self.transport, phi, self.model.phi0)
+        delay_indicator(self.model.delay_convention, phi, self.model.phi0)
     }
 
     /// Mean volume fraction (total colloid volume per unit area, in H).
@@ -206,20 +206,19 @@ impl Column {
     }
 }
 
-/// Root function of the delay event, positive before T_d: (the wall value of phi) - phi0/2.
+/// Root function of the delay event, positive before T_d: (phi at the lid in `convention`) -
+/// phi0/2 (docs/model.md, "Observables"), the same for every transport.
 ///
-/// Conventions (docs/model.md, "Observables"; docs/transport.md): with upwind transport the wall
-/// value is the top cell's average, the paper's reading ("the top cell's phi equals phi0/2"),
-/// which makes T_d first order in dz whatever the scheme; with MUSCL and WENO5 it is the linear
-/// extrapolation of the two top cell averages to the wall, phi_top + (phi_top - phi_below)/2,
-/// second order where the profile is smooth.
+/// `TopCell`: the top cell's average, the paper's reading ("the top cell's phi equals phi0/2");
+/// `Wall`: the linear extrapolation of the two top cell averages to the wall,
+/// phi_top + (phi_top - phi_below)/2. Both make T_d first order in dz, to the same limit.
 #[inline]
-pub fn delay_indicator(transport: Transport, phi: &[f64], phi0: f64) -> f64 {
+pub fn delay_indicator(convention: DelayConvention, phi: &[f64], phi0: f64) -> f64 {
     let n = phi.len();
     let top = phi[n - 1];
-    let wall = match transport {
-        Transport::Upwind => top,
-        Transport::Muscl(_) | Transport::Weno5 => top + 0.5 * (top - phi[n - 2]),
+    let wall = match convention {
+        DelayConvention::TopCell => top,
+        DelayConvention::Wall => top + 0.5 * (top - phi[n - 2]),
     };
     wall - 0.5 * phi0
 }

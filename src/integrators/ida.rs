@@ -331,7 +331,7 @@ impl DaeSystem for ColumnDae {
         let layout = DaeLayout::new(self.grid.cells);
         let n = self.grid.cells;
         let top = [y[layout.phi(n - 2)], y[layout.phi(n - 1)]];
-        g[0] = delay_indicator(self.transport, &top, self.model.phi0);
+        g[0] = delay_indicator(self.model.delay_convention, &top, self.model.phi0);
         Ok(())
     }
 
@@ -556,7 +556,11 @@ impl ColumnSolver for Ida<ColumnDae> {
         let system = self.system().map_err(solve_error)?;
         let n = phi.len();
         let top = [phi[n - 2], phi[n - 1]];
-        Ok(delay_indicator(system.transport, &top, system.model.phi0))
+        Ok(delay_indicator(
+            system.model.delay_convention,
+            &top,
+            system.model.phi0,
+        ))
     }
     fn counters(&self) -> Counters {
         Ida::counters(self)

@@ -87,6 +87,26 @@ pub struct Panel {
     pub log_y: bool,
     /// One line of text inside the plot area, top left.
     pub note: Option<String>,
+    /// A colour bar beside the axes: the key of series coloured by [`ramp`] along a value
+    /// (instead of one legend entry per series).
+    pub colorbar: Option<ColorBar>,
+}
+
+/// The key of a colour scale: [`ramp`]`(0)` at `range.0` to [`ramp`]`(1)` at `range.1`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColorBar {
+    /// What the colour shows (e.g. "t / tₛ").
+    pub label: String,
+    /// The values at the light and the dark end.
+    pub range: (f64, f64),
+}
+
+impl ColorBar {
+    /// The colour of `value` on this bar ([`ramp`] of its position in `range`, clamped).
+    pub fn color(&self, value: f64) -> RGBColor {
+        let (a, b) = self.range;
+        ramp(if b > a { (value - a) / (b - a) } else { 1.0 })
+    }
 }
 
 impl Panel {
@@ -140,15 +160,118 @@ impl Default for Chart {
     }
 }
 
+/// The size and resolution of every figure (`--figure-size`, `--dpi`), set once per process
+/// by the command line ([`set_figure_options`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FigureOptions {
+    /// Width and height [inches]; `None`: each chart's own size ([`Chart::width`] and
+    /// [`Chart::height`] at [`BASE_DPI`]).
+    pub size_in: Option<(f64, f64)>,
+    /// Dots per inch of the PNG. Text, lines and margins scale with it, so a figure keeps its
+    /// look at any resolution (the SVG has the same pixel size).
+    pub dpi: f64,
+}
+
+/// The resolution at which a [`Chart`]'s own width and height are pixels, and its fonts
+/// [`TICK_SIZE`] etc. are logical pixels.
+pub const BASE_DPI: f64 = 100.0;
+
+impl FigureOptions {
+    /// Each chart's own size at [`BASE_DPI`].
+    pub const DEFAULT: FigureOptions = FigureOptions {
+        size_in: None,
+        dpi: BASE_DPI,
+    };
+
+    /// Checks the options: 10 <= dpi <= 1200, each side 0.5 to 100 inches and the image at most
+    /// [`MAX_SIDE`] px a side (for the charts' own sizes, at most 1800x1600 logical pixels).
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.dpi.is_finite() && (10.0..=1200.0).contains(&self.dpi)) {
+            return Err(format!(
+                "invalid `dpi` = {}: must be 10 <= dpi <= 1200",
+                self.dpi
+            ));
+        }
+        let (w, h) = self.size_in.unwrap_or((18.0, 16.0));
+        if self.size_in.is_some() && !([w, h].iter().all(|x| (0.5..=100.0).contains(x))) {
+            return Err(format!(
+                "invalid `figure-size` = {w}x{h}: each side must be 0.5 to 100 inches"
+            ));
+        }
+        let side = w.max(h) * self.dpi;
+        if side > MAX_SIDE as f64 {
+            return Err(format!(
+                "invalid `figure-size`/`dpi`: {w} in at {} dpi is {side:.0} px, more than \
+                 {MAX_SIDE} px a side",
+                self.dpi
+            ));
+        }
+        Ok(())
+    }
+
+    /// The pixel size of `chart` and the factor its logical pixels (fonts, lines, margins)
+    /// are drawn at.
+    pub fn pixels(&self, chart: &Chart) -> (u32, u32, f64) {
+        let k = self.dpi / BASE_DPI;
+        let (w, h) = self.size_in.map_or(
+            (f64::from(chart.width) * k, f64::from(chart.height) * k),
+            |(w, h)| (w * self.dpi, h * self.dpi),
+        );
+        (w.round() as u32, h.round() as u32, k)
+    }
+}
+
+impl Default for FigureOptions {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+static FIGURE_OPTIONS: std::sync::RwLock<FigureOptions> =
+    std::sync::RwLock::new(FigureOptions::DEFAULT);
+
+/// Sets the size and resolution of every figure drawn from now on by [`render`].
+pub fn set_figure_options(options: FigureOptions) {
+    if let Ok(mut o) = FIGURE_OPTIONS.write() {
+        *o = options;
+    }
+}
+
+/// The options [`render`] draws with.
+pub fn figure_options() -> FigureOptions {
+    FIGURE_OPTIONS.read().map_or(FigureOptions::DEFAULT, |o| *o)
+}
+
+/// `--figure-size`: "WxH" in inches (e.g. "3.4x2.6"; `X` and `*` also separate).
+pub fn parse_figure_size(s: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("'{s}' is not WIDTHxHEIGHT in inches, e.g. 6x4 or 3.4x2.6");
+    let (w, h) = s.trim().split_once(['x', 'X', '*']).ok_or_else(bad)?;
+    let (w, h): (f64, f64) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !([w, h]
+        .iter()
+        .all(|x| x.is_finite() && (0.5..=100.0).contains(x)))
+    {
+        return Err(format!("{w}x{h}: each side must be 0.5 to 100 inches"));
+    }
+    Ok((w, h))
+}
+
 /// Font family every text style uses (registered from the embedded DejaVu Sans).
 pub const FONT_FAMILY: &str = "DejaVu Sans";
 /// Largest accepted image side in pixels.
 const MAX_SIDE: u32 = 16_384;
-const TITLE_SIZE: u32 = 22;
-const PANEL_TITLE_SIZE: u32 = 19;
-const AXIS_DESC_SIZE: u32 = 17;
-const TICK_SIZE: u32 = 14;
-const LEGEND_SIZE: u32 = 14;
+// Text sizes as plotters takes them, in logical pixels at [`BASE_DPI`] (plotters draws a size
+// of 17 as 13.7 px, 10 pt), large enough to read when the default 9 x 6 in figure is set at a
+// column's width (the smallest was 14: 11.3 px).
+const TITLE_SIZE: u32 = 23;
+const PANEL_TITLE_SIZE: u32 = 21;
+const AXIS_DESC_SIZE: u32 = 20;
+/// Tick-label text size [logical px].
+pub const TICK_SIZE: u32 = 17;
+const LEGEND_SIZE: u32 = 17;
 
 /// A plot that could not be produced (its font, drawing, encoding or file), naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -174,13 +297,23 @@ fn ensure_fonts() -> bool {
     })
 }
 
-fn font(size: u32) -> TextStyle<'static> {
-    (FONT_FAMILY, size).into_font().color(&BLACK)
+/// Logical pixels `n` at scale `k`, at least 1.
+fn px(n: f64, k: f64) -> u32 {
+    (n * k).round().max(1.0) as u32
 }
 
-/// Renders `chart` into `png` and the SVG beside it. Both are written atomically, and neither
-/// is touched unless both drawings succeed.
+fn font(size: u32, k: f64) -> TextStyle<'static> {
+    (FONT_FAMILY, f64::from(size) * k).into_font().color(&BLACK)
+}
+
+/// Renders `chart` into `png` and the SVG beside it at the process's [`figure_options`]. Both
+/// are written atomically, and neither is touched unless both drawings succeed.
 pub fn render(chart: &Chart, png: &Path) -> Result<(), PlotError> {
+    render_with(chart, png, &figure_options())
+}
+
+/// [`render`] at the given size and resolution.
+pub fn render_with(chart: &Chart, png: &Path, options: &FigureOptions) -> Result<(), PlotError> {
     let svg = &png.with_extension("svg");
     let fail = |path: &Path| {
         let path = path.to_path_buf();
@@ -189,7 +322,7 @@ pub fn render(chart: &Chart, png: &Path) -> Result<(), PlotError> {
             detail: e.to_string(),
         }
     };
-    let (w, h) = (chart.width, chart.height);
+    let (w, h, k) = options.pixels(chart);
     if !ensure_fonts() {
         return Err(fail(png)(&format!(
             "embedded font {FONT_FAMILY} not registered"
@@ -202,14 +335,14 @@ pub fn render(chart: &Chart, png: &Path) -> Result<(), PlotError> {
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, (w, h)).into_drawing_area();
-        let drawn = draw_chart(&root, chart).and_then(|()| root.present());
+        let drawn = draw_chart(&root, chart, k).and_then(|()| root.present());
         drawn.map_err(|e| fail(svg)(&e))?;
     }
     // The encoder picks the format from the extension: `.NAME.PID.tmp.png`.
     let tmp = PathBuf::from(format!("{}.png", temporary_sibling(png).display()));
     let drawn = {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        draw_chart(&root, chart).and_then(|()| root.present())
+        draw_chart(&root, chart, k).and_then(|()| root.present())
         // The backend is dropped here; after a failure it may still flush a partial image.
     };
     let result = (drawn.map_err(|e| fail(png)(&e)))
@@ -407,12 +540,35 @@ fn axis_range(
         _ if log || lo == 0.0 => 0.5,
         _ => 0.05 * lo.abs(),
     };
+    if log && hi > lo {
+        // A log axis reaches out to the decade just beyond the data when that is less than a
+        // factor 2.5 away, so that the decades bracketing the data are labelled (data close to
+        // a decade get the usual padding instead, off the frame).
+        let reach = 2.5f64.log10();
+        let (down, up) = (lo - lo.floor(), hi.ceil() - hi);
+        let lo = if down > 0.2 * pad && down <= reach {
+            lo.floor()
+        } else {
+            lo - pad
+        };
+        let hi = if up > 0.2 * pad && up <= reach {
+            hi.ceil()
+        } else {
+            hi + pad
+        };
+        return (lo, hi);
+    }
     (lo - pad, hi + pad)
 }
 
-/// Tick values on a log axis over 10^lo..10^hi: 1, 2, 5 per decade if 3 to 10 of them, else
-/// every k-th decade (more) or 1..9 per decade (fewer), else 5 evenly spaced values.
-fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+/// Most decades a log axis labels one by one; beyond, every k-th decade.
+const MAX_DECADE_TICKS: i32 = 24;
+
+/// Tick values on a log axis over 10^lo..10^hi: every decade inside the span (every k-th past
+/// [`MAX_DECADE_TICKS`]), with 2 and 5 between them while there are at most 10 ticks in all;
+/// a span holding fewer than two decades gets 1, 2, 5 (or 1..9) per decade, else 5 evenly
+/// spaced values.
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let inside = |v: &f64| (lo - 1e-9..=hi + 1e-9).contains(&v.log10());
     let decades = (lo.floor() as i32)..=(hi.ceil() as i32);
     let with = |mantissas: &'static [f64], every: i32| -> Vec<f64> {
@@ -424,26 +580,55 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
             .collect()
     };
     let fine = with(&[1.0, 2.0, 5.0], 1);
+    let whole = with(&[1.0], 1);
     let finer = || with(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0], 1);
     let even = |k: i32| 10f64.powf(lo + (hi - lo) * k as f64 / 4.0);
-    match fine.len() {
-        3..=10 => fine,
-        11.. => with(&[1.0], ((hi.ceil() - lo.floor()) as i32 + 10) / 10),
+    match (whole.len() as i32, fine.len()) {
+        (2.., 0..=10) => fine,
+        (2..=MAX_DECADE_TICKS, _) => whole,
+        (n @ 2.., _) => with(&[1.0], (n + MAX_DECADE_TICKS - 1) / MAX_DECADE_TICKS),
+        (_, 3..) => fine,
         _ if finer().len() >= 2 => finer(),
         _ => (0..5).map(even).collect(),
+    }
+}
+
+/// A tick label on a log axis: a power of ten as 10⁻⁴, anything else as [`num`].
+pub fn log_label(v: f64) -> String {
+    let e = v.log10().round();
+    if v > 0.0 && (v / 10f64.powf(e) - 1.0).abs() < 1e-9 && e.abs() <= 400.0 {
+        let sup = |c: char| match c {
+            '-' => '\u{207b}',
+            '0' => '\u{2070}',
+            '1' => '\u{b9}',
+            '2' => '\u{b2}',
+            '3' => '\u{b3}',
+            d => char::from_u32(0x2070 + d.to_digit(10).unwrap_or(0)).unwrap_or(d),
+        };
+        match e as i32 {
+            0 => "1".into(),
+            1 => "10".into(),
+            n => format!("10{}", n.to_string().chars().map(sup).collect::<String>()),
+        }
+    } else {
+        num(v)
     }
 }
 
 // ---------------------------------------------------------------------------------------------
 // Drawing
 
-fn draw_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) -> DrawResult<DB> {
+fn draw_chart<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    k: f64,
+) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let body = if chart.title.trim().is_empty() {
         root.clone()
     } else {
-        root.margin(6, 0, 0, 0)
-            .titled(&chart.title, font(TITLE_SIZE))?
+        root.margin(px(6.0, k), 0, 0, 0)
+            .titled(&chart.title, font(TITLE_SIZE, k))?
     };
     let one_row = [chart.panels.len().max(1)];
     let rows = if chart.rows.is_empty() {
@@ -455,13 +640,26 @@ fn draw_chart<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, chart: &Chart) 
     for (row, &n) in body.split_evenly((rows.len(), 1)).iter().zip(rows) {
         let n = n.max(1);
         for (area, panel) in row.split_evenly((1, n)).iter().zip(panels.by_ref().take(n)) {
-            draw_panel(area, panel)?;
+            draw_panel(area, panel, k)?;
         }
     }
     Ok(())
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> DrawResult<DB> {
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    k: f64,
+) -> DrawResult<DB> {
+    let area = &match &panel.colorbar {
+        Some(bar) => {
+            let width = area.dim_in_pixel().0 as i32;
+            let (main, key) = area.split_horizontally(width - px(132.0, k) as i32);
+            draw_colorbar(&key, bar, k)?;
+            main
+        }
+        None => area.clone(),
+    };
     let points = || panel.series.iter().flat_map(|s| s.points.iter());
     let (x0, x1) = axis_range(points().map(|p| p.0), panel.x_range, panel.log_x);
     let (y0, y1) = axis_range(points().map(|p| p.1), panel.y_range, panel.log_y);
@@ -474,11 +672,62 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
         || ys.clone().log_scale().with_key_points(log_ticks(y0, y1)),
     );
     match (lx, ly) {
-        (false, false) => draw_on(area, panel, b, xs.clone(), ys.clone()),
-        (true, false) => draw_on(area, panel, b, x_log(), ys.clone()),
-        (false, true) => draw_on(area, panel, b, xs.clone(), y_log()),
-        (true, true) => draw_on(area, panel, b, x_log(), y_log()),
+        (false, false) => draw_on(area, panel, b, xs.clone(), ys.clone(), k),
+        (true, false) => draw_on(area, panel, b, x_log(), ys.clone(), k),
+        (false, true) => draw_on(area, panel, b, xs.clone(), y_log(), k),
+        (true, true) => draw_on(area, panel, b, x_log(), y_log(), k),
     }
+}
+
+/// The colour bar of a panel, in the strip `area` at its right: [`ColorBar::color`] from the
+/// light end at the bottom to the dark end at the top, with ticks and the label on its right.
+fn draw_colorbar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    bar: &ColorBar,
+    k: f64,
+) -> DrawResult<DB> {
+    let (a, b) = bar.range;
+    let (lo, hi) = match (a.min(b), a.max(b)) {
+        (lo, hi) if lo.is_finite() && hi > lo => (lo, hi),
+        (lo, _) if lo.is_finite() => (lo, lo + 1.0),
+        _ => (0.0, 1.0),
+    };
+    let mut chart = ChartBuilder::on(area)
+        .margin(px(10.0, k))
+        .margin_top(px(46.0, k))
+        .margin_bottom(px(10.0, k) + TICK_SIZE * px(1.0, k) + px(16.0, k))
+        .right_y_label_area_size(px(56.0, k) + px(f64::from(AXIS_DESC_SIZE) + 10.0, k))
+        .build_cartesian_2d(0.0..1.0, lo..hi)?;
+    let span = hi - lo;
+    let tick = move |v: &f64| num(if v.abs() < 1e-9 * span { 0.0 } else { *v });
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_labels(6)
+        .label_style(font(TICK_SIZE, k))
+        .axis_desc_style(font(AXIS_DESC_SIZE, k))
+        .y_label_formatter(&tick)
+        .y_desc(bar.label.as_str())
+        .draw()?;
+    let steps = 128;
+    chart.draw_series((0..steps).map(|i| {
+        let (y0, y1) = (
+            lo + span * i as f64 / steps as f64,
+            lo + span * (i + 1) as f64 / steps as f64,
+        );
+        let colour = bar.color(if a <= b {
+            0.5 * (y0 + y1)
+        } else {
+            a + b - 0.5 * (y0 + y1)
+        });
+        Rectangle::new([(0.0, y0), (1.0, y1)], colour.filled())
+    }))?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(0.0, lo), (1.0, hi)],
+        RGBColor(120, 120, 120).stroke_width(1),
+    )))?;
+    Ok(())
 }
 
 /// Data positions sampled along a piece (in plot-area fractions), for placing the legend.
@@ -503,6 +752,7 @@ fn draw_on<DB, X, Y>(
     b: Bounds,
     x: X,
     y: Y,
+    k: f64,
 ) -> DrawResult<DB>
 where
     DB: DrawingBackend,
@@ -515,30 +765,33 @@ where
     let desc = |s: &str| if has(s) { AXIS_DESC_SIZE + 12 } else { 0 };
     let mut builder = ChartBuilder::on(area);
     builder
-        .margin(10)
-        .margin_right(24)
-        .x_label_area_size(TICK_SIZE + 16 + desc(&panel.x_label))
-        .y_label_area_size(62 + desc(&panel.y_label));
+        .margin(px(10.0, k))
+        .margin_right(px(24.0, k))
+        .x_label_area_size(px(f64::from(TICK_SIZE + 16 + desc(&panel.x_label)), k))
+        .y_label_area_size(px(f64::from(72 + desc(&panel.y_label)), k));
     if has(&panel.title) {
-        builder.caption(&panel.title, font(PANEL_TITLE_SIZE));
+        builder.caption(&panel.title, font(PANEL_TITLE_SIZE, k));
     } else {
-        builder.margin_top(16);
+        builder.margin_top(px(16.0, k));
     }
     let mut chart = builder.build_cartesian_2d(x, y)?;
     let (lx, ly) = (panel.log_x, panel.log_y);
     let (w, h) = chart.plotting_area().dim_in_pixel();
     // A linear tick at round-off distance from zero reads 0 (not -2.22e-16).
-    let tick = |span: f64| move |v: &f64| num(if v.abs() < 1e-9 * span { 0.0 } else { *v });
-    let (fx, fy) = (
-        tick(if lx { 0.0 } else { b.x1 - b.x0 }),
-        tick(if ly { 0.0 } else { b.y1 - b.y0 }),
-    );
+    let tick = |span: f64, log: bool| {
+        move |v: &f64| match log {
+            true => log_label(*v),
+            false => num(if v.abs() < 1e-9 * span { 0.0 } else { *v }),
+        }
+    };
+    let (fx, fy) = (tick(b.x1 - b.x0, lx), tick(b.y1 - b.y0, ly));
+    let (wl, hl) = (f64::from(w) / k, f64::from(h) / k);
     {
         let mut mesh = chart.configure_mesh();
-        mesh.x_labels((w as usize / 90).clamp(3, 12))
-            .y_labels((h as usize / 48).clamp(3, 12))
-            .label_style(font(TICK_SIZE))
-            .axis_desc_style(font(AXIS_DESC_SIZE))
+        mesh.x_labels((wl as usize / 100).clamp(3, 12))
+            .y_labels((hl as usize / 52).clamp(3, 12))
+            .label_style(font(TICK_SIZE, k))
+            .axis_desc_style(font(AXIS_DESC_SIZE, k))
             .light_line_style(RGBColor(243, 243, 243))
             .bold_line_style(RGBColor(218, 218, 218))
             .x_label_formatter(&fx)
@@ -560,7 +813,7 @@ where
             .iter()
             .map(|&(x, y)| (to_axis(x, lx), to_axis(y, ly)))
             .collect();
-        let style = s.color.stroke_width(2);
+        let style = s.color.stroke_width(px(2.0, k));
         if s.style != LineStyle::Markers {
             let pieces = finite_segments(mapped.iter().copied());
             for piece in pieces.iter().flat_map(|seg| clip_polyline(seg, &b)) {
@@ -571,7 +824,7 @@ where
                 sample(&piece, &b, &mut covered);
                 let pts = piece.into_iter().map(value);
                 if s.style == LineStyle::Dashed {
-                    chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?;
+                    chart.draw_series(DashedLineSeries::new(pts, px(8.0, k), px(5.0, k), style))?;
                 } else {
                     chart.draw_series(LineSeries::new(pts, style))?;
                 }
@@ -586,12 +839,15 @@ where
         for &m in &markers {
             sample(&[m], &b, &mut covered);
         }
-        let radius = match (s.style, markers.len()) {
-            (LineStyle::Markers, 0..=300) => 5,
-            (_, 0..=300) => 4,
-            (_, 301..=3000) => 3,
-            _ => 2,
-        };
+        let radius = px(
+            match (s.style, markers.len()) {
+                (LineStyle::Markers, 0..=300) => 5.0,
+                (_, 0..=300) => 4.0,
+                (_, 301..=3000) => 3.0,
+                _ => 2.0,
+            },
+            k,
+        );
         let (c, fill) = (s.color, s.color.filled());
         let circles = markers
             .into_iter()
@@ -600,23 +856,25 @@ where
         if !has(&s.label) {
             continue;
         }
-        let line = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + 24, y)], style);
+        let (len, half) = (px(24.0, k) as i32, px(12.0, k) as i32);
+        let (dash, gap, dot) = (px(6.0, k), px(4.0, k), px(4.0, k));
+        let line = move |(x, y): (i32, i32)| PathElement::new(vec![(x, y), (x + len, y)], style);
         let anno = drawn.label(s.label.as_str());
         match s.style {
             LineStyle::Solid => anno.legend(line),
             LineStyle::Dashed => anno.legend(move |(x, y)| {
-                DashedPathElement::new(vec![(x, y), (x + 24, y)], 6, 4, style)
+                DashedPathElement::new(vec![(x, y), (x + len, y)], dash, gap, style)
             }),
-            LineStyle::Markers => anno.legend(move |(x, y)| Circle::new((x + 12, y), 4, fill)),
+            LineStyle::Markers => anno.legend(move |(x, y)| Circle::new((x + half, y), dot, fill)),
             LineStyle::SolidWithMarkers => anno.legend(move |(x, y)| {
-                EmptyElement::at((x, y)) + line((0, 0)) + Circle::new((12, 0), 3, c.filled())
+                EmptyElement::at((x, y)) + line((0, 0)) + Circle::new((half, 0), dot, c.filled())
             }),
         };
     }
 
     let plot = chart.plotting_area().strip_coord_spec();
     if covered.is_empty() {
-        let style = font(AXIS_DESC_SIZE)
+        let style = font(AXIS_DESC_SIZE, k)
             .color(&RGBColor(150, 150, 150))
             .pos(Pos::new(HPos::Center, VPos::Center));
         plot.draw_text("no data", &style, (w as i32 / 2, h as i32 / 2))?;
@@ -624,11 +882,12 @@ where
     let note = panel.note.as_deref().map(|n| n.replace(['\n', '\r'], " "));
     let note = note.filter(|n| has(n));
     if let Some(note) = &note {
-        let style = font(TICK_SIZE).color(&RGBColor(60, 60, 60));
+        let style = font(TICK_SIZE, k).color(&RGBColor(60, 60, 60));
         let (tw, th) = plot.estimate_text_size(note, &style)?;
-        let corner = [(4, 4), (tw as i32 + 12, th as i32 + 10)];
+        let p = |n: f64| px(n, k) as i32;
+        let corner = [(p(4.0), p(4.0)), (tw as i32 + p(12.0), th as i32 + p(10.0))];
         plot.draw(&Rectangle::new(corner, WHITE.mix(0.85).filled()))?;
-        plot.draw_text(note, &style, (8, 7))?;
+        plot.draw_text(note, &style, (p(8.0), p(7.0)))?;
     }
 
     // The legend goes into the corner that hides the fewest data samples (upper right, upper
@@ -639,8 +898,8 @@ where
         return Ok(());
     }
     let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
-    let box_w = (chars as f64 * 8.0 + 64.0) / w.max(1) as f64;
-    let box_h = (labels.len() as f64 * 20.0 + 24.0) / h.max(1) as f64;
+    let box_w = (chars as f64 * 9.0 + 64.0) * k / w.max(1) as f64;
+    let box_h = (labels.len() as f64 * 22.0 + 24.0) * k / h.max(1) as f64;
     let hidden = |right: bool, top: bool| {
         let in_x = |x: f64| if right { x >= 1.0 - box_w } else { x <= box_w };
         let in_y = |y: f64| if top { y >= 1.0 - box_h } else { y <= box_h };
@@ -663,15 +922,152 @@ where
         .position(position)
         .background_style(WHITE.mix(0.9))
         .border_style(RGBColor(160, 160, 160))
-        .label_font(font(LEGEND_SIZE))
-        .legend_area_size(34)
-        .margin(10)
+        .label_font(font(LEGEND_SIZE, k))
+        .legend_area_size(px(34.0, k))
+        .margin(px(10.0, k))
         .draw()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every power of ten inside [10^lo, 10^hi] is a tick (so it is labelled).
+    fn every_decade_ticked(lo: f64, hi: f64) -> Result<(), String> {
+        let ticks = log_ticks(lo, hi);
+        for d in (lo.ceil() as i32)..=(hi.floor() as i32) {
+            let v = 10f64.powi(d);
+            if !ticks.iter().any(|t| (t / v - 1.0).abs() < 1e-9) {
+                return Err(format!("10^{d} not ticked on [{lo}, {hi}]: {ticks:?}"));
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn log_axes_label_every_decade_the_data_span() {
+        // The spans of validate's, converge's and the windows' errors: 13 decades were labelled
+        // every other decade, and between the labels there were none.
+        for (lo, hi) in [
+            (-12.3, 0.4),
+            (-9.3, -2.7),
+            (-6.0, 6.0),
+            (-4.2, -2.1),
+            (-20.0, 3.0),
+        ] {
+            every_decade_ticked(lo, hi).unwrap();
+        }
+        // Past MAX_DECADE_TICKS decades, every k-th.
+        let wide = log_ticks(-30.0, 30.0);
+        assert_eq!(wide.len(), 21);
+        assert!(wide
+            .iter()
+            .all(|t| (t.log10() - t.log10().round()).abs() < 1e-9));
+        // Data from 1.17e-3 to 9.5e-3 (validate's mean steps at CFL 0.1 ... 0.9): the axis
+        // reaches both bracketing decades, so 1e-3 and 1e-2 are labelled (it showed 2e-3, 5e-3
+        // and 1e-2 only).
+        let (lo, hi) = axis_range([1.17e-3, 9.5e-3].into_iter(), None, true);
+        assert_eq!((lo, hi), (-3.0, -2.0));
+        let labels: Vec<String> = log_ticks(lo, hi).into_iter().map(log_label).collect();
+        assert_eq!(labels, ["10⁻³", "0.002", "0.005", "10⁻²"]);
+        // Far from a decade (a factor 4), the usual 5% padding.
+        let (lo, _) = axis_range([4e-3, 9.5e-3].into_iter(), None, true);
+        assert!(lo > -2.5 && lo < (4e-3f64).log10(), "{lo}");
+        assert_eq!(
+            [1e-4, 1.0, 10.0, 1e12, 2e-4].map(log_label),
+            ["10⁻⁴", "1", "10", "10¹²", "0.0002"]
+        );
+    }
+
+    #[test]
+    fn figure_size_and_dpi_set_the_png_size_and_scale_the_text() {
+        assert_eq!(parse_figure_size("3.4x2.6"), Ok((3.4, 2.6)));
+        assert_eq!(parse_figure_size(" 6 X 4 "), Ok((6.0, 4.0)));
+        assert!(parse_figure_size("6,4").is_err() && parse_figure_size("0.1x4").is_err());
+        let chart = Chart::single("size".into(), Panel::new("x", "y", Vec::new()));
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("a.png");
+        let size = |path: &Path| {
+            let b = fs::read(path).unwrap();
+            assert_eq!(&b[12..16], b"IHDR");
+            let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+            (be(16), be(20))
+        };
+        let font_sizes = |path: &Path| -> Vec<f64> {
+            let svg = fs::read_to_string(path.with_extension("svg")).unwrap();
+            svg.split("font-size=\"")
+                .skip(1)
+                .filter_map(|r| r.split('"').next()?.parse().ok())
+                .collect()
+        };
+        render_with(&chart, &png, &FigureOptions::DEFAULT).unwrap();
+        assert_eq!(size(&png), (900, 600));
+        // The SVG's font sizes are plotters' sizes / 1.24: 13.7 px is 17 (was 14: 11.3 px).
+        let smallest = font_sizes(&png).into_iter().fold(f64::INFINITY, f64::min);
+        assert!(smallest >= 13.5, "text of {smallest} px on a 900 px figure");
+        let options = FigureOptions {
+            size_in: Some((6.0, 4.0)),
+            dpi: 200.0,
+        };
+        render_with(&chart, &png, &options).unwrap();
+        assert_eq!(size(&png), (1200, 800));
+        let scaled = font_sizes(&png).into_iter().fold(f64::INFINITY, f64::min);
+        assert!(
+            (scaled / smallest - 2.0).abs() < 0.05,
+            "{scaled} vs {smallest}"
+        );
+        let dpi_only = FigureOptions {
+            size_in: None,
+            dpi: 300.0,
+        };
+        assert_eq!(dpi_only.pixels(&chart), (2700, 1800, 3.0));
+        assert!(FigureOptions {
+            dpi: 5.0,
+            ..dpi_only
+        }
+        .check()
+        .is_err());
+        assert!(FigureOptions {
+            dpi: 1200.0,
+            ..dpi_only
+        }
+        .check()
+        .is_err());
+        assert!(options.check().is_ok());
+    }
+
+    #[test]
+    fn a_colour_bar_runs_light_to_dark_over_its_range() {
+        let bar = ColorBar {
+            label: "t".into(),
+            range: (0.0, 4.0),
+        };
+        assert_eq!(bar.color(0.0), ramp(0.0));
+        assert_eq!(bar.color(4.0), ramp(1.0));
+        assert_eq!(bar.color(2.0), ramp(0.5));
+        assert_eq!(bar.color(9.0), ramp(1.0));
+        let dir = tempfile::tempdir().unwrap();
+        let panel = Panel {
+            colorbar: Some(bar),
+            ..Panel::new(
+                "x",
+                "y",
+                vec![Series::new(
+                    "",
+                    vec![(0.0, 0.0), (1.0, 1.0)],
+                    BLACK,
+                    LineStyle::Solid,
+                )],
+            )
+        };
+        render(
+            &Chart::single(String::new(), panel),
+            &dir.path().join("c.png"),
+        )
+        .unwrap();
+        let svg = fs::read_to_string(dir.path().join("c.svg")).unwrap();
+        assert!(svg.contains(">\nt\n</text>"), "the bar's label");
+    }
 
     #[test]
     fn clipping_ticks_ranges_and_decimation() {
@@ -688,7 +1084,7 @@ mod tests {
         assert_eq!(log_ticks(0.0, 1.0), [1.0, 2.0, 5.0, 10.0]);
         assert_eq!(
             (log_ticks(-6.0, 6.0).len(), log_ticks(-0.5, -0.4).len()),
-            (7, 5)
+            (13, 5)
         );
         assert_eq!(
             axis_range([0.0, 10.0, 1e3].into_iter(), None, true),

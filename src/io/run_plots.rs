@@ -1,7 +1,8 @@
 //! The plots of one run as [`Chart`]s (natural units: H, v_s, t_s): interface height h(t),
 //! profiles phi(z, t), and the t = 0 colloid velocity beside its exact solution.
 
-use crate::io::chart::{finite_range, num, palette, ramp, Chart, LineStyle, Panel, Series};
+use crate::io::chart::{finite_range, num, palette, Chart, ColorBar, LineStyle, Panel, Series};
+use crate::io::summary::delay_convention_name;
 use crate::simulation::RunRecord;
 use plotters::style::RGBColor;
 use LineStyle::{Dashed, Markers, Solid, SolidWithMarkers};
@@ -15,11 +16,11 @@ const HANDOVER: RGBColor = RGBColor(120, 60, 160);
 const NUMERIC: RGBColor = RGBColor(240, 120, 0);
 const EXACT: RGBColor = RGBColor(20, 20, 20);
 
-/// "phi0 = .., U = .., N = .., solver .." for titles.
+/// "φ₀ = .., U = .., N = .., solver .." for titles.
 fn case(record: &RunRecord) -> String {
     let (n, solver) = (record.config.params.cells, &record.stats.name);
     let (phi0, u) = (num(record.model.phi0), num(record.model.u));
-    format!("phi0 = {phi0}, U = {u}, N = {n}, solver {solver}")
+    format!("φ₀ = {phi0}, U = {u}, N = {n}, solver {solver}")
 }
 
 /// h/H against t/t_s with h_inf, the measured and predicted delay times, the fitted linear
@@ -48,18 +49,18 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
 
     let mut title = format!("Interface height: {}", case(record));
     if record.failure.is_some() {
-        title += &format!(" (stopped at t = {})", num(record.trajectory.t_last()));
+        title += &format!(" (stopped at t = {} tₛ)", num(record.trajectory.t_last()));
     }
     if trace.is_empty() {
         title += " (no data)";
     }
     let mut all = Vec::new();
     if d.h_inf.is_finite() {
-        let label = format!("h_inf = phi0/phi_m = {}", num(d.h_inf));
+        let label = format!("h_∞ = φ₀/φ_m = {}", num(d.h_inf));
         let line = vec![(t_lo, d.h_inf), (t_hi, d.h_inf)];
         all.push(Series::new(label, line, GREY, Dashed));
     }
-    let label = "h(t): top of phi > phi0/2".to_string();
+    let label = "h(t): top of φ > φ₀/2".to_string();
     all.push(Series::new(label, trace.clone(), CURVE, Solid));
     // The fitted linear regime, h = c - speed t over [start, end]; c is refitted with the stored
     // slope over the trace points inside the stretch.
@@ -77,16 +78,23 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
                 .collect();
             let ends = vec![fit[0], fit[40]];
             let (a, b, v) = (num(lin.start), num(lin.end), num(lin.speed));
-            let label = format!("linear fit on [{a}, {b}] t_s: -dh/dt = {v} H/t_s");
+            let label = format!("linear fit on [{a}, {b}] tₛ: −dh/dt = {v} H/tₛ");
             all.push(Series::new(label, fit, LINEAR, Dashed));
             all.push(Series::new("", ends, LINEAR, Markers));
         }
     }
     let handover = record.stats.handover.as_ref().map(|h| h.t);
     let measured = record.trajectory.delay_time;
+    let convention = delay_convention_name(&record.config.params);
+    let measured_name = format!("T_d measured ({convention})");
     let markers = [
-        (measured, "T_d measured", T_D_MEASURED, Solid),
-        (Some(d.T_d_theory), "T_d theory", T_D_THEORY, Dashed),
+        (measured, measured_name.as_str(), T_D_MEASURED, Solid),
+        (
+            Some(d.T_d_theory),
+            "T_d theory a₀(1 − φ₀/φ_m)τ_d",
+            T_D_THEORY,
+            Dashed,
+        ),
         (handover, "handover to IDA, t", HANDOVER, Dashed),
     ];
     for (t, name, colour, style) in markers {
@@ -95,7 +103,7 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
         };
         // A vertical line, clipped away when off scale.
         let off = [" (off scale)", ""][(t_lo..=t_hi).contains(&t) as usize];
-        let label = format!("{name} = {} t_s{off}", num(t));
+        let label = format!("{name} = {} tₛ{off}", num(t));
         all.push(Series::new(
             label,
             vec![(t, y_lo), (t, y_hi)],
@@ -106,7 +114,12 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
     Chart {
         title,
         panels: vec![Panel {
-            x_label: if log_time { "t / t_s (log)" } else { "t / t_s" }.into(),
+            x_label: if log_time {
+                "t / tₛ (log)"
+            } else {
+                "t / tₛ"
+            }
+            .into(),
             y_label: "h / H".into(),
             series: all,
             x_range: Some((t_lo, t_hi)),
@@ -118,19 +131,8 @@ pub fn interface_chart(record: &RunRecord, log_time: bool) -> Chart {
     }
 }
 
-/// Indices of at most `n` snapshots to name in the legend: first, last and evenly in between.
-fn labelled(count: usize, n: usize) -> Vec<usize> {
-    if count <= n {
-        return (0..count).collect();
-    }
-    let mut idx: Vec<usize> = (0..n)
-        .map(|j| ((j * (count - 1)) as f64 / (n - 1) as f64).round() as usize)
-        .collect();
-    idx.dedup();
-    idx
-}
-
-/// phi/phi0 against z/H for every snapshot, light (early) to dark (late), with phi_m/phi0.
+/// phi/phi0 against z/H for every snapshot, coloured by its time on a colour bar (viridis,
+/// light early to dark late; no legend entry per curve), with phi_m/phi0.
 pub fn profiles_chart(record: &RunRecord) -> Chart {
     let snaps = &record.trajectory.snapshots;
     let phi0 = record.model.phi0;
@@ -151,24 +153,19 @@ pub fn profiles_chart(record: &RunRecord) -> Chart {
     }
     let y_hi = y_hi + 0.06 * (y_hi - y_lo);
     let times = finite_range(snaps.iter().map(|s| s.t));
+    let colorbar = ColorBar {
+        label: "t / tₛ".into(),
+        range: times.unwrap_or((0.0, 1.0)),
+    };
     let shade = |i: usize, t: f64| match times {
-        Some((t0, t1)) if t1 > t0 && t.is_finite() => ramp((t - t0) / (t1 - t0)),
+        Some((t0, t1)) if t1 > t0 && t.is_finite() => colorbar.color(t),
         _ => palette(i, curves.len()),
     };
-    let named = labelled(curves.len(), 5);
     let mut all: Vec<Series> = (curves.iter().enumerate())
-        .map(|(i, (t, curve))| {
-            let label = format!("t = {} t_s", num(*t));
-            let label = if named.contains(&i) {
-                label
-            } else {
-                String::new()
-            };
-            Series::new(label, curve.clone(), shade(i, *t), Solid)
-        })
+        .map(|(i, (t, curve))| Series::new("", curve.clone(), shade(i, *t), Solid))
         .collect();
     if phi_m.is_finite() && phi_m <= y_hi {
-        let label = format!("phi_m / phi0 = {}", num(phi_m));
+        let label = format!("φ_m / φ₀ = {}", num(phi_m));
         let line = vec![(0.0, phi_m), (1.0, phi_m)];
         all.push(Series::new(label, line, GREY, Dashed));
     }
@@ -177,16 +174,17 @@ pub fn profiles_chart(record: &RunRecord) -> Chart {
         title += " (no data)";
     }
     let (n, span) = (curves.len(), times.map(|(a, b)| (num(a), num(b))));
-    let note = span.map(|(a, b)| format!("{n} profiles, t = {a} to {b} t_s (light to dark)"));
+    let note = span.map(|(a, b)| format!("{n} profiles, t = {a} to {b} tₛ (colour: t)"));
     Chart {
         title,
         panels: vec![Panel {
             x_label: "z / H".into(),
-            y_label: "phi / phi0".into(),
+            y_label: "φ / φ₀".into(),
             series: all,
             x_range: Some((0.0, 1.0)),
             y_range: Some((y_lo, y_hi)),
             note,
+            colorbar: times.map(|_| colorbar.clone()),
             ..Panel::default()
         }],
         ..Chart::default()
@@ -224,7 +222,7 @@ pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
     let (z0, z1) = if z1 > z0 { (z0, z1) } else { (z0, z0 + 1.0) };
     let title = match max_diff {
         Some((_, d)) => format!(
-            "Initial colloid velocity: numerical vs exact, max |difference| = {} v_s",
+            "Initial colloid velocity: numerical vs exact, max |difference| = {} vₛ",
             num(d)
         ),
         None => "Initial colloid velocity: numerical vs exact (no data)".to_string(),
@@ -241,7 +239,7 @@ pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
         Panel {
             title: title.into(),
             x_label: "z / H".into(),
-            y_label: "v_c / v_s".into(),
+            y_label: "v_c / vₛ".into(),
             series: vec![
                 Series::new(label("numerical"), num_pts.clone(), NUMERIC, style),
                 Series::new(label("exact (eq. v_c_init)"), ex_pts.clone(), EXACT, Solid),

@@ -1,38 +1,49 @@
 //! `summary.json`: what produced a run (version, every resolved input) and what it measured.
 
 use super::atomic::write_atomic;
-use crate::discretisation::Transport;
 use crate::observables::scaled_height;
 use crate::physics::units::{Units, UNIT_SYSTEM};
+use crate::physics::DelayConvention;
 use crate::simulation::RunRecord;
 use serde_json::{json, Value};
 use std::io;
 use std::path::Path;
 
-/// The delay-time convention printed with every T_d of an upwind run.
-pub const DELAY_CONVENTION: &str =
-    "T_d: first time the top cell's phi falls to phi0/2 (h < H), located as a root inside the step";
+/// The delay-time convention printed with every T_d read from the top cell (the default on
+/// the fixed grid, every transport).
+pub const DELAY_CONVENTION: &str = "T_d (convention top-cell): first time the top cell's phi falls to phi0/2 (h < H), located as a root inside the step";
 
-/// The delay-time convention printed with every T_d of a MUSCL run.
-pub const DELAY_CONVENTION_WALL: &str = "T_d: first time the wall value of phi, extrapolated linearly from the two top cells, falls to phi0/2, located as a root inside the step";
+/// The delay-time convention printed with every T_d read from the wall extrapolation.
+pub const DELAY_CONVENTION_WALL: &str = "T_d (convention wall): first time the wall value of phi, extrapolated linearly from the two top cells, falls to phi0/2, located as a root inside the step";
 
-/// The delay-time convention of a run with `transport` ([`crate::discretisation::column::delay_indicator`]).
-pub fn delay_convention(transport: Transport) -> &'static str {
-    match transport {
-        Transport::Upwind => DELAY_CONVENTION,
-        Transport::Muscl(_) | Transport::Weno5 => DELAY_CONVENTION_WALL,
+/// The delay-time convention of a fixed-grid run in `convention`
+/// ([`crate::discretisation::column::delay_indicator`]), the same for every transport.
+pub fn delay_convention(convention: DelayConvention) -> &'static str {
+    match convention {
+        DelayConvention::TopCell => DELAY_CONVENTION,
+        DelayConvention::Wall => DELAY_CONVENTION_WALL,
     }
 }
 
-/// The delay-time convention of the material grid ([`crate::discretisation::material`]).
-pub const DELAY_CONVENTION_MATERIAL: &str = "T_d: first time the top material cell (a layer of about 0.09 N^-2 H at the lid: phi at the lid) falls to phi0/2, located as a root inside the step";
+/// The delay-time convention of the material grid ([`crate::discretisation::material`]): its
+/// top cell is the lid's layer, so T_d is the wall value whichever convention is named.
+pub const DELAY_CONVENTION_MATERIAL: &str = "T_d (convention wall, material grid): first time the top material cell (a layer of about 0.09 N^-2 H at the lid: phi at the lid) falls to phi0/2, located as a root inside the step";
 
 /// The delay-time convention of a run with parameters `p`: the material grid's, or the fixed
-/// grid's of its transport.
+/// grid's `delay_convention`.
 pub fn delay_convention_of(p: &crate::physics::Params) -> &'static str {
     match p.grid {
         crate::physics::GridKind::Material => DELAY_CONVENTION_MATERIAL,
-        crate::physics::GridKind::Fixed => delay_convention(p.transport_scheme()),
+        crate::physics::GridKind::Fixed => delay_convention(p.delay_convention),
+    }
+}
+
+/// The short name of the delay convention of a run with parameters `p`, for legends and
+/// tables: `top-cell`, `wall`, or `wall (material grid)`.
+pub fn delay_convention_name(p: &crate::physics::Params) -> &'static str {
+    match (p.grid, p.delay_convention) {
+        (crate::physics::GridKind::Material, _) => "wall (material grid)",
+        (crate::physics::GridKind::Fixed, c) => c.name(),
     }
 }
 

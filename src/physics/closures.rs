@@ -25,6 +25,8 @@ pub struct Model {
     pub stress_prefactor: f64,
     /// Delay-law constant a0 [-].
     pub a0: f64,
+    /// Where T_d is read on the fixed grid (docs/model.md, "Observables").
+    pub delay_convention: super::DelayConvention,
 }
 
 impl Model {
@@ -38,6 +40,7 @@ impl Model {
             u: p.u,
             stress_prefactor: 9.0 * p.z_max * bond_factor(p.u) * l * l,
             a0: p.a0,
+            delay_convention: p.delay_convention,
         }
     }
 

@@ -14,5 +14,5 @@ pub mod units;
 pub use closures::Model;
 pub use params::{ParamError, Params};
 pub use scales::DerivedScales;
-pub use scheme::{GridKind, Limiter, TransportKind};
+pub use scheme::{DelayConvention, GridKind, Limiter, TransportKind};
 pub use units::Units;

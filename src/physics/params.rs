@@ -1,6 +1,6 @@
 //! Physical and grid inputs in SI, with docs/model.md's defaults, and their validation.
 
-use super::scheme::{GridKind, Limiter, TransportKind};
+use super::scheme::{DelayConvention, GridKind, Limiter, TransportKind};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -37,6 +37,9 @@ pub struct Params {
     pub limiter: Limiter,
     /// The grid: fixed cells with a transport scheme, or material cells that move with the gel.
     pub grid: GridKind,
+    /// Where T_d is read on the fixed grid: the top cell's phi or the wall value (docs/model.md,
+    /// "Observables"); the material grid's top cell is the lid's layer either way.
+    pub delay_convention: DelayConvention,
 }
 
 impl Default for Params {
@@ -55,6 +58,7 @@ impl Default for Params {
             transport: TransportKind::default(),
             limiter: Limiter::default(),
             grid: GridKind::default(),
+            delay_convention: DelayConvention::default(),
         }
     }
 }
@@ -99,6 +103,8 @@ macro_rules! physics_parameters {
                     "Slope limiter of `--transport muscl` [default: van-leer].";
                 grid: $crate::physics::GridKind,
                     "Grid: `fixed` (cells fixed in space, fluxes by `--transport`: the paper's scheme) or `material` (cells of fixed colloid volume whose faces move with the gel, graded toward the lid: no smearing of the interface; IDA and CVODE only), docs/model.md [default: `run` and `fit` take material where it resolves the screening length (N >= 6/zeta) and no explicit solver or transport is named, else fixed; the other commands fixed].";
+                delay_convention: $crate::physics::DelayConvention,
+                    "Where T_d is read on the fixed grid, for every transport: `top-cell` (the first time the top cell's phi falls to phi0/2, the paper's reading) or `wall` (the wall value extrapolated from the two top cells, phi_top + (phi_top - phi_below)/2); both converge at first order to the same value. On the material grid the top cell is a layer of 0.09 N^-2 H at the lid, so T_d is the wall value under either name, docs/model.md [default: top-cell].";
             }
         }
     };

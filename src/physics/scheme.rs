@@ -97,3 +97,29 @@ impl GridKind {
         }
     }
 }
+
+/// Where T_d is read on the fixed grid (`--delay-convention`, docs/model.md "Observables"): the
+/// first time this value of phi at the lid falls to phi0/2. Both converge at first order in dz
+/// to the same continuum value, the material grid's (whose top cell is a layer at the lid).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum DelayConvention {
+    /// The top cell's average (the paper's reading), for every transport.
+    #[default]
+    TopCell,
+    /// The wall value extrapolated linearly from the two top cells,
+    /// phi_top + (phi_top - phi_below)/2 (half the error constant of the top cell's).
+    Wall,
+}
+
+impl DelayConvention {
+    /// The name used on the command line and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            DelayConvention::TopCell => "top-cell",
+            DelayConvention::Wall => "wall",
+        }
+    }
+}

@@ -265,7 +265,7 @@ impl ReferenceSummary {
 }
 
 /// Observed order of accuracy in time.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Order {
     /// Slope of ln(max over outputs of the L1 phi error) against ln(mean step).
     pub phi_l1: Option<f64>,
@@ -273,6 +273,54 @@ pub struct Order {
     pub h: Option<f64>,
     /// Runs in the fit.
     pub runs: usize,
+    /// Why no order is given (fewer than [`ORDER_MIN_RUNS`] admissible runs, or steps spanning
+    /// less than [`ORDER_MIN_STEP_RATIO`]); `None` when the orders are given.
+    pub none_because: Option<String>,
+}
+
+/// Admissible runs an observed order in time needs: two give a slope through any two points,
+/// with nothing to show the errors are in their asymptotic range.
+pub const ORDER_MIN_RUNS: usize = 3;
+
+/// Ratio of the largest to the smallest mean step an observed order in time needs: steps a
+/// few percent apart give a slope of the errors' noise (two steps 7% apart gave 1.46 and 2.17
+/// for a first-order scheme).
+pub const ORDER_MIN_STEP_RATIO: f64 = 3.0;
+
+impl Order {
+    /// The observed orders from (mean step, max L1 phi error, max h error) of the admissible
+    /// runs, or none with the reason when the runs cannot give one.
+    pub fn observed(runs: &[(f64, f64, f64)]) -> Self {
+        let steps = || {
+            runs.iter()
+                .map(|r| r.0)
+                .filter(|s| s.is_finite() && *s > 0.0)
+        };
+        let ratio = steps().fold(0.0, f64::max) / steps().fold(f64::INFINITY, f64::min);
+        let none_because = if runs.len() < ORDER_MIN_RUNS {
+            Some(format!(
+                "{} admissible run{}: an order needs at least {ORDER_MIN_RUNS}, with steps \
+                 spanning a factor {ORDER_MIN_STEP_RATIO} or more (e.g. --cfl 0.1,0.2,0.4)",
+                runs.len(),
+                if runs.len() == 1 { "" } else { "s" }
+            ))
+        } else if ratio.is_nan() || ratio < ORDER_MIN_STEP_RATIO {
+            Some(format!(
+                "the steps span a factor {ratio:.3}, less than {ORDER_MIN_STEP_RATIO}: their \
+                 errors differ by their noise, not by the order (e.g. --cfl 0.1,0.2,0.4)"
+            ))
+        } else {
+            None
+        };
+        let given = none_because.is_none();
+        let slope = |pairs: Vec<(f64, f64)>| given.then(|| log_slope(&pairs)).flatten();
+        Self {
+            phi_l1: slope(runs.iter().map(|r| (r.0, r.1)).collect()),
+            h: slope(runs.iter().map(|r| (r.0, r.2)).collect()),
+            runs: runs.len(),
+            none_because,
+        }
+    }
 }
 
 /// Everything `validate` measured.
@@ -296,6 +344,13 @@ pub struct Validation {
     pub largest_cfl: Option<f64>,
     /// The largest fixed step within `tol` (with every smaller one), if any [t_s].
     pub largest_dt: Option<f64>,
+    /// The smallest CFL tried that is not within `tol` on every window: what bounds
+    /// `largest_cfl` from above (`None`: every CFL tried is, so the largest is not known).
+    pub failing_cfl: Option<f64>,
+    /// As `failing_cfl`, for the fixed steps [t_s].
+    pub failing_dt: Option<f64>,
+    /// As `failing_cfl`, for the transport-only CFL numbers.
+    pub failing_transport_cfl: Option<f64>,
     /// Observed order in time over all admissible choices.
     pub order: Order,
     /// Every choice on log-spaced windows [0, T] up to t_end (issue 12).
@@ -506,20 +561,10 @@ pub fn validate_until(
         ));
         choices.push(c);
     }
-    let fit: Vec<&ChoiceResult> = choices.iter().filter(|c| c.admissible).collect();
-    let order = Order {
-        phi_l1: log_slope(
-            &fit.iter()
-                .map(|c| (c.mean_step, c.errors.max_phi_l1))
-                .collect::<Vec<_>>(),
-        ),
-        h: log_slope(
-            &fit.iter()
-                .map(|c| (c.mean_step, c.errors.max_h))
-                .collect::<Vec<_>>(),
-        ),
-        runs: fit.len(),
-    };
+    let fit: Vec<(f64, f64, f64)> = (choices.iter().filter(|c| c.admissible))
+        .map(|c| (c.mean_step, c.errors.max_phi_l1, c.errors.max_h))
+        .collect();
+    let order = Order::observed(&fit);
     let windows: Vec<windows::Window> = windows::window_ends(config.case.t_end)
         .into_iter()
         .map(|t_end| windows::Window {
@@ -531,8 +576,12 @@ pub fn validate_until(
         })
         .collect();
     let on_every = |kind| windows::largest_on_every_window(&windows, kind, config.tol);
+    let failing = |kind| windows::first_failing_on_every_window(&windows, kind, config.tol);
     Validation {
         largest_transport_cfl: on_every("cfl-transport"),
+        failing_cfl: failing("cfl"),
+        failing_dt: failing("dt"),
+        failing_transport_cfl: failing("cfl-transport"),
         windows: windows.clone(),
         config: config.clone(),
         reference: ReferenceSummary::new(&reference),
@@ -550,6 +599,48 @@ pub fn validate_until(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_order_in_time_needs_three_runs_over_a_factor_three_in_step() {
+        // Two steps 7% apart (errors with noise): no order, and the reason.
+        let two = Order::observed(&[(1.0e-3, 2.0e-4, 1.0e-4), (1.07e-3, 2.2e-4, 1.1e-4)]);
+        assert_eq!((two.h, two.phi_l1, two.runs), (None, None, 2));
+        assert!(two.none_because.as_deref().unwrap().contains("at least 3"));
+        // Three runs within 20%: still none.
+        let close: Vec<_> = [1.0, 1.1, 1.2]
+            .iter()
+            .map(|&k| (k * 1e-3, k * 1e-4, k * 1e-4))
+            .collect();
+        let close = Order::observed(&close);
+        assert_eq!(close.h, None);
+        assert!(close
+            .none_because
+            .as_deref()
+            .unwrap()
+            .contains("factor 1.2"));
+        // Three runs over a factor 4 of a first-order error: order 1.
+        let wide: Vec<_> = [1.0, 2.0, 4.0]
+            .iter()
+            .map(|&k| (k * 1e-3, k * 1e-4, k * 2e-4))
+            .collect();
+        let wide = Order::observed(&wide);
+        assert!((wide.h.unwrap() - 1.0).abs() < 1e-12 && wide.none_because.is_none());
+    }
+
+    #[test]
+    fn a_largest_step_needs_a_failing_larger_one() {
+        let show = |c: f64| c.to_string();
+        assert_eq!(
+            report::largest_text(Some(0.5), Some(0.9), &show),
+            "0.5 (0.9 is not)"
+        );
+        let all = report::largest_text(Some(0.8), None, &show);
+        assert!(all.starts_with("0.8 and everything tried"), "{all}");
+        assert_eq!(
+            report::largest_text(None, Some(0.1), &show),
+            "none (the smallest tried, 0.1, is not)"
+        );
+    }
 
     #[test]
     fn slope_of_a_power_law_and_restriction() {

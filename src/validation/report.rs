@@ -205,11 +205,14 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
             series,
             log_x: true,
             log_y: true,
-            note: Some(format!(
-                "observed order: {} (phi L1), {} (h)",
-                opt_short(v.order.phi_l1),
-                opt_short(v.order.h)
-            )),
+            note: Some(match v.order.none_because {
+                Some(_) => format!("observed order: none ({} admissible runs)", v.order.runs),
+                None => format!(
+                    "observed order: {} (phi L1), {} (h)",
+                    opt_short(v.order.phi_l1),
+                    opt_short(v.order.h)
+                ),
+            }),
             ..Panel::default()
         }],
         ..Chart::default()
@@ -223,19 +226,69 @@ fn opt_short(x: Option<f64>) -> String {
     x.map_or_else(|| "n/a".into(), |v| format!("{v:.3}"))
 }
 
+/// "largest" as the table states it: a value is the largest within tol only when a larger one
+/// was tried and failed; else it is `value and everything tried`.
+pub fn largest_text(
+    largest: Option<f64>,
+    failing: Option<f64>,
+    show: &dyn Fn(f64) -> String,
+) -> String {
+    match (largest, failing) {
+        (Some(v), Some(f)) => format!("{} ({} is not)", show(v), show(f)),
+        (Some(v), None) => format!(
+            "{} and everything tried (no larger value was tried: add larger ones to find the \
+             limit)",
+            show(v)
+        ),
+        (None, Some(f)) => format!("none (the smallest tried, {}, is not)", show(f)),
+        (None, None) => "none tried".into(),
+    }
+}
+
+/// What `--cfl` means here, and how to judge another code's step (`--dt`): the CFL is this
+/// program's own step rule dt = cfl / R, R the bound on the rates of the transport and the
+/// bed's modes (docs/explicit-stability.md), not a transport CFL number of another code.
+pub fn cfl_meaning(v: &Validation) -> String {
+    let n = v.config.case.params.cells;
+    let speed = initial_max_speed(&v.config.case.params);
+    let example = speed.filter(|s| *s > 0.0).map_or(String::new(), |s| {
+        format!(
+            " (here max|v| = {} v_s at t = 0, so C = 1 is dt = {} t_s)",
+            crate::io::chart::num(s),
+            crate::io::chart::num(1.0 / (n as f64 * s))
+        )
+    });
+    format!(
+        "CFL above is this program's own step rule dt = cfl / R (R bounds the transport and the \
+         bed's modes, docs/explicit-stability.md), not the CFL number of another code; to judge \
+         your own code's step, give it as --dt [t_s]: from a transport CFL C, dt = C dz / max|v| \
+         = C / (N max|v|) t_s, dz = H/N, v in v_s{example}"
+    )
+}
+
+/// The largest colloid speed |v_c| [v_s] of the uniform initial state of `p` on the fixed grid.
+fn initial_max_speed(p: &crate::physics::Params) -> Option<f64> {
+    let model = crate::physics::Model::new(p);
+    let mut column = crate::discretisation::Column::new(model, p.cells);
+    let phi = column.initial_state();
+    let v = column.velocity(&phi).ok()?;
+    Some(v.iter().fold(0.0, |m: f64, x| m.max(x.abs())))
+}
+
 /// The terminal table.
 pub fn table(v: &Validation) -> String {
     let mut s = String::new();
     let r = &v.reference;
     let _ = writeln!(
         s,
-        "reference: {} rtol {:e} on N = {}: {} steps, {:.2} s, T_d = {}, h(t_end) = {:.6}",
+        "reference: {} rtol {:e} on N = {}: {} steps, {:.2} s, T_d = {} ({}), h(t_end) = {:.6}",
         r.solver.to_uppercase(),
         r.rtol,
         r.cells,
         r.steps,
         r.wall_s,
         opt_short(r.delay_time),
+        crate::io::summary::delay_convention_name(&v.config.case.params),
         r.h_final
     );
     let _ = writeln!(
@@ -332,17 +385,26 @@ pub fn table(v: &Validation) -> String {
                 format!(" (shortened to land on the output times: mean step used {m:.4e} t_s)")
             })
     };
+    let dt_text = |c: f64| format!("{} t_s", super::Choice::Dt(c).value_text());
     let _ = writeln!(
         s,
-        "largest CFL within tol {} in h: {}; largest dt: {}",
+        "largest CFL within tol {} in h: {}; largest dt: {}{}",
         v.config.tol,
-        v.largest_cfl.map_or("none".into(), |c| c.to_string()),
-        v.largest_dt.map_or("none".into(), |c| format!(
-            "{} t_s{}",
-            super::Choice::Dt(c).value_text(),
-            used(c)
-        ))
+        largest_text(v.largest_cfl, v.failing_cfl, &|c| c.to_string()),
+        largest_text(v.largest_dt, v.failing_dt, &dt_text),
+        v.largest_dt.map_or(String::new(), used)
     );
+    if !v.config.transport_cfls.is_empty() {
+        let _ = writeln!(
+            s,
+            "largest transport-only CFL within tol: {}",
+            largest_text(v.largest_transport_cfl, v.failing_transport_cfl, &|c| c
+                .to_string())
+        );
+    }
+    if !v.config.cfls.is_empty() {
+        let _ = writeln!(s, "{}", cfl_meaning(v));
+    }
     s.push_str(&super::windows::table(&v.windows));
     // The explicit solver steps upwind with forward Euler, MUSCL with SSP-RK2, WENO5 with
     // SSP-RK3 (integrators::explicit).
@@ -351,13 +413,16 @@ pub fn table(v: &Validation) -> String {
         Transport::Muscl(_) => "SSP-RK2: 2",
         Transport::Weno5 => "SSP-RK3: 3",
     };
-    let _ = writeln!(
-        s,
-        "observed order in time ({} runs): {} in the L1 phi error, {} in h ({formal})",
-        v.order.runs,
-        opt_short(v.order.phi_l1),
-        opt_short(v.order.h)
-    );
+    let _ = match &v.order.none_because {
+        Some(why) => writeln!(s, "observed order in time: none ({why}; formal {formal})"),
+        None => writeln!(
+            s,
+            "observed order in time ({} runs): {} in the L1 phi error, {} in h ({formal})",
+            v.order.runs,
+            opt_short(v.order.phi_l1),
+            opt_short(v.order.h)
+        ),
+    };
     // The spatial error: against the extrapolation where run, else the N vs 2N difference.
     let spatial_h = v
         .spatial_gci

@@ -93,6 +93,29 @@ pub fn largest_on_every_window(windows: &[Window], kind: &str, tol: f64) -> Opti
     best
 }
 
+/// The smallest value of `kind` that is not stable and within `tol` on every window, with
+/// every smaller value of that kind that is: the value that bounds
+/// [`largest_on_every_window`] from above (`None` when every value tried passes).
+pub fn first_failing_on_every_window(windows: &[Window], kind: &str, tol: f64) -> Option<f64> {
+    let first = windows.first()?;
+    let mut idx: Vec<usize> = (0..first.choices.len())
+        .filter(|&i| first.choices[i].choice.kind() == kind)
+        .collect();
+    idx.sort_by(|&a, &b| {
+        first.choices[a]
+            .choice
+            .value()
+            .total_cmp(&first.choices[b].choice.value())
+    });
+    idx.into_iter()
+        .find(|&i| {
+            !windows
+                .iter()
+                .all(|w| w.choices[i].stable && w.choices[i].max_h_error <= tol)
+        })
+        .map(|i| first.choices[i].choice.value())
+}
+
 /// The windows as text: one line per window, `stable`/`UNSTABLE` and max |h - h_ref| per choice.
 pub fn table(windows: &[Window]) -> String {
     use std::fmt::Write;
