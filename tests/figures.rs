@@ -112,10 +112,10 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
     let d = dir.path();
 
     // Fig. 1: 2 phi0 x 2 U cases of 401 samples, plus one two-point guide per phi0.
-    let axes = ["t / t_s", "(h - h_inf) / (H - h_inf)"];
+    let axes = ["t / tₛ", "(h − h_∞) / (H − h_∞)"];
     let texts = check_plot(d, "fig1", (900, 600), &axes);
-    assert_eq!(count(&texts, "phi0 = "), 4, "one legend entry per case");
-    assert!(texts.iter().any(|t| t == "phi0 = 0.15, U = 10"));
+    assert_eq!(count(&texts, "φ₀ = "), 4, "one legend entry per case");
+    assert!(texts.iter().any(|t| t == "φ₀ = 0.15, U = 10"));
     let fig1 = rows(&d.join("fig1.csv"));
     let data: Vec<_> = fig1.iter().filter(|r| r[2] == "data").collect();
     assert_eq!(data.len(), 4 * 401);
@@ -135,7 +135,7 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
 
     // Fig. 2a: profiles every 0.3 t_s to 1.2 t_s, one row per cell; uniform at t = 0, and the
     // mass conserved: the mean of phi/phi0 over the cells stays 1.
-    let texts = check_plot(d, "fig2a", (900, 600), &["z / H", "phi / phi0"]);
+    let texts = check_plot(d, "fig2a", (900, 600), &["z / H", "φ / φ₀"]);
     assert_eq!(count(&texts, "t = "), 2, "first and last profile named");
     let fig2a = rows(&d.join("fig2a.csv"));
     assert_eq!(fig2a.len(), 5 * 100);
@@ -153,8 +153,8 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
     let panels = [
         "colloid flux",
         "volume fraction",
-        "J_c / (V_g phi0)",
-        "(z - H) / zeta",
+        "J_c / (V_g φ₀)",
+        "(z − H) / ζ",
     ];
     let texts = check_plot(d, "fig2b", (1400, 600), &panels);
     assert_eq!(
@@ -171,7 +171,7 @@ fn figures_are_written_with_their_labels_and_data_that_obey_the_physics() {
 
     // Fig. 3: 3 phi0 x 2 U delays. c(U) and the theory column agree with the model's own
     // scales; the delay grows with phi0 at each U and is of the order of the theory.
-    let texts = check_plot(d, "fig3", (900, 600), &["phi0", "T_d / c(U)  [t_s]"]);
+    let texts = check_plot(d, "fig3", (900, 600), &["φ₀", "T_d / c(U)  [tₛ]"]);
     for t in ["U = 10", "U = 30", "theory, a0 = 5/2"] {
         assert!(texts.iter().any(|x| x == t), "{t}");
     }

@@ -142,7 +142,7 @@ pub struct SolverArgs {
     /// the bed [default: ida].
     #[arg(long, value_enum)]
     pub solver: Option<SolverKind>,
-    /// Explicit solver: CFL number, 0 < cfl <= 1, of dt = cfl / R, R bounding the transport and the bed's modes (docs/explicit-stability.md) [default: 0.5].
+    /// Explicit solver: CFL number, 0 < cfl <= 1, of dt = cfl / R, R bounding the transport and the bed's modes (docs/explicit-stability.md): this program's step rule, not a transport CFL number (dt = C dz / max|v| is a --dt) [default: 0.5].
     #[arg(long, allow_hyphen_values = true)]
     pub cfl: Option<f64>,
     /// Explicit solver: fixed time step [t_s] (overrides --cfl).

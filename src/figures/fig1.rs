@@ -49,7 +49,7 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
             _ => (LineStyle::Markers, 10),
         };
         series.push(Series::new(
-            format!("phi0 = {p}, U = {u}"),
+            format!("φ₀ = {p}, U = {u}"),
             points.iter().copied().step_by(stride).collect(),
             palette(phi_index, phis.len()),
             style,
@@ -86,8 +86,8 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
     let panel = Panel {
         x_range: Some((0.0, t_end)),
         y_range: Some((0.0, 1.05)),
-        note: Some("dashed: slope (1 - phi0/phi_m)^-1 V_g".into()),
-        ..Panel::new("t / t_s", "(h - h_inf) / (H - h_inf)", series)
+        note: Some("dashed: slope (1 − φ₀/φ_m)⁻¹ V_g".into()),
+        ..Panel::new("t / tₛ", "(h − h_∞) / (H − h_∞)", series)
     };
     let title = format!("Fig. 1: interface height, {}", settings.caption());
     files.extend(render(&Chart::single(title, panel), dir, "fig1")?);

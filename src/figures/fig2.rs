@@ -55,7 +55,7 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
                 .map(|&(z, y)| format!("{:.4},{z:.6e},{y:.8e}", s.t)),
         );
         let label = if i == 0 || i + 1 == snaps.len() {
-            format!("t = {:.1} t_s", s.t)
+            format!("t = {:.1} tₛ", s.t)
         } else {
             String::new()
         };
@@ -73,12 +73,12 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
     )?);
     let chart = Chart {
         title: format!(
-            "Fig. 2a: phi0 = 0.25, U = 30, profiles every 0.3 t_s (N = {})",
+            "Fig. 2a: φ₀ = 0.25, U = 30, profiles every 0.3 tₛ (N = {})",
             grid.cells
         ),
         panels: vec![Panel {
             x_label: "z / H".into(),
-            y_label: "phi / phi0".into(),
+            y_label: "φ / φ₀".into(),
             series,
             x_range: Some((0.0, 1.0)),
             note: Some("light to dark: increasing time".into()),
@@ -138,9 +138,9 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
         let is_delay = at_delay.as_ref().is_some_and(|d| d.t == s.t);
         let thick = s.t == 0.0 || s.t == 1.0 || is_delay;
         let label = if is_delay {
-            format!("t = T_d = {:.4} t_s (debris forms)", s.t)
+            format!("t = T_d = {:.4} tₛ (debris forms)", s.t)
         } else if thick {
-            format!("t = {} t_s", s.t)
+            format!("t = {} tₛ", s.t)
         } else {
             String::new()
         };
@@ -166,7 +166,7 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
     let td = r.trajectory.delay_time.unwrap_or(f64::NAN);
     let panel = |title: &str, y: &str, series| Panel {
         title: title.into(),
-        x_label: "(z - H) / zeta".into(),
+        x_label: "(z − H) / ζ".into(),
         y_label: y.into(),
         series,
         x_range: Some((x_min, 0.0)),
@@ -174,12 +174,12 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Vec<PathBuf>, Figur
     };
     let chart = Chart {
         title: format!(
-            "Fig. 2b: early times t = 0, {:?}, 1 t_s (T_d = {td:.3} t_s), zeta = {zeta:.4} H",
+            "Fig. 2b: early times t = 0, {:?}, 1 tₛ (T_d = {td:.3} tₛ), ζ = {zeta:.4} H",
             INTERMEDIATE_TIMES
         ),
         panels: vec![
-            panel("colloid flux", "J_c / (V_g phi0)", flux_series),
-            panel("volume fraction", "phi / phi0", phi_series),
+            panel("colloid flux", "J_c / (V_g φ₀)", flux_series),
+            panel("volume fraction", "φ / φ₀", phi_series),
         ],
         width: 1400,
         height: 600,

@@ -197,8 +197,8 @@ pub fn make(settings: &FigureSettings, dir: &Path) -> Result<Fig3, FigureError> 
     ));
     let panel = Panel {
         log_y: true,
-        note: Some("T_d: top cell reaches phi0/2".into()),
-        ..Panel::new("phi0", "T_d / c(U)  [t_s]", series)
+        note: Some("T_d: top cell reaches φ₀/2 (convention top-cell)".into()),
+        ..Panel::new("φ₀", "T_d / c(U)  [tₛ]", series)
     };
     let title = format!("Fig. 3: delay time scaled by c(U) ({})", settings.caption());
     files.extend(render(&Chart::single(title, panel), dir, "fig3")?);

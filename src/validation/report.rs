@@ -135,7 +135,7 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
             LineStyle::SolidWithMarkers,
         ),
         Series::new(
-            "max L1 phi error [H]",
+            "max L1 φ error [H]",
             l1.clone(),
             palette(1, 6),
             LineStyle::SolidWithMarkers,
@@ -191,7 +191,7 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
     let p = &v.config.case.params;
     let chart = Chart {
         title: format!(
-            "Explicit solver vs {} (rtol {:e}), phi0 = {}, U = {}, N = {}, t_end = {}",
+            "Explicit solver vs {} (rtol {:e}), φ₀ = {}, U = {}, N = {}, t_end = {} tₛ",
             v.reference.solver.to_uppercase(),
             v.config.ref_rtol,
             p.phi0,
@@ -200,7 +200,7 @@ pub fn write_plot(v: &Validation, png: &Path) -> Result<(), crate::io::chart::Pl
             v.config.case.t_end
         ),
         panels: vec![Panel {
-            x_label: "mean step t_end / steps [t_s]".into(),
+            x_label: "mean step t_end / steps [tₛ]".into(),
             y_label: "error".into(),
             series,
             log_x: true,

@@ -171,7 +171,7 @@ pub fn write_plot(
     let chart = Chart {
         title: "Explicit choices on windows [0, T]: max |h - h_ref|".into(),
         panels: vec![Panel {
-            x_label: "window end T [t_s]".into(),
+            x_label: "window end T [tₛ]".into(),
             y_label: "max |h - h_ref| [H]".into(),
             series,
             log_x: true,
