@@ -183,8 +183,8 @@ impl FigureOptions {
         dpi: BASE_DPI,
     };
 
-    /// Checks the options: 10 <= dpi <= 1200, each side 0.5 to 100 inches and the image at most
-    /// [`MAX_SIDE`] px a side (for the charts' own sizes, at most 1800x1600 logical pixels).
+    /// Checks the options: 10 <= dpi <= 1200, each side 0.5 to 100 inches, and a given size at
+    /// most [`MAX_SIDE`] px a side (a chart's own size times dpi is checked when it is drawn).
     pub fn check(&self) -> Result<(), String> {
         if !(self.dpi.is_finite() && (10.0..=1200.0).contains(&self.dpi)) {
             return Err(format!(
@@ -192,8 +192,10 @@ impl FigureOptions {
                 self.dpi
             ));
         }
-        let (w, h) = self.size_in.unwrap_or((18.0, 16.0));
-        if self.size_in.is_some() && !([w, h].iter().all(|x| (0.5..=100.0).contains(x))) {
+        let Some((w, h)) = self.size_in else {
+            return Ok(());
+        };
+        if !([w, h].iter().all(|x| (0.5..=100.0).contains(x))) {
             return Err(format!(
                 "invalid `figure-size` = {w}x{h}: each side must be 0.5 to 100 inches"
             ));
@@ -201,8 +203,8 @@ impl FigureOptions {
         let side = w.max(h) * self.dpi;
         if side > MAX_SIDE as f64 {
             return Err(format!(
-                "invalid `figure-size`/`dpi`: {w} in at {} dpi is {side:.0} px, more than \
-                 {MAX_SIDE} px a side",
+                "invalid `figure-size` = {w}x{h} at {} dpi: {side:.0} px, more than {MAX_SIDE} \
+                 px a side",
                 self.dpi
             ));
         }
@@ -1027,12 +1029,13 @@ mod tests {
         }
         .check()
         .is_err());
-        assert!(FigureOptions {
-            dpi: 1200.0,
-            ..dpi_only
-        }
-        .check()
-        .is_err());
+        let at = |dpi: f64| FigureOptions { dpi, ..dpi_only }.check();
+        assert!(at(1200.0).is_ok() && at(1500.0).is_err());
+        let huge = FigureOptions {
+            size_in: Some((20.0, 4.0)),
+            dpi: 1000.0,
+        };
+        assert!(huge.check().unwrap_err().contains("20000 px"));
         assert!(options.check().is_ok());
     }
 
