@@ -212,14 +212,30 @@ impl FigureOptions {
     }
 
     /// The pixel size of `chart` and the factor its logical pixels (fonts, lines, margins)
-    /// are drawn at.
+    /// are drawn at: dpi / [`BASE_DPI`], so text keeps its size in points, times
+    /// [`FigureOptions::shrink`] for a figure smaller than the chart's own.
     pub fn pixels(&self, chart: &Chart) -> (u32, u32, f64) {
         let k = self.dpi / BASE_DPI;
-        let (w, h) = self.size_in.map_or(
-            (f64::from(chart.width) * k, f64::from(chart.height) * k),
-            |(w, h)| (w * self.dpi, h * self.dpi),
-        );
-        (w.round() as u32, h.round() as u32, k)
+        match self.size_in {
+            None => {
+                let (w, h) = (f64::from(chart.width) * k, f64::from(chart.height) * k);
+                (w.round() as u32, h.round() as u32, k)
+            }
+            Some((w, h)) => {
+                let own = (f64::from(chart.width), f64::from(chart.height));
+                let shrink = Self::shrink((w, h), (own.0 / BASE_DPI, own.1 / BASE_DPI));
+                let (w, h) = (w * self.dpi, h * self.dpi);
+                (w.round() as u32, h.round() as u32, k * shrink)
+            }
+        }
+    }
+
+    /// How much smaller than its points the text of a figure of `size` is drawn, for a chart
+    /// laid out for `own` [inches]: 1 at or above its own size, else the cube root of the
+    /// smaller ratio of the sides (0.72 for 3.4 x 2.6 in against 9 x 6 in: ticks of 7 pt
+    /// instead of 10), so that titles and labels still fit a column-wide figure.
+    pub fn shrink(size: (f64, f64), own: (f64, f64)) -> f64 {
+        (size.0 / own.0).min(size.1 / own.1).min(1.0).cbrt()
     }
 }
 
@@ -305,7 +321,11 @@ fn px(n: f64, k: f64) -> u32 {
 }
 
 fn font(size: u32, k: f64) -> TextStyle<'static> {
-    (FONT_FAMILY, f64::from(size) * k).into_font().color(&BLACK)
+    font_f(f64::from(size), k)
+}
+
+fn font_f(size: f64, k: f64) -> TextStyle<'static> {
+    (FONT_FAMILY, size * k).into_font().color(&BLACK)
 }
 
 /// Renders `chart` into `png` and the SVG beside it at the process's [`figure_options`]. Both
@@ -629,8 +649,18 @@ fn draw_chart<DB: DrawingBackend>(
     let body = if chart.title.trim().is_empty() {
         root.clone()
     } else {
+        // A title wider than the image is set smaller until it fits (a narrow --figure-size).
+        let room = f64::from(root.dim_in_pixel().0) * 0.96;
+        let mut size = f64::from(TITLE_SIZE);
+        while size > 8.0 {
+            let (w, _) = root.estimate_text_size(&chart.title, &font_f(size, k))?;
+            if f64::from(w) <= room {
+                break;
+            }
+            size *= 0.92;
+        }
         root.margin(px(6.0, k), 0, 0, 0)
-            .titled(&chart.title, font(TITLE_SIZE, k))?
+            .titled(&chart.title, font_f(size, k))?
     };
     let one_row = [chart.panels.len().max(1)];
     let rows = if chart.rows.is_empty() {
@@ -900,8 +930,10 @@ where
         return Ok(());
     }
     let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0);
-    let box_w = (chars as f64 * 9.0 + 64.0) * k / w.max(1) as f64;
-    let box_h = (labels.len() as f64 * 22.0 + 24.0) * k / h.max(1) as f64;
+    // A legend wider than 3/4 of the plot (a narrow --figure-size) is set smaller to fit.
+    let fit = (0.75 * w as f64 / ((chars as f64 * 9.0 + 64.0) * k)).clamp(0.5, 1.0);
+    let box_w = (chars as f64 * 9.0 + 64.0) * k * fit / w.max(1) as f64;
+    let box_h = (labels.len() as f64 * 22.0 + 24.0) * k * fit / h.max(1) as f64;
     let hidden = |right: bool, top: bool| {
         let in_x = |x: f64| if right { x >= 1.0 - box_w } else { x <= box_w };
         let in_y = |y: f64| if top { y >= 1.0 - box_h } else { y <= box_h };
@@ -924,7 +956,7 @@ where
         .position(position)
         .background_style(WHITE.mix(0.9))
         .border_style(RGBColor(160, 160, 160))
-        .label_font(font(LEGEND_SIZE, k))
+        .label_font(font_f(f64::from(LEGEND_SIZE) * fit, k))
         .legend_area_size(px(34.0, k))
         .margin(px(10.0, k))
         .draw()
@@ -1015,9 +1047,12 @@ mod tests {
         assert_eq!(size(&png), (1200, 800));
         let scaled = font_sizes(&png).into_iter().fold(f64::INFINITY, f64::min);
         assert!(
-            (scaled / smallest - 2.0).abs() < 0.05,
+            (scaled / smallest - 2.0 * FigureOptions::shrink((6.0, 4.0), (9.0, 6.0))).abs() < 0.05,
             "{scaled} vs {smallest}"
         );
+        let shrink = FigureOptions::shrink((3.4, 2.6), (9.0, 6.0));
+        assert!((shrink - 0.7228).abs() < 1e-3, "{shrink}");
+        assert_eq!(FigureOptions::shrink((18.0, 6.0), (9.0, 6.0)), 1.0);
         let dpi_only = FigureOptions {
             size_in: None,
             dpi: 300.0,

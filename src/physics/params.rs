@@ -38,7 +38,10 @@ pub struct Params {
     /// The grid: fixed cells with a transport scheme, or material cells that move with the gel.
     pub grid: GridKind,
     /// Where T_d is read on the fixed grid: the top cell's phi or the wall value (docs/model.md,
-    /// "Observables"); the material grid's top cell is the lid's layer either way.
+    /// "Observables"); the material grid's top cell is the lid's layer either way. Written out
+    /// only when not the default (results.T_d_convention names it in every summary), so that
+    /// a record of the default convention reads as before.
+    #[serde(skip_serializing_if = "DelayConvention::is_default")]
     pub delay_convention: DelayConvention,
 }
 

@@ -122,4 +122,9 @@ impl DelayConvention {
             DelayConvention::Wall => "wall",
         }
     }
+
+    /// Whether this is the default, [`DelayConvention::TopCell`].
+    pub fn is_default(&self) -> bool {
+        *self == DelayConvention::TopCell
+    }
 }
