@@ -233,19 +233,17 @@ fn cell_bound(k: &BoundConstants, p: f64, other: f64, v_out: f64, v_in: f64, c: 
 
 /// The largest [`cell_bound`] of cells 1..N-1: `phi`, the cells below `below`, the outflow and
 /// inflow velocities `v[k]`, `v[k+1]` (here `v` starts at the cells' outflow faces) and the
-/// couplings `c`, all indexed alike; four independent maxima so that the pass vectorises.
+/// couplings `c`, all indexed alike; an `f64::max` reduction, so that the pass vectorises (a
+/// compare-and-select reduction does not; R'_k is never NaN where it counts).
 #[multiversion(targets("x86_64+avx2"))]
 fn cells_bound(k: &BoundConstants, phi: &[f64], below: &[f64], v: &[f64], c: &[f64]) -> f64 {
-    const LANES: usize = 4;
     let m = phi.len();
     let (below, c, v_out, v_in) = (&below[..m], &c[..m], &v[..m], &v[1..=m]);
-    let mut best = [0.0f64; LANES];
+    let mut best = 0.0f64;
     for j in 0..m {
-        let r = cell_bound(k, phi[j], below[j], v_out[j], v_in[j], c[j]);
-        let b = &mut best[j % LANES];
-        *b = if r > *b { r } else { *b };
+        best = best.max(cell_bound(k, phi[j], below[j], v_out[j], v_in[j], c[j]));
     }
-    best.iter().fold(0.0f64, |m, &x| if x > m { x } else { m })
+    best
 }
 
 /// The factor on the measured drift of [`CachedRate`]: the margin covers this many times the
@@ -367,8 +365,9 @@ impl CachedRate {
 pub struct Linearisation {
     n: usize,
     inv_dz: f64,
-    /// Per face i (1..N-1): A's diagonal, its couplings to v_(i+1) and v_(i-1), and dR_i/dphi
-    /// of the cell above (i) and below (i - 1).
+    /// Per face i (1..N-1): A's diagonal, its couplings to v_(i+1) and v_(i-1) (`lower`
+    /// divided by the Thomas denominator once factored, [`Self::assemble`]), and dR_i/dphi of
+    /// the cell above (i) and below (i - 1).
     diag: Vec<f64>,
     upper: Vec<f64>,
     lower: Vec<f64>,
@@ -378,8 +377,10 @@ pub struct Linearisation {
     v: Vec<f64>,
     phi_up: Vec<f64>,
     up: Vec<usize>,
-    /// Thomas workspace and dv (N+1, walls 0).
+    /// The Thomas factors of A, computed once per state: per face the ratio upper/denominator
+    /// and the inverse of the denominator; and dv (N+1, walls 0).
     ratio: Vec<f64>,
+    inv_denom: Vec<f64>,
     dv: Vec<f64>,
 }
 
@@ -418,6 +419,7 @@ impl Linearisation {
             phi_up: f.clone(),
             up: vec![0; cells + 1],
             ratio: f.clone(),
+            inv_denom: f.clone(),
             dv: f,
         }
     }
@@ -442,6 +444,19 @@ impl Linearisation {
             self.up[i] = k;
             self.phi_up[i] = phi[k];
         }
+        // A's Thomas factors (the same for every product at this state): the forward sweep's
+        // denominators d_i = diag_i - lower_i ratio_(i-1) and ratios upper_i / d_i.
+        // Stored: 1/d_i, ratio_i, and lower_i/d_i in place of lower_i (the sweep's recurrence
+        // dv_i = b_i/d_i - (lower_i/d_i) dv_(i-1) then has one product on its chain).
+        let mut prev_ratio = 0.0;
+        for i in 1..n {
+            let l = if i > 1 { self.lower[i] } else { 0.0 };
+            let inv = 1.0 / (self.diag[i] - l * prev_ratio);
+            self.inv_denom[i] = inv;
+            self.lower[i] = l * inv;
+            prev_ratio = self.upper[i] * inv;
+            self.ratio[i] = prev_ratio;
+        }
     }
 
     /// `out = J u` [1/t_s] (`u`, `out`: N cells).
@@ -449,19 +464,15 @@ impl Linearisation {
     pub fn apply(&mut self, u: &[f64], out: &mut [f64]) {
         let n = self.n;
         // Forward sweep of A dv = -(dR/dphi) u over faces 1..N-1 (strictly diagonally dominant).
+        // (A's factors from `assemble`: multiplications only.)
         let dv = &mut self.dv;
         dv[0] = 0.0;
         dv[n] = 0.0;
+        let mut prev_d = 0.0;
         for i in 1..n {
             let b = -(self.d_above[i] * u[i] + self.d_below[i] * u[i - 1]);
-            let (l, prev_r, prev_d) = if i > 1 {
-                (self.lower[i], self.ratio[i - 1], dv[i - 1])
-            } else {
-                (0.0, 0.0, 0.0)
-            };
-            let denom = self.diag[i] - l * prev_r;
-            self.ratio[i] = self.upper[i] / denom;
-            dv[i] = (b - l * prev_d) / denom;
+            prev_d = b * self.inv_denom[i] - self.lower[i] * prev_d;
+            dv[i] = prev_d;
         }
         for i in (1..n.saturating_sub(1)).rev() {
             dv[i] -= self.ratio[i] * dv[i + 1];
@@ -563,16 +574,33 @@ pub fn krylov_limit(
         for (x, &k) in w.iter_mut().zip(occ.iter()) {
             *x = out[k];
         }
-        // Modified Gram-Schmidt, twice (the basis stays orthogonal to rounding).
-        for _ in 0..2 {
-            for (i, q) in basis[..=j].iter().enumerate() {
-                let q = &q[..m_occ];
-                let hij = dot(q, w);
+        // Modified Gram-Schmidt: for each q_i in turn h = q_i . w, w -= h q_i, each subtraction
+        // fused with the next product (one pass over w instead of two); repeated once when the
+        // pass cancelled more than 1 - 1/sqrt(2) of w's norm (the DGKS criterion, as in ARPACK:
+        // the basis then stays orthogonal to rounding; a second pass on a w that kept its norm
+        // changes it at rounding only).
+        let before = dot(w, w);
+        let mut hij = dot(&basis[0][..m_occ], w);
+        let mut nw2 = 0.0;
+        for pass in 0..2 {
+            for i in 0..=j {
                 h[i][j] += hij;
-                w.iter_mut().zip(q).for_each(|(x, &qi)| *x -= hij * qi);
+                let q = &basis[i][..m_occ];
+                let next = if i < j {
+                    Some(&basis[i + 1][..m_occ])
+                } else {
+                    None
+                };
+                hij = subtract_then_dot(w, q, hij, next);
             }
+            // hij is now |w|^2.
+            nw2 = hij;
+            if pass == 1 || nw2 > 0.5 * before {
+                break;
+            }
+            hij = dot(&basis[0][..m_occ], w);
         }
-        let nw = dot(w, w).sqrt();
+        let nw = nw2.sqrt();
         h[j + 1][j] = nw;
         // (A NaN norm stops the iteration too.)
         let grows = nw > 1e-13 * h[j][j].abs().max(1e-300);
@@ -627,6 +655,54 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + tail
 }
 
+/// `w -= h q`, then the dot product of the new `w` with `next` (with `w` itself when `next` is
+/// `None`), in one pass: the subtraction element by element, the product in the same eight
+/// partial sums and tail as [`dot`], so the result is bit for bit `dot(next, w)` after the
+/// subtraction. Compiled for AVX2 as well (chosen at run time).
+#[multiversion(targets("x86_64+avx2"))]
+fn subtract_then_dot(w: &mut [f64], q: &[f64], h: f64, next: Option<&[f64]>) -> f64 {
+    const LANES: usize = 8;
+    let n = w.len();
+    let q = &q[..n];
+    let body = n - n % LANES;
+    let mut acc = [0.0f64; LANES];
+    let mut tail = 0.0;
+    match next {
+        Some(next) => {
+            let next = &next[..n];
+            for ((wc, qc), nc) in w[..body]
+                .chunks_exact_mut(LANES)
+                .zip(q.chunks_exact(LANES))
+                .zip(next.chunks_exact(LANES))
+            {
+                for l in 0..LANES {
+                    wc[l] -= h * qc[l];
+                    acc[l] += nc[l] * wc[l];
+                }
+            }
+            for k in body..n {
+                w[k] -= h * q[k];
+            }
+            tail = (body..n).map(|k| next[k] * w[k]).sum::<f64>();
+        }
+        None => {
+            for (wc, qc) in w[..body].chunks_exact_mut(LANES).zip(q.chunks_exact(LANES)) {
+                for l in 0..LANES {
+                    wc[l] -= h * qc[l];
+                    acc[l] += wc[l] * wc[l];
+                }
+            }
+            for k in body..n {
+                w[k] -= h * q[k];
+            }
+            if body < n {
+                tail = w[body..].iter().map(|x| x * x).sum::<f64>();
+            }
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
 /// A complex number for [`hessenberg_eigenvalues`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Cx(f64, f64);
@@ -644,8 +720,13 @@ impl Cx {
     fn conj(self) -> Cx {
         Cx(self.0, -self.1)
     }
+    /// |z| without `hypot`'s care for overflow (its cost was a fifth of the eigenvalue
+    /// iteration's): the Hessenberg entries are rates of at most ~1e6 [1/t_s].
     fn abs(self) -> f64 {
-        self.0.hypot(self.1)
+        self.norm_sqr().sqrt()
+    }
+    fn norm_sqr(self) -> f64 {
+        self.0 * self.0 + self.1 * self.1
     }
     fn scale(self, s: f64) -> Cx {
         Cx(self.0 * s, self.1 * s)
@@ -734,7 +815,7 @@ fn hessenberg_into(a: &mut [Vec<Cx>], m: usize, rot: &mut [(Cx, Cx)], out: &mut 
         // QR by Givens rotations on the block, then RQ.
         for k in lo..hi - 1 {
             let (x, y) = (a[k][k], a[k + 1][k]);
-            let r = x.abs().hypot(y.abs());
+            let r = (x.norm_sqr() + y.norm_sqr()).sqrt();
             let (c, s) = if r == 0.0 {
                 (Cx(1.0, 0.0), Cx::default())
             } else {
@@ -776,6 +857,20 @@ pub const KRYLOV_DRIFT: f64 = 0.025;
 /// maximum jumping between cells: 4x the cost of a step; a drift of 50 % of the limit within a
 /// refresh leaves the step at 0.6 x 1.5 = 0.9 of it.)
 pub const REFRESH_DRIFT: f64 = 0.5;
+/// Fall of the bound R' since the last Krylov refresh that forces one (a factor). A falling R'
+/// moves away from the estimate it bounds: through the forming of the bed on the default case R'
+/// halves every 40-60 steps while the Krylov limit changes by 0-12 % between refreshes (the
+/// limit's jumps measured came with a rising R'); a refresh at every halving cost a tenth of
+/// the solver's time there.
+pub const REFRESH_FALL: f64 = 8.0;
+
+/// The Krylov estimate is made only where the bound R exceeds the transport rate max|v|/dz by
+/// more than this factor: below it the estimate could lengthen the step by at most this factor,
+/// and R alone (never less safe than with the estimate, which only lengthens steps) sets it.
+/// (On the default case the bound held with its 1 % margin lies at 1.01 x the transport rate
+/// through the linear collapse, where the estimate was refreshed every 100 to 3200 steps for
+/// nothing.)
+pub const KRYLOV_MIN_GAIN: f64 = 1.05;
 
 /// The stability rate of the step rule (docs/explicit-stability.md, eq. (K)): the bound R of
 /// [`CachedRate`] ([`rate_bound`] with its margin, refreshed on its measured drift), and, where
@@ -843,13 +938,16 @@ impl StepBound {
         let cheap = self
             .bound
             .rate(|| rate_bound(model, grid, phi, v, coupling));
-        if cheap <= speed / grid.dz {
-            // Transport binds: the bound already lies below it.
+        if cheap <= KRYLOV_MIN_GAIN * speed / grid.dz {
+            // Transport binds, or the bound lies so close to it that no estimate could lengthen
+            // the step by more than KRYLOV_MIN_GAIN: the bound alone, as safe as ever.
             self.since = self.since.saturating_add(1);
             return cheap;
         }
-        // (NaN before the first refresh: cheap_then = 0.)
-        let steady = (cheap / self.cheap_then - 1.0).abs() <= REFRESH_DRIFT;
+        // (NaN before the first refresh: cheap_then = 0.) A rise of R by REFRESH_DRIFT, or a
+        // fall to 1/REFRESH_FALL of it, counts as a change of state.
+        let ratio = cheap / self.cheap_then;
+        let steady = ratio <= 1.0 + REFRESH_DRIFT && ratio * REFRESH_FALL >= 1.0;
         let due = self.since >= self.interval;
         // The Krylov rate sets the step only where it lies below R; an estimate that did not
         // (idle) is used once it does only if at most REFRESH_STEPS old, as before.
@@ -947,6 +1045,63 @@ mod tests {
             c.interval, 16,
             "back to the longest interval after 100 constant steps"
         );
+    }
+
+    #[test]
+    fn no_krylov_estimate_where_the_bound_lies_near_the_transport_rate() {
+        // The default case at t = 0: with the transport rate within KRYLOV_MIN_GAIN of the
+        // bound, the bound alone sets the rate and no Krylov estimate is made; 1.2x below it,
+        // one is (and the rate is at most the bound).
+        let cells = 200;
+        let model = crate::physics::Model::new(&Params {
+            cells,
+            ..Params::default()
+        });
+        let mut column = crate::discretisation::Column::new(model, cells);
+        let phi = column.initial_state();
+        let mut rate = vec![0.0; cells];
+        column.rate(&phi, &mut rate).unwrap();
+        let (v, coupling) = (column.last_velocity(), column.last_couplings());
+        let (model, grid) = (&column.model, &column.grid);
+        let bound = rate_bound(model, grid, &phi, v, coupling);
+        assert!(bound > 0.0);
+        for (gain, refreshes) in [(1.02, 0), (1.2, 1)] {
+            let speed = bound * grid.dz / gain;
+            let mut b = StepBound::new(cells);
+            let r = b.rate(model, grid, &phi, v, coupling, speed);
+            assert_eq!(b.refreshes, refreshes, "gain {gain}");
+            assert!(r <= bound, "gain {gain}: {r} > {bound}");
+            if refreshes == 0 {
+                assert_eq!(r, bound);
+            }
+        }
+    }
+
+    #[test]
+    fn the_fused_subtraction_and_product_are_dot_s_bit_for_bit() {
+        let mut next = crate::test_util::uniform(7);
+        for n in [1usize, 7, 8, 9, 23, 64, 1001] {
+            let q: Vec<f64> = (0..n).map(|_| next() - 0.5).collect();
+            let other: Vec<f64> = (0..n).map(|_| next() - 0.5).collect();
+            let w0: Vec<f64> = (0..n).map(|_| next() - 0.5).collect();
+            let h = next();
+            let mut expected = w0.clone();
+            expected
+                .iter_mut()
+                .zip(&q)
+                .for_each(|(x, &qi)| *x -= h * qi);
+            let mut w = w0.clone();
+            let got = subtract_then_dot(&mut w, &q, h, Some(&other));
+            assert_eq!(w, expected);
+            assert_eq!(got.to_bits(), dot(&other, &expected).to_bits(), "n = {n}");
+            let mut w = w0.clone();
+            let got = subtract_then_dot(&mut w, &q, h, None);
+            assert_eq!(
+                got.to_bits(),
+                dot(&expected, &expected).to_bits(),
+                "n = {n}"
+            );
+        }
     }
 
     #[test]

@@ -36,6 +36,7 @@
 use super::explicit::{Base, Method, StepRule, Taken, CFL_MAX};
 use super::{SolveError, SolverStats};
 use crate::discretisation::{check_state, stability, Column, StateError};
+use multiversion::multiversion;
 
 /// Halvings of one step before the run fails.
 const MAX_HALVINGS: u32 = 40;
@@ -97,9 +98,13 @@ impl SspRk {
                 } else {
                     remaining
                 };
-                for (&p, &r) in b.phi.iter().zip(&b.rate) {
-                    if r > 0.0 {
-                        dt = dt.min(cfl * (phi_m - p) / r);
+                // The gap limiter's loop (a division per filling cell) only where a
+                // branch-free pass finds that it can shorten the step.
+                if gap_may_bind(&b.phi, &b.rate, phi_m, cfl, dt) {
+                    for (&p, &r) in b.phi.iter().zip(&b.rate) {
+                        if r > 0.0 {
+                            dt = dt.min(cfl * (phi_m - p) / r);
+                        }
                     }
                 }
                 dt
@@ -205,6 +210,21 @@ fn ssp_step(
     check_state(next, phi_m, false)
 }
 
+/// Whether some filling cell (r > 0) of `phi` would close more than `cfl` of its gap to
+/// `phi_m` within `dt`: the test of [`super::explicit::advance`], conservative by a relative
+/// 1e-12 over the rounding of `cfl (phi_m - p) / r < dt`, so that when it is false the gap
+/// limiter leaves `dt` exactly as it was. No division; compiled for AVX2 as well.
+#[multiversion(targets("x86_64+avx2"))]
+fn gap_may_bind(phi: &[f64], rate: &[f64], phi_m: f64, cfl: f64, dt: f64) -> bool {
+    let margin = dt * (1.0 + 1e-12);
+    let rate = &rate[..phi.len()];
+    let mut binds = false;
+    for (&p, &r) in phi.iter().zip(rate) {
+        binds |= r > 0.0 && cfl * (phi_m - p) < margin * r;
+    }
+    binds
+}
+
 /// Positive subnormals to zero: they slow every later evaluation and mean nothing physically.
 #[inline]
 fn flush(x: f64) -> f64 {
@@ -212,5 +232,39 @@ fn flush(x: f64) -> f64 {
         x.min(0.0)
     } else {
         x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_gap_limiter_leaves_the_step_alone_where_the_test_says_it_cannot_bind() {
+        let mut next = crate::test_util::uniform(11);
+        let (phi_m, cfl) = (0.7, 0.5);
+        let (mut free, mut bound) = (0, 0);
+        for case in 0..3000 {
+            let n = 1 + case % 50;
+            let phi: Vec<f64> = (0..n).map(|_| phi_m * next()).collect();
+            let rate: Vec<f64> = (0..n).map(|_| next() - 0.3).collect();
+            let dt = 10f64.powf(-3.0 * next());
+            let limited = phi
+                .iter()
+                .zip(&rate)
+                .filter(|(_, &r)| r > 0.0)
+                .fold(dt, |d, (&p, &r)| d.min(cfl * (phi_m - p) / r));
+            if gap_may_bind(&phi, &rate, phi_m, cfl, dt) {
+                bound += 1;
+            } else {
+                assert_eq!(limited, dt, "case {case}");
+                free += 1;
+            }
+            // And wherever the limiter shortens the step, the test says so.
+            if limited < dt {
+                assert!(gap_may_bind(&phi, &rate, phi_m, cfl, dt));
+            }
+        }
+        assert!(free > 300 && bound > 300, "{free} free, {bound} binding");
     }
 }
