@@ -1,11 +1,11 @@
 //! A cheap runtime detector of an unstable explicit step (docs/explicit-stability.md, section 6).
 //!
 //! Forward Euler beyond its stability limit amplifies a grid-scale mode geometrically, step
-//! after step. Its signature, read from the rate d(phi)/dt after every step: in some run of
-//! [`RUN`] occupied cells the rates alternate in sign from cell to cell, and the largest |r_k|
-//! over such cells keeps growing. The detector fires when that amplitude has grown by at least
-//! [`STEP_GAIN`] in each of at least [`STREAK`] consecutive steps and by a factor of at least
-//! [`GAIN`] over that streak: a stable step damps such an alternation (|1 + dt lambda| < 1),
+//! after step. Its signature, read from the rate d(phi)/dt at every [`EVERY`]-th step: in some
+//! run of [`RUN`] occupied cells the rates alternate in sign from cell to cell, and the largest
+//! |r_k| over such cells keeps growing. The detector fires when that amplitude has grown by more
+//! than [`STEP_GAIN`] per step (`STEP_GAIN^EVERY` between looks) over at least [`STREAK`]
+//! consecutive steps and by a factor of at least [`GAIN`] over that streak: a stable step damps such an alternation (|1 + dt lambda| < 1),
 //! and a physical alternation (debris meeting the bed) does not grow geometrically for that
 //! long. The bed's limiting mode is a wave of 0.4-1 rad per cell, not a pure checkerboard, but
 //! on top of the bed's own checkerboard it makes the alternating amplitude grow by 7x in 30-35
