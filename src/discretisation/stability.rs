@@ -857,12 +857,12 @@ pub const KRYLOV_DRIFT: f64 = 0.025;
 /// maximum jumping between cells: 4x the cost of a step; a drift of 50 % of the limit within a
 /// refresh leaves the step at 0.6 x 1.5 = 0.9 of it.)
 pub const REFRESH_DRIFT: f64 = 0.5;
-/// Fall of the bound R' since the last Krylov refresh that forces one (a factor). A falling R'
-/// moves away from the estimate it bounds: through the forming of the bed on the default case R'
-/// halves every 40-60 steps while the Krylov limit changes by 0-12 % between refreshes (the
-/// limit's jumps measured came with a rising R'); a refresh at every halving cost a tenth of
-/// the solver's time there.
-pub const REFRESH_FALL: f64 = 8.0;
+/// Fall of the bound R' since the last Krylov refresh that forces one (a factor). Through the
+/// forming of the bed on the default case R' halves every 40-60 steps while the Krylov limit
+/// changes by 6-12 % between refreshes; a refresh only at a fall by 8x saves a third of the
+/// refreshes at N = 8000 but lengthens the steps there enough to raise the error against IDA
+/// by 0.3-1.6 % (CFL 0.5 to 1), so the fall is held to 2x, the rise to 1 + `REFRESH_DRIFT`.
+pub const REFRESH_FALL: f64 = 2.0;
 
 /// The Krylov estimate is made only where the bound R exceeds the transport rate max|v|/dz by
 /// more than this factor: below it the estimate could lengthen the step by at most this factor,
