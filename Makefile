@@ -1,7 +1,7 @@
 # gelcollapse: the two commands of the README, and helpers.
 OUT ?= results/default
 
-.PHONY: deps build run test python lint figures reproduce bench clean
+.PHONY: deps build run test python lint figures reproduce docs bench clean
 
 deps:
 	@scripts/install-deps.sh
@@ -34,6 +34,12 @@ figures: build
 ## reproduce: regenerate the claims table docs/reproduction.md (minutes)
 reproduce: build
 	./target/release/gelcollapse reproduce --out docs/reproduction.md
+
+## docs: regenerate the command reference docs/reference.md (from the flags' definitions; a test
+## fails when it is stale) and the API documentation (target/doc/gelcollapse/index.html)
+docs: deps
+	cargo run --quiet -- docs --out docs/reference.md
+	cargo doc --no-deps
 
 ## bench: criterion micro-benchmarks and the side-by-side comparison with numpy/scipy
 ## (writes bench/results.md; about 10 minutes; not run by CI)

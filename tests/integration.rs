@@ -10,6 +10,8 @@ mod atomic;
 mod checkpoint;
 mod cli;
 mod converge;
+mod docs_commands;
+mod docs_reference;
 mod explicit_solver;
 mod figures;
 mod fit;

@@ -51,6 +51,8 @@ pub enum Command {
     /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
     /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
     Fit(super::fit::FitArgs),
+    /// Write this program's command reference (docs/reference.md): every command and flag.
+    Docs(super::docs::DocsArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole

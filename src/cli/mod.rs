@@ -10,6 +10,7 @@ pub mod config;
 pub mod console;
 pub mod converge;
 pub mod default_grid;
+pub mod docs;
 pub mod figures;
 pub mod fit;
 pub mod folder;
@@ -105,5 +106,6 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Reference(args) => reference::execute(&args),
         Command::Compare(args) => compare::execute(&args),
         Command::Fit(args) => fit::execute(&args),
+        Command::Docs(args) => docs::execute(&args),
     }
 }
