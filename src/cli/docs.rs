@@ -5,7 +5,8 @@
 //! clap definitions of [`super::Cli`]), the exit codes (from [`super::CliError::exit_code`] and
 //! clap's usage error), the configuration keys (from [`super::config::ConfigFile`]) and the
 //! output files of each command ([`super::folder::RUN_FILES`], [`super::folder::COMMANDS`]).
-//! The few sentences that cannot be derived are marked as such in [`output_files`].
+//! The few sentences that cannot be derived are marked as such (the outputs of `sweep`,
+//! `merge`, `figures`, `reproduce`).
 
 use super::config::ConfigFile;
 use super::{Cli, CliError};
