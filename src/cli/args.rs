@@ -59,6 +59,8 @@ pub enum Command {
     /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
     /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
     Fit(super::fit::FitArgs),
+    /// Write this program's command reference (docs/reference.md): every command and flag.
+    Docs(super::docs::DocsArgs),
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole
@@ -264,8 +266,9 @@ pub struct ValidateArgs {
     /// v_s, t_s = H/v_s; validate prints max|v| at t = 0).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<String>,
-    /// CFL numbers of the transport-only step rule (before issue 12, unstable deep in the
-    /// compaction) to judge beside the others, "C1,C2,...".
+    /// CFL numbers of the transport-only step rule (the CFL of the fluxes alone, without the
+    /// bed's stability bound: unstable deep in the compaction) to judge beside the others,
+    /// "C1,C2,...".
     #[arg(long, allow_hyphen_values = true)]
     pub cfl_transport: Option<String>,
     /// Tolerances of the SUNDIALS reference and the step budget per run.
