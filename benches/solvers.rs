@@ -104,8 +104,8 @@ fn case_of(args: &[String]) -> Case {
 
 fn run(args: &[String]) {
     // SOLVER+debian-nvec: the same run on Debian's serial vector operations (the unoptimised
-    // libsundials-nvecserial) instead of the crate's compiled ones (sundials::vector_ops);
-    // SOLVER+debian-sunmat: on Debian's band-matrix operations (sundials::band_matrix_ops).
+    // libsundials-nvecserial) instead of the crate's compiled ones (src/kernels/vector_ops.rs);
+    // SOLVER+debian-sunmat: on Debian's band-matrix operations (src/kernels/band_matrix_ops.rs).
     // Both suffixes may be given.
     let mut solver = args[0].as_str();
     loop {

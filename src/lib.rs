@@ -3,13 +3,15 @@
 //! the paper's explicit scheme or by SUNDIALS.
 //!
 //! Layers, each depending only on those before it: [`os`] (flock, process liveness) ->
-//! [`physics`] (closures, scales, exact solutions) -> [`discretisation`] (grid, velocity solve,
-//! fluxes, step bounds) -> [`observables`] (interface, delay, regimes, the trajectory) ->
-//! [`sundials`] (all FFI `unsafe`, with [`os`]'s two POSIX calls the only `unsafe` code) ->
-//! [`integrators`] (one time loop: explicit, SSP-RK2,
-//! IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities) -> [`simulation`] ->
-//! [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`], [`validation`], [`sweep`],
-//! [`figures`], [`reproduction`], [`fitting`] (Levenberg-Marquardt fits of h(t)) ->
+//! [`linalg`] (the band LU, safe Rust) -> [`physics`] (closures, scales, exact solutions) ->
+//! [`discretisation`] (grid, velocity solve, fluxes, step bounds) -> [`observables`] (interface,
+//! delay, regimes, the trajectory) -> `ffi` (the raw SUNDIALS bindings, private) -> `kernels`
+//! (SUNDIALS' serial vector and band-matrix operations re-compiled, private; what they mirror
+//! of SUNDIALS: `src/kernels/SYNC.md`) -> [`sundials`] (the wrapper) -> [`integrators`] (one time
+//! loop: explicit, SSP-RK2, IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities)
+//! -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`],
+//! [`validation`], [`sweep`], [`figures`], [`reproduction`], [`fitting`] (Levenberg-Marquardt
+//! fits of h(t)) ->
 //! [`comparison`] -> [`cli`]. Unit tests may reach any layer.
 //!
 //! A short run of the default case with the paper's explicit scheme:
@@ -34,23 +36,31 @@
 //! assert!(record.trajectory.h_last() < 1.0);
 //! ```
 #![warn(missing_docs)]
+#![deny(unsafe_code, unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod checkpoint;
 pub mod cli;
 pub mod comparison;
 pub mod convergence;
 pub mod discretisation;
+mod ffi;
 pub mod figures;
 pub mod fitting;
 pub mod integrators;
 pub mod io;
+#[allow(unsafe_code)]
+mod kernels;
+pub mod linalg;
 pub mod observables;
+#[allow(unsafe_code)]
 pub mod os;
 pub mod physics;
 pub mod reference;
 pub mod reproduction;
 pub mod sensitivity;
 pub mod simulation;
+#[allow(unsafe_code)]
 pub mod sundials;
 pub mod sweep;
 #[cfg(test)]

@@ -35,8 +35,8 @@ use super::jacobian::{velocity_rows, BandSink, DaeLayout, FaceRecord};
 use super::state::StateError;
 use super::transport::Transport;
 use super::velocity::FaceFactors;
+use crate::linalg::BandLu;
 use crate::physics::Model;
-use crate::sundials::band_lu::BandLu;
 
 /// A band matrix in the storage [`BandLu::factor`] reads: element (i, j) at
 /// `data[j * ldim + smu + i - j]`.

@@ -180,25 +180,28 @@ pub(super) fn panic_message(payload: Box<dyn Any + Send>) -> String {
 /// # Safety
 /// `ptr` must be the `UserData<S>` the integrator was given, with no Rust reference to it alive.
 unsafe fn guarded<S>(ptr: *mut c_void, f: impl FnOnce(&mut S, usize) -> CallbackResult) -> c_int {
-    let ud = &mut *ptr.cast::<UserData<S>>();
-    if ud.panic.is_some() {
-        return -1;
-    }
-    let roots = ud.roots;
-    let system = &mut ud.system;
-    match catch_unwind(AssertUnwindSafe(|| f(system, roots))) {
-        Ok(Ok(())) => 0,
-        Ok(Err(CallbackError::Recoverable(m))) => {
-            ud.recoverable = Some(m);
-            1
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        let ud = &mut *ptr.cast::<UserData<S>>();
+        if ud.panic.is_some() {
+            return -1;
         }
-        Ok(Err(CallbackError::Fatal(m))) => {
-            ud.fatal = Some(m);
-            -1
-        }
-        Err(payload) => {
-            ud.panic = Some(panic_message(payload));
-            -1
+        let roots = ud.roots;
+        let system = &mut ud.system;
+        match catch_unwind(AssertUnwindSafe(|| f(system, roots))) {
+            Ok(Ok(())) => 0,
+            Ok(Err(CallbackError::Recoverable(m))) => {
+                ud.recoverable = Some(m);
+                1
+            }
+            Ok(Err(CallbackError::Fatal(m))) => {
+                ud.fatal = Some(m);
+                -1
+            }
+            Err(payload) => {
+                ud.panic = Some(panic_message(payload));
+                -1
+            }
         }
     }
 }
@@ -208,10 +211,13 @@ unsafe fn guarded<S>(ptr: *mut c_void, f: impl FnOnce(&mut S, usize) -> Callback
 /// # Safety
 /// `g` holds `roots` reals (it may be null when there are none).
 unsafe fn root_values<'a>(g: *mut ffi::realtype, roots: usize) -> &'a mut [f64] {
-    if roots == 0 {
-        &mut []
-    } else {
-        std::slice::from_raw_parts_mut(g, roots)
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        if roots == 0 {
+            &mut []
+        } else {
+            std::slice::from_raw_parts_mut(g, roots)
+        }
     }
 }
 
@@ -225,7 +231,8 @@ unsafe fn root_values<'a>(g: *mut ffi::realtype, roots: usize) -> &'a mut [f64] 
 /// # Safety
 /// `jac` is a live band SUNMatrix that nothing else touches while the view lives.
 unsafe fn zeroed<'a>(jac: ffi::SUNMatrix) -> BandMut<'a> {
-    BandMut::of(jac)
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { BandMut::of(jac) }
 }
 
 /// Defines a trampoline: `extern "C"` with the C signature given, the user-data pointer at the
@@ -244,10 +251,15 @@ macro_rules! trampoline {
         pub(super) unsafe extern "C" fn $name<S: $bound>(
             $($arg: $ty,)* $user: *mut c_void $(, $tail: $tty)*
         ) -> c_int {
-            guarded::<S>($user, |$s, $roots| {
-                let $n = len_of($y);
-                $body
-            })
+            // SAFETY: SUNDIALS calls a trampoline with the vectors of its signature live and of
+            // the state's length, and `user` the `UserData<S>` it was given (the macro's
+            // `# Safety`).
+            unsafe {
+                guarded::<S>($user, |$s, $roots| {
+                    let $n = len_of($y);
+                    $body
+                })
+            }
         }
     };
 }
@@ -293,9 +305,12 @@ pub(super) unsafe fn ida_newton_solve<S: DaeSystem>(
     b: *mut f64,
     n: usize,
 ) -> c_int {
-    guarded::<S>(user, |s, _| {
-        s.solve_newton(cj, std::slice::from_raw_parts_mut(b, n))
-    })
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        guarded::<S>(user, |s, _| {
+            s.solve_newton(cj, std::slice::from_raw_parts_mut(b, n))
+        })
+    }
 }
 
 trampoline! {
@@ -363,18 +378,22 @@ pub(super) unsafe extern "C" fn error_handler<S>(
     msg: *mut c_char,
     user: *mut c_void,
 ) {
-    let text = |p: *const c_char| {
-        if p.is_null() {
-            String::new()
-        } else {
-            CStr::from_ptr(p).to_string_lossy().into_owned()
-        }
-    };
-    let m = format!("[{}] {}: {}", text(module), text(function), text(msg));
-    // No user code runs here, and formatting cannot panic short of an allocation failure
-    // (which aborts anyway); still, never unwind into C.
-    let _ = catch_unwind(AssertUnwindSafe(|| {
-        let ud = &mut *user.cast::<UserData<S>>();
-        ud.sundials_message = Some(m);
-    }));
+    // SAFETY: SUNDIALS calls this with the user data it was given (the `UserData` this module
+    // boxed) and live vectors and matrices of the state's size.
+    unsafe {
+        let text = |p: *const c_char| {
+            if p.is_null() {
+                String::new()
+            } else {
+                CStr::from_ptr(p).to_string_lossy().into_owned()
+            }
+        };
+        let m = format!("[{}] {}: {}", text(module), text(function), text(msg));
+        // No user code runs here, and formatting cannot panic short of an allocation failure
+        // (which aborts anyway); still, never unwind into C.
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            let ud = &mut *user.cast::<UserData<S>>();
+            ud.sundials_message = Some(m);
+        }));
+    }
 }

@@ -1,13 +1,13 @@
 //! SUNDIALS linear solvers: band LU (SUNDIALS' own, or the fixed-bandwidth [`BandLu`] plugged in
 //! as a custom `SUNLinearSolver`) and matrix-free SPGMR.
 
-use super::band_lu::BandLu;
 use super::callbacks::panic_message;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
 use super::matrix::{BandMatrix, BandMut};
 use super::nvector::NVector;
+use crate::linalg::BandLu;
 use std::os::raw::{c_int, c_long, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::rc::Rc;
@@ -164,8 +164,11 @@ impl LinearSolver {
     /// # Safety
     /// `ida_mem` is a live IDA memory that outlives every solve of this solver.
     pub(super) unsafe fn attach(&mut self, ida_mem: *mut c_void) {
-        if self.kind == Kind::System {
-            (*(*self.raw).content.cast::<SystemSolve>()).integrator = ida_mem;
+        // SAFETY: the caller upholds this function's `# Safety` conditions.
+        unsafe {
+            if self.kind == Kind::System {
+                (*(*self.raw).content.cast::<SystemSolve>()).integrator = ida_mem;
+            }
         }
     }
 
@@ -204,11 +207,11 @@ impl LinearSolver {
 
     /// `Err` with the message of a panic caught inside the custom solver's setup or solve.
     pub(super) fn sound(&self, t: f64) -> Result<(), SundialsError> {
-        // SAFETY: a custom solver's content is our CustomBand (identified by its ID); it is only
-        // touched by C during solver calls, none of which is running while `&self` is held.
         if self.kind != Kind::CustomBand {
             return Ok(());
         }
+        // SAFETY: a custom band solver's content is our CustomBand (its `kind`); it is only
+        // touched by C during solver calls, none of which is running while `&self` is held.
         match unsafe { &content(self.raw).panic } {
             Some(message) => Err(SundialsError::CallbackPanic {
                 message: format!("in the band LU: {message}"),
@@ -256,7 +259,8 @@ struct CustomBand {
 /// # Safety
 /// `s` must be a solver made by `custom_band`.
 unsafe fn content<'a>(s: ffi::SUNLinearSolver) -> &'a mut CustomBand {
-    &mut *(*s).content.cast::<CustomBand>()
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { &mut *(*s).content.cast::<CustomBand>() }
 }
 
 unsafe extern "C" fn custom_gettype(_s: ffi::SUNLinearSolver) -> ffi::SUNLinearSolver_Type {
@@ -268,51 +272,61 @@ unsafe extern "C" fn custom_getid(_s: ffi::SUNLinearSolver) -> ffi::SUNLinearSol
 }
 
 unsafe extern "C" fn custom_initialize(s: ffi::SUNLinearSolver) -> c_int {
-    content(s).last_flag = 0;
-    0
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        content(s).last_flag = 0;
+        0
+    }
 }
 
 /// Factors the band matrix `a` (LU in the solver's own storage; `a` is left as it is).
 unsafe extern "C" fn custom_setup(s: ffi::SUNLinearSolver, a: ffi::SUNMatrix) -> c_int {
-    let c = content(s);
-    let flag = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: `a` is the live band matrix SUNDIALS hands setup, which nothing else touches
-        // while it runs; the view only reads it.
-        let band = BandMut::of(a);
-        let n = band.order();
-        let (mu, ml) = band.bandwidths();
-        let order = match &c.lu {
-            FixedBand::Penta(lu) => lu.order(),
-            FixedBand::Tri(lu) => lu.order(),
-            FixedBand::Nona(lu) => lu.order(),
-            FixedBand::Trideca(lu) => lu.order(),
-        };
-        if n != order || mu != c.mu || ml != c.ml {
-            return ffi::SUNLS_ILL_INPUT;
-        }
-        let (data, smu, ldim) = band.storage();
-        let result = match &mut c.lu {
-            FixedBand::Penta(lu) => lu.factor(data, smu, ldim),
-            FixedBand::Tri(lu) => lu.factor(data, smu, ldim),
-            FixedBand::Nona(lu) => lu.factor(data, smu, ldim),
-            FixedBand::Trideca(lu) => lu.factor(data, smu, ldim),
-        };
-        match result {
-            Ok(()) => 0,
-            Err(k) => {
-                c.last_flag = k as i64;
-                ffi::SUNLS_LUFACT_FAIL as c_int
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        let c = content(s);
+        let flag = catch_unwind(AssertUnwindSafe(|| {
+            // SAFETY: `a` is the live band matrix SUNDIALS hands setup, which nothing else touches
+            // while it runs; the view only reads it.
+            let band = BandMut::of(a);
+            let n = band.order();
+            let (mu, ml) = band.bandwidths();
+            let order = match &c.lu {
+                FixedBand::Penta(lu) => lu.order(),
+                FixedBand::Tri(lu) => lu.order(),
+                FixedBand::Nona(lu) => lu.order(),
+                FixedBand::Trideca(lu) => lu.order(),
+            };
+            if n != order || mu != c.mu || ml != c.ml {
+                return ffi::SUNLS_ILL_INPUT;
             }
+            let (data, smu, ldim) = band.storage();
+            let result = match &mut c.lu {
+                FixedBand::Penta(lu) => lu.factor(data, smu, ldim),
+                FixedBand::Tri(lu) => lu.factor(data, smu, ldim),
+                FixedBand::Nona(lu) => lu.factor(data, smu, ldim),
+                FixedBand::Trideca(lu) => lu.factor(data, smu, ldim),
+            };
+            match result {
+                Ok(()) => 0,
+                Err(k) => {
+                    c.last_flag = k as i64;
+                    ffi::SUNLS_LUFACT_FAIL as c_int
+                }
+            }
+        }))
+        .unwrap_or_else(|payload| {
+            c.panic = Some(panic_message(payload));
+            ffi::SUNLS_PACKAGE_FAIL_UNREC
+        });
+        if flag <= 0 {
+            c.last_flag = flag as i64;
         }
-    }))
-    .unwrap_or_else(|payload| {
-        c.panic = Some(panic_message(payload));
-        ffi::SUNLS_PACKAGE_FAIL_UNREC
-    });
-    if flag <= 0 {
-        c.last_flag = flag as i64;
+        flag
     }
-    flag
 }
 
 /// Solves A x = b with the factors of the last setup (x and b may be the same vector).
@@ -323,36 +337,44 @@ unsafe extern "C" fn custom_solve(
     b: ffi::N_Vector,
     _tol: ffi::realtype,
 ) -> c_int {
-    let c = content(s);
-    let flag = catch_unwind(AssertUnwindSafe(|| {
-        let n = ffi::N_VGetLength(x) as usize;
-        let xp = ffi::N_VGetArrayPointer(x);
-        let bp = ffi::N_VGetArrayPointer(b);
-        if xp.is_null() || bp.is_null() {
-            return ffi::SUNLS_MEM_NULL;
-        }
-        if xp != bp {
-            std::ptr::copy_nonoverlapping(bp, xp, n);
-        }
-        let xs = std::slice::from_raw_parts_mut(xp, n);
-        match &c.lu {
-            FixedBand::Penta(lu) => lu.solve(xs),
-            FixedBand::Tri(lu) => lu.solve(xs),
-            FixedBand::Nona(lu) => lu.solve(xs),
-            FixedBand::Trideca(lu) => lu.solve(xs),
-        }
-        0
-    }))
-    .unwrap_or_else(|payload| {
-        c.panic = Some(panic_message(payload));
-        ffi::SUNLS_PACKAGE_FAIL_UNREC
-    });
-    c.last_flag = flag as i64;
-    flag
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        let c = content(s);
+        let flag = catch_unwind(AssertUnwindSafe(|| {
+            let n = ffi::N_VGetLength(x) as usize;
+            let xp = ffi::N_VGetArrayPointer(x);
+            let bp = ffi::N_VGetArrayPointer(b);
+            if xp.is_null() || bp.is_null() {
+                return ffi::SUNLS_MEM_NULL;
+            }
+            if xp != bp {
+                std::ptr::copy_nonoverlapping(bp, xp, n);
+            }
+            let xs = std::slice::from_raw_parts_mut(xp, n);
+            match &c.lu {
+                FixedBand::Penta(lu) => lu.solve(xs),
+                FixedBand::Tri(lu) => lu.solve(xs),
+                FixedBand::Nona(lu) => lu.solve(xs),
+                FixedBand::Trideca(lu) => lu.solve(xs),
+            }
+            0
+        }))
+        .unwrap_or_else(|payload| {
+            c.panic = Some(panic_message(payload));
+            ffi::SUNLS_PACKAGE_FAIL_UNREC
+        });
+        c.last_flag = flag as i64;
+        flag
+    }
 }
 
 unsafe extern "C" fn custom_lastflag(s: ffi::SUNLinearSolver) -> ffi::sunindextype {
-    content(s).last_flag
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe { content(s).last_flag }
 }
 
 unsafe extern "C" fn custom_space(
@@ -360,28 +382,38 @@ unsafe extern "C" fn custom_space(
     lenrw: *mut c_long,
     leniw: *mut c_long,
 ) -> c_int {
-    let (n, w) = match &content(s).lu {
-        FixedBand::Penta(lu) => (lu.order(), 2 + 5),
-        FixedBand::Tri(lu) => (lu.order(), 1 + 3),
-        FixedBand::Nona(lu) => (lu.order(), 4 + 9),
-        FixedBand::Trideca(lu) => (lu.order(), 6 + 13),
-    };
-    *lenrw = (n * w) as c_long;
-    *leniw = n.div_ceil(8) as c_long;
-    0
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        let (n, w) = match &content(s).lu {
+            FixedBand::Penta(lu) => (lu.order(), 2 + 5),
+            FixedBand::Tri(lu) => (lu.order(), 1 + 3),
+            FixedBand::Nona(lu) => (lu.order(), 4 + 9),
+            FixedBand::Trideca(lu) => (lu.order(), 6 + 13),
+        };
+        *lenrw = (n * w) as c_long;
+        *leniw = n.div_ceil(8) as c_long;
+        0
+    }
 }
 
 /// Frees the content and the solver (SUNLinSolFree calls this).
 unsafe extern "C" fn custom_free(s: ffi::SUNLinearSolver) -> c_int {
-    if s.is_null() {
-        return 0;
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        if s.is_null() {
+            return 0;
+        }
+        if !(*s).content.is_null() {
+            drop(Box::from_raw((*s).content.cast::<CustomBand>()));
+            (*s).content = std::ptr::null_mut();
+        }
+        ffi::SUNLinSolFreeEmpty(s);
+        0
     }
-    if !(*s).content.is_null() {
-        drop(Box::from_raw((*s).content.cast::<CustomBand>()));
-        (*s).content = std::ptr::null_mut();
-    }
-    ffi::SUNLinSolFreeEmpty(s);
-    0
 }
 
 /// Content of the system-solve solver.
@@ -398,7 +430,8 @@ struct SystemSolve {
 /// # Safety
 /// `s` must be a solver made by `LinearSolver::system`.
 unsafe fn system_content<'a>(s: ffi::SUNLinearSolver) -> &'a mut SystemSolve {
-    &mut *(*s).content.cast::<SystemSolve>()
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { &mut *(*s).content.cast::<SystemSolve>() }
 }
 
 /// Nothing to do: the problem set itself up in IDA's Jacobian callback, just before.
@@ -415,44 +448,57 @@ unsafe extern "C" fn system_solve(
     b: ffi::N_Vector,
     _tol: ffi::realtype,
 ) -> c_int {
-    let c = system_content(s);
-    let n = ffi::N_VGetLength(x) as usize;
-    let xp = ffi::N_VGetArrayPointer(x);
-    let bp = ffi::N_VGetArrayPointer(b);
-    let mut cj: ffi::realtype = 0.0;
-    let flag = if xp.is_null() || bp.is_null() || c.integrator.is_null() {
-        ffi::SUNLS_MEM_NULL as c_int
-    } else if ffi::IDAGetCurrentCj(c.integrator, &mut cj) != 0 {
-        ffi::SUNLS_PACKAGE_FAIL_UNREC
-    } else {
-        if xp != bp {
-            std::ptr::copy_nonoverlapping(bp, xp, n);
-        }
-        match (c.solve)(c.user, cj, xp, n) {
-            0 => 0,
-            f if f > 0 => ffi::SUNLS_PACKAGE_FAIL_REC as c_int,
-            _ => ffi::SUNLS_PACKAGE_FAIL_UNREC,
-        }
-    };
-    c.last_flag = flag as i64;
-    flag
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        let c = system_content(s);
+        let n = ffi::N_VGetLength(x) as usize;
+        let xp = ffi::N_VGetArrayPointer(x);
+        let bp = ffi::N_VGetArrayPointer(b);
+        let mut cj: ffi::realtype = 0.0;
+        let flag = if xp.is_null() || bp.is_null() || c.integrator.is_null() {
+            ffi::SUNLS_MEM_NULL as c_int
+        } else if ffi::IDAGetCurrentCj(c.integrator, &mut cj) != 0 {
+            ffi::SUNLS_PACKAGE_FAIL_UNREC
+        } else {
+            if xp != bp {
+                std::ptr::copy_nonoverlapping(bp, xp, n);
+            }
+            match (c.solve)(c.user, cj, xp, n) {
+                0 => 0,
+                f if f > 0 => ffi::SUNLS_PACKAGE_FAIL_REC as c_int,
+                _ => ffi::SUNLS_PACKAGE_FAIL_UNREC,
+            }
+        };
+        c.last_flag = flag as i64;
+        flag
+    }
 }
 
 unsafe extern "C" fn system_lastflag(s: ffi::SUNLinearSolver) -> ffi::sunindextype {
-    system_content(s).last_flag
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe { system_content(s).last_flag }
 }
 
 /// Frees the content and the solver (SUNLinSolFree calls this).
 unsafe extern "C" fn system_free(s: ffi::SUNLinearSolver) -> c_int {
-    if s.is_null() {
-        return 0;
+    // SAFETY: SUNDIALS calls the operations of this table only on the solver made by
+    // `LinearSolver::custom`, whose content is the type this operation reads, with the live matrix
+    // and vectors of the integrator it serves.
+    unsafe {
+        if s.is_null() {
+            return 0;
+        }
+        if !(*s).content.is_null() {
+            drop(Box::from_raw((*s).content.cast::<SystemSolve>()));
+            (*s).content = std::ptr::null_mut();
+        }
+        ffi::SUNLinSolFreeEmpty(s);
+        0
     }
-    if !(*s).content.is_null() {
-        drop(Box::from_raw((*s).content.cast::<SystemSolve>()));
-        (*s).content = std::ptr::null_mut();
-    }
-    ffi::SUNLinSolFreeEmpty(s);
-    0
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
 //! SUNDIALS band matrices and a bounds-checked Rust view of their storage.
 
-use super::band_matrix_ops;
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
+use crate::kernels::band_matrix_ops;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -102,13 +102,16 @@ impl<'a> BandMut<'a> {
     /// # Safety
     /// `m` must be a live band matrix not otherwise accessed while the view is alive.
     pub(super) unsafe fn of(m: ffi::SUNMatrix) -> BandMut<'a> {
-        let n = ffi::SUNBandMatrix_Columns(m) as usize;
-        let mu = ffi::SUNBandMatrix_UpperBandwidth(m) as usize;
-        let ml = ffi::SUNBandMatrix_LowerBandwidth(m) as usize;
-        let smu = ffi::SUNBandMatrix_StoredUpperBandwidth(m) as usize;
-        let ldim = ffi::SUNBandMatrix_LDim(m) as usize;
-        let data = std::slice::from_raw_parts_mut(ffi::SUNBandMatrix_Data(m), n * ldim);
-        BandMut::from_storage(data, n, mu, ml, smu, ldim)
+        // SAFETY: the caller upholds this function's `# Safety` conditions.
+        unsafe {
+            let n = ffi::SUNBandMatrix_Columns(m) as usize;
+            let mu = ffi::SUNBandMatrix_UpperBandwidth(m) as usize;
+            let ml = ffi::SUNBandMatrix_LowerBandwidth(m) as usize;
+            let smu = ffi::SUNBandMatrix_StoredUpperBandwidth(m) as usize;
+            let ldim = ffi::SUNBandMatrix_LDim(m) as usize;
+            let data = std::slice::from_raw_parts_mut(ffi::SUNBandMatrix_Data(m), n * ldim);
+            BandMut::from_storage(data, n, mu, ml, smu, ldim)
+        }
     }
 
     /// Order of the matrix.

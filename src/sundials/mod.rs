@@ -1,4 +1,4 @@
-//! The one module of the crate that holds `unsafe`: a small safe layer over SUNDIALS 6 (Debian's
+//! The wrapper: a small safe layer over SUNDIALS 6 (Debian's
 //! libsundials-dev 6.4, through `sundials-sys` and the shim in `wrapper/`).
 //!
 //! Above this module nothing sees a raw pointer. Its parts:
@@ -19,11 +19,13 @@
 //!   the integrator memory, the user data, flag decoding).
 //! - `newton`: IDA's Newton solver as a SUNNonlinearSolver of our own (public API), which
 //!   forces a Jacobian per step; `newton_trace` (feature `newton-trace`) traces its iterations.
-//! - [`band_lu`]: the fixed-bandwidth band LU that [`linsol`] plugs in as a custom
-//!   `SUNLinearSolver` (safe Rust on SUNDIALS' band storage).
+//! - [`linsol`] plugs [`crate::linalg::BandLu`] in as a custom `SUNLinearSolver` (public API).
+//!
+//! What is not wrapping lives elsewhere: the compiled re-implementations of SUNDIALS' serial
+//! vector and band-matrix operations, which mirror private SUNDIALS layouts, are in `kernels`
+//! (`src/kernels/SYNC.md` lists what they mirror and the test of each), and the band LU is
+//! plain linear algebra in [`crate::linalg`].
 
-pub mod band_lu;
-mod band_matrix_ops;
 pub mod callbacks;
 pub mod context;
 pub mod cvode;
@@ -37,7 +39,6 @@ mod newton;
 mod newton_trace;
 pub mod nvector;
 mod solver_memory;
-pub mod vector_ops;
 pub mod version;
 
 pub use callbacks::{CallbackError, CallbackResult, DaeSystem, OdeSystem};
@@ -52,31 +53,7 @@ pub use matrix::BandMut;
 pub use newton::NewtonOptions;
 pub use solver_memory::{OneStep, StepOutcome};
 
-/// The raw bindings: sundials-sys for SUNDIALS itself, plus the declarations bindgen generated
-/// from `wrapper/gelcollapse_sundials.h` (the band preconditioner of CVODE),
-/// which use sundials-sys's types.
-#[allow(
-    non_upper_case_globals,
-    non_camel_case_types,
-    non_snake_case,
-    dead_code
-)]
-mod ffi {
-    pub use sundials_sys::*;
-    include!(concat!(env!("OUT_DIR"), "/wrapper_bindings.rs"));
-}
-
-// sundials-sys silently builds a vendored SUNDIALS 7 when bindgen cannot read the system headers;
-// this crate is written against (and must link) Debian's SUNDIALS 6.
-const _: () = assert!(
-    sundials_sys::SUNDIALS_VERSION_MAJOR == 6,
-    "sundials-sys did not bind the system SUNDIALS 6 (libsundials-dev): is libclang-dev installed?"
-);
-// realtype must be f64 and sunindextype i64 (slices of f64, bandwidths as i64).
-const _: () = {
-    let _: fn(ffi::realtype) -> f64 = |x| x;
-    let _: fn(ffi::sunindextype) -> i64 = |x| x;
-};
+use crate::ffi;
 
 /// Counters of one SUNDIALS integration (its own statistics).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -123,11 +123,15 @@ impl Drop for NewtonSolver {
 /// # Safety
 /// `s` must be a solver made by [`NewtonSolver::new`] and not yet freed.
 unsafe fn content<'a>(s: ffi::SUNNonlinearSolver) -> &'a mut Content {
-    &mut *(*s).content.cast::<Content>()
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { &mut *(*s).content.cast::<Content>() }
 }
 
 unsafe extern "C" fn gettype(s: ffi::SUNNonlinearSolver) -> ffi::SUNNonlinearSolver_Type {
-    ffi::SUNNonlinSolGetType(content(s).inner)
+    // SAFETY: SUNDIALS calls the operations of this table only on the wrapper made by
+    // `NewtonSolver::new`, whose content holds the live inner solver; the arguments are SUNDIALS'
+    // own, handed on unchanged.
+    unsafe { ffi::SUNNonlinSolGetType(content(s).inner) }
 }
 
 /// Defines ops that hand the call to the inner Newton solver unchanged: `name(args) =>
@@ -135,7 +139,9 @@ unsafe extern "C" fn gettype(s: ffi::SUNNonlinearSolver) -> ffi::SUNNonlinearSol
 macro_rules! forward {
     ($($name:ident($($arg:ident: $ty:ty),*) => $inner:ident;)*) => {$(
         unsafe extern "C" fn $name(s: ffi::SUNNonlinearSolver $(, $arg: $ty)*) -> c_int {
-            ffi::$inner(content(s).inner $(, $arg)*)
+            // SAFETY: SUNDIALS calls these only on the wrapper made by `NewtonSolver::new`
+            // (its content holds the live inner solver), with arguments handed on unchanged.
+            unsafe { ffi::$inner(content(s).inner $(, $arg)*) }
         }
     )*};
 }
@@ -165,24 +171,34 @@ unsafe extern "C" fn solve(
     call_lsetup: c_int,
     mem: *mut c_void,
 ) -> c_int {
-    let c = content(s);
-    let call = if c.setup_every_solve { 1 } else { call_lsetup };
-    ffi::SUNNonlinSolSolve(c.inner, y0, ycor, w, tol, call, mem)
+    // SAFETY: SUNDIALS calls the operations of this table only on the wrapper made by
+    // `NewtonSolver::new`, whose content holds the live inner solver; the arguments are SUNDIALS'
+    // own, handed on unchanged.
+    unsafe {
+        let c = content(s);
+        let call = if c.setup_every_solve { 1 } else { call_lsetup };
+        ffi::SUNNonlinSolSolve(c.inner, y0, ycor, w, tol, call, mem)
+    }
 }
 
 /// Frees the inner solver, the content and the wrapper (SUNNonlinSolFree calls this).
 unsafe extern "C" fn free_wrapper(s: ffi::SUNNonlinearSolver) -> c_int {
-    if s.is_null() {
-        return 0;
+    // SAFETY: SUNDIALS calls the operations of this table only on the wrapper made by
+    // `NewtonSolver::new`, whose content holds the live inner solver; the arguments are SUNDIALS'
+    // own, handed on unchanged.
+    unsafe {
+        if s.is_null() {
+            return 0;
+        }
+        if !(*s).content.is_null() {
+            let c = Box::from_raw((*s).content.cast::<Content>());
+            ffi::SUNNonlinSolFree(c.inner);
+            drop(c);
+            (*s).content = std::ptr::null_mut();
+        }
+        ffi::SUNNonlinSolFreeEmpty(s);
+        0
     }
-    if !(*s).content.is_null() {
-        let c = Box::from_raw((*s).content.cast::<Content>());
-        ffi::SUNNonlinSolFree(c.inner);
-        drop(c);
-        (*s).content = std::ptr::null_mut();
-    }
-    ffi::SUNNonlinSolFreeEmpty(s);
-    0
 }
 
 /// The integrator's convergence test goes to the inner solver unchanged, or, when tracing,
@@ -192,16 +208,21 @@ unsafe extern "C" fn setctestfn(
     f: ffi::SUNNonlinSolConvTestFn,
     data: *mut c_void,
 ) -> c_int {
-    let c = content(s);
-    #[cfg(feature = "newton-trace")]
-    if let Some(trace) = c.trace.as_mut() {
-        trace.set_test(f, data);
-        let trace_ptr: *mut super::newton_trace::Trace = trace;
-        return ffi::SUNNonlinSolSetConvTestFn(
-            c.inner,
-            Some(super::newton_trace::traced_test),
-            trace_ptr.cast(),
-        );
+    // SAFETY: SUNDIALS calls the operations of this table only on the wrapper made by
+    // `NewtonSolver::new`, whose content holds the live inner solver; the arguments are SUNDIALS'
+    // own, handed on unchanged.
+    unsafe {
+        let c = content(s);
+        #[cfg(feature = "newton-trace")]
+        if let Some(trace) = c.trace.as_mut() {
+            trace.set_test(f, data);
+            let trace_ptr: *mut super::newton_trace::Trace = trace;
+            return ffi::SUNNonlinSolSetConvTestFn(
+                c.inner,
+                Some(super::newton_trace::traced_test),
+                trace_ptr.cast(),
+            );
+        }
+        ffi::SUNNonlinSolSetConvTestFn(c.inner, f, data)
     }
-    ffi::SUNNonlinSolSetConvTestFn(c.inner, f, data)
 }

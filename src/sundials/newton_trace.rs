@@ -61,68 +61,71 @@ impl Trace {
         ewt: ffi::N_Vector,
         ret: c_int,
     ) {
-        let ida = self.ida_mem;
-        let (mut nst, mut setups) = (0 as c_long, 0 as c_long);
-        let (mut h, mut cj) = (0.0, 0.0);
-        let (mut q, mut m): (c_int, c_int) = (0, 0);
-        ffi::IDAGetNumSteps(ida, &mut nst);
-        ffi::IDAGetNumLinSolvSetups(ida, &mut setups);
-        ffi::IDAGetCurrentStep(ida, &mut h);
-        ffi::IDAGetCurrentOrder(ida, &mut q);
-        ffi::IDAGetCurrentCj(ida, &mut cj);
-        ffi::SUNNonlinSolGetCurIter(nls, &mut m);
-        if setups != self.setups {
-            self.setups = setups;
-            self.cj_setup = cj;
-        }
-        let (mut tn, mut cj_nls) = (0.0, 0.0);
-        let mut v: [ffi::N_Vector; 5] = [std::ptr::null_mut(); 5];
-        let mut user = std::ptr::null_mut();
-        let [yy_pred, yp_pred, yy, yp, res] = &mut v;
-        let flag = ffi::IDAGetNonlinearSystemData(
-            ida,
-            &mut tn,
-            yy_pred,
-            yp_pred,
-            yy,
-            yp,
-            res,
-            &mut cj_nls,
-            &mut user,
-        );
-        if flag != 0 || yy.is_null() || del.is_null() || ewt.is_null() {
-            let _ = writeln!(self.out, "# IDAGetNonlinearSystemData returned {flag}");
-            return;
-        }
-        let n = ffi::N_VGetLength(del) as usize;
-        let d = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(del), n);
-        let w = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(ewt), n);
-        let y = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(*yy), n);
-        let (mut sum_phi, mut sum_v, mut emax, mut jmax) = (0.0, 0.0, 0.0f64, 0usize);
-        for j in 0..n {
-            let e = (d[j] * w[j]).powi(2);
-            if j % 2 == 0 {
-                sum_phi += e;
-            } else {
-                sum_v += e;
+        // SAFETY: the caller upholds this function's `# Safety` conditions.
+        unsafe {
+            let ida = self.ida_mem;
+            let (mut nst, mut setups) = (0 as c_long, 0 as c_long);
+            let (mut h, mut cj) = (0.0, 0.0);
+            let (mut q, mut m): (c_int, c_int) = (0, 0);
+            ffi::IDAGetNumSteps(ida, &mut nst);
+            ffi::IDAGetNumLinSolvSetups(ida, &mut setups);
+            ffi::IDAGetCurrentStep(ida, &mut h);
+            ffi::IDAGetCurrentOrder(ida, &mut q);
+            ffi::IDAGetCurrentCj(ida, &mut cj);
+            ffi::SUNNonlinSolGetCurIter(nls, &mut m);
+            if setups != self.setups {
+                self.setups = setups;
+                self.cj_setup = cj;
             }
-            if e > emax {
-                emax = e;
-                jmax = j;
+            let (mut tn, mut cj_nls) = (0.0, 0.0);
+            let mut v: [ffi::N_Vector; 5] = [std::ptr::null_mut(); 5];
+            let mut user = std::ptr::null_mut();
+            let [yy_pred, yp_pred, yy, yp, res] = &mut v;
+            let flag = ffi::IDAGetNonlinearSystemData(
+                ida,
+                &mut tn,
+                yy_pred,
+                yp_pred,
+                yy,
+                yp,
+                res,
+                &mut cj_nls,
+                &mut user,
+            );
+            if flag != 0 || yy.is_null() || del.is_null() || ewt.is_null() {
+                let _ = writeln!(self.out, "# IDAGetNonlinearSystemData returned {flag}");
+                return;
             }
+            let n = ffi::N_VGetLength(del) as usize;
+            let d = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(del), n);
+            let w = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(ewt), n);
+            let y = std::slice::from_raw_parts(ffi::N_VGetArrayPointer(*yy), n);
+            let (mut sum_phi, mut sum_v, mut emax, mut jmax) = (0.0, 0.0, 0.0f64, 0usize);
+            for j in 0..n {
+                let e = (d[j] * w[j]).powi(2);
+                if j % 2 == 0 {
+                    sum_phi += e;
+                } else {
+                    sum_v += e;
+                }
+                if e > emax {
+                    emax = e;
+                    jmax = j;
+                }
+            }
+            let nf = n as f64;
+            let _ = writeln!(
+                self.out,
+                "{nst} {tn:.9e} {h:.4e} {q} {cj:.6e} {:.6e} {m} {:.4e} {tol:.3e} {:.4e} {:.4e} {jmax} \
+                 {:.4e} {:.6e} {ret}",
+                self.cj_setup,
+                ((sum_phi + sum_v) / nf).sqrt(),
+                (sum_phi / nf).sqrt(),
+                (sum_v / nf).sqrt(),
+                emax.sqrt(),
+                y[jmax],
+            );
         }
-        let nf = n as f64;
-        let _ = writeln!(
-            self.out,
-            "{nst} {tn:.9e} {h:.4e} {q} {cj:.6e} {:.6e} {m} {:.4e} {tol:.3e} {:.4e} {:.4e} {jmax} \
-             {:.4e} {:.6e} {ret}",
-            self.cj_setup,
-            ((sum_phi + sum_v) / nf).sqrt(),
-            (sum_phi / nf).sqrt(),
-            (sum_v / nf).sqrt(),
-            emax.sqrt(),
-            y[jmax],
-        );
     }
 }
 
@@ -142,11 +145,15 @@ pub(super) unsafe extern "C" fn traced_test(
     ewt: ffi::N_Vector,
     data: *mut c_void,
 ) -> c_int {
-    let trace = &mut *data.cast::<Trace>();
-    let Some(test) = trace.test else {
-        return ffi::SUN_NLS_MEM_NULL as c_int;
-    };
-    let ret = test(nls, ycor, del, tol, ewt, trace.ida_mem);
-    let _ = catch_unwind(AssertUnwindSafe(|| trace.line(nls, del, tol, ewt, ret)));
-    ret
+    // SAFETY: the wrapper's `setctestfn` passes a live `Trace` as `data`, and IDA calls the test
+    // inside its nonlinear solve with live vectors of the state's length.
+    unsafe {
+        let trace = &mut *data.cast::<Trace>();
+        let Some(test) = trace.test else {
+            return ffi::SUN_NLS_MEM_NULL as c_int;
+        };
+        let ret = test(nls, ycor, del, tol, ewt, trace.ida_mem);
+        let _ = catch_unwind(AssertUnwindSafe(|| trace.line(nls, del, tol, ewt, ret)));
+        ret
+    }
 }

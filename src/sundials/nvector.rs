@@ -3,7 +3,7 @@
 use super::context::Context;
 use super::error::{null_error, SundialsError};
 use super::ffi;
-use super::vector_ops;
+use crate::kernels::vector_ops;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -79,11 +79,14 @@ impl Drop for NVector {
 /// # Safety
 /// `v` must be a live serial N_Vector of length `len` not mutated while the slice is alive.
 pub(super) unsafe fn slice_of<'a>(v: ffi::N_Vector, len: usize) -> &'a [f64] {
-    let p = ffi::N_VGetArrayPointer(v);
-    if len == 0 || p.is_null() {
-        return &[];
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        let p = ffi::N_VGetArrayPointer(v);
+        if len == 0 || p.is_null() {
+            return &[];
+        }
+        std::slice::from_raw_parts(p, len)
     }
-    std::slice::from_raw_parts(p, len)
 }
 
 /// Mutable data of a serial vector SUNDIALS handed to a callback.
@@ -91,11 +94,14 @@ pub(super) unsafe fn slice_of<'a>(v: ffi::N_Vector, len: usize) -> &'a [f64] {
 /// # Safety
 /// As [`slice_of`], and no other slice of `v` may be alive.
 pub(super) unsafe fn slice_of_mut<'a>(v: ffi::N_Vector, len: usize) -> &'a mut [f64] {
-    let p = ffi::N_VGetArrayPointer(v);
-    if len == 0 || p.is_null() {
-        return &mut [];
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        let p = ffi::N_VGetArrayPointer(v);
+        if len == 0 || p.is_null() {
+            return &mut [];
+        }
+        std::slice::from_raw_parts_mut(p, len)
     }
-    std::slice::from_raw_parts_mut(p, len)
 }
 
 /// Length of a vector SUNDIALS handed to a callback.
@@ -103,5 +109,6 @@ pub(super) unsafe fn slice_of_mut<'a>(v: ffi::N_Vector, len: usize) -> &'a mut [
 /// # Safety
 /// `v` must be a live N_Vector.
 pub(super) unsafe fn len_of(v: ffi::N_Vector) -> usize {
-    ffi::N_VGetLength(v) as usize
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { ffi::N_VGetLength(v) as usize }
 }

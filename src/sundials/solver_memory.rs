@@ -66,6 +66,24 @@ pub(super) struct Family {
     counters: fn(&SolverMem) -> Counters,
 }
 
+/// `IDARootInit` with no root functions: frees the root data.
+///
+/// # Safety
+/// `mem` is live IDA memory.
+unsafe fn ida_roots_off(mem: *mut c_void) -> c_int {
+    // SAFETY: live memory (the caller's condition); with 0 functions nothing else is read.
+    unsafe { ffi::IDARootInit(mem, 0, None) }
+}
+
+/// `CVodeRootInit` with no root functions: frees the root data.
+///
+/// # Safety
+/// `mem` is live CVODE memory.
+unsafe fn cvode_roots_off(mem: *mut c_void) -> c_int {
+    // SAFETY: as in `ida_roots_off`.
+    unsafe { ffi::CVodeRootInit(mem, 0, None) }
+}
+
 /// The two families' tables, side by side: `field: IDA's entry, CVODE's entry;`.
 macro_rules! families {
     ($m:ident; $($field:ident: $ida:expr, $cvode:expr;)*; $($count:ident: $ida_count:expr, $cvode_count:expr;)*) => {
@@ -88,9 +106,7 @@ families! { m;
         ("CVode", ffi::CV_TSTOP_RETURN, ffi::CV_ROOT_RETURN);
     set_stop_time: (ffi::IDASetStopTime, "IDASetStopTime"),
         (ffi::CVodeSetStopTime, "CVodeSetStopTime");
-    // SAFETY (both): *RootInit with 0 functions frees the root data of live memory.
-    roots_off: (|mem| unsafe { ffi::IDARootInit(mem, 0, None) }, "IDARootInit"),
-        (|mem| unsafe { ffi::CVodeRootInit(mem, 0, None) }, "CVodeRootInit");
+    roots_off: (ida_roots_off, "IDARootInit"), (cvode_roots_off, "CVodeRootInit");
     current_time: ffi::IDAGetCurrentTime, ffi::CVodeGetCurrentTime;
     last_step: ffi::IDAGetLastStep, ffi::CVodeGetLastStep;
     ;

@@ -15,7 +15,7 @@
 //! and space functions (kept in the table) stay valid on it. The Rust operations do the same
 //! floating-point operations as SUNDIALS' (tested bit for bit against them below).
 
-use super::ffi;
+use crate::ffi;
 
 type Content = ffi::_SUNMatrixContent_Band;
 
@@ -25,7 +25,8 @@ type Content = ffi::_SUNMatrixContent_Band;
 /// `a` is a live band matrix (made by SUNDIALS or by [`new_band_matrix`]).
 #[inline]
 unsafe fn content<'a>(a: ffi::SUNMatrix) -> &'a Content {
-    &*((*a).content as *const Content)
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe { &*((*a).content as *const Content) }
 }
 
 /// A new zeroed n x n band matrix with half-bandwidths `mu`, `ml` and stored upper bandwidth
@@ -33,128 +34,153 @@ unsafe fn content<'a>(a: ffi::SUNMatrix) -> &'a Content {
 ///
 /// # Safety
 /// `ctx` is a live SUNContext.
-pub(super) unsafe fn new_band_matrix(
+pub(crate) unsafe fn new_band_matrix(
     n: ffi::sunindextype,
     mu: ffi::sunindextype,
     ml: ffi::sunindextype,
     smu: ffi::sunindextype,
     ctx: ffi::SUNContext,
 ) -> ffi::SUNMatrix {
-    let storage = ffi::SUNBandMatrixStorage(n, mu, ml, smu, ctx);
-    if storage.is_null() {
-        return storage;
-    }
-    let a = ffi::SUNMatNewEmpty(ctx);
-    if a.is_null() || ffi::SUNMatCopyOps(storage, a) != 0 {
-        if !a.is_null() {
-            ffi::SUNMatFreeEmpty(a);
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        let storage = ffi::SUNBandMatrixStorage(n, mu, ml, smu, ctx);
+        if storage.is_null() {
+            return storage;
         }
+        let a = ffi::SUNMatNewEmpty(ctx);
+        if a.is_null() || ffi::SUNMatCopyOps(storage, a) != 0 {
+            if !a.is_null() {
+                ffi::SUNMatFreeEmpty(a);
+            }
+            ffi::SUNMatDestroy(storage);
+            return std::ptr::null_mut();
+        }
+        // Move the content: `storage` keeps none, so its destroy frees only its struct and table.
+        (*a).content = (*storage).content;
+        (*storage).content = std::ptr::null_mut();
         ffi::SUNMatDestroy(storage);
-        return std::ptr::null_mut();
+        let ops = &mut *(*a).ops;
+        ops.clone = Some(clone);
+        ops.zero = Some(zero);
+        ops.copy = Some(copy);
+        ops.scaleaddi = Some(scale_add_identity);
+        a
     }
-    // Move the content: `storage` keeps none, so its destroy frees only its struct and table.
-    (*a).content = (*storage).content;
-    (*storage).content = std::ptr::null_mut();
-    ffi::SUNMatDestroy(storage);
-    let ops = &mut *(*a).ops;
-    ops.clone = Some(clone);
-    ops.zero = Some(zero);
-    ops.copy = Some(copy);
-    ops.scaleaddi = Some(scale_add_identity);
-    a
 }
 
 unsafe extern "C" fn clone(a: ffi::SUNMatrix) -> ffi::SUNMatrix {
-    let c = content(a);
-    new_band_matrix(c.N, c.mu, c.ml, c.s_mu, (*a).sunctx)
+    // SAFETY: SUNDIALS calls the operations of this table only on live band matrices (made by
+    // `new_band_matrix`, or SUNDIALS' own as a copy's target).
+    unsafe {
+        let c = content(a);
+        new_band_matrix(c.N, c.mu, c.ml, c.s_mu, (*a).sunctx)
+    }
 }
 
 /// The stored reals of `a` (`ldata` of them: every column's `ldim`, padding included).
 #[inline]
+///
+/// # Safety
+/// `a` is a live band matrix whose storage nothing else borrows while the slice lives.
 unsafe fn storage<'a>(a: ffi::SUNMatrix) -> &'a mut [f64] {
-    let c = content(a);
-    if c.ldata <= 0 || c.data.is_null() {
-        return &mut [];
+    // SAFETY: the caller upholds this function's `# Safety` conditions.
+    unsafe {
+        let c = content(a);
+        if c.ldata <= 0 || c.data.is_null() {
+            return &mut [];
+        }
+        std::slice::from_raw_parts_mut(c.data, c.ldata as usize)
     }
-    std::slice::from_raw_parts_mut(c.data, c.ldata as usize)
 }
 
 /// Every stored real to zero, as `SUNMatZero_Band`.
 unsafe extern "C" fn zero(a: ffi::SUNMatrix) -> std::os::raw::c_int {
-    storage(a).fill(0.0);
-    ffi::SUNMAT_SUCCESS as std::os::raw::c_int
+    // SAFETY: SUNDIALS calls the operations of this table only on live band matrices (made by
+    // `new_band_matrix`, or SUNDIALS' own as a copy's target).
+    unsafe {
+        storage(a).fill(0.0);
+        ffi::SUNMAT_SUCCESS as std::os::raw::c_int
+    }
 }
 
 /// B = A, as `SUNMatCopy_Band`: B zeroed, then A's band (rows -mu_A..=ml_A of each column)
 /// copied. Where A's bandwidths exceed B's (B must grow), where the storage has no room for the
 /// band (smu < mu), or where B is not a band matrix, SUNDIALS' own function decides.
 unsafe extern "C" fn copy(a: ffi::SUNMatrix, b: ffi::SUNMatrix) -> std::os::raw::c_int {
-    if a == b || ffi::SUNMatGetID(b) != ffi::SUNMatrix_ID_SUNMATRIX_BAND {
-        return ffi::SUNMatCopy_Band(a, b);
+    // SAFETY: SUNDIALS calls the operations of this table only on live band matrices (made by
+    // `new_band_matrix`, or SUNDIALS' own as a copy's target).
+    unsafe {
+        if a == b || ffi::SUNMatGetID(b) != ffi::SUNMatrix_ID_SUNMATRIX_BAND {
+            return ffi::SUNMatCopy_Band(a, b);
+        }
+        // The fields as values: no reference into either content outlives this block.
+        let (m_a, n_a, mu, ml, lda, sa, data_a) = {
+            let c = content(a);
+            (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu, c.data)
+        };
+        let (m_b, n_b, mu_b, ml_b, ldb, sb) = {
+            let c = content(b);
+            (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu)
+        };
+        if m_a != m_b || n_a != n_b {
+            return ffi::SUNMAT_ILL_INPUT;
+        }
+        if mu > mu_b || ml > ml_b || sa < mu || sb < mu {
+            return ffi::SUNMatCopy_Band(a, b);
+        }
+        let (mu, ml, lda, ldb, sa, sb) = (
+            mu as usize,
+            ml as usize,
+            lda as usize,
+            ldb as usize,
+            sa as usize,
+            sb as usize,
+        );
+        let n = n_b as usize;
+        let dst = storage(b);
+        dst.fill(0.0);
+        for j in 0..n {
+            // A and B are distinct matrices with distinct storage (a == b went to SUNDIALS).
+            let from = std::slice::from_raw_parts(data_a.add(j * lda + sa - mu), mu + ml + 1);
+            dst[j * ldb + sb - mu..=j * ldb + sb + ml].copy_from_slice(from);
+        }
+        ffi::SUNMAT_SUCCESS as std::os::raw::c_int
     }
-    // The fields as values: no reference into either content outlives this block.
-    let (m_a, n_a, mu, ml, lda, sa, data_a) = {
-        let c = content(a);
-        (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu, c.data)
-    };
-    let (m_b, n_b, mu_b, ml_b, ldb, sb) = {
-        let c = content(b);
-        (c.M, c.N, c.mu, c.ml, c.ldim, c.s_mu)
-    };
-    if m_a != m_b || n_a != n_b {
-        return ffi::SUNMAT_ILL_INPUT;
-    }
-    if mu > mu_b || ml > ml_b || sa < mu || sb < mu {
-        return ffi::SUNMatCopy_Band(a, b);
-    }
-    let (mu, ml, lda, ldb, sa, sb) = (
-        mu as usize,
-        ml as usize,
-        lda as usize,
-        ldb as usize,
-        sa as usize,
-        sb as usize,
-    );
-    let n = n_b as usize;
-    let dst = storage(b);
-    dst.fill(0.0);
-    for j in 0..n {
-        // A and B are distinct matrices with distinct storage (a == b went to SUNDIALS).
-        let from = std::slice::from_raw_parts(data_a.add(j * lda + sa - mu), mu + ml + 1);
-        dst[j * ldb + sb - mu..=j * ldb + sb + ml].copy_from_slice(from);
-    }
-    ffi::SUNMAT_SUCCESS as std::os::raw::c_int
 }
 
 /// A = c A + I, as `SUNMatScaleAddI_Band`: each column's band (rows -mu..=ml, padding rows
 /// beyond the matrix included) scaled, then one added to the diagonal.
 unsafe extern "C" fn scale_add_identity(c: f64, a: ffi::SUNMatrix) -> std::os::raw::c_int {
-    let ct = content(a);
-    if ct.s_mu < ct.mu {
-        return ffi::SUNMatScaleAddI_Band(c, a);
-    }
-    let (mu, ml, ld, smu) = (
-        ct.mu as usize,
-        ct.ml as usize,
-        ct.ldim as usize,
-        ct.s_mu as usize,
-    );
-    let n = ct.N as usize;
-    let data = storage(a);
-    for j in 0..n {
-        let col = &mut data[j * ld + smu - mu..=j * ld + smu + ml];
-        for x in col.iter_mut() {
-            *x *= c;
+    // SAFETY: SUNDIALS calls the operations of this table only on live band matrices (made by
+    // `new_band_matrix`, or SUNDIALS' own as a copy's target).
+    unsafe {
+        let ct = content(a);
+        if ct.s_mu < ct.mu {
+            return ffi::SUNMatScaleAddI_Band(c, a);
         }
-        col[mu] += 1.0;
+        let (mu, ml, ld, smu) = (
+            ct.mu as usize,
+            ct.ml as usize,
+            ct.ldim as usize,
+            ct.s_mu as usize,
+        );
+        let n = ct.N as usize;
+        let data = storage(a);
+        for j in 0..n {
+            let col = &mut data[j * ld + smu - mu..=j * ld + smu + ml];
+            for x in col.iter_mut() {
+                *x *= c;
+            }
+            col[mu] += 1.0;
+        }
+        ffi::SUNMAT_SUCCESS as std::os::raw::c_int
     }
-    ffi::SUNMAT_SUCCESS as std::os::raw::c_int
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sundials::context::Context;
+    use crate::kernels::TestContext as Context;
 
     /// A Debian band matrix and one of ours with the same pseudo-random storage (padding too).
     unsafe fn pair(
@@ -164,16 +190,20 @@ mod tests {
         ml: i64,
         seed: u64,
     ) -> (ffi::SUNMatrix, ffi::SUNMatrix) {
-        // Stored upper bandwidth mu + ml, as SUNBandMatrix (and `BandMatrix::new`) give it.
-        let d = ffi::SUNBandMatrix(n, mu, ml, ctx.raw());
-        let r = new_band_matrix(n, mu, ml, mu + ml, ctx.raw());
-        assert!(!d.is_null() && !r.is_null());
-        let mut rnd = crate::test_util::uniform(seed);
-        for (x, y) in storage(d).iter_mut().zip(storage(r).iter_mut()) {
-            *x = rnd() - 0.3;
-            *y = *x;
+        // SAFETY: the caller (a test of this module) upholds this function's conditions: live
+        // handles made here, of the lengths given.
+        unsafe {
+            // Stored upper bandwidth mu + ml, as SUNBandMatrix (and `BandMatrix::new`) give it.
+            let d = ffi::SUNBandMatrix(n, mu, ml, ctx.raw());
+            let r = new_band_matrix(n, mu, ml, mu + ml, ctx.raw());
+            assert!(!d.is_null() && !r.is_null());
+            let mut rnd = crate::test_util::uniform(seed);
+            for (x, y) in storage(d).iter_mut().zip(storage(r).iter_mut()) {
+                *x = rnd() - 0.3;
+                *y = *x;
+            }
+            (d, r)
         }
-        (d, r)
     }
 
     /// A table entry's address (entries are compared by address: the same C function).
@@ -186,18 +216,22 @@ mod tests {
     }
 
     unsafe fn same_bits(a: ffi::SUNMatrix, b: ffi::SUNMatrix) -> bool {
-        let (ca, cb) = (content(a), content(b));
-        (ca.M, ca.N, ca.mu, ca.ml, ca.s_mu, ca.ldim, ca.ldata)
-            == (cb.M, cb.N, cb.mu, cb.ml, cb.s_mu, cb.ldim, cb.ldata)
-            && storage(a)
-                .iter()
-                .zip(storage(b).iter())
-                .all(|(x, y)| x.to_bits() == y.to_bits())
+        // SAFETY: the caller (a test of this module) upholds this function's conditions: live
+        // handles made here, of the lengths given.
+        unsafe {
+            let (ca, cb) = (content(a), content(b));
+            (ca.M, ca.N, ca.mu, ca.ml, ca.s_mu, ca.ldim, ca.ldata)
+                == (cb.M, cb.N, cb.mu, cb.ml, cb.s_mu, cb.ldim, cb.ldata)
+                && storage(a)
+                    .iter()
+                    .zip(storage(b).iter())
+                    .all(|(x, y)| x.to_bits() == y.to_bits())
+        }
     }
 
     #[test]
     fn operations_match_sundials_bit_for_bit() {
-        let ctx = Context::new().expect("context");
+        let ctx = Context::new();
         // Bandwidths beyond the order too (n = 1 with mu = ml = 1, n = 2 with mu = 2).
         for (n, mu, ml) in [
             (1, 0, 0),
@@ -257,7 +291,7 @@ mod tests {
 
     #[test]
     fn the_table_is_sundials_band_table_but_for_the_compiled_entries() {
-        let ctx = Context::new().expect("context");
+        let ctx = Context::new();
         // SAFETY: as above.
         unsafe {
             let (d, r) = pair(&ctx, 6, 2, 2, 1);
