@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The Python package's costs, measured side by side (issue 17): import time, the overhead of one
+"""The Python package's costs, measured side by side: import time, the overhead of one
 `gelcollapse.run` over the same run from the CLI (interleaved, median of 20), and thread scaling
 (1, 2 and 4 runs in as many threads against the same runs one after another).
 

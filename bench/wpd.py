@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Work-precision diagrams (issue 13): wall time against the error of h(t <= 4 t_s).
+"""Work-precision diagrams: wall time against the error of h(t <= 4 t_s).
 
 Run from the repository root with the peers' venv (bench/peer/setup.sh makes it; `make bench`
 runs this after bench/run.py):

@@ -1,4 +1,4 @@
-//! Coverage of the fit's error bars (issue 16; outside CI): synthetic h(t) of the default case
+//! Coverage of the fit's error bars (outside CI): synthetic h(t) of the default case
 //! plus Gaussian noise sigma = 1e-3 H at 40 times from 0.1 to 4 t_s, fitted for phi0, phi_m and
 //! ell from a perturbed start, for seeds 1..=SEEDS; counts how often truth lies within
 //! 2 reported standard errors (nominal 95.4% for a linear model; with 37 degrees of freedom and

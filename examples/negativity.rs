@@ -1,4 +1,4 @@
-//! Where and when SUNDIALS' solutions go negative (issue 14): runs the default case
+//! Where and when SUNDIALS' solutions go negative: runs the default case
 //! (phi0 = 0.25, U = 30) with CVODE and IDA to `t_end` and prints, per decade of t, the most
 //! negative accepted phi, its cell and the interface cell.
 //!
@@ -84,7 +84,7 @@ fn main() {
     let mut solvers: Vec<Box<dyn Integrator>> = Vec::new();
     if which != "ida" {
         let mut cv = CvodeSolver::new(rtol, atol);
-        // NEGATIVITY_OLD=1: SUNDIALS' Newton coefficient and the scalar atol, as before issue 14.
+        // NEGATIVITY_OLD=1: SUNDIALS' Newton coefficient and the scalar atol, as they were before.
         cv.positivity = std::env::var_os("NEGATIVITY_OLD").is_none();
         solvers.push(Box::new(cv));
     }

@@ -1,5 +1,5 @@
 //! The cost of CVODES forward sensitivities against a plain CVODE run at the same tolerances
-//! (issue 16 asks for <= 1 + 0.5 Ns): median wall time of 5 interleaved runs of each.
+//! (the target: <= 1 + 0.5 Ns): median wall time of 5 interleaved runs of each.
 //!
 //! Usage: cargo run --release --example sensitivity_cost [cells] [t_end] [rtol]
 //! (defaults 200 cells, t = 4 t_s, rtol 1e-8; atol 1e-10, upwind, the default case otherwise).

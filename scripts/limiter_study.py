@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Limiter comparison of issue 11 (docs/transport.md): runs the release binary on the default case
+"""Limiter comparison (docs/transport.md): runs the release binary on the default case
 for each transport and grid, and prints h(0.5, 1, 2, 4) under two interface conventions (cell
 centres, the program's; and the crossing of the limited reconstruction, for comparison), the
 front width at t = 1, T_d, steps, Newton failures and wall time. The table mode uses the cell

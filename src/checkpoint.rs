@@ -1,4 +1,4 @@
-//! Checkpoints of long runs (issue 5): the solver state, the trajectory so far, the inputs, the
+//! Checkpoints of long runs: the solver state, the trajectory so far, the inputs, the
 //! program version and a checksum, written atomically; read back only if every check passes.
 //!
 //! Layout (little-endian):
@@ -17,15 +17,15 @@
 //! the interrupted one reached (a text round trip of floats is not guaranteed exact); the header
 //! is TOML because its float parsing is exact and it writes inf (an empty run's min step).
 //! FNV-1a detects truncation and accidental corruption (not tampering: it is no cryptographic
-//! hash). v and d(phi)/dt are stored as the issue asks, and checked on reading against the
+//! hash). v and d(phi)/dt are stored, and checked on reading against the
 //! velocity solve of the stored phi: a checkpoint of a different model is refused.
 //!
 //! IDA's internal history (order, step, difference table) cannot be saved through its public
-//! API, so a resumed IDA run restarts at order 1 from phi by IDACalcIC (issue 5); the explicit
+//! API, so a resumed IDA run restarts at order 1 from phi by IDACalcIC; the explicit
 //! solver's state is phi alone, but its step rule's memory (the held stability bound and the
 //! Krylov estimate, `discretisation::stability`) is not saved and is evaluated afresh at the
 //! resumed state, so the steps after it differ slightly (tests/checkpoint.rs: 1e-10 in h). Writing a periodic checkpoint does not
-//! restart anything: the run goes on with its integrator untouched (issue 14), except under
+//! restart anything: the run goes on with its integrator untouched, except under
 //! `--solver auto`, which stops and continues at each checkpoint.
 
 use crate::discretisation::material::{MaterialColumn, DEFAULT_GRADING};
@@ -338,7 +338,7 @@ impl Checkpoint {
         let hlen = check_prefix(&b[..len.min(20)], len as u64)?;
         let body = 20usize.saturating_add(usize::try_from(hlen).unwrap_or(usize::MAX));
         let header: Option<Header> = b.get(20..body).and_then(parse_header);
-        // Every length is bounded by the file's size with checked arithmetic (issue 14: a
+        // Every length is bounded by the file's size with checked arithmetic (a
         // snapshot count near 2^60 with its checksum recomputed overflowed the capacity).
         let expected = header
             .as_ref()

@@ -8,7 +8,7 @@ fn main() {
         Ok(cli) => cli,
         Err(e) => {
             // --help and --version (exit 0), malformed flags (exit 2); a closed or full stream
-            // must not panic (issue 14).
+            // must not panic.
             let code = e.exit_code();
             let rendered = e.render().to_string();
             if e.use_stderr() {

@@ -1,5 +1,5 @@
 //! The two POSIX calls the program makes outside SUNDIALS, behind safe functions: the exclusive
-//! lock of an output folder (issue 14) and the liveness check of the process that left a
+//! lock of an output folder and the liveness check of the process that left a
 //! temporary file. With `src/sundials/` and `src/kernels/`, the only `unsafe` code in the crate
 //! (`lib.rs` denies it elsewhere).
 

@@ -33,7 +33,7 @@ pub struct SolverSettings {
     pub atol: f64,
     /// Step budget.
     pub max_steps: u64,
-    /// Explicit: the CFL number bounds the transport speed alone (the step rule before issue 12,
+    /// Explicit: the CFL number bounds the transport speed alone (the step rule without the bed's bound,
     /// unstable deep in the compaction), kept so that `validate` can show it (docs/
     /// explicit-stability.md).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
@@ -225,7 +225,7 @@ impl RunConfig {
                 let speed = column.rate_and_carrying_speed(&phi, &mut rate).ok()?;
                 // The step rule's R (docs/explicit-stability.md, (B)): the transport's speed over
                 // dz and, unless only the transport is bounded, the bed's modes, which grow like
-                // (zeta/dz)^2 (issue 14: `--l-r 1e45` passed this estimate and ran for ever).
+                // (zeta/dz)^2 (`--l-r 1e45` passed this estimate and ran for ever).
                 let mut r = speed / column.grid.dz;
                 if !s.transport_only {
                     let v = column.last_velocity();
@@ -290,7 +290,7 @@ pub trait Monitor {
     }
     /// Asked after every accepted step: `true` asks for [`Self::checkpoint`] with the state
     /// reached, handed over before the next step (after that time's outputs), without
-    /// stopping or restarting the integrator (issue 14: a checkpointing run takes the same
+    /// stopping or restarting the integrator (a checkpointing run takes the same
     /// steps as one without).
     fn checkpoint_due(&mut self) -> bool {
         false
@@ -558,7 +558,7 @@ pub fn run(config: &RunConfig) -> RunRecord {
 
 /// Runs a validated configuration from `start` (None: t = 0) to its end time, its failure, or
 /// until `monitor` asks it to stop. A continued run restarts its integrator from the state
-/// alone (IDA at order 1 through IDACalcIC, issue 5), and its statistics add to the earlier
+/// alone (IDA at order 1 through IDACalcIC), and its statistics add to the earlier
 /// ones; `stats.resumed_at` lists the continuation times.
 pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Monitor) -> RunRecord {
     let model = Model::new(&config.params);
@@ -627,7 +627,7 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
     let linear = detect_linear_regime(&early, LINEAR_REGIME_TOLERANCE);
     let compaction =
         linear.and_then(|l| fit_compaction(&trajectory.interface, derived.h_inf, l.end));
-    // Relative to the initial mass (issue 14: an absolute error hides the loss of all the
+    // Relative to the initial mass (an absolute error hides the loss of all the
     // mass of a tiny phi0).
     // The final state counts toward the largest error (a failed run's last state was not
     // recorded as a step).

@@ -1,4 +1,4 @@
-//! Checkpoints and `gelcollapse resume` (issue 5): a run interrupted by a signal and resumed
+//! Checkpoints and `gelcollapse resume`: a run interrupted by a signal and resumed
 //! matches an uninterrupted one; a truncated or corrupt checkpoint is refused with exit 2.
 //!
 //! The interrupted runs write a periodic checkpoint (--checkpoint-every 1 s, the shortest allowed) so that the test

@@ -1,4 +1,4 @@
-//! Grid-convergence studies (issue 11): the GCI machinery on a quantity of known order and
+//! Grid-convergence studies: the GCI machinery on a quantity of known order and
 //! value, and `gelcollapse converge` on a small case. Seconds each.
 
 use gelcollapse::convergence::observables::velocity_layer;

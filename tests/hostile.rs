@@ -154,7 +154,7 @@ fn walk(d: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// No CSV under `d` holds NaN or inf (issue 14).
+/// No CSV under `d` holds NaN or inf.
 fn scan_finite(d: &Path) {
     for p in walk(d) {
         // validation.csv leaves a missing value (no T_d, no linear regime) empty.

@@ -1,4 +1,4 @@
-//! Long compaction runs (issue 5): t = 1e3 t_s at N = 1000 is routine (a benchmark too: the
+//! Long compaction runs: t = 1e3 t_s at N = 1000 is routine (a benchmark too: the
 //! test prints wall time and steps), outputs are logarithmic in time, `--solver auto` hands
 //! over to IDA once the interface meets the bed, and the progress bar stays off a pipe.
 

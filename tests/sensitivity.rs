@@ -1,4 +1,4 @@
-//! CVODES forward sensitivities of the interface height (issue 16) against central finite
+//! CVODES forward sensitivities of the interface height against central finite
 //! differences of full CVODE runs, and the mass check of the phi0 sensitivity.
 
 use gelcollapse::discretisation::{Column, Limiter, TransportKind};
@@ -255,7 +255,7 @@ fn staggered_and_simultaneous_correctors_agree() {
 }
 
 /// The program links SUNDIALS' sensitivity-capable integrators only: CVODES (and IDAS), never
-/// CVODE or IDA beside them (issue 16; SUNDIALS forbids linking both).
+/// CVODE or IDA beside them (SUNDIALS forbids linking both).
 #[test]
 #[cfg(target_os = "linux")]
 fn links_cvodes_and_idas_never_cvode_or_ida() {

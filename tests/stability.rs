@@ -1,4 +1,4 @@
-//! The explicit solver over a long compaction (issue 12, docs/explicit-stability.md): accuracy
+//! The explicit solver over a long compaction (docs/explicit-stability.md): accuracy
 //! against IDA far into the bed's compaction with the CFL rule, no false alarm of the
 //! instability detector, the linear collapse's first-order time error, and the step rule
 //! against dense eigenvalues.

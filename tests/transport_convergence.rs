@@ -1,4 +1,4 @@
-//! Grid convergence of the interface on the default case (issue 11, docs/transport.md): with
+//! Grid convergence of the interface on the default case (docs/transport.md): with
 //! MUSCL (van Leer) h(1) and h(2) converge monotonically from N = 1000 to 4000 and the
 //! differences of h(1) shrink (0.000594, then 0.000310); with upwind they do not shrink at all
 //! (0.000368, then 0.000371), the paper scheme's order ~0.

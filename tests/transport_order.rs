@@ -1,4 +1,4 @@
-//! Orders of the transport schemes on a smooth problem with a known solution (issue 11): a bump
+//! Orders of the transport schemes on a smooth problem with a known solution: a bump
 //! carried down at a prescribed constant speed, d(phi)/dt + d(v phi)/dz = 0 with v = -c, whose
 //! solution is phi(z, t) = phi_init(z + c t). The bump stays away from the walls, so the walls'
 //! zero fluxes do not matter. Time is integrated by SSP-RK2 at a small CFL number, so the time

@@ -1,4 +1,4 @@
-//! `gelcollapse validate` (issue 5): the explicit solver's timestep against a SUNDIALS reference.
+//! `gelcollapse validate`: the explicit solver's timestep against a SUNDIALS reference.
 //!
 //! Each test keeps to well under 30 s in the test profile (opt-level 3): the default case
 //! (phi0 = 0.25, U = 30, N = 1000) to its default t_end = 4 t_s, without the 2N spatial

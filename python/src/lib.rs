@@ -1,4 +1,4 @@
-//! `gelcollapse._native`: the compiled half of the Python package (issue 17). The Python half
+//! `gelcollapse._native`: the compiled half of the Python package. The Python half
 //! (`gelcollapse/__init__.py`) holds the public API, its docstrings and its types; this module
 //! only hands cases to the library and its results back as numpy arrays.
 //!

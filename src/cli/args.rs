@@ -64,7 +64,7 @@ pub enum Command {
 }
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole
-/// number >= 1 (issue 14: `--max-steps 1e8`, the default the help shows, was rejected).
+/// number >= 1 (`--max-steps 1e8`, the default the help shows, was rejected).
 pub fn parse_count(s: &str) -> Result<u64, String> {
     let t = s.trim();
     if let Ok(n) = t.parse::<u64>() {
@@ -105,7 +105,7 @@ macro_rules! physics_flags {
 
         impl PhysicsArgs {
             /// Every flag set to `p`'s value: the command line of a case built elsewhere (the
-            /// Python package, issue 17), so that it resolves exactly as those flags would.
+            /// Python package), so that it resolves exactly as those flags would.
             pub fn from_params(p: &crate::physics::Params) -> Self {
                 Self { $($r: Some(p.$r),)* $c: Some(p.$c), $($k: Some(p.$k),)* }
             }

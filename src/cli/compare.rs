@@ -1,4 +1,4 @@
-//! `gelcollapse compare` (issue 17): the errors of a solution this program did not compute
+//! `gelcollapse compare`: the errors of a solution this program did not compute
 //! against its converged reference of the same case ([`crate::comparison`]).
 
 use super::args::{FolderArgs, PhysicsArgs};
@@ -506,7 +506,7 @@ mod tests {
 
     #[test]
     fn a_delay_error_within_the_bar_says_what_to_do() {
-        // The issue's numbers: error +4.733e-3 t_s, T_d from the rows to within 4.83e-3 t_s.
+        // A reported case: error +4.733e-3 t_s, T_d from the rows to within 4.83e-3 t_s.
         let d = comparison::DelayPoint {
             t_d: 0.048,
             sample_gap: 4.83e-3,

@@ -217,14 +217,14 @@ impl ConfigFile {
 }
 
 /// The text of a configuration file: a regular file of at most
-/// [`crate::io::read::CONFIG_CAP`] bytes (issue 14: `--config /dev/zero` filled memory).
+/// [`crate::io::read::CONFIG_CAP`] bytes (`--config /dev/zero` filled memory).
 pub fn read_config_text(path: &Path) -> Result<String, CliError> {
     crate::io::read::read_text_capped(path, crate::io::read::CONFIG_CAP)
         .map_err(|e| CliError::Input(format!("cannot read config {}: {e}", path.display())))
 }
 
 /// A run longer than this [t_s] is "long": its outputs default to logarithmic times and its
-/// interface.png gets a log time axis (issue 5). 50 t_s is 25 times the end of the linear
+/// interface.png gets a log time axis. 50 t_s is 25 times the end of the linear
 /// collapse of the default case (about 2 t_s, docs/model.md), where uniform outputs would leave the
 /// whole collapse between two snapshots.
 pub const LONG_RUN: f64 = 50.0;
@@ -266,7 +266,7 @@ pub fn resolve_run_with(
         transport_only: false,
         fault_at: args.inject_fault_at,
     };
-    // A bad --times is reported together with every other bad input (issue 14).
+    // A bad --times is reported together with every other bad input.
     let mut times_error = None;
     let times = match (&args.case.times, &file.times) {
         (Some(spec), _) | (None, Some(TimesEntry::Spec(spec))) => {
@@ -328,7 +328,7 @@ pub fn estimated_output_bytes(config: &RunConfig) -> f64 {
 }
 
 /// Refuses (exit 2) a run whose outputs are estimated above [`MAX_OUTPUT_BYTES`] unless
-/// `allow` (issue 14: `--cells 100000 --times 0:1e-6:100000` aborted on memory).
+/// `allow` (`--cells 100000 --times 0:1e-6:100000` aborted on memory).
 pub fn check_output_size(config: &RunConfig, allow: bool, hint: &str) -> Result<(), CliError> {
     let bytes = estimated_output_bytes(config);
     if bytes > MAX_OUTPUT_BYTES && !allow {
@@ -347,7 +347,7 @@ pub fn check_output_size(config: &RunConfig, allow: bool, hint: &str) -> Result<
 
 /// The default output folder of a case, e.g. `results/explicit_phi0-0.25_U-30_N-1000`.
 pub fn default_folder(prefix: &str, p: &Params) -> PathBuf {
-    // Compact numbers (issue 14: phi0 = 1e-300 made a name too long for the file system).
+    // Compact numbers (phi0 = 1e-300 made a name too long for the file system).
     let c = crate::physics::scales::compact;
     PathBuf::from("results").join(format!(
         "{prefix}_phi0-{}_U-{}_N-{}",

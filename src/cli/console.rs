@@ -1,4 +1,4 @@
-//! Terminal output that never panics (issue 14): a closed pipe (`| head -1`) ends the program
+//! Terminal output that never panics: a closed pipe (`| head -1`) ends the program
 //! quietly with exit 141 (128 + SIGPIPE, what the shell reports for a program killed by a
 //! broken pipe), any other failure to write (`> /dev/full`) ends it with exit 1 and a message on
 //! whichever of stdout and stderr still works.

@@ -1,5 +1,5 @@
 //! `gelcollapse converge`: one case on a grid sequence, with observed orders, extrapolated
-//! values and grid convergence indices ([`crate::convergence`], issue 11).
+//! values and grid convergence indices ([`crate::convergence`]).
 
 use super::args::{CaseArgs, FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
 use super::config::resolve_run_with;

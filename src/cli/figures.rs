@@ -38,7 +38,7 @@ pub struct FiguresArgs {
 
 /// Runs the command.
 pub fn execute(args: &FiguresArgs) -> Result<(), CliError> {
-    // Every bad field at once (issue 14: only the first was reported).
+    // Every bad field at once (only the first was reported).
     let mut errors = Vec::new();
     if !(crate::physics::params::MIN_CELLS..=crate::physics::params::MAX_CELLS)
         .contains(&args.cells)

@@ -1,4 +1,4 @@
-//! `gelcollapse fit` (issue 16): fits the model to a measured interface height h(t) by
+//! `gelcollapse fit`: fits the model to a measured interface height h(t) by
 //! Levenberg-Marquardt with CVODES sensitivities (src/fitting/). This file only reads the
 //! flags, refuses bad input (exit 2) and prints the report.
 //!

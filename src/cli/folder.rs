@@ -1,4 +1,4 @@
-//! The output folder of a run (issue 14): an exclusive lock for the run's lifetime, the run's
+//! The output folder of a run: an exclusive lock for the run's lifetime, the run's
 //! identity (a hash of every resolved input) in a manifest written first and in summary.json
 //! written last, and the checks that keep a run from taking a folder or a file that is not its
 //! own.
@@ -519,7 +519,7 @@ fn write_command_manifest(
 }
 
 /// Claims the (locked) folder `dir` for `command` (one of [`COMMANDS`]) with resolved
-/// `inputs`, as [`claim`] does for a run (issue 14): a folder holding a run, another command's
+/// `inputs`, as [`claim`] does for a run: a folder holding a run, another command's
 /// outputs, or this command's outputs of other inputs is refused (exit 2, naming it) unless
 /// `force`; a rerun with identical inputs is fine. `force` removes only this command's old
 /// files (those its manifest lists and its fixed names), never another run's or command's.
@@ -675,7 +675,7 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// Checks the checkpoint path of a run into `out` before it starts (issue 14): its folder must
+/// Checks the checkpoint path of a run into `out` before it starts: its folder must
 /// exist; it must not be the configuration file or a file the run writes; an existing file
 /// there must be a checkpoint of this run (or, with `force`, of any run).
 pub fn check_checkpoint_path(
@@ -695,7 +695,7 @@ pub fn check_checkpoint_path(
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    // The output folder itself is created by the run; any other must exist up front (issue 14:
+    // The output folder itself is created by the run; any other must exist up front (
     // a missing folder was found only at the first checkpoint, hours in).
     if !parent.is_dir() && resolved(&parent) != resolved(out) {
         return refuse(format!("its folder {} does not exist", parent.display()));

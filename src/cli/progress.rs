@@ -1,4 +1,4 @@
-//! The progress bar of `run` and `resume` (issue 5): simulated time against t_end on a log
+//! The progress bar of `run` and `resume`: simulated time against t_end on a log
 //! scale, the steps and the current step size. Quiet when stdout is not a terminal.
 
 use crate::simulation::Monitor;

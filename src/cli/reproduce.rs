@@ -68,7 +68,7 @@ pub fn settings(
 
 /// Runs the command.
 pub fn execute(args: &ReproduceArgs) -> Result<(), CliError> {
-    // Every bad field at once (issue 14: only the first was reported).
+    // Every bad field at once (only the first was reported).
     let mut errors = Vec::new();
     let cells: Vec<usize> = match parse_values("cells", &args.cells) {
         Ok(values) => values

@@ -56,7 +56,7 @@ pub fn execute(args: &ResumeArgs) -> Result<(), CliError> {
     super::run::signal_flag()?;
     let _checkpoint_lock = folder::lock_checkpoint(&opts.checkpoint, &out, "resume")?;
     let _lock = folder::lock(&out, "resume")?;
-    // The folder must still hold this run (issue 14: another run may have taken it since).
+    // The folder must still hold this run (another run may have taken it since).
     folder::claim(
         &out,
         &ck.config,

@@ -1,6 +1,6 @@
 //! `gelcollapse run`: one case, its outputs, a short report on the terminal; with a progress
 //! bar, checkpoints (`--checkpoint-every`, and on SIGINT/SIGTERM) and a log time axis for long
-//! runs (issue 5).
+//! runs.
 
 use super::args::RunArgs;
 use super::config::is_long;
@@ -25,7 +25,7 @@ pub fn ensure_writable(dir: &Path) -> Result<(), CliError> {
         ))
     };
     std::fs::create_dir_all(dir).map_err(fail)?;
-    // A name of this process alone (issue 14: a fixed name made concurrent starts fail).
+    // A name of this process alone (a fixed name made concurrent starts fail).
     static PROBES: AtomicUsize = AtomicUsize::new(0);
     let probe = dir.join(format!(
         ".gelcollapse-write-probe.{}-{}",
@@ -36,7 +36,7 @@ pub fn ensure_writable(dir: &Path) -> Result<(), CliError> {
     std::fs::remove_file(&probe).map_err(fail)
 }
 
-/// Shortest wall time between periodic checkpoints [s] (issue 14: 1e-4 s livelocked).
+/// Shortest wall time between periodic checkpoints [s] (1e-4 s livelocked).
 pub const MIN_CHECKPOINT_EVERY: f64 = 1.0;
 /// Longest wall time between periodic checkpoints [s] (a year).
 pub const MAX_CHECKPOINT_EVERY: f64 = 3.2e7;
@@ -231,7 +231,7 @@ pub fn drive(
         }
         let written = write_run(&record, out, is_long(config.t_end))
             .map_err(|e| CliError::Failed(e.to_string()))?;
-        // Only a checkpoint of this run, recognised by its header (issue 14: the path was
+        // Only a checkpoint of this run, recognised by its header (the path was
         // removed even when no checkpoint had been written there).
         if owned && crate::cli::folder::is_checkpoint_file(&opts.checkpoint) {
             let _ = std::fs::remove_file(&opts.checkpoint);
@@ -298,7 +298,7 @@ pub fn long_run_options(
 }
 
 /// `--checkpoint-every` as a duration: [`MIN_CHECKPOINT_EVERY`] to [`MAX_CHECKPOINT_EVERY`]
-/// seconds (issue 14: 1e300 panicked converting to a Duration, 1e-4 livelocked).
+/// seconds (1e300 panicked converting to a Duration, 1e-4 livelocked).
 pub fn checkpoint_interval(every: Option<f64>) -> Result<Option<Duration>, CliError> {
     Ok(match every {
         None => None,
@@ -401,7 +401,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     drive(&config, &out, None, &opts)
 }
 
-/// Flags given that the run does not use (issue 14: they were ignored silently).
+/// Flags given that the run does not use (they were ignored silently).
 pub fn ignored_flags(args: &RunArgs, config: &RunConfig) -> Vec<String> {
     use crate::integrators::SolverKind;
     let mut w = Vec::new();
@@ -490,7 +490,7 @@ pub fn report(r: &RunRecord) {
 
 /// The step size around each decade of t from 0.1 t_s: (t, median step of the 21 steps
 /// around the first step after t), showing how an error-controlled solver's step grows once
-/// the bed settles (issue 5: "report how the step size grows").
+/// the bed settles ("report how the step size grows").
 pub fn step_growth(trace: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let t_end = trace.last().map_or(0.0, |p| p.0);
     let mut out = Vec::new();

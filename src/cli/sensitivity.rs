@@ -1,4 +1,4 @@
-//! `gelcollapse sensitivity` (issue 16): the forward sensitivities of the interface height h(t) to
+//! `gelcollapse sensitivity`: the forward sensitivities of the interface height h(t) to
 //! phi0, phi_m and the stress length ell (CVODES, src/sensitivity/), scaled as p dh/dp [H], and
 //! what an h(t) curve can determine: the singular values and vectors of the scaled sensitivity
 //! matrix and the relative standard errors a fit to h(t) with noise sigma would have.

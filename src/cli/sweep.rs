@@ -100,7 +100,7 @@ pub fn resolve_sweep(args: &SweepArgs) -> Result<(SweepGrid, PathBuf), CliError>
     Ok((SweepGrid { base, axes: varied }, out))
 }
 
-/// Most cases a sweep runs at once (issue 14: `--jobs 100000` hung starting threads); the jobs
+/// Most cases a sweep runs at once (`--jobs 100000` hung starting threads); the jobs
 /// are also capped at the number of cases.
 pub const MAX_JOBS: usize = 1024;
 

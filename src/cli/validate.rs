@@ -87,7 +87,7 @@ pub fn resolve(args: &ValidateArgs) -> Result<(ValidationConfig, std::path::Path
         cfg.tol = t;
     }
     cfg.spatial = !args.no_spatial;
-    // Every explicit run must fit the step budget (issue 14: `validate --cfl 1e-300` hung).
+    // Every explicit run must fit the step budget (`validate --cfl 1e-300` hung).
     let choices = cfg
         .cfls
         .iter()
@@ -120,7 +120,7 @@ pub fn execute(args: &ValidateArgs) -> Result<(), CliError> {
         args.folder.config.as_deref().as_slice(),
     )?;
     // The explicit step never exceeds the spacing of the output times (it lands on each):
-    // say so, rather than let a table name a step that was not used (issue 14).
+    // say so, rather than let a table name a step that was not used.
     let times = cfg.case.plan();
     let gap = times
         .times()

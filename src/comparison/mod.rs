@@ -1,4 +1,4 @@
-//! `gelcollapse compare` (issue 17): the errors of a solution this program did not compute (a
+//! `gelcollapse compare`: the errors of a solution this program did not compute (a
 //! user's own explicit code, the paper's solver, another program) against this program's
 //! references of the same case.
 //!

@@ -1,4 +1,4 @@
-//! Grid-convergence studies (issue 11): one case on a sequence of grids, and per observable its
+//! Grid-convergence studies: one case on a sequence of grids, and per observable its
 //! observed order, Richardson-extrapolated value and grid convergence index ([`gci`], after
 //! Celik et al., J. Fluids Eng. 130 (2008) 078001).
 //!
@@ -6,8 +6,8 @@
 //! - Every grid runs the same [`RunConfig`] with only `params.cells` changed, so any transport
 //!   or closure choice of the template is the one studied.
 //! - The time integrator is a SUNDIALS backend at a tight tolerance (default CVODE, rtol 1e-8,
-//!   atol 1e-10): its error is then far below the spatial one (issue 11 measured differences
-//!   of 1e-4 to 1e-3 H between grids), and differences between grids at or below
+//!   atol 1e-10): its error is then far below the spatial one (the grids of the default case
+//!   differ by 1e-4 to 1e-3 H), and differences between grids at or below
 //!   [`NOISE_FACTOR`] rtol |value| are flagged as noise rather than read as an order.
 //! - The observables are those of [`observables::measure`]; each one's grid sequence goes
 //!   through [`gci::analyse`].
@@ -31,7 +31,7 @@ use serde::Serialize;
 /// SUNDIALS backend on the default case (bench/results.md: 112x scipy against IDA's 52x).
 pub const DEFAULT_SOLVER: SolverKind = SolverKind::Cvode;
 /// Default relative tolerance: 1e-8 keeps the time error some 1e4 times below the grid
-/// differences of the default case (issue 11).
+/// differences of the default case.
 pub const DEFAULT_RTOL: f64 = 1e-8;
 /// Default absolute tolerance on phi: `run`'s 1e-10. 1e-12 (the default before) changed h by at
 /// most 2.3e-9 H (CVODE, N = 4000, rtol 1e-8, t <= 4 t_s, T_d identical) and cost 1.7x (upwind),

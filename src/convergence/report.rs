@@ -93,7 +93,7 @@ pub fn write_json(s: &Study, path: &Path) -> io::Result<()> {
 }
 
 /// A number, or an empty field where there is none (a failed grid, no order): no CSV of this
-/// program holds NaN or inf (issue 14); an empty field reads as missing (pandas: NaN).
+/// program holds NaN or inf; an empty field reads as missing (pandas: NaN).
 fn csv_num(x: Option<f64>) -> String {
     x.filter(|v| v.is_finite())
         .map_or_else(String::new, |v| format!("{v:.10e}"))

@@ -24,7 +24,7 @@ pub enum StateError {
         phi: f64,
     },
     /// The velocity solve of an admissible state gave a non-finite velocity: the coefficients
-    /// overflowed the elimination (issue 14: this was reported as "phi = NaN in cell 0" one step
+    /// overflowed the elimination (this was reported as "phi = NaN in cell 0" one step
     /// later, though phi was 0.25).
     #[error(
         "the velocity at face {face} is {v} although phi is finite ({below} below, {above} above \

@@ -4,7 +4,7 @@
 //!
 //! Why MUSCL: during the linear collapse the falling interface is a contact discontinuity (it
 //! moves with the colloids), which first-order upwind smears over a width that shrinks only like
-//! N^-0.35 on the default case (issue 11's measurements), so h(t) barely converges in N. A
+//! N^-0.35 on the default case (docs/transport.md), so h(t) barely converges in N. A
 //! limited second-order reconstruction keeps the front within a few cells.
 //!
 //! Reconstruction in cell k (width dz): phi(z) = phi_k + delta_k (z - z_k)/dz, with the limited

@@ -1,6 +1,6 @@
 //! IDA's Newton system of the interleaved DAE ([`super::jacobian`]) solved with the face
 //! velocities eliminated: what lets IDA reuse one factorisation over many steps, as CVODE does on
-//! the reduced ODE (issue 13).
+//! the reduced ODE.
 //!
 //! The Newton matrix dF/dy + cj dF/dy' in blocks of the cell values p and the face velocities w
 //! (docs/model.md, "The DAE handed to SUNDIALS"; natural units, rows of phi in 1/t_s, rows of v in

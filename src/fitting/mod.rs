@@ -1,4 +1,4 @@
-//! Fitting the model to a measured interface height h(t) (issue 16, `gelcollapse fit`):
+//! Fitting the model to a measured interface height h(t) (`gelcollapse fit`):
 //! Levenberg-Marquardt with the Jacobian from CVODES forward sensitivities, bounds through a
 //! transform, and the linearised uncertainty of the best fit.
 //!

@@ -1,4 +1,4 @@
-//! `--solver auto`: the explicit solver while the front moves, IDA for the compaction (issue 5).
+//! `--solver auto`: the explicit solver while the front moves, IDA for the compaction.
 //!
 //! Why: while the supernatant front moves, every emptying cell drains at a rate of about
 //! |v_c|/dz, which any error-controlled method must follow, so an implicit step cannot be much

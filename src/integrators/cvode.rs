@@ -107,7 +107,7 @@ impl CvodeSolver {
     /// Safety factor of CVODE's Newton convergence test (CVodeSetNonlinConvCoef; SUNDIALS'
     /// default 0.1).
     ///
-    /// Why (issue 14): CVODE undershot phi to -8.0e-9 = -80 atol by t = 200 t_s (default case,
+    /// Why: CVODE undershot phi to -8.0e-9 = -80 atol by t = 200 t_s (default case,
     /// N = 1000, rtol 1e-8, atol 1e-10; examples/negativity.rs). The negative values are
     /// step-to-step oscillations of +-1e-9 in the few near-empty cells at the top of the
     /// settling bed (the cell that is emptying and the two or three above it), not in the bed or

@@ -1,4 +1,4 @@
-//! The one time loop of every integrator (issue 15): forward Euler, SSP-RK2, IDA and CVODE are
+//! The one time loop of every integrator: forward Euler, SSP-RK2, IDA and CVODE are
 //! [`Stepper`]s that take one step at a time, and [`integrate`] drives them through the output
 //! plan, reporting to the observer, keeping the step budget, landing on every output time and
 //! turning a failure into a [`Failure`] at the last valid time. (`--solver auto` composes two of

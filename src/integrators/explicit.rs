@@ -34,7 +34,7 @@ pub enum StepRule {
     Cfl(f64),
     /// A fixed step [t_s] (shortened only to land on output times).
     Fixed(f64),
-    /// dt = cfl * dz / max|v_c| alone (with the gap limiter): the rule before issue 12, which
+    /// dt = cfl * dz / max|v_c| alone (with the gap limiter): the transport-only rule, which
     /// does not bound the bed's modes and goes unstable deep in the compaction (kept for
     /// `validate`'s comparison, docs/explicit-stability.md).
     TransportCfl(f64),
@@ -398,7 +398,7 @@ impl Method for Euler {
             .detector
             .observe(t_new, stats.steps + 1, dt, &b.phi, &b.rate)
         {
-            // Written, never panicking on a closed stderr (issue 14); also in the summary.
+            // Written, never panicking on a closed stderr; also in the summary.
             let _ = writeln!(std::io::stderr(), "{}", found.message());
             stats.instability = Some(found);
         }

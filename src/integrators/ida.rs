@@ -585,7 +585,7 @@ impl IdaSolver {
     /// Like [`Self::initialise`], from `phi` at time `t0`: a fresh IDA at order 1 whose
     /// velocities and d(phi)/dt come from IDACalcIC. This is how a checkpoint is resumed and how
     /// `--solver auto` hands over: IDA's history cannot be saved through its public API
-    /// (issue 5), and the algebraic unknowns are functions of phi anyway.
+    ///, and the algebraic unknowns are functions of phi anyway.
     pub fn initialise_at(
         &self,
         column: &Column,

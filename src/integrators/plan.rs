@@ -28,7 +28,7 @@ impl OutputPlan {
 
     /// t = 0 and times spaced logarithmically from `t_first` to `t_end`, `per_decade` per
     /// decade (t_end included): the outputs of a long compaction run, which approaches h_inf
-    /// slowly (issue 5, `--log-times`). `t_first >= t_end` gives just 0 and t_end.
+    /// slowly (`--log-times`). `t_first >= t_end` gives just 0 and t_end.
     pub fn logarithmic(t_end: f64, t_first: f64, per_decade: usize) -> Self {
         let mut times = vec![0.0];
         if t_first < t_end && t_first > 0.0 {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Where `--solver auto` handed over from the explicit solver to IDA (issue 5).
+/// Where `--solver auto` handed over from the explicit solver to IDA.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Handover {
     /// Handover time [t_s].
@@ -69,7 +69,7 @@ pub struct SolverStats {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instability: Option<super::instability::Instability>,
     /// Times [t_s] at which the run was continued from a checkpoint (IDA restarts at order 1
-    /// there; issue 5).
+    /// there).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub resumed_at: Vec<f64>,
 }

@@ -50,7 +50,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 ///
 /// A `.csv` file is written through [`FiniteFields`]: a field that reads as NaN or an infinity
 /// fails the write (the old file stays), so that no CSV of this program ever holds one
-/// (issue 14), whichever writer produced it.
+///, whichever writer produced it.
 pub fn write_atomic_with(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> io::Result<()>,

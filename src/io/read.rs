@@ -1,4 +1,4 @@
-//! Reading input files safely (issue 14): only regular files, and no more than a cap, so that
+//! Reading input files safely: only regular files, and no more than a cap, so that
 //! `--config /dev/zero` or `resume /dev/zero` is refused at once instead of filling memory.
 
 use std::fs::File;

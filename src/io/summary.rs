@@ -86,7 +86,7 @@ pub fn git_commit() -> Option<&'static str> {
 
 /// The identity of a run: a hash of every resolved input (parameters, grid, end time, output
 /// times, solver settings), written into summary.json, the folder's manifest and compared
-/// before a folder is reused (issue 14: a run differing only in `--times` is another run).
+/// before a folder is reused (a run differing only in `--times` is another run).
 pub fn run_id(config: &crate::simulation::RunConfig) -> String {
     let text = serde_json::to_string(config).unwrap_or_default();
     format!("{:016x}", fnv1a(text.as_bytes()))

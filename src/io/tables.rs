@@ -8,7 +8,7 @@ use crate::simulation::RunRecord;
 use std::io;
 use std::path::Path;
 
-/// `x` if finite, else the error that stops the table from being written (issue 14: no CSV may
+/// `x` if finite, else the error that stops the table from being written (no CSV may
 /// hold NaN or inf; the file is left as it was).
 fn finite(x: f64, column: &str, row: usize) -> io::Result<f64> {
     if x.is_finite() {

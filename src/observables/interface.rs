@@ -22,8 +22,7 @@ pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
 /// highest crossing of phi0/2. So h jumps by dz/2 at T_d, and it can jump further wherever a
 /// debris maximum falls below phi0/2. Returns 0 if no cell exceeds phi0/2.
 ///
-/// The same convention serves MUSCL runs. The crossing of the limited reconstruction (issue 11
-/// asked for it; measured with scripts/limiter_study.py) differs from it by at most 8e-5 H at
+/// The same convention serves MUSCL runs. The crossing of the limited reconstruction (measured with scripts/limiter_study.py) differs from it by at most 8e-5 H at
 /// N = 1000 and 1e-5 H at N = 4000 during the collapse, but in the compaction the interface is
 /// the top of the bed, where the reconstruction jumps through phi0/2 at a face: h then sits on a
 /// face for long stretches (h = 0.366 exactly, a face of N = 1000, at t = 300 t_s in both the

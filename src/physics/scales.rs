@@ -46,12 +46,12 @@ impl DerivedScales {
 
 /// Smallest initial volume fraction accepted [-]: below it no colloidal gel percolates (the
 /// model describes a space-spanning network), and towards 1e-300 its stress and Darcy terms
-/// underflow or overflow (issue 14: phi0 = 5e-324 "completed" with all its mass gone).
+/// underflow or overflow (phi0 = 5e-324 "completed" with all its mass gone).
 pub const PHI0_MIN: f64 = 1e-4;
 
 /// Largest (zeta/dz)^2 accepted, the velocity system's coefficient F Lam / dz^2 at phi0 [-].
 ///
-/// Measured (issue 14) at N = 100: the velocity solve's elimination multiplies couplings and
+/// Measured at N = 100: the velocity solve's elimination multiplies couplings and
 /// continuants (rescaled at 2^600), so it overflows long before a coupling does. The t = 0
 /// velocity was finite for (zeta/dz)^2 = 1.8e128 (l_r = 1e60 m) and NaN for 1.8e138 (l_r =
 /// 1e65 m), which the former bound 1e200 admitted (the run then blamed a NaN phi); an emptying
@@ -71,7 +71,7 @@ pub fn compact(x: f64) -> String {
     }
 }
 
-/// Checks what [`super::Params::validate`] cannot see alone (issue 14): phi0 >= [`PHI0_MIN`] and
+/// Checks what [`super::Params::validate`] cannot see alone: phi0 >= [`PHI0_MIN`] and
 /// every derived scale (zeta, V_g, tau_d, T_d, F and Lam at phi0) finite and > 0. A scale that is
 /// not is reported with the inputs that cause it: those whose default value makes it finite.
 /// Call it on parameters that passed `validate`.
@@ -182,7 +182,7 @@ mod tests {
 
     /// At the largest admitted stiffness the velocity solve stays finite on the states of a
     /// run (uniform, an emptying front, a packed bed under a supernatant); beyond it the column
-    /// names the face whose velocity overflowed (issue 14).
+    /// names the face whose velocity overflowed.
     #[test]
     fn the_velocity_is_finite_up_to_the_largest_admitted_stiffness() {
         let cells = 100;

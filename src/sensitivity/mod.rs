@@ -1,5 +1,5 @@
 //! Forward sensitivities of the column and of the interface height h(t) with respect to the
-//! model's parameters in natural units (issue 16), by CVODES on the reduced ODE
+//! model's parameters in natural units, by CVODES on the reduced ODE
 //! d(phi)/dt = f(phi; p) of the CVODE backend ([`crate::integrators::cvode`]).
 //!
 //! # Parameters

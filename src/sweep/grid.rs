@@ -129,7 +129,7 @@ impl SweepGrid {
             .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
     }
 
-    /// The number of cases if at most [`MAX_CASES`], else the error to report (issue 14: a
+    /// The number of cases if at most [`MAX_CASES`], else the error to report (a
     /// grid of 1e10 cases aborted allocating 1.9 TB).
     pub fn bounded_len(&self) -> Result<usize, String> {
         match self.checked_len() {

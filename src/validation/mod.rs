@@ -1,11 +1,11 @@
 //! `gelcollapse validate`: judges the explicit solver's timestep choices against a SUNDIALS
-//! reference (issue 5).
+//! reference.
 //!
 //! Method, stated so that its numbers can be judged:
 //! - The reference is IDA (CVODE for a transport IDA does not run, WENO5) at a tight tolerance
 //!   (default rtol 1e-9) on the *same grid* as the explicit runs, so explicit minus reference is the time-discretisation error alone (both
 //!   solve the same semi-discrete system, docs/model.md "The DAE handed to SUNDIALS").
-//! - The spatial error (issue 11) is that of grid N against the Richardson extrapolation of the
+//! - The spatial error is that of grid N against the Richardson extrapolation of the
 //!   references on N, 2N and 4N cells, with the GCI of Celik et al., J. Fluids Eng. 130 (2008)
 //!   078001, and flagged where the sequence is not in the asymptotic range ([`spatial`]). The
 //!   N vs 2N difference (the 2N profile restricted to N cells by averaging pairs of cells,
@@ -16,7 +16,7 @@
 //!   H) and the max norm of the phi error at each output time, |T_d - T_d_ref|, the error of the
 //!   linear-collapse speed (absolute [H/t_s] and relative), wall time, steps, and whether every
 //!   step stayed in [0, phi_m).
-//! - The largest timestep under `tol` (default 1e-3 in h, issue 5) is the largest choice such
+//! - The largest timestep under `tol` (default 1e-3 in h) is the largest choice such
 //!   that it *and every smaller choice of the same kind* has max |h - h_ref| <= tol and stayed
 //!   admissible: "stays below" read conservatively, so a lucky cancellation at one large step
 //!   is never named.
@@ -44,7 +44,7 @@ pub struct ValidationConfig {
     pub cfls: Vec<f64>,
     /// Fixed steps of the explicit runs [t_s].
     pub dts: Vec<f64>,
-    /// CFL numbers of the transport-only rule (before issue 12), for comparison.
+    /// CFL numbers of the transport-only rule (without the bed's stability bound), for comparison.
     pub transport_cfls: Vec<f64>,
     /// Relative tolerance of the SUNDIALS reference.
     pub ref_rtol: f64,
@@ -68,7 +68,7 @@ pub struct ValidationConfig {
 }
 
 impl ValidationConfig {
-    /// The issue's defaults for `case`: CFL 0.1, 0.2, 0.5, 0.9, reference rtol 1e-9, atol 1e-12,
+    /// The defaults for `case`: CFL 0.1, 0.2, 0.5, 0.9, reference rtol 1e-9, atol 1e-12,
     /// tol 1e-3, spatial error on.
     pub fn new(case: RunConfig) -> Self {
         Self {
@@ -141,7 +141,7 @@ pub enum Choice {
     Cfl(f64),
     /// A fixed step [t_s].
     Dt(f64),
-    /// A CFL number of the transport-only rule (before issue 12).
+    /// A CFL number of the transport-only rule (without the bed's stability bound).
     #[serde(rename = "cfl-transport")]
     TransportCfl(f64),
 }
@@ -343,7 +343,7 @@ pub struct Validation {
     pub spatial: Option<Errors>,
     /// The reference on 4N cells, if run.
     pub reference_4n: Option<ReferenceSummary>,
-    /// The spatial error of grid N from N, 2N and 4N, with the GCI (issue 11).
+    /// The spatial error of grid N from N, 2N and 4N, with the GCI.
     pub spatial_gci: Option<spatial::SpatialEstimate>,
     /// The spatial error of grid N against the continuum to a tolerance, if measured.
     pub spatial_continuum: Option<spatial::ContinuumError>,
@@ -364,7 +364,7 @@ pub struct Validation {
     pub failing_transport_cfl: Option<f64>,
     /// Observed order in time over all admissible choices.
     pub order: Order,
-    /// Every choice on log-spaced windows [0, T] up to t_end (issue 12).
+    /// Every choice on log-spaced windows [0, T] up to t_end.
     pub windows: Vec<windows::Window>,
     /// The largest transport-only CFL within `tol` on every window, if any.
     pub largest_transport_cfl: Option<f64>,

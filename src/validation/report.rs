@@ -12,7 +12,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 /// A number for the CSV, or an empty field where there is none or it is not finite (a failed
-/// or unstable run): no CSV of this program holds NaN or inf (issue 14), and an empty field
+/// or unstable run): no CSV of this program holds NaN or inf, and an empty field
 /// reads as missing in every CSV reader (pandas: NaN).
 fn opt(x: Option<f64>) -> String {
     x.filter(|v| v.is_finite())
@@ -374,7 +374,7 @@ pub fn table(v: &Validation) -> String {
         );
     }
     // A fixed step larger than the output spacing is shortened to land on every output time:
-    // name the mean step the run actually took beside the one asked for (issue 14).
+    // name the mean step the run actually took beside the one asked for.
     let used = |dt: f64| {
         v.choices
             .iter()
@@ -456,7 +456,7 @@ pub fn table(v: &Validation) -> String {
         .or(v.spatial_gci.as_ref().map(|g| g.max_h_error))
         .or(v.spatial.as_ref().map(|e| e.max_h));
     if let Some(sp_h) = spatial_h {
-        // The timestep stops mattering where its error is below the grid's (issue 5).
+        // The timestep stops mattering where its error is below the grid's.
         let below: Vec<String> = v
             .choices
             .iter()

@@ -1,4 +1,4 @@
-//! The spatial error of `validate` (issue 11, item 6): the SUNDIALS reference on N, 2N and 4N
+//! The spatial error of `validate` (item 6): the SUNDIALS reference on N, 2N and 4N
 //! cells through the grid-convergence machinery of [`crate::convergence`], so that grid N is judged
 //! against the Richardson-extrapolated value with a GCI, not against 2N alone (the N vs 2N
 //! difference understates the error several times over when the observed order is low: at

@@ -1,4 +1,4 @@
-//! `validate` over long windows (issue 12): each explicit choice judged on log-spaced windows
+//! `validate` over long windows: each explicit choice judged on log-spaced windows
 //! [0, T] up to the run's t_end, from the same runs (no extra integration): stable or not (the
 //! run reached T, stayed admissible and the instability detector had not fired by T,
 //! [`crate::integrators::instability`]) and max |h - h_ref| over the output times <= T.
