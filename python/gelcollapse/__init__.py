@@ -380,6 +380,18 @@ def _plain(name: str, value: Any) -> Any:
     return [float(x) for x in array.ravel()]
 
 
+def _cache_folder(cache: Any) -> Tuple[Optional[str], bool]:
+    """A `cache` argument as (folder or None for the default, whether to use a cache): True is
+    the default folder, False or None no cache, a str or os.PathLike that folder."""
+    if cache is True:
+        return None, True
+    if cache is False or cache is None:
+        return None, False
+    if isinstance(cache, (str, os.PathLike)):
+        return os.fspath(cache), True
+    raise TypeError(f"cache must be True, False or a folder, got {type(cache).__name__}")
+
+
 def _forward(native: Any, case: Case, **keywords: Any) -> Any:
     """Calls the native function `native` with the case's TOML and `keywords` made plain.
 
@@ -587,14 +599,7 @@ def converge(
     (str or pathlib.Path), or False for none: a study repeated or extended by grids runs only
     the grids not held there (`grids[i]["cached"]` says which were read back).
     """
-    if cache is True:
-        folder, use = None, True
-    elif cache is False or cache is None:
-        folder, use = None, False
-    elif isinstance(cache, (str, os.PathLike)):
-        folder, use = os.fspath(cache), True
-    else:
-        raise TypeError(f"cache must be True, False or a folder, got {type(cache).__name__}")
+    folder, use = _cache_folder(cache)
     args = {k: v for k, v in locals().items() if k not in ("cache", "folder", "use")}
     return json.loads(_forward(_native.converge, **args, cache=folder, use_cache=use))
 
@@ -764,14 +769,7 @@ def reference(
     folder (shared with the command line), a folder (str or pathlib.Path), or False for none.
     Ctrl-C stops it between two steps (KeyboardInterrupt); the grids finished stay cached.
     """
-    if cache is True:
-        folder, use = None, True
-    elif cache is False or cache is None:
-        folder, use = None, False
-    elif isinstance(cache, (str, os.PathLike)):
-        folder, use = os.fspath(cache), True
-    else:
-        raise TypeError(f"cache must be True, False or a folder, got {type(cache).__name__}")
+    folder, use = _cache_folder(cache)
     if not isinstance(case, Case):
         raise TypeError(f"expected a gelcollapse.Case, got {type(case).__name__}")
     try:

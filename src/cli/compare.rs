@@ -267,25 +267,7 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
 /// The text table of a comparison.
 pub fn table(c: &Comparison) -> String {
     let k = &c.continuum;
-    let source = match k.reference_tol {
-        Some(tol) => format!(
-            "the material grid to {tol:e}{}, finest N = {:?}",
-            if k.reference_converged {
-                ""
-            } else {
-                " NOT reached (best estimate)"
-            },
-            k.reference_cells
-        ),
-        None => format!(
-            "extrapolated from N = {:?}, {}",
-            k.reference_cells,
-            match k.reference_grid {
-                crate::physics::GridKind::Material => "material grid",
-                crate::physics::GridKind::Fixed => k.reference_transport.name(),
-            }
-        ),
-    };
+    let source = k.source();
     let mut s = format!(
         "against the continuum ({source}{}):\n",
         if k.cached { ", cached" } else { "" }

@@ -236,6 +236,32 @@ pub struct ContinuumErrors {
     pub phi_l1: Vec<L1Point>,
 }
 
+impl ContinuumErrors {
+    /// Where the reference came from, in words: "the material grid to 1e-5, finest N = [...]"
+    /// or "extrapolated from N = [...], <grid or transport>".
+    pub fn source(&self) -> String {
+        match self.reference_tol {
+            Some(tol) => format!(
+                "the material grid to {tol:e}{}, finest N = {:?}",
+                if self.reference_converged {
+                    ""
+                } else {
+                    " NOT reached (best estimate)"
+                },
+                self.reference_cells
+            ),
+            None => format!(
+                "extrapolated from N = {:?}, {}",
+                self.reference_cells,
+                match self.reference_grid {
+                    crate::physics::GridKind::Material => "material grid",
+                    crate::physics::GridKind::Fixed => self.reference_transport.name(),
+                }
+            ),
+        }
+    }
+}
+
 /// The errors against the same-grid reference.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SameGridErrors {
@@ -634,22 +660,11 @@ pub fn compare(
     if stopped() {
         return Err("stopped".into());
     }
-    let source = match config.reference_tol {
-        Some(tol) => format!(
-            "the material grid's reference to {tol:e}{}, finest grids {:?}",
-            if reference.converged {
-                ""
-            } else {
-                " (not reached: its best estimate)"
-            },
-            reference.cells
-        ),
-        None => format!("extrapolated from {:?} cells", reference.cells),
-    };
     let mut notes = vec![format!(
         "h: max |h - h_ref| = {max_abs_h:.3e} H, rms {rms_h:.3e} H over {} rows, against the \
-         continuum ({source}; bar up to {max_bar:.3e} H)",
+         continuum ({}; bar up to {max_bar:.3e} H)",
         rows.len(),
+        continuum.source(),
     )];
     if continuum.not_judged > 0 {
         notes.push(format!(
