@@ -349,4 +349,21 @@ fn compare_quotes_the_values_and_bars_the_reference_command_gives() {
         .stderr(predicates::str::contains(
             "`rtol` is chosen by the reference",
         ));
+    common::gelcollapse()
+        .args([
+            "compare",
+            "--reference-grid",
+            "fixed",
+            "--reference-tol",
+            "1e-5",
+        ])
+        .args(["--no-cache", "--solution"])
+        .arg(run.join("interface.csv"))
+        .arg("--out")
+        .arg(dir.path().join("never"))
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains(
+            "reference without --reference-cells: the grids named are run as given",
+        ));
 }

@@ -39,7 +39,7 @@ def python_sigint():
 
 @pytest.fixture(autouse=True, scope="session")
 def own_cache_folder(tmp_path_factory):
-    """A user cache folder of the test session's own: the caches of reference, converge and
+    """A user cache folder of this pytest run's own: the caches of reference, converge and
     compare never read a developer's, nor leave files there (the CLI's tests do the same)."""
     previous = os.environ.get("XDG_CACHE_HOME")
     os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("xdg-cache"))

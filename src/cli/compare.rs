@@ -213,7 +213,8 @@ pub fn settings(args: &CompareArgs) -> Result<(CompareConfig, PathBuf), Vec<Stri
         }
         (false, Some(_)) => {
             errors.push(
-                "`reference_tol` applies to the material grid's reference without                  --reference-cells: the grids named are run as given"
+                "`reference_tol` applies to the material grid's reference without \
+                 --reference-cells: the grids named are run as given"
                     .into(),
             );
             None

@@ -67,53 +67,43 @@ pub fn judge(
     }
 }
 
+/// The values of `kind` in increasing order, each with whether it is stable and within `tol`
+/// on every window.
+fn judged_in_order(windows: &[Window], kind: &str, tol: f64) -> Vec<(f64, bool)> {
+    let Some(first) = windows.first() else {
+        return Vec::new();
+    };
+    let mut out: Vec<(f64, bool)> = (0..first.choices.len())
+        .filter(|&i| first.choices[i].choice.kind() == kind)
+        .map(|i| {
+            let ok = windows
+                .iter()
+                .all(|w| w.choices[i].stable && w.choices[i].max_h_error <= tol);
+            (first.choices[i].choice.value(), ok)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
 /// The largest value of `kind` that is stable and within `tol` on every window, together with
 /// every smaller value of that kind (as [`super::Validation::largest_cfl`]).
 pub fn largest_on_every_window(windows: &[Window], kind: &str, tol: f64) -> Option<f64> {
-    let first = windows.first()?;
-    let mut idx: Vec<usize> = (0..first.choices.len())
-        .filter(|&i| first.choices[i].choice.kind() == kind)
-        .collect();
-    idx.sort_by(|&a, &b| {
-        first.choices[a]
-            .choice
-            .value()
-            .total_cmp(&first.choices[b].choice.value())
-    });
-    let mut best = None;
-    for i in idx {
-        let ok = windows
-            .iter()
-            .all(|w| w.choices[i].stable && w.choices[i].max_h_error <= tol);
-        if !ok {
-            break;
-        }
-        best = Some(first.choices[i].choice.value());
-    }
-    best
+    judged_in_order(windows, kind, tol)
+        .into_iter()
+        .take_while(|&(_, ok)| ok)
+        .last()
+        .map(|(v, _)| v)
 }
 
 /// The smallest value of `kind` that is not stable and within `tol` on every window, with
 /// every smaller value of that kind that is: the value that bounds
 /// [`largest_on_every_window`] from above (`None` when every value tried passes).
 pub fn first_failing_on_every_window(windows: &[Window], kind: &str, tol: f64) -> Option<f64> {
-    let first = windows.first()?;
-    let mut idx: Vec<usize> = (0..first.choices.len())
-        .filter(|&i| first.choices[i].choice.kind() == kind)
-        .collect();
-    idx.sort_by(|&a, &b| {
-        first.choices[a]
-            .choice
-            .value()
-            .total_cmp(&first.choices[b].choice.value())
-    });
-    idx.into_iter()
-        .find(|&i| {
-            !windows
-                .iter()
-                .all(|w| w.choices[i].stable && w.choices[i].max_h_error <= tol)
-        })
-        .map(|i| first.choices[i].choice.value())
+    judged_in_order(windows, kind, tol)
+        .into_iter()
+        .find(|&(_, ok)| !ok)
+        .map(|(v, _)| v)
 }
 
 /// The windows as text: one line per window, `stable`/`UNSTABLE` and max |h - h_ref| per choice.
