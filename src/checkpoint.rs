@@ -485,8 +485,8 @@ impl Checkpoint {
 }
 
 /// How far below 0 a stored phi may lie, in units of the run's atol: the round-off the
-/// error-controlled solvers leave (docs/guide.md: CVODE keeps phi >= -8 atol), with a wide
-/// margin.
+/// error-controlled solvers leave (docs/guide/choices.md, "Solvers": CVODE keeps
+/// phi >= -8 atol), with a wide margin.
 const NEGATIVE_ATOLS: f64 = 1e3;
 
 /// Checks every field read back besides the state (which [`check_state`] and the velocity

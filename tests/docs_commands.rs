@@ -1,4 +1,4 @@
-//! Every `gelcollapse ...` command line the README and docs/*.md show in a shell code block
+//! Every `gelcollapse ...` command line the README and docs/**/*.md show in a shell code block
 //! parses with the program's current flags, and the cheap ones run; so the documentation
 //! cannot drift from the command line.
 //!
@@ -23,18 +23,28 @@ struct DocLine {
     text: String,
 }
 
-/// The Markdown files checked: README.md and docs/*.md (the generated reference included).
+/// The Markdown files checked: README.md and docs/**/*.md (the guide's pages and the
+/// generated reference included).
 fn doc_files() -> Vec<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = vec![root.join("README.md")];
-    let mut docs: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "md"))
-        .collect();
+    let mut docs = Vec::new();
+    markdown_under(&root.join("docs"), &mut docs);
     docs.sort();
     files.extend(docs);
     files
+}
+
+/// Every `.md` file under `dir`, at any depth.
+fn markdown_under(dir: &Path, out: &mut Vec<PathBuf>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            markdown_under(&path, out);
+        } else if path.extension().is_some_and(|e| e == "md") {
+            out.push(path);
+        }
+    }
 }
 
 /// The `gelcollapse ...` lines of the shell blocks of `text`.
@@ -252,6 +262,15 @@ fn every_documented_command_line_parses() {
     );
     // The README and the guide show a few dozen; far fewer means the extraction broke.
     assert!(checked >= 30, "only {checked} command lines found");
+    // The guide's pages live in docs/guide/: their commands are checked too.
+    let in_guide = lines
+        .iter()
+        .filter(|(l, _)| l.file.starts_with("docs/guide/"))
+        .count();
+    assert!(
+        in_guide >= 20,
+        "only {in_guide} command lines found in docs/guide/"
+    );
     assert!(skipped <= 2, "{skipped} lines skipped for placeholders");
 }
 
@@ -345,4 +364,135 @@ fn the_short_documented_commands_run() {
         }
     }
     assert!(ran >= 3, "only {ran} short commands found in the docs");
+}
+
+/// GitHub's anchor of a Markdown heading: lower case, punctuation other than `-` and `_`
+/// dropped, spaces to `-`.
+fn anchor(heading: &str) -> String {
+    heading
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter_map(|c| match c {
+            ' ' => Some('-'),
+            c if c.is_alphanumeric() || c == '-' || c == '_' => Some(c),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The anchors of the headings of `text` (outside code blocks).
+fn anchors(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut in_code = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+            continue;
+        }
+        if in_code {
+            continue;
+        }
+        let hashes = line.chars().take_while(|&c| c == '#').count();
+        if (1..=6).contains(&hashes) && line[hashes..].starts_with(' ') {
+            out.push(anchor(&line[hashes..]));
+        }
+    }
+    out
+}
+
+/// The targets of the inline links `[text](target)` of `text` (outside code blocks and code
+/// spans), with the line of each.
+fn link_targets(text: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    let mut in_code = false;
+    for (i, line) in text.lines().enumerate() {
+        if line.trim_start().starts_with("```") {
+            in_code = !in_code;
+            continue;
+        }
+        if in_code {
+            continue;
+        }
+        let mut in_span = false;
+        let chars: Vec<char> = line.chars().collect();
+        let mut k = 0;
+        while k < chars.len() {
+            match chars[k] {
+                '`' => in_span = !in_span,
+                ']' if !in_span && chars.get(k + 1) == Some(&'(') => {
+                    if let Some(len) = chars[k + 2..].iter().position(|&c| c == ')') {
+                        let target: String = chars[k + 2..k + 2 + len].iter().collect();
+                        out.push((i + 1, target));
+                        k += 2 + len;
+                    }
+                }
+                _ => {}
+            }
+            k += 1;
+        }
+    }
+    out
+}
+
+/// Every relative link of the README and the docs names a file of the repository, and its
+/// `#anchor` a heading of that file: moving or renaming a page or a section cannot leave a
+/// dead link behind.
+#[test]
+fn every_relative_link_in_the_docs_resolves() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for path in doc_files() {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let name = path.strip_prefix(root).unwrap().display().to_string();
+        for (line, target) in link_targets(&text) {
+            if target.contains("://") || target.starts_with("mailto:") {
+                continue;
+            }
+            let (file, frag) = match target.split_once('#') {
+                Some((f, a)) => (f, Some(a)),
+                None => (target.as_str(), None),
+            };
+            let dest = if file.is_empty() {
+                path.clone()
+            } else {
+                path.parent().unwrap().join(file)
+            };
+            checked += 1;
+            if !dest.exists() {
+                failures.push(format!("{name}:{line}: `{target}`: no such file"));
+                continue;
+            }
+            if let Some(frag) = frag {
+                let dest_text = std::fs::read_to_string(&dest).unwrap_or_default();
+                if !anchors(&dest_text).iter().any(|a| a == frag) {
+                    failures.push(format!("{name}:{line}: `{target}`: no heading #{frag}"));
+                }
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} dead link(s):\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert!(checked >= 40, "only {checked} relative links found");
+}
+
+#[test]
+fn anchors_and_links_are_read_as_github_does() {
+    assert_eq!(
+        anchor(" Grid convergence: `converge`"),
+        "grid-convergence-converge"
+    );
+    assert_eq!(anchor(" gelcollapse run"), "gelcollapse-run");
+    assert_eq!(anchor(" A first run"), "a-first-run");
+    let text = "# Title\n[a](b.md#x) `[c](d.md)` [e](#title)\n```\n[f](g.md)\n# Not\n```\n";
+    assert_eq!(anchors(text), ["title"]);
+    assert_eq!(
+        link_targets(text),
+        [(2, "b.md#x".to_string()), (2, "#title".to_string())]
+    );
 }

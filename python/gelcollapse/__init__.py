@@ -4,7 +4,7 @@ The 1D continuum model of Torre & de Graaf, "Delayed Gravitational Collapse of A
 Colloidal Suspensions", solved by the Rust library `gelcollapse` on SUNDIALS (IDA, CVODE) or by
 the paper's explicit scheme. Names and units are those of the command line and its TOML files:
 times in t_s (the Stokes time H / v_s), heights in H, volume fractions dimensionless; the case
-inputs `height`, `stokes_speed` and `l_r` are SI (m, m/s, m). See docs/guide.md, "From Python".
+inputs `height`, `stokes_speed` and `l_r` are SI (m, m/s, m). See docs/guide/python.md.
 
 >>> import gelcollapse as gc
 >>> case = gc.Case(phi0=0.25, u=30, cells=200)
@@ -758,9 +758,9 @@ def reference(
     cache: Any = True,
 ) -> Dict[str, Any]:
     """h at `times` and T_d of `case` to the tolerance `tol` (H for h, t_s for T_d), with error
-    bars, as `gelcollapse reference` computes them (docs/guide.md): returns the dict that
-    reference.json holds, whose `values` list has, per observable, `name`, `t`, `value`, `bar`,
-    `unit`, `method` and `status` ("converged" or "not converged within budget"; a request that
+    bars, as `gelcollapse reference` computes them (docs/guide/reference-solution.md): returns
+    the dict that reference.json holds, whose `values` list has, per observable, `name`, `t`,
+    `value`, `bar`, `unit`, `method` and `status` ("converged" or "not converged within budget"; a request that
     does not converge returns its best estimate so labelled, it does not raise).
 
     The case's cells, transport, limiter and grid are not used: a reference chooses its own
@@ -798,7 +798,7 @@ class Correlation:
     - `pairs(min_abs=0.0)`: [(a, b, value)] for every pair a before b, strongest first.
 
     Integer indexing, `shape`, `len()`, iteration over rows and `np.asarray(corr)` behave as on
-    the ndarray this used to be; for anything else (arithmetic, slicing into arrays) use
+    an ndarray; for anything else (arithmetic, slicing into arrays) use
     `corr.matrix`.
     """
 

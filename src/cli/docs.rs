@@ -49,8 +49,9 @@ pub fn reference_markdown() -> String {
         md,
         "Written by `gelcollapse docs --out {REFERENCE_PATH}` (`make docs`) from the program's \
          command-line definitions: do not edit by hand; a test fails when this file and the \
-         program disagree. `gelcollapse COMMAND --help` prints the same text. The user guide \
-         (docs/guide.md) explains when to use what; docs/model.md states the equations.\n"
+         program disagree. `gelcollapse COMMAND --help` prints the same text. The user guide, one \
+         page per task (docs/guide/README.md), explains when to use what; docs/model.md states \
+         the equations.\n"
     );
     let _ = writeln!(
         md,

@@ -1,4 +1,4 @@
-//! CSV outputs, one header row each, natural units (docs/guide.md, "Outputs"); loadable in one line,
+//! CSV outputs, one header row each, natural units (docs/guide/outputs.md); loadable in one line,
 //! e.g. `numpy.genfromtxt(path, delimiter=",", names=True)` or `pandas.read_csv(path)`.
 
 use super::atomic::write_atomic_with;
