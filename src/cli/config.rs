@@ -259,7 +259,8 @@ pub fn resolve_run_with(
         cfl: s.cfl.or(file.cfl).unwrap_or(d.cfl),
         dt: s.dt.or(file.dt).or(d.dt),
         // Long runs too: IDA's weights keep each cell's error a fraction of its gap to phi_m
-        // (src/integrators/packing_gap.rs), which used to need rtol 1e-8 past 1e3 t_s.
+        // (src/integrators/packing_gap.rs); without them rtol 1e-6 let IDA's accepted states
+        // step over phi_m past 1e3 t_s (docs/performance.md, "Near full packing").
         rtol: tol.rtol.or(file.rtol).unwrap_or(d.rtol),
         atol: tol.atol.or(file.atol).unwrap_or(d.atol),
         max_steps: tol.max_steps.or(file.max_steps).unwrap_or(d.max_steps),

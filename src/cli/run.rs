@@ -58,7 +58,7 @@ pub struct LongRun {
 /// The signals a run has received, counted by a thread of their own (installed once per
 /// process): the first one asks the run to stop; any later one is noted and changes nothing, so
 /// that the shutdown always finishes writing the checkpoint and the outputs (a second Ctrl-C
-/// used to end the program half-way, leaving a temporary file and no summary).
+/// that ended the program would leave a temporary file and no summary).
 pub(crate) struct Signals {
     first: AtomicUsize,
     count: AtomicUsize,

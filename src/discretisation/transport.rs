@@ -402,7 +402,7 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
 /// into the foot of the front, whose cells then switch schemes as it passes: 1e-6 took 18939 steps where this one takes 6040 (N =
 /// 1000 to t = 4, rtol 1e-6, atol 1e-10). At a looser atol (1e-8) part of the noise lies above
 /// it, and the steps went either way (N = 2000: 8430 against 7667; N = 4000: 12846 against
-/// 13145). The clamp to 0 took 11591 there (the seventh session's diagram), but it froze an
+/// 13145). Clamping negative cells to 0 takes 11591 at N = 4000, but it freezes an
 /// undershoot of -1.7e-7 at N = 2000.
 pub const WENO5_EMPTY: f64 = 1e-10;
 

@@ -521,7 +521,7 @@ mod tests {
             });
             let expected = reference(&mut Column::new(model, cells), rule, &times);
             // Since the step also bounds the compaction mode (docs/explicit-stability.md), the
-            // gap limiter no longer binds in these cases (nor at phi0 = 0.45-0.6 on 16 cells at
+            // gap limiter does not bind in these cases (nor at phi0 = 0.45-0.6 on 16 cells at
             // CFL 1): it stays as a guard, and the reference counts how often it binds.
             let _ = expected.gap_bound;
             let mut column = Column::new(model, cells);

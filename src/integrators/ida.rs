@@ -79,13 +79,14 @@ pub const ELIMINATED_VELOCITY_ATOL: f64 = 1e-6;
 
 /// The exponent of [`IdaSolver::velocity_atol_exponent`] with the velocities eliminated: on
 /// finer grids a looser velocity tolerance saves Newton iterations and costs fewer steps than it
-/// does at N = 1000. Measured (tenth session, single runs to t = 4 t_s at rtol 1e-6, wall
-/// against velocity atol 1e-6): at N = 4000, 1e-4 took 0.74x on the default case (3.35 s
-/// against 4.54 s; 18758 Newton iterations against 26327; 0.68x at rtol 1e-8), 0.72x-0.99x
-/// with phi0 = 0.05, 0.1, 0.4 and U = 10, 50; at N = 8000, 0.69x (1e-4) and 0.63x (1e-3) on
-/// the default case; at N = 2000 1e-5 and 1e-4 were within +-10% of 1e-6 (0.89x-1.16x), and at
-/// N = 1000 1e-5 and 1e-4 cost 1.1x-1.3x on the default case. (N/1000)^3 gives 8e-6 at
-/// N = 2000, 6.4e-5 at 4000 and 5.1e-4 at 8000; it stops at [`MAX_VELOCITY_ATOL`].
+/// does at N = 1000. Measured (`benches/solvers.rs run ida CELLS 4 1,2,4 1e-6` with this
+/// exponent edited; single runs, wall against velocity atol 1e-6): at N = 4000, 1e-4 took
+/// 0.74x on the default case (3.35 s against 4.54 s; 18758 Newton iterations against 26327;
+/// 0.68x at rtol 1e-8), 0.72x-0.99x with phi0 = 0.05, 0.1, 0.4 and U = 10, 50; at N = 8000,
+/// 0.69x (1e-4) and 0.63x (1e-3) on the default case; at N = 2000 1e-5 and 1e-4 were within
+/// +-10% of 1e-6 (0.89x-1.16x), and at N = 1000 1e-5 and 1e-4 cost 1.1x-1.3x on the default
+/// case. (N/1000)^3 gives 8e-6 at N = 2000, 6.4e-5 at 4000 and 5.1e-4 at 8000; it stops at
+/// [`MAX_VELOCITY_ATOL`].
 pub const ELIMINATED_VELOCITY_ATOL_EXPONENT: f64 = 3.0;
 
 /// The loosest velocity tolerance the grid scaling gives [v_s]: 1e-3, the loosest measured

@@ -25,7 +25,7 @@
 //! 1e-7 with f = 1e-3), with the same number of steps (+-3%) and h(1e4) as uncapped. The face
 //! velocities keep W = 1/(rtol |v_i| + atol_v) [1/v_s].
 //!
-//! The absolute part is capped too (tenth session): where f g_k < atol (g_k < 1e-7 at
+//! The absolute part is capped too: where f g_k < atol (g_k < 1e-7 at
 //! atol 1e-10) the cell's tolerance is a fraction of its gap down to the round-off of phi_m.
 //! Coarse grids compact their bottom cells that close: at N = 200 (rtol 1e-6, outputs at 1,
 //! 10, ..., 1e4 t_s) IDA took 35874 steps to 1e4 t_s without the cap, 6119 with it. CVODE takes the same weights of its cells

@@ -389,7 +389,7 @@ impl SensitivitySolver {
     /// with analytic right-hand sides broke the mass invariant at t = 3.4 t_s (2.2 t_s at rtol
     /// 1e-8; p dh/dp reached 1e54 before [`MASS_DRIFT_LIMIT`] was checked); simultaneous with
     /// them 96454 steps in 83 s, staggered with the quotients 96517 steps in 55 s, dh/dp of the
-    /// two within 2e-6 relative (single runs). The cause (eighth session): below the carrying
+    /// two within 2e-6 relative (single runs). The cause: below the carrying
     /// floor the MUSCL stencil took the limiter's one-sided derivatives, which coupled the empty
     /// supernatant against the flow; with upwind's there (`reconstructed_dae::face_stencil`)
     /// staggered analytic completes, 96147 steps in 53.3 s against the quotients' 96517 in 45.7

@@ -269,7 +269,7 @@ impl<S: DaeSystem> Ida<S> {
     /// Replaces the tolerances of the configuration by the system's own error weights
     /// ([`DaeSystem::error_weights`], IDAWFtolerances), from the next call of IDA on; call it
     /// before [`Self::calc_ic`]. IDA evaluates the weights at the start of every step (and in
-    /// IDACalcIC); rtol and atol of the configuration no longer apply.
+    /// IDACalcIC); from then on rtol and atol of the configuration do not apply.
     pub fn use_error_weights(&mut self) -> Result<(), SundialsError> {
         let raw = self.core.raw();
         let mut ck = |flag, module, function| self.core.decode(flag, module, function);

@@ -11,7 +11,7 @@
 //!   N vs 2N difference (the 2N profile restricted to N cells by averaging pairs of cells,
 //!   exact for finite volumes) is still reported, as a difference: at a low observed order it
 //!   understates the error several times over. A timestep whose time error is well below the
-//!   spatial error no longer matters.
+//!   spatial error does not matter: the grid does.
 //! - Per choice: max |h - h_ref| over the output times, the L1 norm (dz sum |phi - phi_ref|, in
 //!   H) and the max norm of the phi error at each output time, |T_d - T_d_ref|, the error of the
 //!   linear-collapse speed (absolute [H/t_s] and relative), wall time, steps, and whether every
