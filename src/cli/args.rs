@@ -1,8 +1,74 @@
 //! Flags of every command, each with its unit.
 
+use crate::fitting::DataUnits;
 use crate::integrators::SolverKind;
-use clap::{Args, Parser, Subcommand};
+use crate::physics::{DelayConvention, GridKind, Limiter, TransportKind};
+use clap::builder::PossibleValue;
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
+
+/// The command line's values of a choice that a lower layer defines (so that clap stays in
+/// this one): each variant's name and help text, in the order `--help` lists them. The match is
+/// exhaustive, so a variant added below fails to compile here until it has a name.
+macro_rules! value_enum {
+    ($t:ident { $($v:ident => $name:literal, $help:literal;)* }) => {
+        impl ValueEnum for $t {
+            fn value_variants<'a>() -> &'a [Self] {
+                &[$($t::$v),*]
+            }
+
+            fn to_possible_value(&self) -> Option<PossibleValue> {
+                Some(match self {
+                    $($t::$v => PossibleValue::new($name).help($help),)*
+                })
+            }
+        }
+    };
+}
+
+value_enum!(TransportKind {
+    Upwind => "upwind", "The paper's first-order upwind scheme";
+    Muscl => "muscl", "Limited second-order reconstruction (MUSCL)";
+    Weno5 => "weno5", "Fifth-order weighted essentially non-oscillatory reconstruction \
+        (WENO5-JS), kept in [0, 2 phi_upwind]; in the bed a local maximum carries its own value";
+});
+
+value_enum!(Limiter {
+    Minmod => "minmod", "minmod(a, b): the most diffusive TVD limiter";
+    VanLeer => "van-leer", "van Leer's harmonic mean 2ab/(a + b)";
+    Mc => "mc", "Monotonized central: minmod(2a, (a + b)/2, 2b)";
+    Superbee => "superbee", "Roe's superbee: the most compressive TVD limiter";
+    VanAlbada => "van-albada",
+        "van Albada's ab(a + b)/(a^2 + b^2) (TVD form): smooth away from extrema";
+});
+
+value_enum!(GridKind {
+    Fixed => "fixed", "N cells of width H/N, fixed in space; the fluxes follow `--transport`";
+    Material => "material", "N cells of fixed colloid volume whose faces move with the colloid \
+        velocity, graded toward the lid; no transport flux (`--transport` does not apply). IDA \
+        or CVODE only";
+});
+
+value_enum!(DelayConvention {
+    TopCell => "top-cell", "The top cell's average (the paper's reading), for every transport";
+    Wall => "wall", "The wall value extrapolated linearly from the two top cells, phi_top + \
+        (phi_top - phi_below)/2 (half the error constant of the top cell's)";
+});
+
+value_enum!(SolverKind {
+    Ida => "ida", "SUNDIALS IDA on the DAE of phi and the face velocities, its Newton systems \
+        solved with the velocities eliminated (the default backend)";
+    Cvode => "cvode", "SUNDIALS CVODE on the reduced ODE d(phi)/dt = f(phi)";
+    Explicit => "explicit",
+        "Forward Euler with upwind fluxes: the paper's scheme (appendix, corrected)";
+    Auto => "auto",
+        "The explicit solver while the front moves, IDA for the compaction ([`AutoSolver`])";
+});
+
+value_enum!(DataUnits {
+    Si => "si", "t in s, h and sigma in m";
+    Natural => "natural", "t in t_s = H / v_s, h and sigma in H (the case's own scales)";
+});
 
 /// Gravitational collapse of attractive colloidal gels (Torre & de Graaf's 1D model).
 ///

@@ -12,7 +12,7 @@
 //! inside the sample; h = H while the gel has not started to fall), sigma > 0. Every problem is
 //! reported with its line number ([`DataError`]).
 
-use crate::io::read::{content_lines, read_text_capped};
+use crate::io::read::{csv_records, read_text_capped};
 use crate::physics::Units;
 use std::fmt;
 use std::path::Path;
@@ -21,17 +21,7 @@ use std::path::Path;
 pub const DATA_CAP: u64 = 64 << 20;
 
 /// Units of a data file (`fit --data-units`, `compare --units`).
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DataUnits {
     /// t in s, h and sigma in m.
@@ -233,14 +223,13 @@ fn parse_rows(
         DataUnits::Si => (case.time_s, case.length_m),
         DataUnits::Natural => (1.0, 1.0),
     };
-    let mut rows = content_lines(text);
-    let Some((header_line, header)) = rows.next() else {
+    let mut rows = csv_records(text);
+    let Some((header_line, names)) = rows.next() else {
         return Err(DataError::whole(
             file,
             "empty file: expected a header line naming the columns t and h (and optionally sigma)",
         ));
     };
-    let names: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
     let column = |want: &str| names.iter().position(|n| *n == want);
     let mut problems = Vec::new();
     for (i, n) in names.iter().enumerate() {
@@ -291,8 +280,7 @@ fn parse_rows(
     // Every finite h read, and the lines whose h lies above H: SI data whose h all lie in
     // (0, 1], most of them above H, were most likely written in natural units.
     let (mut heights, mut above_h) = (Vec::new(), Vec::new());
-    for (line, row) in rows {
-        let fields: Vec<&str> = row.split(',').map(|c| c.trim()).collect();
+    for (line, fields) in rows {
         let mut bad = |reason: String| {
             problems.push(DataProblem {
                 line: Some(line),

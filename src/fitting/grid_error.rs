@@ -105,7 +105,7 @@ pub fn grid_error(
     if t_end <= 0.0 {
         return Ok(None);
     }
-    let mut sigma = super::output::point_sigma(result, data);
+    let mut sigma = super::point_sigma(result, data);
     sigma.sort_by(f64::total_cmp);
     let median_sigma = sigma[sigma.len() / 2];
     let first = crate::reference::first_grid(&result.best);

@@ -222,6 +222,15 @@ impl FitResult {
     }
 }
 
+/// The sigma of each point [H]: the data's, or the residual scatter sqrt(chi^2/dof) [H] when
+/// the data give none (then every sigma_i = 1 H in the fit).
+pub fn point_sigma(result: &FitResult, data: &Measurements) -> Vec<f64> {
+    match &data.sigma {
+        Some(s) => s.clone(),
+        None => vec![result.chi2_per_dof().sqrt(); data.len()],
+    }
+}
+
 /// Fits the free parameters `free` of the case `start` (their starting values; the others
 /// fixed) to `data` (module documentation).
 pub fn fit(

@@ -24,14 +24,8 @@ pub struct DataSource {
     pub units: DataUnits,
 }
 
-/// The sigma of each point [H]: the data's, or the residual scatter sqrt(chi^2/dof) [H] when
-/// the data give none (then every sigma_i = 1 H in the fit).
-pub fn point_sigma(result: &FitResult, data: &Measurements) -> Vec<f64> {
-    match &data.sigma {
-        Some(s) => s.clone(),
-        None => vec![result.chi2_per_dof().sqrt(); data.len()],
-    }
-}
+/// fit.csv's `sigma` column (defined with [`FitResult`], which the grid error uses too).
+pub use super::point_sigma;
 
 /// h - h_model at each point [H] (fit.csv's `residual`).
 pub fn residual(result: &FitResult, data: &Measurements) -> Vec<f64> {

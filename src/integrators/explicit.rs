@@ -8,12 +8,13 @@
 //! A step makes three passes over the cells besides the velocity solve: the fluxes with the
 //! largest carrying speed (the CFL step), the rate, and one update pass ([`advance`]) that also
 //! checks the new state and whether the gap limiter can bind; the state buffers are swapped,
-//! not copied. The time loop is the one of every integrator ([`super::driver`]).
+//! not copied. The time loop is the one of every integrator ([`super::driver`]); the method
+//! for the column's transport is chosen in [`super::explicit_run`].
 
-use super::driver::{self, Progress, Stepper};
+use super::driver::{Progress, Stepper};
 use super::instability::Detector;
-use super::{Failure, Integrator, SolveError, SolverStats, Span};
-use crate::discretisation::{stability, Column, StateError, Transport};
+use super::{SolveError, SolverStats};
+use crate::discretisation::{stability, Column, StateError};
 use multiversion::multiversion;
 use std::io::Write;
 
@@ -172,55 +173,6 @@ pub fn advance(
     }
 }
 
-impl Integrator for ExplicitEuler {
-    fn name(&self) -> &'static str {
-        "explicit"
-    }
-
-    fn run(
-        &mut self,
-        column: &mut Column,
-        mut span: Span<'_>,
-    ) -> Result<SolverStats, Box<Failure>> {
-        if column.transport() != Transport::Upwind {
-            // Forward Euler is not TVD with a second-order reconstruction: SSP-RK2 stages for
-            // MUSCL; WENO5 needs SSP-RK3 (linearised WENO5 is unstable under RK2, super::ssp_rk).
-            span.stats.rejected_trials = Some(0);
-            let stages = if column.transport() == Transport::Weno5 {
-                super::ssp_rk::SspRk::three
-            } else {
-                super::ssp_rk::SspRk::two
-            };
-            let stepper = Explicit::new(self, column, span.phi, stages);
-            return from_state(stepper, span, self.max_steps);
-        }
-        let stepper = Explicit::new(self, column, span.phi, Euler::new);
-        from_state(stepper, span, self.max_steps)
-    }
-}
-
-/// Runs `stepper` through `span` ([`driver::integrate`]); a state whose first rate was refused
-/// fails at `t0`.
-fn from_state<S: Stepper>(
-    stepper: Result<S, StateError>,
-    mut span: Span<'_>,
-    max_steps: u64,
-) -> Result<SolverStats, Box<Failure>> {
-    let stepper = stepper.map_err(|e| span.failed_at_start(initial_state(span.t0, e)))?;
-    span.stats.rhs_evals += 1;
-    driver::integrate(stepper, span, max_steps, |_, _| {})
-}
-
-/// An initial state the column cannot evaluate, as the failure of step 0.
-pub(crate) fn initial_state(t: f64, source: StateError) -> SolveError {
-    SolveError::InadmissibleStep {
-        t,
-        step: 0,
-        dt: 0.0,
-        source,
-    }
-}
-
 /// What an explicit method shares under the time loop ([`Explicit`]): the step rule, the
 /// column, the state `phi` with its rate and largest carrying speed [v_s], and `next`, which a
 /// step writes and which is then swapped with `phi` (no copy).
@@ -328,7 +280,7 @@ impl<M: Method> Stepper for Explicit<'_, M> {
 }
 
 /// Forward Euler's own state: the stability rate and the instability detector.
-struct Euler {
+pub(super) struct Euler {
     /// Stability rate of the state [1/t_s].
     bound: f64,
     /// The step bound's state (its Krylov estimate of the bed's limit, refreshed as it goes).
@@ -337,7 +289,7 @@ struct Euler {
 }
 
 impl Euler {
-    fn new(b: &mut Base<'_>) -> Self {
+    pub(super) fn new(b: &mut Base<'_>) -> Self {
         let mut bounder = stability::StepBound::new(b.phi.len());
         let bound = b.euler.bound(&mut bounder, b.column, &b.phi, b.speed);
         Self {
@@ -414,7 +366,7 @@ fn inadmissible(phi: &[f64], phi_m: f64) -> Option<StateError> {
 mod tests {
     use super::*;
     use crate::discretisation::check_state;
-    use crate::integrators::{Observer, OutputPlan};
+    use crate::integrators::{Integrator, Observer, OutputPlan};
     use crate::physics::{Model, Params};
 
     /// Every state the integrator reports, and the delay time.

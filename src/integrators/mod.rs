@@ -5,6 +5,7 @@ pub mod auto;
 pub mod cvode;
 mod driver;
 pub mod explicit;
+mod explicit_run;
 pub mod ida;
 pub mod instability;
 pub mod material;
@@ -27,9 +28,7 @@ pub use stats::{Handover, SolverStats};
 use std::time::Instant;
 
 /// The backends a run can choose by name.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SolverKind {
     /// SUNDIALS IDA on the DAE of phi and the face velocities, its Newton systems solved with

@@ -68,11 +68,20 @@ pub const TABLE_CAP: u64 = 256 << 20;
 
 /// The lines of a data file that hold something, with their 1-based line numbers: trimmed, and
 /// neither blank nor a `#` comment (the rule every CSV file the program reads follows).
-pub fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
     text.lines()
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
+/// The records of CSV text as every table the program reads is read (a solution to compare,
+/// measured data): each line that holds something ([`content_lines`]: neither blank nor a `#`
+/// comment) split at its commas, every field trimmed, with its 1-based line number so that an
+/// error can name it. There is no quoting: a field holds no comma (the files are numbers under
+/// a header of names).
+pub fn csv_records(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
+    content_lines(text).map(|(n, line)| (n, line.split(',').map(str::trim).collect()))
 }
 
 /// A CSV table of numbers under a header row, each row with the line it came from, so that an
@@ -92,13 +101,13 @@ impl NumericTable {
     /// every later such line must hold one finite number per header column. `origin` names the
     /// file in errors, which give the line and the reason.
     pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        let mut lines = content_lines(text);
-        let Some((_, head)) = lines.next() else {
+        let mut records = csv_records(text);
+        let Some((_, head)) = records.next() else {
             return Err(format!(
                 "{origin}: empty: expected a header row naming the columns"
             ));
         };
-        let header: Vec<String> = head.split(',').map(|c| c.trim().to_string()).collect();
+        let header: Vec<String> = head.into_iter().map(str::to_string).collect();
         if let Some(c) = header.iter().find(|c| c.parse::<f64>().is_ok()) {
             return Err(format!(
                 "{origin}: the first row must be a header naming the columns, found the number {c}"
@@ -109,8 +118,7 @@ impl NumericTable {
             rows: Vec::new(),
             lines: Vec::new(),
         };
-        for (n, line) in lines {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        for (n, fields) in records {
             if fields.len() != table.header.len() {
                 return Err(format!(
                     "{origin} line {n}: {} fields, the header has {}",

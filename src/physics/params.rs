@@ -128,11 +128,11 @@ pub struct ParamError {
 
 impl ParamError {
     /// A violation of `name` = `value`, which must be `allowed`. A number is printed as a
-    /// person writes it (`1e300`, not 300 digits: [`super::scales::compact`]).
+    /// person writes it (`1e300`, not 300 digits: [`compact`]).
     pub fn new(name: &'static str, value: impl fmt::Display, allowed: impl Into<String>) -> Self {
         let value = value.to_string();
         let value = match value.parse::<f64>() {
-            Ok(x) if value.len() > 12 && !value.contains(['e', 'E']) => super::scales::compact(x),
+            Ok(x) if value.len() > 12 && !value.contains(['e', 'E']) => compact(x),
             _ => value,
         };
         Self {
@@ -140,6 +140,15 @@ impl ParamError {
             value,
             allowed: allowed.into(),
         }
+    }
+}
+
+/// A number as a person writes it: `0.25`, `1e308`, `5e-324` (not 300 digits).
+pub fn compact(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e7).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
     }
 }
 
@@ -193,14 +202,6 @@ pub(crate) fn relative_tolerance(rtol: f64) -> Option<ParamError> {
 }
 
 impl Params {
-    /// Everything a case must pass before it runs: every input ([`Self::validate`], all
-    /// violations at once), then, when those hold, the derived scales
-    /// ([`super::scales::check_scales`], naming the parameter behind a non-finite one).
-    pub fn check(&self) -> Result<(), ParamErrors> {
-        self.validate()
-            .and_then(|()| super::scales::check_scales(self))
-    }
-
     /// Checks every input; returns all violations at once.
     pub fn validate(&self) -> Result<(), ParamErrors> {
         let mut errors = Vec::new();

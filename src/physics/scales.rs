@@ -1,6 +1,7 @@
 //! Derived scales of a homogeneous sample (paper section "Homogeneous Colloid Distribution").
 
 use super::closures::{bond_factor, Model};
+use super::params::{ParamError, ParamErrors, Params};
 use serde::Serialize;
 
 /// The scales that organise the collapse, all in natural units.
@@ -62,21 +63,23 @@ pub const PHI0_MIN: f64 = 1e-4;
 /// the face).
 pub const MAX_STIFFNESS: f64 = 1e100;
 
-/// A number as a person writes it: `0.25`, `1e308`, `5e-324` (not 300 digits).
-pub fn compact(x: f64) -> String {
-    if x != 0.0 && x.is_finite() && !(1e-4..1e7).contains(&x.abs()) {
-        format!("{x:e}")
-    } else {
-        format!("{x}")
+/// The number format of every message (defined with the messages' error type).
+pub use super::params::compact;
+
+impl Params {
+    /// Everything a case must pass before it runs: every input ([`Self::validate`], all
+    /// violations at once), then, when those hold, the derived scales
+    /// ([`check_scales`], naming the parameter behind a non-finite one).
+    pub fn check(&self) -> Result<(), ParamErrors> {
+        self.validate().and_then(|()| check_scales(self))
     }
 }
 
-/// Checks what [`super::Params::validate`] cannot see alone: phi0 >= [`PHI0_MIN`] and
+/// Checks what [`Params::validate`] cannot see alone: phi0 >= [`PHI0_MIN`] and
 /// every derived scale (zeta, V_g, tau_d, T_d, F and Lam at phi0) finite and > 0. A scale that is
 /// not is reported with the inputs that cause it: those whose default value makes it finite.
 /// Call it on parameters that passed `validate`.
-pub fn check_scales(p: &super::Params) -> Result<(), super::params::ParamErrors> {
-    use super::params::{ParamError, ParamErrors};
+pub fn check_scales(p: &Params) -> Result<(), ParamErrors> {
     if p.phi0 < PHI0_MIN {
         return Err(ParamErrors(vec![ParamError::new(
             "phi0",
@@ -84,7 +87,7 @@ pub fn check_scales(p: &super::Params) -> Result<(), super::params::ParamErrors>
             format!(">= {PHI0_MIN} (the physically meaningful minimum: no gel below it)"),
         )]));
     }
-    let bad = |p: &super::Params| -> Vec<(&'static str, f64)> {
+    let bad = |p: &Params| -> Vec<(&'static str, f64)> {
         let m = Model::new(p);
         let d = DerivedScales::new(&m);
         let scales = [
@@ -111,8 +114,8 @@ pub fn check_scales(p: &super::Params) -> Result<(), super::params::ParamErrors>
     if wrong.is_empty() {
         return Ok(());
     }
-    let d = super::Params::default();
-    type Setter = fn(&mut super::Params, f64);
+    let d = Params::default();
+    type Setter = fn(&mut Params, f64);
     let inputs: [(&'static str, f64, Setter); 9] = [
         ("phi0", p.phi0, |q, x| q.phi0 = x),
         ("u", p.u, |q, x| q.u = x),

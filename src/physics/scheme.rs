@@ -1,12 +1,11 @@
 //! The names of the transport choices (`--transport`, `--limiter`), declared here so that
-//! [`super::Params`] can hold them; their numerics live in [`crate::discretisation::transport`].
+//! [`super::Params`] can hold them; their numerics live in [`crate::discretisation::transport`],
+//! their command-line values (clap's `ValueEnum`) in [`crate::cli::args`].
 
 use serde::{Deserialize, Serialize};
 
 /// The slope limiter of the MUSCL reconstruction.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Limiter {
     /// minmod(a, b): the most diffusive TVD limiter.
@@ -46,9 +45,7 @@ impl Limiter {
 
 /// The transport scheme as the command line and TOML name it (`--transport`); with MUSCL the
 /// limiter is a separate input (`--limiter`).
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum TransportKind {
     /// The paper's first-order upwind scheme.
@@ -75,9 +72,7 @@ impl TransportKind {
 /// Where the unknowns live (`--grid`): the paper's fixed grid, through which the colloids are
 /// carried by a transport scheme, or the material grid, whose faces move with the colloids
 /// (docs/model.md, "The material grid").
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum GridKind {
     /// N cells of width H/N, fixed in space; the fluxes follow `--transport`.
@@ -101,9 +96,7 @@ impl GridKind {
 /// Where T_d is read on the fixed grid (`--delay-convention`, docs/model.md "Observables"): the
 /// first time this value of phi at the lid falls to phi0/2. Both converge at first order in dz
 /// to the same continuum value, the material grid's (whose top cell is a layer at the lid).
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum, Default,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum DelayConvention {
     /// The top cell's average (the paper's reading), for every transport.
