@@ -449,3 +449,46 @@ pub struct MergeArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each choice's command-line value is the name its outputs give it.
+    #[test]
+    fn the_values_of_lower_layers_choices_are_their_names() {
+        fn names<T: ValueEnum>() -> Vec<String> {
+            T::value_variants()
+                .iter()
+                .map(|v| v.to_possible_value().unwrap().get_name().to_string())
+                .collect()
+        }
+        let transports = [
+            TransportKind::Upwind,
+            TransportKind::Muscl,
+            TransportKind::Weno5,
+        ];
+        assert_eq!(names::<TransportKind>(), transports.map(|v| v.name()));
+        assert_eq!(names::<Limiter>(), Limiter::ALL.map(|v| v.name()));
+        let grids = [GridKind::Fixed, GridKind::Material];
+        assert_eq!(names::<GridKind>(), grids.map(|v| v.name()));
+        let conventions = [DelayConvention::TopCell, DelayConvention::Wall];
+        assert_eq!(names::<DelayConvention>(), conventions.map(|v| v.name()));
+        let solvers = [
+            SolverKind::Ida,
+            SolverKind::Cvode,
+            SolverKind::Explicit,
+            SolverKind::Auto,
+        ];
+        assert_eq!(names::<SolverKind>(), solvers.map(|v| v.name()));
+        // DataUnits are spelled as in fit.json (serde's snake_case).
+        let units = [DataUnits::Si, DataUnits::Natural].map(|u| {
+            serde_json::to_value(u)
+                .unwrap()
+                .as_str()
+                .unwrap()
+                .to_string()
+        });
+        assert_eq!(names::<DataUnits>(), units);
+    }
+}
