@@ -14,10 +14,9 @@ use super::config::{resolve_params, ConfigFile};
 use crate::integrators::SolverKind;
 use crate::physics::{DerivedScales, GridKind, Model};
 
-/// Material cells per screening length needed for the material grid to be the default: its
-/// coarsest cells, at the bottom, are about 3/N thick, and two of them per zeta keep h(t)
-/// within about 1e-5 H (the threshold of `run`'s warning).
-pub const CELLS_PER_ZETA: f64 = 6.0;
+/// Material cells per screening length needed for the material grid to be the default
+/// (defined with the material grid).
+pub use crate::discretisation::material::CELLS_PER_ZETA;
 
 /// The grid a command runs on, and in words why when the choice was the program's.
 #[derive(Clone, Debug, PartialEq)]

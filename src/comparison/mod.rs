@@ -25,7 +25,8 @@
 //! - References are cached on disk ([`cache`]) under a hash of their whole configuration and
 //!   the program's version, so a second comparison of the same case costs no solve.
 
-pub mod cache;
+/// The cache of references (kept in the I/O layer, which `converge` and `reference` use too).
+pub use crate::io::cache;
 pub mod solution;
 
 pub use solution::{Profiles, Solution};

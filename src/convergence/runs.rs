@@ -5,10 +5,10 @@
 //!
 //! The cache holds one file per grid, keyed by the grid's whole [`RunConfig`] (case, grid, N,
 //! solver and tolerances, end and output times) and the program's version, with a checksum
-//! ([`crate::comparison::cache`]); failed and interrupted runs are not kept.
+//! ([`crate::io::cache`]); failed and interrupted runs are not kept.
 
 use super::{estimate_all, measure, GridRun, Observable, Study, StudyConfig};
-use crate::comparison::cache;
+use crate::io::cache;
 use crate::simulation::{run_with, Monitor, RunRecord};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 const WHAT: &str = "grid";
 
 /// The default folder: `converge-runs` beside `compare`'s cache
-/// ([`crate::comparison::cache::default_folder`]); None without a user cache folder.
+/// ([`crate::io::cache::default_folder`]); None without a user cache folder.
 pub fn default_folder() -> Option<PathBuf> {
     cache::default_folder().and_then(|d| d.parent().map(|p| p.join("converge-runs")))
 }

@@ -34,6 +34,11 @@ use crate::physics::Model;
 /// The grading exponent p of the initial faces ([`graded_faces`]) by default.
 pub const DEFAULT_GRADING: f64 = 3.0;
 
+/// Material cells per screening length that the material grid needs to resolve a case (N >=
+/// 6/zeta): its coarsest cells, at the bottom, are about 3/N thick, and two of them per zeta
+/// keep h(t) within about 1e-5 H (the threshold of `run`'s warning) [-].
+pub const CELLS_PER_ZETA: f64 = 6.0;
+
 /// The lid layer a of [`graded_faces`]: below a distance of about a N^-1 H from the lid the
 /// cells shrink as (distance)^(p-1) only, so the top cell is about a/(1 + a) N^-2 H thick, not
 /// N^-p. A face's position near the lid is held to an absolute [`POSITION_FLOOR`]-sized part

@@ -1,6 +1,7 @@
 //! Outputs: every file is written atomically (temporary file, then rename).
 
 pub mod atomic;
+pub mod cache;
 pub mod chart;
 pub mod read;
 pub mod run_plots;

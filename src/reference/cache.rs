@@ -21,10 +21,9 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
 /// The default folder: `reference-runs` beside `compare`'s cache
-/// ([`crate::comparison::cache::default_folder`]), in the user's cache folder; None without one.
+/// ([`crate::io::cache::default_folder`]), in the user's cache folder; None without one.
 pub fn default_folder() -> Option<PathBuf> {
-    crate::comparison::cache::default_folder()
-        .and_then(|d| d.parent().map(|p| p.join("reference-runs")))
+    crate::io::cache::default_folder().and_then(|d| d.parent().map(|p| p.join("reference-runs")))
 }
 
 /// What the cache keeps of one grid: h at every time its runs reached, and T_d.

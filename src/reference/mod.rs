@@ -5,7 +5,7 @@
 //! - Discretisation: the material grid (docs/model.md, "The material grid": h(t) and T_d
 //!   converge at second order), CVODE up to 50 t_s and IDA beyond (`--solver auto`).
 //! - Grids: N_k = N_0 sqrt(2)^k from N_0 = the smallest multiple of 50 >= max(6/zeta, 200), the
-//!   resolution the material grid needs ([`crate::cli::default_grid::CELLS_PER_ZETA`]).
+//!   resolution the material grid needs ([`crate::discretisation::material::CELLS_PER_ZETA`]).
 //! - Bars, per observable, from the finest grids (at most five) by Celik's procedure
 //!   ([`crate::convergence::gci`]) with formal order 2:
 //!   - `gci`: four or more grids in the asymptotic range (observed orders of the last two
@@ -152,7 +152,7 @@ pub enum ReferenceError {
 /// exceed [`MAX_CELLS`]: the request is then refused).
 pub fn first_grid(params: &Params) -> usize {
     let zeta = DerivedScales::new(&Model::new(params)).zeta;
-    let n = (crate::cli::default_grid::CELLS_PER_ZETA / zeta).clamp(200.0, 1e9);
+    let n = (crate::discretisation::material::CELLS_PER_ZETA / zeta).clamp(200.0, 1e9);
     (n / 50.0).ceil() as usize * 50
 }
 

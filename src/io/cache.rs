@@ -1,4 +1,5 @@
-//! The reference cache of `compare`: one JSON file per reference, named by a hash of its whole
+//! The cache of computed results (`compare`'s references, `converge`'s runs, `reference`'s
+//! grids): one JSON file per result, named by a hash of its whole
 //! configuration and the program's version, so that a second comparison of the same case costs
 //! no solve and a changed program never reads an old reference.
 //!
