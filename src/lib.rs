@@ -10,10 +10,10 @@
 //! of SUNDIALS: `src/kernels/SYNC.md`) -> [`sundials`] (the wrapper) -> [`integrators`] (one time
 //! loop: explicit, SSP-RK2, IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities)
 //! -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`] ->
-//! [`reference`] (the continuum to a tolerance) -> [`validation`], [`sweep`], [`figures`],
-//! [`reproduction`], [`fitting`] (Levenberg-Marquardt fits of h(t)) -> [`comparison`] ->
-//! [`cli`]. Unit tests may reach any layer; tests/architecture.rs checks the order and that no
-//! files import each other in a circle.
+//! [`reference`](mod@reference) (the continuum to a tolerance) -> [`validation`], [`sweep`],
+//! [`figures`], [`reproduction`], [`fitting`] (Levenberg-Marquardt fits of h(t)) ->
+//! [`comparison`] -> [`cli`]. Unit tests may reach any layer; tests/architecture.rs checks the
+//! order and that no files import each other in a circle.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!

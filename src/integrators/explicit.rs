@@ -9,7 +9,7 @@
 //! largest carrying speed (the CFL step), the rate, and one update pass ([`advance`]) that also
 //! checks the new state and whether the gap limiter can bind; the state buffers are swapped,
 //! not copied. The time loop is the one of every integrator ([`super::driver`]); the method
-//! for the column's transport is chosen in [`super::explicit_run`].
+//! for the column's transport is chosen in `integrators/explicit_run.rs`.
 
 use super::driver::{Progress, Stepper};
 use super::instability::Detector;

@@ -76,7 +76,7 @@ fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
 }
 
 /// The records of CSV text as every table the program reads is read (a solution to compare,
-/// measured data): each line that holds something ([`content_lines`]: neither blank nor a `#`
+/// measured data): each line that holds something (`content_lines`: neither blank nor a `#`
 /// comment) split at its commas, every field trimmed, with its 1-based line number so that an
 /// error can name it. There is no quoting: a field holds no comma (the files are numbers under
 /// a header of names).
