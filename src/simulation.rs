@@ -2,6 +2,7 @@
 //! the outputs. Nothing here knows about files or the command line.
 
 use crate::discretisation::Column;
+use crate::integrators::fault::{FaultInjected, InjectedFault};
 use crate::integrators::material::{MaterialBackend, MaterialSolver};
 use crate::integrators::stats::merge_stats;
 use crate::integrators::{
@@ -38,8 +39,8 @@ pub struct SolverSettings {
     /// explicit-stability.md).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub transport_only: bool,
-    /// Fault injection (every solver): the column fails from this time on [t_s]. Only for
-    /// testing the failure path (hidden flag `--inject-fault-at`).
+    /// Fault injection (every solver): the run fails from this time on [t_s]. Only for
+    /// testing the failure path (hidden flag `--inject-fault-at`; [`crate::integrators::fault`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault_at: Option<f64>,
 }
@@ -494,10 +495,12 @@ pub fn integrator(settings: &SolverSettings) -> Box<dyn Integrator> {
     match settings.kind {
         SolverKind::Ida => Box::new(IdaSolver {
             max_steps: settings.max_steps,
+            fault: fault(settings),
             ..IdaSolver::new(settings.rtol, settings.atol)
         }),
         SolverKind::Cvode => Box::new(CvodeSolver {
             max_steps: settings.max_steps,
+            fault: fault(settings),
             ..CvodeSolver::new(settings.rtol, settings.atol)
         }),
         SolverKind::Explicit => Box::new(explicit(settings)),
@@ -529,6 +532,12 @@ fn material(
 /// The end time [t_s] beyond which `auto` on the material grid takes IDA ([`material`]).
 pub const AUTO_MATERIAL_IDA_AFTER: f64 = 50.0;
 
+/// The test-only fault of `settings`, for the callbacks of IDA and CVODE
+/// ([`crate::integrators::fault`]).
+fn fault(settings: &SolverSettings) -> Option<InjectedFault> {
+    settings.fault_at.map(|at| InjectedFault { at })
+}
+
 fn explicit(settings: &SolverSettings) -> ExplicitEuler {
     let rule = match settings.dt {
         Some(dt) => StepRule::Fixed(dt),
@@ -546,6 +555,7 @@ fn auto(settings: &SolverSettings) -> AutoSolver {
         explicit(settings),
         IdaSolver {
             max_steps: settings.max_steps,
+            fault: fault(settings),
             ..IdaSolver::new(settings.rtol, settings.atol)
         },
     )
@@ -565,7 +575,6 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
     let derived = DerivedScales::new(&model);
     let mut column =
         Column::with_transport(model, config.params.cells, config.params.transport_scheme());
-    column.fault_at = config.solver.fault_at;
     let (t0, mut phi, start_faces, trajectory, before) = match start {
         Some(s) => (s.t, s.phi, s.faces, s.trajectory, Some(s.stats)),
         None => (
@@ -590,6 +599,12 @@ pub fn run_with(config: &RunConfig, start: Option<Start>, monitor: &mut dyn Moni
         }
         _ => integrator(&config.solver),
     };
+    if let Some(at) = config.solver.fault_at {
+        solver = Box::new(FaultInjected {
+            inner: solver,
+            fault: InjectedFault { at },
+        });
+    }
     let mut recorder = Recorder {
         trajectory,
         monitor,

@@ -1,10 +1,8 @@
 //! Checkpoints and `gelcollapse resume`: a run interrupted by a signal and resumed
 //! matches an uninterrupted one; a truncated or corrupt checkpoint is refused with exit 2.
 //!
-//! The interrupted runs write a periodic checkpoint (--checkpoint-every 1 s, the shortest allowed) so that the test
-//! can see the run is under way before it sends SIGTERM; the run is long enough (IDA to 2e3 t_s
-//! at N = 2000, rtol 1e-8, about 3 s; at N = 1000 it took 0.96 s by the tenth session) that the
-//! signal lands mid-run.
+//! The interrupted runs pause after a given step (the hidden `--pause-after-step`) and are sent
+//! SIGTERM once they say so: the signal lands at that step whatever the machine's speed.
 
 use assert_cmd::cargo::CommandCargoExt;
 use gelcollapse::integrators::SolverKind;
@@ -33,27 +31,27 @@ fn final_profile(dir: &Path) -> Vec<f64> {
         .collect()
 }
 
-/// Starts `run` with `flags` into `out`, waits for its first checkpoint, sends SIGTERM; returns
-/// the exit code.
-fn interrupt(flags: &[&str], out: &Path) -> i32 {
-    let mut child = Std::cargo_bin("gelcollapse")
+/// Starts `run` with `flags` into `out`, sends SIGTERM once it has paused after step `step`;
+/// returns the exit code.
+fn interrupt(flags: &[&str], out: &Path, step: u64) -> i32 {
+    let child = Std::cargo_bin("gelcollapse")
         .unwrap()
         .arg("run")
         .args(flags)
-        .args(["--checkpoint-every", "1", "--out", out.to_str().unwrap()])
+        .args(["--pause-after-step", &step.to_string()])
+        .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    common::wait_for_file(&mut child, &out.join("checkpoint.gck"));
-    let (code, err) = common::terminate(child);
+    let (code, err) = common::until_paused(child).signal("TERM");
     let code = code.unwrap_or(-1);
-    if code == 143 {
-        assert!(
-            err.contains("interrupted by SIGTERM") && err.contains("gelcollapse resume"),
-            "{err}"
-        );
-    }
+    assert!(
+        err.contains(&format!("after {step} steps"))
+            && err.contains("interrupted by SIGTERM")
+            && err.contains("gelcollapse resume"),
+        "{err}"
+    );
     code
 }
 
@@ -78,12 +76,12 @@ fn resume(out: &Path) {
 fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let flags = [
-        "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "2000",
+        "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "1000",
     ];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
     assert_eq!(
-        interrupt(&flags, &b),
+        interrupt(&flags, &b, 200),
         143,
         "killed by SIGTERM, exit 128 + 15"
     );
@@ -118,11 +116,10 @@ fn an_ida_run_interrupted_by_sigterm_and_resumed_matches_an_uninterrupted_one() 
 #[test]
 fn an_explicit_run_resumed_from_its_checkpoint_matches_the_uninterrupted_one() {
     let dir = tempfile::tempdir().unwrap();
-    // N = 3000 (about 5 s here) so that the run outlasts the 1 s checkpoint interval.
-    let flags = ["--solver", "explicit", "--t-end", "100", "--cells", "3000"];
+    let flags = ["--solver", "explicit", "--t-end", "100", "--cells", "1000"];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
-    assert_eq!(interrupt(&flags, &b), 143);
+    assert_eq!(interrupt(&flags, &b, 5000), 143);
     resume(&b);
     // The state is phi alone, but the step rule's memory is not in the checkpoint: the held
     // bound R' and the Krylov estimate are evaluated afresh at the resumed state, so the steps
@@ -136,8 +133,8 @@ fn an_explicit_run_resumed_from_its_checkpoint_matches_the_uninterrupted_one() {
     let (pa, pb) = (final_profile(&a), final_profile(&b));
     assert_eq!(pa.len(), pb.len());
     let l1: f64 = pa.iter().zip(&pb).map(|(x, y)| (x - y).abs()).sum::<f64>() / pa.len() as f64;
-    // Measured: 9.7e-11 in h(t_end), 9.0e-10 in the profile's L1 (where the interruption lands
-    // depends on the machine's speed, hence the headroom).
+    // Measured: 9.7e-11 in h(t_end), 9.0e-10 in the profile's L1 (for interruptions at other
+    // steps, hence the headroom).
     assert!((ha - hb).abs() < 1e-7, "h(t_end) {ha} vs {hb}");
     assert!(l1 < 1e-7, "L1 difference of the final profiles {l1}");
     assert_eq!(sa["run"]["output_times"], sb["run"]["output_times"]);
@@ -149,9 +146,10 @@ fn truncated_and_corrupt_checkpoints_are_refused_with_exit_2() {
     let (dir, out) = common::temp_out("a");
     let code = interrupt(
         &[
-            "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "2000",
+            "--solver", "ida", "--t-end", "2e3", "--rtol", "1e-8", "--cells", "1000",
         ],
         &out,
+        200,
     );
     assert_eq!(code, 143);
     let ck = out.join("checkpoint.gck");
@@ -289,23 +287,28 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
         "--rtol",
         "1e-8",
         "--cells",
-        "2000",
+        "1000",
         "--no-progress",
     ];
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     uninterrupted(&flags, &a);
+    // A checkpoint every 100 steps (the hidden test flag; --checkpoint-every counts wall time).
     let out = common::gelcollapse()
         .arg("run")
         .args(flags)
-        .args(["--checkpoint-every", "1", "--out", b.to_str().unwrap()])
+        .args([
+            "--checkpoint-every-steps",
+            "100",
+            "--out",
+            b.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        text.contains("checkpoint at t ="),
-        "no checkpoint written: {text}"
-    );
+    let written = text.matches("checkpoint at t =").count();
+    assert!(written >= 3, "{written} checkpoints written: {text}");
+    assert!(text.contains("(100 steps)"), "{text}");
     assert!(!b.join("checkpoint.gck").exists(), "removed at the end");
     let (sa, sb) = (summary(&a), summary(&b));
     assert_eq!(sa["solver"]["steps"], sb["solver"]["steps"]);

@@ -8,7 +8,6 @@ use gelcollapse::simulation::{run_with, Monitor, RunConfig, SolverSettings};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 use crate::common;
 
@@ -822,29 +821,30 @@ fn spawn_into(out: &Path, args: &[&str], stdout: Stdio) -> std::process::Child {
         .unwrap()
 }
 
-/// Starts a run into `out` that takes a few seconds.
-fn slow_run(out: &Path, u: &str, force: bool) -> std::process::Child {
-    let mut args = vec![
-        "run",
-        "--cells",
-        "1000",
-        "--t-end",
-        "2e3",
-        "--u",
-        u,
-        "--no-progress",
-    ];
-    if force {
-        args.push("--force");
-    }
+/// Starts a run into `out` that takes a few seconds, with the flags `extra`.
+fn slow_run(out: &Path, u: &str, extra: &[&str]) -> std::process::Child {
+    let args = [
+        &[
+            "run",
+            "--cells",
+            "1000",
+            "--t-end",
+            "2e3",
+            "--u",
+            u,
+            "--no-progress",
+        ],
+        extra,
+    ]
+    .concat();
     spawn_into(out, &args, Stdio::null())
 }
 
 #[test]
 fn two_runs_into_one_folder_at_once_one_runs_the_other_exits_2() {
     let (_dir, out) = common::temp_out("o");
-    let a = slow_run(&out, "30", false);
-    let b = slow_run(&out, "20", false);
+    let a = slow_run(&out, "30", &[]);
+    let b = slow_run(&out, "20", &[]);
     let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
     let codes = [a.status.code(), b.status.code()];
     let loser = if codes[0] == Some(0) { &b } else { &a };
@@ -878,22 +878,17 @@ fn a_run_killed_during_a_forced_overwrite_leaves_a_folder_that_reads_incomplete(
     small_run(dir.path(), out.to_str().unwrap(), &["--cells", "1000"]);
     let old = checksum(&out.join("summary.json"));
     let old_id = common::read_json(&out.join(".gelcollapse-run.json"))["run_id"].clone();
-    let mut b = slow_run(&out, "20", true);
-    let start = Instant::now();
-    // Once the overwrite has begun, the manifest names the new run.
-    while fs::read_to_string(out.join(".gelcollapse-run.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .map_or(true, |m| m["run_id"] == old_id)
-    {
-        assert!(start.elapsed() < Duration::from_secs(60));
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    assert!(b.try_wait().unwrap().is_none(), "still running when killed");
-    b.kill().unwrap(); // SIGKILL
-    b.wait().unwrap();
-    // The old run's files are as they were; its summary names another run than the manifest.
+    // Killed mid-run: paused after step 20 (the hidden test flag), once the overwrite has
+    // begun (the manifest names the new run).
+    let b = common::until_paused(slow_run(
+        &out,
+        "20",
+        &["--force", "--pause-after-step", "20"],
+    ));
+    let manifest = common::read_json(&out.join(".gelcollapse-run.json"));
+    assert_ne!(manifest["run_id"], old_id);
+    b.kill(); // SIGKILL
+              // The old run's files are as they were; its summary names another run than the manifest.
     assert_eq!(checksum(&out.join("summary.json")), old);
     // The folder reads as an incomplete run of the killed inputs: the old inputs are refused.
     let o = bin()
@@ -917,17 +912,20 @@ fn a_sweep_stopped_by_sigterm_says_so() {
         "--cells",
         "1000",
         "--t-end",
-        "200",
+        "1e4",
         "--jobs",
         "2",
     ];
-    let child = spawn_into(&out, &args, Stdio::null());
-    let start = Instant::now();
-    while !out.join("sweep.json").exists() {
-        assert!(start.elapsed() < Duration::from_secs(60));
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    std::thread::sleep(Duration::from_millis(200));
+    // Signalled once it says it has started (its signals are taken from before that line on),
+    // with four cases of seconds each still to run: on the program's own word, not a clock.
+    let mut child = spawn_into(&out, &args, Stdio::piped());
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.as_mut().unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    assert!(first.starts_with("sweep of 4 cases"), "{first}");
     let (code, err) = common::terminate(child);
     assert_eq!(code, Some(143), "{err}");
     assert!(

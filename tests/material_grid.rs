@@ -384,25 +384,24 @@ fn an_interrupted_material_run_resumes_from_its_checkpoint() {
         "--grid",
         "material",
         "--cells",
-        "2000",
+        "1000",
         "--t-end",
         "1e4",
         "--no-progress",
     ];
     common::into(&plain, &args).success();
-    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
+    // Paused after step 300 (the hidden test flag), then SIGTERM: mid-run on a step count.
+    let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
         .args(args)
+        .args(["--pause-after-step", "300"])
         .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // The manifest is written before the integration starts (2000 cells to 1e4 t_s take
-    // seconds even in a release build).
-    common::wait_for_file(&mut child, &out.join(".gelcollapse-run.json"));
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    let (code, err) = common::terminate(child);
+    let (code, err) = common::until_paused(child).signal("TERM");
     assert_eq!(code, Some(143), "{err}");
+    assert!(err.contains("after 300 steps"), "{err}");
     assert!(err.contains("gelcollapse resume"), "{err}");
     let summary = common::read_json(&out.join("summary.json"));
     assert_eq!(summary["results"]["status"], "interrupted");

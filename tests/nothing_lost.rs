@@ -84,7 +84,8 @@ fn an_input_file_that_is_an_output_of_the_command_is_refused_even_with_force() {
 }
 
 /// Runs the program with `args` in `dir`: its exit code and stderr, or a failure if it has not
-/// ended within a minute (it waits on something that never comes); it is killed then.
+/// ended within 300 s (it waits on something that never comes; it ends in milliseconds
+/// otherwise); it is killed then.
 fn ends_by_itself(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
     use assert_cmd::cargo::CommandCargoExt;
     let mut child = std::process::Command::cargo_bin("gelcollapse")
@@ -98,7 +99,7 @@ fn ends_by_itself(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
         .unwrap();
     let start = std::time::Instant::now();
     while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > std::time::Duration::from_secs(60) {
+        if start.elapsed() > std::time::Duration::from_secs(300) {
             child.kill().unwrap();
             let _ = child.wait();
             panic!("{args:?} hangs");
@@ -383,7 +384,7 @@ fn an_interrupted_fit_says_what_is_kept_and_how_to_go_on() {
 fn sighup_stops_a_run_with_its_checkpoint_as_sigterm_does() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut child = spawn_in(
+    let child = spawn_in(
         d,
         &[
             "run",
@@ -392,12 +393,13 @@ fn sighup_stops_a_run_with_its_checkpoint_as_sigterm_does() {
             "1000",
             "--t-end",
             "2e3",
+            "--pause-after-step",
+            "20",
             "--out",
             "r",
         ],
     );
-    common::wait_for_file(&mut child, &d.join("r/.gelcollapse-run.json"));
-    let (code, err) = signal(child, "HUP");
+    let (code, err) = common::until_paused(child).signal("HUP");
     assert_eq!(code, Some(129), "{err}");
     assert!(err.contains("interrupted by SIGHUP"), "{err}");
     assert!(d.join("r/checkpoint.gck").is_file(), "{err}");
@@ -491,23 +493,6 @@ fn manifest_inode(dir: &Path) -> Option<u64> {
         .map(|m| m.ino())
 }
 
-/// Waits, while `child` runs, until it has claimed folder `dir`: the manifest is no longer the
-/// one of inode `before` (the claim writes it anew, then the run begins).
-fn wait_for_claim(child: &mut std::process::Child, dir: &Path, before: Option<u64>) {
-    let start = std::time::Instant::now();
-    while manifest_inode(dir).is_none() || manifest_inode(dir) == before {
-        assert!(
-            start.elapsed() < std::time::Duration::from_secs(60),
-            "never claimed"
-        );
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "ended before its claim"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-}
-
 #[test]
 fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
     let dir = tempfile::tempdir().unwrap();
@@ -527,13 +512,12 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
     let before = visible_files(&d.join("r"));
     assert!(before.iter().any(|(n, _)| n == "profiles.png"));
     let inode = manifest_inode(&d.join("r"));
-    let mut child = spawn_in(d, &args);
-    wait_for_claim(&mut child, &d.join("r"), inode);
-    assert!(
-        child.try_wait().unwrap().is_none(),
-        "finished before the signal"
-    );
-    let (code, err) = signal(child, "INT");
+    // Paused after a step (the hidden test flag, not part of the run's inputs): the signal
+    // lands mid-run, after the claim.
+    let child = spawn_in(d, &[&args[..], &["--pause-after-step", "20"]].concat());
+    let paused = common::until_paused(child);
+    assert_ne!(manifest_inode(&d.join("r")), inode, "claimed anew");
+    let (code, err) = paused.signal("INT");
     assert_eq!(code, Some(130), "{err}");
     assert!(
         err.contains("run's outputs in r are kept as they were"),
@@ -565,7 +549,7 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
         .success();
     let before = visible_files(&d.join("s"));
     let inode = manifest_inode(&d.join("s"));
-    let mut child = spawn_in(
+    let child = spawn_in(
         d,
         &[
             "run",
@@ -577,12 +561,15 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
             "--u",
             "20",
             "--force",
+            "--pause-after-step",
+            "20",
             "--out",
             "s",
         ],
     );
-    wait_for_claim(&mut child, &d.join("s"), inode);
-    let (code, err) = signal(child, "TERM");
+    let paused = common::until_paused(child);
+    assert_ne!(manifest_inode(&d.join("s")), inode, "claimed anew");
+    let (code, err) = paused.signal("TERM");
     assert_eq!(code, Some(143), "{err}");
     let after: Vec<(String, u64)> = visible_files(&d.join("s"))
         .into_iter()
@@ -597,7 +584,7 @@ fn an_interrupted_rerun_leaves_the_finished_run_as_it_was() {
 fn a_second_signal_during_the_shutdown_is_noted_and_the_writes_finish() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut child = spawn_in(
+    let child = spawn_in(
         d,
         &[
             "run",
@@ -606,22 +593,14 @@ fn a_second_signal_during_the_shutdown_is_noted_and_the_writes_finish() {
             "4000",
             "--t-end",
             "1e5",
+            "--pause-after-step",
+            "20",
             "--out",
             "r",
         ],
     );
-    wait_for_claim(&mut child, &d.join("r"), None);
-    let pid = child.id().to_string();
-    for _ in 0..2 {
-        let sent = std::process::Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap();
-        assert!(sent.success());
-    }
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    let (code, err) = common::until_paused(child).signal_times("INT", 2);
+    assert_eq!(code, Some(130), "{err}");
     assert!(err.contains("interrupted by SIGINT"), "{err}");
     let s = common::read_json(&d.join("r/summary.json"));
     assert_eq!(s["results"]["status"], "interrupted");
@@ -736,7 +715,7 @@ fn resume_after_moving_the_folder_continues_where_the_checkpoint_is() {
 fn two_runs_sharing_one_checkpoint_file_one_runs_the_other_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut a = spawn_in(
+    let a = spawn_in(
         d,
         &[
             "run",
@@ -745,13 +724,15 @@ fn two_runs_sharing_one_checkpoint_file_one_runs_the_other_exits_2() {
             "4000",
             "--t-end",
             "1e5",
+            "--pause-after-step",
+            "20",
             "--out",
             "a",
             "--checkpoint",
             "shared.gck",
         ],
     );
-    wait_for_claim(&mut a, &d.join("a"), None);
+    let a = common::until_paused(a);
     gelcollapse()
         .current_dir(d)
         .args([
@@ -772,7 +753,7 @@ fn two_runs_sharing_one_checkpoint_file_one_runs_the_other_exits_2() {
         );
     assert!(!d.join("b").exists(), "the refused run created its folder");
     // The first run keeps its checkpoint to the end: stopped, it is there to resume.
-    let (code, err) = signal(a, "TERM");
+    let (code, err) = a.signal("TERM");
     assert_eq!(code, Some(143), "{err}");
     assert!(gelcollapse::cli::folder::is_checkpoint_file(
         &d.join("shared.gck")

@@ -99,35 +99,31 @@ fn an_injected_residual_failure_exits_1_naming_it_with_outputs_up_to_that_time()
 #[test]
 fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes() {
     let (_dir, out) = common::temp_out("run");
-    let mut child = Std::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
+    // Checkpoints every 100 steps, killed after step 250 (it pauses there and says so, the
+    // hidden test flags): mid-run, after two checkpoints, whatever the machine's speed.
+    let child = Std::new(assert_cmd::cargo::cargo_bin("gelcollapse"))
         .args([
             "run",
-            // Slow enough (about 6 s, debug build) to be killed mid-run: at N = 1000 the run
-            // takes 1.8 s since IDA eliminates the velocities from its Newton solve.
             "--cells",
-            "2000",
+            "1000",
             "--t-end",
-            "10000",
+            "2000",
             "--rtol",
             "1e-8",
-            "--checkpoint-every",
-            "1",
+            "--checkpoint-every-steps",
+            "100",
+            "--pause-after-step",
+            "250",
             "--no-progress",
         ])
         .args(["--out", out.to_str().unwrap()])
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let ck = out.join("checkpoint.gck");
-    common::wait_for_file(&mut child, &ck);
-    std::thread::sleep(Duration::from_millis(1500)); // another checkpoint, then mid-run
-    assert!(
-        child.try_wait().unwrap().is_none(),
-        "the run must still be going when killed"
-    );
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    common::until_paused(child).kill(); // SIGKILL
+    assert!(ck.is_file());
     assert_complete(&out);
     assert!(
         !out.join("summary.json").exists(),
@@ -135,13 +131,16 @@ fn a_run_killed_with_sigkill_leaves_complete_files_and_a_checkpoint_that_resumes
     );
     common::gelcollapse()
         .args(["resume", ck.to_str().unwrap(), "--no-progress"])
-        .timeout(Duration::from_secs(300))
+        // An upper bound that only ends a hung resume (it takes seconds).
+        .timeout(Duration::from_secs(900))
         .assert()
-        .success();
+        .success()
+        .stdout(predicate::str::contains("(200 steps so far"));
     assert_complete(&out);
     let s = common::read_json(&out.join("summary.json"));
     assert_eq!(s["results"]["status"], "completed");
-    assert!((s["results"]["t_reached"].as_f64().unwrap() - 10000.0).abs() < 1e-9);
+    assert_eq!(s["solver"]["resumed_at"].as_array().unwrap().len(), 1);
+    assert!((s["results"]["t_reached"].as_f64().unwrap() - 2000.0).abs() < 1e-9);
 }
 
 #[test]

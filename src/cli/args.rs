@@ -219,9 +219,18 @@ pub struct RunArgs {
     /// Run even if the outputs are estimated above 2 GB (the refusal states the estimate).
     #[arg(long)]
     pub allow_large_output: bool,
-    /// Testing the failure path: make IDA's residual fail from this time on [t_s].
+    /// Testing the failure path: make every solver fail from this time on [t_s].
     #[arg(long, hide = true)]
     pub inject_fault_at: Option<f64>,
+    /// Test-only: a periodic checkpoint every K accepted steps (instead of on wall time), so
+    /// that a test sees checkpoints on a step count, whatever the machine's speed.
+    #[arg(long, hide = true, value_name = "K")]
+    pub checkpoint_every_steps: Option<u64>,
+    /// Test-only: after the K-th accepted step (and any checkpoint due there), print
+    /// "paused after step K" on stderr and wait for SIGINT, SIGTERM or SIGHUP, which stops the
+    /// run there; a test sends its signal on that line, not after some wall time.
+    #[arg(long, hide = true, value_name = "K")]
+    pub pause_after_step: Option<u64>,
     /// Output folder [default: results/<solver>_phi0-<phi0>_U-<U>_N-<cells>].
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -53,7 +53,26 @@ pub struct LongRun {
     /// The file at `checkpoint` is this run's own (resume): removed when the run completes.
     /// Otherwise only a checkpoint this process wrote is removed.
     pub owned: bool,
+    /// Test hooks (hidden flags of `run`), off in every real run.
+    pub test: TestHooks,
 }
+
+/// Test-only hooks of a run (the hidden flags `--checkpoint-every-steps` and
+/// `--pause-after-step`): they let the tests of checkpoints and signals act on a step count
+/// and on a line the program prints, never on the machine's speed. Steps are counted from the
+/// start of this process's part of the run (a resumed run counts afresh).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct TestHooks {
+    /// A periodic checkpoint after every this many accepted steps.
+    pub checkpoint_every_steps: Option<u64>,
+    /// After this many accepted steps (and the checkpoint due there, if any), print
+    /// [`PAUSED`] with the count on stderr and wait until a stop signal arrives, which then
+    /// stops the run at that step.
+    pub pause_after_step: Option<u64>,
+}
+
+/// The start of the line a run paused by [`TestHooks::pause_after_step`] prints on stderr.
+pub const PAUSED: &str = "paused after step";
 
 /// The signals a run has received, counted by a thread of their own (installed once per
 /// process): the first one asks the run to stop; any later one is noted and changes nothing, so
@@ -122,6 +141,12 @@ struct RunMonitor<'a> {
     signals: &'a Signals,
     every: Option<Duration>,
     since: Instant,
+    test: TestHooks,
+    /// Accepted steps seen by this monitor.
+    steps: u64,
+    /// The time of the first state reported ([`Monitor::on_step`] reports the initial state
+    /// of a fresh run too, which is no step).
+    t_first: Option<f64>,
     out: &'a Path,
     path: &'a Path,
     /// A checkpoint was written by this process.
@@ -133,12 +158,27 @@ struct RunMonitor<'a> {
 impl Monitor for RunMonitor<'_> {
     fn on_step(&mut self, t: f64, phi: &[f64]) {
         self.progress.on_step(t, phi);
+        match self.t_first {
+            None => self.t_first = Some(t),
+            Some(t0) if t > t0 => self.steps += 1,
+            Some(_) => {}
+        }
     }
     fn stop_requested(&mut self) -> bool {
+        if self.test.pause_after_step == Some(self.steps) {
+            self.test.pause_after_step = None;
+            crate::warn_line!("{PAUSED} {} (waiting for a stop signal)", self.steps);
+            while self.signals.first() == 0 {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
         self.signals.first() != 0 || self.error.is_some()
     }
     fn checkpoint_due(&mut self) -> bool {
-        self.every.is_some_and(|d| self.since.elapsed() >= d)
+        match self.test.checkpoint_every_steps {
+            Some(k) => self.steps > 0 && self.steps % k == 0,
+            None => self.every.is_some_and(|d| self.since.elapsed() >= d),
+        }
     }
     fn checkpoint(&mut self, state: &RunState<'_>) {
         let written = Checkpoint::from_state(state, self.out)
@@ -184,6 +224,9 @@ pub fn drive(
             signals,
             every: opts.checkpoint_every,
             since: Instant::now(),
+            test: opts.test,
+            steps: 0,
+            t_first: None,
             out,
             path: &opts.checkpoint,
             wrote: false,
@@ -294,6 +337,7 @@ pub fn long_run_options(
         checkpoint: checkpoint.unwrap_or_else(|| out.join(FILE_NAME)),
         progress: !no_progress,
         owned: false,
+        test: TestHooks::default(),
     })
 }
 
@@ -331,6 +375,10 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         args.no_progress,
         &out,
     )?;
+    opts.test = TestHooks {
+        checkpoint_every_steps: args.checkpoint_every_steps.filter(|&k| k > 0),
+        pause_after_step: args.pause_after_step,
+    };
     // --force over a checkpoint at the path: this run takes it over (and removes it at the end).
     opts.owned = args.force && folder::is_checkpoint_file(&opts.checkpoint);
     super::config::check_output_size(

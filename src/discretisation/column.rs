@@ -25,9 +25,6 @@ pub struct Column {
     /// Admit small negative trial values (treated as 0 in the closures), as Newton iterates of
     /// the implicit solvers produce; the explicit solver keeps this off.
     pub tolerate_negative: bool,
-    /// Fault injection for tests of the failure path (hidden flag `--inject-fault-at`): every
-    /// solver fails, fatally, once it evaluates the column at t >= this time [t_s].
-    pub fault_at: Option<f64>,
 }
 
 impl Column {
@@ -48,15 +45,7 @@ impl Column {
             transport,
             delta: vec![0.0; cells],
             tolerate_negative: false,
-            fault_at: None,
         }
-    }
-
-    /// The message of the injected fault, if one is due at time `t` [t_s].
-    pub fn injected_fault(&self, t: f64) -> Option<String> {
-        self.fault_at
-            .filter(|&at| t >= at)
-            .map(|at| format!("injected fault at t = {t} t_s (--inject-fault-at {at})"))
     }
 
     /// How the fluxes' face values are formed.

@@ -11,6 +11,7 @@
 //! IDA: one-step mode with stop times at the outputs, root function phi_top - phi0/2 for T_d.
 
 use super::driver;
+use super::fault::InjectedFault;
 use super::ida::{output_velocities, recoverable, solve_error, ColumnSolver, SundialsStepper};
 use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
@@ -101,6 +102,9 @@ pub struct CvodeSolver {
     /// [`super::packing_gap`], as [`super::IdaSolver::packing_gap_fraction`]); `None` leaves
     /// CVODE's `1/(rtol |phi| + atol)`. Far from packing the two are the same bit for bit.
     pub packing_gap_fraction: Option<f64>,
+    /// Test-only fault injection: the right-hand side fails, fatally, at every t >= the
+    /// fault's time ([`super::fault`]); None in every real run.
+    pub fault: Option<InjectedFault>,
 }
 
 impl CvodeSolver {
@@ -157,6 +161,7 @@ impl CvodeSolver {
             band_lu: BandFactorisation::default(),
             positivity: true,
             packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
+            fault: None,
         }
     }
 }
@@ -176,6 +181,8 @@ pub struct ColumnOde {
     scrubbed: Vec<f64>,
     /// The error weights, where CVODE's own are replaced ([`CvodeSolver::packing_gap_fraction`]).
     weights: Option<GapWeights>,
+    /// Fault injection ([`CvodeSolver::fault`]).
+    fault: Option<InjectedFault>,
 }
 
 impl ColumnOde {
@@ -196,6 +203,7 @@ impl ColumnOde {
             rejected: 0,
             scrubbed: Vec::with_capacity(cells),
             weights: None,
+            fault: None,
         }
     }
 
@@ -233,7 +241,7 @@ impl OdeSystem for ColumnOde {
     /// d(phi)/dt; a trial state at or above phi_m (or NaN) is a recoverable failure, small
     /// negative Newton iterates are admitted (`Column::tolerate_negative`).
     fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> CallbackResult {
-        if let Some(fault) = self.column.injected_fault(t) {
+        if let Some(fault) = self.fault.and_then(|f| f.due(t)) {
             return Err(CallbackError::Fatal(fault));
         }
         let y = Self::scrub(&mut self.scrubbed, y);
@@ -350,6 +358,7 @@ impl Integrator for CvodeSolver {
             rejected: 0,
             scrubbed: Vec::with_capacity(phi.len()),
             weights,
+            fault: self.fault,
         };
         let mut cvode = Cvode::new(system, span.t0, phi, &cfg)
             .map_err(|e| span.failed_at_start(solve_error(e)))?;

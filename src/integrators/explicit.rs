@@ -301,9 +301,6 @@ impl<M: Method> Stepper for Explicit<'_, M> {
         t_out: f64,
         stats: &mut SolverStats,
     ) -> Result<Progress, SolveError> {
-        if let Some(message) = self.base.column.injected_fault(t) {
-            return Err(SolveError::Injected { message, t });
-        }
         let (dt, landed) = self.method.step(&mut self.base, t, t_out, stats)?;
         let b = &mut self.base;
         let before = b.column.delay_indicator(&b.phi);

@@ -11,6 +11,7 @@
 //! phi_top - phi0/2 (decreasing), locates the delay time T_d.
 
 use super::driver::{self, Progress, Stepper};
+use super::fault::InjectedFault;
 use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
@@ -57,6 +58,9 @@ pub struct IdaSolver {
     /// only for benchmarks. `newton_trace` (feature `newton-trace`) traces every Newton
     /// iteration (src/sundials/newton_trace.rs).
     pub options: IdaOptions,
+    /// Test-only fault injection: the residual fails, fatally, at every t >= the fault's time
+    /// ([`super::fault`]); None in every real run.
+    pub fault: Option<InjectedFault>,
 }
 
 /// The velocities' absolute tolerance [v_s] with the velocities eliminated from the Newton
@@ -126,6 +130,7 @@ impl IdaSolver {
                 jacobian_every_step: true,
                 ..IdaOptions::default()
             },
+            fault: None,
         }
     }
 }
@@ -157,8 +162,8 @@ pub struct ColumnDae {
     v: Vec<f64>,
     scratch: ResidualScratch,
     rejected: u64,
-    /// Fault injection ([`Column::fault_at`]).
-    fault_at: Option<f64>,
+    /// Fault injection ([`IdaSolver::fault`]).
+    fault: Option<InjectedFault>,
     /// The error weights, where IDA's own are replaced ([`IdaSolver::packing_gap_fraction`]).
     weights: Option<GapWeights>,
     /// The Newton solve with the velocities eliminated, where IDA hands the Newton systems to
@@ -190,7 +195,7 @@ impl ColumnDae {
             v: vec![0.0; grid.faces()],
             scratch: ResidualScratch::new(&grid),
             rejected: 0,
-            fault_at: None,
+            fault: None,
             weights: None,
             elimination: None,
             linearised: false,
@@ -230,10 +235,8 @@ pub(crate) fn recoverable(e: StateError) -> CallbackError {
 
 impl DaeSystem for ColumnDae {
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
-        if let Some(at) = self.fault_at.filter(|&at| t >= at) {
-            return Err(CallbackError::Fatal(format!(
-                "injected fault at t = {t} t_s (--inject-fault-at {at})"
-            )));
+        if let Some(message) = self.fault.and_then(|f| f.due(t)) {
+            return Err(CallbackError::Fatal(message));
         }
         self.admit(y)?;
         let scratch = &mut self.scratch;
@@ -611,7 +614,7 @@ impl IdaSolver {
             options: self.options.clone(),
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
-        system.fault_at = column.fault_at;
+        system.fault = self.fault;
         if self.options.newton_solve == IdaNewtonSolve::System {
             system.elimination = Some(VelocityElimination::new(
                 column.model,

@@ -5,6 +5,7 @@ pub mod auto;
 pub mod cvode;
 mod driver;
 pub mod explicit;
+pub mod fault;
 pub mod ida;
 pub mod instability;
 pub mod material;

@@ -43,7 +43,8 @@ pub enum SolveError {
         /// What the callbacks last reported, if anything (starts with "; ").
         detail: String,
     },
-    /// A fault injected on purpose ([`crate::discretisation::Column::fault_at`]).
+    /// A fault injected on purpose, by the tests of the failure path
+    /// ([`super::fault::InjectedFault`]).
     #[error("{message}")]
     Injected {
         /// What was injected, and when.

@@ -43,13 +43,13 @@ pub fn h_at(r: &RunRecord, t: f64) -> f64 {
         .1
 }
 
-/// Waits up to 60 s for `file` to appear while `child` is still running (a child that ends
-/// first fails the test: it finished before writing `file`).
+/// Waits for `file` to appear while `child` is still running (a child that ends first fails
+/// the test: it finished before writing `file`); the bound of 300 s only ends a hung test.
 pub fn wait_for_file(child: &mut std::process::Child, file: &std::path::Path) {
     let start = std::time::Instant::now();
     while !file.exists() {
         assert!(
-            start.elapsed() < std::time::Duration::from_secs(60),
+            start.elapsed() < std::time::Duration::from_secs(300),
             "no {} written",
             file.display()
         );
@@ -59,6 +59,74 @@ pub fn wait_for_file(child: &mut std::process::Child, file: &std::path::Path) {
             file.display()
         );
         std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// The start of the line a run given the hidden `--pause-after-step K` prints on stderr once it
+/// has taken K steps (and written any checkpoint due there); it then waits for a stop signal.
+pub const PAUSED: &str = "paused after step";
+
+/// A running program, paused by `--pause-after-step`: the tests of signals send theirs on the
+/// program's own word, so that where it stops is a step count, never the machine's speed.
+pub struct Paused {
+    /// The program.
+    pub child: std::process::Child,
+    stderr: std::io::BufReader<std::process::ChildStderr>,
+    /// Its stderr up to and including the line that says it paused.
+    pub before: String,
+}
+
+/// Reads `child`'s stderr (piped) until it says it paused; a program that ends first fails the
+/// test with what it wrote. (No clock: a program that neither pauses nor ends hangs the test,
+/// as any hung program does.)
+pub fn until_paused(mut child: std::process::Child) -> Paused {
+    use std::io::BufRead;
+    let mut stderr = std::io::BufReader::new(child.stderr.take().expect("a piped stderr"));
+    let mut before = String::new();
+    loop {
+        let mut line = String::new();
+        if stderr.read_line(&mut line).unwrap() == 0 {
+            let status = child.wait().unwrap();
+            panic!("ended ({status}) before it paused: {before}");
+        }
+        before.push_str(&line);
+        if line.starts_with(PAUSED) {
+            return Paused {
+                child,
+                stderr,
+                before,
+            };
+        }
+    }
+}
+
+impl Paused {
+    /// Sends signal `name` (e.g. "TERM") `times` times, then waits for the program: its exit
+    /// code and its whole stderr.
+    pub fn signal_times(mut self, name: &str, times: usize) -> (Option<i32>, String) {
+        use std::io::Read;
+        for _ in 0..times {
+            let sent = std::process::Command::new("kill")
+                .args([&format!("-{name}"), &self.child.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(sent.success());
+        }
+        let mut err = self.before;
+        self.stderr.read_to_string(&mut err).unwrap();
+        let status = self.child.wait().unwrap();
+        (status.code(), err)
+    }
+
+    /// Sends signal `name` (e.g. "TERM") once: [`Self::signal_times`].
+    pub fn signal(self, name: &str) -> (Option<i32>, String) {
+        self.signal_times(name, 1)
+    }
+
+    /// Kills the program (SIGKILL) and waits for it.
+    pub fn kill(mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
     }
 }
 
