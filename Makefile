@@ -14,11 +14,12 @@ run: build
 	./target/release/gelcollapse run --out $(OUT)
 
 ## test: the whole test suite (what CI runs): every Rust test, the SUNDIALS wrapper under valgrind,
-## then the Python package's tests; all on one build of the dependencies (the test profile)
+## then the Python package's tests; all on one build of the dependencies (the test profile).
+## The feature `comparisons` (Cargo.toml) adds the paths that tests and benches compare with.
 test: deps
-	cargo test --all-targets
-	cargo test --doc
-	PROFILE=test scripts/valgrind-check.sh
+	cargo test --all-targets --features comparisons
+	cargo test --doc --features comparisons
+	PROFILE=test FEATURES=comparisons scripts/valgrind-check.sh
 	PROFILE=dev scripts/python-setup.sh
 	GELCOLLAPSE_BIN=target/debug/gelcollapse python/.venv/bin/python -m pytest -q python/tests
 
@@ -50,6 +51,7 @@ bench: build
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --all-targets -- -D warnings
+	cargo clippy --all-targets --features comparisons -- -D warnings
 	cargo clippy -p gelcollapse-python -- -D warnings
 
 clean:

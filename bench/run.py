@@ -66,7 +66,7 @@ def build(tmp: Path) -> dict[str, Path]:
     for attempt in range(6):
         r = subprocess.run(
             ["cargo", "bench", "--no-run", "--bench", "solvers", "--bench", "kernels",
-             "--message-format=json"],
+             "--features", "comparisons", "--message-format=json"],
             cwd=REPO, capture_output=True, text=True)
         exes = {}
         for line in r.stdout.splitlines():

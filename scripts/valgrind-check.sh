@@ -14,7 +14,10 @@
 # check reuses the dependencies `cargo test` has just built instead of building them a second
 # time (minutes of CI). Both profiles are optimised, so valgrind sees the same code paths.
 #
-# Usage: [PROFILE=release|test] scripts/valgrind-check.sh [--cli] [cells] [t_end]
+# FEATURES (optional) are the crate features to build with: `make test` passes those of its
+# `cargo test`, so that the library is not compiled a second time for other features.
+#
+# Usage: [PROFILE=release|test] [FEATURES=...] scripts/valgrind-check.sh [--cli] [cells] [t_end]
 #        (about 30 s once the dependencies are built)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,6 +26,8 @@ if [ "${1:-}" = "--cli" ]; then cli=1; shift; fi
 cells="${1:-100}"
 t_end="${2:-0.5}"
 profile="${PROFILE:-release}"
+features=()
+if [ -n "${FEATURES:-}" ]; then features=(--features "$FEATURES"); fi
 case "$profile" in
   release) dir=release ;;
   test | dev) dir=debug ;;  # both write to target/debug
@@ -34,13 +39,13 @@ out="$(mktemp -d)"
 trap 'rm -rf "$log" "$out"' EXIT
 set +e
 if [ "$cli" = 1 ]; then
-  cargo build --profile "$profile" --bin gelcollapse || exit 1
+  cargo build --profile "$profile" "${features[@]}" --bin gelcollapse || exit 1
   bin="${CARGO_TARGET_DIR:-target}/$dir/gelcollapse"
   valgrind --leak-check=full --num-callers=40 --error-exitcode=99 \
     --suppressions=scripts/valgrind-fonts.supp \
     "$bin" run --cells "$cells" --t-end "$t_end" --no-progress --out "$out/run" >/dev/null 2>"$log"
 else
-  cargo build --profile "$profile" --example ida_default || exit 1
+  cargo build --profile "$profile" "${features[@]}" --example ida_default || exit 1
   bin="${CARGO_TARGET_DIR:-target}/$dir/examples/ida_default"
   valgrind --leak-check=full --show-leak-kinds=definite,indirect \
     --errors-for-leak-kinds=definite,indirect --error-exitcode=99 \

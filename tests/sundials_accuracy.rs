@@ -211,6 +211,7 @@ fn tightening_rtol_by_100_reduces_the_error_at_least_tenfold() {
 /// profiles within the time error of rtol 1e-8, colloid volume to round-off, and the reason for
 /// it, a setup every several steps instead of one per step (measured at N = 1000 to t = 4 t_s:
 /// 248 setups in 3013 steps, against 3263 in 3258).
+#[cfg(feature = "comparisons")]
 #[test]
 fn ida_with_the_velocities_eliminated_agrees_with_the_band_jacobian_and_reuses_its_setups() {
     let cells = 400;

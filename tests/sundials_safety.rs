@@ -189,10 +189,13 @@ fn run_cvode(fault: Fault, after: usize, linear: CvodeLinearSolver) -> Result<f6
 #[test]
 fn band_widths_beyond_the_order_are_solved() {
     for w in [1, 2] {
-        for debian in [false, true] {
+        // Debian's own band-matrix operations too, where the build can switch to them.
+        for debian in [false, cfg!(feature = "comparisons")] {
+            #[cfg(feature = "comparisons")]
             gelcollapse::sundials::matrix::use_debian_matrix_kernels(debian);
             let linear = CvodeLinearSolver::BandDq { mu: w, ml: w };
             let y = run_cvode(Fault::Panic, usize::MAX, linear);
+            #[cfg(feature = "comparisons")]
             gelcollapse::sundials::matrix::use_debian_matrix_kernels(false);
             let y = y.unwrap();
             assert!(

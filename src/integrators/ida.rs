@@ -28,7 +28,8 @@ use crate::sundials::{
 /// IDA on the column. Its defaults ([`Self::new`]: algebraic variables out of the error test,
 /// no constraints, the Newton systems solved with the velocities eliminated and IDA's reuse of
 /// its setups, IDA's Newton settings) were chosen by the measurements in `docs/performance.md`;
-/// [`Self::with_band_jacobian`] is the band LU of the analytic Jacobian at every step.
+/// `with_band_jacobian` (feature `comparisons`) is the band LU of the analytic Jacobian at
+/// every step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IdaSolver {
     /// Scalar relative tolerance.
@@ -110,27 +111,29 @@ impl IdaSolver {
                 newton_solve: IdaNewtonSolve::System,
                 ..IdaOptions::default()
             },
-            ..Self::with_band_jacobian(rtol, atol)
+            rtol,
+            atol,
+            max_steps: 10_000_000,
+            constraints: false,
+            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
+            fault: None,
         }
     }
 
     /// The band LU of the analytic Jacobian at every step, velocity tolerance `atol`: the
-    /// default before the elimination (docs/performance.md), for comparisons.
+    /// default before the elimination (docs/performance.md), kept for comparisons with it
+    /// (benches/solvers.rs, tests/sundials_accuracy.rs; feature `comparisons`).
+    #[cfg(feature = "comparisons")]
     pub fn with_band_jacobian(rtol: f64, atol: f64) -> Self {
         Self {
-            rtol,
-            atol,
             velocity_atol: atol,
             velocity_atol_exponent: 0.0,
-            max_steps: 10_000_000,
-            constraints: false,
-            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
             options: IdaOptions {
                 suppress_alg: true,
                 jacobian_every_step: true,
                 ..IdaOptions::default()
             },
-            fault: None,
+            ..Self::new(rtol, atol)
         }
     }
 }
@@ -670,6 +673,7 @@ mod tests {
         assert_eq!(s.velocity_atol_on(100_000), MAX_VELOCITY_ATOL);
         // A run's own atol above the cap is kept; the band path does not scale.
         assert_eq!(IdaSolver::new(1e-2, 1e-2).velocity_atol_on(100_000), 1e-2);
+        #[cfg(feature = "comparisons")]
         assert_eq!(
             IdaSolver::with_band_jacobian(1e-6, 1e-10).velocity_atol_on(4000),
             1e-10

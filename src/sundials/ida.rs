@@ -10,6 +10,7 @@ use super::error::{check, Module, SundialsError};
 use super::ffi;
 use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
+#[cfg(any(feature = "comparisons", feature = "newton-trace"))]
 use super::newton::{NewtonOptions, NewtonSolver};
 use super::nvector::NVector;
 use super::solver_memory::{checked, init_roots, Core, SolverMem, StepOutcome, UserBox, IDA};
@@ -57,8 +58,10 @@ pub struct IdaOptions {
     pub max_order: Option<i32>,
     /// Evaluate the Jacobian (and factor the Newton matrix) at the start of every step instead
     /// of reusing it until cj changes by `delta_cj_lsetup` or a Newton iteration fails. IDA has
-    /// no option for this: a Newton solver of our own ([`super::newton`], SUNDIALS' inside) is
-    /// attached with IDASetNonlinearSolver and asks for a linear-solver setup at every solve.
+    /// no option for this: a Newton solver of our own (`src/sundials/newton.rs`, SUNDIALS'
+    /// inside) is attached with IDASetNonlinearSolver and asks for a linear-solver setup at
+    /// every solve. Only for comparisons with the default (feature `comparisons`).
+    #[cfg(feature = "comparisons")]
     pub jacobian_every_step: bool,
     /// Which band LU factors the Newton matrix.
     pub band_lu: BandFactorisation,
@@ -80,6 +83,55 @@ pub enum IdaNewtonSolve {
     /// ([`LinearSolver::system`]); IDA decides when to set up, and its scaling of the solution
     /// for a changed cj is left to the system (IDASetLinearSolutionScaling off).
     System,
+}
+
+/// IDA's Newton solver of our own, where the options ask for one: a setup at every solve
+/// (`jacobian_every_step`) or a trace of the iterations (`newton_trace`); None: IDA's own.
+#[cfg(any(feature = "comparisons", feature = "newton-trace"))]
+fn own_newton(
+    ctx: &Rc<Context>,
+    y: &NVector,
+    options: &IdaOptions,
+) -> Result<Option<NewtonSolver>, SundialsError> {
+    #[cfg(feature = "comparisons")]
+    let every_step = options.jacobian_every_step;
+    #[cfg(not(feature = "comparisons"))]
+    let every_step = false;
+    #[cfg(feature = "newton-trace")]
+    let traced = options.newton_trace.is_some();
+    #[cfg(not(feature = "newton-trace"))]
+    let traced = false;
+    if !(every_step || traced) {
+        return Ok(None);
+    }
+    let options = NewtonOptions {
+        setup_every_solve: every_step,
+        #[cfg(feature = "newton-trace")]
+        trace: options.newton_trace.clone(),
+    };
+    NewtonSolver::new(ctx, y, &options).map(Some)
+}
+
+/// Without the features that use one, IDA always keeps its own Newton solver.
+#[cfg(not(any(feature = "comparisons", feature = "newton-trace")))]
+fn own_newton(
+    _ctx: &Rc<Context>,
+    _y: &NVector,
+    _options: &IdaOptions,
+) -> Result<Option<NewtonSolver>, SundialsError> {
+    Ok(None)
+}
+
+/// No Newton solver of our own exists in this build (see [`own_newton`]).
+#[cfg(not(any(feature = "comparisons", feature = "newton-trace")))]
+#[derive(Debug)]
+enum NewtonSolver {}
+
+#[cfg(not(any(feature = "comparisons", feature = "newton-trace")))]
+impl NewtonSolver {
+    fn raw(&self) -> ffi::SUNNonlinearSolver {
+        match *self {}
+    }
 }
 
 /// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear
@@ -129,20 +181,7 @@ impl<S: DaeSystem> Ida<S> {
             Some(c) => Some(NVector::from_slice(&ctx, c)?),
             None => None,
         };
-        #[cfg(feature = "newton-trace")]
-        let traced = cfg.options.newton_trace.is_some();
-        #[cfg(not(feature = "newton-trace"))]
-        let traced = false;
-        let nls = if cfg.options.jacobian_every_step || traced {
-            let options = NewtonOptions {
-                setup_every_solve: cfg.options.jacobian_every_step,
-                #[cfg(feature = "newton-trace")]
-                trace: cfg.options.newton_trace.clone(),
-            };
-            Some(NewtonSolver::new(&ctx, &y, &options)?)
-        } else {
-            None
-        };
+        let nls = own_newton(&ctx, &y, &cfg.options)?;
         // Last, so that it drops first on any early return below.
         // SAFETY: IDACreate's memory, freed by IDAFree.
         let mem = unsafe { SolverMem::new(ffi::IDACreate(ctx.raw()), ffi::IDAFree, "IDACreate")? };

@@ -5,16 +5,29 @@ use super::error::{null_error, SundialsError};
 use super::ffi;
 use crate::kernels::band_matrix_ops;
 use std::rc::Rc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Whether new band matrices use Debian's operations instead of [`band_matrix_ops`]'s compiled
-/// ones (same results bit for bit; for benchmarks, `benches/solvers.rs`).
-static DEBIAN_KERNELS: AtomicBool = AtomicBool::new(false);
+#[cfg(feature = "comparisons")]
+thread_local! {
+    /// Whether new band matrices of this thread use Debian's operations instead of
+    /// [`band_matrix_ops`]'s compiled ones (same results bit for bit).
+    static DEBIAN_KERNELS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
 
-/// Makes every band matrix created from now on use Debian's libsundials-sunmatrixband
-/// operations (`true`) or this crate's ([`band_matrix_ops`], the default, `false`).
+/// Makes every band matrix this thread creates from now on use Debian's
+/// libsundials-sunmatrixband operations (`true`) or this crate's ([`band_matrix_ops`], the
+/// default, `false`). Only for comparisons of the two (`benches/solvers.rs`, a test of band
+/// widths; feature `comparisons`).
+#[cfg(feature = "comparisons")]
 pub fn use_debian_matrix_kernels(yes: bool) {
-    DEBIAN_KERNELS.store(yes, Ordering::Relaxed);
+    DEBIAN_KERNELS.with(|d| d.set(yes));
+}
+
+/// Whether a new band matrix takes Debian's operations ([`use_debian_matrix_kernels`]).
+fn debian_kernels() -> bool {
+    #[cfg(feature = "comparisons")]
+    return DEBIAN_KERNELS.with(std::cell::Cell::get);
+    #[cfg(not(feature = "comparisons"))]
+    false
 }
 
 /// Owns one `SUNBandMatrix` of order n with half-bandwidths mu (upper) and ml (lower).
@@ -32,7 +45,7 @@ impl BandMatrix {
             mu as ffi::sunindextype,
             ml as ffi::sunindextype,
         );
-        let raw = if DEBIAN_KERNELS.load(Ordering::Relaxed) {
+        let raw = if debian_kernels() {
             // SAFETY: plain constructor; the result is owned by the returned struct.
             unsafe { ffi::SUNBandMatrix(n, mu, ml, ctx.raw()) }
         } else {

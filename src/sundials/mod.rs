@@ -17,8 +17,9 @@
 //!   that SUNDIALS' difference quotients perturb owned here.
 //! - [`ida`], [`cvode`]: the integrators, on what they share in `solver_memory` (the owner of
 //!   the integrator memory, the user data, flag decoding).
-//! - `newton`: IDA's Newton solver as a SUNNonlinearSolver of our own (public API), which
-//!   forces a Jacobian per step; `newton_trace` (feature `newton-trace`) traces its iterations.
+//! - `newton` (features `comparisons` and `newton-trace` only): IDA's Newton solver as a
+//!   SUNNonlinearSolver of our own (public API), which forces a Jacobian per step for
+//!   comparisons with the default; `newton_trace` (feature `newton-trace`) traces its iterations.
 //! - [`linsol`] plugs [`crate::linalg::BandLu`] in as a custom `SUNLinearSolver` (public API).
 //!
 //! What is not wrapping lives elsewhere: the compiled re-implementations of SUNDIALS' serial
@@ -34,6 +35,7 @@ pub mod error;
 pub mod ida;
 pub mod linsol;
 pub mod matrix;
+#[cfg(any(feature = "comparisons", feature = "newton-trace"))]
 mod newton;
 #[cfg(feature = "newton-trace")]
 mod newton_trace;
@@ -50,6 +52,7 @@ pub use error::SundialsError;
 pub use ida::{Ida, IdaConfig, IdaNewtonSolve, IdaOptions};
 pub use linsol::BandFactorisation;
 pub use matrix::BandMut;
+#[cfg(any(feature = "comparisons", feature = "newton-trace"))]
 pub use newton::NewtonOptions;
 pub use solver_memory::{OneStep, StepOutcome};
 

@@ -5,17 +5,29 @@ use super::error::{null_error, SundialsError};
 use super::ffi;
 use crate::kernels::vector_ops;
 use std::rc::Rc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Whether new vectors use Debian's serial operations instead of [`vector_ops`]'s compiled
-/// Rust ones (same results bit for bit; for benchmarks, `benches/solvers.rs`).
-static DEBIAN_KERNELS: AtomicBool = AtomicBool::new(false);
+#[cfg(feature = "comparisons")]
+thread_local! {
+    /// Whether new vectors of this thread use Debian's serial operations instead of
+    /// [`vector_ops`]'s compiled Rust ones (same results bit for bit).
+    static DEBIAN_KERNELS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
 
-/// Makes every vector created from now on use the serial operations of Debian's
+/// Makes every vector this thread creates from now on use the serial operations of Debian's
 /// libsundials-nvecserial (`true`) or this crate's ([`vector_ops`], the default, `false`).
-/// Vectors that exist keep theirs, and so do the integrators' clones of them.
+/// Vectors that exist keep theirs, and so do the integrators' clones of them. Only for
+/// comparisons of the two (`benches/solvers.rs`; feature `comparisons`).
+#[cfg(feature = "comparisons")]
 pub fn use_debian_vector_kernels(yes: bool) {
-    DEBIAN_KERNELS.store(yes, Ordering::Relaxed);
+    DEBIAN_KERNELS.with(|d| d.set(yes));
+}
+
+/// Whether a new vector takes Debian's operations ([`use_debian_vector_kernels`]).
+fn debian_kernels() -> bool {
+    #[cfg(feature = "comparisons")]
+    return DEBIAN_KERNELS.with(std::cell::Cell::get);
+    #[cfg(not(feature = "comparisons"))]
+    false
 }
 
 /// Owns one serial `N_Vector`.
@@ -30,7 +42,7 @@ impl NVector {
     /// A serial vector holding a copy of `values`.
     pub fn from_slice(ctx: &Rc<Context>, values: &[f64]) -> Result<Self, SundialsError> {
         let len = values.len();
-        let raw = if DEBIAN_KERNELS.load(Ordering::Relaxed) {
+        let raw = if debian_kernels() {
             // SAFETY: creates a vector of `len` reals owned by the returned struct.
             unsafe { ffi::N_VNew_Serial(len as ffi::sunindextype, ctx.raw()) }
         } else {
