@@ -58,7 +58,13 @@ fn the_reference_lists_every_command_and_flag() {
         }
     }
     // Hidden flags stay out; the exit codes are the program's.
-    assert!(!text.contains("inject-fault-at"));
+    for hidden in [
+        "inject-fault-at",
+        "checkpoint-every-steps",
+        "pause-after-step",
+    ] {
+        assert!(!text.contains(hidden), "{hidden}");
+    }
     assert!(text.contains("| 2 | bad input"), "{text}");
     assert!(text.contains("130 (SIGINT)"), "{text}");
 }

@@ -171,6 +171,24 @@ fn an_injected_fault_stops_every_solver_at_its_time() {
     }
 }
 
+#[test]
+fn an_injected_fault_stops_a_material_grid_run_too() {
+    // The fault wraps the integrator, so the material grid meets it as well (it ignored the
+    // fault while the fault lived in the fixed grid's column).
+    let (_dir, out) = common::temp_out("run");
+    common::gelcollapse()
+        .args([
+            "run", "--grid", "material", "--cells", "400", "--t-end", "1",
+        ])
+        .args(["--inject-fault-at", "0.3", "--out", out.to_str().unwrap()])
+        .assert()
+        .exits_saying_all(1, &["injected fault at t = ", "--inject-fault-at 0.3"]);
+    let s = common::read_json(&out.join("summary.json"));
+    assert_eq!(s["results"]["status"], "failed");
+    let reached = s["results"]["t_reached"].as_f64().unwrap();
+    assert!((0.3..0.4).contains(&reached), "{reached}");
+}
+
 /// phi_min and relative mass error of CVODE on the default case (N = 1000, rtol 1e-8, atol
 /// 1e-10) to t = 200 t_s, with or without its positivity settings.
 fn cvode_default_to_200(positivity: bool) -> (f64, f64, f64) {
