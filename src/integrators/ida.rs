@@ -11,6 +11,7 @@
 //! phi_top - phi0/2 (decreasing), locates the delay time T_d.
 
 use super::driver::{self, Progress, Stepper};
+use super::fault::InjectedFault;
 use super::packing_gap::{self, GapWeights};
 use super::{Failure, Integrator, SolveError, SolverStats, Span};
 use crate::discretisation::column::delay_indicator;
@@ -27,7 +28,8 @@ use crate::sundials::{
 /// IDA on the column. Its defaults ([`Self::new`]: algebraic variables out of the error test,
 /// no constraints, the Newton systems solved with the velocities eliminated and IDA's reuse of
 /// its setups, IDA's Newton settings) were chosen by the measurements in `docs/performance.md`;
-/// [`Self::with_band_jacobian`] is the band LU of the analytic Jacobian at every step.
+/// `with_band_jacobian` (feature `comparisons`) is the band LU of the analytic Jacobian at
+/// every step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct IdaSolver {
     /// Scalar relative tolerance.
@@ -57,6 +59,9 @@ pub struct IdaSolver {
     /// only for benchmarks. `newton_trace` (feature `newton-trace`) traces every Newton
     /// iteration (src/sundials/newton_trace.rs).
     pub options: IdaOptions,
+    /// Test-only fault injection: the residual fails, fatally, at every t >= the fault's time
+    /// ([`super::fault`]); None in every real run.
+    pub fault: Option<InjectedFault>,
 }
 
 /// The velocities' absolute tolerance [v_s] with the velocities eliminated from the Newton
@@ -107,26 +112,29 @@ impl IdaSolver {
                 newton_solve: IdaNewtonSolve::System,
                 ..IdaOptions::default()
             },
-            ..Self::with_band_jacobian(rtol, atol)
+            rtol,
+            atol,
+            max_steps: 10_000_000,
+            constraints: false,
+            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
+            fault: None,
         }
     }
 
     /// The band LU of the analytic Jacobian at every step, velocity tolerance `atol`: the
-    /// default before the elimination (docs/performance.md), for comparisons.
+    /// default before the elimination (docs/performance.md), kept for comparisons with it
+    /// (benches/solvers.rs, tests/sundials_accuracy.rs; feature `comparisons`).
+    #[cfg(feature = "comparisons")]
     pub fn with_band_jacobian(rtol: f64, atol: f64) -> Self {
         Self {
-            rtol,
-            atol,
             velocity_atol: atol,
             velocity_atol_exponent: 0.0,
-            max_steps: 10_000_000,
-            constraints: false,
-            packing_gap_fraction: Some(packing_gap::DEFAULT_GAP_FRACTION),
             options: IdaOptions {
                 suppress_alg: true,
                 jacobian_every_step: true,
                 ..IdaOptions::default()
             },
+            ..Self::new(rtol, atol)
         }
     }
 }
@@ -158,8 +166,8 @@ pub struct ColumnDae {
     v: Vec<f64>,
     scratch: ResidualScratch,
     rejected: u64,
-    /// Fault injection ([`Column::fault_at`]).
-    fault_at: Option<f64>,
+    /// Fault injection ([`IdaSolver::fault`]).
+    fault: Option<InjectedFault>,
     /// The error weights, where IDA's own are replaced ([`IdaSolver::packing_gap_fraction`]).
     weights: Option<GapWeights>,
     /// The Newton solve with the velocities eliminated, where IDA hands the Newton systems to
@@ -191,7 +199,7 @@ impl ColumnDae {
             v: vec![0.0; grid.faces()],
             scratch: ResidualScratch::new(&grid),
             rejected: 0,
-            fault_at: None,
+            fault: None,
             weights: None,
             elimination: None,
             linearised: false,
@@ -231,10 +239,8 @@ pub(crate) fn recoverable(e: StateError) -> CallbackError {
 
 impl DaeSystem for ColumnDae {
     fn residual(&mut self, t: f64, y: &[f64], yp: &[f64], r: &mut [f64]) -> CallbackResult {
-        if let Some(at) = self.fault_at.filter(|&at| t >= at) {
-            return Err(CallbackError::Fatal(format!(
-                "injected fault at t = {t} t_s (--inject-fault-at {at})"
-            )));
+        if let Some(message) = self.fault.and_then(|f| f.due(t)) {
+            return Err(CallbackError::Fatal(message));
         }
         self.admit(y)?;
         let scratch = &mut self.scratch;
@@ -612,7 +618,7 @@ impl IdaSolver {
             options: self.options.clone(),
         };
         let mut system = ColumnDae::with_transport(column.model, column.grid, column.transport());
-        system.fault_at = column.fault_at;
+        system.fault = self.fault;
         if self.options.newton_solve == IdaNewtonSolve::System {
             system.elimination = Some(VelocityElimination::new(
                 column.model,
@@ -668,6 +674,7 @@ mod tests {
         assert_eq!(s.velocity_atol_on(100_000), MAX_VELOCITY_ATOL);
         // A run's own atol above the cap is kept; the band path does not scale.
         assert_eq!(IdaSolver::new(1e-2, 1e-2).velocity_atol_on(100_000), 1e-2);
+        #[cfg(feature = "comparisons")]
         assert_eq!(
             IdaSolver::with_band_jacobian(1e-6, 1e-10).velocity_atol_on(4000),
             1e-10

@@ -6,6 +6,7 @@ pub mod cvode;
 mod driver;
 pub mod explicit;
 mod explicit_run;
+pub mod fault;
 pub mod ida;
 pub mod instability;
 pub mod material;
