@@ -507,6 +507,12 @@ pub struct KrylovWork {
     a: Vec<Vec<Cx>>,
     rot: Vec<(Cx, Cx)>,
     eig: Vec<(f64, f64)>,
+    /// The limiting Ritz vector of the last estimate (real part plus imaginary part, over all
+    /// cells; empty before the first), a start for [`krylov_limit_warm`].
+    ritz: Vec<f64>,
+    /// Inverse iteration's matrix and vector for the Ritz vector.
+    lu: Vec<Vec<Cx>>,
+    y: Vec<Cx>,
 }
 
 impl KrylovWork {
@@ -523,6 +529,9 @@ impl KrylovWork {
             a: vec![vec![Cx::default(); m]; m],
             rot: vec![(Cx::default(), Cx::default()); m],
             eig: Vec::with_capacity(m),
+            ritz: Vec::with_capacity(cells),
+            lu: vec![vec![Cx::default(); m]; m],
+            y: vec![Cx::default(); m],
         }
     }
 }
@@ -536,6 +545,42 @@ pub fn krylov_limit(
     phi: &[f64],
     work: &mut KrylovWork,
 ) -> (f64, (f64, f64)) {
+    arnoldi_limit(lin, phi, work, KRYLOV_DIM, false)
+}
+
+/// Arnoldi steps of a refresh started from the previous estimate's limiting Ritz vector
+/// ([`krylov_limit_warm`]).
+pub const KRYLOV_WARM_DIM: usize = 20;
+/// The fraction of a warm-started estimate's limit that the step rule takes for the limit
+/// (below the full estimate of [`krylov_limit`] at every forced refresh measured: warm / full
+/// at most 1.033, docs/explicit-stability.md section 5).
+pub const KRYLOV_WARM_SAFETY: f64 = 0.95;
+/// The oldest estimate [steps] whose Ritz vector starts a forced refresh
+/// ([`krylov_limit_warm`]); an older one starts a full estimate (after 320-1728 steps the warm
+/// estimate was up to 1.21x the full one, within 200 steps at most 1.033x).
+pub const WARM_MAX_AGE: u32 = 200;
+
+/// [`krylov_limit`] in [`KRYLOV_WARM_DIM`] Arnoldi steps from a start that adds to the fixed
+/// pseudo-random one (of equal norm) the limiting Ritz vector of the previous estimate made
+/// with `work` (its real plus imaginary part, restricted to the cells occupied now), or the
+/// fixed start alone when there is none. The previous limiting mode then converges within a
+/// few steps, the other modes as in a fresh run of that many steps. No allocation.
+pub fn krylov_limit_warm(
+    lin: &mut Linearisation,
+    phi: &[f64],
+    work: &mut KrylovWork,
+) -> (f64, (f64, f64)) {
+    let warm = work.ritz.len() == phi.len();
+    arnoldi_limit(lin, phi, work, KRYLOV_WARM_DIM, warm)
+}
+
+fn arnoldi_limit(
+    lin: &mut Linearisation,
+    phi: &[f64],
+    work: &mut KrylovWork,
+    max_dim: usize,
+    warm: bool,
+) -> (f64, (f64, f64)) {
     let n = phi.len();
     let KrylovWork {
         occ,
@@ -547,11 +592,14 @@ pub fn krylov_limit(
         a,
         rot,
         eig,
+        ritz,
+        lu,
+        y,
     } = work;
     occ.clear();
     occ.extend((0..n).filter(|&k| phi[k] >= super::volume_balance::PHI_CARRIED));
     let m_occ = occ.len();
-    let dim = KRYLOV_DIM.min(m_occ);
+    let dim = max_dim.min(KRYLOV_DIM).min(m_occ);
     if dim == 0 {
         return (f64::INFINITY, (0.0, 0.0));
     }
@@ -564,6 +612,17 @@ pub fn krylov_limit(
     }
     let norm = basis[0][..m_occ].iter().map(|x| x * x).sum::<f64>().sqrt();
     basis[0][..m_occ].iter_mut().for_each(|x| *x /= norm);
+    if warm {
+        let r2 = occ.iter().map(|&k| ritz[k] * ritz[k]).sum::<f64>();
+        if r2 > 0.0 && r2.is_finite() {
+            let s = 1.0 / r2.sqrt();
+            for (x, &k) in basis[0][..m_occ].iter_mut().zip(occ.iter()) {
+                *x += s * ritz[k];
+            }
+            let norm = basis[0][..m_occ].iter().map(|x| x * x).sum::<f64>().sqrt();
+            basis[0][..m_occ].iter_mut().for_each(|x| *x /= norm);
+        }
+    }
     let mut k_dim = dim;
     for j in 0..dim {
         for (&k, &x) in occ.iter().zip(&basis[j][..m_occ]) {
@@ -629,7 +688,87 @@ pub fn krylov_limit(
             }
         }
     }
+    // The limiting Ritz vector V y, (H - theta) y = 0, for the next warm start.
+    ritz.clear();
+    if best.0.is_finite() && ritz_coefficients(h, k_dim, Cx(best.1 .0, best.1 .1), lu, y) {
+        ritz.resize(n, 0.0);
+        for (q, c) in basis.iter().zip(y.iter()).take(k_dim) {
+            let c = c.0 + c.1;
+            for (&k, &x) in occ.iter().zip(&q[..m_occ]) {
+                ritz[k] += c * x;
+            }
+        }
+    }
     best
+}
+
+/// The eigenvector `y` (first `k` entries) of the leading k x k block of the Hessenberg matrix
+/// `h` for its eigenvalue `theta`: two steps of inverse iteration with a shift 1e-10 |theta|
+/// off it, Gaussian elimination with partial pivoting (a Hessenberg matrix: one row exchange
+/// candidate per column). False if it failed (a zero or non-finite vector).
+#[allow(clippy::needless_range_loop)] // rows and columns of the small dense block
+fn ritz_coefficients(
+    h: &[Vec<f64>],
+    k: usize,
+    theta: Cx,
+    lu: &mut [Vec<Cx>],
+    y: &mut [Cx],
+) -> bool {
+    let shift = theta.add(Cx(1e-10 * theta.abs(), 0.0));
+    for i in 0..k {
+        for j in 0..k {
+            lu[i][j] = Cx(h[i][j], 0.0);
+        }
+        lu[i][i] = lu[i][i].sub(shift);
+    }
+    // Factor in place: for a Hessenberg matrix only row j + 1 lies below the pivot of column j;
+    // the exchanges are applied to the right-hand sides through `swapped`.
+    let mut swapped = [false; KRYLOV_DIM];
+    for j in 0..k.saturating_sub(1) {
+        if lu[j + 1][j].norm_sqr() > lu[j][j].norm_sqr() {
+            for c in j..k {
+                let (u, v) = (lu[j][c], lu[j + 1][c]);
+                lu[j][c] = v;
+                lu[j + 1][c] = u;
+            }
+            swapped[j] = true;
+        }
+        let p = lu[j][j];
+        if p.norm_sqr() == 0.0 {
+            continue;
+        }
+        let l = lu[j + 1][j].mul(p.conj()).scale(1.0 / p.norm_sqr());
+        lu[j + 1][j] = l;
+        for c in j + 1..k {
+            let u = lu[j][c];
+            lu[j + 1][c] = lu[j + 1][c].sub(l.mul(u));
+        }
+    }
+    y[..k].iter_mut().for_each(|x| *x = Cx(1.0, 0.0));
+    for _ in 0..2 {
+        for j in 0..k.saturating_sub(1) {
+            if swapped[j] {
+                y.swap(j, j + 1);
+            }
+            let l = lu[j + 1][j];
+            y[j + 1] = y[j + 1].sub(l.mul(y[j]));
+        }
+        for i in (0..k).rev() {
+            let mut acc = y[i];
+            for c in i + 1..k {
+                acc = acc.sub(lu[i][c].mul(y[c]));
+            }
+            let p = lu[i][i];
+            let p2 = p.norm_sqr().max(f64::MIN_POSITIVE);
+            y[i] = acc.mul(p.conj()).scale(1.0 / p2);
+        }
+        let norm = y[..k].iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return false;
+        }
+        y[..k].iter_mut().for_each(|c| *c = c.scale(1.0 / norm));
+    }
+    true
 }
 
 /// The dot product of `a` and `b` (same length) in eight independent partial sums, so that
@@ -971,8 +1110,21 @@ impl StepBound {
         cheap: f64,
         due: bool,
     ) {
+        // Between the scheduled refreshes (a change of R forced this one), within
+        // WARM_MAX_AGE steps of the last, the cheaper warm-started estimate.
+        let warm =
+            self.krylov_rate > 0.0 && self.since < self.interval && self.since <= WARM_MAX_AGE;
         self.lin.assemble(model, grid, phi, v);
-        let (limit, _) = krylov_limit(&mut self.lin, phi, &mut self.work);
+        let (limit, _) = if warm {
+            krylov_limit_warm(&mut self.lin, phi, &mut self.work)
+        } else {
+            krylov_limit(&mut self.lin, phi, &mut self.work)
+        };
+        let limit = if warm {
+            KRYLOV_WARM_SAFETY * limit
+        } else {
+            limit
+        };
         let rate = if limit.is_finite() && limit > 0.0 {
             1.0 / (KRYLOV_SAFETY * limit)
         } else {
@@ -1100,6 +1252,47 @@ mod tests {
                 got.to_bits(),
                 dot(&expected, &expected).to_bits(),
                 "n = {n}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_ritz_coefficients_are_eigenvectors_of_the_hessenberg_matrix() {
+        // A random 12 x 12 upper Hessenberg matrix (complex pairs among its eigenvalues): for
+        // each eigenvalue the inverse iteration's y has |H y - theta y| <= 1e-8 |theta| |y|.
+        let k = 12;
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let h: Vec<Vec<f64>> = (0..k)
+            .map(|i| {
+                (0..k)
+                    .map(|j| if i <= j + 1 { next() } else { 0.0 })
+                    .collect()
+            })
+            .collect();
+        let mut lu = vec![vec![Cx::default(); KRYLOV_DIM]; KRYLOV_DIM];
+        let mut y = vec![Cx::default(); KRYLOV_DIM];
+        let eig = hessenberg_eigenvalues(&h);
+        assert!(eig.iter().any(|e| e.1.abs() > 1e-3), "{eig:?}");
+        for &(re, im) in &eig {
+            let theta = Cx(re, im);
+            assert!(ritz_coefficients(&h, k, theta, &mut lu, &mut y));
+            let mut res = 0.0;
+            for (i, row) in h.iter().enumerate() {
+                let hy = row
+                    .iter()
+                    .zip(&y)
+                    .fold(Cx::default(), |acc, (&x, &c)| acc.add(c.scale(x)));
+                res += hy.sub(theta.mul(y[i])).norm_sqr();
+            }
+            assert!(
+                res.sqrt() <= 1e-8 * theta.abs().max(1.0),
+                "{theta:?}: {res:e}"
             );
         }
     }

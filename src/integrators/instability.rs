@@ -21,7 +21,7 @@ pub const STREAK: u32 = 20;
 /// The detector looks at every this many steps: the amplitude must have grown by at least
 /// `STEP_GAIN^EVERY` between each two looks, over `STREAK / EVERY` consecutive looks. (Its pass
 /// cost a tenth of a forward-Euler step at N = 1000; a look every second step halves that.)
-pub const EVERY: u32 = 2;
+pub const EVERY: u32 = 4;
 /// Overall growth of the alternating amplitude over the streak that fires the detector.
 pub const GAIN: f64 = 3.0;
 /// Growth of the amplitude in one step that counts towards the streak. At 3-5x the limit the
@@ -268,10 +268,16 @@ mod tests {
     }
 
     #[test]
-    fn looking_every_few_steps_fires_within_that_many_steps_of_every_step() {
+    fn looking_every_few_steps_fires_within_twice_that_many_steps_of_every_step() {
         // A sustained growth of g per step from step `onset` on, at every phase of the looks:
-        // the detector fires at most EVERY steps after the rule that looks at every step.
+        // the detector fires at most 2 EVERY - 1 steps after the rule that looks at every
+        // step: the interval between two looks in which the growth began holds up to
+        // EVERY - 1 steps of it but may not count (it must grow by STEP_GAIN^EVERY over the
+        // whole interval), so the streak may start up to EVERY - 1 steps late, and the look
+        // that fires comes up to EVERY steps after the step at which the growth reached GAIN.
+        // (Near STEP_GAIN per step both lags are met.)
         let phi = vec![0.5; 8];
+        let mut latest = 0;
         for g in [1.021f64, 1.03, 1.05, 1.2] {
             for onset in 0..2 * EVERY as usize + 1 {
                 let amps: Vec<f64> = (0..400usize)
@@ -284,12 +290,16 @@ mod tests {
                     d.observe(n as f64, n as u64, 1.0, &phi, &rate).map(|_| n)
                 });
                 let fired = fired.expect("the detector fires");
+                let late = 2 * EVERY as usize - 1;
                 assert!(
-                    fired <= reference + EVERY as usize,
+                    fired <= reference + late,
                     "g = {g}, onset {onset}: step {fired}, every-step rule {reference}"
                 );
+                latest = latest.max(fired.saturating_sub(reference));
             }
         }
+        // The first lag is real: near STEP_GAIN the detector is more than EVERY steps late.
+        assert!(latest > EVERY as usize, "at most {latest} steps late");
     }
 
     #[test]
