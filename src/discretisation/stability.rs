@@ -550,14 +550,14 @@ pub fn krylov_limit(
 
 /// Arnoldi steps of a refresh started from the previous estimate's limiting Ritz vector
 /// ([`krylov_limit_warm`]).
-pub const KRYLOV_WARM_DIM: usize = 20;
+pub const KRYLOV_WARM_DIM: usize = 16;
 /// The fraction of a warm-started estimate's limit that the step rule takes for the limit
 /// (below the full estimate of [`krylov_limit`] at every forced refresh measured: warm / full
-/// at most 1.033, docs/explicit-stability.md section 5).
+/// at most 1.034, docs/explicit-stability.md section 5).
 pub const KRYLOV_WARM_SAFETY: f64 = 0.95;
 /// The oldest estimate [steps] whose Ritz vector starts a forced refresh
 /// ([`krylov_limit_warm`]); an older one starts a full estimate (after 320-1728 steps the warm
-/// estimate was up to 1.21x the full one, within 200 steps at most 1.033x).
+/// estimate was up to 1.21x the full one, within 200 steps at most 1.034x).
 pub const WARM_MAX_AGE: u32 = 200;
 
 /// [`krylov_limit`] in [`KRYLOV_WARM_DIM`] Arnoldi steps from a start that adds to the fixed
