@@ -1027,7 +1027,9 @@ pub const KRYLOV_MIN_GAIN: f64 = 1.05;
 /// finds the Krylov rate at or above R (R sets the step, as in the linear collapse) doubles the
 /// interval whatever the change: a stale estimate there costs no stability, since min(R, .)
 /// is R; should R later rise above it, an estimate older than [`REFRESH_STEPS`] is refreshed
-/// before it is used.
+/// before it is used. A refresh forced by R within [`WARM_MAX_AGE`] steps of the last is
+/// warm-started ([`krylov_limit_warm`]) and its limit taken at [`KRYLOV_WARM_SAFETY`], at or
+/// below the full estimate's wherever compared.
 #[derive(Clone, Debug)]
 pub struct StepBound {
     lin: Linearisation,

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 pub const STREAK: u32 = 20;
 /// The detector looks at every this many steps: the amplitude must have grown by at least
 /// `STEP_GAIN^EVERY` between each two looks, over `STREAK / EVERY` consecutive looks. (Its pass
-/// cost a tenth of a forward-Euler step at N = 1000; a look every second step halves that.)
+/// cost a tenth of a forward-Euler step at N = 1000; a look every fourth step quarters that.)
 pub const EVERY: u32 = 4;
 /// Overall growth of the alternating amplitude over the streak that fires the detector.
 pub const GAIN: f64 = 3.0;
