@@ -172,8 +172,10 @@ def test_a_keyboard_interrupt_stops_a_fit_and_the_next_call_works(synthetic, pyt
         gc.fit(_start().replace(cells=2000), t, h, free=["phi0", "phi_m", "ell"], units="natural")
     elapsed = time.perf_counter() - t0
     timer.join()
-    # It stops at the next output time of the model run under way (30 in 4 t_s).
-    assert elapsed < 0.5 + 3.0, elapsed
+    # It stops at the next output time of the model run under way (30 in 4 t_s); uninterrupted,
+    # the fit takes minutes. The bound fails only if the interrupt waited for the fit to end,
+    # never on a slow or throttled machine.
+    assert elapsed < 60.0, elapsed
     s = gc.sensitivity(gc.Case(cells=50), t_end=0.5, times=[0.25, 0.5])
     assert s.scaled_sensitivity.shape == (2, 3)
 

@@ -2,7 +2,6 @@
 
 import _thread
 import json
-import os
 import subprocess
 import threading
 import time
@@ -150,25 +149,15 @@ def test_the_gil_is_released_while_a_run_solves():
     assert n > 100_000, n
 
 
-def test_two_threads_run_in_parallel_with_the_sequential_results():
+def test_two_threads_running_at_once_give_the_sequential_results():
+    # That the runs overlap (the GIL released) is checked without a clock by the test above.
     case = gc.Case(cells=400)
     kw = dict(solver="ida", t_end=2, rtol=1e-7)
-    gc.run(case, **kw)  # warm up
-    t0 = time.perf_counter()
     seq = [gc.run(case, **kw) for _ in range(2)]
-    sequential = time.perf_counter() - t0
-    t0 = time.perf_counter()
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda _: gc.run(case, **kw), range(2)))
-    parallel = time.perf_counter() - t0
     for a, b in zip(seq, results):
         assert np.array_equal(a.h, b.h) and np.array_equal(a.profiles, b.profiles)
-    # Two free cores: with the GIL released the pair takes about one run's time, not two. On a
-    # machine whose cores are busy with other work the ratio says nothing about the GIL (the test
-    # above checks that directly).
-    if (os.cpu_count() or 1) < 2 or os.getloadavg()[0] > 1.0:
-        pytest.skip(f"needs two idle cores (load average {os.getloadavg()[0]:.1f})")
-    assert parallel < 0.75 * sequential, (parallel, sequential)
 
 
 def test_a_keyboard_interrupt_stops_a_long_run_and_the_next_run_works(python_sigint):
@@ -176,10 +165,13 @@ def test_a_keyboard_interrupt_stops_a_long_run_and_the_next_run_works(python_sig
     t0 = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
-        gc.run(gc.Case(cells=4000), solver="ida", t_end=100, rtol=1e-9)
+        gc.run(gc.Case(cells=4000), solver="ida", t_end=1e4, rtol=1e-9)
     elapsed = time.perf_counter() - t0
     timer.join()
-    assert elapsed < 0.5 + 0.5, elapsed
+    # Uninterrupted, this run takes minutes; the interrupt stops it at its next step. The bound
+    # is loose on purpose: it fails only if the interrupt waited for the run to end, never on a
+    # slow or throttled machine.
+    assert elapsed < 60.0, elapsed
     r = gc.run(gc.Case(cells=50), solver="cvode", t_end=0.5)
     assert r.summary["results"]["status"] == "completed"
 
