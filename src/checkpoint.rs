@@ -95,17 +95,17 @@ pub struct Checkpoint {
     pub config: RunConfig,
     /// The run's output folder.
     pub out: PathBuf,
-    /// Time reached [t_s].
+    /// Time reached \[t_s\].
     pub t: f64,
-    /// Last step size [t_s].
+    /// Last step size \[t_s\].
     pub last_step: f64,
     /// Cell volume fractions at `t`.
     pub phi: Vec<f64>,
-    /// Face velocities at `t` (N+1) [v_s].
+    /// Face velocities at `t` (N+1) \[v_s\].
     pub v: Vec<f64>,
     /// d(phi)/dt at `t` [1/t_s] (of the material cells on the material grid).
     pub phi_dot: Vec<f64>,
-    /// On the material grid, the faces z_0..z_N of its cells at `t` [H].
+    /// On the material grid, the faces z_0..z_N of its cells at `t` \[H\].
     pub faces: Option<Vec<f64>>,
     /// Everything recorded up to `t`.
     pub trajectory: Trajectory,
@@ -251,7 +251,7 @@ impl Checkpoint {
 
     /// Reads and checks a checkpoint file. Its header is read and checked first: the layout
     /// version from the first 12 bytes, then the file's size against the one the header's own
-    /// cell count and counts announce ([`announced_len`]), so that no more is read into memory
+    /// cell count and counts announce (`announced_len`), so that no more is read into memory
     /// than a checkpoint of that run holds (a 2 GB file starting with the magic bytes took
     /// 2 GB before its version was looked at).
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {

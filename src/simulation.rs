@@ -26,7 +26,7 @@ pub struct SolverSettings {
     pub kind: SolverKind,
     /// Explicit: CFL number of the step rule dt = cfl / R (docs/explicit-stability.md, (B)).
     pub cfl: f64,
-    /// Explicit: fixed step [t_s]; overrides `cfl` when set.
+    /// Explicit: fixed step \[t_s\]; overrides `cfl` when set.
     pub dt: Option<f64>,
     /// SUNDIALS: relative tolerance.
     pub rtol: f64,
@@ -39,7 +39,7 @@ pub struct SolverSettings {
     /// explicit-stability.md).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub transport_only: bool,
-    /// Fault injection (every solver): the run fails from this time on [t_s]. Only for
+    /// Fault injection (every solver): the run fails from this time on \[t_s\]. Only for
     /// testing the failure path (hidden flag `--inject-fault-at`; [`crate::integrators::fault`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault_at: Option<f64>,
@@ -65,15 +65,15 @@ impl Default for SolverSettings {
 pub struct RunConfig {
     /// Physical and grid inputs.
     pub params: Params,
-    /// End time [t_s].
+    /// End time \[t_s\].
     pub t_end: f64,
-    /// Output times for profiles [t_s] (t_end is always added).
+    /// Output times for profiles \[t_s\] (t_end is always added).
     pub times: Vec<f64>,
     /// Backend and its settings.
     pub solver: SolverSettings,
 }
 
-/// Smallest end time and smallest positive output time [t_s] a run takes. SUNDIALS forms
+/// Smallest end time and smallest positive output time \[t_s\] a run takes. SUNDIALS forms
 /// products of two times (a step and the distance to the stop time); below about 1e-154 t_s
 /// (the square root of the smallest normal double) they underflow, and IDA and CVODE refuse to
 /// start ("tstop is behind current t", measured from 1e-200 t_s on), while the explicit solver's
@@ -273,7 +273,7 @@ pub struct RunRecord {
     pub mass_error: f64,
     /// The state reached (at `trajectory.t_last()`).
     pub final_phi: Vec<f64>,
-    /// On the material grid, its faces z_0..z_N [H] at `trajectory.t_last()`: the
+    /// On the material grid, its faces z_0..z_N \[H\] at `trajectory.t_last()`: the
     /// integrator's own state, from which a checkpoint continues the run.
     pub final_faces: Option<Vec<f64>>,
     /// The run stopped before t_end because its [`Monitor`] asked (a signal or a checkpoint),
@@ -283,7 +283,7 @@ pub struct RunRecord {
 
 /// Watches a run from outside (progress bar, checkpoint timer, signals) and may stop it.
 pub trait Monitor {
-    /// After every accepted step (and the initial state of a fresh run), at time `t` [t_s].
+    /// After every accepted step (and the initial state of a fresh run), at time `t` \[t_s\].
     fn on_step(&mut self, _t: f64, _phi: &[f64]) {}
     /// Asked before every step; `true` stops the run there ([`RunRecord::stopped`]).
     fn stop_requested(&mut self) -> bool {
@@ -307,11 +307,11 @@ pub struct RunState<'a> {
     pub config: &'a RunConfig,
     /// The model.
     pub model: Model,
-    /// Time reached [t_s].
+    /// Time reached \[t_s\].
     pub t: f64,
     /// The state at `t`.
     pub phi: &'a [f64],
-    /// On the material grid, its faces z_0..z_N at `t` [H].
+    /// On the material grid, its faces z_0..z_N at `t` \[H\].
     pub faces: Option<&'a [f64]>,
     /// Everything recorded up to `t`.
     pub trajectory: &'a Trajectory,
@@ -338,11 +338,11 @@ impl Monitor for Cancel<'_> {
 /// Where a continued run starts: the state, trajectory and statistics of its earlier part.
 #[derive(Clone, Debug)]
 pub struct Start {
-    /// Time reached [t_s].
+    /// Time reached \[t_s\].
     pub t: f64,
     /// The state at `t`.
     pub phi: Vec<f64>,
-    /// On the material grid, its faces z_0..z_N at `t` [H] (the state it continues from).
+    /// On the material grid, its faces z_0..z_N at `t` \[H\] (the state it continues from).
     pub faces: Option<Vec<f64>>,
     /// Everything recorded up to `t`.
     pub trajectory: Trajectory,
@@ -529,7 +529,7 @@ fn material(
     })
 }
 
-/// The end time [t_s] beyond which `auto` on the material grid takes IDA ([`material`]).
+/// The end time \[t_s\] beyond which `auto` on the material grid takes IDA (`material`).
 pub const AUTO_MATERIAL_IDA_AFTER: f64 = 50.0;
 
 /// The test-only fault of `settings`, for the callbacks of IDA and CVODE

@@ -1,4 +1,7 @@
 //! Flags of every command, each with its unit.
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use crate::fitting::DataUnits;
 use crate::integrators::SolverKind;

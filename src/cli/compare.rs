@@ -1,5 +1,8 @@
 //! `gelcollapse compare`: the errors of a solution this program did not compute
 //! against its converged reference of the same case ([`crate::comparison`]).
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::args::{FolderArgs, PhysicsArgs};
 use super::config::resolve_params;

@@ -9,7 +9,7 @@ use crate::simulation::{RunConfig, SolverSettings};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// Output times in a file: a specification string or a list of numbers [t_s].
+/// Output times in a file: a specification string or a list of numbers \[t_s\].
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
 pub enum TimesEntry {
@@ -223,17 +223,17 @@ pub fn read_config_text(path: &Path) -> Result<String, CliError> {
         .map_err(|e| CliError::Input(format!("cannot read config {}: {e}", path.display())))
 }
 
-/// A run longer than this [t_s] is "long": its outputs default to logarithmic times and its
+/// A run longer than this \[t_s\] is "long": its outputs default to logarithmic times and its
 /// interface.png gets a log time axis. 50 t_s is 25 times the end of the linear
 /// collapse of the default case (about 2 t_s, docs/model.md), where uniform outputs would leave the
 /// whole collapse between two snapshots.
 pub const LONG_RUN: f64 = 50.0;
-/// First logarithmic output time [t_s]: of the order of the linear collapse's start.
+/// First logarithmic output time \[t_s\]: of the order of the linear collapse's start.
 pub const LOG_TIMES_FIRST: f64 = 0.1;
 /// Logarithmic output times per decade.
 pub const LOG_TIMES_PER_DECADE: usize = 10;
 
-/// Whether a run to `t_end` [t_s] is long ([`LONG_RUN`]).
+/// Whether a run to `t_end` \[t_s\] is long ([`LONG_RUN`]).
 pub fn is_long(t_end: f64) -> bool {
     t_end > LONG_RUN
 }
@@ -317,7 +317,7 @@ pub fn resolve_run_with(
     Ok((config, out))
 }
 
-/// Largest estimated output of one run [bytes] accepted without `--allow-large-output`.
+/// Largest estimated output of one run \[bytes\] accepted without `--allow-large-output`.
 pub const MAX_OUTPUT_BYTES: f64 = 2e9;
 
 /// Estimated bytes of a run's profiles.csv and velocity.csv (about 51 bytes a row, one row per

@@ -1,5 +1,8 @@
 //! `gelcollapse converge`: one case on a grid sequence, with observed orders, extrapolated
 //! values and grid convergence indices ([`crate::convergence`]).
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::args::{CaseArgs, FolderArgs, PhysicsArgs, RunArgs, SolverArgs, ToleranceArgs};
 use super::config::resolve_run_with;

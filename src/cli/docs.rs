@@ -7,6 +7,9 @@
 //! output files of each command ([`super::folder::RUN_FILES`], [`super::folder::COMMANDS`]).
 //! The few sentences that cannot be derived are marked as such (the outputs of `sweep`,
 //! `merge`, `figures`, `reproduce`).
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::config::ConfigFile;
 use super::{Cli, CliError};

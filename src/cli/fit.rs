@@ -5,6 +5,9 @@
 //! Freeing two parameters that enter h(t) only through the stress length ell (two of U, z_max,
 //! l_R, k0, or one of them with ell) is refused with exit 2 before any run, naming ell: no
 //! arbitrary split between them is ever printed.
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::args::{FolderArgs, PhysicsArgs};
 use super::config::{resolve_params, ConfigFile};

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 /// Resolution of the bar.
 const TICKS: u64 = 10_000;
 
-/// Time scale of the log axis [t_s]: the bar is ln(1 + t/TAU) / ln(1 + t_end/TAU), linear for
+/// Time scale of the log axis \[t_s\]: the bar is ln(1 + t/TAU) / ln(1 + t_end/TAU), linear for
 /// t << TAU and logarithmic beyond. 0.01 t_s is of the order of the delay time of the default
 /// case (T_d ~ 0.05 t_s), so a 1e4 t_s compaction spreads its decades evenly while the early
 /// dynamics still moves the bar.
@@ -28,7 +28,7 @@ pub struct Progress {
     /// Steps seen.
     pub steps: u64,
     t_prev: f64,
-    /// Last step size [t_s].
+    /// Last step size \[t_s\].
     pub last_step: f64,
     last_draw: Instant,
 }

@@ -1,5 +1,8 @@
 //! `gelcollapse reference`: h at given times and T_d to a requested tolerance, with error bars
 //! the program derives (src/reference/): reference.json, reference.csv and a convergence plot.
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::args::{CaseArgs, FolderArgs};
 use super::config::resolve_params;

@@ -1,4 +1,7 @@
 //! `gelcollapse reproduce`: measures every claim of the paper and writes the claims table.
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::times::parse_values;
 use super::CliError;

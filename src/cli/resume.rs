@@ -1,6 +1,6 @@
 //! `gelcollapse resume CHECKPOINT`: continues a run from its checkpoint into its output folder:
 //! the folder the checkpoint records, or the one the checkpoint now lies in if the
-//! run's folder was moved ([`output_folder`]). A truncated, corrupt or mismatched checkpoint
+//! run's folder was moved (`output_folder`). A truncated, corrupt or mismatched checkpoint
 //! is refused (exit 2).
 
 use super::args::ResumeArgs;

@@ -36,9 +36,9 @@ pub fn ensure_writable(dir: &Path) -> Result<(), CliError> {
     std::fs::remove_file(&probe).map_err(fail)
 }
 
-/// Shortest wall time between periodic checkpoints [s] (1e-4 s livelocked).
+/// Shortest wall time between periodic checkpoints \[s\] (1e-4 s livelocked).
 pub const MIN_CHECKPOINT_EVERY: f64 = 1.0;
-/// Longest wall time between periodic checkpoints [s] (a year).
+/// Longest wall time between periodic checkpoints \[s\] (a year).
 pub const MAX_CHECKPOINT_EVERY: f64 = 3.2e7;
 
 /// How a long run is watched.

@@ -2,6 +2,9 @@
 //! phi0, phi_m and the stress length ell (CVODES, src/sensitivity/), scaled as p dh/dp [H], and
 //! what an h(t) curve can determine: the singular values and vectors of the scaled sensitivity
 //! matrix and the relative standard errors a fit to h(t) with noise sigma would have.
+// The doc comments of the flags below are their --help text, written for a terminal: units in
+// brackets such as [t_s] and placeholders such as <FILE> are not rustdoc links or HTML.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 use super::args::{CaseArgs, FolderArgs};
 use super::config::{resolve_params, ConfigFile};

@@ -52,7 +52,7 @@ pub fn parse_values(name: &str, spec: &str) -> Result<Vec<f64>, String> {
     }
 }
 
-/// Parses output times [t_s]: a value list whose entries are all >= 0.
+/// Parses output times \[t_s\]: a value list whose entries are all >= 0.
 pub fn parse_times(spec: &str) -> Result<Vec<f64>, String> {
     let times = parse_values("times", spec)?;
     match times.iter().find(|&&t| t < 0.0) {

@@ -9,7 +9,7 @@
 //!   output times. At each time the reference value is the Richardson-extrapolated h with
 //!   GCI_fine as its error bar ([`Bar`], as in the claims table); a difference smaller than the
 //!   bar is reported as not judged: the reference cannot tell it from zero. T_d likewise. The
-//!   profiles are compared in L1 (dz sum |phi - phi_ref| [H]) with the finest grid's profile
+//!   profiles are compared in L1 (dz sum |phi - phi_ref| \[H\]) with the finest grid's profile
 //!   mapped onto the solution's grid ([`remap`], exact cell averages), and the L1 distance
 //!   between the two finest grids' profiles beside it as the reference's own uncertainty.
 //! - **On the same grid** (when profiles are given): `validate`'s reference (IDA, or CVODE for
@@ -110,11 +110,11 @@ impl RefValue {
 /// The continuum reference of a set of times, as cached.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ContinuumReference {
-    /// The reference's output times [t_s].
+    /// The reference's output times \[t_s\].
     pub times: Vec<f64>,
-    /// h at each [H].
+    /// h at each \[H\].
     pub h: Vec<RefValue>,
-    /// T_d [t_s].
+    /// T_d \[t_s\].
     pub delay: Option<RefValue>,
     /// Cells of the grids.
     pub cells: Vec<usize>,
@@ -136,15 +136,15 @@ fn yes() -> bool {
 /// One row of h against the continuum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct HPoint {
-    /// Time [t_s].
+    /// Time \[t_s\].
     pub t: f64,
-    /// The solution's h [H].
+    /// The solution's h \[H\].
     pub h: f64,
-    /// The reference's extrapolated h [H].
+    /// The reference's extrapolated h \[H\].
     pub h_ref: f64,
-    /// Its error bar (GCI_fine) [H].
+    /// Its error bar (GCI_fine) \[H\].
     pub bar: f64,
-    /// h - h_ref [H].
+    /// h - h_ref \[H\].
     pub error: f64,
     /// |error| exceeds the bar: the reference can tell it from zero.
     pub judged: bool,
@@ -178,15 +178,15 @@ pub fn delay_not_judged(d: &DelayPoint) -> String {
 /// A T_d against the continuum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct DelayPoint {
-    /// The solution's T_d [t_s].
+    /// The solution's T_d \[t_s\].
     pub t_d: f64,
-    /// How well its samples place it (0 when the solution gave it) [t_s].
+    /// How well its samples place it (0 when the solution gave it) \[t_s\].
     pub sample_gap: f64,
-    /// The reference's extrapolated T_d [t_s].
+    /// The reference's extrapolated T_d \[t_s\].
     pub t_d_ref: f64,
-    /// Its error bar [t_s].
+    /// Its error bar \[t_s\].
     pub bar: f64,
-    /// t_d - t_d_ref [t_s].
+    /// t_d - t_d_ref \[t_s\].
     pub error: f64,
     /// |error| exceeds the bar plus the sample gap.
     pub judged: bool,
@@ -195,12 +195,12 @@ pub struct DelayPoint {
 /// A profile against the continuum.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct L1Point {
-    /// Time [t_s].
+    /// Time \[t_s\].
     pub t: f64,
-    /// dz sum |phi - phi_ref| on the solution's grid [H].
+    /// dz sum |phi - phi_ref| on the solution's grid \[H\].
     pub l1: f64,
     /// The same distance between the two finest reference grids: the reference's own
-    /// uncertainty [H].
+    /// uncertainty \[H\].
     pub reference_l1: f64,
 }
 
@@ -221,11 +221,11 @@ pub struct ContinuumErrors {
     pub cached: bool,
     /// Every compared row.
     pub h: Vec<HPoint>,
-    /// max |h - h_ref| [H].
+    /// max |h - h_ref| \[H\].
     pub max_abs_h: f64,
-    /// rms of h - h_ref [H].
+    /// rms of h - h_ref \[H\].
     pub rms_h: f64,
-    /// Largest bar of the reference [H].
+    /// Largest bar of the reference \[H\].
     pub max_bar: f64,
     /// Rows whose difference exceeds the bar.
     pub judged: usize,
@@ -239,7 +239,7 @@ pub struct ContinuumErrors {
 
 impl ContinuumErrors {
     /// Where the reference came from, in words: "the material grid to 1e-5, finest N = [...]"
-    /// or "extrapolated from N = [...], <grid or transport>".
+    /// or "extrapolated from N = [...], `<grid` or transport>".
     pub fn source(&self) -> String {
         match self.reference_tol {
             Some(tol) => format!(

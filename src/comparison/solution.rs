@@ -11,7 +11,7 @@ use std::path::Path;
 /// Profiles at output times: cell averages of phi on a uniform grid of N cells over [0, H].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Profiles {
-    /// Output times [t_s], increasing.
+    /// Output times \[t_s\], increasing.
     pub times: Vec<f64>,
     /// phi at each time, N cells, bottom first.
     pub phi: Vec<Vec<f64>>,
@@ -27,13 +27,13 @@ impl Profiles {
 /// A solution to compare: the interface h(t) and optionally the profiles.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solution {
-    /// Times [t_s], increasing.
+    /// Times \[t_s\], increasing.
     pub t: Vec<f64>,
-    /// The interface height at each [H], in (0, 1].
+    /// The interface height at each \[H\], in (0, 1].
     pub h: Vec<f64>,
     /// The profiles, if given.
     pub profiles: Option<Profiles>,
-    /// T_d [t_s] as the solver found it, if given (else it is estimated from the samples).
+    /// T_d \[t_s\] as the solver found it, if given (else it is estimated from the samples).
     pub delay_time: Option<f64>,
 }
 

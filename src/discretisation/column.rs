@@ -58,7 +58,7 @@ impl Column {
         vec![self.model.phi0; self.grid.cells]
     }
 
-    /// Solves the velocity problem for `phi`; returns the N+1 face velocities [v_s].
+    /// Solves the velocity problem for `phi`; returns the N+1 face velocities \[v_s\].
     pub fn velocity(&mut self, phi: &[f64]) -> Result<&[f64], StateError> {
         check_state(phi, self.model.phi_m, self.tolerate_negative)?;
         self.solver
@@ -115,7 +115,7 @@ impl Column {
         self.rate_and_carrying_speed(phi, dphidt).map(|_| ())
     }
 
-    /// [`Self::rate`], also returning the speed that limits a positive explicit step [v_s]: for
+    /// [`Self::rate`], also returning the speed that limits a positive explicit step \[v_s\]: for
     /// upwind [`Self::max_carrying_speed`] at `phi`, for MUSCL the largest outflow per unit
     /// content of a cell ([`transport::muscl_fluxes`]); dz / speed keeps a forward-Euler
     /// stage >= 0.
@@ -143,7 +143,7 @@ impl Column {
         speed
     }
 
-    /// The face fluxes [v_s] for `phi` (checked) with the velocities it implies.
+    /// The face fluxes \[v_s\] for `phi` (checked) with the velocities it implies.
     pub fn fluxes(&mut self, phi: &[f64]) -> Result<&[f64], StateError> {
         self.velocity(phi)?;
         self.fluxes_of_velocity(phi);
@@ -184,7 +184,7 @@ impl Column {
     }
 
     /// The largest speed of a face that actually carries colloids (its upwind cell is not empty)
-    /// [v_s], from the velocities of the last evaluation at `phi`: the speed that limits a stable,
+    /// \[v_s\], from the velocities of the last evaluation at `phi`: the speed that limits a stable,
     /// positive explicit step (an empty cell's outflow face carries nothing).
     pub fn max_carrying_speed(&self, phi: &[f64]) -> f64 {
         let v = &self.velocity;

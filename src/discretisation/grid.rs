@@ -1,11 +1,11 @@
 //! The uniform staggered grid on [0, H] in natural units.
 
-/// N cells of width dz = 1/N [H]; cell k spans faces k and k+1, face 0 is the bottom wall.
+/// N cells of width dz = 1/N \[H\]; cell k spans faces k and k+1, face 0 is the bottom wall.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {
     /// Number of cells N.
     pub cells: usize,
-    /// Cell width dz = 1/N [H].
+    /// Cell width dz = 1/N \[H\].
     pub dz: f64,
 }
 
@@ -18,13 +18,13 @@ impl Grid {
         }
     }
 
-    /// Height of the centre of cell k [H].
+    /// Height of the centre of cell k \[H\].
     #[inline]
     pub fn centre(&self, k: usize) -> f64 {
         (k as f64 + 0.5) * self.dz
     }
 
-    /// Height of face i [H] (face 0 bottom wall, face N top wall).
+    /// Height of face i \[H\] (face 0 bottom wall, face N top wall).
     #[inline]
     pub fn face(&self, i: usize) -> f64 {
         i as f64 * self.dz

@@ -2,7 +2,7 @@
 //! interleaved unknowns, its residual and its analytic banded Jacobian.
 //!
 //! Unknowns (natural units): phi_k in the N cells (differential) and the interior face
-//! velocities v_1..v_{N-1} [v_s] (algebraic; v_0 = v_N = 0 on the walls are not unknowns),
+//! velocities v_1..v_{N-1} \[v_s\] (algebraic; v_0 = v_N = 0 on the walls are not unknowns),
 //! interleaved as `y = [phi_0, v_1, phi_1, v_2, ..., v_{N-1}, phi_{N-1}]` (length 2N - 1), so
 //! phi_k is at 2k and v_i at 2i - 1. Each residual couples only unknowns within two places of
 //! its own, so dF/dy + cj dF/dy' is a band matrix with half-bandwidths mu = ml = 2.
@@ -10,7 +10,7 @@
 //! Residuals (row of phi_k and of v_i):
 //! - `r_phi_k = phi'_k + (J_{k+1} - J_k)/dz` [1/t_s], with upwind fluxes J_i = v_i phi_up(i)
 //!   (the cell above when v_i < 0, [`super::volume_balance`]); J_0 = J_N = 0.
-//! - `r_v_i = v_i - [C+_i (v_{i+1} - v_i) - C-_i (v_i - v_{i-1})]/dz^2 + G(phi_f)` [v_s], the
+//! - `r_v_i = v_i - [C+_i (v_{i+1} - v_i) - C-_i (v_i - v_{i-1})]/dz^2 + G(phi_f)` \[v_s\], the
 //!   velocity equation of [`super::velocity`] at face i, with C+-_i from
 //!   [`crate::physics::Model::face_coupling`] and G the closed-form settling speed. It is kept in
 //!   units of v_s (same as its unknown, diagonal >= 1): a residual scale does not change the
@@ -188,7 +188,7 @@ pub enum Coefficient {
 ///   -[dC+ (v_(i+1) - v_i) - dC- (v_i - v_(i-1))]/dz^2 + dG/dphi_m(phi_f).
 ///
 /// One pass over the faces, each cell's L and L' evaluated once (carried from the face below).
-/// The cells are seen as [`residual`] sees them (`volume_balance::present`).
+/// The cells are seen as `residual` sees them (`volume_balance::present`).
 pub fn velocity_rows_derivatives(
     model: &Model,
     grid: &Grid,
@@ -282,7 +282,7 @@ fn face_couplings_with_derivatives(
     )
 }
 
-/// Writes dF/dy + cj dF/dy' of [`residual`] into `jac`; `phi` and `v` are scratch.
+/// Writes dF/dy + cj dF/dy' of `residual` into `jac`; `phi` and `v` are scratch.
 ///
 /// Derivatives: the upwind flux is differentiated on the side of the switch where v_i lies
 /// (v_i < 0: d J_i/d v_i = phi_i, d J_i/d phi_i = v_i; else the cell below; d J_i/d v_i is 0

@@ -1,9 +1,9 @@
 //! The material (Lagrangian) grid (docs/model.md, "The material grid"): cells that keep their
 //! colloid volume, faces that move with the colloids.
 //!
-//! Cell k keeps its colloid volume m_k [H] (volume fraction times width, per unit
-//! cross-section); its faces move with the colloid velocity, dz_i/dt = v_i [v_s], so
-//! phi_k = m_k / w_k with w_k = z_(k+1) - z_k [H], and no transport flux is needed: sum(m_k) is
+//! Cell k keeps its colloid volume m_k \[H\] (volume fraction times width, per unit
+//! cross-section); its faces move with the colloid velocity, dz_i/dt = v_i \[v_s\], so
+//! phi_k = m_k / w_k with w_k = z_(k+1) - z_k \[H\], and no transport flux is needed: sum(m_k) is
 //! conserved exactly and nothing smears. The walls z_0 = 0 and z_N = 1 stay put (v = 0 there).
 //! At every instant the velocities solve the velocity problem of docs/model.md ("Closures") on
 //! the moving, non-uniform grid, with the stress Lam_k (v_(k+1) - v_k)/w_k in cell k and its
@@ -46,11 +46,11 @@ pub const CELLS_PER_ZETA: f64 = 6.0;
 /// would carry phi_top, and with it T_d, to a few 1e-5 only.
 pub const LID_LAYER: f64 = 0.1;
 
-/// The absolute size [H] below which a width near the lid is lost to round-off of positions
+/// The absolute size \[H\] below which a width near the lid is lost to round-off of positions
 /// near 1 (100 rounding units), as the tolerances of the integrators assume.
 pub const POSITION_FLOOR: f64 = 1e-14;
 
-/// The initial faces z_0 = 0, ..., z_N = 1 [H] of `cells` cells graded toward the lid:
+/// The initial faces z_0 = 0, ..., z_N = 1 \[H\] of `cells` cells graded toward the lid:
 /// z_i = 1 - sigma^(p-1) (sigma + a)/(1 + a) with sigma = 1 - i/N, the exponent `p` >= 1 and
 /// a = [`LID_LAYER`] (docs/model.md, "The material grid"). Away from the lid this is the power
 /// grading 1 - sigma^p, whose coarsest cells, at the bottom, are about p/N thick.
@@ -81,7 +81,7 @@ pub struct PositionDerivatives {
 
 /// One case on the material grid, with the workspace that keeps evaluations allocation-free.
 ///
-/// States are the interior face positions z_1..z_(N-1) [H] (N - 1 values); the walls are not
+/// States are the interior face positions z_1..z_(N-1) \[H\] (N - 1 values); the walls are not
 /// unknowns.
 #[derive(Clone, Debug)]
 pub struct MaterialColumn {
@@ -150,17 +150,17 @@ impl MaterialColumn {
         self.masses.len()
     }
 
-    /// Colloid volume per cell [H].
+    /// Colloid volume per cell \[H\].
     pub fn masses(&self) -> &[f64] {
         &self.masses
     }
 
-    /// The total colloid volume sum(m_k) [H] (phi0 for the initial state).
+    /// The total colloid volume sum(m_k) \[H\] (phi0 for the initial state).
     pub fn total_mass(&self) -> f64 {
         self.masses.iter().sum()
     }
 
-    /// The initial interior faces z_1..z_(N-1) [H].
+    /// The initial interior faces z_1..z_(N-1) \[H\].
     pub fn initial_faces(&self) -> Vec<f64> {
         let z = graded_faces(self.cells(), self.grading);
         z[1..self.cells()].to_vec()
@@ -202,12 +202,12 @@ impl MaterialColumn {
         &self.phi
     }
 
-    /// Widths per material cell of the last [`Self::set_state`] [H].
+    /// Widths per material cell of the last [`Self::set_state`] \[H\].
     pub fn widths(&self) -> &[f64] {
         &self.width
     }
 
-    /// Faces z_0..z_N of the last [`Self::set_state`] [H].
+    /// Faces z_0..z_N of the last [`Self::set_state`] \[H\].
     pub fn faces(&self) -> &[f64] {
         &self.faces
     }
@@ -231,8 +231,8 @@ impl MaterialColumn {
         }
     }
 
-    /// Solves the velocity problem for the interior faces `z` (N - 1) [H]; returns the velocities
-    /// of all N + 1 faces [v_s] (zero on the walls).
+    /// Solves the velocity problem for the interior faces `z` (N - 1) \[H\]; returns the velocities
+    /// of all N + 1 faces \[v_s\] (zero on the walls).
     pub fn velocity(&mut self, z: &[f64]) -> Result<&[f64], StateError> {
         self.set_state(z)?;
         self.assemble();
@@ -254,7 +254,7 @@ impl MaterialColumn {
         Ok(&self.velocity)
     }
 
-    /// dz/dt = v(z) for the interior faces (N - 1 each) [v_s]: the reduced ODE handed to CVODE.
+    /// dz/dt = v(z) for the interior faces (N - 1 each) \[v_s\]: the reduced ODE handed to CVODE.
     pub fn rate(&mut self, z: &[f64], zdot: &mut [f64]) -> Result<(), StateError> {
         let n = self.cells();
         let v = self.velocity(z)?;
@@ -263,7 +263,7 @@ impl MaterialColumn {
     }
 
     /// The velocity residuals r_v,i = v_i - up_i (v_(i+1) - v_i) + lo_i (v_i - v_(i-1)) + G(phi_f)
-    /// of the interior faces (N - 1) [v_s] at the faces `z` and the velocities `v` (N - 1).
+    /// of the interior faces (N - 1) \[v_s\] at the faces `z` and the velocities `v` (N - 1).
     pub fn velocity_residual(
         &mut self,
         z: &[f64],
@@ -386,7 +386,7 @@ impl MaterialColumn {
 
     /// The band of dv/dz of the reduced ODE (the CVODE Newton matrix's Jacobian) over
     /// `halfwidth` faces: dv/dz = -E^-1 D with E = dr_v/dv the tridiagonal velocity operator and
-    /// D = dr_v/dz ([`Self::position_derivatives`]), one solve with E per group of columns
+    /// D = dr_v/dz (`Self::position_derivatives`), one solve with E per group of columns
     /// 2 halfwidth + 1 apart. dv/dz is dense (E^-1 is), so each band entry also carries the
     /// entries of the other columns of its group, as large as the band's own in a uniform gel:
     /// this is a Newton matrix of the reduced ODE, not its Jacobian (CVODE converges on it; its
@@ -440,7 +440,7 @@ impl MaterialColumn {
         Ok(())
     }
 
-    /// The interface height [H] of the state set last (docs/model.md, "Observables"): the
+    /// The interface height \[H\] of the state set last (docs/model.md, "Observables"): the
     /// tallest z where phi > phi0/2, H while the top cell is above phi0/2, else interpolated
     /// linearly across the face of the two cells that bracket the crossing, over the narrower
     /// one's width centred on that face (their centres where the widths are equal); 0 if no
@@ -538,7 +538,7 @@ impl MaterialColumn {
         }
     }
 
-    /// The velocities `v` of the material faces (N + 1) [v_s], of the state set last,
+    /// The velocities `v` of the material faces (N + 1) \[v_s\], of the state set last,
     /// interpolated linearly in z onto the faces of the uniform `grid`.
     pub fn resample_velocity(&self, v: &[f64], grid: &Grid, out: &mut [f64]) {
         assert_eq!(out.len(), grid.faces());

@@ -1,6 +1,6 @@
 //! The DAE of [`super::jacobian`] with reconstructed face values ([`super::transport`]: MUSCL
 //! and WENO5): the same interleaved unknowns and velocity rows, the volume-balance rows with the
-//! fluxes J_i = v_i phi_face(i), and its analytic Jacobian. [`residual`], [`jacobian`] and
+//! fluxes J_i = v_i phi_face(i), and its analytic Jacobian. [`residual`], [`jacobian()`] and
 //! [`bandwidths`] take any [`Transport`] (upwind goes to [`super::jacobian`]), so IDA and the
 //! sensitivity tangent dispatch in one place.
 //!

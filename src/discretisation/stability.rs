@@ -254,7 +254,7 @@ pub const DRIFT_SAFETY: f64 = 4.0;
 pub const BOUND_MAX_MARGIN: f64 = 0.25;
 /// The smallest margin of [`CachedRate`] between refreshes [-], where the measured drift is less.
 pub const BOUND_MIN_MARGIN: f64 = 0.01;
-/// The longest interval between two evaluations of [`rate_bound`] [steps].
+/// The longest interval between two evaluations of [`rate_bound`] \[steps\].
 pub const BOUND_MAX_INTERVAL: u32 = 16;
 
 /// [`rate_bound`] R' evaluated at an interval of 1 to [`BOUND_MAX_INTERVAL`] steps set by its
@@ -538,7 +538,7 @@ impl KrylovWork {
 
 /// Forward Euler's step limit `min over lambda of -2 Re(lambda)/|lambda|^2` over the Ritz values
 /// of `KRYLOV_DIM` Arnoldi steps on J restricted to the occupied cells (empty cells stay
-/// empty), from a fixed pseudo-random start [t_s]; and the limiting Ritz value (re, im).
+/// empty), from a fixed pseudo-random start \[t_s\]; and the limiting Ritz value (re, im).
 /// Ritz values with Re >= 0 (growth of the ODE itself) are not counted. No allocation.
 pub fn krylov_limit(
     lin: &mut Linearisation,
@@ -555,7 +555,7 @@ pub const KRYLOV_WARM_DIM: usize = 16;
 /// (below the full estimate of [`krylov_limit`] at every forced refresh measured: warm / full
 /// at most 1.034, docs/explicit-stability.md section 5).
 pub const KRYLOV_WARM_SAFETY: f64 = 0.95;
-/// The oldest estimate [steps] whose Ritz vector starts a forced refresh
+/// The oldest estimate \[steps\] whose Ritz vector starts a forced refresh
 /// ([`krylov_limit_warm`]); an older one starts a full estimate (after 320-1728 steps the warm
 /// estimate was up to 1.21x the full one, within 200 steps at most 1.034x).
 pub const WARM_MAX_AGE: u32 = 200;
@@ -983,10 +983,10 @@ fn hessenberg_into(a: &mut [Vec<Cx>], m: usize, rot: &mut [(Cx, Cx)], out: &mut 
 
 /// The fraction of the Krylov limit the step rule takes at cfl = 1.
 pub const KRYLOV_SAFETY: f64 = 0.6;
-/// The shortest interval between Krylov refreshes [steps] (sooner when the bound moves by more
+/// The shortest interval between Krylov refreshes \[steps\] (sooner when the bound moves by more
 /// than `REFRESH_DRIFT` relatively).
 pub const REFRESH_STEPS: u32 = 100;
-/// The longest interval between Krylov refreshes [steps].
+/// The longest interval between Krylov refreshes \[steps\].
 pub const REFRESH_MAX_STEPS: u32 = 3200;
 /// The change of the Krylov limit between two refreshes below which the interval doubles
 /// (above four times it, the interval halves, down to [`REFRESH_STEPS`]).
@@ -1065,7 +1065,7 @@ impl StepBound {
     }
 
     /// The rate [1/t_s] of the state `phi` with face velocities `v` and the couplings of the
-    /// velocity solve there ([`rate_bound`]), whose largest carrying speed is `speed` [v_s]: the
+    /// velocity solve there ([`rate_bound`]), whose largest carrying speed is `speed` \[v_s\]: the
     /// step at `cfl` is `cfl / max(rate, speed/dz)`.
     pub fn rate(
         &mut self,

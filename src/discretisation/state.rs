@@ -35,7 +35,7 @@ pub enum StateError {
     VelocityNotFinite {
         /// Face index (0 = bottom wall).
         face: usize,
-        /// Its velocity [v_s].
+        /// Its velocity \[v_s\].
         v: f64,
         /// phi of the cell below the face.
         below: f64,
@@ -43,7 +43,7 @@ pub enum StateError {
         above: f64,
         /// C+/dz^2 at the face [-].
         coupling: f64,
-        /// G(phi_f) at the face [v_s].
+        /// G(phi_f) at the face \[v_s\].
         gravity: f64,
     },
     /// Two faces of the material grid met or crossed: a cell of non-positive width
@@ -52,7 +52,7 @@ pub enum StateError {
     FacesCrossed {
         /// Cell index (0 = bottom).
         cell: usize,
-        /// Its width [H].
+        /// Its width \[H\].
         width: f64,
     },
     /// NaN or infinity.

@@ -147,7 +147,7 @@ pub enum Transport {
 }
 
 impl Transport {
-    /// "upwind" or "muscl/<limiter>", as outputs name it.
+    /// "upwind" or "muscl/`<limiter>`", as outputs name it.
     pub fn label(self) -> String {
         match self {
             Transport::Upwind => "upwind".into(),
@@ -193,8 +193,8 @@ pub fn face_value(phi: &[f64], delta: &[f64], vi: f64, i: usize) -> f64 {
     }
 }
 
-/// Writes the MUSCL fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) [v_s] and
-/// returns the largest outflow speed max_k (outflow of cell k)/phi_k over non-empty cells [v_s]
+/// Writes the MUSCL fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) \[v_s\] and
+/// returns the largest outflow speed max_k (outflow of cell k)/phi_k over non-empty cells \[v_s\]
 /// (0 when nothing flows out), where the outflow counts each face whose upwind cell is k.
 ///
 /// Why this speed: a cell's new value is phi_k + dt (inflow - outflow)/dz with inflow >= 0, so
@@ -341,7 +341,7 @@ pub fn weno5_face_with_derivatives(p: [f64; 5]) -> (f64, [f64; 5]) {
 /// The face value carried through interior face i for velocity `vi` under WENO5: the upwind
 /// cell's [`weno5_face`] (cells beyond a wall repeat the wall cell: faces 1, 2, N - 2 and N - 1
 /// use them; the wall faces themselves carry nothing), kept in [0, 2 phi_upwind] so that the
-/// outflow speed of [`outflow_speed`] bounds a positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
+/// outflow speed of `outflow_speed` bounds a positive step as for MUSCL (WENO5 is not TVD: at the front it can overshoot); a cell below
 /// the floor carries nothing (volume_balance::PHI_CARRIED), and an empty one, below
 /// [`WENO5_EMPTY`] (an implicit solver's undershoots included), carries its own value, as
 /// upwind does, so that its noise decays.
@@ -382,7 +382,7 @@ pub fn weno5_face_value(phi: &[f64], vi: f64, i: usize, bed: f64) -> f64 {
 /// ([`weno5_face_value`]) [-]: the default absolute tolerance, under which an implicit solver's
 /// values are noise.
 ///
-/// Why: in the supernatant every smoothness indicator (~phi^2) is far below [`WENO_EPSILON`],
+/// Why: in the supernatant every smoothness indicator (~phi^2) is far below `WENO_EPSILON`,
 /// so the weights are the linear ones and the face value interpolates the solver's noise,
 /// clamped to [0, 2 phi_up]; the Newton iterations then see a flux that switches between its
 /// clamps as cells cross zero. Carrying the cell's own value there is upwind's monotone flux,
@@ -427,7 +427,7 @@ pub fn is_bed_maximum(up: f64, a: f64, b: f64, bed: f64) -> bool {
     up >= bed && up >= a && up >= b
 }
 
-/// Writes the WENO5 fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) [v_s] and
+/// Writes the WENO5 fluxes J_i = v_i phi_face(i) (N+1 faces, zero on the walls) \[v_s\] and
 /// returns the outflow speed of [`muscl_fluxes`]; `bed` as in [`weno5_face_value`].
 pub fn weno5_fluxes(phi: &[f64], v: &[f64], flux: &mut [f64], bed: f64) -> f64 {
     let n = phi.len();

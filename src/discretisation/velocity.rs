@@ -31,7 +31,7 @@ pub struct FaceCoefficients {
     pub upper: f64,
     /// C- = F(phi_f) Lam(cell below) [H^2].
     pub lower: f64,
-    /// G(phi_f) [v_s].
+    /// G(phi_f) \[v_s\].
     pub gravity: f64,
 }
 
@@ -67,7 +67,7 @@ pub(crate) const FLOOR: f64 = 3.054936363499605e-151;
 /// `A = F phi = (1 - phi)(1 - phi/phi_m)^3 / k0^2` and `Lam = B phi^2 / W` per cell
 /// ([`Model::lam_denominator`]), `C+ = 2 B A(phi_f) phi_i^2 / ((phi_(i-1) + phi_i) W_i)` (and
 /// C- likewise), `G = k0^2 A(phi_f)`; negative trial values count as 0, cells below 2^-300 as
-/// empty and couplings below [`FLOOR`] as none.
+/// empty and couplings below `FLOOR` as none.
 #[derive(Clone, Debug)]
 pub struct VelocityCoefficients {
     /// W_k = [sqrt(phi) + s^(3/2)/10]^2 s per cell (Lam = B phi^2 / W).
@@ -118,7 +118,7 @@ impl VelocityCoefficients {
         &self.upper
     }
 
-    /// -G(phi_f) per face [v_s] (N + 1 slots, the walls 0).
+    /// -G(phi_f) per face \[v_s\] (N + 1 slots, the walls 0).
     pub fn rhs(&self) -> &[f64] {
         &self.rhs
     }

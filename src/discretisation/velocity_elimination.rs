@@ -19,7 +19,7 @@
 //!
 //! S is dense (E^-1 couples every face over the screening length); its band approximation is
 //! CVODE's Newton matrix: the conservative difference quotients of the face fluxes
-//! ([`ConservativeBandDq`], flux half-width [`FLUX_HALFWIDTH`], whose zero column sums keep
+//! ([`ConservativeBandDq`], flux half-width `FLUX_HALFWIDTH`, whose zero column sums keep
 //! every correction's colloid volume). S and C are formed at a setup, which IDA calls when
 //! cj has changed by 25% or a Newton iteration failed; E and the face values in B are those of
 //! the Newton iterate, recorded by the residual evaluated there just before each solve

@@ -51,7 +51,7 @@ pub fn carries(phi: f64) -> bool {
     phi.abs() >= PHI_CARRIED
 }
 
-/// Upwind flux through interior face i [v_s]; `phi` has N cells, `v` N+1 faces.
+/// Upwind flux through interior face i \[v_s\]; `phi` has N cells, `v` N+1 faces.
 #[inline]
 pub fn face_flux(phi: &[f64], v: &[f64], i: usize) -> f64 {
     v[i] * carried(phi[upwind_cell(v, i)])
@@ -83,9 +83,9 @@ pub fn rate(grid: &Grid, phi: &[f64], v: &[f64], dphidt: &mut [f64]) {
     }
 }
 
-/// The upwind fluxes J_i (length N+1, zero on the walls) [v_s] for the face velocities `v`, and
+/// The upwind fluxes J_i (length N+1, zero on the walls) \[v_s\] for the face velocities `v`, and
 /// the largest speed |v_i| of a face that carries colloids (its upwind cell is not below
-/// [`PHI_CARRIED`]) [v_s]:
+/// [`PHI_CARRIED`]) \[v_s\]:
 /// the speed that limits a stable, positive explicit step.
 ///
 /// Same values as [`face_flux`] and [`upwind_cell`]; the fluxes written branch-free (`pick`)

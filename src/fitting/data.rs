@@ -44,11 +44,11 @@ impl DataUnits {
 /// Measured interface heights in natural units (t in t_s of the case's v_s, h in H).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Measurements {
-    /// Times [t_s], >= 0, strictly increasing.
+    /// Times \[t_s\], >= 0, strictly increasing.
     pub t: Vec<f64>,
-    /// Interface heights [H], in (0, 1].
+    /// Interface heights \[H\], in (0, 1].
     pub h: Vec<f64>,
-    /// Standard deviation of each h [H], > 0, if the file gives it.
+    /// Standard deviation of each h \[H\], > 0, if the file gives it.
     pub sigma: Option<Vec<f64>>,
     /// The file's line number of each row (1-based); for arrays ([`from_arrays`]), the
     /// element's index.

@@ -23,16 +23,16 @@ pub struct GridError {
     /// How it was measured: `continuum` (against the reference continuum) or `gci` (three
     /// grids).
     pub method: &'static str,
-    /// The continuum's tolerance [H] (method `continuum`).
+    /// The continuum's tolerance \[H\] (method `continuum`).
     pub continuum_tol: Option<f64>,
     /// The grids: the continuum's finest grids (material cells), or N/2, N/sqrt(2), N.
     pub cells: Vec<usize>,
     /// The largest grid error of h over the data's times, |h_N - h| plus the continuum's bar,
-    /// or the GCI [H].
+    /// or the GCI \[H\].
     pub max_bar: f64,
     /// The data time where it is largest [t_s of the data's time axis].
     pub at_t: f64,
-    /// The median sigma of the data [H] (the residual scatter when they give none).
+    /// The median sigma of the data \[H\] (the residual scatter when they give none).
     pub median_sigma: f64,
     /// max_bar / median_sigma.
     pub ratio: f64,

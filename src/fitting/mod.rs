@@ -131,7 +131,7 @@ pub struct FitResult {
     pub condition_number: f64,
     /// What the user must know: ill-conditioning, undetermined parameters, no convergence.
     pub warnings: Vec<String>,
-    /// h_model(t_i) at the best fit [H].
+    /// h_model(t_i) at the best fit \[H\].
     pub h_model: Vec<f64>,
     /// Optimiser's termination reason.
     pub termination: String,
@@ -207,7 +207,7 @@ impl FitResult {
         s
     }
 
-    /// The stress length ell [H] of the best fit and its standard error when a parameter that
+    /// The stress length ell \[H\] of the best fit and its standard error when a parameter that
     /// enters through ell is free (se_ell = ell |d ln ell / d ln q| se_q / q).
     pub fn ell(&self) -> (f64, Option<f64>) {
         let ell = FitParameter::Ell.value(&self.best);
@@ -222,7 +222,7 @@ impl FitResult {
     }
 }
 
-/// The sigma of each point [H]: the data's, or the residual scatter sqrt(chi^2/dof) [H] when
+/// The sigma of each point \[H\]: the data's, or the residual scatter sqrt(chi^2/dof) \[H\] when
 /// the data give none (then every sigma_i = 1 H in the fit).
 pub fn point_sigma(result: &FitResult, data: &Measurements) -> Vec<f64> {
     match &data.sigma {

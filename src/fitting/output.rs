@@ -27,7 +27,7 @@ pub struct DataSource {
 /// fit.csv's `sigma` column (defined with [`FitResult`], which the grid error uses too).
 pub use super::point_sigma;
 
-/// h - h_model at each point [H] (fit.csv's `residual`).
+/// h - h_model at each point \[H\] (fit.csv's `residual`).
 pub fn residual(result: &FitResult, data: &Measurements) -> Vec<f64> {
     data.h
         .iter()
@@ -163,7 +163,7 @@ pub fn json(
 /// Correlations weaker than this are left out of [`report`] (lmfit's `min_correl` default).
 pub const REPORT_MIN_CORRELATION: f64 = 0.1;
 
-/// The report of a fit, from fit.json's content ([`json`]): the text `gelcollapse fit`
+/// The report of a fit, from fit.json's content ([`json()`]): the text `gelcollapse fit`
 /// prints and Python's `Fit.report()` returns, in the spirit of lmfit's `fit_report`: the fit
 /// statistics (points, free parameters, chi^2, chi^2/dof, AIC, BIC), each value with its
 /// standard error and relative error, the correlations above [`REPORT_MIN_CORRELATION`] by

@@ -40,7 +40,7 @@ pub enum FitParameter {
     Phi0,
     /// Maximum packing fraction phi_m [-].
     PhiM,
-    /// Stress length ell [H] (docs/model.md, "Useful facts").
+    /// Stress length ell \[H\] (docs/model.md, "Useful facts").
     Ell,
     /// Stokes speed of one colloid v_s [m/s]: the time scale t_s = H / v_s.
     StokesSpeed,
@@ -48,7 +48,7 @@ pub enum FitParameter {
     U,
     /// Bonds per colloid z_max [-] (through ell only).
     ZMax,
-    /// REV size l_R [m] (through ell only).
+    /// REV size l_R \[m\] (through ell only).
     LR,
     /// Permeability constant k0 [-] (through ell only).
     K0,

@@ -4,7 +4,7 @@
 //! # Model at the data times
 //! The data's times t_i are in t_s0 = H / v_s0 of the starting case (data.rs). With a trial
 //! Stokes speed v_s the model's own natural time is tau_i = t_i v_s / v_s0 (t_s = H / v_s,
-//! docs/model.md "Units and the paper's numbers"), and h_model(t_i) = h(tau_i; phi0, phi_m, ell) [H].
+//! docs/model.md "Units and the paper's numbers"), and h_model(t_i) = h(tau_i; phi0, phi_m, ell) \[H\].
 //!
 //! # Jacobian
 //! CVODES forward sensitivities give dh/dphi0, dh/dphi_m and dh/d(ell) at each tau_i
@@ -32,7 +32,7 @@ use std::sync::atomic::AtomicBool;
 /// The model's interface heights at the data times and their derivatives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Evaluation {
-    /// h_model(t_i) [H].
+    /// h_model(t_i) \[H\].
     pub h: Vec<f64>,
     /// dh/dq_j (t_i) per free parameter j, row i [H per unit of q_j].
     pub dh: Vec<Vec<f64>>,
@@ -71,7 +71,7 @@ impl Evaluator {
         s
     }
 
-    /// h_model and dh/dq at the data times `t` [t_s0] for the case `p`.
+    /// h_model and dh/dq at the data times `t` \[t_s0\] for the case `p`.
     pub fn evaluate(&self, p: &Params, t: &[f64]) -> Result<Evaluation, String> {
         self.evaluate_until(p, t, None)
     }
@@ -161,7 +161,7 @@ pub struct FitProblem<'a> {
     pub transform: &'a Transform,
     /// The data.
     pub data: &'a Measurements,
-    /// sigma_i [H] (1 without a sigma column).
+    /// sigma_i \[H\] (1 without a sigma column).
     pub sigma: Vec<f64>,
     x: DVector<f64>,
     cache: RefCell<Cached>,

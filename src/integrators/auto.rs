@@ -42,7 +42,7 @@ impl Default for HandoverRule {
     }
 }
 
-/// The handover criterion fed with the interface trace (t [t_s], h [H]).
+/// The handover criterion fed with the interface trace (t \[t_s\], h \[H\]).
 #[derive(Clone, Debug)]
 pub struct HandoverWatch {
     rule: HandoverRule,

@@ -8,7 +8,7 @@
 //! A step makes three passes over the cells besides the velocity solve: the fluxes with the
 //! largest carrying speed (the CFL step), the rate, and one update pass ([`advance`]) that also
 //! checks the new state and whether the gap limiter can bind; the state buffers are swapped,
-//! not copied. The time loop is the one of every integrator ([`super::driver`]); the method
+//! not copied. The time loop is the one of every integrator (`super::driver`); the method
 //! for the column's transport is chosen in `integrators/explicit_run.rs`.
 
 use super::driver::{Progress, Stepper};
@@ -33,7 +33,7 @@ pub enum StepRule {
     /// [`stability::CachedRate`]), so that any cfl <= 1 is stable; and no cell closing more than
     /// `cfl` of its gap to phi_m in one step.
     Cfl(f64),
-    /// A fixed step [t_s] (shortened only to land on output times).
+    /// A fixed step \[t_s\] (shortened only to land on output times).
     Fixed(f64),
     /// dt = cfl * dz / max|v_c| alone (with the gap limiter): the transport-only rule, which
     /// does not bound the bed's modes and goes unstable deep in the compaction (kept for

@@ -12,15 +12,15 @@
 use super::{Failure, Integrator, Observer, SolveError, SolverStats, Span};
 use crate::discretisation::Column;
 
-/// A fault from time `at` on [t_s].
+/// A fault from time `at` on \[t_s\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InjectedFault {
-    /// The time from which every evaluation fails [t_s].
+    /// The time from which every evaluation fails \[t_s\].
     pub at: f64,
 }
 
 impl InjectedFault {
-    /// The fault's message, if it is due at time `t` [t_s].
+    /// The fault's message, if it is due at time `t` \[t_s\].
     pub fn due(&self, t: f64) -> Option<String> {
         (t >= self.at).then(|| {
             format!(

@@ -36,7 +36,7 @@ pub struct IdaSolver {
     pub rtol: f64,
     /// Absolute tolerance on phi [-].
     pub atol: f64,
-    /// Absolute tolerance on the face velocities [v_s] (they enter the Newton convergence test;
+    /// Absolute tolerance on the face velocities \[v_s\] (they enter the Newton convergence test;
     /// with `options.suppress_alg` not the error test), on grids of up to 1000 cells; on N > 1000
     /// cells it is multiplied by (N/1000)^`velocity_atol_exponent` ([`Self::velocity_atol_on`]).
     pub velocity_atol: f64,
@@ -64,7 +64,7 @@ pub struct IdaSolver {
     pub fault: Option<InjectedFault>,
 }
 
-/// The velocities' absolute tolerance [v_s] with the velocities eliminated from the Newton
+/// The velocities' absolute tolerance \[v_s\] with the velocities eliminated from the Newton
 /// solve, where the run's `atol` is smaller: it only enters IDA's Newton convergence test (the
 /// velocities are out of the error test), and each eliminated correction makes the velocities
 /// those of the corrected cells to first order, so a strict one only asks for iterations the
@@ -94,7 +94,7 @@ pub const ELIMINATED_VELOCITY_ATOL: f64 = 1e-6;
 /// [`MAX_VELOCITY_ATOL`].
 pub const ELIMINATED_VELOCITY_ATOL_EXPONENT: f64 = 3.0;
 
-/// The loosest velocity tolerance the grid scaling gives [v_s]: 1e-3, the loosest measured
+/// The loosest velocity tolerance the grid scaling gives \[v_s\]: 1e-3, the loosest measured
 /// (N = 8000), reached at N = 10^4; velocities are O(V_g) ~ 0.2 v_s.
 pub const MAX_VELOCITY_ATOL: f64 = 1e-3;
 
@@ -140,7 +140,7 @@ impl IdaSolver {
 }
 
 impl IdaSolver {
-    /// The velocities' absolute tolerance [v_s] on a grid of `cells` cells:
+    /// The velocities' absolute tolerance \[v_s\] on a grid of `cells` cells:
     /// velocity_atol max(1, N/1000)^velocity_atol_exponent, grown to at most
     /// [`MAX_VELOCITY_ATOL`] (never below velocity_atol).
     pub fn velocity_atol_on(&self, cells: usize) -> f64 {

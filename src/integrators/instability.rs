@@ -35,11 +35,11 @@ pub const STEP_GAIN: f64 = 1.02;
 /// What the detector found: recorded once in summary.json as `solver.instability`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Instability {
-    /// Time at which it fired [t_s].
+    /// Time at which it fired \[t_s\].
     pub t: f64,
     /// Step number.
     pub step: u64,
-    /// Step size then [t_s].
+    /// Step size then \[t_s\].
     pub dt: f64,
     /// The cells (lowest, highest) of the run of alternating rates with the largest amplitude,
     /// 0 = bottom.

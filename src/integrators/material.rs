@@ -13,7 +13,7 @@
 //! at a fraction of the width's gap to maximum packing, w - m/phi_m = w (1 - phi/phi_m), as the
 //! fixed grid caps phi's ([`super::packing_gap`]), plus [`POSITION_ATOL`] against round-off.
 //! The velocities (IDA) get 1/(rtol |v| + tol_i) with their face's position tolerance tol_i
-//! [H] read per t_s (a velocity error held over a step of up to 1 t_s moves the face by no
+//! \[H\] read per t_s (a velocity error held over a step of up to 1 t_s moves the face by no
 //! more than its own tolerance; an absolute velocity tolerance would swamp the thin cells at
 //! the lid, whose faces move by far less than any fixed atol), and stay out of the error test.
 //!
@@ -36,7 +36,7 @@ use crate::sundials::{
     IdaConfig, IdaOptions, OdeSystem, OneStep,
 };
 
-/// The absolute part of a face position's tolerance [H]: about 100 rounding units of a
+/// The absolute part of a face position's tolerance \[H\]: about 100 rounding units of a
 /// position near the lid, below which the width of a thin cell is not resolved anyway.
 pub const POSITION_ATOL: f64 = POSITION_FLOOR;
 
@@ -65,7 +65,7 @@ pub struct MaterialSolver {
     pub grading: f64,
     /// Cap of each face's tolerance as a fraction of its cells' gaps to maximum packing.
     pub packing_gap_fraction: f64,
-    /// The faces z_0..z_N [H] a continued run starts from (at the span's t0 > 0); None
+    /// The faces z_0..z_N \[H\] a continued run starts from (at the span's t0 > 0); None
     /// starts from the graded faces at t = 0.
     pub start_faces: Option<Vec<f64>>,
 }

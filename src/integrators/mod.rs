@@ -73,7 +73,7 @@ pub trait Integrator {
         self.integrate_from(column, phi, 0.0, plan, observer)
     }
 
-    /// Like [`Self::integrate`], from the state `phi` at time `t0` [t_s] instead of t = 0: the
+    /// Like [`Self::integrate`], from the state `phi` at time `t0` \[t_s\] instead of t = 0: the
     /// continuation of a run (a resumed checkpoint, the IDA part of `--solver auto`).
     ///
     /// For t0 > 0 the observer has already seen the state at t0 and everything before it, so
@@ -112,7 +112,7 @@ pub trait Integrator {
 pub struct Span<'a> {
     /// On entry the state at `t0`, on return the state reached.
     pub phi: &'a mut [f64],
-    /// The start time [t_s].
+    /// The start time \[t_s\].
     pub t0: f64,
     /// The output times.
     pub plan: &'a OutputPlan,

@@ -4,25 +4,25 @@ use crate::observables::Trajectory;
 
 /// Receives the trajectory as an integrator produces it.
 pub trait Observer {
-    /// After the initial state and after every accepted step, at time `t` [t_s].
+    /// After the initial state and after every accepted step, at time `t` \[t_s\].
     fn on_step(&mut self, t: f64, phi: &[f64]);
-    /// Like [`Self::on_step`], with the interface height `h` [H] the integrator measured on a
+    /// Like [`Self::on_step`], with the interface height `h` \[H\] the integrator measured on a
     /// grid of its own (the material grid), which an observer that records h takes in place of
     /// the one it would measure on the cell averages `phi`.
     fn on_step_measured(&mut self, t: f64, phi: &[f64], _h: f64) {
         self.on_step(t, phi);
     }
-    /// Like [`Self::on_step_measured`], on the material grid, with its faces z_0..z_N [H]: the
+    /// Like [`Self::on_step_measured`], on the material grid, with its faces z_0..z_N \[H\]: the
     /// integrator's own state, which a checkpoint keeps.
     fn on_step_material(&mut self, t: f64, phi: &[f64], h: f64, _faces: &[f64]) {
         self.on_step_measured(t, phi, h);
     }
-    /// At each requested output time, with the face velocities `v` [v_s] of that state.
+    /// At each requested output time, with the face velocities `v` \[v_s\] of that state.
     fn on_output(&mut self, t: f64, phi: &[f64], v: &[f64]);
-    /// Right after [`Self::on_output`], on the material grid: its faces [H] (N + 1), the phi
-    /// of its cells (N) and the interface height it measured on them [H].
+    /// Right after [`Self::on_output`], on the material grid: its faces \[H\] (N + 1), the phi
+    /// of its cells (N) and the interface height it measured on them \[H\].
     fn on_output_material(&mut self, _faces: &[f64], _phi: &[f64], _h: f64) {}
-    /// When the delay event (top cell reaching phi0/2) is located, at `t` [t_s].
+    /// When the delay event (top cell reaching phi0/2) is located, at `t` \[t_s\].
     fn on_delay(&mut self, t: f64);
     /// When `--solver auto` hands over from the explicit scheme to IDA, before IDA's first step:
     /// a checkpoint written after it must record the handover, so that its resumption goes on

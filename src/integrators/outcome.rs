@@ -12,11 +12,11 @@ pub enum SolveError {
         "step {step} from t = {t} t_s with dt = {dt} t_s would leave 0 <= phi < phi_m: {source}"
     )]
     InadmissibleStep {
-        /// Start of the rejected step [t_s].
+        /// Start of the rejected step \[t_s\].
         t: f64,
         /// Index of the rejected step (1-based).
         step: u64,
-        /// Its size [t_s].
+        /// Its size \[t_s\].
         dt: f64,
         /// Which cell and value.
         source: StateError,
@@ -26,7 +26,7 @@ pub enum SolveError {
     TooManySteps {
         /// The budget.
         max_steps: u64,
-        /// Time reached [t_s].
+        /// Time reached \[t_s\].
         t: f64,
     },
     /// A SUNDIALS function returned an error flag.
@@ -38,7 +38,7 @@ pub enum SolveError {
         flag: i32,
         /// The flag's name from SUNDIALS.
         flag_name: String,
-        /// Time reached [t_s].
+        /// Time reached \[t_s\].
         t: f64,
         /// What the callbacks last reported, if anything (starts with "; ").
         detail: String,
@@ -49,7 +49,7 @@ pub enum SolveError {
     Injected {
         /// What was injected, and when.
         message: String,
-        /// Time reached [t_s].
+        /// Time reached \[t_s\].
         t: f64,
     },
     /// The integrator cannot do what was asked of it.
@@ -57,7 +57,7 @@ pub enum SolveError {
     Unsupported {
         /// What cannot be done.
         message: String,
-        /// Time reached [t_s].
+        /// Time reached \[t_s\].
         t: f64,
     },
     /// A callback panicked; the panic was caught at the C boundary.
@@ -65,7 +65,7 @@ pub enum SolveError {
     CallbackPanic {
         /// The panic message.
         message: String,
-        /// Time reached [t_s].
+        /// Time reached \[t_s\].
         t: f64,
     },
 }
@@ -76,14 +76,14 @@ pub enum SolveError {
 pub struct Failure {
     /// The reason.
     pub error: SolveError,
-    /// Last time the state was valid [t_s].
+    /// Last time the state was valid \[t_s\].
     pub t_reached: f64,
     /// Statistics up to the failure.
     pub stats: SolverStats,
 }
 
 impl Failure {
-    /// The failure `error` at `t_reached` [t_s] of an integration that began at `start`, with
+    /// The failure `error` at `t_reached` \[t_s\] of an integration that began at `start`, with
     /// the statistics `stats` so far and their wall time filled in.
     pub fn boxed(
         error: SolveError,

@@ -54,7 +54,7 @@ pub struct GapWeights {
     pub rtol: f64,
     /// Absolute tolerance on phi [-].
     pub atol: f64,
-    /// Absolute tolerance on the face velocities [v_s].
+    /// Absolute tolerance on the face velocities \[v_s\].
     pub velocity_atol: f64,
     /// f: the largest tolerance of a cell as a fraction of its gap phi_m - phi_k [-].
     pub fraction: f64,

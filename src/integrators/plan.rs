@@ -1,6 +1,6 @@
 //! Output times of a run.
 
-/// Sorted, distinct output times in [0, t_end], ending at t_end [t_s].
+/// Sorted, distinct output times in [0, t_end], ending at t_end \[t_s\].
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutputPlan {
     times: Vec<f64>,
@@ -51,7 +51,7 @@ impl OutputPlan {
         *self.times.last().expect("a plan always holds t_end")
     }
 
-    /// The first output time after `t0` (t_end if none) [t_s]: it sets the scale of an implicit
+    /// The first output time after `t0` (t_end if none) \[t_s\]: it sets the scale of an implicit
     /// integrator's first step.
     pub fn first_after(&self, t0: f64) -> f64 {
         self.times

@@ -5,13 +5,13 @@ use serde::{Deserialize, Serialize};
 /// Where `--solver auto` handed over from the explicit solver to IDA.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Handover {
-    /// Handover time [t_s].
+    /// Handover time \[t_s\].
     pub t: f64,
     /// Why, with the measured numbers.
     pub reason: String,
     /// Steps of the explicit solver before it.
     pub explicit_steps: u64,
-    /// Wall time of the explicit solver before it [s].
+    /// Wall time of the explicit solver before it \[s\].
     pub explicit_wall_s: f64,
 }
 
@@ -53,13 +53,13 @@ pub struct SolverStats {
     /// Local error-test failures.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub err_test_fails: Option<u64>,
-    /// Last step size [t_s].
+    /// Last step size \[t_s\].
     pub last_step: f64,
-    /// Smallest step size [t_s].
+    /// Smallest step size \[t_s\].
     pub min_step: f64,
-    /// Largest step size [t_s].
+    /// Largest step size \[t_s\].
     pub max_step: f64,
-    /// Wall-clock time of the integration [s].
+    /// Wall-clock time of the integration \[s\].
     pub wall_s: f64,
     /// `--solver auto`: the handover from the explicit solver to IDA, if it happened.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -68,7 +68,7 @@ pub struct SolverStats {
     /// where and when, once per run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instability: Option<super::instability::Instability>,
-    /// Times [t_s] at which the run was continued from a checkpoint (IDA restarts at order 1
+    /// Times \[t_s\] at which the run was continued from a checkpoint (IDA restarts at order 1
     /// there).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub resumed_at: Vec<f64>,

@@ -164,7 +164,7 @@ impl Default for Chart {
 /// by the command line ([`set_figure_options`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FigureOptions {
-    /// Width and height [inches]; `None`: each chart's own size ([`Chart::width`] and
+    /// Width and height \[inches\]; `None`: each chart's own size ([`Chart::width`] and
     /// [`Chart::height`] at [`BASE_DPI`]).
     pub size_in: Option<(f64, f64)>,
     /// Dots per inch of the PNG. Text, lines and margins scale with it, so a figure keeps its
@@ -184,7 +184,7 @@ impl FigureOptions {
     };
 
     /// Checks the options: 10 <= dpi <= 1200, each side 0.5 to 100 inches, and a given size at
-    /// most [`MAX_SIDE`] px a side (a chart's own size times dpi is checked when it is drawn).
+    /// most `MAX_SIDE` px a side (a chart's own size times dpi is checked when it is drawn).
     pub fn check(&self) -> Result<(), String> {
         if !(self.dpi.is_finite() && (10.0..=1200.0).contains(&self.dpi)) {
             return Err(format!(
@@ -231,7 +231,7 @@ impl FigureOptions {
     }
 
     /// How much smaller than its points the text of a figure of `size` is drawn, for a chart
-    /// laid out for `own` [inches]: 1 at or above its own size, else the cube root of the
+    /// laid out for `own` \[inches\]: 1 at or above its own size, else the cube root of the
     /// smaller ratio of the sides (0.72 for 3.4 x 2.6 in against 9 x 6 in: ticks of 7 pt
     /// instead of 10), so that titles and labels still fit a column-wide figure.
     pub fn shrink(size: (f64, f64), own: (f64, f64)) -> f64 {
@@ -587,7 +587,7 @@ fn axis_range(
 const MAX_DECADE_TICKS: i32 = 24;
 
 /// Tick values on a log axis over 10^lo..10^hi: every decade inside the span (every k-th past
-/// [`MAX_DECADE_TICKS`]), with 2 and 5 between them while there are at most 10 ticks in all;
+/// `MAX_DECADE_TICKS`), with 2 and 5 between them while there are at most 10 ticks in all;
 /// a span holding fewer than two decades gets 1, 2, 5 (or 1..9) per decade, else 5 evenly
 /// spaced values.
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {

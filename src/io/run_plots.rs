@@ -211,7 +211,7 @@ fn wall_window(z: &[f64], exact: &[f64]) -> f64 {
     }
 }
 
-/// A numerical velocity profile (v_c [v_s] at heights z [H]) beside the exact one, over the
+/// A numerical velocity profile (v_c \[v_s\] at heights z \[H\]) beside the exact one, over the
 /// column and, below, enlarged over the two wall layers.
 pub fn velocity_chart(z: &[f64], numeric: &[f64], exact: &[f64]) -> Chart {
     let pair =

@@ -58,7 +58,7 @@ pub fn write_velocity(record: &RunRecord, path: &Path) -> io::Result<()> {
 }
 
 /// The material grid's own cells at every output time: `t,cell,z_bottom,z_top,phi` rows
-/// (heights [H], times [t_s]); false (and nothing written) on the fixed grid.
+/// (heights \[H\], times \[t_s\]); false (and nothing written) on the fixed grid.
 pub fn write_material_cells(record: &RunRecord, path: &Path) -> io::Result<bool> {
     let snapshots = &record.trajectory.snapshots;
     if snapshots.iter().all(|s| s.material.is_none()) {

@@ -6,12 +6,12 @@
 use super::interface::h_at;
 use serde::Serialize;
 
-/// One fitted law for y = h - h_inf [H].
+/// One fitted law for y = h - h_inf \[H\].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct LawFit {
-    /// Exponential: amplitude A [H] of y = A exp(-(t - t0)/tau); power: A [H] of y = A (t/t0)^-p.
+    /// Exponential: amplitude A \[H\] of y = A exp(-(t - t0)/tau); power: A \[H\] of y = A (t/t0)^-p.
     pub amplitude: f64,
-    /// Exponential: relaxation time tau [t_s]; power: exponent p [-].
+    /// Exponential: relaxation time tau \[t_s\]; power: exponent p [-].
     pub rate: f64,
     /// Root-mean-square residual of ln y [-].
     pub rms_log_residual: f64,
@@ -20,9 +20,9 @@ pub struct LawFit {
 /// The fits of the compaction stage.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CompactionFit {
-    /// Start t0 of the fitted stage [t_s].
+    /// Start t0 of the fitted stage \[t_s\].
     pub start: f64,
-    /// End of the fitted stage [t_s].
+    /// End of the fitted stage \[t_s\].
     pub end: f64,
     /// y = A exp(-(t - t0)/tau).
     pub exponential: LawFit,
@@ -50,7 +50,7 @@ fn line_fit(xs: &[f64], ys: &[f64]) -> (f64, f64, f64) {
     (slope, intercept, rms)
 }
 
-/// Fits the stage from `start` to the end of the trace (t [t_s], h [H]); `None` if it is too
+/// Fits the stage from `start` to the end of the trace (t \[t_s\], h \[H\]); `None` if it is too
 /// short (under 20% of the run or fewer than 10 positive samples).
 pub fn fit_compaction(trace: &[(f64, f64)], h_inf: f64, start: f64) -> Option<CompactionFit> {
     let (t_first, t_last) = (trace.first()?.0, trace.last()?.0);

@@ -2,7 +2,7 @@
 
 use crate::discretisation::Grid;
 
-/// h [H] at time t by linear interpolation of an interface trace.
+/// h \[H\] at time t by linear interpolation of an interface trace.
 pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
     let i = trace
         .partition_point(|&(ti, _)| ti < t)
@@ -15,7 +15,7 @@ pub fn h_at(trace: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
-/// Interface height h [H]: the tallest z where phi > phi0/2.
+/// Interface height h \[H\]: the tallest z where phi > phi0/2.
 ///
 /// Convention: h = H (= 1) while the top cell is above phi0/2 (the gel still reaches the top
 /// wall); below that, linear interpolation between the two cell centres that bracket the

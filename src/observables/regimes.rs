@@ -14,11 +14,11 @@ use serde::Serialize;
 pub struct LinearRegime {
     /// Interface speed -dh/dt from the least-squares fit [H/t_s].
     pub speed: f64,
-    /// Start of the stretch [t_s].
+    /// Start of the stretch \[t_s\].
     pub start: f64,
-    /// End of the stretch: the end of the linear collapse [t_s].
+    /// End of the stretch: the end of the linear collapse \[t_s\].
     pub end: f64,
-    /// Largest |h - fit| over the stretch [H].
+    /// Largest |h - fit| over the stretch \[H\].
     pub max_residual: f64,
 }
 
@@ -61,7 +61,7 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// Detects the linear regime in an interface trace (t [t_s], h [H]); `tol` is the relative
+/// Detects the linear regime in an interface trace (t \[t_s\], h \[H\]); `tol` is the relative
 /// speed tolerance (e.g. 0.05). `None` if the interface never moves steadily.
 pub fn detect_linear_regime(trace: &[(f64, f64)], tol: f64) -> Option<LinearRegime> {
     if trace.len() < 8 {

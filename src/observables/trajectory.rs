@@ -8,11 +8,11 @@ use ndarray::{Array1, Array2};
 /// The state at one output time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Snapshot {
-    /// Time [t_s].
+    /// Time \[t_s\].
     pub t: f64,
     /// Cell volume fractions (N).
     pub phi: Vec<f64>,
-    /// Face velocities (N+1) [v_s].
+    /// Face velocities (N+1) \[v_s\].
     pub v: Vec<f64>,
     /// The material cells themselves, on the material grid.
     pub material: Option<MaterialCells>,
@@ -21,16 +21,16 @@ pub struct Snapshot {
 /// The state of the material grid at an output time, as the integrator holds it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MaterialCells {
-    /// Faces z_0 = 0, ..., z_N = 1 [H] (N + 1).
+    /// Faces z_0 = 0, ..., z_N = 1 \[H\] (N + 1).
     pub faces: Vec<f64>,
     /// phi of each material cell (N).
     pub phi: Vec<f64>,
-    /// The interface height measured on the material cells [H].
+    /// The interface height measured on the material cells \[H\].
     pub h: f64,
 }
 
 impl Snapshot {
-    /// The interface height of this state [H]: the one the material grid measured on its own
+    /// The interface height of this state \[H\]: the one the material grid measured on its own
     /// cells, else the fixed grid's convention on the cell averages ([`interface_height`]).
     pub fn interface_height(&self, phi0: f64) -> f64 {
         match &self.material {
@@ -45,11 +45,11 @@ impl Snapshot {
 pub struct Trajectory {
     grid: Grid,
     phi0: f64,
-    /// (t [t_s], h [H]) after every accepted step.
+    /// (t \[t_s\], h \[H\]) after every accepted step.
     pub interface: Vec<(f64, f64)>,
     /// States at the output times.
     pub snapshots: Vec<Snapshot>,
-    /// Delay time from the integrator's event location [t_s].
+    /// Delay time from the integrator's event location \[t_s\].
     pub delay_time: Option<f64>,
     /// Largest |mean(phi) - phi0| / phi0 seen over all steps (relative to the initial mass).
     pub max_mass_error: f64,
@@ -71,27 +71,27 @@ impl Trajectory {
         }
     }
 
-    /// Time of the last recorded step [t_s].
+    /// Time of the last recorded step \[t_s\].
     pub fn t_last(&self) -> f64 {
         self.interface.last().map_or(0.0, |&(t, _)| t)
     }
 
-    /// The interface height at the last recorded step [H].
+    /// The interface height at the last recorded step \[H\].
     pub fn h_last(&self) -> f64 {
         self.interface.last().map_or(1.0, |&(_, h)| h)
     }
 
-    /// The output times [t_s], one per row of [`Self::profiles`].
+    /// The output times \[t_s\], one per row of [`Self::profiles`].
     pub fn output_times(&self) -> Array1<f64> {
         self.snapshots.iter().map(|s| s.t).collect()
     }
 
-    /// The cell centres z_k = (k + 1/2) dz [H], one per column of [`Self::profiles`].
+    /// The cell centres z_k = (k + 1/2) dz \[H\], one per column of [`Self::profiles`].
     pub fn cell_centres(&self) -> Array1<f64> {
         (0..self.grid.cells).map(|k| self.grid.centre(k)).collect()
     }
 
-    /// The faces z_i = i dz [H], one per column of [`Self::velocities`].
+    /// The faces z_i = i dz \[H\], one per column of [`Self::velocities`].
     pub fn faces(&self) -> Array1<f64> {
         (0..self.grid.faces()).map(|i| self.grid.face(i)).collect()
     }
@@ -101,7 +101,7 @@ impl Trajectory {
         self.stack(|s| &s.phi, self.grid.cells)
     }
 
-    /// The face velocities at the output times [v_s]: rows the output times, columns the N + 1
+    /// The face velocities at the output times \[v_s\]: rows the output times, columns the N + 1
     /// faces (zero on the walls).
     pub fn velocities(&self) -> Array2<f64> {
         self.stack(|s| &s.v, self.grid.faces())
@@ -115,14 +115,14 @@ impl Trajectory {
         a
     }
 
-    /// Records the state after the initial state or an accepted step at `t` [t_s]: the interface
+    /// Records the state after the initial state or an accepted step at `t` \[t_s\]: the interface
     /// height, the mass error relative to the initial mass, the range of phi.
     pub fn record_step(&mut self, t: f64, phi: &[f64]) {
         let h = interface_height(&self.grid, phi, self.phi0);
         self.record_step_measured(t, phi, h);
     }
 
-    /// Like [`Self::record_step`], with the interface height `h` [H] measured elsewhere (on the
+    /// Like [`Self::record_step`], with the interface height `h` \[H\] measured elsewhere (on the
     /// material grid, which resolves the front that the cell averages `phi` blur).
     pub fn record_step_measured(&mut self, t: f64, phi: &[f64], h: f64) {
         self.interface.push((t, h));
@@ -132,7 +132,7 @@ impl Trajectory {
         self.max_mass_error = self.max_mass_error.max(err);
     }
 
-    /// Records the state at an output time `t` [t_s] with its face velocities `v` [v_s].
+    /// Records the state at an output time `t` \[t_s\] with its face velocities `v` \[v_s\].
     pub fn record_output(&mut self, t: f64, phi: &[f64], v: &[f64]) {
         self.snapshots.push(Snapshot {
             t,
@@ -149,7 +149,7 @@ impl Trajectory {
         }
     }
 
-    /// Records the delay time (the first one reported) [t_s].
+    /// Records the delay time (the first one reported) \[t_s\].
     pub fn record_delay(&mut self, t: f64) {
         if self.delay_time.is_none() {
             self.delay_time = Some(t);

@@ -72,14 +72,14 @@ impl Model {
         self.lam_over_phi(phi) + phi * self.lam_over_phi_derivative(phi)
     }
 
-    /// Hindered settling speed G(phi) = F v_g phi = (1 - phi)(1 - phi/phi_m)^3 [v_s], written in
+    /// Hindered settling speed G(phi) = F v_g phi = (1 - phi)(1 - phi/phi_m)^3 \[v_s\], written in
     /// closed form so that it stays finite at phi = 0 (docs/model.md, "Limits").
     #[inline]
     pub fn settling_speed(&self, phi: f64) -> f64 {
         (1.0 - phi) * self.s(phi).powi(3)
     }
 
-    /// dG/dphi [v_s].
+    /// dG/dphi \[v_s\].
     #[inline]
     pub fn settling_speed_derivative(&self, phi: f64) -> f64 {
         let s = self.s(phi);
@@ -227,7 +227,7 @@ impl Model {
         (c, dc_da * ma, dc_db * mb)
     }
 
-    /// dG/dphi_m at fixed phi [v_s]: G = (1 - phi) s^3 with ds/dphi_m = phi/phi_m^2.
+    /// dG/dphi_m at fixed phi \[v_s\]: G = (1 - phi) s^3 with ds/dphi_m = phi/phi_m^2.
     #[inline]
     pub fn settling_speed_phi_m_derivative(&self, phi: f64) -> f64 {
         let s = self.s(phi);

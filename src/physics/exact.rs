@@ -2,7 +2,7 @@
 
 use super::scales::DerivedScales;
 
-/// Exact colloid velocity at t = 0 for uniform phi0 (paper eq. v_c_init) [v_s], z in [0, 1] [H]:
+/// Exact colloid velocity at t = 0 for uniform phi0 (paper eq. v_c_init) \[v_s\], z in [0, 1] \[H\]:
 /// `v_c(z, 0) = V_g [cosh((1/2 - z)/zeta) / cosh(1/(2 zeta)) - 1]`.
 ///
 /// The ratio of cosines is evaluated as exponentials so that it does not overflow when zeta << H.

@@ -21,11 +21,11 @@ pub struct Params {
     pub z_max: f64,
     /// Permeability constant k0 [-] of K(phi) = (1 - phi/phi_m)^3 / (k0^2 phi), > 0.
     pub k0: f64,
-    /// Sample height H [m].
+    /// Sample height H \[m\].
     pub height: f64,
     /// Stokes settling speed of one colloid v_s [m/s] (the paper's "v_g = 1e-5 m/s").
     pub stokes_speed: f64,
-    /// Size of the representative elementary volume l_R [m].
+    /// Size of the representative elementary volume l_R \[m\].
     pub l_r: f64,
     /// Fit constant a0 [-] of the delay-time law T_d = a0 (1 - phi0/phi_m) tau_d (paper eq. theory_delayt).
     pub a0: f64,

@@ -8,15 +8,15 @@ use serde::Serialize;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[allow(non_snake_case)]
 pub struct DerivedScales {
-    /// Stress screening length zeta = sqrt(F(phi0) Lam(phi0)) [H].
+    /// Stress screening length zeta = sqrt(F(phi0) Lam(phi0)) \[H\].
     pub zeta: f64,
-    /// Settling speed without gel stress V_g = (1 - phi0)(1 - phi0/phi_m)^3 [v_s].
+    /// Settling speed without gel stress V_g = (1 - phi0)(1 - phi0/phi_m)^3 \[v_s\].
     pub V_g: f64,
-    /// tau_d = zeta / V_g [t_s].
+    /// tau_d = zeta / V_g \[t_s\].
     pub tau_d: f64,
-    /// Predicted delay T_d = a0 (1 - phi0/phi_m) tau_d (paper eq. theory_delayt) [t_s].
+    /// Predicted delay T_d = a0 (1 - phi0/phi_m) tau_d (paper eq. theory_delayt) \[t_s\].
     pub T_d_theory: f64,
-    /// Final interface height h_inf = phi0 / phi_m [H].
+    /// Final interface height h_inf = phi0 / phi_m \[H\].
     pub h_inf: f64,
     /// Data-collapse factor c(U) = sqrt(U (1 - e^-U)) (paper Fig. 3) [-].
     pub c_U: f64,

@@ -12,16 +12,16 @@ settling speed of one colloid; the paper's 'v_g = 1e-5 m/s'), time t_s = H / v_s
 /// Scales that turn natural units into SI.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Units {
-    /// Sample height H [m].
+    /// Sample height H \[m\].
     pub length_m: f64,
     /// Stokes speed v_s [m/s].
     pub speed_m_per_s: f64,
-    /// t_s = H / v_s [s].
+    /// t_s = H / v_s \[s\].
     pub time_s: f64,
 }
 
 impl Units {
-    /// Units for a sample of height `height` [m] and Stokes speed `stokes_speed` [m/s].
+    /// Units for a sample of height `height` \[m\] and Stokes speed `stokes_speed` [m/s].
     pub fn new(height: f64, stokes_speed: f64) -> Self {
         Self {
             length_m: height,

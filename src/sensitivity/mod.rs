@@ -75,7 +75,7 @@ pub enum Parameter {
     Phi0,
     /// Maximum packing fraction phi_m [-].
     PhiM,
-    /// Stress length ell = sqrt(B)/k0 [H] ([`ell`]).
+    /// Stress length ell = sqrt(B)/k0 \[H\] ([`ell`]).
     Ell,
 }
 
@@ -122,7 +122,7 @@ impl Parameter {
     }
 }
 
-/// The stress length ell = sqrt(B)/k0 [H] of `model`: ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 /
+/// The stress length ell = sqrt(B)/k0 \[H\] of `model`: ell^2 = 9 z_max U (1 - e^-U) (l_R/H)^2 /
 /// k0^2 (docs/model.md, "Useful facts").
 pub fn ell(model: &Model) -> f64 {
     model.stress_prefactor.sqrt() / model.k0
@@ -447,13 +447,13 @@ impl SensitivitySolver {
 /// The state and its sensitivities at one output time.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SensitivityOutput {
-    /// Time [t_s].
+    /// Time \[t_s\].
     pub t: f64,
-    /// Interface height h [H].
+    /// Interface height h \[H\].
     pub h: f64,
     /// dh/dp per parameter of the run [H per unit of p].
     pub dh: Vec<f64>,
-    /// Mean of phi (the colloid volume per unit area) [H].
+    /// Mean of phi (the colloid volume per unit area) \[H\].
     pub mean_phi: f64,
     /// Mean of dphi/dp per parameter (d(mass)/dp).
     pub mean_dphi: Vec<f64>,
@@ -506,7 +506,7 @@ pub enum SensitivityError {
          another transport or grid may help)"
     )]
     Unstable {
-        /// Output time [t_s].
+        /// Output time \[t_s\].
         t: f64,
         /// The parameter whose sensitivity drifted.
         parameter: &'static str,

@@ -68,7 +68,7 @@ pub struct CvodeConfig {
 }
 
 /// A CVODE integrator of `S`. Fields drop in declaration order: integrator memory, linear
-/// solver and user data (the [`Core`]), matrix, vector; the context (held by all of them) last.
+/// solver and user data (the `Core`), matrix, vector; the context (held by all of them) last.
 #[derive(Debug)]
 pub struct Cvode<S: OdeSystem> {
     pub(super) core: Core<S>,

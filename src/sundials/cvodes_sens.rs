@@ -6,7 +6,7 @@
 //! [`ParametricOdeSystem::sensitivity_rhs`] per sensitivity), or from SUNDIALS' own difference
 //! quotients (fS = NULL, CVodeSetSensParams with p, pbar and plist): CVODES perturbs `p[plist_i]` in
 //! an array of reals it holds a pointer to, calls f, and restores it. So the parameters must live
-//! where f reads them. Here they live in a [`ParamArray`] owned by [`CvodesSens`] (freed after
+//! where f reads them. Here they live in a `ParamArray` owned by [`CvodesSens`] (freed after
 //! the integrator memory, so CVODES' pointer never dangles), and every callback of the user
 //! problem ([`ParametricOdeSystem`]) receives them as a slice, read from that array at the time
 //! of the call: the problem never keeps its own copy, so it cannot miss a perturbation.

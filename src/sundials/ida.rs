@@ -135,7 +135,7 @@ impl NewtonSolver {
 }
 
 /// An IDA integrator of `S`. Fields drop in declaration order: integrator memory, linear
-/// solver and user data (the [`Core`]), Newton solver, matrix, vectors; the context (held by all
+/// solver and user data (the `Core`), Newton solver, matrix, vectors; the context (held by all
 /// of them) last.
 #[derive(Debug)]
 pub struct Ida<S: DaeSystem> {

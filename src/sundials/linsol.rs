@@ -137,8 +137,8 @@ impl LinearSolver {
 
     /// A direct solver that hands each solve to the user problem (`solve` on the user data
     /// `user`), which keeps its own factors: IDA's Jacobian callback is then the problem's setup
-    /// ([`super::callbacks::ida_newton_setup`]), and the matrix IDA's direct-solver interface
-    /// requires is a stand-in. Call [`Self::attach`] with the integrator before the first solve:
+    /// (`super::callbacks::ida_newton_setup`), and the matrix IDA's direct-solver interface
+    /// requires is a stand-in. Call `Self::attach` with the integrator before the first solve:
     /// the solve reads IDA's current cj (IDAGetCurrentCj).
     pub fn system(
         ctx: &Rc<Context>,
