@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds and installs the Python package (python/, issue 17) into python/.venv: a virtual
+# Builds and installs the Python package (python/) into python/.venv: a virtual
 # environment with pinned numpy, pytest and maturin, then `pip install ./python`, which compiles
 # the extension in release mode (cargo reuses the workspace's target/). Idempotent: a second run
 # only rebuilds what changed. Needs what scripts/install-deps.sh installs, and python3 >= 3.9.

@@ -207,7 +207,7 @@ impl RunConfig {
     /// the early stretch (a tenth of the fall from H to h_inf at V_g, the collapse's own time
     /// scale, where the carrying speed is still that of t = 0) divided by the t = 0 step
     /// cfl / R of the step rule.
-    /// Issue 14: `--cfl 1e-300` and `--dt 1e-300` were accepted and never finished.
+    /// It lets `--cfl 1e-300` or `--dt 1e-300` be refused up front rather than never finish.
     pub fn estimated_steps(&self) -> Option<f64> {
         let s = &self.solver;
         if !matches!(s.kind, SolverKind::Explicit | SolverKind::Auto) {

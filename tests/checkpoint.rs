@@ -320,8 +320,8 @@ fn a_run_with_periodic_checkpoints_takes_the_steps_of_one_without() {
     assert!(sb["solver"].get("resumed_at").is_none());
 }
 
-/// Issue 14: a checkpoint holds the backend's counters at its own time (they were those of the
-/// start of the integration): every counter grows from one checkpoint to the next, the last is
+/// A checkpoint holds the backend's counters at its own time (not those of the start of the
+/// integration): every counter grows from one checkpoint to the next, the last is
 /// at most the run's total, and a run resumed from a checkpoint ends with the checkpoint's
 /// counters plus those of the resumed part.
 #[test]

@@ -365,7 +365,7 @@ fn an_unresolved_screening_length_is_warned_about() {
 
 #[test]
 fn a_long_explicit_run_is_no_longer_warned_about_its_compaction_step() {
-    // Issue 12: the CFL step bounds the bed's modes too (docs/explicit-stability.md), so the
+    // The CFL step bounds the bed's modes too (docs/explicit-stability.md), so the
     // warning of long explicit runs is gone.
     let dir = tempfile::tempdir().unwrap();
     let warning = "deep in the compaction";

@@ -496,3 +496,85 @@ fn anchors_and_links_are_read_as_github_does() {
         [(2, "b.md#x".to_string()), (2, "#title".to_string())]
     );
 }
+
+/// The files whose text reaches a user or a reader of the code: every source, test, doc and
+/// build file of the repository (the CHANGELOG excepted: it is history).
+fn product_files() -> Vec<PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if p.is_dir() {
+                if !name.starts_with('.') && !matches!(name, "target" | "results" | "__pycache__") {
+                    walk(&p, out);
+                }
+            } else if ["rs", "py", "md", "toml", "sh"]
+                .iter()
+                .any(|x| name.ends_with(&format!(".{x}")))
+                && name != "CHANGELOG.md"
+            {
+                out.push(p);
+            }
+        }
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut out = vec![root.join("Makefile"), root.join("Cargo.toml")];
+    for d in [
+        "src", "tests", "python", "benches", "bench", "examples", "scripts", "docs", "wrapper",
+    ] {
+        walk(&root.join(d), &mut out);
+    }
+    out.push(root.join("README.md"));
+    out
+}
+
+/// "issue 12", "Issue 14's", "issues 3": a reference to the tracker a reader cannot look up.
+fn issue_references(text: &str) -> Vec<usize> {
+    let lower = text.to_lowercase();
+    let mut found = Vec::new();
+    for (line_no, line) in lower.lines().enumerate() {
+        let mut rest = line;
+        while let Some(i) = rest.find("issue") {
+            let after = rest[i + 5..]
+                .trim_start_matches('s')
+                .trim_start_matches([' ', '#']);
+            if after.starts_with(|c: char| c.is_ascii_digit()) {
+                found.push(line_no + 1);
+                break;
+            }
+            rest = &rest[i + 5..];
+        }
+    }
+    found
+}
+
+#[test]
+fn no_file_cites_an_issue_number() {
+    assert_eq!(
+        issue_references("see Issue 12's table\nan issue\nissues #3 and 4"),
+        [1, 3]
+    );
+    let mut offenders = Vec::new();
+    for f in product_files() {
+        let Ok(text) = std::fs::read_to_string(&f) else {
+            continue;
+        };
+        if f.ends_with("tests/docs_commands.rs") {
+            continue; // this test's own examples
+        }
+        for line in issue_references(&text) {
+            // Another project's tracker, cited with its name on the line, may be looked up.
+            let cited = text.lines().nth(line - 1).unwrap_or("");
+            if !cited.contains("plotters") {
+                offenders.push(format!("{}:{line}", f.display()));
+            }
+        }
+    }
+    assert!(
+        offenders.is_empty(),
+        "say what the issue asked for, not its number: {offenders:#?}"
+    );
+}

@@ -1,4 +1,4 @@
-//! Issue 14, as a hostile user tries it: every example of the issue is a case of these tables,
+//! The program as a hostile user tries it: every abuse is a case of these tables,
 //! with its exit code, the message naming the culprit, and the state of the files afterwards
 //! (which exist, and unchanged checksums of the user's own files).
 
@@ -678,8 +678,8 @@ fn panics_hangs_and_wrong_answers_are_refused_with_exit_2_naming_the_culprit() {
             &[],
             &["o"],
         ),
-        // Issue 14: l_r = 1e65 m passed the old bound ((zeta/dz)^2 <= 1e200), the velocity solve
-        // overflowed and the run blamed "phi = NaN"; the bound is now 1e100.
+        // l_r = 1e65 m would pass a bound of (zeta/dz)^2 <= 1e200, overflow the velocity solve
+        // and end as "phi = NaN"; the bound (zeta/dz)^2 <= 1e100 refuses it by name.
         case(
             "run --l-r 1e65: the coefficients would overflow the velocity solve",
             &["run", "--l-r", "1e65", "--cells", "100", "--t-end", "0.05", "--solver", "cvode", "--out", "o"],

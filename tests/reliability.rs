@@ -216,8 +216,8 @@ fn cvode_default_to_200(positivity: bool) -> (f64, f64, f64) {
     (traj.phi_range.0, mass, traj.h_last())
 }
 
-/// Issue 14: CVODE undershot phi to -80 atol by t = 200 t_s; its Newton coefficient and
-/// per-cell atol (`CvodeSolver::NEWTON_COEF`, `cell_atol`) keep it within a few atol (measured
+/// Without its settings CVODE undershoots phi to -80 atol by t = 200 t_s; its Newton
+/// coefficient and per-cell atol (`CvodeSolver::NEWTON_COEF`, `cell_atol`) keep it within a few atol (measured
 /// -3.2 atol with these output times, -3.8 to -7.6 atol with others: the undershoot depends on
 /// the step sequence) with mass conserved to round-off, and the old settings still show the
 /// undershoot (so this test can fail).

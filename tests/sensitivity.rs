@@ -177,7 +177,7 @@ fn interface_sensitivities_match_central_differences_of_full_runs_muscl() {
 /// Both right-hand sides are checked: the analytic tangent (the default) and SUNDIALS' centred
 /// difference quotients. Measured (N = 120, rtol 1e-8): worst 6.8e-5 relative to each
 /// parameter's largest |FD| for the quotients (5015 steps, 72 error-test failures), within the
-/// issue's 1e-4.
+/// 1e-4 asserted here.
 #[test]
 fn interface_sensitivities_match_central_differences_of_full_runs_weno5() {
     let case = case(TransportKind::Weno5);

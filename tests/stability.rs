@@ -133,7 +133,7 @@ fn the_lazily_refreshed_bound_never_falls_below_a_fresh_one() {
 
 #[test]
 fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
-    // Issue 12: explicit, default case, N = 1000, CFL 0.5 to t = 300 t_s: |h - h_IDA| <= 2e-5
+    // Explicit, default case, N = 1000, CFL 0.5 to t = 300 t_s: |h - h_IDA| <= 2e-5
     // at the output times, and the detector never fires.
     let times: Vec<f64> = vec![1.0, 3.0, 10.0, 30.0, 100.0, 200.0, 300.0];
     let explicit = completed(&explicit_case(1000, 300.0, 0.5, times.clone()));
@@ -185,7 +185,7 @@ fn the_cfl_rule_stays_unflagged_and_accurate_to_300_t_s() {
 
 #[test]
 fn the_linear_collapse_error_is_first_order_in_the_cfl_number() {
-    // Issue 12's 2e-5 at t = 1, 3 t_s: the error of CFL 0.5 there is forward Euler's time
+    // The 2e-5 at t = 1, 3 t_s of the test above: the error of CFL 0.5 there is forward Euler's time
     // error, not the output landing or the step rule: it halves when the CFL number halves.
     let times = vec![1.0, 3.0];
     let ida = ida_run(1000, 3.0, times.clone(), 1e-9, 1e-13);
@@ -267,7 +267,7 @@ fn dense_limit(column: &mut Column, phi: &[f64]) -> f64 {
 
 #[test]
 fn the_step_bound_holds_against_dense_eigenvalues_along_a_long_run() {
-    // Issue 12: the rule's step at CFL 1, 1/max(R_K, max|v|/dz) (docs/explicit-stability.md,
+    // The rule's step at CFL 1, 1/max(R_K, max|v|/dz) (docs/explicit-stability.md,
     // eq. (K)), lies between forward Euler's exact limit (dense eigenvalues of the assembled
     // Jacobian) and 2x below it, at states of an IDA run of the default case (N = 200) through
     // the linear collapse and the compaction to 1000 t_s. (Where transport binds the ratio is
@@ -323,7 +323,7 @@ fn cfl_one_keeps_every_cell_admissible() {
 
 #[test]
 fn a_fixed_step_above_the_limit_is_flagged_by_the_detector() {
-    // Issue 12: a fixed step well above forward Euler's limit is flagged within the run. From
+    // A fixed step well above forward Euler's limit is flagged within the run. From
     // the IDA state at 100 t_s (N = 200; the supernatant's traces below 1e-6 emptied, else the
     // fixed step first fails positivity in them: dt |v|/dz > 1 there), forward Euler with
     // dt = k L, L the exact limit of the dense eigenvalues (limiting pair -0.0209 + 0.582i,

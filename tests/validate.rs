@@ -124,7 +124,7 @@ fn validate_command_writes_its_outputs_and_refuses_bad_choices() {
 
 #[test]
 fn a_window_through_300_t_s_rejects_the_transport_only_rule_that_passes_the_short_window() {
-    // Issue 12: the transport-only CFL 0.5 (the rule before it) is within tol to 4 t_s and
+    // The transport-only CFL 0.5 (the fluxes' CFL alone) is within tol to 4 t_s and
     // goes unstable in the bed (it stops near 217 t_s at N = 1000); the step rule that also
     // bounds the bed's modes (CFL 0.5) is stable and within tol on every window.
     let mut case = RunConfig {
