@@ -398,3 +398,114 @@ fn the_cfl_rule_is_never_flagged_at_cfl_half_and_one() {
         );
     }
 }
+
+/// Every `every`-th accepted state of a run, kept.
+struct EveryNth {
+    every: u64,
+    steps: u64,
+    states: Vec<(f64, Vec<f64>)>,
+}
+
+impl Observer for EveryNth {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        if self.steps % self.every == 0 {
+            self.states.push((t, phi.to_vec()));
+        }
+        self.steps += 1;
+    }
+    fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
+    fn on_delay(&mut self, _t: f64) {}
+}
+
+#[test]
+fn a_warm_started_krylov_refresh_taken_at_its_safety_lies_below_a_full_one() {
+    // A refresh forced within WARM_MAX_AGE steps of the last starts from the last limiting Ritz
+    // vector and runs KRYLOV_WARM_DIM Arnoldi steps (docs/explicit-stability.md, section 5);
+    // the step rule takes KRYLOV_WARM_SAFETY of its limit. At states of an explicit run of the
+    // default case (N = 200, CFL 0.5, to 30 t_s: the bed forms and compacts), each taken
+    // WARM_MAX_AGE / 2 steps after the state that seeded the Ritz vector (any state, not only
+    // those where a refresh is forced): the warm limit at its safety lies within 2 % of the full
+    // estimate of the same state (measured: at most 1.008, at t = 15.8; the full estimate equals
+    // forward Euler's exact limit here), and the rule's step with it stays below that limit
+    // with the margin KRYLOV_SAFETY leaves for the bound's drift.
+    use gelcollapse::discretisation::stability::{
+        krylov_limit, krylov_limit_warm, KrylovWork, Linearisation, KRYLOV_SAFETY,
+        KRYLOV_WARM_SAFETY, REFRESH_DRIFT, WARM_MAX_AGE,
+    };
+    let cells = 200;
+    let config = explicit_case(cells, 30.0, 0.5, vec![30.0]);
+    let model = Model::new(&config.params);
+    let mut column = Column::new(model, cells);
+    let mut phi = vec![config.params.phi0; cells];
+    let mut keep = EveryNth {
+        every: u64::from(WARM_MAX_AGE / 2),
+        steps: 0,
+        states: Vec::new(),
+    };
+    ExplicitEuler::new(StepRule::Cfl(0.5))
+        .integrate(
+            &mut column,
+            &mut phi,
+            &OutputPlan::new(vec![30.0], 30.0),
+            &mut keep,
+        )
+        .unwrap();
+    let (mut lin, mut rate) = (Linearisation::new(cells), vec![0.0; cells]);
+    fn limit_at(
+        column: &mut Column,
+        lin: &mut Linearisation,
+        phi: &[f64],
+        work: &mut KrylovWork,
+        warm: bool,
+    ) -> f64 {
+        column.rate(phi, &mut vec![0.0; phi.len()]).unwrap();
+        lin.assemble(&column.model, &column.grid, phi, column.last_velocity());
+        if warm {
+            krylov_limit_warm(lin, phi, work).0
+        } else {
+            krylov_limit(lin, phi, work).0
+        }
+    }
+    let (mut compared, mut worst, mut worst_dense) = (0, 0.0f64, 0.0f64);
+    for pair in keep.states.windows(2) {
+        let ((_, seed), (t, phi)) = (&pair[0], &pair[1]);
+        let mut work = KrylovWork::new(cells);
+        let seeded = limit_at(&mut column, &mut lin, seed, &mut work, false);
+        let warm = limit_at(&mut column, &mut lin, phi, &mut work, true);
+        let full = limit_at(
+            &mut column,
+            &mut lin,
+            phi,
+            &mut KrylovWork::new(cells),
+            false,
+        );
+        if !(seeded.is_finite() && warm.is_finite() && full.is_finite()) {
+            continue; // no bed mode to estimate (the column before the bed forms)
+        }
+        column.rate(phi, &mut rate).unwrap();
+        let dense = dense_limit(&mut column, phi);
+        let (r, rd) = (
+            KRYLOV_WARM_SAFETY * warm / full,
+            KRYLOV_WARM_SAFETY * warm / dense,
+        );
+        worst = worst.max(r);
+        worst_dense = worst_dense.max(rd);
+        eprintln!("t = {t:.3}: safety x warm / full {r:.4}, / exact {rd:.4}");
+        assert!(
+            r <= 1.02,
+            "t = {t}: warm {warm:e} x safety 2 % above the full {full:e}"
+        );
+        // The rule's step at cfl = 1 with this estimate, after the drift of the bound that
+        // forces the next refresh, still below forward Euler's limit.
+        let step = KRYLOV_SAFETY * rd * (1.0 + REFRESH_DRIFT);
+        assert!(
+            step < 0.95,
+            "t = {t}: the step reaches {step:.3} of the limit"
+        );
+        compared += 1;
+    }
+    eprintln!(
+        "{compared} states: safety x warm / full at most {worst:.4}, / exact {worst_dense:.4}"
+    );
+    assert!(compared >= 20, "only {compared} states with a bed");
+}
