@@ -9,11 +9,11 @@
 //! (SUNDIALS' serial vector and band-matrix operations re-compiled, private; what they mirror
 //! of SUNDIALS: `src/kernels/SYNC.md`) -> [`sundials`] (the wrapper) -> [`integrators`] (one time
 //! loop: explicit, SSP-RK2, IDA, CVODE, auto) -> [`sensitivity`] (CVODES forward sensitivities)
-//! -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`convergence`] ->
-//! [`reference`](mod@reference) (the continuum to a tolerance) -> [`validation`], [`sweep`],
-//! [`figures`], [`reproduction`], [`fitting`] (Levenberg-Marquardt fits of h(t)) ->
-//! [`comparison`] -> [`cli`]. Unit tests may reach any layer; tests/architecture.rs checks the
-//! order and that no files import each other in a circle.
+//! -> [`simulation`] -> [`io`] (CSV, JSON, plots) -> [`checkpoint`] -> [`folder`] (an output
+//! folder's lock and owner) -> [`convergence`] -> [`reference`](mod@reference) (the continuum to
+//! a tolerance) -> [`validation`], [`sweep`], [`figures`], [`reproduction`], [`fitting`]
+//! (Levenberg-Marquardt fits of h(t)) -> [`comparison`] -> [`cli`]. Unit tests may reach any
+//! layer; tests/architecture.rs checks the order and that no files import each other in a circle.
 //!
 //! A short run of the default case with the paper's explicit scheme:
 //!
@@ -48,6 +48,7 @@ pub mod discretisation;
 mod ffi;
 pub mod figures;
 pub mod fitting;
+pub mod folder;
 pub mod integrators;
 pub mod io;
 #[allow(unsafe_code)]

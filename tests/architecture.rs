@@ -38,6 +38,7 @@ const LAYERS: &[&[&str]] = &[
     &["simulation"],
     &["io"],
     &["checkpoint"],
+    &["folder"],
     &["convergence"],
     &["reference"],
     &["validation", "sweep", "figures", "reproduction", "fitting"],
@@ -47,7 +48,7 @@ const LAYERS: &[&[&str]] = &[
 
 /// Imports from a higher layer that src/ still has, as (importer, imported) under src/: the
 /// check skips them, and fails once one is gone, so that the list only shrinks.
-const KNOWN_UPWARD: &[(&str, &str)] = &[("sweep/runner.rs", "cli/folder.rs")];
+const KNOWN_UPWARD: &[(&str, &str)] = &[];
 
 /// Circles among files that src/ still has, each as the files it may involve: a circle within
 /// one of these sets passes, one that reaches a file outside it fails, and so does a set none

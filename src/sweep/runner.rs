@@ -129,7 +129,7 @@ fn run_case(case: &SweepCase, dir: &Path) -> Result<bool, String> {
     let outcome = std::panic::catch_unwind(|| {
         // The case's folder is this case's alone: a run going on in it, or another run's
         // outputs there (`gelcollapse run --out` into it), is left alone and the case fails.
-        use crate::cli::folder::{holder, lock, Holder};
+        use crate::folder::{holder, lock, Holder};
         let _lock = lock(dir, "sweep").map_err(|e| e.to_string())?;
         let id = crate::io::summary::run_id(&case.config);
         let other = match holder(dir) {
