@@ -59,7 +59,6 @@ const KNOWN_CIRCLES: &[&[&str]] = &[
         "sundials/ida.rs",
         "sundials/solver_memory.rs",
     ],
-    &["convergence/mod.rs", "convergence/runs.rs"],
     &[
         "figures/fig1.rs",
         "figures/fig2.rs",

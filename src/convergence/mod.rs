@@ -20,6 +20,7 @@ pub mod runs;
 
 pub use gci::{analyse, Estimate, Flag, Settings};
 pub use observables::{measure, Observable};
+pub use runs::{analyse_records, run_study};
 
 use crate::integrators::SolverKind;
 use crate::physics::Params;
@@ -198,16 +199,6 @@ pub fn estimate_all(
         .collect()
 }
 
-/// Runs every grid (at most `jobs` at once, the finest started first so that the longest run
-/// does not start last) and analyses them. `monitor(i)` watches grid `i`'s run.
-pub fn run_study<M: Monitor + Send>(
-    config: &StudyConfig,
-    jobs: usize,
-    monitor: impl Fn(usize) -> M + Sync,
-) -> Result<Study, String> {
-    Ok(analyse_records(config, &run_grids(config, jobs, monitor)?))
-}
-
 /// The runs of [`run_study`], before their analysis (`records[i]` on `config.cells[i]`).
 pub fn run_grids<M: Monitor + Send>(
     config: &StudyConfig,
@@ -235,12 +226,6 @@ pub fn run_grids<M: Monitor + Send>(
     });
     records.sort_by_key(|(i, _)| *i);
     Ok(records.into_iter().map(|(_, r)| r).collect())
-}
-
-/// The study of runs already made (`records[i]` on `config.cells[i]`).
-pub fn analyse_records(config: &StudyConfig, records: &[RunRecord]) -> Study {
-    let summaries: Vec<runs::GridSummary> = records.iter().map(runs::summarise).collect();
-    runs::analyse(config, &summaries)
 }
 
 #[cfg(test)]

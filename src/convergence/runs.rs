@@ -7,7 +7,7 @@
 //! solver and tolerances, end and output times) and the program's version, with a checksum
 //! ([`crate::io::cache`]); failed and interrupted runs are not kept.
 
-use super::{estimate_all, measure, GridRun, Observable, Study, StudyConfig};
+use super::{estimate_all, measure, run_grids, GridRun, Observable, Study, StudyConfig};
 use crate::io::cache;
 use crate::simulation::{run_with, Monitor, RunRecord};
 use rayon::prelude::*;
@@ -158,6 +158,22 @@ pub fn analyse(config: &StudyConfig, summaries: &[GridSummary]) -> Study {
         grids: summaries.iter().map(|s| s.run.clone()).collect(),
         observables,
     }
+}
+
+/// Runs every grid (at most `jobs` at once, the finest started first so that the longest run
+/// does not start last) and analyses them. `monitor(i)` watches grid `i`'s run.
+pub fn run_study<M: Monitor + Send>(
+    config: &StudyConfig,
+    jobs: usize,
+    monitor: impl Fn(usize) -> M + Sync,
+) -> Result<Study, String> {
+    Ok(analyse_records(config, &run_grids(config, jobs, monitor)?))
+}
+
+/// The study of runs already made (`records[i]` on `config.cells[i]`).
+pub fn analyse_records(config: &StudyConfig, records: &[RunRecord]) -> Study {
+    let summaries: Vec<GridSummary> = records.iter().map(summarise).collect();
+    analyse(config, &summaries)
 }
 
 #[cfg(test)]
