@@ -59,12 +59,6 @@ const KNOWN_CIRCLES: &[&[&str]] = &[
         "sundials/ida.rs",
         "sundials/solver_memory.rs",
     ],
-    &[
-        "figures/fig1.rs",
-        "figures/fig2.rs",
-        "figures/fig3.rs",
-        "figures/mod.rs",
-    ],
     &["reference/cache.rs", "reference/mod.rs"],
     &[
         "validation/mod.rs",
