@@ -59,7 +59,6 @@ const KNOWN_CIRCLES: &[&[&str]] = &[
         "sundials/ida.rs",
         "sundials/solver_memory.rs",
     ],
-    &["reference/cache.rs", "reference/mod.rs"],
     &[
         "validation/mod.rs",
         "validation/spatial.rs",

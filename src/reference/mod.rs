@@ -27,6 +27,9 @@
 //!   read back, and one that lacks a requested time runs again only as far as that time.
 
 pub mod cache;
+mod outcome;
+
+pub use outcome::GridResult;
 
 use crate::convergence::gci::{self, Settings};
 use crate::integrators::SolverKind;
@@ -64,25 +67,6 @@ pub struct Request {
 
 fn seconds<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_f64(d.as_secs_f64())
-}
-
-/// One grid's outcome.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct GridResult {
-    /// Cells N.
-    pub cells: usize,
-    /// Relative tolerance of its run.
-    pub rtol: f64,
-    /// h at the request's times [H].
-    pub h: Vec<f64>,
-    /// T_d [t_s], if reached.
-    pub delay_time: Option<f64>,
-    /// Accepted steps.
-    pub steps: u64,
-    /// Wall time of the run [s] (of the original run when read from the cache).
-    pub wall_s: f64,
-    /// Read from the cache.
-    pub cached: bool,
 }
 
 /// One observable's reference value.
