@@ -59,11 +59,6 @@ const KNOWN_CIRCLES: &[&[&str]] = &[
         "sundials/ida.rs",
         "sundials/solver_memory.rs",
     ],
-    &[
-        "validation/mod.rs",
-        "validation/spatial.rs",
-        "validation/windows.rs",
-    ],
     // The subcommands' flags (args.rs) name each command's own Args, which use args.rs's.
     &[
         "cli/args.rs",

@@ -16,11 +16,7 @@ use crate::simulation::{Cancel, RunRecord};
 use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 
-/// The tolerance of the continuum grid N is judged against [H, t_s]: a hundredth of
-/// `validate`'s default tol, so a spatial error of 1e-3 H is measured to 1 %; on the default
-/// case (41 output times) 7 material grids to 1980 cells, where 1e-6 takes 11 to 5600 cells
-/// and three times as long.
-pub const CONTINUUM_TOL: f64 = 1e-5;
+pub use super::config::CONTINUUM_TOL;
 
 /// The spatial error of grid N against the continuum that `gelcollapse reference` gives
 /// ([`crate::reference`], the material grid): measured, not extrapolated from grid N's own
