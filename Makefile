@@ -19,6 +19,7 @@ run: build
 test: deps
 	cargo test --all-targets --features comparisons
 	cargo test --doc --features comparisons
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
 	PROFILE=test FEATURES=comparisons scripts/valgrind-check.sh
 	PROFILE=dev scripts/python-setup.sh
 	GELCOLLAPSE_BIN=target/debug/gelcollapse python/.venv/bin/python -m pytest -q python/tests
@@ -40,7 +41,7 @@ reproduce: build
 ## fails when it is stale) and the API documentation (target/doc/gelcollapse/index.html)
 docs: deps
 	cargo run --quiet -- docs --out docs/reference.md
-	cargo doc --no-deps
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps
 
 ## bench: criterion micro-benchmarks and the side-by-side comparison with numpy/scipy
 ## (writes bench/results.md; about 10 minutes; not run by CI)

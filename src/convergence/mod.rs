@@ -95,11 +95,11 @@ impl StudyConfig {
 pub struct GridRun {
     /// Cells N.
     pub cells: usize,
-    /// dz = H/N [H].
+    /// dz = H/N \[H\].
     pub dz: f64,
     /// Accepted steps.
     pub steps: u64,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub wall_s: f64,
     /// |mean(phi) - phi0| at the end.
     pub mass_error: f64,

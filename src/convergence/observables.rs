@@ -5,14 +5,14 @@ use crate::discretisation::{Column, Grid};
 use crate::physics::{DerivedScales, Model, Params};
 use crate::simulation::RunRecord;
 
-/// Time of the debris peak [t_s]: t = 1 t_s, the convention of the claims table
+/// Time of the debris peak \[t_s\]: t = 1 t_s, the convention of the claims table
 /// (`reproduction::claims`, "debris-peak"); t_end for shorter runs.
 pub const DEBRIS_TIME: f64 = 1.0;
 /// The debris peak is looked for within this many screening lengths zeta below the interface
 /// (as in the claims table).
 pub const DEBRIS_WINDOW: f64 = 5.0;
 
-/// When the debris peak is read in a run to `t_end` [t_s]: [`DEBRIS_TIME`] or t_end if earlier.
+/// When the debris peak is read in a run to `t_end` \[t_s\]: [`DEBRIS_TIME`] or t_end if earlier.
 pub fn debris_time(t_end: f64) -> f64 {
     DEBRIS_TIME.min(t_end)
 }

@@ -3,7 +3,7 @@
 //! with a grid added (`converge --cells 500,1000,2000,4000,8000` after the four-grid study)
 //! runs only the new grid.
 //!
-//! The cache holds one file per grid, keyed by the grid's whole [`RunConfig`] (case, grid, N,
+//! The cache holds one file per grid, keyed by the grid's whole [`RunConfig`](crate::simulation::RunConfig) (case, grid, N,
 //! solver and tolerances, end and output times) and the program's version, with a checksum
 //! ([`crate::io::cache`]); failed and interrupted runs are not kept.
 

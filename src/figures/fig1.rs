@@ -7,7 +7,7 @@ use crate::io::chart::{palette, Chart, LineStyle, Panel, Series};
 use crate::observables::{h_at, scaled_height};
 use std::path::{Path, PathBuf};
 
-/// The (phi0, U) cases of Fig. 1 and its end time [t_s].
+/// The (phi0, U) cases of Fig. 1 and its end time \[t_s\].
 pub fn cases(quick: bool) -> (Vec<f64>, Vec<f64>, f64) {
     if quick {
         (vec![0.15, 0.3], vec![10.0, 30.0], 3.0)

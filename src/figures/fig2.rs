@@ -8,10 +8,10 @@ use crate::discretisation::Grid;
 use crate::io::chart::{palette, Chart, LineStyle, Panel, Series};
 use std::path::{Path, PathBuf};
 
-/// The paper's intermediate times of Fig. 2b [t_s].
+/// The paper's intermediate times of Fig. 2b \[t_s\].
 pub const INTERMEDIATE_TIMES: [f64; 8] = [0.02, 0.04, 0.07, 0.09, 0.13, 0.15, 0.5, 0.75];
 
-/// Times of Fig. 2b besides T_d: 0, the intermediate times, and 1.0 (linear collapse) [t_s].
+/// Times of Fig. 2b besides T_d: 0, the intermediate times, and 1.0 (linear collapse) \[t_s\].
 pub fn early_times() -> Vec<f64> {
     let mut t = vec![0.0];
     t.extend(INTERMEDIATE_TIMES);

@@ -35,9 +35,9 @@ pub struct DelayPoint {
     pub u: f64,
     /// c(U) [-].
     pub c_u: f64,
-    /// Measured T_d [t_s].
+    /// Measured T_d \[t_s\].
     pub t_d: f64,
-    /// (1 - phi0/phi_m) tau_d [t_s]: the theory without a0.
+    /// (1 - phi0/phi_m) tau_d \[t_s\]: the theory without a0.
     pub law: f64,
 }
 

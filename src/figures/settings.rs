@@ -46,7 +46,7 @@ pub struct FigureSettings {
 }
 
 impl FigureSettings {
-    /// "N = <cells>, solver <name>", for figure titles.
+    /// "N = \<cells>, solver `<name>`", for figure titles.
     pub fn caption(&self) -> String {
         format!("N = {}, solver {}", self.cells, self.solver.kind.name())
     }

@@ -33,17 +33,17 @@ pub struct Entry {
     pub cells: usize,
     /// Relative tolerance of its runs.
     pub rtol: f64,
-    /// The latest time a run of this grid reached [t_s].
+    /// The latest time a run of this grid reached \[t_s\].
     pub t_reached: f64,
-    /// Output times [t_s], increasing.
+    /// Output times \[t_s\], increasing.
     pub times: Vec<f64>,
-    /// h at each [H].
+    /// h at each \[H\].
     pub h: Vec<f64>,
-    /// T_d [t_s], if a run reached it.
+    /// T_d \[t_s\], if a run reached it.
     pub delay_time: Option<f64>,
     /// Accepted steps of the longest run.
     pub steps: u64,
-    /// Wall time of the longest run [s].
+    /// Wall time of the longest run \[s\].
     pub wall_s: f64,
 }
 
@@ -52,7 +52,7 @@ pub struct Entry {
 pub struct Missing {
     /// The request's times the entry lacks.
     pub times: Vec<f64>,
-    /// How far the run must go [t_s].
+    /// How far the run must go \[t_s\].
     pub t_end: f64,
 }
 

@@ -52,9 +52,9 @@ pub const WINDOW: usize = 5;
 pub struct Request {
     /// The case (its grid and cells are the reference's own).
     pub params: Params,
-    /// End time [t_s].
+    /// End time \[t_s\].
     pub t_end: f64,
-    /// Times of h [t_s], increasing, in (0, t_end].
+    /// Times of h \[t_s\], increasing, in (0, t_end].
     pub times: Vec<f64>,
     /// Also T_d.
     pub delay_time: bool,
@@ -74,7 +74,7 @@ fn seconds<S: serde::Serializer>(d: &Duration, s: S) -> Result<S::Ok, S::Error> 
 pub struct Value {
     /// `h(t)` or `T_d`.
     pub name: String,
-    /// Its time [t_s] (h only).
+    /// Its time \[t_s\] (h only).
     pub t: Option<f64>,
     /// Unit: H or t_s.
     pub unit: &'static str,
@@ -112,7 +112,7 @@ pub struct Reference {
     pub converged: bool,
     /// Why it stopped, in words.
     pub stopped: String,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub wall_s: f64,
 }
 

@@ -8,7 +8,7 @@ use serde::Serialize;
 pub enum Choice {
     /// A CFL number.
     Cfl(f64),
-    /// A fixed step [t_s].
+    /// A fixed step \[t_s\].
     Dt(f64),
     /// A CFL number of the transport-only rule (without the bed's stability bound).
     #[serde(rename = "cfl-transport")]
@@ -52,11 +52,11 @@ impl Choice {
 /// Errors of one run against a reference at the common output times.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Errors {
-    /// Output times compared [t_s].
+    /// Output times compared \[t_s\].
     pub times: Vec<f64>,
-    /// |h - h_ref| at each output time [H].
+    /// |h - h_ref| at each output time \[H\].
     pub h: Vec<f64>,
-    /// dz sum |phi - phi_ref| at each output time [H].
+    /// dz sum |phi - phi_ref| at each output time \[H\].
     pub phi_l1: Vec<f64>,
     /// max |phi - phi_ref| at each output time [-].
     pub phi_max: Vec<f64>,
@@ -66,7 +66,7 @@ pub struct Errors {
     pub max_phi_l1: f64,
     /// max over the output times of `phi_max`.
     pub max_phi_max: f64,
-    /// |T_d - T_d_ref| [t_s] (None when either has no delay).
+    /// |T_d - T_d_ref| \[t_s\] (None when either has no delay).
     pub delay: Option<f64>,
     /// |speed - speed_ref| of the linear collapse [H/t_s] (None when either has none).
     pub linear_speed: Option<f64>,
@@ -81,11 +81,11 @@ pub struct Errors {
 pub struct ChoiceResult {
     /// The choice.
     pub choice: Choice,
-    /// t_end / steps [t_s].
+    /// t_end / steps \[t_s\].
     pub mean_step: f64,
     /// Accepted steps.
     pub steps: u64,
-    /// Wall time of the integration [s].
+    /// Wall time of the integration \[s\].
     pub wall_s: f64,
     /// Every step stayed in 0 <= phi < phi_m and the run reached t_end.
     pub admissible: bool,
@@ -97,6 +97,6 @@ pub struct ChoiceResult {
     pub within_tol: bool,
     /// What the instability detector found, if it fired.
     pub instability: Option<crate::integrators::instability::Instability>,
-    /// Time reached [t_s].
+    /// Time reached \[t_s\].
     pub t_reached: f64,
 }

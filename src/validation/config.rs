@@ -21,7 +21,7 @@ pub struct ValidationConfig {
     pub case: RunConfig,
     /// CFL numbers of the explicit runs.
     pub cfls: Vec<f64>,
-    /// Fixed steps of the explicit runs [t_s].
+    /// Fixed steps of the explicit runs \[t_s\].
     pub dts: Vec<f64>,
     /// CFL numbers of the transport-only rule (without the bed's stability bound), for comparison.
     pub transport_cfls: Vec<f64>,
@@ -29,7 +29,7 @@ pub struct ValidationConfig {
     pub ref_rtol: f64,
     /// Absolute tolerance on phi of the SUNDIALS reference.
     pub ref_atol: f64,
-    /// Tolerance on max |h - h_ref| [H] that defines the largest acceptable timestep.
+    /// Tolerance on max |h - h_ref| \[H\] that defines the largest acceptable timestep.
     pub tol: f64,
     /// Also run the references on 2N and 4N cells to measure the spatial error.
     pub spatial: bool,

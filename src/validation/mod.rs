@@ -48,13 +48,13 @@ pub struct ReferenceSummary {
     pub rtol: f64,
     /// Steps.
     pub steps: u64,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub wall_s: f64,
-    /// T_d [t_s].
+    /// T_d \[t_s\].
     pub delay_time: Option<f64>,
     /// Linear-collapse speed [H/t_s].
     pub linear_speed: Option<f64>,
-    /// h(t_end) [H].
+    /// h(t_end) \[H\].
     pub h_final: f64,
     /// Why it failed, if it did.
     pub failure: Option<String>,
@@ -158,12 +158,12 @@ pub struct Validation {
     pub choices: Vec<ChoiceResult>,
     /// The largest CFL within `tol` (with every smaller CFL), if any.
     pub largest_cfl: Option<f64>,
-    /// The largest fixed step within `tol` (with every smaller one), if any [t_s].
+    /// The largest fixed step within `tol` (with every smaller one), if any \[t_s\].
     pub largest_dt: Option<f64>,
     /// The smallest CFL tried that is not within `tol` on every window: what bounds
     /// `largest_cfl` from above (`None`: every CFL tried is, so the largest is not known).
     pub failing_cfl: Option<f64>,
-    /// As `failing_cfl`, for the fixed steps [t_s].
+    /// As `failing_cfl`, for the fixed steps \[t_s\].
     pub failing_dt: Option<f64>,
     /// As `failing_cfl`, for the transport-only CFL numbers.
     pub failing_transport_cfl: Option<f64>,
@@ -184,13 +184,13 @@ pub fn restrict(fine: &[f64]) -> Vec<f64> {
 /// user's own solver ([`crate::comparison`]).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Samples {
-    /// Output times [t_s].
+    /// Output times \[t_s\].
     pub times: Vec<f64>,
-    /// h at each [H].
+    /// h at each \[H\].
     pub h: Vec<f64>,
     /// The profile at each: cell averages of phi on a uniform grid.
     pub phi: Vec<Vec<f64>>,
-    /// T_d [t_s], if the interface left H.
+    /// T_d \[t_s\], if the interface left H.
     pub delay: Option<f64>,
     /// Speed of the linear collapse [H/t_s], if one was found.
     pub linear_speed: Option<f64>,
@@ -223,7 +223,7 @@ pub fn compare(run: &RunRecord, reference: &RunRecord) -> Errors {
 }
 
 /// [`compare`] on samples: at the common output times (in order, until the first time that
-/// differs), |h - h_ref|, dz sum |phi - phi_ref| [H] and max |phi - phi_ref|.
+/// differs), |h - h_ref|, dz sum |phi - phi_ref| \[H\] and max |phi - phi_ref|.
 pub fn compare_samples(run: &Samples, reference: &Samples) -> Errors {
     let mut e = Errors {
         complete: run.complete,

@@ -29,15 +29,15 @@ pub struct ContinuumError {
     pub converged: bool,
     /// The finest grid of the continuum (material cells).
     pub finest_cells: usize,
-    /// max over the output times of |h_N - h| [H].
+    /// max over the output times of |h_N - h| \[H\].
     pub max_h_error: f64,
-    /// Its time [t_s].
+    /// Its time \[t_s\].
     pub max_h_error_at: f64,
-    /// The largest bar of the continuum's h [H].
+    /// The largest bar of the continuum's h \[H\].
     pub max_h_bar: f64,
-    /// |T_d(N) - T_d| [t_s], if both have one.
+    /// |T_d(N) - T_d| \[t_s\], if both have one.
     pub delay_error: Option<f64>,
-    /// Per output time: t [t_s], h_N, h, bar [H].
+    /// Per output time: t \[t_s\], h_N, h, bar \[H\].
     pub h: Vec<[f64; 4]>,
 }
 
@@ -124,14 +124,14 @@ pub struct SpatialEstimate {
     pub formal_order: f64,
     /// Every observable of [`measure`] on the three grids, with its estimate.
     pub observables: Vec<ObservableStudy>,
-    /// max over the output times of |h_N - h_ext| [H]: the spatial error of grid N.
+    /// max over the output times of |h_N - h_ext| \[H\]: the spatial error of grid N.
     pub max_h_error: f64,
-    /// The output time of that maximum [t_s].
+    /// The output time of that maximum \[t_s\].
     pub max_h_error_at: f64,
-    /// max over the output times of |h_N - h_4N| + GCI_abs(4N) [H]: a bound that holds
+    /// max over the output times of |h_N - h_4N| + GCI_abs(4N) \[H\]: a bound that holds
     /// whatever the extrapolation, if the exact value lies within the finest grid's GCI.
     pub max_h_bound: f64,
-    /// |T_d(N) - T_d_ext| [t_s].
+    /// |T_d(N) - T_d_ext| \[t_s\].
     pub delay_error: Option<f64>,
     /// |speed(N) - speed_ext| of the linear collapse [H/t_s].
     pub linear_speed_error: Option<f64>,

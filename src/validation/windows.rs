@@ -14,14 +14,14 @@ pub struct WindowChoice {
     pub choice: super::Choice,
     /// Reached T admissibly with no instability detected before T.
     pub stable: bool,
-    /// max |h - h_ref| over the output times <= T [H] (infinite if it did not reach T).
+    /// max |h - h_ref| over the output times <= T \[H\] (infinite if it did not reach T).
     pub max_h_error: f64,
 }
 
 /// Every choice on the window [0, t_end].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Window {
-    /// End of the window [t_s].
+    /// End of the window \[t_s\].
     pub t_end: f64,
     /// One entry per choice, in the order of `Validation::choices`.
     pub choices: Vec<WindowChoice>,
