@@ -54,11 +54,6 @@ const KNOWN_UPWARD: &[(&str, &str)] = &[];
 /// one of these sets passes, one that reaches a file outside it fails, and so does a set none
 /// of whose circles is left.
 const KNOWN_CIRCLES: &[&[&str]] = &[
-    &[
-        "sundials/cvode.rs",
-        "sundials/ida.rs",
-        "sundials/solver_memory.rs",
-    ],
     // The subcommands' flags (args.rs) name each command's own Args, which use args.rs's.
     &[
         "cli/args.rs",

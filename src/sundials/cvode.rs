@@ -10,7 +10,9 @@ use super::ffi;
 use super::linsol::{BandFactorisation, LinearSolver};
 use super::matrix::BandMatrix;
 use super::nvector::NVector;
-use super::solver_memory::{checked, init_roots, Core, SolverMem, StepOutcome, UserBox, CVODE};
+use super::solver_memory::{
+    checked, forward_to_core, init_roots, Core, OneStep, SolverMem, StepOutcome, UserBox, CVODE,
+};
 use super::Counters;
 use std::os::raw::c_int;
 use std::rc::Rc;
@@ -77,6 +79,8 @@ pub struct Cvode<S: OdeSystem> {
     linear: CvodeLinearSolver,
     _ctx: Rc<Context>,
 }
+
+forward_to_core!(Cvode<S: OdeSystem>);
 
 impl<S: OdeSystem> Cvode<S> {
     /// Sets up CVODE (BDF, Newton) for `system` from (t0, y0).

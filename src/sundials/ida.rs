@@ -13,7 +13,9 @@ use super::matrix::BandMatrix;
 #[cfg(any(feature = "comparisons", feature = "newton-trace"))]
 use super::newton::{NewtonOptions, NewtonSolver};
 use super::nvector::NVector;
-use super::solver_memory::{checked, init_roots, Core, SolverMem, StepOutcome, UserBox, IDA};
+use super::solver_memory::{
+    checked, forward_to_core, init_roots, Core, OneStep, SolverMem, StepOutcome, UserBox, IDA,
+};
 use super::Counters;
 use std::os::raw::c_int;
 use std::rc::Rc;
@@ -146,6 +148,8 @@ pub struct Ida<S: DaeSystem> {
     yp: NVector,
     _ctx: Rc<Context>,
 }
+
+forward_to_core!(Ida<S: DaeSystem>);
 
 impl<S: DaeSystem> Ida<S> {
     /// Sets up IDA for `system` from (t0, y0, y'0).

@@ -5,11 +5,10 @@
 //! two integrators' functions.
 
 use super::callbacks::UserData;
-use super::callbacks::{DaeSystem, OdeSystem};
 use super::error::{check, null_error, Module, SundialsError};
 use super::ffi;
 use super::linsol::LinearSolver;
-use super::{Counters, Cvode, Ida};
+use super::Counters;
 use std::os::raw::{c_int, c_long, c_void};
 
 /// `$ck(ffi::$f(args), Module::$module, "$f")`: calls the SUNDIALS function `$f` and checks its
@@ -278,7 +277,7 @@ pub trait OneStep {
     fn last_step(&self) -> f64;
 }
 
-/// What [`Ida`] and [`Cvode`] forward to their [`Core`] alike.
+/// What `Ida` and `Cvode` forward to their [`Core`] alike.
 macro_rules! forward_to_core {
     ($($integrator:ident<S: $system:ident>),*) => {$(
         impl<S: $system> $integrator<S> {
@@ -321,7 +320,8 @@ macro_rules! forward_to_core {
     )*};
 }
 
-forward_to_core!(Ida<S: DaeSystem>, Cvode<S: OdeSystem>);
+// Invoked by ida.rs and cvode.rs, which own the two types (this file does not name them).
+pub(super) use forward_to_core;
 
 /// Owns integrator memory (IDACreate or CVodeCreate) and frees it with its `*Free`.
 ///
