@@ -308,12 +308,12 @@ def write(path: Path, m, load, t0, explicit, reference, long_, scaling, reps):
     a("| --- | --- | --- | --- | --- | --- | --- |")
     bdf = res.get("bdf", {}).get("wall", [])
     for v, label in [("ida", "gelcollapse IDA (velocities eliminated, setups reused)"),
-                     ("ida-band", "IDA, band Jacobian at every step (before)"),
-                     ("ida-reuse", "IDA, band Jacobian reused as IDA decides (before that)"),
+                     ("ida-band", "IDA, band Jacobian at every step (compared)"),
+                     ("ida-reuse", "IDA, band Jacobian reused as IDA decides (compared)"),
                      ("ida-sundials-lu", "IDA, band Jacobian every step, SUNDIALS' band LU"),
                      ("ida-weighted", "IDA, band, flux-weighted v (IDAWFtolerances; not adopted)"),
                      ("cvode", "gelcollapse CVODE"),
-                     ("cvode-sundials-lu", "CVODE with SUNDIALS' band LU (before)"),
+                     ("cvode-sundials-lu", "CVODE with SUNDIALS' band LU (compared)"),
                      ("lsoda", "scipy LSODA (band 40)"), ("bdf", "scipy BDF (band 100)")]:
         if v not in res:
             continue
