@@ -53,29 +53,7 @@ const KNOWN_UPWARD: &[(&str, &str)] = &[];
 /// Circles among files that src/ still has, each as the files it may involve: a circle within
 /// one of these sets passes, one that reaches a file outside it fails, and so does a set none
 /// of whose circles is left.
-const KNOWN_CIRCLES: &[&[&str]] = &[
-    // The subcommands' flags (args.rs) name each command's own Args, which use args.rs's.
-    &[
-        "cli/args.rs",
-        "cli/compare.rs",
-        "cli/config.rs",
-        "cli/converge.rs",
-        "cli/default_grid.rs",
-        "cli/docs.rs",
-        "cli/figures.rs",
-        "cli/fit.rs",
-        "cli/folder.rs",
-        "cli/mod.rs",
-        "cli/reference.rs",
-        "cli/reproduce.rs",
-        "cli/resume.rs",
-        "cli/run.rs",
-        "cli/sensitivity.rs",
-        "cli/sweep.rs",
-        "cli/validate.rs",
-        "cli/velocity.rs",
-    ],
-];
+const KNOWN_CIRCLES: &[&[&str]] = &[];
 
 /// Modules compiled for unit tests only (`#[cfg(test)] mod ...;` in src/lib.rs).
 const TEST_ONLY: &[&str] = &["test_util"];

@@ -7,7 +7,7 @@ use crate::fitting::DataUnits;
 use crate::integrators::SolverKind;
 use crate::physics::{DelayConvention, GridKind, Limiter, TransportKind};
 use clap::builder::PossibleValue;
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 
 /// The command line's values of a choice that a lower layer defines (so that clap stays in
@@ -72,65 +72,6 @@ value_enum!(DataUnits {
     Si => "si", "t in s, h and sigma in m";
     Natural => "natural", "t in t_s = H / v_s, h and sigma in H (the case's own scales)";
 });
-
-/// Gravitational collapse of attractive colloidal gels (Torre & de Graaf's 1D model).
-///
-/// Natural units throughout: length H (sample height), velocity v_s (Stokes speed of one
-/// colloid, the paper's "v_g = 1e-5 m/s"), time t_s = H / v_s.
-#[derive(Debug, Parser)]
-#[command(name = "gelcollapse", version, about, long_about = None)]
-pub struct Cli {
-    /// What to do.
-    #[command(subcommand)]
-    pub command: Command,
-    /// Size of every figure in inches, "WIDTHxHEIGHT" (e.g. 3.4x2.6 for one journal column);
-    /// text and lines keep their size in points [default: each figure's own, 9x6 for most].
-    #[arg(long, global = true, value_name = "WxH", value_parser = crate::io::chart::parse_figure_size)]
-    pub figure_size: Option<(f64, f64)>,
-    /// Resolution of every PNG in dots per inch, 10 to 1200 (300 for print); text and lines
-    /// scale with it, the SVG beside it is drawn at the same size [default: 100].
-    #[arg(long, global = true)]
-    pub dpi: Option<f64>,
-}
-
-/// The commands.
-#[derive(Debug, Subcommand)]
-pub enum Command {
-    /// Simulate one case and write summary.json, CSV tables and plots.
-    Run(RunArgs),
-    /// Write the t = 0 velocity profile beside the exact solution (paper eq. v_c_init).
-    Velocity(VelocityArgs),
-    /// Run a grid of cases in parallel: one row per case in sweep.csv, resumable, shardable.
-    Sweep(SweepArgs),
-    /// Join the outputs of sweep shards (`sweep --shard I/N`) into one sweep.csv.
-    Merge(MergeArgs),
-    /// Regenerate the paper's Figs. 1-3 (PNG, SVG and the CSV of each plot's data).
-    Figures(super::figures::FiguresArgs),
-    /// Measure every claim of the paper and write the claims table (docs/reproduction.md).
-    Reproduce(super::reproduce::ReproduceArgs),
-    /// Judge explicit timestep choices against a SUNDIALS reference (IDA; CVODE for WENO5), and the grid's spatial error
-    /// against the extrapolation of N, 2N, 4N: validation.csv/.json/.png.
-    Validate(ValidateArgs),
-    /// Continue a run from its checkpoint, into the same outputs.
-    Resume(ResumeArgs),
-    /// Run one case on a grid sequence: observed orders, extrapolated values and GCIs
-    /// (Celik et al. 2008) per observable into converge.csv/.json/.png.
-    Converge(super::converge::ConvergeArgs),
-    /// Forward sensitivities of h(t) to phi0, phi_m and ell (CVODES): p dh/dp into
-    /// sensitivity.csv, and what an h(t) curve determines (sensitivity.json).
-    Sensitivity(super::sensitivity::SensitivityArgs),
-    /// Errors of a solution this program did not compute (h(t), optionally phi(z, t)) against
-    /// the converged reference of the same case, with the reference's error bars.
-    Compare(super::compare::CompareArgs),
-    /// h(t) at given times and T_d to a requested tolerance, with error bars: the grids are
-    /// chosen and refined by the program (reference.json/.csv/.png).
-    Reference(super::reference::ReferenceArgs),
-    /// Fit phi0, phi_m, ell, v_s to a measured h(t) (Levenberg-Marquardt with CVODES
-    /// sensitivities): best fit, standard errors, correlations into fit.json/.csv/.png.
-    Fit(super::fit::FitArgs),
-    /// Write this program's command reference (docs/reference.md): every command and flag.
-    Docs(super::docs::DocsArgs),
-}
 
 /// A count such as `--max-steps`, written as the help shows it: `100000000` or `1e8`; a whole
 /// number >= 1 (`--max-steps 1e8`, the default the help shows, was rejected).
@@ -394,29 +335,6 @@ pub struct FolderArgs {
     pub config: Option<PathBuf>,
 }
 
-impl FolderArgs {
-    /// The configuration file `--config` names, or an empty one.
-    pub fn config_file(&self) -> Result<super::config::ConfigFile, super::CliError> {
-        match &self.config {
-            Some(p) => super::config::ConfigFile::load(p),
-            None => Ok(super::config::ConfigFile::default()),
-        }
-    }
-
-    /// `--out`, else the configuration file's `out`, else `results/<command>_<case>`.
-    pub fn out_or_default(
-        &self,
-        file_out: Option<PathBuf>,
-        command: &str,
-        params: &crate::physics::Params,
-    ) -> PathBuf {
-        self.out
-            .clone()
-            .or(file_out)
-            .unwrap_or_else(|| super::config::default_folder(command, params))
-    }
-}
-
 /// Flags of `gelcollapse sweep`. Each parameter takes one value, a list "V1,V2,..." or a range
 /// "START:STOP:COUNT"; parameters with several values are the sweep's axes (first listed outermost:
 /// phi0, u, phi_m, z_max, k0, height, stokes_speed, l_r, a0, cells).
@@ -458,6 +376,14 @@ pub struct MergeArgs {
     #[arg(required = true)]
     pub dirs: Vec<PathBuf>,
     /// Folder for the merged sweep.csv [default: the first folder].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Flags of `gelcollapse docs`.
+#[derive(Debug, Clone, Args)]
+pub struct DocsArgs {
+    /// Write the reference into this file (e.g. docs/reference.md) [default: standard output].
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

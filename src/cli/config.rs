@@ -1,6 +1,6 @@
 //! TOML configuration files and their merge with the flags (flags win).
 
-use super::args::{PhysicsArgs, RunArgs};
+use super::args::{FolderArgs, PhysicsArgs, RunArgs};
 use super::times::parse_times;
 use super::CliError;
 use crate::integrators::{OutputPlan, SolverKind};
@@ -356,6 +356,29 @@ pub fn default_folder(prefix: &str, p: &Params) -> PathBuf {
         c(p.u),
         p.cells
     ))
+}
+
+impl FolderArgs {
+    /// The configuration file `--config` names, or an empty one.
+    pub fn config_file(&self) -> Result<ConfigFile, CliError> {
+        match &self.config {
+            Some(p) => ConfigFile::load(p),
+            None => Ok(ConfigFile::default()),
+        }
+    }
+
+    /// `--out`, else the configuration file's `out`, else `results/<command>_<case>`.
+    pub fn out_or_default(
+        &self,
+        file_out: Option<PathBuf>,
+        command: &str,
+        params: &crate::physics::Params,
+    ) -> PathBuf {
+        self.out
+            .clone()
+            .or(file_out)
+            .unwrap_or_else(|| super::config::default_folder(command, params))
+    }
 }
 
 #[cfg(test)]

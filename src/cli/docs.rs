@@ -13,20 +13,13 @@
 
 use super::config::ConfigFile;
 use super::{Cli, CliError};
-use clap::{ArgAction, Args, CommandFactory};
+use clap::{ArgAction, CommandFactory};
 use std::fmt::Write as _;
-use std::path::PathBuf;
 
 /// The file the reference is committed as, relative to the repository's root.
 pub const REFERENCE_PATH: &str = "docs/reference.md";
 
-/// Flags of `gelcollapse docs`.
-#[derive(Debug, Clone, Args)]
-pub struct DocsArgs {
-    /// Write the reference into this file (e.g. docs/reference.md) [default: standard output].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
+pub use super::args::DocsArgs;
 
 /// Runs the command.
 pub fn execute(args: &DocsArgs) -> Result<(), CliError> {
