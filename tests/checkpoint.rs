@@ -392,3 +392,25 @@ fn checkpoints_hold_the_counters_at_their_time_and_a_resumed_run_adds_them_up() 
         }
     }
 }
+
+#[test]
+fn a_checkpoint_every_zero_steps_is_refused_by_the_parser() {
+    // The test-only step count divides the step counter: 0 is refused before any run starts.
+    let (_dir, out) = common::temp_out("zero");
+    common::gelcollapse()
+        .args([
+            "run",
+            "--cells",
+            "64",
+            "--t-end",
+            "0.1",
+            "--checkpoint-every-steps",
+            "0",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--checkpoint-every-steps"));
+    assert!(!out.exists());
+}

@@ -234,7 +234,7 @@ pub struct RunArgs {
     pub inject_fault_at: Option<f64>,
     /// Test-only: a periodic checkpoint every K accepted steps (instead of on wall time), so
     /// that a test sees checkpoints on a step count, whatever the machine's speed.
-    #[arg(long, hide = true, value_name = "K")]
+    #[arg(long, hide = true, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
     pub checkpoint_every_steps: Option<u64>,
     /// Test-only: after the K-th accepted step (and any checkpoint due there), print
     /// "paused after step K" on stderr and wait for SIGINT, SIGTERM or SIGHUP, which stops the
