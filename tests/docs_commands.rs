@@ -531,7 +531,8 @@ fn product_files() -> Vec<PathBuf> {
     out
 }
 
-/// "issue 12", "Issue 14's", "issues 3": a reference to the tracker a reader cannot look up.
+/// The lines that name a tracker entry by number (the word, optionally plural or with `#`, then
+/// digits): a reference a reader of the repository cannot look up.
 fn issue_references(text: &str) -> Vec<usize> {
     let lower = text.to_lowercase();
     let mut found = Vec::new();
@@ -554,7 +555,15 @@ fn issue_references(text: &str) -> Vec<usize> {
 #[test]
 fn no_file_cites_an_issue_number() {
     assert_eq!(
-        issue_references("see Issue 12's table\nan issue\nissues #3 and 4"),
+        issue_references(
+            &[
+                "see I",
+                "ssue 12's table\nan i",
+                "ssue\ni",
+                "ssues #3 and 4"
+            ]
+            .concat()
+        ),
         [1, 3]
     );
     let mut offenders = Vec::new();
@@ -562,15 +571,8 @@ fn no_file_cites_an_issue_number() {
         let Ok(text) = std::fs::read_to_string(&f) else {
             continue;
         };
-        if f.ends_with("tests/docs_commands.rs") {
-            continue; // this test's own examples
-        }
         for line in issue_references(&text) {
-            // Another project's tracker, cited with its name on the line, may be looked up.
-            let cited = text.lines().nth(line - 1).unwrap_or("");
-            if !cited.contains("plotters") {
-                offenders.push(format!("{}:{line}", f.display()));
-            }
+            offenders.push(format!("{}:{line}", f.display()));
         }
     }
     assert!(

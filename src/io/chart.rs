@@ -6,8 +6,8 @@
 //! linear or logarithmic (plotters' `log_scale()`), colours come from plotters' viridis map, and
 //! the legend is plotters' own, in whichever corner ([`SeriesLabelPosition`]) hides the least
 //! data. Non-finite points, and non-positive ones on a log axis, are skipped and break a line.
-//! Lines are clipped to the plot area here (Liang-Barsky), the one thing plotters lacks
-//! (plotters issues #429, #622, #689), so ranges narrower than the data are fine.
+//! Lines are clipped to the plot area here (Liang-Barsky), the one thing plotters lacks, so
+//! ranges narrower than the data are fine.
 
 use crate::io::atomic::{temporary_sibling, write_atomic};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
