@@ -182,7 +182,9 @@ pub fn rate_bound(model: &Model, grid: &Grid, phi: &[f64], v: &[f64], coupling: 
     // Cell 0 (its outflow face is the wall: a = 0) on face 1's coupling C-_1, then cells 1..N-1
     // on C+ of their outflow face.
     let bottom = cell_bound(&consts, phi[0], phi[1], v[0], v[1], lower[1]);
-    let rest = cells_bound(&consts, &phi[1..n], &phi[..n - 1], &v[1..=n], &upper[1..n]);
+    // Cells above the highest carrying one count 0 (they are not occupied): left out.
+    let m = super::volume_balance::carrying_extent(phi).max(1);
+    let rest = cells_bound(&consts, &phi[1..m], &phi[..m - 1], &v[1..=m], &upper[1..m]);
     if bottom > rest {
         bottom
     } else {
@@ -373,14 +375,23 @@ pub struct Linearisation {
     lower: Vec<f64>,
     d_above: Vec<f64>,
     d_below: Vec<f64>,
-    /// The face velocities and the upwind phi of each face.
-    v: Vec<f64>,
+    /// Per face the velocity split by its upwind cell (`v_above`: v_i where the cell above
+    /// is upwind, else 0; `v_below` likewise; walls 0), and the upwind phi.
+    v_above: Vec<f64>,
+    v_below: Vec<f64>,
     phi_up: Vec<f64>,
-    up: Vec<usize>,
-    /// The Thomas factors of A, computed once per state: per face the ratio upper/denominator
-    /// and the inverse of the denominator; and dv (N+1, walls 0).
+    /// The factors of A, computed once per state ([`Self::assemble`]): eliminated from the
+    /// bottom wall over faces 1..=`meet` and from the top wall over faces N-1 down to
+    /// `meet` + 1, so that each solve runs two independent recurrences side by side (each
+    /// hides the other's latency, as the velocity solve's `eliminate` does). Per face: the
+    /// inverse of its pivot, its coupling to the face it was eliminated from over that pivot
+    /// (in `lower` or `upper`), and its coupling to the face beyond over the pivot (`ratio`).
     ratio: Vec<f64>,
     inv_denom: Vec<f64>,
+    meet: usize,
+    /// 1 / (1 - ratio_meet ratio_(meet+1)): the two sweeps' last faces solved together.
+    inv_join: f64,
+    /// dv (N+1, walls 0).
     dv: Vec<f64>,
 }
 
@@ -415,11 +426,13 @@ impl Linearisation {
             lower: f.clone(),
             d_above: f.clone(),
             d_below: f.clone(),
-            v: f.clone(),
+            v_above: f.clone(),
+            v_below: f.clone(),
             phi_up: f.clone(),
-            up: vec![0; cells + 1],
             ratio: f.clone(),
             inv_denom: f.clone(),
+            meet: 0,
+            inv_join: 1.0,
             dv: f,
         }
     }
@@ -438,18 +451,23 @@ impl Linearisation {
             x.iter_mut().for_each(|c| *c = 0.0);
         }
         super::jacobian::velocity_rows(model, grid, phi, v, self);
-        self.v.copy_from_slice(v);
         for i in 1..n {
             let k = super::volume_balance::upwind_cell(v, i);
-            self.up[i] = k;
+            let (above, below) = if k == i { (v[i], 0.0) } else { (0.0, v[i]) };
+            self.v_above[i] = above;
+            self.v_below[i] = below;
             self.phi_up[i] = phi[k];
         }
-        // A's Thomas factors (the same for every product at this state): the forward sweep's
-        // denominators d_i = diag_i - lower_i ratio_(i-1) and ratios upper_i / d_i.
-        // Stored: 1/d_i, ratio_i, and lower_i/d_i in place of lower_i (the sweep's recurrence
-        // dv_i = b_i/d_i - (lower_i/d_i) dv_(i-1) then has one product on its chain).
+        // A's factors (the same for every product at this state). From the bottom (faces
+        // 1..=meet): pivots d_i = diag_i - lower_i ratio_(i-1), ratio_i = upper_i/d_i, and
+        // lower_i/d_i stored in place of lower_i; from the top (faces N-1 down to meet+1)
+        // likewise with lower and upper exchanged. The couplings to the walls (lower_1,
+        // upper_(N-1)) are dropped: v_0 = v_N = 0.
+        let faces = n.saturating_sub(1);
+        let meet = faces - faces / 2;
+        self.meet = meet;
         let mut prev_ratio = 0.0;
-        for i in 1..n {
+        for i in 1..=meet {
             let l = if i > 1 { self.lower[i] } else { 0.0 };
             let inv = 1.0 / (self.diag[i] - l * prev_ratio);
             self.inv_denom[i] = inv;
@@ -457,6 +475,22 @@ impl Linearisation {
             prev_ratio = self.upper[i] * inv;
             self.ratio[i] = prev_ratio;
         }
+        let mut prev_ratio = 0.0;
+        for i in (meet + 1..n).rev() {
+            let u = if i + 1 < n { self.upper[i] } else { 0.0 };
+            let inv = 1.0 / (self.diag[i] - u * prev_ratio);
+            self.inv_denom[i] = inv;
+            self.upper[i] = u * inv;
+            prev_ratio = self.lower[i] * inv;
+            self.ratio[i] = prev_ratio;
+        }
+        // Faces meet and meet + 1 hold v_meet = y_meet - ratio_meet v_(meet+1) and
+        // v_(meet+1) = z_(meet+1) - ratio_(meet+1) v_meet (|ratios| < 1: diagonal dominance).
+        self.inv_join = if meet + 1 < n {
+            1.0 / (1.0 - self.ratio[meet] * self.ratio[meet + 1])
+        } else {
+            1.0
+        };
     }
 
     /// `out = J u` [1/t_s] (`u`, `out`: N cells).
@@ -465,28 +499,61 @@ impl Linearisation {
         let n = self.n;
         // Forward sweep of A dv = -(dR/dphi) u over faces 1..N-1 (strictly diagonally dominant).
         // (A's factors from `assemble`: multiplications only.)
+        // The two sweeps of [`Self::assemble`]'s factors side by side, from the walls to the
+        // meeting faces, then the substitution outwards from there, again two chains at once.
         let dv = &mut self.dv;
         dv[0] = 0.0;
         dv[n] = 0.0;
-        let mut prev_d = 0.0;
+        let (meet, faces) = (self.meet, n.saturating_sub(1));
+        let both = faces / 2;
+        let rhs = |i: usize| -(self.d_above[i] * u[i] + self.d_below[i] * u[i - 1]);
+        let (mut bottom, mut top) = (0.0, 0.0);
+        for k in 0..both {
+            let (i, j) = (1 + k, n - 1 - k);
+            bottom = rhs(i) * self.inv_denom[i] - self.lower[i] * bottom;
+            dv[i] = bottom;
+            top = rhs(j) * self.inv_denom[j] - self.upper[j] * top;
+            dv[j] = top;
+        }
+        if meet > both {
+            dv[meet] = rhs(meet) * self.inv_denom[meet] - self.lower[meet] * bottom;
+        }
+        if meet == 0 {
+            return self.fluxes(u, out);
+        }
+        if meet + 1 < n {
+            let (y, z) = (dv[meet], dv[meet + 1]);
+            let v_meet = (y - self.ratio[meet] * z) * self.inv_join;
+            dv[meet] = v_meet;
+            dv[meet + 1] = z - self.ratio[meet + 1] * v_meet;
+        }
+        let (mut down, mut up) = (meet, meet + 1);
+        while down > 1 || up + 1 < n {
+            if down > 1 {
+                down -= 1;
+                dv[down] -= self.ratio[down] * dv[down + 1];
+            }
+            if up + 1 < n {
+                up += 1;
+                dv[up] -= self.ratio[up] * dv[up - 1];
+            }
+        }
+        self.fluxes(u, out);
+    }
+
+    /// `out = -(1/dz) D [v u_up + phi_up dv]` with the `dv` of [`Self::apply`]'s solve: the
+    /// flux perturbation of face i, `v_above_i u_i + v_below_i u_(i-1) + phi_up_i dv_i` (0 on
+    /// the walls), overwrites dv_i, then its differences give `out`: two passes without a
+    /// gather or a branch, so that they vectorise.
+    fn fluxes(&mut self, u: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        let flux = &mut self.dv[..=n];
         for i in 1..n {
-            let b = -(self.d_above[i] * u[i] + self.d_below[i] * u[i - 1]);
-            prev_d = b * self.inv_denom[i] - self.lower[i] * prev_d;
-            dv[i] = prev_d;
+            flux[i] =
+                self.v_above[i] * u[i] + self.v_below[i] * u[i - 1] + self.phi_up[i] * flux[i];
         }
-        for i in (1..n.saturating_sub(1)).rev() {
-            dv[i] -= self.ratio[i] * dv[i + 1];
-        }
-        let mut below = 0.0;
-        for k in 0..n {
-            let above = if k + 1 < n {
-                let i = k + 1;
-                self.v[i] * u[self.up[i]] + self.phi_up[i] * dv[i]
-            } else {
-                0.0
-            };
-            out[k] = -(above - below) * self.inv_dz;
-            below = above;
+        for (o, f) in out[..n].iter_mut().zip(flux.windows(2)) {
+            *o = -(f[1] - f[0]) * self.inv_dz;
         }
     }
 }
@@ -623,16 +690,25 @@ fn arnoldi_limit(
             basis[0][..m_occ].iter_mut().for_each(|x| *x /= norm);
         }
     }
+    // The occupied cells are most often the bottom ones, 0..m_occ (the gel below its
+    // interface): then the basis vectors are copied in and the products read out in place,
+    // without the scatter and gather through `occ`.
+    let prefix = occ[m_occ - 1] == m_occ - 1;
     let mut k_dim = dim;
     for j in 0..dim {
-        for (&k, &x) in occ.iter().zip(&basis[j][..m_occ]) {
-            full[k] = x;
+        if prefix {
+            full[..m_occ].copy_from_slice(&basis[j][..m_occ]);
+            lin.apply(full, w);
+        } else {
+            for (&k, &x) in occ.iter().zip(&basis[j][..m_occ]) {
+                full[k] = x;
+            }
+            lin.apply(full, out);
+            for (x, &k) in w.iter_mut().zip(occ.iter()) {
+                *x = out[k];
+            }
         }
-        lin.apply(full, out);
         let w = &mut w[..m_occ];
-        for (x, &k) in w.iter_mut().zip(occ.iter()) {
-            *x = out[k];
-        }
         // Modified Gram-Schmidt: for each q_i in turn h = q_i . w, w -= h q_i, each subtraction
         // fused with the next product (one pass over w instead of two); repeated once when the
         // pass cancelled more than 1 - 1/sqrt(2) of w's norm (the DGKS criterion, as in ARPACK:
@@ -694,8 +770,14 @@ fn arnoldi_limit(
         ritz.resize(n, 0.0);
         for (q, c) in basis.iter().zip(y.iter()).take(k_dim) {
             let c = c.0 + c.1;
-            for (&k, &x) in occ.iter().zip(&q[..m_occ]) {
-                ritz[k] += c * x;
+            if prefix {
+                for (r, &x) in ritz[..m_occ].iter_mut().zip(&q[..m_occ]) {
+                    *r += c * x;
+                }
+            } else {
+                for (&k, &x) in occ.iter().zip(&q[..m_occ]) {
+                    ritz[k] += c * x;
+                }
             }
         }
     }
@@ -1227,6 +1309,61 @@ mod tests {
             assert!(r <= bound, "gain {gain}: {r} > {bound}");
             if refreshes == 0 {
                 assert_eq!(r, bound);
+            }
+        }
+    }
+
+    #[test]
+    fn the_jacobian_product_matches_central_differences_of_the_rate() {
+        // J u of [`Linearisation`] (two sweeps meeting in the middle) against
+        // (f(phi + e u) - f(phi - e u)) / 2e of the column's rate, at a state with a dense bed,
+        // a thinning gel above it and an empty top, on even and odd face counts and the
+        // smallest grids (one and two interior faces); u is zero on the empty cells.
+        for cells in [2usize, 3, 4, 37, 64] {
+            let model = Model::new(&Params {
+                cells,
+                ..Params::default()
+            });
+            let phi_m = model.phi_m;
+            let mut column = crate::discretisation::Column::new(model, cells);
+            let top = (cells * 4).div_ceil(5);
+            let phi: Vec<f64> = (0..cells)
+                .map(|k| {
+                    let z = (k as f64 + 0.5) / cells as f64;
+                    if k < top {
+                        (0.85 * phi_m) * (1.0 - z) + 0.05
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let mut next = crate::test_util::uniform(cells as u64);
+            let u: Vec<f64> = (0..cells)
+                .map(|k| if k < top { next() - 0.5 } else { 0.0 })
+                .collect();
+            let mut f0 = vec![0.0; cells];
+            column.rate(&phi, &mut f0).unwrap();
+            let mut lin = Linearisation::new(cells);
+            lin.assemble(&column.model, &column.grid, &phi, column.last_velocity());
+            let mut ju = vec![0.0; cells];
+            lin.apply(&u, &mut ju);
+            let e = 1e-6;
+            let shifted = |sign: f64, column: &mut crate::discretisation::Column| {
+                let p: Vec<f64> = phi.iter().zip(&u).map(|(p, d)| p + sign * e * d).collect();
+                let mut f = vec![0.0; cells];
+                column.rate(&p, &mut f).unwrap();
+                f
+            };
+            let (fp, fm) = (shifted(1.0, &mut column), shifted(-1.0, &mut column));
+            let scale = ju.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(scale > 0.0, "cells {cells}");
+            for k in 0..cells {
+                let fd = (fp[k] - fm[k]) / (2.0 * e);
+                assert!(
+                    (ju[k] - fd).abs() <= 1e-6 * scale,
+                    "cells {cells}, cell {k}: J u {} against {fd}",
+                    ju[k]
+                );
             }
         }
     }

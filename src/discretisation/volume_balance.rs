@@ -51,6 +51,14 @@ pub fn carries(phi: f64) -> bool {
     phi.abs() >= PHI_CARRIED
 }
 
+/// The number of cells up to the highest one that [`carries`] (0 if none does): the cells
+/// above are empty, so no face above the next one carries anything. One comparison per empty
+/// cell, from the top down.
+#[inline]
+pub fn carrying_extent(phi: &[f64]) -> usize {
+    phi.iter().rposition(|&p| carries(p)).map_or(0, |k| k + 1)
+}
+
 /// Upwind flux through interior face i \[v_s\]; `phi` has N cells, `v` N+1 faces.
 #[inline]
 pub fn face_flux(phi: &[f64], v: &[f64], i: usize) -> f64 {

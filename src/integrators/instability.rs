@@ -13,6 +13,7 @@
 //! cells ([`amplitude`], vectorised), no division, no allocation; the cells of the run are
 //! located ([`alternation`]) only when it fires.
 
+use crate::discretisation::volume_balance::carrying_extent;
 use multiversion::multiversion;
 use serde::{Deserialize, Serialize};
 
@@ -101,7 +102,11 @@ impl Detector {
             return None;
         }
         self.skipped = 0;
-        let (amp, scale) = amplitude(phi, rate);
+        // Above the highest cell that carries colloids or has a rate, every cell counts 0 in
+        // both numbers (not occupied, zero rate): left out, the same numbers bit for bit.
+        let top = rate.iter().rposition(|&r| r != 0.0).map_or(0, |k| k + 1);
+        let end = top.max(carrying_extent(phi)).min(phi.len().min(rate.len()));
+        let (amp, scale) = amplitude(&phi[..end], &rate[..end]);
         // An alternation at round-off (below 1e-9 of the largest rate) is noise, not a mode.
         let significant = amp > 1e-9 * scale;
         let gain = STEP_GAIN.powi(EVERY as i32);
