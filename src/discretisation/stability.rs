@@ -558,8 +558,16 @@ impl Linearisation {
     }
 }
 
-/// Arnoldi steps of the Krylov estimate (docs/explicit-stability.md, section 5).
+/// The most Arnoldi steps of the Krylov estimate (docs/explicit-stability.md, section 5).
 pub const KRYLOV_DIM: usize = 40;
+/// The first Arnoldi step at which a full estimate looks at its limit [steps].
+pub const KRYLOV_CHECK_FROM: usize = 16;
+/// The Arnoldi steps between two looks at the limit [steps].
+pub const KRYLOV_CHECK_EVERY: usize = 8;
+/// The relative change of the limit between two looks at or below which a full estimate
+/// stops (at the second look or later) [-]: measured, its stopped limit lay within 0.5 % of
+/// a 96-step one at every full refresh of five runs (docs/explicit-stability.md, section 5).
+pub const KRYLOV_STALL: f64 = 0.005;
 
 /// Workspace of [`krylov_limit`], allocated once for a grid (so that a refresh inside the
 /// explicit time loop allocates nothing).
@@ -695,6 +703,8 @@ fn arnoldi_limit(
     // without the scatter and gather through `occ`.
     let prefix = occ[m_occ - 1] == m_occ - 1;
     let mut k_dim = dim;
+    // The limit at the last stall check (NaN before the first: never stalled).
+    let mut checked = f64::NAN;
     for j in 0..dim {
         if prefix {
             full[..m_occ].copy_from_slice(&basis[j][..m_occ]);
@@ -739,7 +749,18 @@ fn arnoldi_limit(
         h[j + 1][j] = nw;
         // (A NaN norm stops the iteration too.)
         let grows = nw > 1e-13 * h[j][j].abs().max(1e-300);
-        if !grows || j + 1 == dim {
+        // A full estimate stops early once its limit has stalled: changed by at most
+        // KRYLOV_STALL over the last KRYLOV_CHECK_EVERY steps, looked at from
+        // KRYLOV_CHECK_FROM steps on (docs/explicit-stability.md, section 5).
+        let check =
+            j + 1 >= KRYLOV_CHECK_FROM && (j + 1) % KRYLOV_CHECK_EVERY == 0 && j + 1 < dim && grows;
+        let mut stalled = false;
+        if check {
+            let now = ritz_limit(h, j + 1, a, rot, eig).0;
+            stalled = (now / checked - 1.0).abs() <= KRYLOV_STALL;
+            checked = now;
+        }
+        if !grows || j + 1 == dim || stalled {
             k_dim = j + 1;
             break;
         }
@@ -748,22 +769,7 @@ fn arnoldi_limit(
             .zip(w.iter())
             .for_each(|(q, &x)| *q = x / nw);
     }
-    for (row_a, row_h) in a.iter_mut().zip(h.iter()).take(k_dim) {
-        for (x, &y) in row_a.iter_mut().zip(row_h.iter()).take(k_dim) {
-            *x = Cx(y, 0.0);
-        }
-    }
-    hessenberg_into(&mut a[..k_dim], k_dim, rot, eig);
-    let mut best = (f64::INFINITY, (0.0, 0.0));
-    for &(re, im) in eig.iter() {
-        let m2 = re * re + im * im;
-        if re < 0.0 {
-            let lim = -2.0 * re / m2;
-            if lim < best.0 {
-                best = (lim, (re, im));
-            }
-        }
-    }
+    let best = ritz_limit(h, k_dim, a, rot, eig);
     // The limiting Ritz vector V y, (H - theta) y = 0, for the next warm start.
     ritz.clear();
     if best.0.is_finite() && ritz_coefficients(h, k_dim, Cx(best.1 .0, best.1 .1), lu, y) {
@@ -778,6 +784,35 @@ fn arnoldi_limit(
                 for (&k, &x) in occ.iter().zip(&q[..m_occ]) {
                     ritz[k] += c * x;
                 }
+            }
+        }
+    }
+    best
+}
+
+/// Forward Euler's limit `min -2 Re/|theta|^2` over the Ritz values theta with Re < 0 of the
+/// leading k x k block of the Hessenberg matrix `h` \[t_s\], and the limiting Ritz value
+/// (infinite and (0, 0) when none has Re < 0); `a`, `rot`, `eig` are workspace.
+fn ritz_limit(
+    h: &[Vec<f64>],
+    k: usize,
+    a: &mut [Vec<Cx>],
+    rot: &mut [(Cx, Cx)],
+    eig: &mut Vec<(f64, f64)>,
+) -> (f64, (f64, f64)) {
+    for (row_a, row_h) in a.iter_mut().zip(h.iter()).take(k) {
+        for (x, &y) in row_a.iter_mut().zip(row_h.iter()).take(k) {
+            *x = Cx(y, 0.0);
+        }
+    }
+    hessenberg_into(&mut a[..k], k, rot, eig);
+    let mut best = (f64::INFINITY, (0.0, 0.0));
+    for &(re, im) in eig.iter() {
+        let m2 = re * re + im * im;
+        if re < 0.0 {
+            let lim = -2.0 * re / m2;
+            if lim < best.0 {
+                best = (lim, (re, im));
             }
         }
     }
