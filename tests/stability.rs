@@ -509,3 +509,116 @@ fn a_warm_started_krylov_refresh_taken_at_its_safety_lies_below_a_full_one() {
     );
     assert!(compared >= 20, "only {compared} states with a bed");
 }
+
+/// A [`StepBound`] fed every accepted state of a run, as the explicit integrator's own is, that
+/// compares the limit each of its Krylov refreshes takes with references at the same state.
+struct RefreshCheck {
+    column: Column,
+    bound: StepBound,
+    rate: Vec<f64>,
+    /// Compare with the dense eigenvalues too (small grids only).
+    dense: bool,
+    /// The largest taken / reference limit: against 96 Arnoldi steps, and the dense limit.
+    worst: (f64, f64),
+    compared: u64,
+}
+
+impl RefreshCheck {
+    fn new(model: Model, cells: usize, dense: bool) -> Self {
+        Self {
+            column: Column::new(model, cells),
+            bound: StepBound::new(cells),
+            rate: vec![0.0; cells],
+            dense,
+            worst: (0.0, 0.0),
+            compared: 0,
+        }
+    }
+
+    fn look(&mut self, t: f64, phi: &[f64]) {
+        use gelcollapse::discretisation::stability::{
+            krylov_limit_unstopped, KrylovWork, Linearisation, KRYLOV_SAFETY,
+        };
+        let c = &mut self.column;
+        let speed = c.rate_and_carrying_speed(phi, &mut self.rate).unwrap();
+        let before = self.bound.refreshes;
+        let (v, coupling) = (c.last_velocity(), c.last_couplings());
+        self.bound.rate(&c.model, &c.grid, phi, v, coupling, speed);
+        if self.bound.refreshes == before || self.bound.krylov_rate() <= 0.0 {
+            return;
+        }
+        let taken = 1.0 / (KRYLOV_SAFETY * self.bound.krylov_rate());
+        let n = phi.len();
+        let mut lin = Linearisation::new(n);
+        lin.assemble(&c.model, &c.grid, phi, v);
+        let long = krylov_limit_unstopped(&mut lin, phi, &mut KrylovWork::with_steps(n, 96)).0;
+        if !long.is_finite() {
+            return; // no mode with Re < 0 to estimate
+        }
+        let r = taken / long;
+        self.worst.0 = self.worst.0.max(r);
+        assert!(
+            r <= 1.02,
+            "N = {n}, t = {t}: taken limit {taken:e} is {r:.4} x the 96-step one"
+        );
+        if self.dense {
+            let rd = taken / dense_limit(&mut self.column, phi);
+            self.worst.1 = self.worst.1.max(rd);
+            assert!(rd <= 1.02, "N = {n}, t = {t}: {rd:.4} x the dense limit");
+        }
+        self.compared += 1;
+    }
+}
+
+impl Observer for RefreshCheck {
+    fn on_step(&mut self, t: f64, phi: &[f64]) {
+        self.look(t, phi);
+    }
+    fn on_output(&mut self, _t: f64, _phi: &[f64], _v: &[f64]) {}
+    fn on_delay(&mut self, _t: f64) {}
+}
+
+#[test]
+fn the_krylov_refreshes_of_real_runs_lie_below_converged_limits() {
+    // Every Krylov refresh the step rule makes along explicit runs of the default case at CFL
+    // 0.5 (full estimates that stop once their limit stalls, warm-started ones at their
+    // safety; docs/explicit-stability.md, section 5) takes a limit at most 2 % above forward
+    // Euler's limit at that state: the one of 96 Arnoldi steps without the early stop, and at
+    // N = 200 the dense eigenvalues' (measured: at most 1.0043 and 1.0002; a stall tolerance
+    // of 1 % instead of 0.5 % reaches 1.036, warm estimates taken whole 1.034). With S = 0.6
+    // and the 50 % drift of the bound that forces the next refresh, the rule's step then stays
+    // within 0.6 x 1.02 x 1.5 = 0.92 of the limit. The runs: N = 8000 to 0.5 t_s (the bed
+    // forming: 11 refreshes, 8 warm), N = 1000 to 4 t_s (6, 5 warm) and to 30 t_s (the
+    // compaction: 159, most of them full at the end of their interval), N = 200 to 300 t_s.
+    for (cells, t_end, dense, min_full, min_warm) in [
+        (8000usize, 0.5, false, 2, 5),
+        (1000, 4.0, false, 1, 3),
+        (1000, 30.0, false, 100, 3),
+        (200, 300.0, true, 50, 3),
+    ] {
+        let config = explicit_case(cells, t_end, 0.5, vec![t_end]);
+        let model = Model::new(&config.params);
+        let mut column = Column::new(model, cells);
+        let mut phi = vec![config.params.phi0; cells];
+        let mut check = RefreshCheck::new(model, cells, dense);
+        check.look(0.0, &phi.clone());
+        ExplicitEuler::new(StepRule::Cfl(0.5))
+            .integrate(
+                &mut column,
+                &mut phi,
+                &OutputPlan::new(vec![t_end], t_end),
+                &mut check,
+            )
+            .unwrap();
+        let (refreshes, warm) = (check.bound.refreshes, check.bound.warm_refreshes);
+        eprintln!(
+            "N = {cells} to {t_end} t_s: {refreshes} refreshes ({warm} warm), {} compared; \
+             taken / 96-step limit at most {:.4}, / dense {:.4}",
+            check.compared, check.worst.0, check.worst.1
+        );
+        assert!(
+            refreshes - warm >= min_full && warm >= min_warm,
+            "N = {cells}: {refreshes} refreshes, {warm} warm"
+        );
+    }
+}

@@ -588,12 +588,19 @@ pub struct KrylovWork {
     /// Inverse iteration's matrix and vector for the Ritz vector.
     lu: Vec<Vec<Cx>>,
     y: Vec<Cx>,
+    swapped: Vec<bool>,
 }
 
 impl KrylovWork {
-    /// Workspace for `cells` cells.
+    /// Workspace for `cells` cells and [`KRYLOV_DIM`] Arnoldi steps.
     pub fn new(cells: usize) -> Self {
-        let m = KRYLOV_DIM;
+        Self::with_steps(cells, KRYLOV_DIM)
+    }
+
+    /// Workspace for `cells` cells and up to `steps` Arnoldi steps (for
+    /// [`krylov_limit_unstopped`]).
+    pub fn with_steps(cells: usize, steps: usize) -> Self {
+        let m = steps.max(1);
         Self {
             occ: Vec::with_capacity(cells),
             full: vec![0.0; cells],
@@ -607,6 +614,7 @@ impl KrylovWork {
             ritz: Vec::with_capacity(cells),
             lu: vec![vec![Cx::default(); m]; m],
             y: vec![Cx::default(); m],
+            swapped: vec![false; m],
         }
     }
 }
@@ -620,7 +628,19 @@ pub fn krylov_limit(
     phi: &[f64],
     work: &mut KrylovWork,
 ) -> (f64, (f64, f64)) {
-    arnoldi_limit(lin, phi, work, KRYLOV_DIM, false)
+    arnoldi_limit(lin, phi, work, KRYLOV_DIM, false, true)
+}
+
+/// [`krylov_limit`] in all the Arnoldi steps `work` has room for ([`KrylovWork::with_steps`]),
+/// without the early stop on a stalled limit: a reference for the checks of the estimates the
+/// step rule makes \[t_s\].
+pub fn krylov_limit_unstopped(
+    lin: &mut Linearisation,
+    phi: &[f64],
+    work: &mut KrylovWork,
+) -> (f64, (f64, f64)) {
+    let steps = work.lu.len();
+    arnoldi_limit(lin, phi, work, steps, false, false)
 }
 
 /// Arnoldi steps of a refresh started from the previous estimate's limiting Ritz vector
@@ -646,7 +666,7 @@ pub fn krylov_limit_warm(
     work: &mut KrylovWork,
 ) -> (f64, (f64, f64)) {
     let warm = work.ritz.len() == phi.len();
-    arnoldi_limit(lin, phi, work, KRYLOV_WARM_DIM, warm)
+    arnoldi_limit(lin, phi, work, KRYLOV_WARM_DIM, warm, true)
 }
 
 fn arnoldi_limit(
@@ -655,6 +675,7 @@ fn arnoldi_limit(
     work: &mut KrylovWork,
     max_dim: usize,
     warm: bool,
+    stall: bool,
 ) -> (f64, (f64, f64)) {
     let n = phi.len();
     let KrylovWork {
@@ -670,11 +691,12 @@ fn arnoldi_limit(
         ritz,
         lu,
         y,
+        swapped,
     } = work;
     occ.clear();
     occ.extend((0..n).filter(|&k| phi[k] >= super::volume_balance::PHI_CARRIED));
     let m_occ = occ.len();
-    let dim = max_dim.min(KRYLOV_DIM).min(m_occ);
+    let dim = max_dim.min(lu.len()).min(m_occ);
     if dim == 0 {
         return (f64::INFINITY, (0.0, 0.0));
     }
@@ -752,8 +774,11 @@ fn arnoldi_limit(
         // A full estimate stops early once its limit has stalled: changed by at most
         // KRYLOV_STALL over the last KRYLOV_CHECK_EVERY steps, looked at from
         // KRYLOV_CHECK_FROM steps on (docs/explicit-stability.md, section 5).
-        let check =
-            j + 1 >= KRYLOV_CHECK_FROM && (j + 1) % KRYLOV_CHECK_EVERY == 0 && j + 1 < dim && grows;
+        let check = stall
+            && j + 1 >= KRYLOV_CHECK_FROM
+            && (j + 1) % KRYLOV_CHECK_EVERY == 0
+            && j + 1 < dim
+            && grows;
         let mut stalled = false;
         if check {
             let now = ritz_limit(h, j + 1, a, rot, eig).0;
@@ -772,7 +797,7 @@ fn arnoldi_limit(
     let best = ritz_limit(h, k_dim, a, rot, eig);
     // The limiting Ritz vector V y, (H - theta) y = 0, for the next warm start.
     ritz.clear();
-    if best.0.is_finite() && ritz_coefficients(h, k_dim, Cx(best.1 .0, best.1 .1), lu, y) {
+    if best.0.is_finite() && ritz_coefficients(h, k_dim, Cx(best.1 .0, best.1 .1), lu, y, swapped) {
         ritz.resize(n, 0.0);
         for (q, c) in basis.iter().zip(y.iter()).take(k_dim) {
             let c = c.0 + c.1;
@@ -830,6 +855,7 @@ fn ritz_coefficients(
     theta: Cx,
     lu: &mut [Vec<Cx>],
     y: &mut [Cx],
+    swapped: &mut [bool],
 ) -> bool {
     let shift = theta.add(Cx(1e-10 * theta.abs(), 0.0));
     for i in 0..k {
@@ -840,7 +866,7 @@ fn ritz_coefficients(
     }
     // Factor in place: for a Hessenberg matrix only row j + 1 lies below the pivot of column j;
     // the exchanges are applied to the right-hand sides through `swapped`.
-    let mut swapped = [false; KRYLOV_DIM];
+    swapped[..k].iter_mut().for_each(|x| *x = false);
     for j in 0..k.saturating_sub(1) {
         if lu[j + 1][j].norm_sqr() > lu[j][j].norm_sqr() {
             for c in j..k {
@@ -1163,6 +1189,8 @@ pub struct StepBound {
     idle: bool,
     /// Refreshes so far.
     pub refreshes: u64,
+    /// Refreshes so far that were warm-started ([`krylov_limit_warm`]).
+    pub warm_refreshes: u64,
 }
 
 impl StepBound {
@@ -1178,7 +1206,14 @@ impl StepBound {
             interval: REFRESH_STEPS,
             idle: false,
             refreshes: 0,
+            warm_refreshes: 0,
         }
+    }
+
+    /// 1/(S L) of the last Krylov refresh, L the limit the rule took (a warm estimate's at
+    /// [`KRYLOV_WARM_SAFETY`]) [1/t_s]; 0 before the first refresh.
+    pub fn krylov_rate(&self) -> f64 {
+        self.krylov_rate
     }
 
     /// The rate [1/t_s] of the state `phi` with face velocities `v` and the couplings of the
@@ -1268,6 +1303,7 @@ impl StepBound {
         self.cheap_then = cheap;
         self.since = 0;
         self.refreshes += 1;
+        self.warm_refreshes += u64::from(warm);
     }
 }
 
@@ -1451,11 +1487,19 @@ mod tests {
             .collect();
         let mut lu = vec![vec![Cx::default(); KRYLOV_DIM]; KRYLOV_DIM];
         let mut y = vec![Cx::default(); KRYLOV_DIM];
+        let mut swapped = vec![false; KRYLOV_DIM];
         let eig = hessenberg_eigenvalues(&h);
         assert!(eig.iter().any(|e| e.1.abs() > 1e-3), "{eig:?}");
         for &(re, im) in &eig {
             let theta = Cx(re, im);
-            assert!(ritz_coefficients(&h, k, theta, &mut lu, &mut y));
+            assert!(ritz_coefficients(
+                &h,
+                k,
+                theta,
+                &mut lu,
+                &mut y,
+                &mut swapped
+            ));
             let mut res = 0.0;
             for (i, row) in h.iter().enumerate() {
                 let hy = row
