@@ -725,8 +725,10 @@ fn arnoldi_limit(
     // without the scatter and gather through `occ`.
     let prefix = occ[m_occ - 1] == m_occ - 1;
     let mut k_dim = dim;
-    // The limit at the last stall check (NaN before the first: never stalled).
-    let mut checked = f64::NAN;
+    // The limit (and limiting Ritz value) at the last stall check, and its step (NaN and 0
+    // before the first: never stalled).
+    let mut checked = (f64::NAN, (0.0, 0.0));
+    let mut checked_at = 0;
     for j in 0..dim {
         if prefix {
             full[..m_occ].copy_from_slice(&basis[j][..m_occ]);
@@ -781,9 +783,9 @@ fn arnoldi_limit(
             && grows;
         let mut stalled = false;
         if check {
-            let now = ritz_limit(h, j + 1, a, rot, eig).0;
-            stalled = (now / checked - 1.0).abs() <= KRYLOV_STALL;
-            checked = now;
+            let now = ritz_limit(h, j + 1, a, rot, eig);
+            stalled = (now.0 / checked.0 - 1.0).abs() <= KRYLOV_STALL;
+            (checked, checked_at) = (now, j + 1);
         }
         if !grows || j + 1 == dim || stalled {
             k_dim = j + 1;
@@ -794,7 +796,12 @@ fn arnoldi_limit(
             .zip(w.iter())
             .for_each(|(q, &x)| *q = x / nw);
     }
-    let best = ritz_limit(h, k_dim, a, rot, eig);
+    // (A stalled estimate ends on the look it just took.)
+    let best = if checked_at == k_dim {
+        checked
+    } else {
+        ritz_limit(h, k_dim, a, rot, eig)
+    };
     // The limiting Ritz vector V y, (H - theta) y = 0, for the next warm start.
     ritz.clear();
     if best.0.is_finite() && ritz_coefficients(h, k_dim, Cx(best.1 .0, best.1 .1), lu, y, swapped) {
