@@ -19,10 +19,11 @@
 //!
 //! (B) is 4-30x conservative in the bed (doc, section 4). The forward-Euler step rule
 //! ([`StepBound`], doc, eq. (K)) therefore also estimates the exact limit
-//! `L = min over eigenvalues of -2 Re(lambda)/|lambda|^2` of the assembled Jacobian by 40
-//! Arnoldi steps on analytic J-vector products ([`Linearisation`], one tridiagonal solve each),
-//! refreshed every 100 steps, and takes dt = cfl / max(min(R, 1/(0.6 L_K)), max|v|/dz): within
-//! 2x of L and below it at every state checked (doc, section 5).
+//! `L = min over eigenvalues of -2 Re(lambda)/|lambda|^2` of the assembled Jacobian by at most
+//! 40 Arnoldi steps (fewer once the limit stalls) on analytic J-vector products
+//! ([`Linearisation`], one tridiagonal solve each), refreshed every 100 to 3200 steps, and
+//! takes dt = cfl / max(min(R, 1/(0.6 L_K)), max|v|/dz): within 2x of L and below it at every
+//! state checked (doc, section 5).
 
 use super::grid::Grid;
 use crate::physics::Model;
@@ -560,12 +561,12 @@ impl Linearisation {
 
 /// The most Arnoldi steps of the Krylov estimate (docs/explicit-stability.md, section 5).
 pub const KRYLOV_DIM: usize = 40;
-/// The first Arnoldi step at which a full estimate looks at its limit [steps].
+/// The first Arnoldi step at which a full estimate looks at its limit \[steps\].
 pub const KRYLOV_CHECK_FROM: usize = 16;
-/// The Arnoldi steps between two looks at the limit [steps].
+/// The Arnoldi steps between two looks at the limit \[steps\].
 pub const KRYLOV_CHECK_EVERY: usize = 8;
 /// The relative change of the limit between two looks at or below which a full estimate
-/// stops (at the second look or later) [-]: measured, its stopped limit lay within 0.5 % of
+/// stops (at the second look or later) \[-\]: measured, its stopped limit lay within 0.5 % of
 /// a 96-step one at every full refresh of five runs (docs/explicit-stability.md, section 5).
 pub const KRYLOV_STALL: f64 = 0.005;
 
@@ -620,8 +621,9 @@ impl KrylovWork {
 }
 
 /// Forward Euler's step limit `min over lambda of -2 Re(lambda)/|lambda|^2` over the Ritz values
-/// of `KRYLOV_DIM` Arnoldi steps on J restricted to the occupied cells (empty cells stay
-/// empty), from a fixed pseudo-random start \[t_s\]; and the limiting Ritz value (re, im).
+/// of at most [`KRYLOV_DIM`] Arnoldi steps on J restricted to the occupied cells (empty cells
+/// stay empty), from a fixed pseudo-random start, stopped once the limit stalls
+/// ([`KRYLOV_STALL`]) \[t_s\]; and the limiting Ritz value (re, im).
 /// Ritz values with Re >= 0 (growth of the ODE itself) are not counted. No allocation.
 pub fn krylov_limit(
     lin: &mut Linearisation,
