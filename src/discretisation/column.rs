@@ -125,7 +125,10 @@ impl Column {
         dphidt: &mut [f64],
     ) -> Result<f64, StateError> {
         check_state(phi, self.model.phi_m, self.tolerate_negative)?;
-        let speed = self.rate_of_admissible(phi, dphidt);
+        self.solver
+            .solve(&self.model, &self.grid, phi, &mut self.velocity);
+        let speed = self.fluxes_of_velocity(phi);
+        volume_balance::rate_from_fluxes(&self.grid, &self.flux, dphidt);
         match self.velocity_fault(phi) {
             Some(e) => Err(e),
             None => Ok(speed),
@@ -134,10 +137,13 @@ impl Column {
 
     /// [`Self::rate_and_carrying_speed`] for a state the caller has already checked (every cell
     /// finite and in [0, phi_m), as [`check_state`] without negatives admits): the explicit
-    /// solver checks each new state in its update pass.
+    /// solver checks each new state in its update pass. The velocities are solved for below
+    /// the highest carrying cell only ([`VelocitySolver::solve_below_top`]: the same to
+    /// rounding); the implicit solvers' rates ([`Self::rate`]) solve the whole column, so
+    /// that their runs do not move with the gel's top.
     pub fn rate_of_admissible(&mut self, phi: &[f64], dphidt: &mut [f64]) -> f64 {
         self.solver
-            .solve(&self.model, &self.grid, phi, &mut self.velocity);
+            .solve_below_top(&self.model, &self.grid, phi, &mut self.velocity);
         let speed = self.fluxes_of_velocity(phi);
         volume_balance::rate_from_fluxes(&self.grid, &self.flux, dphidt);
         speed

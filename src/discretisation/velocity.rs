@@ -108,6 +108,47 @@ impl VelocityCoefficients {
         );
     }
 
+    /// [`Self::assemble`] for a state whose cells from `top` up do not carry colloids
+    /// ([`super::volume_balance::carrying_extent`] is at most `top`): the couplings and
+    /// right-hand sides of faces 1..=top from the cells 0..=top, and above them the values
+    /// `assemble` gives there, computed without the couplings' division: no coupling (both
+    /// cells are below the coupling floor) and -G(phi_f). The same numbers bit for bit (a unit
+    /// test holds them to `assemble`'s), in about top/N of the time.
+    pub fn assemble_below(&mut self, model: &Model, grid: &Grid, phi: &[f64], top: usize) {
+        let n = phi.len();
+        if top + 1 >= n {
+            return self.assemble(model, grid, phi);
+        }
+        let inv_phi_m = 1.0 / model.phi_m;
+        let cells = top + 1;
+        cell_denominators(
+            model,
+            inv_phi_m,
+            &phi[..cells],
+            &mut self.lam_denominator[..cells],
+        );
+        let coef = 2.0 * model.stress_prefactor / (model.k0 * model.k0 * grid.dz * grid.dz);
+        face_couplings(
+            (coef, inv_phi_m),
+            &phi[..cells],
+            &self.lam_denominator[..cells],
+            &mut self.lower[..=cells],
+            &mut self.upper[..=cells],
+            &mut self.rhs[..=cells],
+        );
+        // Faces top + 1 ..= N - 1 (face `cells` was zeroed as the slice's wall slot).
+        for i in cells..n {
+            let pf = 0.5 * (phi[i - 1].max(0.0) + phi[i].max(0.0));
+            let sf = 1.0 - pf * inv_phi_m;
+            self.lower[i] = 0.0;
+            self.upper[i] = 0.0;
+            self.rhs[i] = -((1.0 - pf) * sf * sf * sf);
+        }
+        for slots in [&mut self.lower, &mut self.upper, &mut self.rhs] {
+            slots[n] = 0.0;
+        }
+    }
+
     /// C-_i / dz^2 per face (N + 1 slots, the walls 0).
     pub fn lower(&self) -> &[f64] {
         &self.lower
@@ -170,6 +211,31 @@ impl VelocitySolver {
             (&mut self.ratio, &mut self.reduced),
             v,
         );
+    }
+
+    /// [`Self::solve`] over the faces below the highest cell that carries colloids only
+    /// ([`super::volume_balance::carrying_extent`]): nothing couples above it, so faces
+    /// 1..=top form the system (face top's coupling upwards is 0: v_(top+1) does not enter
+    /// it) and each face above has v = -G(phi_f), its right-hand side. The same solution to
+    /// rounding (the two sweeps meet at another face) in about top/N of the time: the explicit
+    /// solver's step, where the supernatant is most of the column late in a run.
+    pub fn solve_below_top(&mut self, model: &Model, grid: &Grid, phi: &[f64], v: &mut [f64]) {
+        let n = grid.cells;
+        let top = super::volume_balance::carrying_extent(phi).max(1);
+        if n < 2 || top + 1 >= n {
+            return self.solve(model, grid, phi, v);
+        }
+        assert!(phi.len() == n && v.len() == n + 1);
+        self.coefficients.assemble_below(model, grid, phi, top);
+        let c = &self.coefficients;
+        let faces = top + 2;
+        solve_coupled_faces(
+            (&c.lower[..faces], &c.upper[..faces], &c.rhs[..faces]),
+            (&mut self.ratio[..faces], &mut self.reduced[..faces]),
+            &mut v[..faces],
+        );
+        v[top + 1..n].copy_from_slice(&c.rhs[top + 1..n]);
+        v[n] = 0.0;
     }
 }
 
@@ -691,6 +757,94 @@ mod tests {
             lo >= -1.0 - 1e-15 && hi <= 0.0,
             "v in [{lo:e}, {hi:e}], thomas [{rlo:e}, {rhi:e}], worst {worst:e}"
         );
+    }
+
+    /// States with an empty top: the collapsing column (its front drains into the subnormal
+    /// range), and wavy profiles emptied above 60 % with traces below the carrying floor and a
+    /// negative one in the liquid; plus the full column and an empty one.
+    fn emptied_tops() -> Vec<Vec<f64>> {
+        let mut states = vec![collapsing_column()];
+        for cells in [16usize, 17, 64, 1001] {
+            let mut phi = wavy(cells);
+            let top = cells * 3 / 5;
+            for (k, p) in phi.iter_mut().enumerate().skip(top) {
+                *p = match k % 4 {
+                    0 => 0.0,
+                    1 => 1e-310,
+                    2 => 3e-91,
+                    _ => -2e-91,
+                };
+            }
+            states.push(phi);
+        }
+        states.push(wavy(50));
+        states.push(vec![0.0; 40]);
+        states
+    }
+
+    #[test]
+    fn coefficients_assembled_below_the_top_are_assemble_s_bit_for_bit() {
+        for phi in emptied_tops() {
+            let cells = phi.len();
+            let model = Model::new(&Params {
+                cells,
+                ..Params::default()
+            });
+            let grid = Grid::new(cells);
+            let mut full = VelocityCoefficients::new(&grid);
+            full.assemble(&model, &grid, &phi);
+            let top = super::super::volume_balance::carrying_extent(&phi).max(1);
+            let mut below = VelocityCoefficients::new(&grid);
+            // Stale values in the slots above the top must not survive.
+            below.assemble(&model, &grid, &wavy(cells));
+            below.assemble_below(&model, &grid, &phi, top);
+            for (name, a, b) in [
+                ("lower", full.lower(), below.lower()),
+                ("upper", full.upper(), below.upper()),
+                ("rhs", full.rhs(), below.rhs()),
+            ] {
+                for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                    assert_eq!(x.to_bits(), y.to_bits(), "N = {cells}, {name} of face {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_solve_below_the_top_is_the_solve_of_the_whole_column() {
+        // The faces above the highest carrying cell decouple: solving only below it and setting
+        // v = -G(phi_f) above gives the full system's solution to rounding. (A solve that
+        // took a carrying cell for empty would miss its coupling: O(1) off.)
+        for phi in emptied_tops() {
+            let cells = phi.len();
+            let (model, grid) = (
+                Model::new(&Params {
+                    cells,
+                    ..Params::default()
+                }),
+                Grid::new(cells),
+            );
+            let mut v = vec![0.5; cells + 1];
+            VelocitySolver::new(&grid).solve_below_top(&model, &grid, &phi, &mut v);
+            let mut c = VelocityCoefficients::new(&grid);
+            c.assemble(&model, &grid, &phi);
+            let (mut ratio, mut reduced) = (vec![0.0; cells + 1], vec![0.0; cells + 1]);
+            let mut whole = vec![0.5; cells + 1];
+            solve_coupled_faces(
+                (c.lower(), c.upper(), c.rhs()),
+                (&mut ratio, &mut reduced),
+                &mut whole,
+            );
+            let worst = v
+                .iter()
+                .zip(&whole)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            // The two solves meet at different faces: their difference is rounding, bounded by
+            // the matrix's condition (~1e7 on the 1e5-cell column: measured 1.9e-12 there).
+            assert!(worst <= 1e-10, "N = {cells}: max |dv| = {worst:e} v_s");
+            assert_eq!((v[0], v[cells]), (0.0, 0.0));
+        }
     }
 
     #[test]
