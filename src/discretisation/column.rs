@@ -140,7 +140,7 @@ impl Column {
     /// solver checks each new state in its update pass. The velocities are solved for below
     /// the highest carrying cell only ([`VelocitySolver::solve_below_top`]: the same to
     /// rounding); the implicit solvers' rates ([`Self::rate`]) solve the whole column, so
-    /// that their runs do not move with the gel's top.
+    /// that their step sequences are those of the whole-column solve, bit for bit.
     pub fn rate_of_admissible(&mut self, phi: &[f64], dphidt: &mut [f64]) -> f64 {
         self.solver
             .solve_below_top(&self.model, &self.grid, phi, &mut self.velocity);
