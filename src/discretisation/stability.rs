@@ -495,7 +495,6 @@ impl Linearisation {
     }
 
     /// `out = J u` [1/t_s] (`u`, `out`: N cells).
-    #[allow(clippy::needless_range_loop)] // faces and cells indexed side by side
     pub fn apply(&mut self, u: &[f64], out: &mut [f64]) {
         let n = self.n;
         // Forward sweep of A dv = -(dR/dphi) u over faces 1..N-1 (strictly diagonally dominant).

@@ -567,13 +567,18 @@ mod tests {
 
     /// The default model and grid on `phi.len()` cells, and the velocities solved for `phi`
     /// (from `start` at every face).
-    fn solved(phi: &[f64], start: f64) -> (Model, Grid, Vec<f64>) {
-        let cells = phi.len();
+    /// The default case's model on `cells` cells, and its grid.
+    fn default_case(cells: usize) -> (Model, Grid) {
         let model = Model::new(&Params {
             cells,
             ..Params::default()
         });
-        let grid = Grid::new(cells);
+        (model, Grid::new(cells))
+    }
+
+    fn solved(phi: &[f64], start: f64) -> (Model, Grid, Vec<f64>) {
+        let cells = phi.len();
+        let (model, grid) = default_case(cells);
         let mut v = vec![start; cells + 1];
         VelocitySolver::new(&grid).solve(&model, &grid, phi, &mut v);
         (model, grid, v)
@@ -786,11 +791,7 @@ mod tests {
     fn coefficients_assembled_below_the_top_are_assemble_s_bit_for_bit() {
         for phi in emptied_tops() {
             let cells = phi.len();
-            let model = Model::new(&Params {
-                cells,
-                ..Params::default()
-            });
-            let grid = Grid::new(cells);
+            let (model, grid) = default_case(cells);
             let mut full = VelocityCoefficients::new(&grid);
             full.assemble(&model, &grid, &phi);
             let top = super::super::volume_balance::carrying_extent(&phi).max(1);
@@ -817,13 +818,7 @@ mod tests {
         // took a carrying cell for empty would miss its coupling: O(1) off.)
         for phi in emptied_tops() {
             let cells = phi.len();
-            let (model, grid) = (
-                Model::new(&Params {
-                    cells,
-                    ..Params::default()
-                }),
-                Grid::new(cells),
-            );
+            let (model, grid) = default_case(cells);
             let mut v = vec![0.5; cells + 1];
             VelocitySolver::new(&grid).solve_below_top(&model, &grid, &phi, &mut v);
             let mut c = VelocityCoefficients::new(&grid);
@@ -857,11 +852,7 @@ mod tests {
             .chain([collapsing_column()])
         {
             let cells = phi.len();
-            let model = Model::new(&Params {
-                cells,
-                ..Params::default()
-            });
-            let grid = Grid::new(cells);
+            let (model, grid) = default_case(cells);
             let mut c = VelocityCoefficients::new(&grid);
             c.assemble(&model, &grid, &phi);
             let mut factors = FaceFactors::new(cells + 1);
